@@ -1,0 +1,68 @@
+"""Trajectory tables (contract section 1): CSV and Parquet, one row per object per frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from roadwatch.errors import InputError
+from roadwatch.io.atomic import atomic_path
+from roadwatch.recording import Recording
+
+PARQUET_MAGIC = b"PAR1"
+_TEXT_COLUMNS = {"track_id": pa.string(), "class": pa.string()}
+
+
+def read_table(path: str | Path) -> Recording:
+    """Read a CSV or Parquet trajectory table (chosen by content: Parquet starts with ``PAR1``)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(4)
+    except OSError as err:
+        raise InputError(f"cannot read file ({err.strerror})", source=path) from None
+    if not head:
+        raise InputError("empty file", source=path)
+    table = _read_parquet(path) if head == PARQUET_MAGIC else _read_csv(path)
+    return Recording.from_arrow(table, source=str(path))
+
+
+def _read_parquet(path: Path) -> pa.Table:
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError) as err:
+        raise InputError(f"not a readable Parquet file ({_first_line(err)})", source=path) from None
+
+
+def _read_csv(path: Path) -> pa.Table:
+    try:
+        return pacsv.read_csv(
+            path,
+            convert_options=pacsv.ConvertOptions(
+                column_types=_TEXT_COLUMNS, strings_can_be_null=True
+            ),
+        )
+    except pa.ArrowInvalid as err:
+        msg = _first_line(err)
+        if "Empty CSV file" in msg:
+            raise InputError("empty file", source=path) from None
+        raise InputError(f"not a readable CSV table ({msg})", source=path) from None
+
+
+def write_table(recording: Recording, path: str | Path) -> Path:
+    """Write the contract table; ``.parquet`` (or ``.pq``) gives Parquet, anything else CSV."""
+    path = Path(path)
+    table = recording.to_arrow()
+    with atomic_path(path) as tmp:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            pq.write_table(table, tmp, compression="zstd")
+        else:
+            pacsv.write_csv(table, tmp)
+    return path
+
+
+def _first_line(err: Exception) -> str:
+    return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
