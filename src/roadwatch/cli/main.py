@@ -2,17 +2,29 @@
 
 from __future__ import annotations
 
-import sys
-
 import typer
+from typer.core import TyperGroup
 
 from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
 from roadwatch.cli.convert import convert
 from roadwatch.cli.info import info
 from roadwatch.errors import InputError
 
+
+class _Commands(TyperGroup):
+    """Runs a command; bad input becomes one line on stderr and exit code 2, never a traceback."""
+
+    def invoke(self, ctx: typer.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except InputError as err:
+            err_console.print(f"error: {err}", markup=False)
+            raise typer.Exit(EXIT_BAD_INPUT) from None
+
+
 app = typer.Typer(
     name="roadwatch",
+    cls=_Commands,
     help="Detect accidents and incidents on highways from roadside sensor trajectories.",
     no_args_is_help=True,
     add_completion=False,
@@ -22,10 +34,6 @@ app.command()(convert)
 app.command()(info)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Run the CLI; bad input prints one line to stderr and exits with code 2."""
-    try:
-        app(args=argv, standalone_mode=True)
-    except InputError as err:
-        err_console.print(f"error: {err}", markup=False)
-        sys.exit(EXIT_BAD_INPUT)
+def main() -> None:
+    """Console-script entry point."""
+    app()

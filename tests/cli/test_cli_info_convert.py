@@ -1,0 +1,63 @@
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from roadwatch.io.table import read_table
+
+
+def test_info_on_real_table(cli, shared_data):
+    path = shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv"
+    res = cli("info", path)
+    assert res.exit_code == 0, res.output
+    assert "10.000 Hz" in res.stdout
+    assert "29" in res.stdout  # tracks
+
+
+def test_convert_csv_to_parquet_round_trips(cli, shared_data, tmp_path):
+    src = shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv"
+    out = tmp_path / "t.parquet"
+    res = cli("convert", src, out)
+    assert res.exit_code == 0, res.output
+    a, b = read_table(src), read_table(out)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.track_names.tolist() == b.track_names.tolist()
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("", "empty file"),
+        ("timestamp,track_id,x\n0,a,1\n", "field 'y'"),
+        ("timestamp,track_id,x,y\n0,a,1,zz\n", "field 'y', row 1: not a number"),
+    ],
+)
+@pytest.mark.parametrize("command", ["info", "convert"])
+def test_bad_input_exits_2_with_one_line(cli, tmp_path, text, fragment, command):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    args = [command, path] + ([tmp_path / "out.parquet"] if command == "convert" else [])
+    res = cli(*args)
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert str(path) in lines[0] and fragment in lines[0]
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "out.parquet").exists()
+
+
+def test_missing_input(cli, tmp_path):
+    res = cli("info", tmp_path / "missing.csv")
+    assert res.exit_code == 2
+    assert "cannot read input" in res.stderr
+
+
+def test_python_dash_m_entry_point():
+    res = subprocess.run(
+        [sys.executable, "-m", "roadwatch", "--help"], capture_output=True, text=True, check=False
+    )
+    assert res.returncode == 0
+    assert "convert" in res.stdout
