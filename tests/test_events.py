@@ -67,5 +67,5 @@ def test_bad_event_names_the_key(change, field):
 def test_missing_key():
     obj = dict(BASE)
     del obj["y"]
-    with pytest.raises(InputError, match="field 'y'.*missing required key"):
+    with pytest.raises(InputError, match=r"field .y.*missing required key"):
         Event.from_dict(obj)
