@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any
 
 from roadwatch.errors import InputError
@@ -54,8 +53,8 @@ class ScenarioMeta:
     def __post_init__(self) -> None:
         _validate(self.to_dict(), source="<memory>")
         object.__setattr__(self, "absent_types", tuple(self.absent_types))
-        object.__setattr__(self, "counts", MappingProxyType(dict(self.counts)))
-        object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
+        object.__setattr__(self, "counts", dict(self.counts))
+        object.__setattr__(self, "extra", dict(self.extra))
 
     def to_dict(self) -> dict[str, Any]:
         """The ``meta.json`` object; optional keys that are ``None`` are left out."""
@@ -114,9 +113,7 @@ def _validate(obj: Any, *, source: str) -> None:
     absent = obj.get("absent_types", [])
     if absent is None:
         absent = []
-    if not isinstance(absent, list | tuple) or not all(
-        isinstance(t, str) and t for t in absent
-    ):
+    if not isinstance(absent, list | tuple) or not all(isinstance(t, str) and t for t in absent):
         raise fail("absent_types", f"expected a list of non-empty strings, got {absent!r}")
     if len(set(absent)) != len(absent):
         raise fail("absent_types", f"duplicate type in {list(absent)!r}")

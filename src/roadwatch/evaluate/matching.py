@@ -1,0 +1,228 @@
+"""Event-level matching of predicted events to true events (one-to-one, greedy by confidence).
+
+A prediction *can* match a true event when all of these hold:
+
+1. same ``type``;
+2. their time intervals overlap once widened by the slack: ``pred.start_time <= truth.end_time +
+   slack_s`` and ``pred.end_time >= truth.start_time - slack_s``;
+3. they are near: the distance between their ``(x, y)`` is at most ``radius_m``, **or** they share
+   at least one track id (so a detector whose position estimate is off still matches when it names
+   the right vehicle).
+
+Predictions are taken in ranking order — highest ``confidence`` first (missing confidence counts
+as :data:`DEFAULT_CONFIDENCE`), ties broken by earlier ``detected_time`` (missing: the
+prediction's ``start_time``), then by input order — and each takes the *best* still-unmatched true
+event it can match: largest temporal overlap ``min(end) - max(start)`` in s (negative when they
+only meet within the slack: a smaller gap is better), then one sharing a track id, then the
+nearest, then the earliest in input order. Each true event is matched at most once, so a second
+prediction of an already matched event is a false positive.
+
+``withdrawn`` events (predicted or true) are ignored: they neither match nor count.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from roadwatch.events import Event
+
+#: Default time slack in s: intervals may miss each other by this much and still match.
+DEFAULT_SLACK_S = 5.0
+#: Default match radius in m between event locations.
+DEFAULT_RADIUS_M = 30.0
+#: Confidence given to a prediction without one when ranking (it ranks as a sure claim).
+DEFAULT_CONFIDENCE = 1.0
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Matching tolerances of one event type: ``slack_s`` in s, ``radius_m`` in m (both >= 0)."""
+
+    slack_s: float = DEFAULT_SLACK_S
+    radius_m: float = DEFAULT_RADIUS_M
+
+    def __post_init__(self) -> None:
+        for name in ("slack_s", "radius_m"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            object.__setattr__(self, name, float(value))
+
+
+@dataclass(frozen=True)
+class MatchConfig:
+    """Matching tolerances: ``slack_s`` (s) and ``radius_m`` (m) for every type, and
+    ``per_type`` overrides (type name -> :class:`Tolerance`), e.g. a wider radius for
+    ``traffic_jam`` whose location is only roughly defined.
+    """
+
+    slack_s: float = DEFAULT_SLACK_S
+    radius_m: float = DEFAULT_RADIUS_M
+    per_type: Mapping[str, Tolerance] = field(default_factory=dict, hash=False)
+
+    def __post_init__(self) -> None:
+        base = Tolerance(self.slack_s, self.radius_m)
+        object.__setattr__(self, "slack_s", base.slack_s)
+        object.__setattr__(self, "radius_m", base.radius_m)
+        overrides = dict(self.per_type)
+        for name, tol in overrides.items():
+            if not isinstance(tol, Tolerance):
+                raise TypeError(f"per_type[{name!r}] must be a Tolerance, got {tol!r}")
+        object.__setattr__(self, "per_type", overrides)
+
+    def tolerance(self, event_type: str) -> Tolerance:
+        """The tolerances used for ``event_type``."""
+        return self.per_type.get(event_type) or Tolerance(self.slack_s, self.radius_m)
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "slack_s": self.slack_s,
+            "radius_m": self.radius_m,
+            "per_type": {
+                k: {"slack_s": v.slack_s, "radius_m": v.radius_m}
+                for k, v in sorted(self.per_type.items())
+            },
+        }
+
+
+@dataclass(frozen=True)
+class MatchResult:
+    """Outcome of matching ``pred`` to ``truth`` (indices refer to the input lists).
+
+    ``pred_match[i]``: index of the true event prediction ``i`` matched, or -1;
+    ``truth_match[j]``: index of the prediction that matched true event ``j``, or -1;
+    ``pred_counted`` / ``truth_counted``: False for ignored (withdrawn) events.
+    """
+
+    pred_match: np.ndarray
+    truth_match: np.ndarray
+    pred_counted: np.ndarray
+    truth_counted: np.ndarray
+
+    @property
+    def tp(self) -> int:
+        return int(np.count_nonzero(self.pred_match >= 0))
+
+    @property
+    def fp(self) -> int:
+        return int(np.count_nonzero(self.pred_counted & (self.pred_match < 0)))
+
+    @property
+    def fn(self) -> int:
+        return int(np.count_nonzero(self.truth_counted & (self.truth_match < 0)))
+
+    @property
+    def pairs(self) -> list[tuple[int, int]]:
+        """Matched ``(pred index, truth index)`` pairs, in prediction order."""
+        idx = np.flatnonzero(self.pred_match >= 0)
+        return [(int(i), int(self.pred_match[i])) for i in idx]
+
+
+@dataclass(frozen=True)
+class _Columns:
+    """Columnar view of a list of events (only what matching needs)."""
+
+    type: np.ndarray  # object (str)
+    start: np.ndarray
+    end: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    confidence: np.ndarray
+    order_time: np.ndarray
+    counted: np.ndarray
+    tracks: tuple[tuple[str, ...], ...]
+
+    @classmethod
+    def of(cls, events: Sequence[Event]) -> _Columns:
+        n = len(events)
+
+        def col(get) -> np.ndarray:
+            return np.fromiter((get(e) for e in events), dtype=np.float64, count=n)
+
+        return cls(
+            type=np.array([e.type for e in events], dtype=object),
+            start=col(lambda e: e.start_time),
+            end=col(lambda e: e.end_time),
+            x=col(lambda e: e.x),
+            y=col(lambda e: e.y),
+            confidence=col(lambda e: DEFAULT_CONFIDENCE if e.confidence is None else e.confidence),
+            order_time=col(lambda e: e.start_time if e.detected_time is None else e.detected_time),
+            counted=np.fromiter((e.counts for e in events), dtype=bool, count=n),
+            tracks=tuple(e.track_ids for e in events),
+        )
+
+
+def ranking_order(confidence: np.ndarray, order_time: np.ndarray) -> np.ndarray:
+    """Indices in ranking order: confidence descending, then time ascending, then input order."""
+    n = len(confidence)
+    return np.lexsort((np.arange(n), order_time, -confidence))
+
+
+def shared_tracks(a: Sequence[Sequence[str]], b: Sequence[Sequence[str]]) -> np.ndarray:
+    """Boolean ``(len(a), len(b))`` matrix: do event ``i`` of ``a`` and ``j`` of ``b`` share a track id."""
+    names: dict[str, int] = {}
+    rows_a, cols_a, rows_b, cols_b = [], [], [], []
+    for rows, cols, group in ((rows_a, cols_a, a), (rows_b, cols_b, b)):
+        for i, tids in enumerate(group):
+            for t in tids:
+                rows.append(i)
+                cols.append(names.setdefault(t, len(names)))
+    inc_a = np.zeros((len(a), len(names)), dtype=np.int32)
+    inc_b = np.zeros((len(b), len(names)), dtype=np.int32)
+    inc_a[rows_a, cols_a] = 1
+    inc_b[rows_b, cols_b] = 1
+    return (inc_a @ inc_b.T) > 0
+
+
+def _match_one_type(
+    p: _Columns, pi: np.ndarray, t: _Columns, ti: np.ndarray, tol: Tolerance
+) -> list[tuple[int, int]]:
+    """Greedy one-to-one matching of predictions ``pi`` to truths ``ti`` (indices into p, t)."""
+    if len(pi) == 0 or len(ti) == 0:
+        return []
+    ps, pe = p.start[pi][:, None], p.end[pi][:, None]
+    ts, te = t.start[ti][None, :], t.end[ti][None, :]
+    overlap = np.minimum(pe, te) - np.maximum(ps, ts)  # s; < 0 is a gap
+    in_time = overlap >= -tol.slack_s
+    dist = np.hypot(p.x[pi][:, None] - t.x[ti][None, :], p.y[pi][:, None] - t.y[ti][None, :])
+    shared = shared_tracks([p.tracks[i] for i in pi], [t.tracks[j] for j in ti])
+    ok = in_time & ((dist <= tol.radius_m) | shared)
+    if not ok.any():
+        return []
+    order = ranking_order(p.confidence[pi], p.order_time[pi])
+    free = np.ones(len(ti), dtype=bool)
+    truth_pos = np.arange(len(ti))
+    pairs = []
+    for k in order:
+        cand = np.flatnonzero(ok[k] & free)
+        if len(cand) == 0:
+            continue
+        # best: largest overlap, then shared track, then nearest, then earliest truth
+        best = cand[
+            np.lexsort((truth_pos[cand], dist[k, cand], ~shared[k, cand], -overlap[k, cand]))[0]
+        ]
+        free[best] = False
+        pairs.append((int(pi[k]), int(ti[best])))
+    return pairs
+
+
+def match_events(
+    pred: Sequence[Event], truth: Sequence[Event], config: MatchConfig | None = None
+) -> MatchResult:
+    """Match predicted to true events one-to-one (rules in the module docstring)."""
+    config = config or MatchConfig()
+    p, t = _Columns.of(pred), _Columns.of(truth)
+    pred_match = np.full(len(pred), -1, dtype=np.int64)
+    truth_match = np.full(len(truth), -1, dtype=np.int64)
+    types = sorted(set(p.type[p.counted]) & set(t.type[t.counted]))
+    for name in types:
+        pi = np.flatnonzero(p.counted & (p.type == name))
+        ti = np.flatnonzero(t.counted & (t.type == name))
+        for i, j in _match_one_type(p, pi, t, ti, config.tolerance(name)):
+            pred_match[i] = j
+            truth_match[j] = i
+    return MatchResult(pred_match, truth_match, p.counted, t.counted)
