@@ -7,6 +7,7 @@ from typer.core import TyperGroup
 
 from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
 from roadwatch.cli.convert import convert
+from roadwatch.cli.evaluate import evaluate
 from roadwatch.cli.info import info
 from roadwatch.errors import InputError
 
@@ -32,6 +33,7 @@ app = typer.Typer(
 )
 app.command()(convert)
 app.command()(info)
+app.command()(evaluate)
 
 
 def main() -> None:
