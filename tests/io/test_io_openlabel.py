@@ -7,8 +7,10 @@ import math
 from pathlib import Path
 
 import numpy as np
+import orjson
 import pytest
 
+from roadwatch.errors import InputError
 from roadwatch.io.openlabel import read_openlabel, write_openlabel
 from roadwatch.recording import Recording
 
@@ -123,3 +125,249 @@ def test_real_file_round_trips(real, tmp_path, per_frame):
     assert set(second.cameras) == set(first.cameras)
     for name, cam in first.cameras.items():
         np.testing.assert_array_equal(cam.matrix, second.cameras[name].matrix)
+
+
+# ---------------------------------------------------------------------------- synthetic files
+def cuboid(x=1.0, y=2.0, z=0.5, yaw=0.0, length=4.0, width=2.0, height=1.5, attributes=None):
+    val = [x, y, z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2), length, width, height]
+    out = {"name": "shape3D", "val": val}
+    if attributes is not None:
+        out["attributes"] = attributes
+    return out
+
+
+def obj(cls="CAR", name=None, bbox=None, **kw):
+    od = {"type": cls, "cuboid": cuboid(**kw), "bbox": bbox or []}
+    if name is not None:
+        od["name"] = name
+    return {"object_data": od}
+
+
+def frame(objects, timestamp=None, **props):
+    fp = dict(props)
+    if timestamp is not None:
+        fp["timestamp"] = timestamp
+    return {"objects": objects, "frame_properties": fp}
+
+
+def doc(frames, **top):
+    return {"openlabel": {"metadata": {"schema_version": "1.0.0"}, **top, "frames": frames}}
+
+
+def dump(path: Path, content) -> Path:
+    path.write_bytes(orjson.dumps(content))
+    return path
+
+
+U1 = "11111111-1111-4111-8111-111111111111"
+U2 = "22222222-2222-4222-8222-222222222222"
+U3 = "33333333-3333-4333-8333-333333333333"
+U4 = "44444444-4444-4444-8444-444444444444"
+
+
+def test_folder_sorted_by_exact_ns_not_float_or_name(tmp_path):
+    # lexicographic order puts 1000_ before 999_; 1646667310.000000001 and .000000002 are the
+    # same float64; the misleading frame_properties.timestamp values must not be used.
+    names = {
+        U1: "999_999999999_s.json",
+        U2: "1000_000000000_s.json",
+        U3: "1646667310_000000002_s.json",
+        U4: "1646667310_000000001_s.json",
+    }
+    for i, (uid, name) in enumerate(names.items()):
+        dump(tmp_path / name, doc({"0": frame({uid: obj()}, timestamp=100.0 - i)}))
+    data = read_openlabel(tmp_path)
+    rec = data.recording
+    rows = by_track(rec)
+    expected_order = [U1, U2, U4, U3]
+    assert [int(rec.frame[rows[u]]) for u in expected_order] == [0, 1, 2, 3]
+    ns = [999 * 10**9 + 999999999, 1000 * 10**9, 1646667310 * 10**9 + 1, 1646667310 * 10**9 + 2]
+    assert [int(rec.extras["timestamp_ns"][rows[u]]) for u in expected_order] == ns
+    assert data.frame_time_ns.tolist() == ns
+    assert rec.timestamp[rows[U3]] == rec.timestamp[rows[U4]] == 1646667310.0
+    assert data.frame_source[2] == (str(tmp_path / names[U4]), "0")
+
+
+def test_folder_falls_back_to_frame_properties_timestamp(tmp_path):
+    dump(tmp_path / "a.json", doc({"0": frame({U1: obj(x=2.0)}, timestamp=20.5)}))
+    dump(tmp_path / "b.json", doc({"0": frame({U1: obj(x=1.0)}, timestamp=10.25)}))
+    rec = read_openlabel(tmp_path).recording
+    assert rec.timestamp.tolist() == [10.25, 20.5]
+    assert rec.x.tolist() == [1.0, 2.0]
+    assert rec.frame.tolist() == [0, 1]
+    assert rec.extras["timestamp_ns"].tolist() == [10_250_000_000, 20_500_000_000]
+
+
+def test_missing_timestamps_error_or_frame_rate(tmp_path):
+    path = dump(
+        tmp_path / "seq.json", doc({"3": frame({U1: obj(x=3.0)}), "1": frame({U1: obj(x=1.0)})})
+    )
+    with pytest.raises(InputError) as err:
+        read_openlabel(path)
+    msg = str(err.value)
+    assert str(path) in msg and "frame_properties.timestamp" in msg and "frame '" in msg
+    assert "frame_rate_hz" in msg
+    rec = read_openlabel(path, frame_rate_hz=10.0).recording
+    assert rec.timestamp.tolist() == [0.0, 0.1]  # ordered by frame key: 1, then 3
+    assert rec.x.tolist() == [1.0, 3.0]
+    assert rec.frame.tolist() == [1, 3]
+
+
+def test_multi_frame_file_keeps_keys_and_tracks(tmp_path):
+    frames = {
+        "54": frame({U1: obj(x=5.4), U2: obj(cls="BUS", x=-1.0)}, timestamp=105.4),
+        "0": frame({U1: obj(x=0.0)}, timestamp=100.0),
+        "7": frame({U2: obj(cls="BUS", x=-0.7)}, timestamp=100.7),
+    }
+    path = dump(tmp_path / "merged.json", doc(frames))
+    data = read_openlabel(path)
+    rec = data.recording
+    assert rec.n_tracks == 2
+    assert data.frames.tolist() == [0, 7, 54]
+    s1, s2 = rec.track_slice(0), rec.track_slice(1)
+    assert rec.track_names.tolist() == [U1, U2]
+    assert rec.frame[s1].tolist() == [0, 54] and rec.x[s1].tolist() == [0.0, 5.4]
+    assert rec.frame[s2].tolist() == [7, 54] and rec.x[s2].tolist() == [-0.7, -1.0]
+    assert rec.class_name[s2].tolist() == ["BUS", "BUS"]
+
+
+def test_placeholder_cuboids_keep_their_2d_boxes(tmp_path):
+    placeholder = {
+        "object_data": {
+            "type": "CAR",
+            "name": "CAR_22222222",
+            "cuboid": {"name": "shape3D", "val": [0, 0, 0, 0, 0, 0, 1, 0, 0, 0]},
+            "bbox": [
+                {
+                    "name": "full_bbox",
+                    "val": [100, 200, 30, 40],
+                    "attributes": {"text": [{"name": "sensor_id", "val": "cam_a"}]},
+                }
+            ],
+        }
+    }
+    lidar = obj(bbox=[{"name": "full_bbox", "val": [5, 6, 7, 8]}])
+    path = dump(
+        tmp_path / "1646667310_000000000_cam_b.json",
+        doc({"0": frame({U1: lidar, U2: placeholder})}),
+    )
+    data = read_openlabel(path)
+    assert data.recording.track_names.tolist() == [U1]
+    b = data.boxes2d
+    assert b.n == 2
+    order = np.argsort(b.track.astype(str))
+    assert b.track[order].tolist() == [U1, U2]
+    assert b.sensor[order].tolist() == ["cam_b", "cam_a"]  # file sensor, then the attribute
+    assert b.x_center[order].tolist() == [5.0, 100.0]
+    assert b.height[order].tolist() == [8.0, 40.0]
+    assert b.frame.tolist() == [0, 0]
+    assert b.for_sensor("cam_a").tolist() == [int(order[1])]
+
+
+def test_camera_only_labels_have_no_recording(tmp_path):
+    placeholder = {
+        "object_data": {
+            "type": "CAR",
+            "cuboid": {"name": "shape3D", "val": [0, 0, 0, 0, 0, 0, 1, 0, 0, 0]},
+            "bbox": [{"name": "full_bbox", "val": [1, 2, 3, 4]}],
+        }
+    }
+    path = dump(tmp_path / "1_000000000_cam.json", doc({"0": frame({U1: placeholder})}))
+    data = read_openlabel(path)
+    assert not data.has_recording and data.boxes2d.n == 1
+    with pytest.raises(InputError, match="no 3D cuboids"):
+        _ = data.recording
+
+
+@pytest.mark.parametrize("z_is_bottom", [False, True])
+def test_z_is_bottom_adds_half_height(tmp_path, z_is_bottom):
+    path = dump(tmp_path / "1_000000000_s.json", doc({"0": frame({U1: obj(z=0.25, height=3.5)})}))
+    rec = read_openlabel(path, z_is_bottom=z_is_bottom).recording
+    assert rec.z[0] == (0.25 + 1.75 if z_is_bottom else 0.25)
+    # and written back with the same convention, it reads the same
+    out = tmp_path / "out"
+    write_openlabel(rec, out, z_is_bottom=z_is_bottom)
+    again = read_openlabel(out, z_is_bottom=z_is_bottom).recording
+    assert again.z[0] == rec.z[0]
+    (written,) = out.iterdir()
+    val = orjson.loads(written.read_bytes())["openlabel"]["frames"]["0"]["objects"][U1]
+    assert val["object_data"]["cuboid"]["val"][2] == 0.25
+
+
+@pytest.mark.parametrize(
+    ("spelling", "expected"),
+    [
+        ("emergency vehicle", "EMERGENCY_VEHICLE"),
+        ("EMERGENCY VEHICLE", "EMERGENCY_VEHICLE"),
+        ("Emergency_Vehicle", "EMERGENCY_VEHICLE"),
+        ("motorcycle", "MOTORCYCLE"),
+    ],
+)
+def test_class_spellings(tmp_path, spelling, expected):
+    path = dump(tmp_path / "1_000000000_s.json", doc({"0": frame({U1: obj(cls=spelling)})}))
+    assert read_openlabel(path).recording.class_name.tolist() == [expected]
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, -2.0, math.pi / 2, 3.1])
+def test_yaw_from_quaternion(tmp_path, yaw):
+    path = dump(tmp_path / "1_000000000_s.json", doc({"0": frame({U1: obj(yaw=yaw)})}))
+    assert read_openlabel(path).recording.yaw[0] == pytest.approx(yaw, abs=1e-12)
+
+
+def test_full_quaternion_gives_yaw_about_z(tmp_path):
+    # rotation: yaw 0.7 about z, then pitch 0.2 about y (intrinsic z-y-x), as a quaternion
+    cy, sy = math.cos(0.35), math.sin(0.35)
+    cp, sp = math.cos(0.1), math.sin(0.1)
+    q = [-sy * sp, cy * sp, sy * cp, cy * cp]  # x, y, z, w of qz(0.7) * qy(0.2)
+    body = {"type": "CAR", "cuboid": {"val": [1, 2, 3, *q, 4, 2, 1.5]}}
+    path = dump(tmp_path / "1_000000000_s.json", doc({"0": frame({U1: {"object_data": body}})}))
+    assert read_openlabel(path).recording.yaw[0] == pytest.approx(0.7, abs=1e-12)
+
+
+def test_attributes_kept_and_malformed_skipped(tmp_path):
+    attrs = {
+        "text": [
+            {"name": "occlusion_level", "val": "PARTIALLY_OCCLUDED"},
+            {"name": "sub_type", "val": "SEMI"},
+            {"name": "body_color"},  # malformed: no val
+            "junk",  # malformed: not an object
+            {"name": "x", "val": "collides with a contract column"},
+        ],
+        "num": [
+            {"name": "score", "val": 0.75},
+            {"name": "speed", "val": 12.5},
+            {"name": "num_points", "val": "many"},  # malformed: not a number
+        ],
+        "boolean": [{"name": "has_flashing_lights", "val": True}],
+        "vec": [
+            {"name": "velocity", "val": [3.0, -4.0, 0.5]},
+            {"name": "track_history", "val": [1, 2, 3, 4, 5, 6]},
+        ],
+    }
+    a = obj(cls="TRUCK", name="TRUCK_11111111", attributes=attrs)
+    b = obj(cls="CAR", x=10.0, attributes={"num": "not a list", "text": [{"val": "no name"}]})
+    path = dump(tmp_path / "1_000000000_s.json", doc({"0": frame({U1: a, U2: b})}))
+    rec = read_openlabel(path).recording
+    r = by_track(rec)
+    ex = rec.extras
+    assert rec.score[r[U1]] == 0.75 and math.isnan(rec.score[r[U2]])
+    assert ex["speed"][r[U1]] == 12.5 and math.isnan(ex["speed"][r[U2]])
+    assert ex["sub_type"][r[U1]] == "SEMI" and ex["sub_type"][r[U2]] is None
+    assert ex["occlusion_level"][r[U1]] == "PARTIALLY_OCCLUDED"
+    assert ex["has_flashing_lights"][r[U1]] is True
+    assert ex["attr_x"][r[U1]] == "collides with a contract column"
+    assert (rec.vx[r[U1]], rec.vy[r[U1]]) == (3.0, -4.0) and ex["vz"][r[U1]] == 0.5
+    assert "body_color" not in ex and "num_points" not in ex and "track_history" not in ex
+    assert ex["name"][r[U1]] == "TRUCK_11111111" and ex["name"][r[U2]] is None
+    # written and read again, the attributes come back
+    out = tmp_path / "out.json"
+    write_openlabel(rec, out, per_frame=False)
+    again = read_openlabel(out).recording
+    for name in ("sub_type", "occlusion_level", "has_flashing_lights", "attr_x"):
+        assert again.extras[name].tolist() == ex[name].tolist(), name
+    # a missing name is written as <TYPE>_<first 8 of the uid>
+    assert again.extras["name"].tolist() == ["TRUCK_11111111", "CAR_22222222"]
+    np.testing.assert_array_equal(again.extras["speed"], ex["speed"])
+    np.testing.assert_array_equal(again.score, rec.score)
+    np.testing.assert_array_equal(again.vx, rec.vx)
+    np.testing.assert_array_equal(again.extras["vz"], ex["vz"])
