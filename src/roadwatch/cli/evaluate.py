@@ -8,6 +8,7 @@ from pathlib import Path
 
 import orjson
 import typer
+from rich import box
 from rich.table import Table
 
 from roadwatch.cli.common import console
@@ -88,7 +89,7 @@ def _fmt(value: float | None, digits: int) -> str:
 
 def _cells(m: TypeMetrics) -> list[str]:
     return [
-        m.type + (" (absent)" if m.absent else ""),
+        m.type + ("*" if m.absent else ""),
         str(m.tp),
         str(m.fp),
         str(m.fn),
@@ -105,15 +106,26 @@ def _cells(m: TypeMetrics) -> list[str]:
 def _table(report: EvaluationReport, pred: Path, truth: Path) -> Table:
     duration = _NONE if report.duration_s is None else f"{report.duration_s:.1f} s"
     ignored = report.ignored.get("withdrawn_pred", 0)
+    notes = [
+        "Δt: detection delay in s",
+        "FA/h: false alarms per hour",
+        f"duration {duration}",
+        f"slack {report.config.slack_s:g} s",
+        f"radius {report.config.radius_m:g} m",
+        f"{ignored} withdrawn predictions ignored",
+    ]
+    if any(m.absent for m in report.per_type):
+        notes.insert(0, "*: declared absent")
     table = Table(
-        title=f"{pred} vs {truth}",
-        caption=f"duration {duration}, slack {report.config.slack_s:g} s, radius "
-        f"{report.config.radius_m:g} m, {ignored} withdrawn predictions ignored",
+        title=f"{pred.name} vs {truth.name}",
+        caption="; ".join(notes),
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 0),
     )
-    for name in ("type", "TP", "FP", "FN", "P", "R", "F1", "AP"):
-        table.add_column(name, justify="left" if name == "type" else "right")
-    for name in ("mean delay s", "max delay s", "FA/h"):
-        table.add_column(name, justify="right")
+    table.add_column("type", no_wrap=True)
+    for name in ("TP", "FP", "FN", "P", "R", "F1", "AP", "mean Δt", "max Δt", "FA/h"):
+        table.add_column(name, justify="right", no_wrap=True)
     for m in report.per_type:
         table.add_row(*_cells(m))
     table.add_section()
