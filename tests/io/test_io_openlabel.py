@@ -371,3 +371,141 @@ def test_attributes_kept_and_malformed_skipped(tmp_path):
     np.testing.assert_array_equal(again.score, rec.score)
     np.testing.assert_array_equal(again.vx, rec.vx)
     np.testing.assert_array_equal(again.extras["vz"], ex["vz"])
+
+
+# ---------------------------------------------------------------------------- bad input
+GOOD_FRAME = {"0": frame({U1: obj()}, timestamp=1.0)}
+
+
+def bad_cuboid(val):
+    return doc({"7": frame({U1: {"object_data": {"type": "CAR", "cuboid": {"val": val}}}}, 1.0)})
+
+
+@pytest.mark.parametrize(
+    ("content", "fragments"),
+    [
+        (b"{not json", ["not valid JSON"]),
+        (b"", ["empty file"]),
+        (b'{"frames": {}}', ["field 'openlabel'", "not an OpenLABEL file"]),
+        (b'{"openlabel": []}', ["field 'openlabel'", "JSON object"]),
+        (b'{"openlabel": {"metadata": {}}}', ["field 'openlabel.frames'", "no frames"]),
+        (b'{"openlabel": {"frames": {}}}', ["field 'openlabel.frames'", "no frames"]),
+        (
+            orjson.dumps(bad_cuboid([1, 2, 3, 0, 0, 0, 1, 4, 2])),
+            ["field 'object_data.cuboid.val'", "frame '7'", U1, "expected 10 numbers", "got 9"],
+        ),
+        (
+            orjson.dumps(bad_cuboid([1, "2", 3, 0, 0, 0, 1, 4, 2, 1])),
+            ["field 'object_data.cuboid.val'", "frame '7'", "value 1 is not a finite number"],
+        ),
+        (
+            orjson.dumps(bad_cuboid([1, 2, 3, 0, 0, 0, 1, 4, 0, 1])),
+            ["field 'object_data.cuboid.val'", "frame '7'", "must be positive"],
+        ),
+        (
+            orjson.dumps(bad_cuboid([1, 2, 3, 0, 0, 0, 0, 4, 2, 1])),
+            ["field 'object_data.cuboid.val'", "zero quaternion"],
+        ),
+        (
+            orjson.dumps(bad_cuboid("1 2 3")),
+            ["field 'object_data.cuboid.val'", "got str"],
+        ),
+        (
+            orjson.dumps(doc({"5": frame({U1: obj(cls="SPACESHIP")}, 1.0)})),
+            ["field 'object_data.type'", "frame '5'", U1, "unknown class 'SPACESHIP'"],
+        ),
+        (
+            orjson.dumps(doc({"5": frame({U1: {"object_data": {"cuboid": cuboid()}}}, 1.0)})),
+            ["field 'object_data.type'", "frame '5'", "missing class"],
+        ),
+        (
+            orjson.dumps(doc({"5": frame({U1: obj()}, "soon")})),
+            ["field 'frame_properties.timestamp'", "frame '5'", "not a number: 'soon'"],
+        ),
+        (
+            orjson.dumps(doc({"5": frame({U1: obj(bbox=[{"val": [1, 2]}])}, 1.0)})),
+            ["field 'object_data.bbox.val'", "frame '5'", "expected 4 numbers"],
+        ),
+        (
+            orjson.dumps(doc(GOOD_FRAME, coordinate_systems={"a": {"pose_wrt_parent": {}}})),
+            ["field 'coordinate_systems.a.pose_wrt_parent'"],
+        ),
+        (
+            orjson.dumps(
+                doc(
+                    GOOD_FRAME,
+                    streams={
+                        "cam": {"stream_properties": {"intrinsics_pinhole": {"width_px": 10}}}
+                    },
+                )
+            ),
+            ["field 'streams.cam.stream_properties.intrinsics_pinhole'", "camera_matrix_3x4"],
+        ),
+    ],
+)
+def test_bad_input_names_file_field_and_frame(tmp_path, content, fragments):
+    path = tmp_path / "bad.json"
+    path.write_bytes(content)
+    with pytest.raises(InputError) as err:
+        read_openlabel(path)
+    msg = str(err.value)
+    assert "\n" not in msg
+    assert msg.startswith(str(path))
+    for fragment in fragments:
+        assert fragment in msg, (fragment, msg)
+
+
+def test_bad_folders(tmp_path):
+    with pytest.raises(InputError, match="folder holds no OpenLABEL .json files"):
+        read_openlabel(tmp_path)
+    with pytest.raises(InputError, match="no such file"):
+        read_openlabel(tmp_path / "missing.json")
+    dump(tmp_path / "1_000000000_s.json", doc(GOOD_FRAME))
+    (tmp_path / "2_000000000_s.json").write_text("[1, 2")
+    with pytest.raises(InputError) as err:
+        read_openlabel(tmp_path)
+    assert str(tmp_path / "2_000000000_s.json") in str(err.value)
+
+
+def test_same_track_twice_at_one_time_is_an_error(tmp_path):
+    # two files whose exact times differ by 1 ns but fall on the same float64 second
+    dump(tmp_path / "1646667310_000000001_s.json", doc({"0": frame({U1: obj()})}))
+    dump(tmp_path / "1646667310_000000002_s.json", doc({"0": frame({U1: obj()})}))
+    with pytest.raises(InputError, match="duplicate"):
+        read_openlabel(tmp_path)
+
+
+def test_cli_convert_bad_openlabel_exits_2(cli, tmp_path):
+    path = tmp_path / "BAD.json"
+    path.write_bytes(orjson.dumps(bad_cuboid([1, 2, 3])))
+    out = tmp_path / "out.csv"
+    res = cli("convert", path, out)
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert str(path) in lines[0] and "object_data.cuboid.val" in lines[0]
+    assert "frame '7'" in lines[0]
+    assert "Traceback" not in res.output
+    assert not out.exists()
+
+
+def test_cli_convert_openlabel_to_table_and_back(cli, tmp_path, real):
+    table = tmp_path / "tracks.csv"
+    res = cli("convert", real, table)
+    assert res.exit_code == 0, res.output
+    from roadwatch.io.table import read_table
+
+    rec = read_table(table)
+    first = read_openlabel(real).recording
+    assert rec.track_names.tolist() == first.track_names.tolist()
+    np.testing.assert_array_equal(rec.x, first.x)
+    np.testing.assert_array_equal(rec.yaw, first.yaw)
+    outdir = tmp_path / "labels"
+    res = cli("convert", table, f"{outdir}/")
+    assert res.exit_code == 0, res.output
+    assert [p.name for p in outdir.iterdir()] == [real.name]  # exact ns and sensor from the table
+    again = read_openlabel(outdir).recording
+    np.testing.assert_array_equal(again.timestamp, first.timestamp)
+    np.testing.assert_array_equal(again.z, first.z)
+    np.testing.assert_allclose(again.yaw, first.yaw, rtol=0, atol=1e-15)
+    assert again.class_name.tolist() == first.class_name.tolist()
