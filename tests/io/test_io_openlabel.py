@@ -456,7 +456,7 @@ def test_bad_input_names_file_field_and_frame(tmp_path, content, fragments):
 
 
 def test_bad_folders(tmp_path):
-    with pytest.raises(InputError, match="folder holds no OpenLABEL .json files"):
+    with pytest.raises(InputError, match=r"folder holds no OpenLABEL \.json files"):
         read_openlabel(tmp_path)
     with pytest.raises(InputError, match="no such file"):
         read_openlabel(tmp_path / "missing.json")
