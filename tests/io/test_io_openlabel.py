@@ -11,6 +11,7 @@ import orjson
 import pytest
 
 from roadwatch.errors import InputError
+from roadwatch.events import Event
 from roadwatch.io.openlabel import read_openlabel, write_openlabel
 from roadwatch.recording import Recording
 
@@ -509,3 +510,162 @@ def test_cli_convert_openlabel_to_table_and_back(cli, tmp_path, real):
     np.testing.assert_array_equal(again.z, first.z)
     np.testing.assert_allclose(again.yaw, first.yaw, rtol=0, atol=1e-15)
     assert again.class_name.tolist() == first.class_name.tolist()
+
+
+# ---------------------------------------------------------------------------- writer
+def small_recording(**extras) -> Recording:
+    """Two tracks over frames 0..9 at 100.0 + 0.1 k s; 'car_7' is no valid OpenLABEL uid."""
+    k = np.arange(10)
+    t = np.concatenate([100.0 + 0.1 * k, 100.0 + 0.1 * k])
+    tid = np.array(["car_7"] * 10 + ["12"] * 10, dtype=object)
+    return Recording.from_columns(
+        t,
+        tid,
+        np.concatenate([2.0 * k, 50.0 - k]),
+        np.concatenate([np.zeros(10), np.full(10, 3.5)]),
+        classes=np.array(["CAR"] * 10 + ["TRUCK"] * 10, dtype=object),
+        frame=np.concatenate([k, k]),
+        yaw=np.concatenate([np.zeros(10), np.full(10, math.pi)]),
+        extras=extras,
+    )
+
+
+EVENTS = [
+    Event(
+        type="accident",
+        track_ids=("car_7", "12"),
+        start_time=100.25,
+        end_time=100.55,
+        x=5.0,
+        y=1.75,
+        detected_time=100.6,
+        confidence=0.9,
+        lane_id="2",
+        sources=("rules",),
+        details={"ttc_s": 0.5},
+    ),
+    Event(
+        type="standing_vehicle",
+        track_ids=("12",),
+        start_time=99.0,
+        end_time=200.0,
+        x=45.0,
+        y=3.5,
+        status="candidate",
+    ),
+]
+
+
+def test_events_written_with_frame_intervals_multi_frame(tmp_path):
+    rec = small_recording()
+    out = tmp_path / "all.json"
+    write_openlabel(rec, out, per_frame=False, events=EVENTS)
+    ol = orjson.loads(out.read_bytes())["openlabel"]
+    # accident: 100.25 s lies in frame 2 (100.2 s), 100.55 s in frame 5 (100.5 s)
+    assert ol["actions"]["0"]["frame_intervals"] == [{"frame_start": 2, "frame_end": 5}]
+    assert ol["events"]["0"]["frame_intervals"] == [{"frame_start": 2, "frame_end": 2}]
+    assert ol["actions"]["0"]["type"] == ol["events"]["0"]["type"] == "accident"
+    # standing vehicle: starts before the first frame, ends after the last
+    assert ol["actions"]["1"]["frame_intervals"] == [{"frame_start": 0, "frame_end": 9}]
+    num = {d["name"]: d["val"] for d in ol["actions"]["0"]["action_data"]["num"]}
+    text = {d["name"]: d["val"] for d in ol["actions"]["0"]["action_data"]["text"]}
+    assert num["confidence"] == 0.9 and num["start_time"] == 100.25
+    assert text["status"] == "confirmed" and text["lane_id"] == "2"
+    rel = ol["relations"]["0"]
+    assert rel["type"] == "involves"
+    assert {"type": "action", "uid": "0"} in rel["rdf_subjects"]
+    uids = [o["uid"] for o in rel["rdf_objects"]]
+    assert uids[1] == "12" and len(uids[0]) == 36  # car_7 got a UUID
+    assert ol["objects"][uids[0]]["type"] == "CAR"
+    assert ol["frames"]["2"]["events"] == {"0": {}}
+    assert set(ol["frames"]["3"]["actions"]) == {"0", "1"}
+    assert set(ol["frames"]["7"]["actions"]) == {"1"}
+    assert "events" not in ol["frames"]["3"]
+    assert ol["frame_intervals"] == [{"frame_start": 0, "frame_end": 9}]
+    back = read_openlabel(out)
+    assert list(back.events) == EVENTS
+    assert back.events[0].details == {"ttc_s": 0.5}
+
+
+def test_events_written_per_frame_and_read_back(tmp_path):
+    rec = small_recording()
+    out = tmp_path / "seq"
+    write_openlabel(rec, out, events=EVENTS, sensor="s040_camera_basler_north_16mm")
+    files = sorted(out.iterdir())
+    assert len(files) == 10
+    for f in files:
+        ol = orjson.loads(f.read_bytes())["openlabel"]
+        (key,) = ol["frames"]
+        expected = {"1"} | ({"0"} if 2 <= int(key) <= 5 else set())
+        assert set(ol["actions"]) == expected, key
+    back = read_openlabel(out)
+    assert list(back.events) == EVENTS
+    assert back.recording.track_names.tolist() == ["12", "car_7"]
+
+
+def test_writer_track_ids_names_and_defaults(tmp_path):
+    rec = small_recording()
+    out = tmp_path / "seq"
+    write_openlabel(rec, out)
+    names = sorted(p.name for p in out.iterdir())
+    # 100.1 s is 100.099999999999994315658... in float64: the name rounds to whole ns
+    assert names[0] == "100_000000000_roadwatch.json"
+    assert names[1] == "100_100000000_roadwatch.json"
+    back = read_openlabel(out).recording
+    assert back.track_names.tolist() == rec.track_names.tolist()
+    np.testing.assert_array_equal(back.timestamp, rec.timestamp)
+    np.testing.assert_array_equal(back.frame, rec.frame)
+    np.testing.assert_array_equal(back.x, rec.x)
+    np.testing.assert_allclose(back.yaw, rec.yaw, rtol=0, atol=1e-15)
+    # z was not given: boxes stand on z = 0, centre at height / 2
+    np.testing.assert_array_equal(back.z, rec.height / 2)
+    doc0 = orjson.loads((out / names[0]).read_bytes())["openlabel"]["frames"]["0"]["objects"]
+    truck = doc0["12"]["object_data"]
+    assert truck["name"] == "TRUCK_12" and truck["type"] == "TRUCK"
+    q = truck["cuboid"]["val"][3:7]
+    assert q == pytest.approx([0.0, 0.0, 1.0, 0.0], abs=1e-15)  # yaw pi: qz = sin(pi/2)
+
+
+def test_multi_frame_keeps_exact_ns(tmp_path):
+    ns = np.array([1646667310 * 10**9 + k for k in (1, 500_000_001)], dtype=np.int64)
+    rec = Recording.from_columns(
+        np.array([1646667310.0, 1646667310.5]),
+        np.array([U1, U1], dtype=object),
+        np.array([1.0, 2.0]),
+        np.array([0.0, 0.0]),
+        frame=np.array([0, 1]),
+        extras={"timestamp_ns": ns},
+    )
+    out = tmp_path / "m.json"
+    write_openlabel(rec, out, per_frame=False)
+    back = read_openlabel(out)
+    assert back.frame_time_ns.tolist() == ns.tolist()
+    assert back.recording.extras["timestamp_ns"].tolist() == ns.tolist()
+
+
+def test_writer_refuses_same_time_frames_and_leaves_nothing(tmp_path):
+    rec = Recording.from_columns(
+        np.array([1.0, 1.0]),
+        np.array(["a", "b"], dtype=object),
+        np.array([0.0, 1.0]),
+        np.array([0.0, 0.0]),
+        frame=np.array([0, 1]),
+    )
+    with pytest.raises(InputError, match="same time"):
+        write_openlabel(rec, tmp_path / "seq")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_writer_replaces_its_folder_but_not_a_foreign_one(tmp_path):
+    out = tmp_path / "seq"
+    out.mkdir()
+    (out / "0_000000000_old.json").write_text("{}")
+    write_openlabel(small_recording(), out)
+    assert len(list(out.iterdir())) == 10 and not (out / "0_000000000_old.json").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["seq"]  # no temporary leftovers
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep")
+    with pytest.raises(InputError, match="holds other files"):
+        write_openlabel(small_recording(), foreign)
+    assert [p.name for p in foreign.iterdir()] == ["notes.txt"]
