@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from roadwatch.evaluate.matching import (
@@ -10,7 +11,7 @@ from roadwatch.evaluate.matching import (
     MatchConfig,
     Tolerance,
     match_events,
-    shared_tracks,
+    shared_track_pairs,
 )
 from roadwatch.events import Event
 
@@ -208,14 +209,73 @@ def test_empty_inputs():
         assert (res.tp, res.fp, res.fn) == counts
 
 
-def test_shared_tracks_matrix():
-    got = shared_tracks([("a", "b"), ("c",), ()], [("b",), ("d", "c"), ("a",)])
-    assert got.tolist() == [
-        [True, False, True],
-        [False, True, False],
-        [False, False, False],
-    ]
-    assert shared_tracks([], [("a",)]).shape == (0, 1)
+def test_shared_track_pairs():
+    ia, ib = shared_track_pairs([("a", "b"), ("c",), ()], [("b",), ("d", "c"), ("a", "b")])
+    # event 0 shares "b" with 0, "a"/"b" with 2 (listed once); event 1 shares "c" with 1
+    assert list(zip(ia.tolist(), ib.tolist(), strict=True)) == [(0, 0), (0, 2), (1, 1)]
+    ia, ib = shared_track_pairs([], [("a",)])
+    assert len(ia) == len(ib) == 0
+
+
+def _reference_match(pred, truth, slack, radius):
+    """Plain-loop reference of the documented rule, over all pairs."""
+    live_t = [j for j, t in enumerate(truth) if t.counts]
+    order = sorted(
+        (i for i, p in enumerate(pred) if p.counts),
+        key=lambda i: (
+            -(1.0 if pred[i].confidence is None else pred[i].confidence),
+            pred[i].start_time if pred[i].detected_time is None else pred[i].detected_time,
+            i,
+        ),
+    )
+    used, out = set(), [-1] * len(pred)
+    for i in order:
+        p, best, best_key = pred[i], -1, None
+        for j in live_t:
+            t = truth[j]
+            if j in used or t.type != p.type:
+                continue
+            overlap = min(p.end_time, t.end_time) - max(p.start_time, t.start_time)
+            shared = bool(set(p.track_ids) & set(t.track_ids))
+            dist = ((p.x - t.x) ** 2 + (p.y - t.y) ** 2) ** 0.5
+            if overlap < -slack or not (dist <= radius or shared):
+                continue
+            key = (-overlap, not shared, dist, j)
+            if best_key is None or key < best_key:
+                best, best_key = j, key
+        if best >= 0:
+            used.add(best)
+            out[i] = best
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_matching_agrees_with_a_plain_loop(seed):
+    rng = np.random.default_rng(seed)
+
+    def events(n, conf):
+        out = []
+        for _ in range(n):
+            start = float(rng.integers(0, 200))
+            out.append(
+                ev(
+                    start,
+                    start + float(rng.choice([0, 3, 10, 60])),
+                    float(rng.integers(0, 8)) * 15.0,
+                    0.0,
+                    type=str(rng.choice(["accident", "breakdown"])),
+                    tracks=tuple(f"v{k}" for k in rng.choice(12, size=rng.integers(0, 3))),
+                    confidence=float(rng.integers(1, 4)) / 4 if conf else None,
+                    detected_time=start + float(rng.integers(0, 3)) if rng.random() < 0.7 else None,
+                    status="withdrawn" if rng.random() < 0.1 else "confirmed",
+                )
+            )
+        return out
+
+    pred, truth = events(60, conf=True), events(40, conf=False)
+    res = match_events(pred, truth)
+    assert res.pred_match.tolist() == _reference_match(pred, truth, 5.0, 30.0)
+    assert res.tp > 5
 
 
 def test_match_config_to_dict():

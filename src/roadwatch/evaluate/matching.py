@@ -36,6 +36,8 @@ DEFAULT_SLACK_S = 5.0
 DEFAULT_RADIUS_M = 30.0
 #: Confidence given to a prediction without one when ranking (it ranks as a sure claim).
 DEFAULT_CONFIDENCE = 1.0
+#: Extra s around the candidate time window (guards against rounding; exact test follows).
+_WINDOW_MARGIN_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -162,20 +164,51 @@ def ranking_order(confidence: np.ndarray, order_time: np.ndarray) -> np.ndarray:
     return np.lexsort((np.arange(n), order_time, -confidence))
 
 
-def shared_tracks(a: Sequence[Sequence[str]], b: Sequence[Sequence[str]]) -> np.ndarray:
-    """Boolean ``(len(a), len(b))`` matrix: do event ``i`` of ``a`` and ``j`` of ``b`` share a track id."""
+def _ragged_arange(counts: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(c) for c in counts])`` without the loop."""
+    total = int(counts.sum())
+    return np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
+def shared_track_pairs(
+    a: Sequence[Sequence[str]], b: Sequence[Sequence[str]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``(i, j)`` (unique, sorted) of events ``a[i]`` and ``b[j]`` sharing a track id."""
     names: dict[str, int] = {}
-    rows_a, cols_a, rows_b, cols_b = [], [], [], []
-    for rows, cols, group in ((rows_a, cols_a, a), (rows_b, cols_b, b)):
-        for i, tids in enumerate(group):
-            for t in tids:
-                rows.append(i)
-                cols.append(names.setdefault(t, len(names)))
-    inc_a = np.zeros((len(a), len(names)), dtype=np.int32)
-    inc_b = np.zeros((len(b), len(names)), dtype=np.int32)
-    inc_a[rows_a, cols_a] = 1
-    inc_b[rows_b, cols_b] = 1
-    return (inc_a @ inc_b.T) > 0
+    flat = []
+    for group in (a, b):
+        ev = [i for i, tids in enumerate(group) for _ in tids]
+        code = [names.setdefault(t, len(names)) for tids in group for t in tids]
+        flat.append((np.asarray(ev, dtype=np.int64), np.asarray(code, dtype=np.int64)))
+    (a_ev, a_code), (b_ev, b_code) = flat
+    order = np.argsort(b_code, kind="stable")
+    b_ev, b_code = b_ev[order], b_code[order]
+    lo = np.searchsorted(b_code, a_code, side="left")
+    hi = np.searchsorted(b_code, a_code, side="right")
+    counts = hi - lo
+    ia = np.repeat(a_ev, counts)
+    ib = b_ev[np.repeat(lo, counts) + _ragged_arange(counts)]
+    keys = np.unique(ia * max(len(b), 1) + ib)
+    return keys // max(len(b), 1), keys % max(len(b), 1)
+
+
+def _time_candidates(
+    ps: np.ndarray, pe: np.ndarray, ts: np.ndarray, te: np.ndarray, slack_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(i, j)`` with ``ps[i] <= te[j] + slack`` and ``pe[i] >= ts[j] - slack``.
+
+    Only truths whose start lies in ``[ps - slack - longest truth, pe + slack]`` are looked at, so
+    the work is O(pairs near in time), not O(P x T).
+    """
+    order = np.argsort(ts, kind="stable")
+    ts_sorted = ts[order]
+    longest = float((te - ts).max())
+    lo = np.searchsorted(ts_sorted, ps - slack_s - longest - _WINDOW_MARGIN_S, side="left")
+    hi = np.searchsorted(ts_sorted, pe + slack_s + _WINDOW_MARGIN_S, side="right")
+    counts = np.maximum(hi - lo, 0)
+    pair_p = np.repeat(np.arange(len(ps)), counts)
+    pair_t = order[np.repeat(lo, counts) + _ragged_arange(counts)]
+    return pair_p, pair_t
 
 
 def _match_one_type(
@@ -184,29 +217,35 @@ def _match_one_type(
     """Greedy one-to-one matching of predictions ``pi`` to truths ``ti`` (indices into p, t)."""
     if len(pi) == 0 or len(ti) == 0:
         return []
-    ps, pe = p.start[pi][:, None], p.end[pi][:, None]
-    ts, te = t.start[ti][None, :], t.end[ti][None, :]
-    overlap = np.minimum(pe, te) - np.maximum(ps, ts)  # s; < 0 is a gap
-    in_time = overlap >= -tol.slack_s
-    dist = np.hypot(p.x[pi][:, None] - t.x[ti][None, :], p.y[pi][:, None] - t.y[ti][None, :])
-    shared = shared_tracks([p.tracks[i] for i in pi], [t.tracks[j] for j in ti])
-    ok = in_time & ((dist <= tol.radius_m) | shared)
-    if not ok.any():
+    ps, pe, ts, te = p.start[pi], p.end[pi], t.start[ti], t.end[ti]
+    cp, ct = _time_candidates(ps, pe, ts, te, tol.slack_s)
+    overlap = np.minimum(pe[cp], te[ct]) - np.maximum(ps[cp], ts[ct])  # s; < 0 is a gap
+    keep = overlap >= -tol.slack_s
+    cp, ct, overlap = cp[keep], ct[keep], overlap[keep]
+    dist = np.hypot(p.x[pi][cp] - t.x[ti][ct], p.y[pi][cp] - t.y[ti][ct])
+    sa, sb = shared_track_pairs([p.tracks[i] for i in pi], [t.tracks[j] for j in ti])
+    n_t = len(ti)
+    shared = np.isin(cp * n_t + ct, sa * n_t + sb)
+    keep = (dist <= tol.radius_m) | shared
+    cp, ct, overlap, dist, shared = cp[keep], ct[keep], overlap[keep], dist[keep], shared[keep]
+    if len(cp) == 0:
         return []
-    order = ranking_order(p.confidence[pi], p.order_time[pi])
-    free = np.ones(len(ti), dtype=bool)
-    truth_pos = np.arange(len(ti))
+    rank = np.empty(len(pi), dtype=np.int64)
+    rank[ranking_order(p.confidence[pi], p.order_time[pi])] = np.arange(len(pi))
+    # by prediction rank, then preference: largest overlap, shared track, nearest, earliest truth
+    order = np.lexsort((ct, dist, ~shared, -overlap, rank[cp]))
+    cp, ct = cp[order], ct[order]
+    starts = np.flatnonzero(np.concatenate([[True], cp[1:] != cp[:-1]]))
+    ends = np.append(starts[1:], len(cp))
+    free = np.ones(n_t, dtype=bool)
     pairs = []
-    for k in order:
-        cand = np.flatnonzero(ok[k] & free)
-        if len(cand) == 0:
-            continue
-        # best: largest overlap, then shared track, then nearest, then earliest truth
-        best = cand[
-            np.lexsort((truth_pos[cand], dist[k, cand], ~shared[k, cand], -overlap[k, cand]))[0]
-        ]
-        free[best] = False
-        pairs.append((int(pi[k]), int(ti[best])))
+    for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+        cand = ct[s:e]
+        avail = free[cand]
+        if avail.any():
+            j = cand[int(avail.argmax())]
+            free[j] = False
+            pairs.append((int(pi[cp[s]]), int(ti[j])))
     return pairs
 
 
