@@ -669,3 +669,17 @@ def test_writer_replaces_its_folder_but_not_a_foreign_one(tmp_path):
     with pytest.raises(InputError, match="holds other files"):
         write_openlabel(small_recording(), foreign)
     assert [p.name for p in foreign.iterdir()] == ["notes.txt"]
+
+
+def test_cli_convert_openlabel_folder_to_one_file_keeps_calibration(cli, tmp_path, real):
+    out = tmp_path / "merged.json"
+    res = cli("convert", real, out)
+    assert res.exit_code == 0, res.output
+    ol = orjson.loads(out.read_bytes())["openlabel"]
+    assert set(ol["streams"]) == {"s110_camera_basler_south1_8mm", "s110_camera_basler_south2_8mm"}
+    assert ol["frames"]["0"]["frame_properties"]["weather_type"] == "SUNNY"
+    back = read_openlabel(out)
+    first = read_openlabel(real)
+    for name, cam in first.cameras.items():
+        np.testing.assert_array_equal(back.cameras[name].matrix, cam.matrix)
+    np.testing.assert_array_equal(back.recording.x, first.recording.x)

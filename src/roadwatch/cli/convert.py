@@ -19,14 +19,27 @@ def convert(
     ),
 ) -> None:
     """Convert a recording to a trajectory table or OpenLABEL."""
-    rec = read_recording(input)
     suffix = output.suffix.lower()
     if suffix in (".csv", ".parquet", ".pq"):
         from roadwatch.io.table import write_table
 
+        rec = read_recording(input)
         write_table(rec, output)
     else:
-        from roadwatch.io.openlabel import write_openlabel
+        from roadwatch.io.inputs import sniff_format
+        from roadwatch.io.openlabel import read_openlabel, write_openlabel
 
-        write_openlabel(rec, output, per_frame=suffix != ".json")
+        extra: dict = {}
+        if sniff_format(input) == "openlabel":  # OpenLABEL -> OpenLABEL keeps calibrations
+            data = read_openlabel(input)
+            rec = data.recording
+            extra = {
+                "coordinate_systems": data.coordinate_systems,
+                "streams": data.streams,
+                "frame_properties": data.frame_properties,
+                "events": data.events,
+            }
+        else:
+            rec = read_recording(input)
+        write_openlabel(rec, output, per_frame=suffix != ".json", **extra)
     console.print(f"wrote {output} ({rec.n_rows:,} detections, {rec.n_tracks} tracks)")
