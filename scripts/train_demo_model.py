@@ -1,0 +1,136 @@
+"""Retrain the demo accident model shipped as ``src/roadwatch/models/accident_demo.onnx``.
+
+SYNTHETIC: the frames are renderings of random motorway scenes (roadwatch.vision.synth), not
+camera images; the model only demonstrates the pipeline end to end and is no accident detector
+for real cameras. Needs the ``train`` extra (ultralytics, torch, onnx, onnxslim); runs offline on
+the CPU. Steps: render frames -> YOLO dataset (80/10/10 by sequence, stratified) -> train a
+reduced YOLOv8 -> export ONNX -> image-level AP@0.5 and P/R at confidence 0.8 on the test split
+with roadwatch's own onnxruntime inference.
+
+    .venv-train/bin/python scripts/train_demo_model.py --frames 600 --epochs 20 --imgsz 416
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from roadwatch.evaluate.images import image_ap, precision_recall_at
+from roadwatch.io.yolo import load_image, read_yolo, write_yolo_dataset
+from roadwatch.vision.dataset import LabelledImage, composition, split_by_sequence
+from roadwatch.vision.onnx_detector import OnnxDetector
+from roadwatch.vision.synth import random_frame
+from roadwatch.vision.train import reduced_model_yaml, train
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
+#: Confidence at which the verifier counts a detection (the paper's 0.8).
+VERIFY_CONFIDENCE = 0.8
+
+
+def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
+    items = []
+    t0 = time.perf_counter()
+    for k in range(n_frames):
+        seed = seed0 + k
+        rendered, _spec = random_frame(seed)
+        buf = io.BytesIO()
+        rendered.image.save(buf, format="JPEG", quality=90)
+        w, h = rendered.image.size
+        items.append(
+            LabelledImage(
+                name=f"synth_{seed:06d}",
+                sequence=f"synth_{seed:06d}",
+                width=w,
+                height=h,
+                boxes=rendered.boxes,
+                classes=np.zeros(len(rendered.boxes), dtype=np.int64),
+                data=buf.getvalue(),
+            )
+        )
+    acc = np.array([it.has_accident for it in items])
+    splits = split_by_sequence([it.sequence for it in items], acc, seed=seed0)
+    print(f"rendered {n_frames} frames in {time.perf_counter() - t0:.0f} s")
+    for row in composition(splits, acc):
+        print(
+            f"  {row.split:>6}: {row.accident:4d} accident  {row.no_accident:4d} no accident  "
+            f"{row.total:4d} total  {100 * row.accident_share:5.1f} % with an accident"
+        )
+    return write_yolo_dataset(items, splits, out, overwrite=True)
+
+
+def evaluate_onnx(model: Path, dataset: Path, imgsz: int) -> dict[str, float]:
+    test = [it for it in read_yolo(dataset) if it.path is not None and it.path.parent.name == "test"]
+    det = OnnxDetector(model, imgsz=imgsz, score_threshold=0.001)
+    pb, ps, pi, gb, gi = [], [], [], [], []
+    t0 = time.perf_counter()
+    for k, it in enumerate(test):
+        truth = it
+        (d,) = det.detect([load_image(it.path)])
+        pb.append(d.boxes)
+        ps.append(d.scores)
+        pi.append(np.full(len(d), k))
+        gb.append(truth.boxes)
+        gi.append(np.full(len(truth.boxes), k))
+    ms = (time.perf_counter() - t0) / max(1, len(test)) * 1000
+    args = (
+        np.concatenate(pb),
+        np.concatenate(ps),
+        np.concatenate(pi),
+        np.concatenate(gb),
+        np.concatenate(gi),
+    )
+    ap = image_ap(*args, iou=0.5)
+    p, r = precision_recall_at(*args, threshold=VERIFY_CONFIDENCE, iou=0.5)
+    return {
+        "ap50": ap,
+        "precision@0.8": p,
+        "recall@0.8": r,
+        "ms_per_frame": ms,
+        "frames": len(test),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=600)
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--imgsz", type=int, default=416)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--work", type=Path, default=ROOT / "runs" / "demo_model")
+    ap.add_argument("--output", type=Path, default=DEMO_MODEL)
+    ap.add_argument("--skip-render", action="store_true", help="reuse the rendered dataset")
+    a = ap.parse_args()
+    dataset = a.work / "dataset"
+    if not a.skip_render:
+        render_dataset(a.frames, dataset, a.seed)
+    model_yaml = reduced_model_yaml(a.work / "yolov8n-accident-tiny.yaml", nc=1)
+    t0 = time.perf_counter()
+    result = train(
+        dataset / "data.yaml",
+        a.work,
+        model=model_yaml,
+        imgsz=a.imgsz,
+        epochs=a.epochs,
+        batch=a.batch,
+        seed=a.seed,
+        extra={"close_mosaic": max(1, a.epochs // 5)},
+    )
+    print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
+    a.output.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(result.onnx, a.output)
+    print(f"wrote {a.output} ({a.output.stat().st_size / 1e6:.2f} MB)")
+    scores = evaluate_onnx(a.output, dataset, a.imgsz)
+    print("test split: " + ", ".join(f"{k} {v:.3f}" for k, v in scores.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

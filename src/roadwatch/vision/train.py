@@ -1,0 +1,221 @@
+"""Training of the YOLOv8 accident detector (optional extra ``train``: ultralytics, torch, onnx).
+
+ultralytics is imported only inside these functions, so the rest of roadwatch runs without it.
+Training never reaches the network: ``YOLO_OFFLINE=1`` is set, ultralytics' settings live in a
+private config folder holding a local TrueType font under the name it would otherwise download
+(``Ultralytics/Arial.ttf``), models are built from a model *definition* (``yolov8n.yaml``, or the
+reduced :func:`reduced_model_yaml`) or from weights the user gives (a bare ``*.pt`` name such as
+``yolov8n.pt`` would be downloaded, so it is refused unless the file exists), and plots are off.
+The result is the trained weights and their ONNX export (``(batch, 3, imgsz, imgsz)`` in,
+``(batch, 4 + nc, anchors)`` out), which :class:`~roadwatch.vision.onnx_detector.OnnxDetector`
+runs without torch.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from roadwatch.errors import InputError
+
+#: The paper's best input size, px (1920 / 1280 / 960 were tried).
+PAPER_IMGSZ = 1280
+#: Width and depth multipliers and channel cap of the reduced demo model (YOLOv8n: 0.25, 0.33, 1024).
+REDUCED_WIDTH, REDUCED_DEPTH, REDUCED_MAX_CHANNELS = 0.125, 0.33, 256
+#: Fonts tried for ultralytics' Arial.ttf when ``fc-list`` finds none.
+FALLBACK_FONTS: tuple[str, ...] = (
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """Paths written by :func:`train`: ``weights`` (.pt), ``onnx`` (the export), ``run_dir``."""
+
+    weights: Path
+    onnx: Path
+    run_dir: Path
+
+
+def _find_font() -> Path | None:
+    try:
+        out = subprocess.run(
+            ["fc-list", ":fontformat=TrueType", "file"], capture_output=True, text=True, timeout=10
+        ).stdout
+        for line in out.splitlines():
+            p = Path(line.split(":")[0].strip())
+            if p.suffix.lower() == ".ttf" and p.is_file():
+                return p
+    except (OSError, subprocess.SubprocessError):
+        pass
+    for cand in FALLBACK_FONTS:
+        if Path(cand).is_file():
+            return Path(cand)
+    try:
+        import PIL
+
+        for p in Path(PIL.__file__).parent.rglob("*.ttf"):
+            return p
+    except ImportError:
+        pass
+    return None
+
+
+def offline_environment(config_dir: str | Path | None = None) -> Path:
+    """Set ``YOLO_OFFLINE=1`` and ``YOLO_CONFIG_DIR`` (with ``Ultralytics/Arial.ttf``) before
+    ultralytics is imported; returns the config folder."""
+    cfg = Path(config_dir) if config_dir else Path(tempfile.gettempdir()) / "roadwatch-yolo-config"
+    font_dir = cfg / "Ultralytics"
+    font_dir.mkdir(parents=True, exist_ok=True)
+    for name in ("Arial.ttf", "Arial.Unicode.ttf"):
+        target = font_dir / name
+        if not target.exists():
+            font = _find_font()
+            if font is not None:
+                shutil.copyfile(font, target)
+    os.environ["YOLO_OFFLINE"] = "1"
+    os.environ["YOLO_CONFIG_DIR"] = str(cfg)
+    os.environ.setdefault("YOLO_VERBOSE", "False")
+    return cfg
+
+
+def _ultralytics():
+    try:
+        import ultralytics
+    except ImportError:
+        raise InputError(
+            "training needs the 'train' extra (pip install 'roadwatch[train]': ultralytics, onnx, onnxslim)",
+            field="ultralytics",
+        ) from None
+    return ultralytics
+
+
+def reduced_model_yaml(
+    out_path: str | Path,
+    *,
+    nc: int = 1,
+    width: float = REDUCED_WIDTH,
+    depth: float = REDUCED_DEPTH,
+    max_channels: int = REDUCED_MAX_CHANNELS,
+) -> Path:
+    """Write a reduced YOLOv8 definition: ultralytics' own ``yolov8.yaml`` architecture with one
+    scale ``n`` of the given multipliers (file named ``*yolov8n*`` so ultralytics picks it)."""
+    _ultralytics()
+    import yaml
+    from ultralytics.utils import ROOT
+
+    src = ROOT / "cfg" / "models" / "v8" / "yolov8.yaml"
+    spec = yaml.safe_load(src.read_text())
+    spec["nc"] = int(nc)
+    spec["scales"] = {"n": [float(depth), float(width), int(max_channels)]}
+    out = Path(out_path)
+    if "yolov8n" not in out.stem:
+        raise InputError("the model definition's file name must contain 'yolov8n'", source=out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return out
+
+
+def train(
+    data_yaml: str | Path,
+    out_dir: str | Path,
+    *,
+    model: str | Path = "yolov8n.yaml",
+    imgsz: int = PAPER_IMGSZ,
+    epochs: int = 50,
+    batch: int = 16,
+    device: str = "cpu",
+    workers: int = 0,
+    seed: int = 0,
+    patience: int = 100,
+    extra: dict | None = None,
+) -> TrainResult:
+    """Train a YOLOv8 detector on a YOLO dataset (``data.yaml``) and export it to ONNX.
+
+    ``model``: a definition (``yolov8n.yaml`` or a path to a ``.yaml``) or existing weights
+    (``.pt`` file). ``imgsz`` px; ``device`` ``cpu`` or a CUDA index. Writes the run under
+    ``out_dir`` and returns the paths of the best weights and the ONNX export.
+    """
+    data_yaml = Path(data_yaml)
+    if not data_yaml.is_file():
+        raise InputError("dataset description not found", source=data_yaml, field="data")
+    model_s = str(model)
+    if model_s.endswith(".pt") and not Path(model_s).is_file():
+        raise InputError(
+            "weights file not found (bare *.pt names would be downloaded; give a .yaml definition "
+            "such as yolov8n.yaml to train from scratch)",
+            source=model_s,
+            field="model",
+        )
+    if model_s.endswith((".yaml", ".yml")) and os.sep in model_s and not Path(model_s).is_file():
+        raise InputError("model definition not found", source=model_s, field="model")
+    if int(imgsz) % 32:
+        raise InputError(f"imgsz must be a multiple of 32, got {imgsz}", field="imgsz")
+    offline_environment()
+    _ultralytics()
+    from ultralytics import YOLO
+
+    out_dir = Path(out_dir).resolve()
+    yolo = YOLO(model_s, task="detect")
+    args = dict(
+        data=str(data_yaml.resolve()),
+        imgsz=int(imgsz),
+        epochs=int(epochs),
+        batch=int(batch),
+        device=device,
+        workers=int(workers),
+        seed=int(seed),
+        project=str(out_dir),
+        name="train",
+        exist_ok=True,
+        plots=False,
+        amp=False,
+        patience=int(patience),
+        verbose=False,
+    )
+    args.update(extra or {})
+    yolo.train(**args)
+    run_dir = out_dir / "train"
+    best = run_dir / "weights" / "best.pt"
+    if not best.is_file():
+        best = run_dir / "weights" / "last.pt"
+    onnx = export_onnx(best, imgsz=int(imgsz))
+    return TrainResult(weights=best, onnx=onnx, run_dir=run_dir)
+
+
+def export_onnx(weights: str | Path, *, imgsz: int, dynamic: bool = True) -> Path:
+    """Export trained weights to ONNX (dynamic batch, simplified with onnxslim); returns its path."""
+    weights = Path(weights)
+    if not weights.is_file():
+        raise InputError("weights file not found", source=weights, field="model")
+    offline_environment()
+    _ultralytics()
+    from ultralytics import YOLO
+
+    path = YOLO(str(weights), task="detect").export(
+        format="onnx", imgsz=int(imgsz), dynamic=dynamic, simplify=True, device="cpu"
+    )
+    return Path(path)
+
+
+def predict_ms(weights: str | Path, images: list, *, imgsz: int, repeats: int = 1) -> float:
+    """Mean ultralytics ``predict`` time per image, ms (inference + NMS, CPU), for comparisons."""
+    import time
+
+    offline_environment()
+    _ultralytics()
+    from ultralytics import YOLO
+
+    yolo = YOLO(str(weights), task="detect")
+    yolo.predict(images[0], imgsz=imgsz, device="cpu", verbose=False)  # warm-up
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        for im in images:
+            yolo.predict(im, imgsz=imgsz, device="cpu", verbose=False)
+    return (time.perf_counter() - t0) / (repeats * len(images)) * 1000.0
