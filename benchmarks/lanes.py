@@ -7,7 +7,7 @@ lane) and a curved one (the same lanes along a 2 km S-curve, one vertex every 2 
 
 Run: ``.venv/bin/python benchmarks/lanes.py [--points N] [--repeat K]``. Prints the best of K
 runs in seconds and points per second. The build time of the spatial index (first call) is
-printed separately.
+printed separately, and the time of one call with a frame-sized batch of 50 points.
 """
 
 from __future__ import annotations
@@ -28,6 +28,9 @@ VERTEX_SPACING_M = 2.0
 CURVE_AMPLITUDE_M = 150.0
 CURVE_WAVELENGTH_M = 1500.0
 EXTRA_SIDE_M = 2.0
+#: points per call and calls for the per-frame latency figure
+SMALL_BATCH = 50
+SMALL_REPEAT = 2000
 
 
 def curved_map() -> LaneMap:
@@ -107,7 +110,15 @@ def main() -> None:
                 f"{name:<9} {kind:<5} {n_seg:>8,} {on:>8.1%} {secs:>8.3f} "
                 f"{args.points / secs:>12,.0f}"
             )
-        print(f"{'':<9} index build {build * 1e3:.1f} ms")
+        x, y = road_points(lane_map, SMALL_BATCH, rng)
+        t0 = time.perf_counter()
+        for _ in range(SMALL_REPEAT):
+            lane_map.locate(x, y)
+        per_call = (time.perf_counter() - t0) / SMALL_REPEAT
+        print(
+            f"{'':<9} index build {build * 1e3:.1f} ms; one frame of {SMALL_BATCH} points "
+            f"{per_call * 1e6:.0f} us per call"
+        )
 
 
 if __name__ == "__main__":

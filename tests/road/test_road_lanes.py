@@ -360,3 +360,38 @@ def test_ngsim_detections_on_lanes_along_their_heading(shared_data, scenario):
         line = lines[loc.lane[k]]
         assert loc.s[k] == pytest.approx(line.project(p), abs=1e-6)
         assert abs(loc.d[k]) == pytest.approx(line.distance(p), abs=1e-6)
+
+
+def test_sparse_grid_index_gives_the_same_answer(monkeypatch):
+    """Large maps use a sorted table of occupied cells instead of a dense grid: same results."""
+    import roadwatch.road.lanes as lanes_module
+
+    rng = np.random.default_rng(3)
+    # far from the origin (UTM-like coordinates) and rotated
+    dense_map = straight_road(n_lanes=4, heading=2.2, origin=(690_123.4, 5_334_567.8))
+    dense_map.locate([0.0], [0.0])  # the index is built on the first call
+    monkeypatch.setattr(lanes_module, "DENSE_GRID_MAX_CELLS", 0)
+    sparse_map = straight_road(n_lanes=4, heading=2.2, origin=(690_123.4, 5_334_567.8))
+    x0, y0, x1, y1 = dense_map.bounds
+    x = rng.uniform(x0 - 20, x1 + 20, 50_000)
+    y = rng.uniform(y0 - 20, y1 + 20, 50_000)
+    a = dense_map.locate(x, y)
+    b = sparse_map.locate(x, y)
+    assert dense_map._grid(0.0).dense is True
+    assert sparse_map._grid(0.0).dense is False
+    assert a.on_lane.sum() > 100
+    np.testing.assert_array_equal(a.lane, b.lane)
+    np.testing.assert_array_equal(a.s, b.s)
+    np.testing.assert_array_equal(a.d, b.d)
+    # and the answers are right: lane k's centre line is at offset 3.5 + (k - 0.5) * 3.75
+    u = np.array([math.cos(2.2), math.sin(2.2)])
+    left = np.array([-u[1], u[0]])
+    rel = np.column_stack([x - 690_123.4, y - 5_334_567.8])
+    along, off = rel @ u, rel @ left
+    for k, lane_id in enumerate(("1", "2", "3", "4")):
+        centre = 3.5 + (k + 0.5) * 3.75
+        on_k = a.lane == dense_map.index_of(lane_id)
+        np.testing.assert_allclose(a.d[on_k], off[on_k] - centre, atol=1e-6)
+        np.testing.assert_allclose(a.s[on_k], along[on_k], atol=1e-6)
+        inside = (np.abs(off - centre) < 1.87) & (along > 0.01) & (along < 999.99)
+        assert on_k[inside].all()

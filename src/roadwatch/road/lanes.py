@@ -537,19 +537,27 @@ class LaneMap:
         group_start = np.cumsum(count) - count
         owner = np.repeat(np.arange(len(idx)), count)
         seg = g.cand[np.arange(total) - group_start[owner] + start[owner]]
-        px = x[idx][owner]
-        py = y[idx][owner]
-        rx = px - g.ax[seg]
-        ry = py - g.ay[seg]
+        # point relative to the segment start, projection t onto the segment, squared distance
+        # to the nearest point of the segment (in place: fewer temporaries)
+        rx = x[idx][owner]
+        rx -= g.ax[seg]
+        ry = y[idx][owner]
+        ry -= g.ay[seg]
         ux = g.ux[seg]
         uy = g.uy[seg]
-        t = rx * ux + ry * uy
-        cross = ux * ry - uy * rx
+        t = rx * ux
+        t += ry * uy
         seglen = g.length[seg]
-        tc = np.clip(t, 0.0, seglen)
-        ex = rx - tc * ux
-        ey = ry - tc * uy
-        dist2 = ex * ex + ey * ey
+        tc = np.maximum(t, 0.0)
+        np.minimum(tc, seglen, out=tc)
+        ex = tc * ux
+        np.subtract(rx, ex, out=ex)
+        ex *= ex
+        ey = tc * uy
+        np.subtract(ry, ey, out=ey)
+        ey *= ey
+        dist2 = ex
+        dist2 += ey
         # 1. per (point, lane): the nearest segment. Candidates of a point are sorted by segment
         # id, and segment ids run lane by lane, so each (point, lane) group is contiguous.
         pair_lane = g.lane[seg]
@@ -587,7 +595,8 @@ class LaneMap:
         lane_out[pts] = g.lane[ws]
         s_out[pts] = g.s0[ws] + tc[w]
         dist = np.sqrt(dist2[w])
-        d_out[pts] = np.where(cross[w] < 0.0, -dist, dist)
+        cross = ux[w] * ry[w] - uy[w] * rx[w]  # > 0: left of the direction of travel
+        d_out[pts] = np.where(cross < 0.0, -dist, dist)
         heading_out[pts] = g.heading[ws]
 
     # -- neighbours ------------------------------------------------------------------------
