@@ -182,3 +182,10 @@ def test_cli_info_with_real_lanes(cli, shared_data):
     assert res.exit_code == 0, res.output
     # 1749 of the 1750 detections lie on a lane under the contract rule (one in a sliver)
     assert "99.9% of detections (1,749)" in res.stdout
+
+
+def test_extras_cannot_override_lane_fields(tmp_path):
+    lane = Lane(lane_id="a", width=3.0, xy=[[0, 0], [1, 0]], extras={"width": 9.0, "tag": 1})
+    back = read_lanes(write_lanes(LaneMap([lane]), tmp_path / "m.geojson"))
+    assert back.widths.tolist() == [3.0]
+    assert back.lane(0).extras == {"tag": 1}

@@ -395,3 +395,10 @@ def test_sparse_grid_index_gives_the_same_answer(monkeypatch):
         np.testing.assert_allclose(a.s[on_k], along[on_k], atol=1e-6)
         inside = (np.abs(off - centre) < 1.87) & (along > 0.01) & (along < 999.99)
         assert on_k[inside].all()
+
+
+def test_ids_of():
+    m = straight_road(n_lanes=2, length=100.0)
+    loc = m.locate([10.0, 10.0, 10.0, 10.0], [1.0, 5.0, 9.0, 50.0])
+    assert m.ids_of(loc).tolist() == ["shoulder", "1", "2", None]
+    assert m.ids_of(np.array([1, -1])).tolist() == ["2", None]

@@ -122,7 +122,7 @@ def lanes_to_geojson(lane_map: LaneMap) -> dict[str, Any]:
         }
         if lane.speed_limit is not None:
             props["speed_limit"] = lane.speed_limit
-        props.update(lane.extras)
+        props.update((k, v) for k, v in lane.extras.items() if k not in LANE_PROPERTIES)
         features.append(
             {
                 "type": "Feature",

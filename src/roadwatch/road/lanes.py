@@ -449,6 +449,12 @@ class LaneMap:
         """Lane ids as a numpy object array (index it with ``LaneLocation.lane`` where on-lane)."""
         return np.array(self.lane_ids, dtype=object)
 
+    def ids_of(self, lane: np.ndarray | LaneLocation) -> np.ndarray:
+        """Lane ids (object array) for lane indices or a :class:`LaneLocation`; ``None`` off-lane."""
+        index = lane.lane if isinstance(lane, LaneLocation) else np.asarray(lane)
+        ids = np.array((*self.lane_ids, None), dtype=object)
+        return ids[np.where(index >= 0, index, len(self.lane_ids))]
+
     @cached_property
     def bounds(self) -> tuple[float, float, float, float]:
         """``(min_x, min_y, max_x, max_y)`` m: a box holding every point that can be on a lane.
