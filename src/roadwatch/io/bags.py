@@ -541,7 +541,7 @@ def write_bag(
         serialize = store.serialize_ros1 if ros_version == 1 else store.serialize_cdr
         with writer:
             conn = writer.add_connection(topic, msgtype, typestore=store)
-            for seq, stamp_ns, msg in build(recording, store, ros_version, frame_id):
+            for _seq, stamp_ns, msg in build(recording, store, ros_version, frame_id):
                 writer.write(conn, stamp_ns, serialize(msg, msgtype))
         produced = target / "bag.mcap" if format == "mcap" else target
         _replace(produced, path)
