@@ -193,3 +193,14 @@ def test_help(cli):
     assert res.exit_code == 0
     for opt in ("--pred", "--truth", "--json", "--meta", "--duration", "--slack", "--radius"):
         assert opt in res.stdout
+
+
+def test_events_span():
+    from roadwatch.cli.evaluate import events_span
+
+    assert events_span([]) is None
+    # earliest start 5; latest of end 20 and detected 26 -> 21 s
+    assert (
+        events_span([ev(10, 20, detected_time=26.0), ev(5, 8), ev(7, 9, detected_time=0.0)]) == 21.0
+    )
+    assert events_span([ev(3, 3)]) == 0.0

@@ -79,7 +79,9 @@ def events_span(events: list[Event]) -> float | None:
     if not events:
         return None
     first = min(e.start_time for e in events)
-    last = max(max(e.end_time, e.detected_time or e.end_time) for e in events)
+    last = max(
+        e.end_time if e.detected_time is None else max(e.end_time, e.detected_time) for e in events
+    )
     return last - first
 
 
