@@ -294,3 +294,13 @@ def test_matching_does_not_cross_scenarios():
     # the prediction of scenario 1 would match the truth of scenario 0 if pooled before matching
     rep = evaluate_many([([], [ev(10, 20)], 60.0, ()), ([ev(10, 20)], [], 60.0, ())])
     assert (rep.overall.tp, rep.overall.fp, rep.overall.fn) == (0, 1, 1)
+
+
+def test_case_from_scenario_meta():
+    from roadwatch.scenario import ScenarioMeta
+
+    meta = ScenarioMeta(kind="normal", duration_s=1800.0, absent_types=("accident",))
+    case = ScenarioCase.from_meta([ev(10, 20, confidence=0.5)], [], meta)
+    assert (case.duration_s, case.absent_types) == (1800.0, ("accident",))
+    acc = evaluate_many([case]).row("accident")
+    assert acc.absent and acc.fp == 1 and acc.false_alarms_per_hour == 2.0

@@ -39,6 +39,7 @@ import numpy as np
 from roadwatch.errors import InputError
 from roadwatch.evaluate.matching import DEFAULT_CONFIDENCE, MatchConfig, match_events
 from roadwatch.events import EVENT_TYPES, Event
+from roadwatch.scenario import ScenarioMeta
 
 #: Name of the micro-averaged row over all types.
 ALL_TYPES = "all"
@@ -164,6 +165,13 @@ class ScenarioCase:
         d = self.duration_s
         if d is not None and (isinstance(d, bool) or not np.isfinite(d) or d < 0):
             raise InputError(f"expected a finite duration >= 0 s, got {d!r}", field="duration_s")
+
+    @classmethod
+    def from_meta(
+        cls, pred: Sequence[Event], truth: Sequence[Event], meta: ScenarioMeta
+    ) -> ScenarioCase:
+        """A case whose duration and absent types come from the scenario's metadata."""
+        return cls(pred, truth, meta.duration_s, tuple(meta.absent_types))
 
 
 def evaluate(
