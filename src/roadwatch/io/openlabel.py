@@ -189,7 +189,7 @@ def quaternion_to_yaw(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray, qw: np.nda
     """Yaw (rad, about z, in (-pi, pi]) of scalar-last quaternions (normalised first)."""
     q = np.stack(np.broadcast_arrays(*(np.asarray(v, np.float64) for v in (qx, qy, qz, qw))))
     norm = np.sqrt((q * q).sum(axis=0))
-    x, y, z, w = q / np.where(norm == 1.0, 1.0, norm)
+    x, y, z, w = q / norm
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -627,6 +627,7 @@ class _Columns:
         self.cls: list[str] = []
         self.name: list[str | None] = []
         self.cuboid: list[list[float]] = []
+        self.where: list[tuple[Path, str, str]] = []  # (file, frame key, uid) per row
         # attribute name -> (kind, {row: value})
         self.attrs: dict[str, tuple[str, dict[int, Any]]] = {}
         self.b_frame: list[int] = []
@@ -656,6 +657,7 @@ class _Columns:
         if n == 0:
             return None
         cub = np.asarray(self.cuboid, dtype=np.float64).reshape(n, CUBOID_LEN)
+        _check_cuboids(cub, self.where)
         yaw = quaternion_to_yaw(cub[:, 3], cub[:, 4], cub[:, 5], cub[:, 6])
         z = cub[:, 2] + cub[:, 9] / 2.0 if self.z_is_bottom else cub[:, 2]
         floats: dict[str, np.ndarray] = {
@@ -762,18 +764,25 @@ def _parse_attributes(cols: _Columns, row: int, attrs: Any) -> str | None:
     return track_id
 
 
+_NUMERIC = frozenset((int, float))
+_PLACEHOLDER_LIST = list(PLACEHOLDER_CUBOID)
+
+
 def _cuboid_val(file: Path, key: str, uid: str, cuboid: Any) -> list[float] | None:
-    """The 10 numbers of a cuboid, ``None`` for no 3D pose (absent or the placeholder)."""
+    """The 10 numbers of a cuboid, ``None`` for no 3D pose (absent or the placeholder).
+
+    Checks the structure and the types here; finiteness, sizes and quaternions are checked for
+    all rows at once in :func:`_check_cuboids`.
+    """
     if cuboid is None:
         return None
     if isinstance(cuboid, list):  # OpenLABEL allows a list of cuboids: take the first
         if not cuboid:
             return None
         cuboid = cuboid[0]
-    where = f"{_frame_label(key)}, object {uid}"
     if not isinstance(cuboid, dict) or "val" not in cuboid:
         raise InputError(
-            f"{where}: expected {{'name': ..., 'val': [...]}}",
+            f"{_frame_label(key)}, object {uid}: expected {{'name': ..., 'val': [...]}}",
             source=file,
             field="object_data.cuboid",
         )
@@ -781,30 +790,39 @@ def _cuboid_val(file: Path, key: str, uid: str, cuboid: Any) -> list[float] | No
     if not isinstance(val, list) or len(val) != CUBOID_LEN:
         got = len(val) if isinstance(val, list) else type(val).__name__
         raise InputError(
-            f"{where}: expected {CUBOID_LEN} numbers [x, y, z, qx, qy, qz, qw, length, width, "
-            f"height], got {got}",
+            f"{_frame_label(key)}, object {uid}: expected {CUBOID_LEN} numbers [x, y, z, qx, qy, "
+            f"qz, qw, length, width, height], got {got}",
             source=file,
             field="object_data.cuboid.val",
         )
-    bad = [i for i, v in enumerate(val) if not _is_number(v)]
-    if bad:
+    if not all(type(v) in _NUMERIC for v in val):  # bool is not a number here
+        bad = next(i for i, v in enumerate(val) if type(v) not in _NUMERIC)
         raise InputError(
-            f"{where}: value {bad[0]} is not a finite number: {val[bad[0]]!r}",
+            f"{_frame_label(key)}, object {uid}: value {bad} is not a finite number: {val[bad]!r}",
             source=file,
             field="object_data.cuboid.val",
         )
-    nums = [float(v) for v in val]
-    if tuple(nums) == PLACEHOLDER_CUBOID:
+    if val == _PLACEHOLDER_LIST:
         return None
-    if min(nums[7:]) <= 0:
-        raise InputError(
-            f"{where}: length, width, height must be positive, got {nums[7:]}",
-            source=file,
-            field="object_data.cuboid.val",
-        )
-    if nums[3] == nums[4] == nums[5] == nums[6] == 0:
-        raise InputError(f"{where}: zero quaternion", source=file, field="object_data.cuboid.val")
-    return nums
+    return val
+
+
+def _check_cuboids(cub: np.ndarray, where: Sequence[tuple[Path, str, str]]) -> None:
+    """Finite values, positive sizes and non-zero quaternions in every row of ``cub`` (n, 10)."""
+    checks = (
+        (~np.isfinite(cub).all(axis=1), "values must be finite numbers"),
+        ((cub[:, 7:] <= 0).any(axis=1), "length, width, height must be positive"),
+        ((cub[:, 3:7] == 0).all(axis=1), "zero quaternion"),
+    )
+    for bad, what in checks:
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            file, key, uid = where[r]
+            raise InputError(
+                f"{_frame_label(key)}, object {uid}: {what}, got {cub[r].tolist()}",
+                source=file,
+                field="object_data.cuboid.val",
+            )
 
 
 def _parse_objects(
@@ -812,6 +830,7 @@ def _parse_objects(
 ) -> _Columns:
     cols = _Columns()
     cols.z_is_bottom = z_is_bottom
+    class_of: dict[str, str] = {}
     for number, fr in zip(numbers, frames_in, strict=True):
         objects = fr.body.get("objects") or {}
         if not isinstance(objects, dict):
@@ -820,26 +839,35 @@ def _parse_objects(
                 source=fr.file,
                 field="objects",
             )
+        m = FILE_TIME_RE.match(fr.file.stem)
+        file_sensor = m.group(3) if m and m.group(3) else ""
         for uid, obj in objects.items():
-            where = f"{_frame_label(fr.key)}, object {uid}"
             od = obj.get("object_data", {}) if isinstance(obj, dict) else None
             if not isinstance(od, dict):
                 raise InputError(
-                    f"{where}: expected a JSON object", source=fr.file, field="object_data"
+                    f"{_frame_label(fr.key)}, object {uid}: expected a JSON object",
+                    source=fr.file,
+                    field="object_data",
                 )
-            top = fr.top_objects.get(uid)
+            top = fr.top_objects.get(uid) if fr.top_objects else None
             top = top if isinstance(top, dict) else {}
             raw_type = od.get("type", top.get("type"))
-            if not isinstance(raw_type, str):
-                raise InputError(
-                    f"{where}: missing class", source=fr.file, field="object_data.type"
-                )
-            try:
-                cls_name = normalize_class(raw_type)
-            except ValueError as err:
-                raise InputError(
-                    f"{where}: {err}", source=fr.file, field="object_data.type"
-                ) from None
+            cls_name = class_of.get(raw_type) if isinstance(raw_type, str) else None
+            if cls_name is None:
+                if not isinstance(raw_type, str):
+                    raise InputError(
+                        f"{_frame_label(fr.key)}, object {uid}: missing class",
+                        source=fr.file,
+                        field="object_data.type",
+                    )
+                try:
+                    cls_name = class_of[raw_type] = normalize_class(raw_type)
+                except ValueError as err:
+                    raise InputError(
+                        f"{_frame_label(fr.key)}, object {uid}: {err}",
+                        source=fr.file,
+                        field="object_data.type",
+                    ) from None
             name = od.get("name", top.get("name"))
             cuboid = od.get("cuboid")
             nums = _cuboid_val(fr.file, fr.key, uid, cuboid)
@@ -857,15 +885,22 @@ def _parse_objects(
                 cols.cls.append(cls_name)
                 cols.name.append(name if isinstance(name, str) else None)
                 cols.cuboid.append(nums)
-            _parse_bboxes(cols, fr, number, track, cls_name, od.get("bbox"))
+                cols.where.append((fr.file, fr.key, str(uid)))
+            bboxes = od.get("bbox")
+            if bboxes:
+                _parse_bboxes(cols, fr, number, track, cls_name, bboxes, file_sensor)
     return cols
 
 
 def _parse_bboxes(
-    cols: _Columns, fr: _FrameIn, number: int, track: str, cls_name: str, bboxes: Any
+    cols: _Columns,
+    fr: _FrameIn,
+    number: int,
+    track: str,
+    cls_name: str,
+    bboxes: Any,
+    file_sensor: str,
 ) -> None:
-    if bboxes is None:
-        return
     if isinstance(bboxes, dict):
         bboxes = [bboxes]
     if not isinstance(bboxes, list):
@@ -874,10 +909,6 @@ def _parse_bboxes(
             source=fr.file,
             field="object_data.bbox",
         )
-    file_sensor = None
-    m = FILE_TIME_RE.match(fr.file.stem)
-    if m and m.group(3):
-        file_sensor = m.group(3)
     for box in bboxes:
         val = box.get("val") if isinstance(box, dict) else None
         if not (isinstance(val, list) and len(val) == BBOX_LEN and all(map(_is_number, val))):
