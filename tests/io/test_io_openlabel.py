@@ -683,3 +683,28 @@ def test_cli_convert_openlabel_folder_to_one_file_keeps_calibration(cli, tmp_pat
     for name, cam in first.cameras.items():
         np.testing.assert_array_equal(back.cameras[name].matrix, cam.matrix)
     np.testing.assert_array_equal(back.recording.x, first.recording.x)
+
+
+def test_plain_openlabel_layout_and_quaternion_pose(tmp_path):
+    """type/name from top-level objects; a pose given as quaternion + translation."""
+    s = math.sqrt(0.5)
+    content = doc(
+        {"0": frame({U1: {"object_data": {"cuboid": cuboid()}}}, timestamp="12.000000001")},
+        objects={U1: {"name": "ego", "type": "van"}},
+        coordinate_systems={
+            "map": {"type": "scene_cs", "parent": "", "children": ["lidar"]},
+            "lidar": {
+                "type": "sensor_cs",
+                "parent": "map",
+                "children": [],
+                "pose_wrt_parent": {"quaternion": [0, 0, s, s], "translation": [1, 2, 3]},
+            },
+        },
+    )
+    data = read_openlabel(dump(tmp_path / "plain.json", content))
+    rec = data.recording
+    assert rec.class_name.tolist() == ["VAN"] and rec.extras["name"].tolist() == ["ego"]
+    assert rec.extras["timestamp_ns"].tolist() == [12_000_000_001]  # decimal string, exact
+    pose = data.coordinate_systems["lidar"].pose
+    np.testing.assert_allclose(pose[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
+    assert pose[:3, 3].tolist() == [1, 2, 3]
