@@ -472,8 +472,10 @@ def test_same_track_twice_at_one_time_is_an_error(tmp_path):
     # two files whose exact times differ by 1 ns but fall on the same float64 second
     dump(tmp_path / "1646667310_000000001_s.json", doc({"0": frame({U1: obj()})}))
     dump(tmp_path / "1646667310_000000002_s.json", doc({"0": frame({U1: obj()})}))
-    with pytest.raises(InputError, match="duplicate"):
+    with pytest.raises(InputError, match="duplicate") as err:
         read_openlabel(tmp_path)
+    msg = str(err.value)
+    assert "1646667310_00000000" in msg and "frame '0'" in msg and U1 in msg
 
 
 def test_cli_convert_bad_openlabel_exits_2(cli, tmp_path):

@@ -695,17 +695,25 @@ class _Columns:
                     TRACK_ID_ATTR,
                 )
                 extras[ATTR_PREFIX + name if reserved else name] = col
-        return Recording.from_columns(
-            np.asarray(self.ts, dtype=np.float64),
-            np.asarray(self.track, dtype=object),
-            cub[:, 0],
-            cub[:, 1],
-            classes=np.asarray(self.cls, dtype=object),
-            frame=np.asarray(self.frame, dtype=np.int64),
-            extras=extras,
-            source=source,
-            **floats,
-        )
+        try:
+            return Recording.from_columns(
+                np.asarray(self.ts, dtype=np.float64),
+                np.asarray(self.track, dtype=object),
+                cub[:, 0],
+                cub[:, 1],
+                classes=np.asarray(self.cls, dtype=object),
+                frame=np.asarray(self.frame, dtype=np.int64),
+                extras=extras,
+                source=source,
+                **floats,
+            )
+        except InputError as err:  # name the file, frame and object instead of an inner row
+            if err.row is None or not 1 <= err.row <= n:
+                raise
+            file, key, uid = self.where[err.row - 1]
+            raise InputError(
+                f"{_frame_label(key)}, object {uid}: {err.reason}", source=file, field=err.field
+            ) from None
 
     def boxes(self) -> Boxes2D:
         val = np.asarray(self.b_val, dtype=np.float64).reshape(-1, BBOX_LEN)
@@ -1172,7 +1180,9 @@ def write_openlabel(
     if sensor is None:
         sid = rec.extras.get("sensor_id")
         values = (
-            {v for v in np.asarray(sid, dtype=object).tolist() if v} if sid is not None else set()
+            {v for v in np.asarray(sid, dtype=object).tolist() if isinstance(v, str) and v}
+            if sid is not None
+            else set()
         )
         sensor = values.pop() if len(values) == 1 else DEFAULT_SENSOR
     if not re.match(r"^[A-Za-z0-9_.\-]+$", sensor):
