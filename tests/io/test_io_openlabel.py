@@ -710,3 +710,40 @@ def test_plain_openlabel_layout_and_quaternion_pose(tmp_path):
     pose = data.coordinate_systems["lidar"].pose
     np.testing.assert_allclose(pose[:3, :3], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
     assert pose[:3, 3].tolist() == [1, 2, 3]
+
+
+@pytest.mark.parametrize("per_frame", [True, False])
+def test_random_recording_round_trips_exactly(tmp_path, per_frame):
+    rng = np.random.default_rng(7)
+    n_tracks, n_frames = 6, 25
+    k = np.tile(np.arange(n_frames), n_tracks)
+    keep = rng.random(k.size) < 0.8  # tracks appear and vanish
+    track = np.repeat(np.arange(n_tracks), n_frames)[keep]
+    k = k[keep]
+    n = k.size
+    ns = 1_700_000_000 * 10**9 + k * 40_000_017  # 25 Hz with an odd ns step
+    rec = Recording.from_columns(
+        np.array([float(f"{t // 10**9}.{t % 10**9:09d}") for t in ns]),
+        np.array([f"t{i}" for i in track], dtype=object),
+        rng.normal(0, 100, n),
+        rng.normal(0, 100, n),
+        classes=np.array(["CAR", "BUS", "PEDESTRIAN", "VAN", "BICYCLE", "TRUCK"])[track],
+        frame=k + 100,
+        z=rng.normal(1, 0.2, n),
+        yaw=rng.uniform(-math.pi, math.pi, n),
+        length=rng.uniform(1, 15, n),
+        width=rng.uniform(0.5, 3, n),
+        height=rng.uniform(1, 4, n),
+        score=rng.uniform(0, 1, n),
+        extras={"timestamp_ns": ns.astype(np.int64), "speed": rng.uniform(0, 40, n)},
+    )
+    out = tmp_path / ("seq" if per_frame else "all.json")
+    write_openlabel(rec, out, per_frame=per_frame)
+    back = read_openlabel(out).recording
+    assert back.track_names.tolist() == rec.track_names.tolist()
+    for col in ("timestamp", "frame", "cls", "x", "y", "z", "length", "width", "height", "score"):
+        np.testing.assert_array_equal(getattr(back, col), getattr(rec, col), err_msg=col)
+    np.testing.assert_array_equal(back.extras["timestamp_ns"], rec.extras["timestamp_ns"])
+    np.testing.assert_array_equal(back.extras["speed"], rec.extras["speed"])
+    dyaw = np.angle(np.exp(1j * (back.yaw - rec.yaw)))
+    assert np.abs(dyaw).max() < 1e-15 * 4
