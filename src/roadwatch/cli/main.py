@@ -9,6 +9,7 @@ from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
 from roadwatch.cli.convert import convert
 from roadwatch.cli.evaluate import evaluate
 from roadwatch.cli.info import info
+from roadwatch.cli.simulate import simulate
 from roadwatch.errors import InputError
 
 
@@ -34,6 +35,7 @@ app = typer.Typer(
 app.command()(convert)
 app.command()(info)
 app.command()(evaluate)
+app.command()(simulate)
 
 
 def main() -> None:

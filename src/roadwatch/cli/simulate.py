@@ -1,0 +1,62 @@
+"""``roadwatch simulate``: generate a SUMO scenario with ground truth."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+from roadwatch.cli.common import console, err_console
+from roadwatch.errors import InputError
+
+#: Exit code when the simulation itself cannot run (SUMO missing or failing).
+EXIT_SIM_FAILED = 1
+
+
+def simulate(
+    outdir: Path = typer.Argument(..., help="Output folder (created)."),
+    kind: str = typer.Option(
+        ...,
+        "--kind",
+        help="normal, rear_end, pileup, side_swipe, breakdown_shoulder, breakdown_lane, jam, "
+        "near_miss or wrong_way.",
+    ),
+    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same files)."),
+    duration: float = typer.Option(120.0, "--duration", help="Recording length in s (30..3600)."),
+    hz: int = typer.Option(10, "--hz", help="Frame rate in Hz (10 or 25); SUMO step = 1/hz."),
+    noise: str = typer.Option("clean", "--noise", help="Perception noise: clean, moderate, heavy."),
+    openlabel: bool = typer.Option(
+        False, "--openlabel", help="Also write the recording as OpenLABEL (openlabel/, per frame)."
+    ),
+) -> None:
+    """Simulate a highway scenario in Eclipse SUMO: tracks.parquet, lanes.geojson, truth.jsonl,
+    meta.json."""
+    from roadwatch.sim.noise import noise_params
+    from roadwatch.sim.scenarios import validate_request
+
+    try:
+        validate_request(kind, duration, hz)
+        noise_params(noise)
+    except InputError as err:
+        raise InputError(err.reason, source=f"--{err.field}") from None
+    from roadwatch.sim.run import SumoUnavailable
+
+    started = time.perf_counter()
+    try:
+        from roadwatch.sim.export import write_scenario
+        from roadwatch.sim.simulate import simulate as run
+
+        scenario = run(kind, seed=seed, duration_s=duration, rate_hz=hz, noise=noise)
+        write_scenario(scenario, outdir, openlabel=openlabel)
+    except (SumoUnavailable, RuntimeError) as err:
+        err_console.print(f"error: {err}", markup=False)
+        raise typer.Exit(EXIT_SIM_FAILED) from None
+    rec = scenario.recording
+    types = ", ".join(sorted({e.type for e in scenario.events})) or "none"
+    console.print(
+        f"wrote {outdir}: {kind} seed {seed}, {duration:g} s at {hz} Hz, noise {noise}; "
+        f"{rec.n_rows:,} detections, {rec.n_tracks} tracks, {len(scenario.events)} events "
+        f"({types}) in {time.perf_counter() - started:.1f} s",
+        highlight=False,
+    )

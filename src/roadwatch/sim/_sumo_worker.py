@@ -1,0 +1,496 @@
+"""SUMO worker: carries out one scenario plan in libsumo, in a process of its own.
+
+Run by :mod:`roadwatch.sim.run` as ``python _sumo_worker.py CONFIG.json`` (by path, so that it
+imports neither roadwatch nor pyarrow: libsumo 1.28 is built against Arrow 23 and must not share
+a process with another pyarrow). SUMO writes the floating-car data (``--fcd-output`` Parquet);
+this script steers the scripted vehicles through TraCI calls and writes a JSON result with every
+collision SUMO reported and what the incident logic did.
+
+Only the standard library and libsumo are used. Units: s, m, m/s, m/s².
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+
+os.environ.setdefault("LIBSUMO_AS_TRACI", "quiet")
+
+import libsumo as ls
+
+#: m/s²: how hard a wreck slides to a standstill after the impact.
+WRECK_DECEL = 8.0
+#: m/s²: the hardest a scripted driver brakes.
+MAX_DECEL = 9.5
+#: Speed mode / lane-change mode that switch all of SUMO's safety checks off.
+ALL_CHECKS_OFF = 0
+#: s: a search for the incident's vehicles gives up after this long.
+SEEK_TIMEOUT_S = 120.0
+#: m: rear-end / pile-up / near-miss leaders are picked this far into the FOV edge (front bumper).
+LEADER_WINDOW_M = (20.0, 110.0)
+#: m: largest bumper gap (SUMO's follower distance + minGap) of a rear-end chain member.
+CHAIN_MAX_GAP_M = 45.0
+#: m/s: slowest speed of a vehicle picked for a crash or a near miss.
+MIN_PICK_SPEED = 15.0
+#: m: side-swipe pairs: largest difference of the front bumpers when picked.
+SIDE_MAX_OFFSET_M = 4.0
+SIDE_WINDOW_M = (10.0, 150.0)
+#: m: breakdown candidates are this far (front bumper) before the stop position.
+BREAKDOWN_LEAD_M = (180.0, 320.0)
+#: s: stop duration of a broken-down vehicle (for the rest of the run).
+BREAKDOWN_STOP_S = 1.0e6
+#: m: near miss: follower bumper gap range at the pick; leader hold time at its low speed, s.
+NEAR_GAP_M = (10.0, 38.0)
+NEAR_HOLD_S = 2.0
+#: s: a near-miss follower that never had to brake is released this long after the leader.
+NEAR_RELEASE_S = 6.0
+#: m: wrong way: oncoming vehicles on its lane change lane within this distance ahead of it ...
+EVADE_AHEAD_M = 300.0
+#: ... and brake within this distance if they could not.
+EVADE_BRAKE_M = 90.0
+#: s: duration of the requested evasive lane change.
+EVADE_HOLD_S = 10.0
+
+
+def _safe(fn, *args):
+    try:
+        return fn(*args)
+    except ls.TraCIException:
+        return None
+
+
+class Wrecks:
+    """Every vehicle SUMO reports in a collision becomes a wreck: it slides to a halt and stays."""
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.speed: dict[str, float] = {}
+        self.seen: set[tuple[str, str]] = set()
+        self.collisions: list[dict] = []
+
+    def observe(self, t: float) -> None:
+        for c in ls.simulation.getCollisions():
+            key = (c.collider, c.victim)
+            if key in self.seen:
+                continue
+            self.seen.add(key)
+            self.collisions.append(
+                {
+                    "time": t,
+                    "collider": c.collider,
+                    "victim": c.victim,
+                    "collider_type": c.colliderType,
+                    "victim_type": c.victimType,
+                    "collider_speed": c.colliderSpeed,
+                    "victim_speed": c.victimSpeed,
+                    "type": c.type,
+                    "lane": c.lane,
+                    "pos": c.pos,
+                }
+            )
+            for vid in (c.collider, c.victim):
+                self.make(vid)
+
+    def make(self, vid: str) -> None:
+        if vid in self.speed:
+            return
+        v = _safe(ls.vehicle.getSpeed, vid)
+        if v is None:
+            return
+        ls.vehicle.setSpeedMode(vid, ALL_CHECKS_OFF)
+        ls.vehicle.setLaneChangeMode(vid, ALL_CHECKS_OFF)
+        _safe(ls.vehicle.changeSublane, vid, 0.0)
+        self.speed[vid] = v
+
+    def step(self) -> None:
+        for vid, v in self.speed.items():
+            v = max(0.0, v - WRECK_DECEL * self.dt)
+            self.speed[vid] = v
+            _safe(ls.vehicle.setSpeed, vid, v)
+
+
+def lane_vehicles(edge: str, index: int) -> list[tuple[str, float]]:
+    """(vehicle, lane position of its front bumper) on lane ``index`` of ``edge``."""
+    ids = _safe(ls.lane.getLastStepVehicleIDs, f"{edge}_{index}") or ()
+    return [(v, ls.vehicle.getLanePosition(v)) for v in ids]
+
+
+def lane_order(cfg: dict, first: int) -> list[int]:
+    """Driving lanes, the planned one first."""
+    n = cfg["road"]["n_lanes"]
+    return [first] + [k for k in range(1, n + 1) if k != first]
+
+
+class Incident:
+    """Base: picks its vehicles after ``incident_time``, then steers them every step."""
+
+    def __init__(self, cfg: dict, wrecks: Wrecks) -> None:
+        self.cfg = cfg
+        self.inc = cfg["incident"]
+        self.dt = cfg["step_s"]
+        self.wrecks = wrecks
+        self.t0: float | None = None
+        self.log: dict = {"vehicles": [], "events": []}
+        self.scripted: set[str] = set()
+
+    def step(self, t: float) -> None:
+        if self.t0 is None:
+            if t >= self.cfg["incident_time"] and self.seek(t):
+                self.t0 = t
+                self.log["trigger_time"] = t
+            elif t >= self.cfg["incident_time"] + SEEK_TIMEOUT_S and "failed" not in self.log:
+                self.log["failed"] = f"no suitable vehicles found within {SEEK_TIMEOUT_S} s"
+            return
+        self.drive(t)
+
+    def seek(self, t: float) -> bool:
+        return False
+
+    def drive(self, t: float) -> None:
+        pass
+
+    def take(self, vid: str) -> None:
+        """Switch SUMO's safety checks off for a scripted vehicle."""
+        ls.vehicle.setSpeedMode(vid, ALL_CHECKS_OFF)
+        ls.vehicle.setLaneChangeMode(vid, ALL_CHECKS_OFF)
+        self.scripted.add(vid)
+
+
+class Normal(Incident):
+    def step(self, t: float) -> None:
+        pass
+
+
+class RearEnd(Incident):
+    """A leader stops abruptly; ``followers`` drivers behind it react late and crash into it."""
+
+    def seek(self, t: float) -> bool:
+        n = int(self.inc["followers"])
+        for lane in lane_order(self.cfg, self.inc["lane"]):
+            for vid, pos in lane_vehicles("fov", lane):
+                if not LEADER_WINDOW_M[0] <= pos <= LEADER_WINDOW_M[1]:
+                    continue
+                if ls.vehicle.getSpeed(vid) < MIN_PICK_SPEED:
+                    continue
+                chain = [vid]
+                while len(chain) <= n:
+                    fol = ls.vehicle.getFollower(chain[-1], CHAIN_MAX_GAP_M)
+                    if not fol or not fol[0]:
+                        break
+                    fid, dist = fol
+                    gap = dist + ls.vehicle.getMinGap(fid)
+                    if gap > CHAIN_MAX_GAP_M or ls.vehicle.getSpeed(fid) < MIN_PICK_SPEED:
+                        break
+                    if ls.vehicle.getLaneIndex(fid) != lane:
+                        break
+                    chain.append(fid)
+                if len(chain) == n + 1:
+                    self.chain = chain
+                    self.v = {c: ls.vehicle.getSpeed(c) for c in chain}
+                    for c in chain:
+                        self.take(c)
+                    self.log["vehicles"] = chain
+                    self.log["lane"] = lane
+                    return True
+        return False
+
+    def drive(self, t: float) -> None:
+        a_lead = self.inc["leader_decel"]
+        a_fol = self.inc["follower_decel"]
+        react = self.inc["reaction_s"]
+        for k, vid in enumerate(self.chain):
+            if vid in self.wrecks.speed:
+                continue
+            if k == 0:
+                self.v[vid] = max(0.0, self.v[vid] - a_lead * self.dt)
+            elif t - self.t0 >= k * react:
+                self.v[vid] = max(0.0, self.v[vid] - a_fol * self.dt)
+            _safe(ls.vehicle.setSpeed, vid, self.v[vid])
+
+
+class SideSwipe(Incident):
+    """A driver changes lane into a vehicle driving alongside (sublane model)."""
+
+    def seek(self, t: float) -> bool:
+        d = int(self.inc["direction"])
+        width = self.cfg["road"]["lane_width_m"]
+        for lane in lane_order(self.cfg, self.inc["lane"]):
+            other = lane + d
+            if not 1 <= other <= self.cfg["road"]["n_lanes"]:
+                continue
+            beside = lane_vehicles("fov", other)
+            for vid, pos in lane_vehicles("fov", lane):
+                if not SIDE_WINDOW_M[0] <= pos <= SIDE_WINDOW_M[1]:
+                    continue
+                if ls.vehicle.getSpeed(vid) < MIN_PICK_SPEED:
+                    continue
+                for bid, bpos in beside:
+                    if (
+                        abs(bpos - pos) <= SIDE_MAX_OFFSET_M
+                        and ls.vehicle.getSpeed(bid) >= MIN_PICK_SPEED
+                    ):
+                        self.pair = (vid, bid)
+                        v = ls.vehicle.getSpeed(vid)
+                        for c in self.pair:
+                            self.take(c)
+                            ls.vehicle.setSpeed(c, v)
+                        ls.vehicle.changeSublane(vid, d * width)
+                        self.log["vehicles"] = [vid, bid]
+                        self.log["lane"] = lane
+                        self.log["target_lane"] = other
+                        return True
+        return False
+
+
+class Breakdown(Incident):
+    """A vehicle breaks down and comes to rest at ``stop_x`` on the shoulder or a driving lane."""
+
+    def seek(self, t: float) -> bool:
+        lane_target = int(self.inc["lane"])
+        fov_start = self.cfg["road"]["fov_start_m"]
+        stop_x = float(self.inc["stop_x"])
+        lanes = (
+            [1, *range(2, self.cfg["road"]["n_lanes"] + 1)]
+            if lane_target == 0
+            else lane_order(self.cfg, lane_target)
+        )
+        for lane in lanes:
+            for edge, offset in (("up", 0.0), ("fov", fov_start)):
+                for vid, pos in lane_vehicles(edge, lane):
+                    ahead = stop_x - (offset + pos)
+                    if not BREAKDOWN_LEAD_M[0] <= ahead <= BREAKDOWN_LEAD_M[1]:
+                        continue
+                    if vid in self.wrecks.speed:
+                        continue
+                    stop_lane = lane_target if lane_target == 0 else lane
+                    if stop_lane == 0:
+                        ls.vehicle.setVehicleClass(vid, "emergency")
+                    try:
+                        ls.vehicle.setStop(
+                            vid,
+                            "fov",
+                            pos=stop_x - fov_start,
+                            laneIndex=stop_lane,
+                            duration=BREAKDOWN_STOP_S,
+                        )
+                    except ls.TraCIException:
+                        continue
+                    self.log["vehicles"] = [vid]
+                    self.log["lane"] = stop_lane
+                    self.log["stop_x"] = stop_x
+                    return True
+        return False
+
+
+class Jam(Incident):
+    """A queue: a signal past the FOV (out of the sensors' sight) cycles long red, short green."""
+
+    def __init__(self, cfg: dict, wrecks: Wrecks) -> None:
+        super().__init__(cfg, wrecks)
+        self.tls = cfg["jam_tls"]
+        self.n_links = len(ls.trafficlight.getRedYellowGreenState(self.tls))
+        self.state = ""
+        self.set("G")
+
+    def set(self, s: str) -> None:
+        if s != self.state:
+            ls.trafficlight.setRedYellowGreenState(self.tls, s * self.n_links)
+            self.state = s
+
+    def step(self, t: float) -> None:
+        t_start = self.cfg["incident_time"]
+        if t < t_start:
+            return
+        if "trigger_time" not in self.log:
+            self.log["trigger_time"] = t
+        cycle = self.inc["red_s"] + self.inc["green_s"]
+        phase = (t - t_start) % cycle
+        self.set("r" if phase < self.inc["red_s"] else "G")
+
+
+class NearMiss(Incident):
+    """A leader brakes hard; its follower brakes at the last moment and stops short of it."""
+
+    def seek(self, t: float) -> bool:
+        for lane in lane_order(self.cfg, self.inc["lane"]):
+            for vid, pos in lane_vehicles("fov", lane):
+                if not LEADER_WINDOW_M[0] <= pos <= LEADER_WINDOW_M[1]:
+                    continue
+                v = ls.vehicle.getSpeed(vid)
+                if v < MIN_PICK_SPEED:
+                    continue
+                fol = ls.vehicle.getFollower(vid, NEAR_GAP_M[1])
+                if not fol or not fol[0]:
+                    continue
+                fid, dist = fol
+                gap = dist + ls.vehicle.getMinGap(fid)
+                vf = ls.vehicle.getSpeed(fid)
+                if not NEAR_GAP_M[0] <= gap <= NEAR_GAP_M[1] or vf < MIN_PICK_SPEED:
+                    continue
+                if ls.vehicle.getLaneIndex(fid) != lane:
+                    continue
+                self.leader, self.follower = vid, fid
+                self.vl, self.vf = v, vf
+                self.v_end = v * self.inc["leader_end_ratio"]
+                self.phase_l = "brake"
+                self.phase_f = "cruise"
+                self.t_hold = None
+                self.min_ttc = math.inf
+                self.min_gap = math.inf
+                self.take(vid)
+                self.take(fid)
+                self.log["vehicles"] = [vid, fid]
+                self.log["lane"] = lane
+                return True
+        return False
+
+    def gap(self) -> float:
+        xl, yl = ls.vehicle.getPosition(self.leader)
+        xf, yf = ls.vehicle.getPosition(self.follower)
+        return (xl - ls.vehicle.getLength(self.leader)) - xf
+
+    def release(self, vid: str) -> None:
+        _safe(ls.vehicle.setSpeed, vid, -1.0)
+        _safe(ls.vehicle.setSpeedMode, vid, 31)
+        _safe(ls.vehicle.setLaneChangeMode, vid, 1621)
+        self.scripted.discard(vid)
+
+    def drive(self, t: float) -> None:
+        a_l = 0.0
+        if self.phase_l == "brake":
+            a_l = self.inc["leader_decel"]
+            self.vl = max(self.v_end, self.vl - a_l * self.dt)
+            ls.vehicle.setSpeed(self.leader, self.vl)
+            if self.vl <= self.v_end:
+                self.phase_l, self.t_hold = "hold", t
+        elif self.phase_l == "hold" and t - self.t_hold >= NEAR_HOLD_S:
+            self.release(self.leader)
+            self.phase_l = "free"
+            self.log["leader_released"] = t
+        if self.phase_f == "free":
+            return
+        vl = ls.vehicle.getSpeed(self.leader)
+        gap = self.gap()
+        closing = self.vf - vl
+        self.min_gap = min(self.min_gap, gap)
+        if closing > 0:
+            self.min_ttc = min(self.min_ttc, gap / closing)
+        g_min = self.inc["min_gap"]
+        need = a_l + (closing * closing / (2.0 * max(gap - g_min, 0.05)) if closing > 0 else 0.0)
+        if self.phase_f == "cruise" and need >= self.inc["brake_decel"]:
+            self.phase_f = "brake"
+            self.log["follower_brake_time"] = t
+        if self.phase_f == "brake":
+            if closing <= 0.0:
+                self.release(self.follower)
+                self.phase_f = "free"
+                self.log["follower_released"] = t
+            else:
+                self.vf = max(0.0, self.vf - min(need, MAX_DECEL) * self.dt)
+                ls.vehicle.setSpeed(self.follower, self.vf)
+        elif self.phase_l == "free" and t - self.log["leader_released"] >= NEAR_RELEASE_S:
+            self.release(self.follower)
+            self.phase_f = "free"
+            self.log["follower_released"] = t
+        else:
+            ls.vehicle.setSpeed(self.follower, self.vf)
+        self.log["worker_min_gap"] = self.min_gap
+        self.log["worker_min_ttc"] = self.min_ttc if math.isfinite(self.min_ttc) else None
+
+
+class WrongWay(Incident):
+    """A car drives against the traffic on the inner lane; oncoming drivers evade or brake."""
+
+    VID = "wrongway.0"
+
+    def __init__(self, cfg: dict, wrecks: Wrecks) -> None:
+        super().__init__(cfg, wrecks)
+        road = cfg["road"]
+        speed = float(self.inc["speed"])
+        depart = max(0.0, cfg["incident_time"] - (road["length_m"] - road["fov_end_m"]) / speed)
+        ls.vehicle.add(
+            self.VID,
+            "ww_route",
+            typeID="wrongway",
+            depart=f"{depart:.2f}",
+            departLane="0",
+            departPos="0",
+            departSpeed=f"{speed:.2f}",
+        )
+        self.speed = speed
+        self.braking: set[str] = set()
+        self.edges = cfg["edges"]
+        self.log["vehicles"] = [self.VID]
+        self.log["lane"] = road["n_lanes"]
+        self.log["depart"] = depart
+
+    def step(self, t: float) -> None:
+        if self.VID not in self.cfg["_present"]:
+            return
+        if self.t0 is None:
+            self.t0 = t
+            self.log["trigger_time"] = t
+            ls.vehicle.setSpeedMode(self.VID, ALL_CHECKS_OFF)
+            ls.vehicle.setMaxSpeed(self.VID, self.speed)
+        ls.vehicle.setSpeed(self.VID, self.speed)
+        x_ww = ls.vehicle.getPosition(self.VID)[0]
+        n = self.cfg["road"]["n_lanes"]
+        for edge, (x0, x1) in self.edges.items():
+            if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww + 5.0:
+                continue
+            for vid, pos in lane_vehicles(edge, n):
+                x = x0 + pos
+                if x_ww - EVADE_AHEAD_M <= x <= x_ww + 5.0:
+                    _safe(ls.vehicle.changeLane, vid, n - 1, EVADE_HOLD_S)
+                    if x >= x_ww - EVADE_BRAKE_M and vid not in self.braking:
+                        v = ls.vehicle.getSpeed(vid)
+                        _safe(ls.vehicle.slowDown, vid, 0.0, max(v / 7.0, self.dt))
+                        self.braking.add(vid)
+        for vid in list(self.braking):
+            pos = _safe(ls.vehicle.getPosition, vid)
+            if pos is None or pos[0] > x_ww + 5.0 or _safe(ls.vehicle.getLaneIndex, vid) != n:
+                _safe(ls.vehicle.setSpeed, vid, -1.0)
+                self.braking.discard(vid)
+
+
+INCIDENTS = {
+    "normal": Normal,
+    "rear_end": RearEnd,
+    "pileup": RearEnd,
+    "side_swipe": SideSwipe,
+    "breakdown_shoulder": Breakdown,
+    "breakdown_lane": Breakdown,
+    "jam": Jam,
+    "near_miss": NearMiss,
+    "wrong_way": WrongWay,
+}
+
+
+def main(config_path: str) -> int:
+    with open(config_path) as fh:
+        cfg = json.load(fh)
+    ls.start(cfg["sumo_cmd"])
+    wrecks = Wrecks(cfg["step_s"])
+    incident = INCIDENTS[cfg["kind"]](cfg, wrecks)
+    n_steps = round(cfg["end_time"] / cfg["step_s"])
+    present: set[str] = set()
+    cfg["_present"] = present
+    for _ in range(n_steps):
+        ls.simulationStep()
+        t = ls.simulation.getTime()
+        present.update(ls.simulation.getDepartedIDList())
+        present.difference_update(ls.simulation.getArrivedIDList())
+        wrecks.observe(t)
+        incident.step(t)
+        wrecks.step()
+    ls.close()
+    result = {"collisions": wrecks.collisions, "incident": incident.log, "steps": n_steps}
+    with open(cfg["result"], "w") as fh:
+        json.dump(result, fh, indent=1, sort_keys=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))

@@ -1,0 +1,146 @@
+"""Run a scenario plan in SUMO (a separate process) and collect its raw output.
+
+SUMO comes from the optional ``sim`` extra (PyPI ``eclipse-sumo``, ``libsumo``, ``sumolib``
+1.28). The network is built with ``netconvert`` from plain XML, the scenario runs in
+:mod:`roadwatch.sim._sumo_worker` under libsumo, and SUMO's floating-car data come back as a
+Parquet table (read here with this process's pyarrow; libsumo never loads in this process).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from roadwatch.sim.network import EDGE_IDS, JAM_TLS, write_network
+from roadwatch.sim.scenarios import ScenarioPlan, routes_xml
+
+#: m: SUMO's lateral resolution (sublane model: vehicles can share and straddle lanes).
+LATERAL_RESOLUTION_M = 0.8
+#: s: vehicles that could not be inserted for this long are dropped (queues reaching the start).
+MAX_DEPART_DELAY_S = 60.0
+#: s: wall-clock limit of one SUMO run.
+SUMO_TIMEOUT_S = 900.0
+WORKER = Path(__file__).with_name("_sumo_worker.py")
+
+
+class SumoUnavailable(RuntimeError):
+    """The optional SUMO packages are not installed."""
+
+
+@dataclass(frozen=True)
+class SumoOutput:
+    """What one SUMO run produced: the floating-car data and the worker's log.
+
+    ``fcd`` columns (SUMO's names): ``timestep_time`` s, ``vehicle_id``, ``vehicle_x``,
+    ``vehicle_y`` (front bumper, m), ``vehicle_angle`` (degrees clockwise from north),
+    ``vehicle_type``, ``vehicle_speed`` m/s, ``vehicle_lane``, ``vehicle_pos`` m.
+    ``log`` has ``collisions`` (SUMO's collision records) and ``incident`` (what was scripted).
+    """
+
+    fcd: pa.Table
+    log: dict[str, Any]
+
+
+def sumo_home() -> Path:
+    """The SUMO installation of the ``eclipse-sumo`` wheel (or ``$SUMO_HOME``)."""
+    try:
+        import sumo  # the eclipse-sumo wheel
+
+        return Path(sumo.SUMO_HOME)
+    except ImportError:
+        env = os.environ.get("SUMO_HOME")
+        if env and (Path(env) / "bin").is_dir():
+            return Path(env)
+    raise SumoUnavailable(
+        "SUMO is not installed: pip install 'roadwatch[sim]' (eclipse-sumo, libsumo 1.28)"
+    )
+
+
+def sumo_available() -> bool:
+    """True when SUMO and libsumo can be used."""
+    try:
+        sumo_home()
+        import importlib.util
+
+        return importlib.util.find_spec("libsumo") is not None
+    except SumoUnavailable:
+        return False
+
+
+def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
+    """Build the network and routes, run the worker, read the FCD table and the log."""
+    home = sumo_home()
+    with tempfile.TemporaryDirectory(prefix="roadwatch-sumo-") as tmp:
+        folder = Path(workdir) if workdir is not None else Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        net = write_network(
+            plan.road,
+            folder,
+            home / "bin" / "netconvert",
+            jam_light=plan.kind == "jam",
+            wrong_way=plan.kind == "wrong_way",
+        )
+        routes = folder / "routes.rou.xml"
+        routes.write_text(routes_xml(plan))
+        fcd = folder / "fcd.parquet"
+        result = folder / "result.json"
+        cmd = [
+            "sumo",
+            "--net-file", str(net),
+            "--route-files", str(routes),
+            "--step-length", f"{plan.step_s:.6f}",
+            "--begin", "0",
+            "--end", f"{plan.end_time:.6f}",
+            "--seed", str(plan.seed % (2**31 - 1)),
+            "--lateral-resolution", str(LATERAL_RESOLUTION_M),
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+            "--collision.check-junctions", "true",
+            "--collision-output", str(folder / "collisions.xml"),
+            "--time-to-teleport", "-1",
+            "--max-depart-delay", str(MAX_DEPART_DELAY_S),
+            "--fcd-output", str(fcd),
+            "--no-step-log", "true",
+            "--no-warnings", "true",
+            "--xml-validation", "never",
+            "--duration-log.disable", "true",
+        ]  # fmt: skip
+        x = plan.road.node_x
+        config = {
+            "sumo_cmd": cmd,
+            "kind": plan.kind,
+            "step_s": plan.step_s,
+            "end_time": plan.end_time,
+            "incident_time": plan.incident_time,
+            "incident": plan.incident,
+            "road": plan.to_dict()["road"],
+            "edges": {e: (x[i], x[i + 1]) for i, e in enumerate(EDGE_IDS)},
+            "jam_tls": JAM_TLS,
+            "result": str(result),
+        }
+        cfg_path = folder / "worker.json"
+        cfg_path.write_text(json.dumps(config, indent=1, sort_keys=True))
+        env = dict(os.environ, SUMO_HOME=str(home), LIBSUMO_AS_TRACI="quiet")
+        done = subprocess.run(
+            [sys.executable, str(WORKER), str(cfg_path)],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=SUMO_TIMEOUT_S,
+            check=False,
+        )
+        if done.returncode != 0 or not result.exists():
+            tail = (done.stderr or done.stdout).strip()[-3000:]
+            raise RuntimeError(f"SUMO run failed (exit {done.returncode}): {tail}")
+        log = json.loads(result.read_text())
+        table = pq.read_table(fcd)
+    return SumoOutput(fcd=table, log=log)

@@ -1,0 +1,252 @@
+"""Scenario kinds, vehicle types, demand and the seeded plan of each scenario.
+
+A :class:`ScenarioPlan` is everything random about a scenario, drawn once from the seed: traffic
+demand, the incident's time, lane, place and driver parameters. The SUMO worker
+(:mod:`roadwatch.sim._sumo_worker`) carries the plan out deterministically; SUMO's own random
+numbers (departures, driver imperfection) come from its ``--seed``, set from the same seed.
+
+Times in the plan are seconds of *simulation* time (the recording starts after
+:data:`WARMUP_S`), distances in m, speeds in m/s, decelerations in m/s².
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from roadwatch.errors import InputError
+from roadwatch.sim.network import RoadSpec
+
+#: Scenario kinds (``roadwatch simulate --kind``).
+KINDS: tuple[str, ...] = (
+    "normal",
+    "rear_end",
+    "pileup",
+    "side_swipe",
+    "breakdown_shoulder",
+    "breakdown_lane",
+    "jam",
+    "near_miss",
+    "wrong_way",
+)
+#: Kinds whose incident is a crash.
+CRASH_KINDS: frozenset[str] = frozenset({"rear_end", "pileup", "side_swipe"})
+#: Sensor frame rates the simulator supports, Hz (the SUMO step is 1 / rate).
+RATES_HZ: tuple[int, ...] = (10, 25)
+#: s of simulation before the recording starts (the road fills with traffic).
+WARMUP_S = 80.0
+#: Shortest and longest recording, s.
+MIN_DURATION_S = 30.0
+MAX_DURATION_S = 3600.0
+#: The incident is triggered this fraction of the recording after its start (uniform) ...
+INCIDENT_AT_FRACTION = (0.15, 0.3)
+#: ... but at least this many s after it (short recordings).
+INCIDENT_MIN_LEAD_S = 6.0
+
+
+@dataclass(frozen=True)
+class VehicleType:
+    """A SUMO vType and the contract class and box size (m) its vehicles are reported with."""
+
+    type_id: str
+    vclass: str
+    cls: str
+    length: float
+    width: float
+    height: float
+    max_speed: float  # m/s
+    accel: float  # m/s²
+    decel: float  # m/s²
+    speed_factor: str  # SUMO distribution of the desired speed / speed limit
+    share: float  # of the demand
+
+    def xml(self) -> str:
+        return (
+            f'  <vType id="{self.type_id}" vClass="{self.vclass}" length="{self.length}" '
+            f'width="{self.width}" height="{self.height}" maxSpeed="{self.max_speed}" '
+            f'accel="{self.accel}" decel="{self.decel}" emergencyDecel="9.0" '
+            f'speedFactor="{self.speed_factor}" sigma="0.5" minGap="2.5" tau="1.0" '
+            f'latAlignment="center" lcSublane="1.0" maxSpeedLat="1.2"/>'
+        )
+
+
+#: The traffic mix (cars, vans, rigid trucks, articulated trucks reported as one TRUCK box).
+VEHICLE_TYPES: tuple[VehicleType, ...] = (
+    VehicleType(
+        "car", "passenger", "CAR", 4.6, 1.85, 1.5, 55.0, 2.6, 4.5, "normc(1.0,0.1,0.7,1.3)", 0.72
+    ),
+    VehicleType(
+        "van", "delivery", "VAN", 5.6, 2.0, 2.4, 45.0, 2.0, 4.5, "normc(0.95,0.08,0.7,1.2)", 0.11
+    ),
+    VehicleType(
+        "truck", "truck", "TRUCK", 10.0, 2.5, 3.5, 25.0, 1.3, 4.0, "normc(1.0,0.03,0.9,1.1)", 0.09
+    ),
+    VehicleType(
+        "semi", "trailer", "TRUCK", 16.5, 2.55, 4.0, 25.0, 1.0, 4.0, "normc(1.0,0.03,0.9,1.1)", 0.08
+    ),
+)
+VEHICLE_TYPE: dict[str, VehicleType] = {t.type_id: t for t in VEHICLE_TYPES}
+#: Type of the wrong-way driver (a car on the reverse edge).
+WRONG_WAY_TYPE = VehicleType(
+    "wrongway", "passenger", "CAR", 4.6, 1.85, 1.5, 55.0, 2.6, 4.5, "1", 0.0
+)
+
+#: Demand per driving lane, vehicles/h (uniform range), by kind.
+DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
+    "normal": (700.0, 1300.0),
+    "jam": (1500.0, 1800.0),
+    "wrong_way": (500.0, 800.0),
+}
+DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
+
+
+@dataclass(frozen=True)
+class ScenarioPlan:
+    """One scenario, fully drawn: given the same plan SUMO produces the same traffic.
+
+    ``incident`` holds the kind's parameters (see :func:`plan_scenario` for the keys).
+    """
+
+    kind: str
+    seed: int
+    duration_s: float
+    rate_hz: int
+    road: RoadSpec
+    demand_per_lane: float  # vehicles/h
+    incident_time: float  # s, simulation time the incident logic starts looking for its vehicles
+    incident: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+
+    @property
+    def step_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def end_time(self) -> float:
+        """Last simulation time, s."""
+        return WARMUP_S + self.duration_s
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["road"] = asdict(self.road)
+        return out
+
+
+def recording_time(sim_time: float, rate_hz: int) -> float:
+    """Simulation time (s) -> recording clock (s), snapped to the frame grid of ``rate_hz``."""
+    return round((float(sim_time) - WARMUP_S) * rate_hz) / float(rate_hz)
+
+
+def validate_request(kind: str, duration_s: float, rate_hz: float) -> None:
+    """Bad scenario requests raise :class:`InputError` naming the option."""
+    if kind not in KINDS:
+        raise InputError(
+            f"unknown scenario kind {kind!r} (expected one of {', '.join(KINDS)})", field="kind"
+        )
+    if not np.isfinite(duration_s) or not MIN_DURATION_S <= duration_s <= MAX_DURATION_S:
+        raise InputError(
+            f"duration must be {MIN_DURATION_S:g}..{MAX_DURATION_S:g} s, got {duration_s!r}",
+            field="duration",
+        )
+    if rate_hz not in RATES_HZ:
+        raise InputError(
+            f"rate must be one of {', '.join(map(str, RATES_HZ))} Hz, got {rate_hz!r}", field="hz"
+        )
+
+
+def plan_scenario(
+    kind: str,
+    seed: int,
+    duration_s: float,
+    rate_hz: int = 10,
+    road: RoadSpec | None = None,
+) -> ScenarioPlan:
+    """Draw a scenario from ``seed``.
+
+    Incident keys (all kinds that have one): ``lane`` (SUMO lane index of the incident, 1 = right
+    driving lane), and per kind —
+    ``rear_end``/``pileup``: ``leader_decel`` m/s² (the abrupt stop), ``reaction_s`` (the
+    follower(s) keep their speed this long), ``follower_decel`` m/s², ``followers`` (count);
+    ``side_swipe``: ``direction`` (+1: the changer moves left, -1 right);
+    ``breakdown_*``: ``stop_x`` m (where the vehicle comes to rest);
+    ``jam``: ``red_s``/``green_s`` of the queue head's signal cycle;
+    ``near_miss``: ``leader_decel``, ``leader_end_ratio`` (speed after braking / before),
+    ``min_gap`` m (the follower's closest approach), ``brake_decel`` m/s² (its late braking);
+    ``wrong_way``: ``speed`` m/s of the wrong-way driver.
+    """
+    validate_request(kind, duration_s, rate_hz)
+    road = road or RoadSpec()
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5105]))
+    lo, hi = DEMAND_PER_LANE.get(kind, DEFAULT_DEMAND_PER_LANE)
+    demand = float(np.round(rng.uniform(lo, hi), 1))
+    lead = max(INCIDENT_MIN_LEAD_S, float(rng.uniform(*INCIDENT_AT_FRACTION)) * duration_s)
+    incident_time = float(np.round(WARMUP_S + lead, 1))
+    lane = int(rng.integers(1, road.n_lanes + 1))
+    inc: dict[str, Any] = {"lane": lane}
+    fov_len = road.fov_end_m - road.fov_start_m
+    if kind in ("rear_end", "pileup"):
+        inc.update(
+            leader_decel=round(float(rng.uniform(7.0, 9.0)), 2),
+            reaction_s=round(float(rng.uniform(1.2, 2.0)), 2),
+            follower_decel=round(float(rng.uniform(2.5, 4.0)), 2),
+            followers=1 if kind == "rear_end" else int(rng.integers(2, 5)),
+        )
+    elif kind == "side_swipe":
+        direction = int(rng.choice([-1, 1]))
+        if lane == road.n_lanes:
+            direction = -1
+        elif lane == 1:
+            direction = 1
+        inc.update(direction=direction)
+    elif kind in ("breakdown_shoulder", "breakdown_lane"):
+        inc.update(stop_x=round(float(road.fov_start_m + rng.uniform(0.3, 0.7) * fov_len), 1))
+        if kind == "breakdown_shoulder":
+            inc["lane"] = 0
+    elif kind == "jam":
+        inc.update(
+            red_s=round(float(rng.uniform(45.0, 70.0)), 1),
+            green_s=round(float(rng.uniform(6.0, 12.0)), 1),
+        )
+    elif kind == "near_miss":
+        inc.update(
+            leader_decel=round(float(rng.uniform(5.0, 7.0)), 2),
+            leader_end_ratio=round(float(rng.uniform(0.3, 0.6)), 2),
+            min_gap=round(float(rng.uniform(0.8, 1.5)), 2),
+            brake_decel=round(float(rng.uniform(7.5, 8.5)), 2),
+        )
+    elif kind == "wrong_way":
+        inc.update(lane=road.n_lanes, speed=round(float(rng.uniform(15.0, 25.0)), 2))
+    if kind == "normal":
+        inc = {}
+    return ScenarioPlan(
+        kind=kind,
+        seed=int(seed),
+        duration_s=float(duration_s),
+        rate_hz=int(rate_hz),
+        road=road,
+        demand_per_lane=demand,
+        incident_time=incident_time,
+        incident=inc,
+    )
+
+
+def routes_xml(plan: ScenarioPlan) -> str:
+    """SUMO routes: the vTypes and one Poisson flow (exponential headways) per vehicle type."""
+    edges = " ".join(("up", "fov", "down", "tail"))
+    total = plan.demand_per_lane * plan.road.n_lanes / 3600.0  # vehicles/s
+    lines = ["<routes>"]
+    lines += [t.xml() for t in VEHICLE_TYPES]
+    if plan.kind == "wrong_way":
+        lines.append(WRONG_WAY_TYPE.xml())
+        lines.append('  <route id="ww_route" edges="ww"/>')
+    lines.append(f'  <route id="main" edges="{edges}"/>')
+    for t in VEHICLE_TYPES:
+        rate = total * t.share  # vehicles/s
+        lines.append(
+            f'  <flow id="{t.type_id}" type="{t.type_id}" route="main" begin="0" '
+            f'end="{plan.end_time:.1f}" period="exp({rate:.6f})" departLane="random" '
+            f'departSpeed="max" departPos="base"/>'
+        )
+    lines.append("</routes>")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,110 @@
+"""One simulated scenario end to end: plan → SUMO → tracks in the FOV → truth → noise.
+
+:func:`simulate` returns a :class:`Scenario` in memory (recording, lane map, truth events with
+the output's track ids, metadata); :func:`roadwatch.sim.export.write_scenario` writes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from roadwatch.events import Event
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import LaneMap
+from roadwatch.scenario import ScenarioMeta
+from roadwatch.sim.network import RoadSpec
+from roadwatch.sim.noise import IdMap, NoiseParams, apply_noise, noise_params
+from roadwatch.sim.run import run_plan
+from roadwatch.sim.scenarios import ScenarioPlan, plan_scenario
+from roadwatch.sim.tracks import SimTracks, sim_tracks
+from roadwatch.sim.truth import build_truth
+
+#: s: truth ids are the output ids a vehicle has from this long before the event's start ...
+ID_LOOKBACK_S = 2.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A generated scenario: what the sensors delivered and what really happened."""
+
+    plan: ScenarioPlan
+    recording: Recording
+    lanes: LaneMap
+    events: tuple[Event, ...]
+    meta: ScenarioMeta
+    tracks: SimTracks = field(repr=False)
+    id_map: IdMap = field(repr=False)
+    sumo_log: dict = field(repr=False, default_factory=dict)
+
+
+def map_event_ids(event: Event, id_map: IdMap) -> Event:
+    """The event with its SUMO ids replaced by the output ids seen during it.
+
+    A vehicle's ids are those with detections from :data:`ID_LOOKBACK_S` before the start to the
+    end of the event (after ID switches a vehicle may have several).
+    """
+    ids: list[str] = []
+    for sid in event.track_ids:
+        for oid in id_map.ids_of(sid, event.start_time - ID_LOOKBACK_S, event.end_time):
+            if oid not in ids:
+                ids.append(oid)
+    details = dict(event.details)
+    details["source_ids"] = list(event.track_ids)
+    return event.with_(track_ids=tuple(ids), details=details)
+
+
+def simulate(
+    kind: str,
+    seed: int = 0,
+    duration_s: float = 120.0,
+    rate_hz: int = 10,
+    noise: str | NoiseParams = "clean",
+    road: RoadSpec | None = None,
+) -> Scenario:
+    """Generate one scenario (SUMO must be installed: the ``sim`` extra).
+
+    Bad requests (unknown kind or noise level, duration outside 30..3600 s, rate other than
+    10/25 Hz) raise :class:`~roadwatch.errors.InputError`.
+    """
+    params = noise_params(noise)
+    plan = plan_scenario(kind, seed, duration_s, rate_hz, road)
+    out = run_plan(plan)
+    log = out.log
+    failed = log.get("incident", {}).get("failed")
+    if failed:
+        raise RuntimeError(f"scenario {kind} seed {seed}: {failed}")
+    tracks = sim_tracks(out.fcd, plan, log["collisions"])
+    truth = build_truth(plan, tracks, log)
+    clean = tracks.to_recording(source=f"<sim {kind} seed {seed}>")
+    noisy = apply_noise(clean, params, seed)
+    events = tuple(map_event_ids(e, noisy.id_map) for e in truth.events)
+    rec = noisy.recording
+    counts = {
+        "vehicles": len(set(tracks.vid.tolist())),
+        "vehicles_in_fov": int(clean.n_tracks),
+        "tracks": int(rec.n_tracks),
+        "detections": int(rec.n_rows),
+        "frames": int(rec.n_frames),
+        "events": len(events),
+        **truth.counts,
+        **noisy.counts,
+    }
+    meta = ScenarioMeta(
+        kind=kind,
+        duration_s=float(duration_s),
+        seed=int(seed),
+        rate_hz=float(rate_hz),
+        noise=noise if isinstance(noise, str) else "custom",
+        absent_types=truth.absent_types,
+        counts=counts,
+    )
+    return Scenario(
+        plan=plan,
+        recording=rec,
+        lanes=plan.road.lane_map(),
+        events=events,
+        meta=meta,
+        tracks=tracks,
+        id_map=noisy.id_map,
+        sumo_log=log,
+    )

@@ -1,0 +1,193 @@
+"""SUMO floating-car data → ground-truth tracks as the roadside sensors would see them.
+
+SUMO reports the front bumper and a compass angle; the contract wants the box centre and a yaw
+counter-clockwise from +x. Wrecks settle into a rest pose: after the impact each crashed vehicle
+turns by a drawn yaw offset and slides sideways by a drawn lateral offset within
+:data:`WRECK_SETTLE_S` (SUMO keeps vehicles aligned with their lane; the rotated box is what a
+sensor would see of a wreck across lanes). Only detections whose centre lies in the sensors'
+field of view are kept: tracks enter and leave it.
+
+Units: s, m, rad, m/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+
+from roadwatch.classes import CLASS_CODE, CLASS_NAMES
+from roadwatch.recording import Recording
+from roadwatch.sim.network import RoadSpec
+from roadwatch.sim.scenarios import (
+    VEHICLE_TYPE,
+    WARMUP_S,
+    WRONG_WAY_TYPE,
+    ScenarioPlan,
+    recording_time,
+)
+
+#: s: a wreck reaches its rest pose this long after the impact.
+WRECK_SETTLE_S = 1.2
+#: rad: magnitude range of a wreck's yaw change (the sign is drawn too).
+WRECK_YAW_RAD = (np.deg2rad(4.0), np.deg2rad(35.0))
+#: m: magnitude range of a wreck's lateral shift.
+WRECK_SHIFT_M = (0.1, 0.9)
+#: Random stream of the wreck poses (mixed with the scenario seed).
+WRECK_STREAM = 0x3EC
+_TYPES = {**VEHICLE_TYPE, WRONG_WAY_TYPE.type_id: WRONG_WAY_TYPE}
+
+
+@dataclass(frozen=True)
+class SimTracks:
+    """Every vehicle state of the recording period (all of the road, not only the FOV).
+
+    Per row: ``t`` s (recording clock, 0 at the start), ``frame``, ``vid`` SUMO id, ``cls`` class
+    code, ``x, y`` box centre m, ``front_x`` m, ``yaw`` rad, ``speed`` m/s, ``length, width,
+    height`` m, ``lane`` SUMO lane index by the centre's lateral position (0 shoulder, -1 off),
+    ``in_fov`` whether the sensors see it. Rows sorted by (frame, vid).
+    """
+
+    t: np.ndarray
+    frame: np.ndarray
+    vid: np.ndarray
+    cls: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    front_x: np.ndarray
+    yaw: np.ndarray
+    speed: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    height: np.ndarray
+    lane: np.ndarray
+    in_fov: np.ndarray
+
+    def rows_of(self, vid: str) -> np.ndarray:
+        """Row indices of one vehicle, in time order."""
+        return np.flatnonzero(self.vid == vid)
+
+    def to_recording(self, source: str = "<sumo>") -> Recording:
+        """The detections in the field of view as a clean :class:`Recording` (ids = SUMO ids)."""
+        m = self.in_fov
+        yaw = self.yaw[m]
+        return Recording.from_columns(
+            self.t[m],
+            self.vid[m],
+            self.x[m],
+            self.y[m],
+            classes=np.asarray(CLASS_NAMES)[self.cls[m]],
+            frame=self.frame[m],
+            z=self.height[m] / 2.0,
+            yaw=yaw,
+            length=self.length[m],
+            width=self.width[m],
+            height=self.height[m],
+            vx=self.speed[m] * np.cos(yaw),
+            vy=self.speed[m] * np.sin(yaw),
+            source=source,
+        )
+
+
+def lane_index(y: np.ndarray, road: RoadSpec) -> np.ndarray:
+    """SUMO lane index by lateral position (0 shoulder, 1..n driving, -1 off the carriageway)."""
+    k = np.floor((y - road.shoulder_width_m) / road.lane_width_m).astype(np.int64) + 1
+    k = np.where(y < road.shoulder_width_m, 0, k)
+    return np.where((y < 0.0) | (y > road.total_width_m) | (k > road.n_lanes), -1, k)
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def sim_tracks(fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict]) -> SimTracks:
+    """Convert SUMO's FCD table to :class:`SimTracks` for the recording period of ``plan``."""
+    t_sim = fcd.column("timestep_time").to_numpy()
+    frame = np.round((t_sim - WARMUP_S) * plan.rate_hz).astype(np.int64)
+    n_frames = round(plan.duration_s * plan.rate_hz)
+    keep = (frame >= 0) & (frame < n_frames)
+    idx = np.flatnonzero(keep)
+
+    def col(name: str) -> np.ndarray:
+        return fcd.column(name).take(pa.array(idx)).to_numpy(zero_copy_only=False)
+
+    frame = frame[idx]
+    vid = col("vehicle_id").astype(object)
+    types = np.array([str(s).split("@", 1)[0] for s in col("vehicle_type")], dtype=object)
+    uniq, inv = np.unique(types, return_inverse=True)
+    unknown = [u for u in uniq if u not in _TYPES]
+    if unknown:
+        raise RuntimeError(f"SUMO reported unknown vehicle types {unknown}")
+    spec = [_TYPES[u] for u in uniq]
+    cls = np.array([CLASS_CODE[s.cls] for s in spec], dtype=np.int8)[inv]
+    length = np.array([s.length for s in spec])[inv]
+    width = np.array([s.width for s in spec])[inv]
+    height = np.array([s.height for s in spec])[inv]
+    fx = col("vehicle_x").astype(np.float64)
+    fy = col("vehicle_y").astype(np.float64)
+    yaw = wrap_angle(np.deg2rad(90.0 - col("vehicle_angle").astype(np.float64)))
+    speed = col("vehicle_speed").astype(np.float64)
+    x = fx - 0.5 * length * np.cos(yaw)
+    y = fy - 0.5 * length * np.sin(yaw)
+    t = frame / float(plan.rate_hz)
+    yaw, x, y = _settle_wrecks(t, vid, yaw, x, y, plan, collisions)
+    order = np.lexsort((vid.astype(str), frame))
+    road = plan.road
+    cols = {
+        "t": t,
+        "frame": frame,
+        "vid": vid,
+        "cls": cls,
+        "x": x,
+        "y": y,
+        "front_x": fx,
+        "yaw": yaw,
+        "speed": speed,
+        "length": length,
+        "width": width,
+        "height": height,
+    }
+    cols = {k: v[order] for k, v in cols.items()}
+    cols["lane"] = lane_index(cols["y"], road)
+    cols["in_fov"] = (cols["x"] >= road.fov_start_m) & (cols["x"] <= road.fov_end_m)
+    return SimTracks(**cols)
+
+
+def impact_times(collisions: list[dict], rate_hz: int) -> dict[str, float]:
+    """SUMO id -> first collision time (recording clock, s)."""
+    first: dict[str, float] = {}
+    for c in collisions:
+        for vid in (c["collider"], c["victim"]):
+            first[vid] = min(first.get(vid, np.inf), recording_time(c["time"], rate_hz))
+    return first
+
+
+def _settle_wrecks(
+    t: np.ndarray,
+    vid: np.ndarray,
+    yaw: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    plan: ScenarioPlan,
+    collisions: list[dict],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    first = impact_times(collisions, plan.rate_hz)
+    if not first:
+        return yaw, x, y
+    rng = np.random.default_rng(np.random.SeedSequence([plan.seed, WRECK_STREAM]))
+    yaw, x, y = yaw.copy(), x.copy(), y.copy()
+    for name in sorted(first):
+        d_yaw = rng.uniform(*WRECK_YAW_RAD) * rng.choice([-1.0, 1.0])
+        d_lat = rng.uniform(*WRECK_SHIFT_M) * rng.choice([-1.0, 1.0])
+        rows = np.flatnonzero(vid == name)
+        if rows.size == 0:
+            continue
+        ramp = np.clip((t[rows] - first[name]) / WRECK_SETTLE_S, 0.0, 1.0)
+        ramp = ramp * ramp * (3.0 - 2.0 * ramp)  # smoothstep
+        heading = yaw[rows]
+        yaw[rows] = wrap_angle(heading + ramp * d_yaw)
+        x[rows] += -np.sin(heading) * ramp * d_lat
+        y[rows] += np.cos(heading) * ramp * d_lat
+    return yaw, x, y

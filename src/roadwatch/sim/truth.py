@@ -1,0 +1,369 @@
+"""Ground truth of a simulated scenario: contract events and the types known to be absent.
+
+Sources: SUMO's own collision records (every collision becomes part of an ``accident``; crashes
+that share a vehicle form one accident), the worker's log of the scripted incident (which
+vehicles broke down, braked, drove the wrong way) and the vehicle states themselves (when a
+vehicle came to rest, when a queue stood in the field of view, the time-to-collision of a near
+miss). Events are in the recording clock (s), positions are box centres (m) in the map frame,
+``track_ids`` are SUMO ids here (the simulator maps them to the output's track ids).
+
+Only what the sensors can see counts: an event whose place lies outside the field of view is
+dropped (and counted as such in the scenario's counts).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from roadwatch.events import Event
+from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, recording_time
+from roadwatch.sim.tracks import SimTracks
+
+#: m/s: a vehicle slower than this stands.
+STAND_SPEED_MPS = 0.1
+#: m/s: a queued vehicle is slower than this (the jam definition of the truth: 10 km/h).
+JAM_SPEED_MPS = 10.0 / 3.6
+#: A frame belongs to a jam when at least this many vehicles in the FOV are queued.
+JAM_MIN_VEHICLES = 6
+#: s: jam intervals closer than this are one jam.
+JAM_MERGE_S = 30.0
+#: s: the contract's near-miss threshold (time to collision below it).
+NEAR_MISS_TTC_S = 1.5
+#: s: ``near_miss`` is claimed absent only when every same-lane pair keeps at least this TTC.
+NEAR_MISS_ABSENT_TTC_S = 2.0
+#: m/s: "nobody stood": ``standing_*`` are claimed absent only if all vehicles stay above this.
+ABSENT_STANDING_SPEED_MPS = 2.0
+#: ``traffic_jam`` is claimed absent only if no frame has this many vehicles below ...
+ABSENT_JAM_VEHICLES = 3
+#: ... this speed (30 km/h).
+ABSENT_JAM_SPEED_MPS = 30.0 / 3.6
+#: Event types the simulator never produces (no pedestrians on the motorway).
+NEVER_SIMULATED: tuple[str, ...] = ("pedestrian_on_road",)
+#: Per kind: the types that may be claimed absent (each still checked against the traffic).
+ABSENT_CANDIDATES: dict[str, tuple[str, ...]] = {
+    "normal": (
+        "accident",
+        "breakdown",
+        "standing_vehicle",
+        "standing_shoulder",
+        "traffic_jam",
+        "wrong_way",
+        "near_miss",
+    ),
+    "jam": ("accident", "breakdown", "standing_shoulder", "wrong_way"),
+    "rear_end": ("standing_shoulder", "wrong_way"),
+    "pileup": ("standing_shoulder", "wrong_way"),
+    "side_swipe": ("standing_shoulder", "wrong_way"),
+    "breakdown_shoulder": ("accident", "standing_vehicle", "traffic_jam", "wrong_way", "near_miss"),
+    "breakdown_lane": ("accident", "standing_shoulder", "wrong_way"),
+    "near_miss": ("accident", "breakdown", "standing_vehicle", "standing_shoulder", "wrong_way"),
+    "wrong_way": ("accident", "breakdown", "standing_shoulder", "near_miss"),
+}
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The scenario's true events (SUMO ids), the types known absent, and counts."""
+
+    events: tuple[Event, ...]
+    absent_types: tuple[str, ...]
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
+    """All events of ``plan``'s kind that the sensors can see, and the absent types."""
+    hz = plan.rate_hz
+    collisions = [
+        c for c in log["collisions"] if 0.0 <= recording_time(c["time"], hz) < plan.duration_s
+    ]
+    events: list[Event] = []
+    dropped = 0
+    for ev in _accidents(plan, tracks, collisions):
+        if ev is None:
+            dropped += 1
+        else:
+            events.append(ev)
+    inc = log.get("incident", {})
+    kind = plan.kind
+    if kind in ("breakdown_shoulder", "breakdown_lane"):
+        events += _breakdown(plan, tracks, inc)
+    elif kind == "jam":
+        events += _jam(plan, tracks)
+    elif kind == "near_miss":
+        events += _near_miss(plan, tracks, inc)
+    elif kind == "wrong_way":
+        events += _wrong_way(plan, tracks, inc)
+    absent = absent_types(plan, tracks, collisions)
+    events.sort(key=lambda e: (e.start_time, e.type))
+    counts = {
+        "collisions": len(collisions),
+        "events_outside_fov": dropped,
+        **{
+            f"events_{t}": sum(e.type == t for e in events)
+            for t in sorted({e.type for e in events})
+        },
+    }
+    return Truth(tuple(events), absent, counts)
+
+
+# --------------------------------------------------------------------------- accidents
+def _accidents(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> list[Event | None]:
+    """One accident per group of collisions that share vehicles (``None``: outside the FOV)."""
+    parent: dict[str, str] = {}
+
+    def find(a: str) -> str:
+        while parent.setdefault(a, a) != a:
+            a = parent[a]
+        return a
+
+    for c in collisions:
+        parent[find(c["collider"])] = find(c["victim"])
+    groups: dict[str, list[dict]] = {}
+    for c in collisions:
+        groups.setdefault(find(c["collider"]), []).append(c)
+    out: list[Event | None] = []
+    for group in sorted(groups.values(), key=lambda g: min(c["time"] for c in g)):
+        first = min(group, key=lambda c: c["time"])
+        t0 = recording_time(first["time"], plan.rate_hz)
+        ids = sorted({v for c in group for v in (c["collider"], c["victim"])})
+        pts = [_state_at(tr, v, t0) for v in (first["collider"], first["victim"])]
+        if any(p is None for p in pts):
+            out.append(None)
+            continue
+        x = float(np.mean([tr.x[p] for p in pts]))
+        y = float(np.mean([tr.y[p] for p in pts]))
+        if not (plan.road.fov_start_m <= x <= plan.road.fov_end_m):
+            out.append(None)
+            continue
+        lane = int(tr.lane[pts[1]])
+        out.append(
+            Event(
+                type="accident",
+                track_ids=tuple(ids),
+                start_time=t0,
+                end_time=_last_seen(tr, ids, t0),
+                x=x,
+                y=y,
+                lane_id=plan.road.lane_id(lane) if lane >= 0 else None,
+                details={
+                    "scenario": plan.kind,
+                    "collisions": [
+                        {
+                            "time": recording_time(c["time"], plan.rate_hz),
+                            "collider": c["collider"],
+                            "victim": c["victim"],
+                            "sumo_type": c["type"],
+                            "collider_speed_mps": round(float(c["collider_speed"]), 3),
+                            "victim_speed_mps": round(float(c["victim_speed"]), 3),
+                        }
+                        for c in sorted(group, key=lambda c: (c["time"], c["collider"]))
+                    ],
+                },
+            )
+        )
+    return out
+
+
+def _state_at(tr: SimTracks, vid: str, t: float) -> int | None:
+    """Row of ``vid`` at time ``t`` (the nearest one), or ``None`` if it is not there."""
+    rows = tr.rows_of(vid)
+    if rows.size == 0:
+        return None
+    k = int(np.argmin(np.abs(tr.t[rows] - t)))
+    return int(rows[k]) if abs(tr.t[rows[k]] - t) < 0.5 else None
+
+
+def _last_seen(tr: SimTracks, ids: list[str] | tuple[str, ...], t0: float) -> float:
+    """Last time any of ``ids`` is in the field of view (at least ``t0``)."""
+    m = np.isin(tr.vid, list(ids)) & tr.in_fov
+    return float(max(t0, tr.t[m].max())) if m.any() else t0
+
+
+# --------------------------------------------------------------------------- breakdowns
+def _breakdown(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
+    if not inc.get("vehicles"):
+        return []
+    vid = inc["vehicles"][0]
+    t_trigger = recording_time(inc["trigger_time"], plan.rate_hz)
+    rows = tr.rows_of(vid)
+    rows = rows[(tr.t[rows] >= t_trigger) & (tr.speed[rows] < STAND_SPEED_MPS) & tr.in_fov[rows]]
+    if rows.size == 0:
+        return []
+    r = int(rows[0])
+    t0 = float(tr.t[r])
+    lane = plan.road.lane_id(int(inc["lane"]))
+    standing = "standing_shoulder" if inc["lane"] == 0 else "standing_vehicle"
+    end = _last_seen(tr, [vid], t0)
+    common = {
+        "track_ids": (vid,),
+        "start_time": t0,
+        "end_time": end,
+        "x": float(tr.x[r]),
+        "y": float(tr.y[r]),
+        "lane_id": lane,
+    }
+    details = {"scenario": plan.kind, "trigger_time": t_trigger}
+    return [
+        Event(type="breakdown", details=details, **common),
+        Event(type=standing, details=dict(details), **common),
+    ]
+
+
+# --------------------------------------------------------------------------- jam
+def _jam(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
+    """The queue in the FOV: frames with at least :data:`JAM_MIN_VEHICLES` queued vehicles."""
+    m = tr.in_fov & (tr.lane >= 1) & (tr.speed < JAM_SPEED_MPS)
+    frames, counts = np.unique(tr.frame[m], return_counts=True)
+    jam_frames = frames[counts >= JAM_MIN_VEHICLES]
+    if jam_frames.size == 0:
+        return []
+    times = jam_frames / float(plan.rate_hz)
+    breaks = np.flatnonzero(np.diff(times) > JAM_MERGE_S)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [len(times) - 1]])
+    out = []
+    for a, b in zip(starts, ends, strict=True):
+        t0, t1 = float(times[a]), float(times[b])
+        sel = m & (tr.t >= t0) & (tr.t <= t1)
+        stood = sel & (tr.speed < STAND_SPEED_MPS)
+        first = sel & (tr.frame == jam_frames[a])
+        ids = tuple(sorted(set(tr.vid[stood]))) or tuple(sorted(set(tr.vid[sel])))
+        out.append(
+            Event(
+                type="traffic_jam",
+                track_ids=ids,
+                start_time=t0,
+                end_time=t1,
+                x=float(tr.x[first].mean()),
+                y=float(tr.y[first].mean()),
+                details={
+                    "scenario": "jam",
+                    "queued_max": int(counts[counts >= JAM_MIN_VEHICLES].max()),
+                    "speed_below_mps": round(JAM_SPEED_MPS, 4),
+                },
+            )
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- near miss
+def pair_ttc(
+    tr: SimTracks, leader: str, follower: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(times, bumper gap m, time to collision s; inf where not closing) of a leader/follower."""
+    rl, rf = tr.rows_of(leader), tr.rows_of(follower)
+    common, il, jf = np.intersect1d(tr.frame[rl], tr.frame[rf], return_indices=True)
+    rl, rf = rl[il], rf[jf]
+    gap = (tr.front_x[rl] - tr.length[rl]) - tr.front_x[rf]
+    closing = tr.speed[rf] - tr.speed[rl]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ttc = np.where(closing > 0, gap / closing, np.inf)
+    return tr.t[rf], gap, ttc
+
+
+def _near_miss(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
+    if len(inc.get("vehicles", ())) != 2:
+        return []
+    leader, follower = inc["vehicles"]
+    t, gap, ttc = pair_ttc(tr, leader, follower)
+    below = np.flatnonzero(ttc < NEAR_MISS_TTC_S)
+    if below.size == 0 or (gap <= 0).any():
+        return []
+    k = int(np.argmin(ttc))
+    # the contiguous stretch below the threshold around the minimum
+    a = k
+    while a > 0 and ttc[a - 1] < NEAR_MISS_TTC_S:
+        a -= 1
+    b = k
+    while b + 1 < len(ttc) and ttc[b + 1] < NEAR_MISS_TTC_S:
+        b += 1
+    r_l = _state_at(tr, leader, float(t[k]))
+    r_f = _state_at(tr, follower, float(t[k]))
+    x = 0.5 * (tr.x[r_l] + tr.x[r_f])
+    y = 0.5 * (tr.y[r_l] + tr.y[r_f])
+    if not (plan.road.fov_start_m <= x <= plan.road.fov_end_m):
+        return []
+    lane = int(tr.lane[r_f])
+    return [
+        Event(
+            type="near_miss",
+            track_ids=(leader, follower),
+            start_time=float(t[a]),
+            end_time=float(t[b]),
+            x=float(x),
+            y=float(y),
+            lane_id=plan.road.lane_id(lane) if lane >= 0 else None,
+            details={
+                "scenario": "near_miss",
+                "min_ttc_s": round(float(ttc[k]), 4),
+                "min_gap_m": round(float(gap.min()), 4),
+                "ttc_threshold_s": NEAR_MISS_TTC_S,
+                "leader": leader,
+                "follower": follower,
+            },
+        )
+    ]
+
+
+# --------------------------------------------------------------------------- wrong way
+def _wrong_way(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
+    if not inc.get("vehicles"):
+        return []
+    vid = inc["vehicles"][0]
+    rows = tr.rows_of(vid)
+    rows = rows[tr.in_fov[rows]]
+    if rows.size == 0:
+        return []
+    r = int(rows[0])
+    return [
+        Event(
+            type="wrong_way",
+            track_ids=(vid,),
+            start_time=float(tr.t[r]),
+            end_time=float(tr.t[rows[-1]]),
+            x=float(tr.x[r]),
+            y=float(tr.y[r]),
+            lane_id=plan.road.lane_id(int(inc["lane"])),
+            details={"scenario": "wrong_way", "speed_mps": float(inc["speed"])},
+        )
+    ]
+
+
+# --------------------------------------------------------------------------- absent types
+def min_ttc_same_lane(tr: SimTracks) -> float:
+    """Smallest time to collision (s) of any follower behind its leader in one lane in the FOV."""
+    m = tr.in_fov & (tr.lane >= 1) & (np.cos(tr.yaw) > 0)
+    rows = np.flatnonzero(m)
+    if rows.size < 2:
+        return float("inf")
+    order = rows[np.lexsort((tr.front_x[rows], tr.lane[rows], tr.frame[rows]))]
+    f, ld = order[:-1], order[1:]
+    same = (tr.frame[f] == tr.frame[ld]) & (tr.lane[f] == tr.lane[ld])
+    f, ld = f[same], ld[same]
+    gap = (tr.front_x[ld] - tr.length[ld]) - tr.front_x[f]
+    closing = tr.speed[f] - tr.speed[ld]
+    ok = (closing > 0) & (gap > 0)
+    return float((gap[ok] / closing[ok]).min()) if ok.any() else float("inf")
+
+
+def absent_types(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> tuple[str, ...]:
+    """The candidate absent types of the kind that the traffic really lacks, plus never-simulated."""
+    fov = tr.in_fov
+    driving = fov & (tr.lane >= 1)
+    facts = {
+        "accident": not collisions and plan.kind not in CRASH_KINDS,
+        "breakdown": plan.kind == "jam" or not (driving & (tr.speed < STAND_SPEED_MPS)).any(),
+        "standing_vehicle": not (driving & (tr.speed < ABSENT_STANDING_SPEED_MPS)).any(),
+        "standing_shoulder": not (
+            fov & (tr.lane == 0) & (tr.speed < ABSENT_STANDING_SPEED_MPS)
+        ).any(),
+        "wrong_way": not (fov & (np.cos(tr.yaw) < 0)).any(),
+        "near_miss": min_ttc_same_lane(tr) >= NEAR_MISS_ABSENT_TTC_S and not collisions,
+    }
+    slow = driving & (tr.speed < ABSENT_JAM_SPEED_MPS)
+    _, per_frame = np.unique(tr.frame[slow], return_counts=True)
+    facts["traffic_jam"] = per_frame.size == 0 or int(per_frame.max()) < ABSENT_JAM_VEHICLES
+    cands = ABSENT_CANDIDATES[plan.kind]
+    return tuple(t for t in cands if facts[t]) + NEVER_SIMULATED
