@@ -747,3 +747,20 @@ def test_random_recording_round_trips_exactly(tmp_path, per_frame):
     np.testing.assert_array_equal(back.extras["speed"], rec.extras["speed"])
     dyaw = np.angle(np.exp(1j * (back.yaw - rec.yaw)))
     assert np.abs(dyaw).max() < 1e-15 * 4
+
+
+def test_cli_convert_frame_rate_and_z_is_bottom(cli, tmp_path):
+    path = dump(
+        tmp_path / "merged.json",
+        doc({"0": frame({U1: obj(z=0.0, height=2.0)}), "1": frame({U1: obj(z=0.0, height=2.0)})}),
+    )
+    out = tmp_path / "t.csv"
+    res = cli("convert", path, out)
+    assert res.exit_code == 2 and "--frame-rate" in res.stderr
+    res = cli("convert", path, out, "--frame-rate", "20", "--z-is-bottom")
+    assert res.exit_code == 0, res.output
+    from roadwatch.io.table import read_table
+
+    rec = read_table(out)
+    assert rec.timestamp.tolist() == [0.0, 0.05]
+    assert rec.z.tolist() == [1.0, 1.0]

@@ -421,7 +421,8 @@ def read_openlabel(
         f = missing[0]
         raise InputError(
             f"{_frame_label(f.key)}: no frame time (the file name has no <sec>_<nsec> and "
-            "frame_properties.timestamp is missing); pass frame_rate_hz to time frames by index",
+            "frame_properties.timestamp is missing); pass frame_rate_hz (CLI: --frame-rate) "
+            "to time frames by index",
             source=f.file,
             field="frame_properties.timestamp",
         )
