@@ -1,0 +1,33 @@
+from __future__ import annotations
+
+import os
+import stat
+
+import pytest
+
+from roadwatch.io.atomic import atomic_path
+
+
+def test_replaces_and_respects_umask(tmp_path):
+    target = tmp_path / "out.txt"
+    target.write_text("old")
+    old = os.umask(0o022)
+    try:
+        with atomic_path(target) as tmp:
+            tmp.write_text("new")
+            assert target.read_text() == "old"
+    finally:
+        os.umask(old)
+    assert target.read_text() == "new"
+    assert stat.S_IMODE(target.stat().st_mode) == 0o644
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_error_keeps_old_file_and_leaves_no_temp(tmp_path):
+    target = tmp_path / "out.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("crash")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
