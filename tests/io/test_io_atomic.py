@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from roadwatch.io.atomic import atomic_path
+from roadwatch.io.atomic import atomic_dir, atomic_path
 
 
 def test_replaces_and_respects_umask(tmp_path):
@@ -31,3 +31,18 @@ def test_error_keeps_old_file_and_leaves_no_temp(tmp_path):
         raise RuntimeError("crash")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_dir_swaps_in_and_keeps_old_on_error(tmp_path):
+    target = tmp_path / "frames"
+    with atomic_dir(target) as tmp:
+        (tmp / "a.json").write_text("1")
+    assert [p.name for p in target.iterdir()] == ["a.json"]
+    with pytest.raises(RuntimeError), atomic_dir(target) as tmp:
+        (tmp / "b.json").write_text("2")
+        raise RuntimeError("crash")
+    assert [p.name for p in target.iterdir()] == ["a.json"]
+    with atomic_dir(target) as tmp:
+        (tmp / "c.json").write_text("3")
+    assert [p.name for p in target.iterdir()] == ["c.json"]
+    assert [p.name for p in tmp_path.iterdir()] == ["frames"]

@@ -11,10 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import re
-import shutil
-import tempfile
 import uuid as uuidlib
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
@@ -30,7 +27,7 @@ import pyarrow as pa
 from roadwatch.classes import CLASS_CODE, CLASS_NAMES, normalize_class
 from roadwatch.errors import InputError
 from roadwatch.events import Event
-from roadwatch.io.atomic import atomic_path
+from roadwatch.io.atomic import atomic_dir, atomic_path
 from roadwatch.recording import CONTRACT_COLUMNS, Recording
 from roadwatch.vision.camera import Camera
 
@@ -1358,21 +1355,6 @@ def _write_folder(path: Path, files: Sequence[tuple[str, bytes]]) -> None:
                 source=path,
                 field="output",
             )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
-    old = None
-    try:
+    with atomic_dir(path) as tmp:
         for name, payload in files:
             (tmp / name).write_bytes(payload)
-        if path.is_dir():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
-            os.replace(path, old / path.name)
-        os.replace(tmp, path)
-    except BaseException:
-        if old is not None and (old / path.name).exists() and not path.exists():
-            os.replace(old / path.name, path)
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
