@@ -7,9 +7,11 @@ from typer.core import TyperGroup
 
 from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
 from roadwatch.cli.convert import convert
+from roadwatch.cli.dataset import dataset_app
 from roadwatch.cli.evaluate import evaluate
 from roadwatch.cli.info import info
 from roadwatch.cli.simulate import simulate
+from roadwatch.cli.train import train
 from roadwatch.errors import InputError
 
 
@@ -36,6 +38,8 @@ app.command()(convert)
 app.command()(info)
 app.command()(evaluate)
 app.command()(simulate)
+app.command()(train)
+app.add_typer(dataset_app, name="dataset")
 
 
 def main() -> None:
