@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 from typer.core import TyperGroup
 
+from roadwatch.cli.batch import batch
 from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
 from roadwatch.cli.convert import convert
 from roadwatch.cli.dataset import dataset_app
@@ -34,6 +35,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+app.command()(batch)
 app.command()(convert)
 app.command()(info)
 app.command()(evaluate)

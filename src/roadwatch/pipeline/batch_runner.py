@@ -229,11 +229,13 @@ def process_recording(
     from roadwatch.io.inputs import read_recording
     from roadwatch.pipeline.detect import detect
 
+    if lanes_path is None:
+        raise InputError(
+            f"no lane map (give one, or put {SIBLING_LANES} beside the recording)", source=path
+        )
     rec = read_recording(path, **dict(read_options or {}))
-    lanes = None
-    if lanes_path is not None:
-        lp = Path(lanes_path)
-        lanes = _lanes(str(lp), lp.stat().st_mtime_ns if lp.exists() else 0)
+    lp = Path(lanes_path)
+    lanes = _lanes(str(lp), lp.stat().st_mtime_ns if lp.exists() else 0)
     events = detect(rec, lanes, _config(str(config_name)))
     first = rec.track_offsets[:-1][np.diff(rec.track_offsets) > 0]
     return RecordingResult(

@@ -1,0 +1,163 @@
+"""``roadwatch batch``: the detector over many recordings, in parallel, resumable."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import typer
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+
+from roadwatch.cli.common import console, err_console
+from roadwatch.pipeline.batch_runner import BatchSummary, Outcome, Task, run_batch
+
+#: Exit code when some recordings failed (the others' outputs are written).
+EXIT_SOME_FAILED = 1
+#: Exit code after Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
+
+def batch(
+    inputs: list[str] = typer.Argument(
+        ...,
+        help="Recordings: files, folders (searched recursively), globs, or @list.txt "
+        "(one input per line).",
+    ),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder (resumable)."),
+    lanes: Path | None = typer.Option(
+        None,
+        "--lanes",
+        help="GeoJSON lane map for all recordings (default: lanes.geojson beside each).",
+    ),
+    preset: str = typer.Option("default", "--preset", help="Detector preset: default or paper."),
+    config: Path | None = typer.Option(
+        None, "--config", help="Detector config TOML (overrides --preset)."
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", "-j", min=1, help="Local worker processes (default: all cores)."
+    ),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (runs there)."
+    ),
+    topic: str | None = typer.Option(None, "--topic", help="Bag topic with the objects."),
+    mapping: Path | None = typer.Option(
+        None,
+        "--mapping",
+        help="Bag field mapping (TOML) for message types roadwatch does not know.",
+    ),
+) -> None:
+    """Run the detector over many recordings; skip the ones already done; merge the events.
+
+    Writes OUT/recordings/<name>/events.jsonl per recording, OUT/events.parquet (all events,
+    partitioned by type) and OUT/summary.json. Exit code 1 if some recordings failed.
+    """
+    options: dict[str, object] = {}
+    if topic is not None:
+        options["topic"] = topic
+    if mapping is not None:
+        options["mapping"] = str(mapping.resolve())
+    progress = _BatchProgress()
+    try:
+        with progress:
+            summary = run_batch(
+                inputs,
+                out,
+                lanes=lanes,
+                config=str(config) if config is not None else preset,
+                workers=workers,
+                scheduler=scheduler,
+                read_options=options,
+                on_plan=progress.plan,
+                on_result=progress.result,
+            )
+    except KeyboardInterrupt:
+        err_console.print(
+            f"interrupted: {progress.finished} recordings finished this run; "
+            "run the same command again to resume",
+            markup=False,
+        )
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    _print_summary(summary)
+    if summary.failed:
+        raise typer.Exit(EXIT_SOME_FAILED)
+
+
+class _BatchProgress:
+    """A rich progress bar: recordings done, throughput (recording-hours per hour), ETA."""
+
+    def __init__(self) -> None:
+        self.bar = Progress(
+            SpinnerColumn(),
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=err_console,
+            transient=False,
+        )
+        self.task: int | None = None
+        self.finished = 0
+        self.hours = 0.0
+        self.t0 = time.perf_counter()
+
+    def __enter__(self) -> _BatchProgress:
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.__exit__(*exc)  # type: ignore[arg-type]
+
+    def plan(self, tasks: Sequence[Task], skipped: Sequence[Outcome]) -> None:
+        todo = len(tasks) - len(skipped)
+        note = f" ({len(skipped)} already done)" if skipped else ""
+        self.task = self.bar.add_task(f"recordings{note}", total=todo, rate="")
+        self.t0 = time.perf_counter()
+
+    def result(self, outcome: Outcome) -> None:
+        self.finished += outcome.ok
+        self.hours += outcome.duration_s / 3600.0
+        if not outcome.ok:
+            reason = outcome.error or ""
+            where = "" if outcome.input in reason else f"{outcome.input}: "
+            self.bar.console.print(f"failed: {where}{reason}", markup=False, highlight=False)
+        elapsed_h = max(time.perf_counter() - self.t0, 1e-9) / 3600.0
+        if self.task is not None:
+            self.bar.update(
+                self.task,
+                advance=1,
+                rate=f"{self.hours / elapsed_h:,.0f} rec-h/h",
+            )
+
+
+def _print_summary(s: BatchSummary) -> None:
+    table = Table(title=f"batch summary ({s.out_dir})", show_header=False)
+    table.add_row(
+        "recordings",
+        f"{s.recordings:,} ({s.processed:,} processed, {s.skipped:,} already done, {s.failed:,} failed)",
+    )
+    table.add_row("hours", f"{s.hours:,.2f}" + (f" over {s.days} days" if s.days else ""))
+    table.add_row("unique vehicles", f"{s.unique_vehicles:,} ({s.tracks:,} tracks)")
+    table.add_row("detections", f"{s.detections:,}")
+    table.add_row(
+        "events",
+        f"{s.events:,}"
+        + (": " + ", ".join(f"{k} {v:,}" for k, v in s.events_by_type.items()) if s.events else ""),
+    )
+    rate = s.hours * 3600.0 / s.wall_s if s.wall_s else 0.0
+    table.add_row("wall time", f"{s.wall_s:,.1f} s ({rate:,.0f} recording-hours per hour)")
+    console.print(table)
+    if s.failed:
+        err_console.print(f"{s.failed} recording(s) failed; see summary.json", markup=False)
