@@ -1,0 +1,157 @@
+"""``roadwatch detect``: run the rule-based detector on one recording.
+
+INPUT is any supported recording (table, OpenLABEL, bag) or a simulated scenario folder holding
+``tracks.parquet`` and ``lanes.geojson``; for such a folder ``--lanes`` defaults to its
+``lanes.geojson``. Without a lane map the lane rules cannot run: that is an error (exit 2).
+Writes ``OUT/events.jsonl`` (atomically) and, with ``--openlabel``, ``OUT/events.openlabel.json``
+(the recording with the events as OpenLABEL actions/events over their frame intervals).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from roadwatch.cli.common import console
+from roadwatch.errors import InputError
+from roadwatch.events import Event
+
+#: Inputs with more detections than this get a progress bar.
+PROGRESS_MIN_ROWS = 200_000
+#: Events listed in the summary table at most.
+TABLE_MAX_ROWS = 40
+SCENARIO_TRACKS = "tracks.parquet"
+SCENARIO_LANES = "lanes.geojson"
+
+
+def _inputs(input: Path, lanes: Path | None) -> tuple[Path, Path]:
+    if input.is_dir() and (input / SCENARIO_TRACKS).is_file():
+        rec_path = input / SCENARIO_TRACKS
+        if lanes is None and (input / SCENARIO_LANES).is_file():
+            lanes = input / SCENARIO_LANES
+    else:
+        rec_path = input
+    if not rec_path.exists():
+        raise InputError("no such file or folder", source=rec_path)
+    if lanes is None:
+        raise InputError(
+            "no lane map: the detector's rules need lanes; pass --lanes MAP.geojson",
+            source=input,
+            field="--lanes",
+        )
+    return rec_path, lanes
+
+
+def detect(
+    input: Path = typer.Argument(
+        ..., help="Recording (table, OpenLABEL, bag) or a scenario folder with tracks.parquet."
+    ),
+    lanes: Path | None = typer.Option(
+        None, "--lanes", help="GeoJSON lane map (default: INPUT/lanes.geojson for a scenario)."
+    ),
+    config: Path | None = typer.Option(None, "--config", help="TOML config file."),
+    preset: str | None = typer.Option(None, "--preset", help="Preset: default or paper."),
+    out: Path = typer.Option(Path("."), "--out", help="Output folder for events.jsonl."),
+    openlabel: bool = typer.Option(
+        False, "--openlabel", help="Also write the events as OpenLABEL (events.openlabel.json)."
+    ),
+    stream: bool = typer.Option(
+        False, "--stream", help="Use the live (frame-by-frame) driver instead of the batch one."
+    ),
+) -> None:
+    """Detect accidents, standing vehicles, breakdowns, jams, speeding, wrong-way drivers, near
+    misses and pedestrians; write OUT/events.jsonl and print a summary."""
+    from roadwatch.config import load_config
+    from roadwatch.io.events import write_events
+    from roadwatch.io.inputs import read_recording
+    from roadwatch.io.lanes import read_lanes
+    from roadwatch.pipeline.detect import detect as run_detect
+    from roadwatch.pipeline.detect import iter_frames
+    from roadwatch.pipeline.stream import StreamDetector
+
+    if config is not None and preset is not None:
+        raise typer.BadParameter("give --config or --preset, not both")
+    cfg = load_config(str(config) if config is not None else (preset or "default"))
+    rec_path, lanes_path = _inputs(input, lanes)
+    lane_map = read_lanes(lanes_path)
+    rec = read_recording(rec_path)
+    show = rec.n_rows > PROGRESS_MIN_ROWS and console.is_terminal
+    progress = Progress(
+        TextColumn("[bold]detect[/]"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=not show,
+        transient=True,
+    )
+    with progress:
+        task = progress.add_task("detect", total=1.0)
+        if stream:
+            det = StreamDetector(lane_map, cfg)
+            n = max(rec.n_frames, 1)
+            for k, (t, cols) in enumerate(iter_frames(rec)):
+                ids = cols.pop("track_id")
+                det.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
+                if k % 256 == 0:
+                    progress.update(task, completed=k / n)
+            events = det.finish()
+        else:
+            events = run_detect(
+                rec, lane_map, cfg, progress=lambda f: progress.update(task, completed=f)
+            )
+    out_path = write_events(out / "events.jsonl", events)
+    if openlabel:
+        from roadwatch.io.openlabel import write_openlabel
+
+        write_openlabel(
+            rec,
+            out / "events.openlabel.json",
+            per_frame=False,
+            events=[e for e in events if e.counts],
+        )
+    _summary(events, rec_path, cfg.name, "stream" if stream else "batch")
+    console.print(
+        f"wrote {out_path}" + (f" and {out / 'events.openlabel.json'}" if openlabel else "")
+    )
+
+
+def _summary(events: list[Event], source: Path, preset: str, driver: str) -> None:
+    by_type: dict[str, Counter] = {}
+    for e in events:
+        by_type.setdefault(e.type, Counter())[e.status] += 1
+    head = Table(title=f"events in {source} (config {preset}, {driver})")
+    head.add_column("type")
+    for col in ("confirmed", "candidate", "withdrawn"):
+        head.add_column(col, justify="right")
+    for typ in sorted(by_type):
+        c = by_type[typ]
+        head.add_row(typ, str(c["confirmed"]), str(c["candidate"]), str(c["withdrawn"]))
+    if not events:
+        console.print(f"no events in {source}")
+        return
+    console.print(head)
+    shown = [e for e in events if e.counts][:TABLE_MAX_ROWS]
+    if not shown:
+        return
+    tab = Table(title=f"events (first {len(shown)})" if len(shown) == TABLE_MAX_ROWS else "events")
+    for col in ("type", "status", "start s", "detected s", "end s", "tracks", "lane", "x m", "y m"):
+        tab.add_column(col, justify="right" if col.endswith(" s") or col.endswith(" m") else "left")
+    for e in shown:
+        tracks = ", ".join(e.track_ids[:4]) + (" …" if len(e.track_ids) > 4 else "")
+        tab.add_row(
+            e.type,
+            e.status,
+            f"{e.start_time:.2f}",
+            f"{e.detected_time:.2f}" if e.detected_time is not None else "",
+            f"{e.end_time:.2f}",
+            tracks,
+            e.lane_id or "",
+            f"{e.x:.1f}",
+            f"{e.y:.1f}",
+        )
+    console.print(tab)

@@ -1,0 +1,428 @@
+"""Typed detector configuration: one frozen dataclass per section, loaded from TOML.
+
+Every threshold of the detector lives here, with its unit in its name (``min_speed_kmh``,
+``ttc_s``, ``gap_m``, ``speed_mps`` …). Two presets ship as package data:
+
+* ``paper`` — the six accident rules and thresholds of Zimmer et al. (TUMTraf-A), with gaps in
+  metres (bumper to bumper along the lane), standing below 0.04 m/s for 1 s, breakdown after 30 s,
+  jam below 20 km/h, speeding above 130 km/h; no crash evidence is required.
+* ``default`` — roadwatch's own values, tuned on the simulation suite at moderate noise.
+
+:func:`load_config` takes a preset name or a TOML file. A file may name its base preset with a
+top-level ``base = "paper"`` (default ``"default"``) and override any subset of keys; unknown
+sections or keys, wrong types and wrong units are :class:`~roadwatch.errors.InputError` naming
+the file and the key. Presets themselves must set every key (one source of truth: the TOML).
+
+Adding a section (e.g. ``[vision]``): write a frozen dataclass, add it as a field of
+:class:`Config`, and add the section to both presets. The loader discovers sections from the
+fields of :class:`Config`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, fields, is_dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, get_type_hints
+
+from roadwatch.errors import InputError
+
+#: Names of the presets shipped in ``roadwatch/presets/*.toml``.
+PRESETS: tuple[str, ...] = ("default", "paper")
+#: Unit suffixes of key names; a key with the right stem but another unit is reported as such.
+UNIT_SUFFIXES: tuple[str, ...] = ("_kmh", "_mps", "_mps2", "_s", "_m", "_deg", "_hz")
+#: Keys whose value may be negative (all other numbers must be >= 0).
+SIGNED_KEYS: frozenset[str] = frozenset({"min_gap_m", "contact_gap_m"})
+
+
+@dataclass(frozen=True)
+class KinematicsConfig:
+    """Velocity, speed and acceleration per track (causal fixed-window regression).
+
+    Velocity is the least-squares slope of the positions over the last ``window_s`` seconds (at
+    most ``max_samples`` samples, at least 2) of the current track segment; acceleration the slope
+    of the speeds over ``accel_window_s``. A segment restarts after a gap longer than
+    ``max_gap_s`` or a position jump implying more than ``max_jump_mps`` (an ID switch).
+    """
+
+    window_s: float
+    max_samples: int
+    accel_window_s: float
+    max_gap_s: float
+    max_jump_mps: float
+    use_given_velocity: bool
+    min_heading_speed_mps: float
+
+
+@dataclass(frozen=True)
+class LanesConfig:
+    """Lane context: ``margin_m`` widens lanes on each side when locating (m);
+    leaders farther than ``max_leader_gap_m`` (bumper to bumper) are ignored."""
+
+    margin_m: float
+    max_leader_gap_m: float
+
+
+@dataclass(frozen=True)
+class AccidentConfig:
+    """Accidents: the paper's six rules, crash evidence, missed impacts and lateral contact.
+
+    Six rules (vehicle *i*, leader *l*): ``v_i >= min_speed_kmh``; ``v_i > v_l``; ``v_i`` at least
+    the speed of every vehicle ahead in the lane; ``gap >= min_gap_m``;
+    ``gap < ((v_i - v_l) / closing_divisor_kmh)^2`` (speeds km/h, gap m); ``ttc <= ttc_s``.
+    With ``require_evidence`` such a hit is a candidate, confirmed when within
+    ``evidence_horizon_s`` both vehicles are at or below ``stop_speed_mps`` with their boxes (grown
+    by ``contact_margin_m`` on each side) touching, else withdrawn. ``contact_*``: rear contact
+    (gap <= ``contact_gap_m`` while closing faster than ``contact_closing_mps``) as a candidate.
+    ``lateral_*``: boxes of two vehicles both faster than ``lateral_min_speed_kmh`` overlapping by
+    at least ``lateral_overlap_m``. ``missed_*``: a vehicle stopped in a driving lane within
+    ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, touching (margin
+    ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
+    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; an accident ends when no
+    hit or evidence was seen for ``merge_gap_s``.
+    """
+
+    enabled: bool
+    min_speed_kmh: float
+    min_gap_m: float
+    closing_divisor_kmh: float
+    ttc_s: float
+    require_evidence: bool
+    evidence_horizon_s: float
+    stop_speed_mps: float
+    contact_margin_m: float
+    contact_enabled: bool
+    contact_gap_m: float
+    contact_closing_mps: float
+    lateral_enabled: bool
+    lateral_min_speed_kmh: float
+    lateral_overlap_m: float
+    missed_enabled: bool
+    abrupt_from_kmh: float
+    abrupt_within_s: float
+    neighbour_margin_m: float
+    merge_radius_m: float
+    merge_gap_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class StandingConfig:
+    """Standing vehicles: speed below ``speed_mps`` held for ``min_s`` (gaps in the condition up
+    to ``tolerance_s`` do not break it). Driving/ramp lane → ``standing_vehicle``, shoulder →
+    ``standing_shoulder``."""
+
+    enabled: bool
+    speed_mps: float
+    min_s: float
+    tolerance_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class BreakdownConfig:
+    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane while the mean
+    speed of the carriageway is at least ``jam_speed_kmh`` (else it is explained by a jam)."""
+
+    enabled: bool
+    min_s: float
+    jam_speed_kmh: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class TrafficJamConfig:
+    """Traffic jams per carriageway: at least ``min_vehicles`` on its driving lanes with a mean
+    speed below ``speed_kmh``, held for ``min_s`` (tolerating gaps of ``tolerance_s``)."""
+
+    enabled: bool
+    speed_kmh: float
+    min_vehicles: int
+    min_s: float
+    tolerance_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class SpeedingConfig:
+    """Speeding: faster than the limit plus ``tolerance_kmh`` for ``min_s``. The limit is the
+    lane's ``speed_limit`` where ``use_lane_limit`` and the lane has one, else ``limit_kmh``."""
+
+    enabled: bool
+    limit_kmh: float
+    use_lane_limit: bool
+    tolerance_kmh: float
+    min_s: float
+    tolerance_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class WrongWayConfig:
+    """Wrong-way drivers: faster than ``min_speed_kmh`` with the velocity more than
+    ``min_angle_deg`` away from the lane's direction of travel, for ``min_s``."""
+
+    enabled: bool
+    min_speed_kmh: float
+    min_angle_deg: float
+    min_s: float
+    tolerance_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class NearMissConfig:
+    """Near misses: TTC to the leader at most ``ttc_s`` while closing faster than
+    ``min_closing_mps`` with the follower faster than ``min_speed_kmh``. Raised as a candidate,
+    confirmed ``confirm_after_s`` later unless an accident involving either vehicle was raised
+    meanwhile (then withdrawn); ends after ``merge_gap_s`` without a hit."""
+
+    enabled: bool
+    ttc_s: float
+    min_closing_mps: float
+    min_speed_kmh: float
+    confirm_after_s: float
+    merge_gap_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class PedestrianConfig:
+    """Pedestrians on a driving or ramp lane (and the shoulder with ``include_shoulder``) for
+    ``min_s``."""
+
+    enabled: bool
+    include_shoulder: bool
+    min_s: float
+    tolerance_s: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class VisionConfig:
+    """The image verifier (:mod:`roadwatch.vision.verify`) and the hybrid detector.
+
+    A detection counts at score >= ``confidence`` (0..1; the paper 0.8) where it overlaps the
+    candidate's projected region by at least ``min_overlap`` (intersection over the smaller box,
+    0..1); a camera confirms after ``min_consecutive_frames`` consecutive supported frames; a
+    candidate is confirmed by ``min_cameras`` cameras. ``imgsz`` px is the network input (0: the
+    model's own), ``nms_iou`` the NMS overlap, ``decode_confidence`` the score kept by decoding.
+    The region is a disc of ``region_radius_m`` around the candidate plus its vehicles' boxes;
+    frames from ``window_before_s`` before to ``window_after_s`` after the candidate are checked.
+    ``candidate_types``: comma-separated rule event types the verifier checks. Accident events
+    within ``merge_gap_s`` and ``merge_distance_m`` are one accident.
+    """
+
+    confidence: float
+    min_consecutive_frames: int
+    min_cameras: int
+    min_overlap: float
+    imgsz: int
+    nms_iou: float
+    decode_confidence: float
+    region_radius_m: float
+    window_before_s: float
+    window_after_s: float
+    candidate_types: str
+    merge_gap_s: float
+    merge_distance_m: float
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole detector configuration; ``name`` is the preset or file it came from."""
+
+    kinematics: KinematicsConfig
+    lanes: LanesConfig
+    accident: AccidentConfig
+    standing: StandingConfig
+    breakdown: BreakdownConfig
+    traffic_jam: TrafficJamConfig
+    speeding: SpeedingConfig
+    wrong_way: WrongWayConfig
+    near_miss: NearMissConfig
+    pedestrian: PedestrianConfig
+    vision: VisionConfig
+    name: str = "custom"
+
+    def with_(self, **sections: dict[str, Any] | Any) -> Config:
+        """A copy with some keys changed: ``cfg.with_(accident={"ttc_s": 0.5})`` (validated)."""
+        data = self.as_dict()
+        for sec, values in sections.items():
+            if sec not in data:
+                raise InputError(f"unknown section [{sec}]", source=self.name, field=sec)
+            if is_dataclass(values):
+                values = dataclasses.asdict(values)
+            data[sec].update(values)
+        return _build(data, source=self.name, name=self.name)
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        """``{section: {key: value}}`` (the TOML layout)."""
+        return {
+            f.name: dataclasses.asdict(getattr(self, f.name))
+            for f in fields(self)
+            if f.name != "name"
+        }
+
+    @property
+    def max_lookback_s(self) -> float:
+        """s: the longest time any per-track state must be remembered after a track was last seen
+        (the stream frees a track's state after this)."""
+        k = self.kinematics
+        tol = [
+            self.standing.tolerance_s,
+            self.traffic_jam.tolerance_s,
+            self.speeding.tolerance_s,
+            self.wrong_way.tolerance_s,
+            self.pedestrian.tolerance_s,
+        ]
+        return max(k.max_gap_s, k.window_s, k.accel_window_s, self.accident.abrupt_within_s, *tol)
+
+
+def _sections() -> dict[str, type]:
+    hints = get_type_hints(Config)
+    return {f.name: hints[f.name] for f in fields(Config) if f.name != "name"}
+
+
+def _suggest(key: str, known: list[str]) -> str:
+    stem = key
+    for suf in UNIT_SUFFIXES:
+        if key.endswith(suf):
+            stem = key[: -len(suf)]
+            break
+    same_stem = [k for k in known if any(k == stem + suf for suf in UNIT_SUFFIXES) and k != key]
+    if same_stem:
+        return f"wrong unit: expected {' or '.join(repr(k) for k in same_stem)}"
+    return f"unknown key (known: {', '.join(known)})"
+
+
+def _check_value(
+    value: Any, typ: type, key: str, section: str, source: str, *, partial: bool
+) -> Any:
+    where = f"{section}.{key}"
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise InputError(f"expected true or false, got {value!r}", source=source, field=where)
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(f"expected an integer, got {value!r}", source=source, field=where)
+        if value < 0:
+            raise InputError(f"must be >= 0, got {value}", source=source, field=where)
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise InputError(f"expected a number, got {value!r}", source=source, field=where)
+        value = float(value)
+        if math.isnan(value) or (math.isinf(value) and not key.startswith("max_")):
+            raise InputError(f"expected a finite number, got {value!r}", source=source, field=where)
+        if value < 0 and key not in SIGNED_KEYS:
+            raise InputError(f"must be >= 0, got {value}", source=source, field=where)
+        if key == "confidence" and value > 1:
+            raise InputError(f"must be within 0..1, got {value}", source=source, field=where)
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise InputError(f"expected a string, got {value!r}", source=source, field=where)
+        return value
+    raise TypeError(f"unsupported config type {typ!r} for {where}")  # pragma: no cover
+
+
+def _build(data: dict[str, Any], *, source: str, name: str) -> Config:
+    """Validate a complete ``{section: {key: value}}`` mapping into a :class:`Config`."""
+    built: dict[str, Any] = {}
+    sections = _sections()
+    for sec, value in data.items():
+        if sec not in sections:
+            raise InputError(
+                f"unknown section (known: {', '.join(sections)})", source=source, field=sec
+            )
+        if not isinstance(value, dict):
+            raise InputError("expected a table [section]", source=source, field=sec)
+    for sec, cls in sections.items():
+        values = data.get(sec)
+        if values is None:
+            raise InputError("missing section", source=source, field=sec)
+        hints = get_type_hints(cls)
+        known = [f.name for f in fields(cls)]
+        for key in values:
+            if key not in hints:
+                raise InputError(_suggest(key, known), source=source, field=f"{sec}.{key}")
+        kwargs = {}
+        for key in known:
+            if key not in values:
+                raise InputError("missing key", source=source, field=f"{sec}.{key}")
+            kwargs[key] = _check_value(values[key], hints[key], key, sec, source, partial=False)
+        built[sec] = cls(**kwargs)
+    cfg = Config(**built, name=name)
+    _check_consistency(cfg, source)
+    return cfg
+
+
+def _check_consistency(cfg: Config, source: str) -> None:
+    k = cfg.kinematics
+    if k.max_samples < 2:
+        raise InputError(
+            f"must be at least 2, got {k.max_samples}",
+            source=source,
+            field="kinematics.max_samples",
+        )
+    for key in ("window_s", "accel_window_s", "max_gap_s", "max_jump_mps"):
+        if getattr(k, key) <= 0:
+            raise InputError("must be > 0", source=source, field=f"kinematics.{key}")
+    if cfg.accident.closing_divisor_kmh <= 0:
+        raise InputError("must be > 0", source=source, field="accident.closing_divisor_kmh")
+
+
+def _read_toml(text: str, source: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"not valid TOML ({err})", source=source) from None
+
+
+def _preset_data(name: str) -> dict[str, Any]:
+    text = resources.files("roadwatch").joinpath("presets", f"{name}.toml").read_text("utf-8")
+    return _read_toml(text, f"preset {name}")
+
+
+def load_config(preset_or_path: str | Path = "default") -> Config:
+    """A :class:`Config` from a preset name (``default``, ``paper``) or a TOML file.
+
+    A file overrides keys of its base preset (top-level ``base = "NAME"``, default ``default``).
+    Raises :class:`InputError` naming the file and the ``section.key`` for unknown keys, wrong
+    types, wrong units or values out of range, and for a name that is neither preset nor file.
+    """
+    text_name = str(preset_or_path)
+    if text_name in PRESETS and not Path(text_name).is_file():
+        return _build(_preset_data(text_name), source=f"preset {text_name}", name=text_name)
+    path = Path(preset_or_path)
+    if not path.is_file():
+        raise InputError(
+            f"no such config file, and not a preset (presets: {', '.join(PRESETS)})",
+            source=path,
+        )
+    try:
+        text = path.read_text("utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"cannot read config ({err})", source=path) from None
+    user = _read_toml(text, str(path))
+    base = user.pop("base", "default")
+    if not isinstance(base, str) or base not in PRESETS:
+        raise InputError(
+            f"base must be one of {', '.join(PRESETS)}, got {base!r}", source=path, field="base"
+        )
+    data = _preset_data(base)
+    sections = _sections()
+    for sec, values in user.items():
+        if sec not in sections:
+            raise InputError(
+                f"unknown section (known: {', '.join(sections)})", source=path, field=sec
+            )
+        if not isinstance(values, dict):
+            raise InputError("expected a table [section]", source=path, field=sec)
+        data[sec] = {**data[sec], **values}
+    return _build(data, source=str(path), name=str(path))

@@ -1,0 +1,293 @@
+"""The batch driver: the whole recording at once, vectorised across frames.
+
+Kinematics per track (:func:`~roadwatch.rules.kinematics.track_kinematics`), features for all
+rows at once (:func:`~roadwatch.pipeline.features.compute_features`, frames kept apart by their
+frame index), runs per track with :func:`~roadwatch.rules.temporal.runs`, run events with
+:func:`~roadwatch.pipeline.events.batch_run_events`; the sparse pair hits go through the same
+:class:`~roadwatch.pipeline.events.PairAssembler` as the stream, stepped only on frames where
+something can change. The result equals :func:`roadwatch.pipeline.stream.run_stream`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from roadwatch.config import Config
+from roadwatch.errors import InputError
+from roadwatch.events import Event
+from roadwatch.pipeline import engine
+from roadwatch.pipeline.events import (
+    PairAssembler,
+    RunRule,
+    _r,
+    batch_run_events,
+    run_event,
+    sort_events,
+)
+from roadwatch.pipeline.features import Features, Frames, compute_features
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import LaneMap
+from roadwatch.rules import standing as st_rules
+from roadwatch.rules import traffic as tr_rules
+from roadwatch.rules.kinematics import track_kinematics
+from roadwatch.rules.temporal import runs
+
+KMH = 3.6
+
+
+def frame_index(rec: Recording) -> np.ndarray:
+    """Per row: the position of its frame in ``rec.frame_ids``; checks each track's frames rise."""
+    fi = np.searchsorted(rec.frame_ids, rec.frame).astype(np.int64)
+    same = rec.track[1:] == rec.track[:-1]
+    bad = np.flatnonzero(same & (fi[1:] <= fi[:-1]))
+    if bad.size:
+        r = int(bad[0]) + 1
+        raise InputError(
+            f"track {rec.track_names[rec.track[r]]} appears twice in frame "
+            f"{int(rec.frame[r])} or its frames run against its timestamps",
+            source=rec.source,
+            field="frame",
+        )
+    return fi
+
+
+def recording_features(rec: Recording, lanes: LaneMap, cfg: Config) -> tuple[Features, np.ndarray]:
+    """Features of every row (recording order) and the per-row frame index."""
+    fi = frame_index(rec)
+    ft = rec.frame_times[fi]
+    kin = track_kinematics(
+        rec.timestamp, rec.x, rec.y, rec.track_start, cfg.kinematics, rec.vx, rec.vy
+    )
+    fr = Frames(
+        fkey=fi,
+        t=ft,
+        cls=rec.cls,
+        x=rec.x,
+        y=rec.y,
+        yaw=rec.yaw,
+        length=rec.length,
+        width=rec.width,
+        vx=kin.vx,
+        vy=kin.vy,
+        speed=kin.speed,
+        accel=kin.accel,
+    )
+    return compute_features(fr, lanes, cfg), fi
+
+
+def detect_batch(
+    rec: Recording,
+    lanes: LaneMap,
+    cfg: Config,
+    progress: Callable[[float], None] | None = None,
+) -> list[Event]:
+    """All events of a recording (see the module docstring); ``progress(fraction)`` is called
+    as the stages complete."""
+
+    def tick(f: float) -> None:
+        if progress is not None:
+            progress(f)
+
+    feat, fi = recording_features(rec, lanes, cfg)
+    tick(0.4)
+    fr = feat.frames
+    t = fr.t
+    key = rec.track
+    names = rec.track_names
+    gap_s = cfg.kinematics.max_gap_s
+    lane_ids = lanes.lane_ids
+
+    def name_of(rows: np.ndarray) -> np.ndarray:
+        return names[key[rows]]
+
+    events: list[Event] = []
+    # -- per-track run rules
+    stand = st_rules.standing(feat, cfg.standing)
+    rn_stand = runs(key, t, stand, gap_s, cfg.standing.tolerance_s)
+    preds = engine.track_predicates(feat, cfg, stand, rn_stand.start)
+    for tr in engine.track_rules(cfg):
+        pred = preds[tr.rule.type]
+        rn = runs(key, t, pred, gap_s, tr.tolerance_s)
+        origin = rn_stand.start if tr.rule.type == "breakdown" else t
+        events += batch_run_events(
+            tr.rule, t, pred, rn, origin, _track_maker(tr.rule, feat, name_of, lane_ids)
+        )
+    tick(0.6)
+    # -- traffic jams per carriageway
+    jr = engine.jam_rule(cfg)
+    if jr is not None:
+        events += _jam_events(jr, feat, fi, name_of, cfg)
+    tick(0.7)
+    # -- accidents and near misses
+    events += _pair_events(rec, feat, fi, name_of, lanes, cfg)
+    tick(1.0)
+    return sort_events(events)
+
+
+def _track_maker(
+    rule: RunRule, feat: Features, name_of: Callable[[np.ndarray], np.ndarray], lane_ids: tuple
+) -> Callable[[int, int, float, float, float], Event]:
+    fr = feat.frames
+
+    def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
+        lane = int(feat.lane[det])
+        return run_event(
+            rule,
+            (str(name_of(np.array([det]))[0]),),
+            start,
+            detected,
+            end,
+            float(fr.x[det]),
+            float(fr.y[det]),
+            lane_ids[lane] if lane >= 0 else None,
+            track_details(rule.type, feat, det),
+        )
+
+    return make
+
+
+def track_details(kind: str, feat: Features, row: int) -> dict:
+    """Details of a per-track event, from its detection row."""
+    fr = feat.frames
+    out = {"speed_kmh": _r(fr.speed[row] * KMH)}
+    if kind == "speeding":
+        lim = feat.speed_limit_kmh[row]
+        out["lane_limit_kmh"] = _r(lim)
+    return out
+
+
+def jam_groups(feat: Features, fi: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per (frame, carriageway) with counted vehicles: road, frame index, count, mean speed,
+    mean x, mean y and the first row — sorted by (road, frame)."""
+    fr = feat.frames
+    counted = feat.is_vehicle & feat.on_road_lane & np.isfinite(fr.speed)
+    rows = np.flatnonzero(counted)
+    rkey = feat.road[rows].astype(np.int64) * (int(fi.max()) + 1 if len(fi) else 1) + fi[rows]
+    uk, first, inv = np.unique(rkey, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    cnt = np.bincount(inv, minlength=len(uk))
+    sx = np.bincount(inv, weights=fr.x[rows], minlength=len(uk))
+    sy = np.bincount(inv, weights=fr.y[rows], minlength=len(uk))
+    grow = rows[first]
+    return (
+        feat.road[grow],
+        fi[grow],
+        cnt,
+        feat.road_speed[grow],
+        sx / cnt,
+        sy / cnt,
+        grow,
+        rows,
+        inv,
+    )
+
+
+def _jam_events(
+    rule: RunRule,
+    feat: Features,
+    fi: np.ndarray,
+    name_of: Callable[[np.ndarray], np.ndarray],
+    cfg: Config,
+) -> list[Event]:
+    road, _, cnt, mean_v, mx, my, grow, rows, inv = jam_groups(feat, fi)
+    if not len(road):
+        return []
+    t = feat.frames.t[grow]
+    pred = tr_rules.traffic_jam(cnt, mean_v, cfg.traffic_jam)
+    rn = runs(road, t, pred, cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s)
+
+    def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
+        members = rows[inv == det]
+        return run_event(
+            rule,
+            [str(n) for n in name_of(members)],
+            start,
+            detected,
+            end,
+            float(mx[det]),
+            float(my[det]),
+            None,
+            jam_details(cnt[det], mean_v[det], feat.road[grow[det]]),
+        )
+
+    return batch_run_events(rule, t, pred, rn, t, make)
+
+
+def jam_details(count: int, mean_speed: float, road: int) -> dict:
+    return {"vehicles": int(count), "mean_speed_kmh": _r(mean_speed * KMH), "road_index": int(road)}
+
+
+def _last_fast(key: np.ndarray, t: np.ndarray, fast: np.ndarray) -> np.ndarray:
+    """Per row (sorted by key, t): the time of the last row of the same key, this one included,
+    where ``fast`` holds (-inf if none)."""
+    n = len(t)
+    idx = np.arange(n)
+    first = np.ones(n, dtype=bool)
+    first[1:] = key[1:] != key[:-1]
+    key_start = np.maximum.accumulate(np.where(first, idx, 0))
+    ff = np.maximum.accumulate(np.where(fast, idx, -1))
+    return np.where(ff >= key_start, t[np.maximum(ff, 0)], -np.inf)
+
+
+def _pair_events(
+    rec: Recording,
+    feat: Features,
+    fi: np.ndarray,
+    name_of: Callable[[np.ndarray], np.ndarray],
+    lanes: LaneMap,
+    cfg: Config,
+) -> list[Event]:
+    t = feat.frames.t
+    a = cfg.accident
+    with np.errstate(invalid="ignore"):
+        fast = feat.frames.speed * KMH >= a.abrupt_from_kmh
+    last_fast = _last_fast(rec.track, t, fast)
+    recent = t - last_fast <= a.abrupt_within_s
+    acc_hits = engine.accident_hits(feat, recent, last_fast, cfg)
+    nm_hits = engine.near_miss_hits(feat, cfg)
+    ev = engine.evidence_pairs(feat, cfg)
+    n_frames = len(rec.frame_ids)
+    frame_times = rec.frame_times
+
+    def by_frame(frames_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        order = np.argsort(frames_of, kind="stable")
+        off = np.searchsorted(frames_of[order], np.arange(n_frames + 1))
+        return order, off
+
+    acc_order, acc_off = by_frame(fi[acc_hits.a])
+    nm_order, nm_off = by_frame(fi[nm_hits.a])
+    ev_order, ev_off = by_frame(fi[feat.pair_i[ev]])
+    hit_frames = np.unique(np.concatenate([fi[acc_hits.a], fi[nm_hits.a]]))
+
+    acc = PairAssembler(engine.accident_rules(cfg))
+    nm = PairAssembler(engine.near_miss_rules(cfg))
+    if not len(hit_frames):
+        return []
+    k = int(hit_frames[0])
+    while k < n_frames:
+        tk = float(frame_times[k])
+        ah = acc_hits.take(acc_order[acc_off[k] : acc_off[k + 1]])
+        hits = engine.make_hits(
+            ah, engine.ACCIDENT_KINDS, engine.ACCIDENT_CONFIRMS, feat, name_of, lanes
+        )
+        sel = ev[ev_order[ev_off[k] : ev_off[k + 1]]]
+        acc.step(tk, hits, lambda sel=sel: engine.name_pairs(feat, sel, name_of))
+        nh = nm_hits.take(nm_order[nm_off[k] : nm_off[k + 1]])
+        nm.step(
+            tk,
+            engine.make_hits(nh, (engine.NEAR_MISS_KIND,), (False,), feat, name_of, lanes),
+            None,
+            acc.active_tracks(),
+        )
+        if acc.busy or nm.busy:
+            k += 1
+        else:
+            nxt = np.searchsorted(hit_frames, k, side="right")
+            if nxt >= len(hit_frames):
+                break
+            k = int(hit_frames[nxt])
+    acc.finish()
+    nm.finish()
+    return acc.events() + nm.events()

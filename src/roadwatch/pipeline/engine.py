@@ -1,0 +1,253 @@
+"""The rule engine's shared pieces: which rules run, their per-frame predicates, and the pair
+hits of accidents and near misses. Both drivers (:mod:`~roadwatch.pipeline.batch`,
+:mod:`~roadwatch.pipeline.stream`) call these on their rows, so they decide alike.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from roadwatch.config import Config
+from roadwatch.pipeline.events import AssemblerRules, Hit, RunRule, _r
+from roadwatch.pipeline.features import Features
+from roadwatch.road.lanes import LaneMap
+from roadwatch.rules import accident as acc_rules
+from roadwatch.rules import near_miss as nm_rules
+from roadwatch.rules import standing as st_rules
+from roadwatch.rules import traffic as tr_rules
+
+KMH = 3.6  # km/h per m/s
+
+#: Accident hit kinds, in the order hits of one frame are handled.
+ACCIDENT_KINDS: tuple[str, ...] = ("six_rules", "rear_contact", "lateral_contact", "missed_impact")
+NEAR_MISS_KIND = "short_ttc"
+
+
+@dataclass(frozen=True)
+class TrackRule:
+    """A per-track run rule: event type, tolerance of its run (s) and the run rule."""
+
+    rule: RunRule
+    tolerance_s: float
+
+
+def track_rules(cfg: Config) -> list[TrackRule]:
+    """The enabled per-track run rules in a fixed order."""
+    out = []
+    st = cfg.standing
+    if st.enabled:
+        out.append(TrackRule(RunRule("standing_vehicle", st.min_s, st.confidence), st.tolerance_s))
+        out.append(TrackRule(RunRule("standing_shoulder", st.min_s, st.confidence), st.tolerance_s))
+    bd = cfg.breakdown
+    if bd.enabled:
+        out.append(TrackRule(RunRule("breakdown", 0.0, bd.confidence), st.tolerance_s))
+    sp = cfg.speeding
+    if sp.enabled:
+        out.append(TrackRule(RunRule("speeding", sp.min_s, sp.confidence), sp.tolerance_s))
+    ww = cfg.wrong_way
+    if ww.enabled:
+        out.append(TrackRule(RunRule("wrong_way", ww.min_s, ww.confidence), ww.tolerance_s))
+    pd = cfg.pedestrian
+    if pd.enabled:
+        out.append(
+            TrackRule(RunRule("pedestrian_on_road", pd.min_s, pd.confidence), pd.tolerance_s)
+        )
+    return out
+
+
+def jam_rule(cfg: Config) -> RunRule | None:
+    j = cfg.traffic_jam
+    return RunRule("traffic_jam", j.min_s, j.confidence) if j.enabled else None
+
+
+def accident_rules(cfg: Config) -> AssemblerRules:
+    a = cfg.accident
+    return AssemblerRules(
+        type="accident",
+        mode="evidence",
+        horizon_s=a.evidence_horizon_s,
+        require_evidence=a.require_evidence,
+        merge_radius_m=a.merge_radius_m,
+        merge_gap_s=a.merge_gap_s,
+        confidence=a.confidence,
+    )
+
+
+def near_miss_rules(cfg: Config) -> AssemblerRules:
+    m = cfg.near_miss
+    return AssemblerRules(
+        type="near_miss",
+        mode="timeout",
+        horizon_s=m.confirm_after_s,
+        require_evidence=False,
+        merge_radius_m=0.0,
+        merge_gap_s=m.merge_gap_s,
+        confidence=m.confidence,
+    )
+
+
+def track_predicates(
+    feat: Features, cfg: Config, stand: np.ndarray, stand_start: np.ndarray
+) -> dict[str, np.ndarray]:
+    """Per-row predicates of the per-track rules (``stand``: standing, ``stand_start``: start of
+    its run, s)."""
+    out: dict[str, np.ndarray] = {}
+    if cfg.standing.enabled:
+        out["standing_vehicle"] = st_rules.standing_in_lane(stand, feat)
+        out["standing_shoulder"] = st_rules.standing_on_shoulder(stand, feat)
+    if cfg.breakdown.enabled:
+        out["breakdown"] = st_rules.breakdown(stand, stand_start, feat, cfg.breakdown)
+    if cfg.speeding.enabled:
+        out["speeding"] = tr_rules.speeding(feat, cfg.speeding)
+    if cfg.wrong_way.enabled:
+        out["wrong_way"] = tr_rules.wrong_way(feat, cfg.wrong_way)
+    if cfg.pedestrian.enabled:
+        out["pedestrian_on_road"] = tr_rules.pedestrian_on_road(feat, cfg.pedestrian)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PairHits:
+    """Hits as arrays: ``kind`` index into the kinds tuple, rows ``a``, ``b`` (a is the rear /
+    abrupt vehicle where that applies), estimated incident ``start`` (s)."""
+
+    kind: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    start: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.kind)
+
+    def take(self, sel: np.ndarray) -> PairHits:
+        return PairHits(self.kind[sel], self.a[sel], self.b[sel], self.start[sel])
+
+
+def _cat(parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]) -> PairHits:
+    if not parts:
+        e = np.empty(0, dtype=np.int64)
+        return PairHits(e, e, e, np.empty(0))
+    return PairHits(
+        np.concatenate([np.full(len(a), k, dtype=np.int64) for k, a, _, _ in parts]),
+        np.concatenate([a for _, a, _, _ in parts]).astype(np.int64),
+        np.concatenate([b for _, _, b, _ in parts]).astype(np.int64),
+        np.concatenate([s for _, _, _, s in parts]).astype(np.float64),
+    )
+
+
+def accident_hits(feat: Features, recent_fast: np.ndarray, last_fast_t: np.ndarray,
+                  cfg: Config) -> PairHits:  # fmt: skip
+    """All accident hits of the rows (one or many frames).
+
+    ``recent_fast`` per row: moved at ``abrupt_from_kmh`` within ``abrupt_within_s``;
+    ``last_fast_t``: when it last did (s).
+    """
+    a = cfg.accident
+    if not a.enabled:
+        return _cat([])
+    t = feat.frames.t
+    ctx = feat.ctx
+    parts = []
+    r = np.flatnonzero(acc_rules.six_rules(feat, a))
+    if len(r):
+        ttc = ctx.ttc_s[r]
+        start = t[r] + np.where(np.isfinite(ttc), ttc, 0.0)
+        parts.append((0, r, ctx.leader[r], start))
+    if a.contact_enabled:
+        r = np.flatnonzero(acc_rules.rear_contact(feat, a))
+        if len(r):
+            parts.append((1, r, ctx.leader[r], t[r]))
+    if a.lateral_enabled and len(feat.pair_i):
+        p = np.flatnonzero(acc_rules.lateral_contact(feat, a))
+        if len(p):
+            parts.append((2, feat.pair_i[p], feat.pair_j[p], t[feat.pair_i[p]]))
+    if a.missed_enabled and len(feat.pair_i):
+        p = np.flatnonzero(acc_rules.missed_impact(feat, recent_fast, a))
+        if len(p):
+            i, j = feat.pair_i[p], feat.pair_j[p]
+            first_i = recent_fast[i] & feat.on_road_lane[i]
+            ai = np.where(first_i, i, j)
+            bj = np.where(first_i, j, i)
+            parts.append((3, ai, bj, last_fast_t[ai]))
+    return _cat(parts)
+
+
+def near_miss_hits(feat: Features, cfg: Config) -> PairHits:
+    """Near-miss hits: rows with a short TTC to their leader."""
+    if not cfg.near_miss.enabled:
+        return _cat([])
+    r = np.flatnonzero(nm_rules.near_miss(feat, cfg.near_miss))
+    return _cat([(0, r, feat.ctx.leader[r], feat.frames.t[r])])
+
+
+def evidence_pairs(feat: Features, cfg: Config) -> np.ndarray:
+    """Indices into the near pairs that are crash evidence."""
+    if not cfg.accident.enabled or not len(feat.pair_i):
+        return np.empty(0, dtype=np.int64)
+    return np.flatnonzero(acc_rules.evidence(feat, cfg.accident))
+
+
+def make_hits(
+    hits: PairHits,
+    kinds: tuple[str, ...],
+    confirms: tuple[bool, ...],
+    feat: Features,
+    name_of: Callable[[np.ndarray], np.ndarray],
+    lanes: LaneMap,
+) -> list[Hit]:
+    """Hit records (track names, position, details), sorted by (kind, a, b)."""
+    if not len(hits):
+        return []
+    fr = feat.frames
+    na = name_of(hits.a)
+    nb = name_of(hits.b)
+    out = []
+    for k in range(len(hits)):
+        i = int(hits.a[k])
+        j = int(hits.b[k])
+        a_name, b_name = str(na[k]), str(nb[k])
+        lane = int(feat.lane[i])
+        kind = int(hits.kind[k])
+        details = {
+            "speed_kmh": _r(fr.speed[i] * KMH),
+            "other_speed_kmh": _r(fr.speed[j] * KMH),
+        }
+        if feat.ctx.leader[i] == j:
+            details["gap_m"] = _r(feat.ctx.gap_m[i])
+            details["ttc_s"] = _r(feat.ctx.ttc_s[i])
+        lo, hi = sorted((a_name, b_name))
+        out.append(
+            Hit(
+                kind=kinds[kind],
+                a=lo,
+                b=hi,
+                x=float(0.5 * (fr.x[i] + fr.x[j])),
+                y=float(0.5 * (fr.y[i] + fr.y[j])),
+                lane_id=lanes.lane_ids[lane] if lane >= 0 else None,
+                start=float(hits.start[k]),
+                confirms=confirms[kind],
+                details=details,
+            )
+        )
+    out.sort(key=lambda h: (kinds.index(h.kind), h.a, h.b))
+    return out
+
+
+#: Per accident hit kind: is the hit evidence by itself?
+ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True)
+
+
+def name_pairs(
+    feat: Features, sel: np.ndarray, name_of: Callable[[np.ndarray], np.ndarray]
+) -> set[tuple[str, str]]:
+    """The near pairs ``sel`` as sorted name pairs."""
+    a = name_of(feat.pair_i[sel])
+    b = name_of(feat.pair_j[sel])
+    out = set()
+    for x, y in zip(a.tolist(), b.tolist(), strict=True):
+        x, y = str(x), str(y)
+        out.add((x, y) if x < y else (y, x))
+    return out

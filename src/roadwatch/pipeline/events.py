@@ -1,0 +1,390 @@
+"""Event assembly shared by both drivers: held runs → events, and pair incidents with candidates,
+confirmations and withdrawals.
+
+* **Run events** (standing, breakdown, speeding, wrong way, pedestrian, jam): one event per held
+  run of a key (track or road): ``start_time`` the run's origin (e.g. when the vehicle stopped),
+  ``detected_time`` the first held sample, ``end_time`` the run's last true sample, position and
+  lane at detection. :func:`batch_run_events` computes them for all rows;
+  :class:`RunEventTracker` builds the same events sample by sample.
+* **Pair incidents** (accidents, near misses): :class:`PairAssembler` is fed, frame by frame, the
+  hits of that frame (pairs of tracks) and the evidence pairs; both drivers call the same
+  :meth:`PairAssembler.step`, the batch only for frames where something can change.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from roadwatch.events import Event
+from roadwatch.rules.temporal import Runs
+
+SOURCES = ("rules",)
+#: decimals kept for the numbers in ``Event.details``
+DETAIL_DECIMALS = 3
+
+
+def _r(v: float) -> float | None:
+    v = float(v)
+    return round(v, DETAIL_DECIMALS) if math.isfinite(v) else None
+
+
+# ---------------------------------------------------------------------------------- run events
+@dataclass(frozen=True)
+class RunRule:
+    """A per-key rule: event ``type``, the hold time ``min_s`` (s) and the ``confidence``."""
+
+    type: str
+    min_s: float
+    confidence: float
+
+
+def run_event(
+    rule: RunRule,
+    track_ids: Sequence[str],
+    start: float,
+    detected: float,
+    end: float,
+    x: float,
+    y: float,
+    lane_id: str | None,
+    details: dict[str, Any],
+) -> Event:
+    """The contract event of one held run."""
+    det = dict(details)
+    det["duration_s"] = _r(end - start)
+    return Event(
+        type=rule.type,
+        track_ids=tuple(sorted(track_ids)),
+        start_time=float(start),
+        end_time=float(end),
+        x=float(x),
+        y=float(y),
+        detected_time=float(detected),
+        status="confirmed",
+        lane_id=lane_id,
+        confidence=rule.confidence,
+        sources=SOURCES,
+        details=det,
+    )
+
+
+def batch_run_events(
+    rule: RunRule,
+    t: np.ndarray,
+    pred: np.ndarray,
+    rn: Runs,
+    origin: np.ndarray,
+    make: Callable[[int, int, float, float, float], Event],
+) -> list[Event]:
+    """Events of all held runs. Rows sorted by (key, t); ``origin`` per row (the event start at
+    the run's first row); ``make(first_row, detection_row, start, detected, end)`` builds one."""
+    with np.errstate(invalid="ignore"):
+        held = pred & (t - rn.start >= rule.min_s)
+    hr = np.flatnonzero(held)
+    if not len(hr):
+        return []
+    runs_h, first_pos = np.unique(rn.run[hr], return_index=True)
+    det_rows = hr[first_pos]
+    tr = np.flatnonzero(pred)
+    run_t = rn.run[tr]
+    last_mask = np.ones(len(tr), dtype=bool)
+    last_mask[:-1] = run_t[1:] != run_t[:-1]
+    last_rows = tr[last_mask]  # one per run id, in run id order
+    first_rows = tr[rn.new[tr]]
+    out = []
+    for r, d in zip(runs_h.tolist(), det_rows.tolist(), strict=True):
+        f = int(first_rows[r])
+        e = int(last_rows[r])
+        out.append(make(f, d, float(origin[f]), float(t[d]), float(t[e])))
+    return out
+
+
+class RunEventTracker:
+    """Streaming counterpart of :func:`batch_run_events` for one rule: per slot, the open event.
+
+    Call :meth:`update` after the rule's :class:`~roadwatch.rules.temporal.RunState` with the
+    run starts and the ``new`` flags; it returns the events closed (runs that ended) and opened
+    in this sample as ``(closed, opened)`` lists of slot payloads.
+    """
+
+    def __init__(self, rule: RunRule, capacity: int) -> None:
+        self.rule = rule
+        self.open = np.zeros(capacity, dtype=bool)
+        self.origin = np.full(capacity, np.nan)
+        self.end = np.full(capacity, np.nan)
+        self.info: dict[int, dict[str, Any]] = {}
+
+    def grow(self, capacity: int) -> None:
+        extra = capacity - len(self.open)
+        if extra > 0:
+            self.open = np.concatenate([self.open, np.zeros(extra, dtype=bool)])
+            self.origin = np.concatenate([self.origin, np.full(extra, np.nan)])
+            self.end = np.concatenate([self.end, np.full(extra, np.nan)])
+
+    def close(self, slots: np.ndarray) -> list[Event]:
+        """Close the open events of ``slots`` (their runs ended); returns the final events."""
+        out = []
+        for s in slots[self.open[slots]].tolist():
+            info = self.info.pop(s)
+            self.open[s] = False
+            out.append(info["finish"](float(self.end[s])))
+        return out
+
+    def update(
+        self,
+        slots: np.ndarray,
+        t: float,
+        pred: np.ndarray,
+        start: np.ndarray,
+        new: np.ndarray,
+        origin: np.ndarray,
+        opener: Callable[[int, float, float], tuple[Event, Callable[[float], Event]]],
+    ) -> tuple[list[Event], list[Event]]:
+        """Advance with one sample per slot. ``opener(row, start, detected)`` returns the event
+        as raised now and a function building the final event from the end time."""
+        closed = self.close(slots[new])
+        # origin at the run's first sample
+        self.origin[slots[new]] = origin[new]
+        with np.errstate(invalid="ignore"):
+            held = pred & (t - start >= self.rule.min_s)
+        self.end[slots[pred]] = t
+        opened = []
+        for row in np.flatnonzero(held & ~self.open[slots]).tolist():
+            s = int(slots[row])
+            ev, finish = opener(row, float(self.origin[s]), t)
+            self.open[s] = True
+            self.info[s] = {"finish": finish}
+            opened.append(ev)
+        return closed, opened
+
+
+# ---------------------------------------------------------------------------------- incidents
+@dataclass(frozen=True)
+class Hit:
+    """One pair hit in a frame: ``kind`` (rule name), tracks ``a < b``, where, and the
+    estimated ``start`` (s) of the incident; ``confirms``: the hit is evidence by itself."""
+
+    kind: str
+    a: str
+    b: str
+    x: float
+    y: float
+    lane_id: str | None
+    start: float
+    confirms: bool
+    details: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+@dataclass
+class Incident:
+    """Mutable state of one open incident (accident or near miss)."""
+
+    tracks: set[str]
+    pairs: set[tuple[str, str]]
+    kinds: set[str]
+    candidate_time: float
+    start: float
+    last_time: float
+    x: float
+    y: float
+    lane_id: str | None
+    details: dict[str, Any]
+    detected_time: float | None = None
+    status: str = "candidate"
+    closed: bool = False
+
+
+@dataclass(frozen=True)
+class AssemblerRules:
+    """How a :class:`PairAssembler` decides.
+
+    ``mode`` ``"evidence"`` (accidents: a candidate is confirmed by evidence within ``horizon_s``,
+    else withdrawn; with ``require_evidence`` False every hit confirms at once) or ``"timeout"``
+    (near misses: confirmed ``horizon_s`` after being raised unless one of its tracks is in an
+    accident meanwhile, then withdrawn). ``merge_radius_m``: hits this close to an open incident
+    join it (as do hits sharing a track); ``merge_gap_s``: an incident ends after this long
+    without hit or evidence.
+    """
+
+    type: str
+    mode: str
+    horizon_s: float
+    require_evidence: bool
+    merge_radius_m: float
+    merge_gap_s: float
+    confidence: float
+
+
+class PairAssembler:
+    """Frame-by-frame incident assembly shared by the stream and the batch driver."""
+
+    def __init__(self, rules: AssemblerRules) -> None:
+        self.rules = rules
+        self.open: list[Incident] = []
+        self.done: list[Incident] = []
+
+    @property
+    def busy(self) -> bool:
+        """True while some incident is open (every frame must then be stepped)."""
+        return bool(self.open)
+
+    def active_tracks(self) -> set[str]:
+        """Tracks of open incidents that are not withdrawn."""
+        out: set[str] = set()
+        for inc in self.open:
+            if inc.status != "withdrawn":
+                out |= inc.tracks
+        return out
+
+    def _find(self, hit: Hit) -> Incident | None:
+        r2 = self.rules.merge_radius_m**2
+        for inc in self.open:
+            if inc.status == "withdrawn":
+                continue
+            if hit.a in inc.tracks or hit.b in inc.tracks:
+                return inc
+            if (hit.x - inc.x) ** 2 + (hit.y - inc.y) ** 2 <= r2:
+                return inc
+        return None
+
+    def step(
+        self,
+        t: float,
+        hits: Sequence[Hit],
+        evidence: Callable[[], set[tuple[str, str]]] | None = None,
+        blocked_tracks: set[str] | None = None,
+    ) -> list[Event]:
+        """Advance to frame time ``t`` (s). ``hits`` sorted deterministically; ``evidence()``
+        returns this frame's evidence pairs (called only when needed); ``blocked_tracks``: tracks
+        whose incidents must be withdrawn (timeout mode). Returns the updates of this frame:
+        events raised, confirmed, withdrawn or ended."""
+        rules = self.rules
+        updates: list[Incident] = []
+        for hit in hits:
+            if (
+                rules.mode == "timeout"
+                and blocked_tracks
+                and (hit.a in blocked_tracks or hit.b in blocked_tracks)
+            ):
+                continue  # a near miss of vehicles in an accident is no near miss
+            inc = self._find(hit)
+            if inc is None:
+                inc = Incident(
+                    tracks={hit.a, hit.b},
+                    pairs={(hit.a, hit.b)},
+                    kinds={hit.kind},
+                    candidate_time=t,
+                    start=hit.start,
+                    last_time=t,
+                    x=hit.x,
+                    y=hit.y,
+                    lane_id=hit.lane_id,
+                    details=dict(hit.details),
+                )
+                self.open.append(inc)
+                if rules.mode == "evidence" and (hit.confirms or not rules.require_evidence):
+                    inc.status, inc.detected_time = "confirmed", t
+                updates.append(inc)
+            else:
+                inc.tracks |= {hit.a, hit.b}
+                inc.pairs.add((hit.a, hit.b))
+                inc.kinds.add(hit.kind)
+                inc.start = min(inc.start, hit.start)
+                inc.last_time = t
+                if inc.status == "candidate":  # follow the hits until confirmed
+                    inc.x, inc.y, inc.lane_id = hit.x, hit.y, hit.lane_id
+                if rules.mode == "evidence" and inc.status == "candidate" and hit.confirms:
+                    inc.status, inc.detected_time = "confirmed", t
+                    updates.append(inc)
+        if rules.mode == "evidence" and self.open and evidence is not None:
+            ev_pairs = evidence()
+            if ev_pairs:
+                for inc in self.open:
+                    if inc.status == "withdrawn":
+                        continue
+                    if any(a in inc.tracks and b in inc.tracks for a, b in ev_pairs):
+                        inc.last_time = t
+                        if inc.status == "candidate":
+                            inc.status, inc.detected_time = "confirmed", t
+                            updates.append(inc)
+        still = []
+        for inc in self.open:
+            if inc.status == "candidate":
+                if rules.mode == "timeout" and blocked_tracks and inc.tracks & blocked_tracks:
+                    inc.status = "withdrawn"
+                elif rules.mode == "timeout" and t - inc.candidate_time >= rules.horizon_s:
+                    inc.status, inc.detected_time = "confirmed", t
+                elif rules.mode == "evidence" and t - inc.candidate_time > rules.horizon_s:
+                    inc.status = "withdrawn"
+                if inc.status != "candidate":
+                    updates.append(inc)
+            if inc.status == "withdrawn" or (
+                inc.status == "confirmed" and t - inc.last_time > rules.merge_gap_s
+            ):
+                inc.closed = True
+                self.done.append(inc)
+                if inc not in updates:
+                    updates.append(inc)
+            else:
+                still.append(inc)
+        self.open = still
+        seen: set[int] = set()
+        out = []
+        for inc in updates:
+            if id(inc) not in seen:
+                seen.add(id(inc))
+                out.append(self.to_event(inc))
+        return out
+
+    def finish(self) -> None:
+        """End of input: open incidents are final as they stand (candidates stay candidates)."""
+        for inc in self.open:
+            inc.closed = True
+            self.done.append(inc)
+        self.open = []
+
+    def to_event(self, inc: Incident) -> Event:
+        """The contract event of an incident in its current state."""
+        det = dict(inc.details)
+        det["kinds"] = sorted(inc.kinds)
+        detected = inc.detected_time if inc.detected_time is not None else inc.candidate_time
+        cand = inc.candidate_time if inc.candidate_time < detected else None
+        if inc.status != "confirmed":
+            cand = inc.candidate_time
+        return Event(
+            type=self.rules.type,
+            track_ids=tuple(sorted(inc.tracks)),
+            start_time=float(inc.start),
+            end_time=float(max(inc.last_time, inc.start)),
+            x=float(inc.x),
+            y=float(inc.y),
+            detected_time=float(detected),
+            status=inc.status,
+            candidate_time=cand,
+            lane_id=inc.lane_id,
+            confidence=self.rules.confidence,
+            sources=SOURCES,
+            details=det,
+        )
+
+    def events(self) -> list[Event]:
+        """Final events of all finished incidents."""
+        return [self.to_event(inc) for inc in self.done]
+
+
+def sort_events(events: Sequence[Event]) -> list[Event]:
+    """Deterministic order: by detection time, type, start, tracks."""
+    return sorted(
+        events,
+        key=lambda e: (
+            e.detected_time if e.detected_time is not None else e.start_time,
+            e.type,
+            e.start_time,
+            e.track_ids,
+        ),
+    )

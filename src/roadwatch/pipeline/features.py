@@ -1,0 +1,179 @@
+"""Per-frame features shared by the batch and the live driver.
+
+:func:`compute_features` takes the rows of one frame (stream) or of all frames at once (batch,
+rows grouped by an integer frame key) with their kinematics and returns every column the rules
+read: lane, ``s``, ``d``, lane heading, lane kind and road; the box orientation; the along-lane
+speed; the lane context (leader, gap, closing speed, TTC, headway, fastest vehicle ahead); the
+carriageway's vehicle count and mean speed in that frame; and the pairs of nearby objects with
+their contact tests. Everything is vectorised and elementwise, so a frame gives the same values
+alone or inside a whole recording.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from roadwatch.classes import CLASS_CODE, VEHICLE_CODES
+from roadwatch.config import Config
+from roadwatch.road.context import LaneContext, lane_context
+from roadwatch.road.lanes import KIND_RAMP, KIND_SHOULDER, LaneMap
+from roadwatch.road.proximity import boxes_overlap, near_pairs
+
+PEDESTRIAN_CODE = CLASS_CODE["PEDESTRIAN"]
+_IS_VEHICLE = np.zeros(256, dtype=bool)
+_IS_VEHICLE[VEHICLE_CODES.astype(np.int64)] = True
+
+
+@dataclass(frozen=True, eq=False)
+class Frames:
+    """Input rows for :func:`compute_features` (one entry per row; units s, m, m/s, rad).
+
+    ``fkey``: int64 frame key (rows of one frame share it); ``t``: the frame's time;
+    ``cls``: class codes; ``yaw`` NaN where not given; ``vx, vy, speed, accel`` from
+    :mod:`roadwatch.rules.kinematics`.
+    """
+
+    fkey: np.ndarray
+    t: np.ndarray
+    cls: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Features:
+    """Per-row features (see the module docstring) and near pairs.
+
+    ``lane`` int32 (-1 off-lane), ``kind`` int8 lane kind (-1 off-lane), ``road`` int32 (-1),
+    ``on_road_lane`` (on a driving or ramp lane), ``on_shoulder``, ``is_vehicle``;
+    ``ux, uy`` unit box heading; ``v_along`` m/s; ``road_count`` vehicles on the carriageway's
+    driving/ramp lanes in this frame and ``road_speed`` their mean speed (m/s, NaN off-road).
+    ``pair_i, pair_j``: nearby pairs (row indices, i < j); ``pair_lateral``: their boxes overlap by
+    the lateral threshold; ``pair_contact``: touching within the evidence margin;
+    ``pair_neighbour``: touching within the missed-impact margin.
+    """
+
+    frames: Frames
+    lane: np.ndarray
+    s: np.ndarray
+    d: np.ndarray
+    heading: np.ndarray
+    kind: np.ndarray
+    road: np.ndarray
+    on_lane: np.ndarray
+    on_road_lane: np.ndarray
+    on_shoulder: np.ndarray
+    is_vehicle: np.ndarray
+    is_pedestrian: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    v_along: np.ndarray
+    speed_limit_kmh: np.ndarray
+    ctx: LaneContext
+    road_count: np.ndarray
+    road_speed: np.ndarray
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    pair_lateral: np.ndarray
+    pair_contact: np.ndarray
+    pair_neighbour: np.ndarray
+
+
+def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
+    """All per-row features of ``fr`` (rows of one or many frames)."""
+    n = len(fr.x)
+    loc = lanes.locate(fr.x, fr.y, margin=cfg.lanes.margin_m)
+    lane = loc.lane
+    on_lane = lane >= 0
+    li = np.maximum(lane, 0)
+    kind = np.where(on_lane, lanes.kind_codes[li], -1).astype(np.int8)
+    road = np.where(on_lane, lanes.road_index[li], -1).astype(np.int32)
+    is_vehicle = _IS_VEHICLE[fr.cls.astype(np.int64)]
+    is_ped = fr.cls == PEDESTRIAN_CODE
+    on_shoulder = on_lane & (kind == KIND_SHOULDER)
+    on_road_lane = on_lane & ~on_shoulder
+    hx = np.where(on_lane, np.cos(np.where(on_lane, loc.heading, 0.0)), 1.0)
+    hy = np.where(on_lane, np.sin(np.where(on_lane, loc.heading, 0.0)), 0.0)
+    v_along = fr.vx * hx + fr.vy * hy
+    # box heading: yaw where given, else the direction of motion, else the lane
+    has_yaw = np.isfinite(fr.yaw)
+    yaw0 = np.where(has_yaw, fr.yaw, 0.0)
+    moving = fr.speed >= cfg.kinematics.min_heading_speed_mps
+    sp = np.where(moving, fr.speed, 1.0)
+    ux = np.where(has_yaw, np.cos(yaw0), np.where(moving, fr.vx / sp, hx))
+    uy = np.where(has_yaw, np.sin(yaw0), np.where(moving, fr.vy / sp, hy))
+    limit = np.where(on_lane, lanes.speed_limits[li], np.nan)
+
+    eligible = on_lane & is_vehicle
+    group = fr.fkey * len(lanes) + li
+    ctx = lane_context(
+        group, loc.s, fr.length, fr.speed, v_along, eligible, cfg.lanes.max_leader_gap_m
+    )
+
+    # carriageway statistics per (frame, road) over vehicles on driving / ramp lanes
+    counted = eligible & on_road_lane & np.isfinite(fr.speed)
+    n_roads = len(lanes.road_names)
+    rkey = fr.fkey * n_roads + np.maximum(road, 0)
+    road_count = np.zeros(n, dtype=np.int64)
+    road_speed = np.full(n, np.nan)
+    if counted.any():
+        uk, inv = np.unique(rkey[counted], return_inverse=True)
+        cnt = np.bincount(inv, minlength=len(uk))
+        tot = np.bincount(inv, weights=fr.speed[counted], minlength=len(uk))
+        pos = np.searchsorted(uk, rkey)
+        pos_c = np.minimum(pos, len(uk) - 1)
+        hit = on_road_lane & (uk[pos_c] == rkey)
+        road_count = np.where(hit, cnt[pos_c], 0)
+        road_speed = np.where(hit, tot[pos_c] / np.maximum(cnt[pos_c], 1), np.nan)
+
+    # nearby pairs and contact tests
+    acc = cfg.accident
+    margin_max = max(acc.contact_margin_m, acc.neighbour_margin_m, 0.0)
+    reach = 0.5 * np.sqrt(fr.length * fr.length + fr.width * fr.width) + margin_max
+    pi, pj = near_pairs(fr.fkey, fr.x, fr.y, reach)
+
+    def overlap(margin: float) -> np.ndarray:
+        return boxes_overlap(
+            fr.x[pi], fr.y[pi], ux[pi], uy[pi], fr.length[pi], fr.width[pi],
+            fr.x[pj], fr.y[pj], ux[pj], uy[pj], fr.length[pj], fr.width[pj],
+            margin,
+        )  # fmt: skip
+
+    return Features(
+        frames=fr,
+        lane=lane,
+        s=loc.s,
+        d=loc.d,
+        heading=loc.heading,
+        kind=kind,
+        road=road,
+        on_lane=on_lane,
+        on_road_lane=on_road_lane,
+        on_shoulder=on_shoulder,
+        is_vehicle=is_vehicle,
+        is_pedestrian=is_ped,
+        ux=ux,
+        uy=uy,
+        v_along=v_along,
+        speed_limit_kmh=limit,
+        ctx=ctx,
+        road_count=road_count,
+        road_speed=road_speed,
+        pair_i=pi,
+        pair_j=pj,
+        pair_lateral=overlap(-0.5 * acc.lateral_overlap_m),
+        pair_contact=overlap(acc.contact_margin_m),
+        pair_neighbour=overlap(acc.neighbour_margin_m),
+    )
+
+
+__all__ = ["KIND_RAMP", "Features", "Frames", "compute_features"]

@@ -1,0 +1,393 @@
+"""The live driver: one frame at a time, bounded memory, bounded delay.
+
+Each pushed frame goes through the same kinematics window, features, predicates, runs and pair
+assembly as the batch driver, with O(1) state per live track (a slot): its last
+``max_samples`` samples, the state of each run, the last time it moved fast. A track unseen for
+longer than :attr:`Config.max_lookback_s` is forgotten (its slot reused), so memory depends on
+the number of live tracks, not on the length of the stream. No decision waits for a track to
+end: every event is raised at the frame where its condition (with its bounded hold or horizon)
+is met.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from roadwatch.classes import DEFAULT_SIZE_TABLE, class_codes
+from roadwatch.config import Config, load_config
+from roadwatch.errors import InputError
+from roadwatch.events import Event
+from roadwatch.pipeline import engine
+from roadwatch.pipeline.batch import jam_details, track_details
+from roadwatch.pipeline.events import (
+    PairAssembler,
+    RunEventTracker,
+    run_event,
+    sort_events,
+)
+from roadwatch.pipeline.features import Features, Frames, compute_features
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import LaneMap
+from roadwatch.rules import standing as st_rules
+from roadwatch.rules import traffic as tr_rules
+from roadwatch.rules.kinematics import KinematicsState
+from roadwatch.rules.temporal import RunState
+
+KMH = 3.6
+#: Initial number of track slots (grows by doubling).
+INITIAL_SLOTS = 64
+
+
+class StreamDetector:
+    """Live detector: :meth:`push` one frame at a time, then :meth:`finish`.
+
+    ``push`` returns the updates of that frame: events raised (``status`` ``candidate``, or
+    ``confirmed`` when confirmed at once), confirmed, withdrawn, or ended (final ``end_time``).
+    ``finish`` closes everything and returns all events of the stream in their final form —
+    the same list :func:`roadwatch.pipeline.batch.detect_batch` gives for the recording.
+    """
+
+    def __init__(self, lanes: LaneMap, config: Config | None = None) -> None:
+        self.lanes = lanes
+        self.cfg = cfg = config if config is not None else load_config()
+        self.retention_s = cfg.max_lookback_s
+        self._slot_of: dict[str, int] = {}
+        self._names: list[str | None] = []
+        self._free: list[int] = []
+        cap = INITIAL_SLOTS
+        self._last_seen = np.full(cap, -np.inf)
+        self._kin = KinematicsState(cfg.kinematics, cap)
+        gap = cfg.kinematics.max_gap_s
+        self._stand = RunState(cap, gap, cfg.standing.tolerance_s)
+        self._rules = engine.track_rules(cfg)
+        self._runs = {tr.rule.type: RunState(cap, gap, tr.tolerance_s) for tr in self._rules}
+        self._trackers = {tr.rule.type: RunEventTracker(tr.rule, cap) for tr in self._rules}
+        self._last_fast = np.full(cap, -np.inf)
+        n_roads = len(lanes.road_names)
+        self._jam_rule = engine.jam_rule(cfg)
+        self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
+        self._jam_tracker = (
+            RunEventTracker(self._jam_rule, n_roads) if self._jam_rule is not None else None
+        )
+        self._acc = PairAssembler(engine.accident_rules(cfg))
+        self._nm = PairAssembler(engine.near_miss_rules(cfg))
+        self._closed: list[Event] = []
+        self._last_t = -np.inf
+        self._last_prune = -np.inf
+        self._finished = False
+
+    # -------------------------------------------------------------------- slots
+    @property
+    def n_live_tracks(self) -> int:
+        """Tracks currently held in memory."""
+        return len(self._slot_of)
+
+    def _grow(self) -> None:
+        cap = 2 * len(self._last_seen)
+        extra = cap - len(self._last_seen)
+        self._last_seen = np.concatenate([self._last_seen, np.full(extra, -np.inf)])
+        self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
+        self._kin.grow(cap)
+        self._stand.grow(cap)
+        for r in self._runs.values():
+            r.grow(cap)
+        for tr in self._trackers.values():
+            tr.grow(cap)
+
+    def _slots(self, ids: Sequence[str]) -> np.ndarray:
+        slot_of = self._slot_of
+        out = np.empty(len(ids), dtype=np.int64)
+        fresh = []
+        for k, name in enumerate(ids):
+            s = slot_of.get(name)
+            if s is None:
+                if not self._free:
+                    old = len(self._last_seen)
+                    self._grow()
+                    self._free.extend(range(len(self._last_seen) - 1, old - 1, -1))
+                    self._names.extend([None] * (len(self._last_seen) - len(self._names)))
+                s = self._free.pop()
+                slot_of[name] = s
+                self._names[s] = name
+                fresh.append(s)
+            out[k] = s
+        if fresh:
+            self._reset(np.array(fresh, dtype=np.int64))
+        return out
+
+    def _reset(self, slots: np.ndarray) -> None:
+        self._kin.reset(slots)
+        self._stand.reset(slots)
+        for r in self._runs.values():
+            r.reset(slots)
+        self._last_fast[slots] = -np.inf
+
+    def _prune(self, t: float) -> list[Event]:
+        """Forget tracks unseen for longer than the retention; close their open events."""
+        stale = np.flatnonzero(
+            (t - self._last_seen > self.retention_s) & np.isfinite(self._last_seen)
+        )
+        if not len(stale):
+            return []
+        out = []
+        for tr in self._trackers.values():
+            out += tr.close(stale)
+        for s in stale.tolist():
+            name = self._names[s]
+            if name is not None:
+                del self._slot_of[name]
+                self._names[s] = None
+            self._free.append(s)
+        self._last_seen[stale] = -np.inf
+        self._reset(stale)
+        return out
+
+    # -------------------------------------------------------------------- push
+    def push(
+        self,
+        frame_time: float,
+        track_id: Sequence[Any] | np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        *,
+        cls: np.ndarray | Sequence[str] | None = None,
+        timestamp: np.ndarray | None = None,
+        yaw: np.ndarray | None = None,
+        length: np.ndarray | None = None,
+        width: np.ndarray | None = None,
+        vx: np.ndarray | None = None,
+        vy: np.ndarray | None = None,
+    ) -> list[Event]:
+        """Feed one frame: the detections seen at ``frame_time`` (s, strictly increasing).
+
+        ``track_id`` one id per detection (distinct); ``x, y`` m in the map frame; optional per
+        detection: ``cls`` (class names or :data:`~roadwatch.classes.CLASS_NAMES` codes, default
+        CAR), ``timestamp`` (s, default ``frame_time``), ``yaw`` rad, ``length``/``width`` m
+        (default: class sizes), ``vx, vy`` m/s (NaN: estimate). Returns this frame's updates.
+        """
+        if self._finished:
+            raise RuntimeError("push() after finish()")
+        t = float(frame_time)
+        if not np.isfinite(t) or t <= self._last_t:
+            raise InputError(
+                f"frame time {frame_time!r} is not after the previous {self._last_t!r}",
+                field="timestamp",
+            )
+        self._last_t = t
+        ids = [str(v) for v in track_id]
+        n = len(ids)
+        updates: list[Event] = []
+        if t - self._last_prune >= self.retention_s:
+            updates += self._prune(t)
+            self._last_prune = t
+        if n == 0:
+            updates += self._step_pairs(t, None, [], [])
+            return updates
+        if len(set(ids)) != n:
+            raise InputError(f"a track id appears twice in the frame at {t}", field="track_id")
+        xs = np.ascontiguousarray(x, dtype=np.float64)
+        ys = np.ascontiguousarray(y, dtype=np.float64)
+        if cls is None:
+            codes = np.zeros(n, dtype=np.int8)
+        else:
+            arr = np.asarray(cls)
+            codes = arr.astype(np.int8) if arr.dtype.kind in "iu" else class_codes(arr)
+        ts = np.full(n, t) if timestamp is None else np.asarray(timestamp, dtype=np.float64)
+
+        def col(v: np.ndarray | None, default: np.ndarray | float) -> np.ndarray:
+            if v is None:
+                return np.broadcast_to(np.asarray(default, dtype=np.float64), (n,)).copy()
+            return np.ascontiguousarray(v, dtype=np.float64)
+
+        length_ = col(length, DEFAULT_SIZE_TABLE[codes, 0])
+        width_ = col(width, DEFAULT_SIZE_TABLE[codes, 1])
+        yaw_ = col(yaw, np.nan)
+        slots = self._slots(ids)
+        self._last_seen[slots] = t
+        kin = self._kin.update(slots, ts, xs, ys, vx, vy)
+        fr = Frames(
+            fkey=np.zeros(n, dtype=np.int64),
+            t=np.full(n, t),
+            cls=codes,
+            x=xs,
+            y=ys,
+            yaw=yaw_,
+            length=length_,
+            width=width_,
+            vx=kin.vx,
+            vy=kin.vy,
+            speed=kin.speed,
+            accel=kin.accel,
+        )
+        feat = compute_features(fr, self.lanes, self.cfg)
+        names = np.asarray(ids, dtype=object)
+
+        def name_of(rows: np.ndarray) -> np.ndarray:
+            return names[rows]
+
+        updates += self._step_tracks(t, slots, feat, name_of)
+        updates += self._step_jam(t, feat, name_of)
+        updates += self._step_pairs(t, feat, slots, name_of)
+        return updates
+
+    # -------------------------------------------------------------------- stages
+    def _step_tracks(
+        self, t: float, slots: np.ndarray, feat: Features, name_of: Callable
+    ) -> list[Event]:
+        cfg = self.cfg
+        stand = st_rules.standing(feat, cfg.standing)
+        stand_start, _ = self._stand.update(slots, t, stand)
+        preds = engine.track_predicates(feat, cfg, stand, stand_start)
+        lane_ids = self.lanes.lane_ids
+        fr = feat.frames
+        out: list[Event] = []
+        for tr in self._rules:
+            kind = tr.rule.type
+            pred = preds[kind]
+            start, new = self._runs[kind].update(slots, t, pred)
+            origin = stand_start if kind == "breakdown" else fr.t
+
+            def opener(row: int, st: float, det: float, rule=tr.rule) -> tuple[Event, Callable]:
+                lane = int(feat.lane[row])
+                args = (
+                    rule,
+                    (str(name_of(np.array([row]))[0]),),
+                    st,
+                    det,
+                )
+                rest = (
+                    float(fr.x[row]),
+                    float(fr.y[row]),
+                    lane_ids[lane] if lane >= 0 else None,
+                    track_details(rule.type, feat, row),
+                )
+                return run_event(*args, det, *rest), lambda end: run_event(*args, end, *rest)
+
+            closed, opened = self._trackers[kind].update(slots, t, pred, start, new, origin, opener)
+            self._closed += closed
+            out += closed + opened
+        return out
+
+    def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
+        if self._jam_tracker is None:
+            return []
+        fr = feat.frames
+        counted = feat.is_vehicle & feat.on_road_lane & np.isfinite(fr.speed)
+        rows = np.flatnonzero(counted)
+        if not len(rows):
+            return []
+        road = feat.road[rows]
+        uroad, first, inv = np.unique(road, return_index=True, return_inverse=True)
+        inv = inv.reshape(-1)
+        cnt = np.bincount(inv, minlength=len(uroad))
+        sx = np.bincount(inv, weights=fr.x[rows], minlength=len(uroad))
+        sy = np.bincount(inv, weights=fr.y[rows], minlength=len(uroad))
+        mean_v = feat.road_speed[rows[first]]
+        mx, my = sx / cnt, sy / cnt
+        pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)
+        slots = uroad.astype(np.int64)
+        start, new = self._jam_run.update(slots, t, pred)
+        rule = self._jam_rule
+
+        def opener(g: int, st: float, det: float) -> tuple[Event, Callable]:
+            members = [str(v) for v in name_of(rows[inv == g])]
+            rest = (float(mx[g]), float(my[g]), None, jam_details(cnt[g], mean_v[g], uroad[g]))
+            return (
+                run_event(rule, members, st, det, det, *rest),
+                lambda end: run_event(rule, members, st, det, end, *rest),
+            )
+
+        closed, opened = self._jam_tracker.update(
+            slots, t, pred, start, new, np.full(len(slots), t), opener
+        )
+        self._closed += closed
+        return closed + opened
+
+    def _step_pairs(self, t: float, feat: Features | None, slots: Any, name_of: Any) -> list[Event]:
+        cfg = self.cfg
+        lanes = self.lanes
+        if feat is None:
+            acc_hits: list = []
+            nm_hits: list = []
+            evidence = None
+        else:
+            fr = feat.frames
+            with np.errstate(invalid="ignore"):
+                fast = fr.speed * KMH >= cfg.accident.abrupt_from_kmh
+            self._last_fast[slots[fast]] = t
+            last_fast = self._last_fast[slots]
+            recent = t - last_fast <= cfg.accident.abrupt_within_s
+            ah = engine.accident_hits(feat, recent, last_fast, cfg)
+            acc_hits = engine.make_hits(
+                ah, engine.ACCIDENT_KINDS, engine.ACCIDENT_CONFIRMS, feat, name_of, lanes
+            )
+            nh = engine.near_miss_hits(feat, cfg)
+            nm_hits = engine.make_hits(nh, (engine.NEAR_MISS_KIND,), (False,), feat, name_of, lanes)
+
+            def evidence() -> set[tuple[str, str]]:
+                return engine.name_pairs(feat, engine.evidence_pairs(feat, cfg), name_of)
+
+        out: list[Event] = []
+        if acc_hits or self._acc.busy:
+            out += self._acc.step(t, acc_hits, evidence)
+        if nm_hits or self._nm.busy:
+            out += self._nm.step(t, nm_hits, None, self._acc.active_tracks())
+        return out
+
+    # -------------------------------------------------------------------- end
+    def finish(self) -> list[Event]:
+        """End of input: close all open events; returns every event of the stream (final)."""
+        if not self._finished:
+            self._finished = True
+            for tr in self._trackers.values():
+                self._closed += tr.close(np.flatnonzero(tr.open))
+            if self._jam_tracker is not None:
+                self._closed += self._jam_tracker.close(np.flatnonzero(self._jam_tracker.open))
+            self._acc.finish()
+            self._nm.finish()
+        return sort_events(self._closed + self._acc.events() + self._nm.events())
+
+
+def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]:
+    """``(frame_time, columns)`` of each frame of a recording, as :meth:`StreamDetector.push`
+    takes them (rows of a frame in track order)."""
+    names = rec.track_names
+    given_v = np.isfinite(rec.vx) & np.isfinite(rec.vy)
+    has_v = bool(given_v.any())
+    has_yaw = bool(np.isfinite(rec.yaw).any())
+    for _, t, rows in rec.iter_frames():
+        cols: dict[str, np.ndarray] = {
+            "track_id": names[rec.track[rows]],
+            "x": rec.x[rows],
+            "y": rec.y[rows],
+            "cls": rec.cls[rows],
+            "timestamp": rec.timestamp[rows],
+            "length": rec.length[rows],
+            "width": rec.width[rows],
+        }
+        if has_yaw:
+            cols["yaw"] = rec.yaw[rows]
+        if has_v:
+            cols["vx"] = rec.vx[rows]
+            cols["vy"] = rec.vy[rows]
+        yield t, cols
+
+
+def run_stream(
+    rec: Recording,
+    lanes: LaneMap,
+    config: Config | None = None,
+    on_update: Callable[[float, list[Event]], None] | None = None,
+) -> list[Event]:
+    """Feed a recording frame by frame into a :class:`StreamDetector`; returns the final events.
+    ``on_update(frame_time, updates)`` is called for frames with updates."""
+    det = StreamDetector(lanes, config)
+    for t, cols in iter_frames(rec):
+        ids = cols.pop("track_id")
+        up = det.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
+        if up and on_update is not None:
+            on_update(t, up)
+    return det.finish()

@@ -1,0 +1,88 @@
+"""Accident rules: the paper's six rules, rear contact, lateral contact, missed impacts, and the
+crash evidence that confirms a candidate.
+
+Each function is a vectorised per-frame predicate over :class:`~roadwatch.pipeline.features.Features`
+(rows, or near pairs). Raising, confirming and withdrawing accidents over time is done by
+:class:`roadwatch.pipeline.events.PairAssembler`. Speeds m/s in the features, km/h in the config.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from roadwatch.config import AccidentConfig
+from roadwatch.pipeline.features import Features
+
+KMH = 3.6  # km/h per m/s
+
+
+def six_rules(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per row: the paper's rules 1-6 against the leader in the lane.
+
+    1. ``v_i >= min_speed_kmh``; 2. ``v_i > v_lead``; 3. ``v_i >= v_j`` for every vehicle ahead in
+    the lane; 4. ``gap >= min_gap_m``; 5. ``gap < ((v_i - v_lead)[km/h] / closing_divisor_kmh)^2``;
+    6. ``ttc <= ttc_s``. ``v`` is the speed, gaps are bumper to bumper in metres.
+    """
+    ctx = feat.ctx
+    has = ctx.leader >= 0
+    lead = np.maximum(ctx.leader, 0)
+    v = feat.frames.speed
+    v_lead = v[lead]
+    with np.errstate(invalid="ignore"):
+        r1 = v * KMH >= cfg.min_speed_kmh
+        r2 = v > v_lead
+        r3 = ~(ctx.max_speed_ahead > v)  # NaN (nobody ahead) passes; leader exists anyway
+        r4 = ctx.gap_m >= cfg.min_gap_m
+        dv = (v - v_lead) * KMH / cfg.closing_divisor_kmh
+        r5 = ctx.gap_m < dv * dv
+        r6 = ctx.ttc_s <= cfg.ttc_s
+    return has & r1 & r2 & r3 & r4 & r5 & r6
+
+
+def rear_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per row: the boxes of a vehicle and its leader touch (``gap <= contact_gap_m``) while it
+    closes in faster than ``contact_closing_mps`` at ``min_speed_kmh`` or more."""
+    ctx = feat.ctx
+    with np.errstate(invalid="ignore"):
+        return (
+            (ctx.leader >= 0)
+            & (ctx.gap_m <= cfg.contact_gap_m)
+            & (ctx.closing_mps >= cfg.contact_closing_mps)
+            & (feat.frames.speed * KMH >= cfg.min_speed_kmh)
+        )
+
+
+def lateral_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per near pair: both vehicles faster than ``lateral_min_speed_kmh`` and their boxes overlap
+    by at least ``lateral_overlap_m``."""
+    sp = feat.frames.speed
+    i, j = feat.pair_i, feat.pair_j
+    with np.errstate(invalid="ignore"):
+        moving = (sp[i] * KMH >= cfg.lateral_min_speed_kmh) & (
+            sp[j] * KMH >= cfg.lateral_min_speed_kmh
+        )
+    return feat.pair_lateral & moving & feat.is_vehicle[i] & feat.is_vehicle[j]
+
+
+def stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per row: a vehicle with known speed at most ``stop_speed_mps``."""
+    sp = feat.frames.speed
+    with np.errstate(invalid="ignore"):
+        return feat.is_vehicle & (sp <= cfg.stop_speed_mps)
+
+
+def evidence(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per near pair: crash evidence, both vehicles stopped with their boxes touching (grown by
+    ``contact_margin_m``)."""
+    st = stopped(feat, cfg)
+    return feat.pair_contact & st[feat.pair_i] & st[feat.pair_j]
+
+
+def missed_impact(feat: Features, recently_fast: np.ndarray, cfg: AccidentConfig) -> np.ndarray:
+    """Per near pair: one vehicle stopped in a driving/ramp lane within ``abrupt_within_s`` of
+    moving at ``abrupt_from_kmh`` (``recently_fast`` per row), touching another stopped vehicle
+    (boxes grown by ``neighbour_margin_m``)."""
+    st = stopped(feat, cfg)
+    i, j = feat.pair_i, feat.pair_j
+    abrupt = recently_fast & st & feat.on_road_lane
+    return feat.pair_neighbour & st[i] & st[j] & (abrupt[i] | abrupt[j])

@@ -1,0 +1,237 @@
+"""Kinematics per track: velocity, speed and acceleration from positions at irregular timestamps.
+
+The estimator is causal, so the live stream and the batch driver compute the same numbers:
+
+* the track is cut into **segments** at gaps longer than ``max_gap_s`` and at position jumps that
+  imply more than ``max_jump_mps`` (ID switches, teleports);
+* velocity at a sample is the least-squares slope of ``x(t)``, ``y(t)`` over the samples of the
+  current segment within the last ``window_s`` seconds (at most ``max_samples``, the sample
+  itself included; at least 2, else NaN);
+* acceleration is the least-squares slope of the speed over the last ``accel_window_s``;
+* where the input gives ``vx, vy`` (and ``use_given_velocity``) they are used instead.
+
+Both drivers feed :func:`window_slopes` the same ``(n, K)`` lag matrices (lag 0 = the sample
+itself) and it accumulates the sums strictly in lag order (``cumsum`` along the lag axis), so the
+results are bit-identical whatever the batch size. Units: s, m, m/s, m/s².
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from roadwatch.config import KinematicsConfig
+
+#: Rows per chunk in the batch estimator (bounds the (rows x max_samples) temporaries).
+BATCH_CHUNK = 1 << 16
+
+
+def window_slopes(
+    dt: np.ndarray, values: tuple[np.ndarray, ...], valid: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """Least-squares slopes d(value)/dt per row over the valid lags.
+
+    ``dt`` (n, K): lag time minus the row's time (s, <= 0); ``values``: (n, K) arrays, each
+    relative to the row's own value; ``valid`` (n, K) bool. Rows with fewer than two valid lags
+    or no spread in time get NaN. Sums are accumulated sequentially along the lag axis.
+    """
+    w = valid.astype(np.float64)
+    dtw = np.where(valid, dt, 0.0)
+    m = len(values)
+    stack = np.empty((3 + 2 * m, *dt.shape))
+    stack[0] = w
+    stack[1] = dtw
+    stack[2] = dtw * dtw
+    for j, v in enumerate(values):
+        vw = np.where(valid, v, 0.0)
+        stack[3 + 2 * j] = vw
+        stack[4 + 2 * j] = dtw * vw
+    sums = np.cumsum(stack, axis=2)[:, :, -1]
+    n, st, stt = sums[0], sums[1], sums[2]
+    den = n * stt - st * st
+    ok = (n >= 2) & (den > 0)
+    safe = np.where(ok, den, 1.0)
+    out = []
+    for j in range(m):
+        sv, stv = sums[3 + 2 * j], sums[4 + 2 * j]
+        out.append(np.where(ok, (n * stv - st * sv) / safe, np.nan))
+    return tuple(out)
+
+
+def _speed(vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
+    return np.sqrt(vx * vx + vy * vy)
+
+
+def segment_starts(
+    t: np.ndarray, x: np.ndarray, y: np.ndarray, first: np.ndarray, cfg: KinematicsConfig
+) -> np.ndarray:
+    """True where a row starts a new segment (rows sorted by track, time; ``first`` marks the
+    first row of each track): track start, a gap > ``max_gap_s`` or a jump > ``max_jump_mps``."""
+    out = first.copy()
+    if len(t) > 1:
+        dt = t[1:] - t[:-1]
+        dx = x[1:] - x[:-1]
+        dy = y[1:] - y[:-1]
+        reach = cfg.max_jump_mps * dt
+        out[1:] |= (dt > cfg.max_gap_s) | (dx * dx + dy * dy > reach * reach)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Kinematics:
+    """Per row: velocity ``vx, vy`` (m/s), ``speed`` (m/s), ``accel`` (m/s², along the speed),
+    ``segment_start`` (bool). NaN where not estimable (first sample of a segment)."""
+
+    vx: np.ndarray
+    vy: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    segment_start: np.ndarray
+
+
+def _lag_matrices(pos: np.ndarray, lo: int, hi: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices of lags 0..k-1 for rows lo..hi-1 and whether each lag lies in the segment."""
+    rows = np.arange(lo, hi)
+    lag = np.arange(k)
+    idx = rows[:, None] - lag[None, :]
+    in_seg = lag[None, :] <= pos[lo:hi, None]
+    return np.where(in_seg, idx, rows[:, None]), in_seg
+
+
+def track_kinematics(
+    t: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    first: np.ndarray,
+    cfg: KinematicsConfig,
+    vx_given: np.ndarray | None = None,
+    vy_given: np.ndarray | None = None,
+) -> Kinematics:
+    """Batch kinematics for rows sorted by (track, time); ``first`` marks each track's first row.
+
+    ``t`` s, ``x, y`` m; ``vx_given, vy_given`` m/s with NaN where not given.
+    """
+    n = len(t)
+    starts = segment_starts(t, x, y, first, cfg)
+    seg_first = np.maximum.accumulate(np.where(starts, np.arange(n), 0))
+    pos = np.arange(n) - seg_first  # samples before this one in the segment
+    k = cfg.max_samples
+    vx = np.empty(n)
+    vy = np.empty(n)
+    for lo in range(0, n, BATCH_CHUNK):
+        hi = min(lo + BATCH_CHUNK, n)
+        idx, in_seg = _lag_matrices(pos, lo, hi, k)
+        t0 = t[lo:hi, None]
+        dt = t[idx] - t0
+        valid = in_seg & (-dt <= cfg.window_s)
+        sx, sy = window_slopes(dt, (x[idx] - x[lo:hi, None], y[idx] - y[lo:hi, None]), valid)
+        vx[lo:hi] = sx
+        vy[lo:hi] = sy
+    if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
+        given = np.isfinite(vx_given) & np.isfinite(vy_given)
+        vx = np.where(given, vx_given, vx)
+        vy = np.where(given, vy_given, vy)
+    speed = _speed(vx, vy)
+    accel = np.empty(n)
+    for lo in range(0, n, BATCH_CHUNK):
+        hi = min(lo + BATCH_CHUNK, n)
+        idx, in_seg = _lag_matrices(pos, lo, hi, k)
+        dt = t[idx] - t[lo:hi, None]
+        sv = speed[idx]
+        valid = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
+        (acc,) = window_slopes(dt, (sv - speed[lo:hi, None],), valid)
+        accel[lo:hi] = acc
+    return Kinematics(vx=vx, vy=vy, speed=speed, accel=accel, segment_start=starts)
+
+
+class KinematicsState:
+    """Per-track history for the live stream: the last ``max_samples`` samples of each slot.
+
+    Slots are integer handles the stream assigns to tracks; :meth:`reset` frees one. The same
+    :func:`window_slopes` runs on the histories, so results equal :func:`track_kinematics`.
+    """
+
+    def __init__(self, cfg: KinematicsConfig, capacity: int = 64) -> None:
+        self.cfg = cfg
+        k = cfg.max_samples
+        self.t = np.full((capacity, k), np.nan)
+        self.x = np.zeros((capacity, k))
+        self.y = np.zeros((capacity, k))
+        self.v = np.full((capacity, k), np.nan)
+        self.count = np.zeros(capacity, dtype=np.int64)
+
+    @property
+    def capacity(self) -> int:
+        return len(self.count)
+
+    def grow(self, capacity: int) -> None:
+        """Enlarge to ``capacity`` slots (new slots empty)."""
+        extra = capacity - self.capacity
+        if extra <= 0:
+            return
+        k = self.cfg.max_samples
+        self.t = np.vstack([self.t, np.full((extra, k), np.nan)])
+        self.x = np.vstack([self.x, np.zeros((extra, k))])
+        self.y = np.vstack([self.y, np.zeros((extra, k))])
+        self.v = np.vstack([self.v, np.full((extra, k), np.nan)])
+        self.count = np.concatenate([self.count, np.zeros(extra, dtype=np.int64)])
+
+    def reset(self, slots: np.ndarray) -> None:
+        """Forget the histories of ``slots``."""
+        self.count[slots] = 0
+        self.t[slots] = np.nan
+        self.v[slots] = np.nan
+
+    def update(
+        self,
+        slots: np.ndarray,
+        t: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        vx_given: np.ndarray | None = None,
+        vy_given: np.ndarray | None = None,
+    ) -> Kinematics:
+        """Add one sample per slot (distinct slots) and return the kinematics of these samples."""
+        cfg = self.cfg
+        k = cfg.max_samples
+        ht = self.t[slots]
+        hx = self.x[slots]
+        hy = self.y[slots]
+        hv = self.v[slots]
+        cnt = self.count[slots]
+        # segment break against the previous sample of the slot
+        dt_prev = t - ht[:, 0]
+        dx = x - hx[:, 0]
+        dy = y - hy[:, 0]
+        reach = cfg.max_jump_mps * dt_prev
+        brk = (cnt == 0) | (dt_prev > cfg.max_gap_s) | (dx * dx + dy * dy > reach * reach)
+        cnt = np.where(brk, 1, np.minimum(cnt + 1, k))
+        # shift the histories by one lag and put the new sample at lag 0
+        ht[:, 1:] = ht[:, :-1]
+        hx[:, 1:] = hx[:, :-1]
+        hy[:, 1:] = hy[:, :-1]
+        hv[:, 1:] = hv[:, :-1]
+        ht[:, 0] = t
+        hx[:, 0] = x
+        hy[:, 0] = y
+        lag = np.arange(k)
+        in_seg = lag[None, :] < cnt[:, None]
+        dt = np.where(in_seg, ht - t[:, None], 0.0)
+        valid = in_seg & (-dt <= cfg.window_s)
+        vx, vy = window_slopes(dt, (hx - x[:, None], hy - y[:, None]), valid)
+        if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
+            given = np.isfinite(vx_given) & np.isfinite(vy_given)
+            vx = np.where(given, vx_given, vx)
+            vy = np.where(given, vy_given, vy)
+        speed = _speed(vx, vy)
+        hv[:, 0] = speed
+        sv = np.where(in_seg, hv, np.nan)
+        valid_a = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
+        (accel,) = window_slopes(dt, (sv - speed[:, None],), valid_a)
+        self.t[slots] = ht
+        self.x[slots] = hx
+        self.y[slots] = hy
+        self.v[slots] = hv
+        self.count[slots] = cnt
+        return Kinematics(vx=vx, vy=vy, speed=speed, accel=accel, segment_start=brk)

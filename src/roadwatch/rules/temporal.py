@@ -1,0 +1,96 @@
+"""Temporal conditions with bounded lookback: "held for at least T seconds" over a key's samples.
+
+A **run** of a key (a track, a road) is a sequence of samples where a predicate holds. The run
+continues at a true sample when the previous sample of the key was true and at most ``gap_s``
+earlier (a longer gap without samples breaks it), or when the predicate was false for at most
+``tolerance_s`` (measured from the first false sample to this true one). A run is **held** from
+its first sample at least ``min_s`` after its start.
+
+:func:`runs` computes this for all rows at once (rows sorted by key, time);
+:class:`RunState` does the same sample by sample with O(1) state per key, for the stream. Both
+compare the same floating-point values, so they agree exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Runs:
+    """Per row: ``start`` time of the run the row belongs to (NaN where the predicate is false),
+    ``new`` True at a run's first row, ``run`` id (-1 where false; increasing in row order)."""
+
+    start: np.ndarray
+    new: np.ndarray
+    run: np.ndarray
+
+
+def runs(
+    key: np.ndarray, t: np.ndarray, pred: np.ndarray, gap_s: float, tolerance_s: float
+) -> Runs:
+    """Runs of ``pred`` for rows sorted by (key, t); see the module docstring."""
+    n = len(t)
+    idx = np.arange(n)
+    first = np.ones(n, dtype=bool)
+    first[1:] = key[1:] != key[:-1]
+    key_start = np.maximum.accumulate(np.where(first, idx, 0))
+    ff = np.maximum.accumulate(np.where(pred, idx, -1))
+    prev_true = np.full(n, -1, dtype=np.int64)
+    prev_true[1:] = ff[:-1]
+    prev_true = np.where(prev_true >= key_start, prev_true, -1)
+    p = np.maximum(prev_true, 0)
+    adjacent = (idx - p) == 1
+    after = np.minimum(p + 1, n - 1)
+    cont = (prev_true >= 0) & np.where(adjacent, t - t[p] <= gap_s, t - t[after] <= tolerance_s)
+    new = pred & ~cont
+    start_idx = np.maximum.accumulate(np.where(new, idx, -1))
+    start = np.where(pred, t[np.maximum(start_idx, 0)], np.nan)
+    run = np.where(pred, np.cumsum(new) - 1, -1)
+    return Runs(start=start, new=new, run=run)
+
+
+class RunState:
+    """Streaming :func:`runs`: per slot the last true time, the first false time since, and the
+    current run's start. Slots are integer handles (tracks or roads)."""
+
+    def __init__(self, capacity: int, gap_s: float, tolerance_s: float) -> None:
+        self.gap_s = gap_s
+        self.tolerance_s = tolerance_s
+        self.last_true = np.full(capacity, -np.inf)
+        self.first_false = np.full(capacity, np.nan)
+        self.start = np.full(capacity, np.nan)
+
+    def grow(self, capacity: int) -> None:
+        extra = capacity - len(self.last_true)
+        if extra > 0:
+            self.last_true = np.concatenate([self.last_true, np.full(extra, -np.inf)])
+            self.first_false = np.concatenate([self.first_false, np.full(extra, np.nan)])
+            self.start = np.concatenate([self.start, np.full(extra, np.nan)])
+
+    def reset(self, slots: np.ndarray) -> None:
+        self.last_true[slots] = -np.inf
+        self.first_false[slots] = np.nan
+        self.start[slots] = np.nan
+
+    def update(
+        self, slots: np.ndarray, t: np.ndarray | float, pred: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One sample per (distinct) slot; returns per row the run start (NaN where false) and
+        whether the row starts a new run."""
+        t = np.broadcast_to(np.asarray(t, dtype=np.float64), slots.shape)
+        lt = self.last_true[slots]
+        ffl = self.first_false[slots]
+        had = np.isfinite(lt)
+        adjacent = np.isnan(ffl)
+        with np.errstate(invalid="ignore"):
+            cont = had & np.where(adjacent, t - lt <= self.gap_s, t - ffl <= self.tolerance_s)
+        new = pred & ~cont
+        start = np.where(new, t, self.start[slots])
+        start = np.where(pred, start, np.nan)
+        self.start[slots] = np.where(pred, start, self.start[slots])
+        self.last_true[slots] = np.where(pred, t, lt)
+        self.first_false[slots] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
+        return start, new

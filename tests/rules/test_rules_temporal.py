@@ -1,0 +1,49 @@
+"""Runs with hold, gap and tolerance: batch and stream agree."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from roadwatch.rules.temporal import RunState, runs
+
+
+def _both(key, t, pred, gap, tol):
+    b = runs(key, t, pred, gap, tol)
+    keys = np.unique(key)
+    st = RunState(len(keys), gap, tol)
+    start = np.full(len(t), np.nan)
+    new = np.zeros(len(t), dtype=bool)
+    order = np.argsort(t, kind="stable")
+    for i in order:
+        s, nw = st.update(np.array([np.searchsorted(keys, key[i])]), t[i], np.array([pred[i]]))
+        start[i], new[i] = s[0], nw[0]
+    np.testing.assert_array_equal(start, b.start)
+    np.testing.assert_array_equal(new, b.new)
+    return b
+
+
+def test_short_false_spell_is_tolerated_long_one_breaks():
+    t = np.arange(12) * 0.1
+    pred = np.array([1, 1, 1, 0, 1, 1, 0, 0, 0, 0, 1, 1], dtype=bool)
+    b = _both(np.zeros(12, int), t, pred, gap=1.0, tol=0.15)
+    # the single false sample (0.3) spans 0.1 s to the next true: tolerated
+    assert b.start[5] == 0.0
+    # four false samples: from 0.6 to 1.0 is 0.4 s > 0.15: new run at 1.0
+    assert b.start[10] == pytest.approx(1.0)
+    assert list(b.new.nonzero()[0]) == [0, 10]
+
+
+def test_zero_tolerance_breaks_on_any_false_sample_and_gap_breaks():
+    t = np.array([0.0, 0.1, 0.2, 0.3, 2.0, 2.1])
+    pred = np.array([1, 0, 1, 1, 1, 1], dtype=bool)
+    b = _both(np.zeros(6, int), t, pred, gap=1.0, tol=0.0)
+    assert list(b.start[pred]) == [0.0, 0.2, 0.2, 2.0, 2.0]
+
+
+def test_keys_are_independent():
+    key = np.array([0, 0, 0, 1, 1, 1])
+    t = np.array([0.0, 0.1, 0.2, 0.0, 0.1, 0.2])
+    pred = np.array([1, 1, 1, 0, 1, 1], dtype=bool)
+    b = _both(key, t, pred, gap=1.0, tol=0.5)
+    assert list(b.start[pred]) == [0.0, 0.0, 0.0, 0.1, 0.1]
