@@ -16,9 +16,11 @@ from roadwatch.events import Event
 from roadwatch.io.bags import write_bag
 from roadwatch.io.events_dataset import read_events_dataset
 from roadwatch.io.inputs import read_recording
+from roadwatch.io.lanes import write_lanes
 from roadwatch.io.table import write_table
 from roadwatch.pipeline import batch_runner as br
 from roadwatch.recording import Recording
+from roadwatch.road.lanes import straight_road
 
 T0 = 1_700_000_000.0  # 2023-11-14 22:13:20 UTC
 
@@ -34,7 +36,7 @@ def _rec(n_moving: int, n_standing: int, seconds: float, t0: float = T0) -> Reco
             classes.append("PEDESTRIAN" if j == n - 1 else "CAR")
             tid.append(f"{'m' if j < n_moving else 's'}{j}")
             x.append(30.0 * k / 10 if j < n_moving else 5.0)
-            y.append(3.5 * j)
+            y.append(5.375 + 3.75 * j)  # centres of lanes 1, 2, 3 of straight_road()
     return Recording.from_columns(
         np.array(ts), np.array(tid), np.array(x), np.array(y), classes=np.array(classes)
     )
@@ -95,6 +97,7 @@ def inputs(tmp_path: Path) -> Path:
     write_table(_rec(1, 1, 30), d / "b.parquet")
     write_bag(_rec(3, 0, 90), d / "c.bag")
     write_bag(_rec(1, 2, 120), d / "d.mcap", format="mcap")
+    write_lanes(straight_road(), d / "lanes.geojson")  # picked up beside each recording
     return d
 
 
@@ -239,22 +242,22 @@ def test_pool_and_inline_give_the_same(tmp_path: Path, inputs: Path) -> None:
 
 
 def test_local_and_dask_give_the_same(tmp_path: Path, inputs: Path) -> None:
+    """With the real detector (lanes.geojson beside the recordings)."""
     distributed = pytest.importorskip("dask.distributed")
-    calls = tmp_path / "calls"
-    calls.mkdir()
-    local = br.run_batch([inputs], tmp_path / "local", workers=2, process=Rules(str(calls)))
+    local = br.run_batch([inputs], tmp_path / "local", workers=2)
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
     ) as cluster:
-        remote = br.run_batch(
-            [inputs],
-            tmp_path / "dask",
-            scheduler=cluster.scheduler_address,
-            process=Rules(str(calls)),
-        )
+        remote = br.run_batch([inputs], tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert (local.processed, local.failed) == (4, 0)
     assert remote.processed == 4 and remote.events_by_type == local.events_by_type
+    # 4 standing vehicles (1 + 1 + 0 + 2) stand in driving lanes for 30-120 s
+    assert local.events_by_type.get("standing_vehicle", 0) >= 1
     a = read_events_dataset(tmp_path / "local" / "events.parquet")
     b = read_events_dataset(tmp_path / "dask" / "events.parquet")
+    assert a.num_rows == local.events + sum(
+        1 for s in a.column("status").to_pylist() if s == "withdrawn"
+    )
     assert _sorted_events(a) == _sorted_events(b)
 
 

@@ -1,0 +1,114 @@
+"""``roadwatch batch`` end to end with the real detector: outputs, resume, failures, bad usage."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roadwatch.io.bags import write_bag
+from roadwatch.io.lanes import write_lanes
+from roadwatch.io.table import write_table
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import straight_road
+
+LANE_2_Y = 9.125  # centre of lane "2" of straight_road(); lane "3" is at 12.875 m
+
+
+def _scene(seconds: int, t0: float) -> Recording:
+    """A car standing in lane 2 at x = 500 m and one passing in lane 3 at 100 km/h, 10 Hz."""
+    ts, tid, x, y = [], [], [], []
+    for k in range(seconds * 10 + 1):
+        t = k / 10
+        ts += [t0 + t, t0 + t]
+        tid += ["mover", "stander"]
+        x += [10 + 100 / 3.6 * t, 500.0]
+        y += [12.875, LANE_2_Y]
+    return Recording.from_columns(np.array(ts), np.array(tid), np.array(x), np.array(y))
+
+
+@pytest.fixture
+def scenes(tmp_path: Path) -> Path:
+    d = tmp_path / "in"
+    write_table(_scene(20, 0.0), d / "s1" / "tracks.csv")
+    write_bag(_scene(30, 100.0), d / "s2" / "objects.bag")
+    write_bag(_scene(10, 200.0), d / "s3" / "objects_ros2", format="ros2-mcap")
+    for s in ("s1", "s2", "s3"):
+        write_lanes(straight_road(), d / s / "lanes.geojson")
+    return d
+
+
+def test_batch_end_to_end_and_resume(cli, scenes: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = cli("batch", scenes, "--out", out, "--workers", "2")
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    # by hand: 3 recordings of 20 + 30 + 10 s, 2 vehicles each, one standing vehicle each
+    assert summary["recordings"] == 3 and summary["processed"] == 3 and summary["failed"] == 0
+    assert summary["hours"] == pytest.approx(60 / 3600)
+    assert summary["unique_vehicles"] == 6
+    assert summary["events_by_type"] == {"standing_vehicle": 3}
+    assert "batch summary" in res.stdout and "standing_vehicle 3" in res.stdout
+    per = sorted((out / "recordings").glob("*/events.jsonl"))
+    assert len(per) == 3
+    for p in per:
+        (line,) = p.read_text().splitlines()
+        ev = json.loads(line)
+        assert ev["type"] == "standing_vehicle" and ev["track_ids"] == ["stander"]
+        assert ev["x"] == pytest.approx(500.0) and ev["y"] == pytest.approx(LANE_2_Y)
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("done.json")}
+    again = cli("batch", scenes, "--out", out)
+    assert again.exit_code == 0, again.output
+    assert "3 already done" in again.stderr
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("done.json")} == stamps
+    assert json.loads((out / "summary.json").read_text())["skipped"] == 3
+
+
+def test_one_corrupt_bag_is_reported_and_the_rest_go_on(cli, scenes: Path, tmp_path: Path) -> None:
+    bag = scenes / "s2" / "objects.bag"
+    bag.write_bytes(bag.read_bytes()[:200])
+    out = tmp_path / "out"
+    res = cli("batch", scenes, "--out", out, "--workers", "1")
+    assert res.exit_code == 1
+    failed = [line for line in res.stderr.splitlines() if line.startswith("failed:")]
+    assert len(failed) == 1 and str(bag) in failed[0] and "ROS1 bag" in failed[0]
+    assert "Traceback" not in res.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["failed"] == 1 and summary["processed"] == 2
+    assert summary["failures"][0]["input"] == str(bag)
+    assert summary["events_by_type"] == {"standing_vehicle": 2}
+
+
+def test_missing_lane_map_fails_that_recording(cli, tmp_path: Path) -> None:
+    write_table(_scene(5, 0.0), tmp_path / "in" / "t.csv")
+    res = cli("batch", tmp_path / "in", "--out", tmp_path / "out")
+    assert res.exit_code == 1
+    assert "no lane map" in res.stderr
+    lanes = tmp_path / "lanes.geojson"
+    write_lanes(straight_road(), lanes)
+    ok = cli("batch", tmp_path / "in", "--out", tmp_path / "out", "--lanes", lanes)
+    assert ok.exit_code == 0, ok.output
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["{tmp}/nothing"], "no such file or folder"),
+        (["{tmp}/*.zip"], "pattern matches nothing"),
+        (["{tmp}/in", "--config", "{tmp}/missing.toml"], "no such config file"),
+        (["{tmp}/in", "--lanes", "{tmp}/missing.geojson"], "no such lane map"),
+        (["{tmp}/empty"], "no recordings found"),
+    ],
+)
+def test_bad_usage_exits_2_with_one_line(
+    cli, tmp_path: Path, args: list[str], fragment: str
+) -> None:
+    write_table(_scene(5, 0.0), tmp_path / "in" / "t.csv")
+    (tmp_path / "empty").mkdir()
+    res = cli("batch", *[a.format(tmp=tmp_path) for a in args], "--out", tmp_path / "out")
+    assert res.exit_code == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], res.stderr
+    assert not (tmp_path / "out" / "summary.json").exists()
