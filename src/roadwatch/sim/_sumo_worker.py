@@ -26,12 +26,17 @@ WRECK_DECEL = 8.0
 MAX_DECEL = 9.5
 #: Speed mode / lane-change mode that switch all of SUMO's safety checks off.
 ALL_CHECKS_OFF = 0
+#: SUMO's default speed mode, and the same without the deceleration limit (emergency braking).
+SPEED_MODE_DEFAULT = 31
+SPEED_MODE_NO_DECEL_LIMIT = 27
+#: SUMO's default lane-change mode.
+LC_MODE_DEFAULT = 1621
 #: s: a search for the incident's vehicles gives up after this long.
 SEEK_TIMEOUT_S = 120.0
 #: m: rear-end / pile-up / near-miss leaders are picked this far into the FOV edge (front bumper).
 LEADER_WINDOW_M = (20.0, 110.0)
-#: m: largest bumper gap (SUMO's follower distance + minGap) of a rear-end chain member.
-CHAIN_MAX_GAP_M = 45.0
+#: m: largest bumper gap (SUMO's follower distance + minGap) of a rear-end / pile-up chain link.
+CHAIN_MAX_GAP_M = {"rear_end": 45.0, "pileup": 60.0}
 #: m/s: slowest speed of a vehicle picked for a crash or a near miss.
 MIN_PICK_SPEED = 15.0
 #: m: side-swipe pairs: largest difference of the front bumpers when picked.
@@ -41,17 +46,26 @@ SIDE_WINDOW_M = (10.0, 150.0)
 BREAKDOWN_LEAD_M = (180.0, 320.0)
 #: s: stop duration of a broken-down vehicle (for the rest of the run).
 BREAKDOWN_STOP_S = 1.0e6
-#: m: near miss: follower bumper gap range at the pick; leader hold time at its low speed, s.
+#: m: near miss: follower bumper gap range at the pick.
 NEAR_GAP_M = (10.0, 38.0)
+#: s: the leader keeps its low speed this long after the follower has matched it ...
 NEAR_HOLD_S = 2.0
-#: s: a near-miss follower that never had to brake is released this long after the leader.
+#: s: ... or this long, if the follower never had to brake.
 NEAR_RELEASE_S = 6.0
-#: m: wrong way: oncoming vehicles on its lane change lane within this distance ahead of it ...
+#: m: wrong way: oncoming vehicles on its lane change lane within this distance ahead of it
+#: (and brake if they cannot).
 EVADE_AHEAD_M = 300.0
-#: ... and brake within this distance if they could not.
-EVADE_BRAKE_M = 90.0
-#: s: duration of the requested evasive lane change.
+#: s: duration of the requested evasive lane change; m/s² of the evasive braking.
 EVADE_HOLD_S = 10.0
+EVADE_DECEL = 7.0
+#: Wrong-way driver: m/s² braking and acceleration, m gap it keeps to what blocks its way,
+#: m lateral clearance below which a vehicle blocks it.
+WW_DECEL = 6.0
+WW_ACCEL = 2.0
+WW_STOP_GAP_M = 6.0
+WW_LAT_MARGIN_M = 0.3
+#: m: the wrong-way driver leaves the simulation this far behind the FOV (upstream end).
+WW_REMOVE_BEHIND_M = 300.0
 
 
 def _safe(fn, *args):
@@ -168,6 +182,7 @@ class RearEnd(Incident):
 
     def seek(self, t: float) -> bool:
         n = int(self.inc["followers"])
+        max_gap = CHAIN_MAX_GAP_M[self.cfg["kind"]]
         for lane in lane_order(self.cfg, self.inc["lane"]):
             for vid, pos in lane_vehicles("fov", lane):
                 if not LEADER_WINDOW_M[0] <= pos <= LEADER_WINDOW_M[1]:
@@ -176,12 +191,12 @@ class RearEnd(Incident):
                     continue
                 chain = [vid]
                 while len(chain) <= n:
-                    fol = ls.vehicle.getFollower(chain[-1], CHAIN_MAX_GAP_M)
+                    fol = ls.vehicle.getFollower(chain[-1], max_gap)
                     if not fol or not fol[0]:
                         break
                     fid, dist = fol
                     gap = dist + ls.vehicle.getMinGap(fid)
-                    if gap > CHAIN_MAX_GAP_M or ls.vehicle.getSpeed(fid) < MIN_PICK_SPEED:
+                    if gap > max_gap or ls.vehicle.getSpeed(fid) < MIN_PICK_SPEED:
                         break
                     if ls.vehicle.getLaneIndex(fid) != lane:
                         break
@@ -303,7 +318,8 @@ class Jam(Incident):
         t_start = self.cfg["incident_time"]
         if t < t_start:
             return
-        if "trigger_time" not in self.log:
+        if self.t0 is None:
+            self.t0 = t
             self.log["trigger_time"] = t
         cycle = self.inc["red_s"] + self.inc["green_s"]
         phase = (t - t_start) % cycle
@@ -347,14 +363,14 @@ class NearMiss(Incident):
         return False
 
     def gap(self) -> float:
-        xl, yl = ls.vehicle.getPosition(self.leader)
-        xf, yf = ls.vehicle.getPosition(self.follower)
+        xl, _yl = ls.vehicle.getPosition(self.leader)
+        xf, _yf = ls.vehicle.getPosition(self.follower)
         return (xl - ls.vehicle.getLength(self.leader)) - xf
 
     def release(self, vid: str) -> None:
         _safe(ls.vehicle.setSpeed, vid, -1.0)
-        _safe(ls.vehicle.setSpeedMode, vid, 31)
-        _safe(ls.vehicle.setLaneChangeMode, vid, 1621)
+        _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
+        _safe(ls.vehicle.setLaneChangeMode, vid, LC_MODE_DEFAULT)
         self.scripted.discard(vid)
 
     def drive(self, t: float) -> None:
@@ -365,10 +381,13 @@ class NearMiss(Incident):
             ls.vehicle.setSpeed(self.leader, self.vl)
             if self.vl <= self.v_end:
                 self.phase_l, self.t_hold = "hold", t
-        elif self.phase_l == "hold" and t - self.t_hold >= NEAR_HOLD_S:
-            self.release(self.leader)
-            self.phase_l = "free"
-            self.log["leader_released"] = t
+        elif self.phase_l == "hold":
+            follower_done = self.phase_f == "free"
+            waited = t - self.t_hold >= NEAR_RELEASE_S and self.phase_f == "cruise"
+            if (follower_done and t - self.t_follower_free >= NEAR_HOLD_S) or waited:
+                self.release(self.leader)
+                self.phase_l = "free"
+                self.log["leader_released"] = t
         if self.phase_f == "free":
             return
         vl = ls.vehicle.getSpeed(self.leader)
@@ -377,23 +396,20 @@ class NearMiss(Incident):
         self.min_gap = min(self.min_gap, gap)
         if closing > 0:
             self.min_ttc = min(self.min_ttc, gap / closing)
-        g_min = self.inc["min_gap"]
-        need = a_l + (closing * closing / (2.0 * max(gap - g_min, 0.05)) if closing > 0 else 0.0)
-        if self.phase_f == "cruise" and need >= self.inc["brake_decel"]:
+        rel = (
+            closing * closing / (2.0 * max(gap - self.inc["min_gap"], 0.05)) if closing > 0 else 0.0
+        )
+        if self.phase_f == "cruise" and rel >= self.inc["rel_decel"]:
             self.phase_f = "brake"
             self.log["follower_brake_time"] = t
-        if self.phase_f == "brake":
-            if closing <= 0.0:
-                self.release(self.follower)
-                self.phase_f = "free"
-                self.log["follower_released"] = t
-            else:
-                self.vf = max(0.0, self.vf - min(need, MAX_DECEL) * self.dt)
-                ls.vehicle.setSpeed(self.follower, self.vf)
-        elif self.phase_l == "free" and t - self.log["leader_released"] >= NEAR_RELEASE_S:
+        if (self.phase_f == "brake" and closing <= 0.0) or self.phase_l == "free":
             self.release(self.follower)
             self.phase_f = "free"
+            self.t_follower_free = t
             self.log["follower_released"] = t
+        elif self.phase_f == "brake":
+            self.vf = max(0.0, self.vf - min(a_l + rel, MAX_DECEL) * self.dt)
+            ls.vehicle.setSpeed(self.follower, self.vf)
         else:
             ls.vehicle.setSpeed(self.follower, self.vf)
         self.log["worker_min_gap"] = self.min_gap
@@ -434,25 +450,52 @@ class WrongWay(Incident):
             self.log["trigger_time"] = t
             ls.vehicle.setSpeedMode(self.VID, ALL_CHECKS_OFF)
             ls.vehicle.setMaxSpeed(self.VID, self.speed)
-        ls.vehicle.setSpeed(self.VID, self.speed)
-        x_ww = ls.vehicle.getPosition(self.VID)[0]
+            self.v = self.speed
+        x_ww, y_ww = ls.vehicle.getPosition(self.VID)  # front bumper, heading -x
+        if x_ww < self.cfg["road"]["fov_start_m"] - WW_REMOVE_BEHIND_M:
+            ls.vehicle.remove(self.VID)  # out of sight: no need to drive through the on-ramp zone
+            self.cfg["_present"].discard(self.VID)
+            for vid in self.braking:
+                _safe(ls.vehicle.setSpeed, vid, -1.0)
+                _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
+            self.braking.clear()
+            return
+        half_w = 0.5 * ls.vehicle.getWidth(self.VID)
         n = self.cfg["road"]["n_lanes"]
+        nearest = math.inf
+        blocking: set[str] = set()
         for edge, (x0, x1) in self.edges.items():
             if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww + 5.0:
                 continue
-            for vid, pos in lane_vehicles(edge, n):
-                x = x0 + pos
-                if x_ww - EVADE_AHEAD_M <= x <= x_ww + 5.0:
+            for lane in (n, n - 1):
+                for vid, pos in lane_vehicles(edge, lane):
+                    x = x0 + pos
+                    if not x_ww - EVADE_AHEAD_M <= x <= x_ww + 5.0:
+                        continue
+                    # lane n moves over to lane n - 1, and lane n - 1 stays there
                     _safe(ls.vehicle.changeLane, vid, n - 1, EVADE_HOLD_S)
-                    if x >= x_ww - EVADE_BRAKE_M and vid not in self.braking:
-                        v = ls.vehicle.getSpeed(vid)
-                        _safe(ls.vehicle.slowDown, vid, 0.0, max(v / 7.0, self.dt))
-                        self.braking.add(vid)
-        for vid in list(self.braking):
-            pos = _safe(ls.vehicle.getPosition, vid)
-            if pos is None or pos[0] > x_ww + 5.0 or _safe(ls.vehicle.getLaneIndex, vid) != n:
-                _safe(ls.vehicle.setSpeed, vid, -1.0)
-                self.braking.discard(vid)
+                    y = ls.vehicle.getPosition(vid)[1]
+                    if abs(y - y_ww) >= half_w + 0.5 * ls.vehicle.getWidth(vid) + WW_LAT_MARGIN_M:
+                        continue
+                    gap = x_ww - x
+                    nearest = min(nearest, gap)
+                    # each side brakes so that it could stop within half the gap
+                    allow = math.sqrt(2.0 * EVADE_DECEL * max(0.5 * (gap - WW_STOP_GAP_M), 0.0))
+                    v = ls.vehicle.getSpeed(vid)
+                    if allow < v or vid in self.braking:
+                        if vid not in self.braking:
+                            ls.vehicle.setSpeedMode(vid, SPEED_MODE_NO_DECEL_LIMIT)
+                            self.braking.add(vid)
+                        ls.vehicle.setSpeed(vid, max(min(allow, v), v - EVADE_DECEL * self.dt, 0.0))
+                        blocking.add(vid)
+        for vid in self.braking - blocking:  # moved aside or passed: SUMO drives again
+            _safe(ls.vehicle.setSpeed, vid, -1.0)
+            _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
+        self.braking &= blocking
+        # the wrong-way driver, too, brakes for what is in its way and waits until it moved aside
+        allow = math.sqrt(2.0 * WW_DECEL * max(0.5 * (nearest - WW_STOP_GAP_M), 0.0))
+        self.v = max(min(allow, self.v + WW_ACCEL * self.dt), self.v - MAX_DECEL * self.dt, 0.0)
+        ls.vehicle.setSpeed(self.VID, self.v)
 
 
 INCIDENTS = {
@@ -486,6 +529,8 @@ def main(config_path: str) -> int:
         incident.step(t)
         wrecks.step()
     ls.close()
+    if cfg["kind"] != "normal" and incident.t0 is None and "failed" not in incident.log:
+        incident.log["failed"] = "the incident's vehicles were not found before the end"
     result = {"collisions": wrecks.collisions, "incident": incident.log, "steps": n_steps}
     with open(cfg["result"], "w") as fh:
         json.dump(result, fh, indent=1, sort_keys=True)

@@ -97,6 +97,7 @@ WRONG_WAY_TYPE = VehicleType(
 DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "normal": (700.0, 1300.0),
     "jam": (1500.0, 1800.0),
+    "pileup": (1400.0, 1700.0),
     "wrong_way": (500.0, 800.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
@@ -172,7 +173,8 @@ def plan_scenario(
     ``breakdown_*``: ``stop_x`` m (where the vehicle comes to rest);
     ``jam``: ``red_s``/``green_s`` of the queue head's signal cycle;
     ``near_miss``: ``leader_decel``, ``leader_end_ratio`` (speed after braking / before),
-    ``min_gap`` m (the follower's closest approach), ``brake_decel`` m/s² (its late braking);
+    ``min_gap`` m (the follower's closest approach), ``rel_decel`` m/s² (the follower brakes at the
+    last moment: when it must shed its closing speed at this deceleration relative to the leader);
     ``wrong_way``: ``speed`` m/s of the wrong-way driver.
     """
     validate_request(kind, duration_s, rate_hz)
@@ -210,10 +212,10 @@ def plan_scenario(
         )
     elif kind == "near_miss":
         inc.update(
-            leader_decel=round(float(rng.uniform(5.0, 7.0)), 2),
+            leader_decel=round(float(rng.uniform(4.5, 6.0)), 2),
             leader_end_ratio=round(float(rng.uniform(0.3, 0.6)), 2),
             min_gap=round(float(rng.uniform(0.8, 1.5)), 2),
-            brake_decel=round(float(rng.uniform(7.5, 8.5)), 2),
+            rel_decel=round(float(rng.uniform(2.5, 3.5)), 2),
         )
     elif kind == "wrong_way":
         inc.update(lane=road.n_lanes, speed=round(float(rng.uniform(15.0, 25.0)), 2))

@@ -94,7 +94,7 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
     elif kind == "near_miss":
         events += _near_miss(plan, tracks, inc)
     elif kind == "wrong_way":
-        events += _wrong_way(plan, tracks, inc)
+        events += _wrong_way(plan, tracks, inc, float(plan.incident["speed"]))
     absent = absent_types(plan, tracks, collisions)
     events.sort(key=lambda e: (e.start_time, e.type))
     counts = {
@@ -254,7 +254,7 @@ def pair_ttc(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times, bumper gap m, time to collision s; inf where not closing) of a leader/follower."""
     rl, rf = tr.rows_of(leader), tr.rows_of(follower)
-    common, il, jf = np.intersect1d(tr.frame[rl], tr.frame[rf], return_indices=True)
+    _common, il, jf = np.intersect1d(tr.frame[rl], tr.frame[rf], return_indices=True)
     rl, rf = rl[il], rf[jf]
     gap = (tr.front_x[rl] - tr.length[rl]) - tr.front_x[rf]
     closing = tr.speed[rf] - tr.speed[rl]
@@ -308,7 +308,7 @@ def _near_miss(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
 
 
 # --------------------------------------------------------------------------- wrong way
-def _wrong_way(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
+def _wrong_way(plan: ScenarioPlan, tr: SimTracks, inc: dict, speed: float) -> list[Event]:
     if not inc.get("vehicles"):
         return []
     vid = inc["vehicles"][0]
@@ -326,7 +326,7 @@ def _wrong_way(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
             x=float(tr.x[r]),
             y=float(tr.y[r]),
             lane_id=plan.road.lane_id(int(inc["lane"])),
-            details={"scenario": "wrong_way", "speed_mps": float(inc["speed"])},
+            details={"scenario": "wrong_way", "speed_mps": speed},
         )
     ]
 
