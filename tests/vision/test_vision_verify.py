@@ -124,13 +124,18 @@ def test_box_elsewhere_does_not_support() -> None:
 
 def test_window_limits_the_frames_run_and_stops_when_confirmed() -> None:
     # window: 1 s before (t = -0.5 -> frame 0) to 6 s after; confirmation at frame 2 stops it
-    ver, calls = _verifier({f: (ON_CANDIDATE, 0.9) for f in range(20)}, n_frames=100)
+    ver, calls = _verifier(
+        {f: (ON_CANDIDATE, 0.9) for f in range(20)},
+        n_frames=100,
+        window_before_s=1.0,
+        window_after_s=6.0,
+    )
     v = ver.verify(CAND)
     assert v.confirmed and v.confirmed_frame == 2 and calls == [0, 1, 2]
     ver.verify(CAND)  # cached: no new detector calls
     assert calls == [0, 1, 2]
     # without any support: frames 0 .. 65 (t <= 6.5 s) are all checked, then it stops
-    ver, calls = _verifier({}, n_frames=100)
+    ver, calls = _verifier({}, n_frames=100, window_before_s=1.0, window_after_s=6.0)
     assert not ver.verify(CAND).confirmed
     assert calls == list(range(66))
 

@@ -30,7 +30,14 @@ from roadwatch.config import Config, VisionConfig
 from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.vision.camera import Camera
-from roadwatch.vision.verify import Candidate, Detector, ImageSource, Verifier, overlap_share
+from roadwatch.vision.verify import (
+    Candidate,
+    Detector,
+    ImageSource,
+    Verification,
+    Verifier,
+    overlap_share,
+)
 
 MODES: tuple[str, ...] = ("rules", "vision", "hybrid")
 #: Confidence of a rule event that carries none, 0..1 (for the fused confidence).
@@ -138,13 +145,21 @@ def verify_events(
     out: list[Event] = []
     added: list[Event] = []
     n = 0
-    for ev in events:
-        if ev.type not in types or not ev.counts:
+    checked: list[tuple[Candidate, Verification]] = []
+    order = sorted(range(len(events)), key=lambda i: _raised_at(events[i]))
+    for i in order:
+        ev = events[i]
+        # accidents are checked whatever their status (the rules may have withdrawn a true one);
+        # other candidate types only while they count
+        if ev.type not in types or (ev.type != "accident" and not ev.counts):
             out.append(ev if ev.sources else ev.with_(sources=(SOURCE_RULES,)))
             continue
-        n += 1
         cand = candidate_of(recording, ev)
-        v = verifier.verify(cand)
+        v = _covered(cand, checked, verifier, cfg)
+        if v is None:
+            n += 1
+            v = verifier.verify(cand)
+            checked.append((cand, v))
         details = {**ev.details, "vision": v.to_details()}
         t_conf = (
             float(recording.frame_times[v.confirmed_frame])
@@ -197,6 +212,31 @@ def verify_events(
                 )
             )
     return merge_accidents(out + added, cfg), n
+
+
+def _raised_at(ev: Event) -> float:
+    for t in (ev.candidate_time, ev.detected_time):
+        if t is not None:
+            return t
+    return ev.start_time
+
+
+def _covered(
+    cand: Candidate,
+    checked: Sequence[tuple[Candidate, Verification]],
+    verifier: Verifier,
+    cfg: VisionConfig,
+) -> Verification | None:
+    """The verdict of an already checked candidate within ``merge_distance_m`` whose window holds
+    this one's time (the same images answer both), else ``None``."""
+    for prev, v in checked:
+        t0, t1 = verifier.window(prev)
+        if (
+            t0 <= cand.time_s <= t1
+            and np.hypot(cand.x - prev.x, cand.y - prev.y) <= cfg.merge_distance_m
+        ):
+            return v
+    return None
 
 
 def merge_accidents(events: Sequence[Event], cfg: VisionConfig) -> list[Event]:

@@ -361,22 +361,15 @@ class _Poly:
     fill: tuple[int, int, int]
 
 
-def render(
-    scene: Scene,
-    road: Sequence[RoadStrip],
-    camera: object,
-    style: Style = Style(),
-) -> Rendered:
-    """Draw ``scene`` on ``road`` through ``camera`` (a :class:`PinholeView` or a ``Camera``)."""
+def render_road(road: Sequence[RoadStrip], camera: object, style: Style = Style()) -> Image.Image:
+    """The static layer of an image: sky, grass, road surface and markings (no noise yet).
+    A fixed camera can draw it once and pass it to :func:`render` as ``background``."""
     view = as_view(camera)
     pal = _palette(style)
-    fog_colour = pal["sky"] * 0.5 + np.array([170.0, 170.0, 175.0]) * pal["light"] * 0.5
+    fog_colour = _fog_colour(pal)
     img = Image.new("RGB", (view.width, view.height), tuple(int(v) for v in pal["grass"]))
     draw = ImageDraw.Draw(img)
     _draw_sky(draw, view, pal, style, fog_colour)
-    eye = view.centre
-
-    # road polygons (drawn first: they lie under everything)
     road_polys: list[_Poly] = []
     for strip in road:
         colour = pal["shoulder"] if strip.kind == "shoulder" else pal["road"]
@@ -386,6 +379,31 @@ def render(
             road_polys.extend(_project_poly(view, quad, pal["mark"], style, fog_colour))
     for p in sorted(road_polys, key=lambda q: -q.depth):
         draw.polygon(p.pixels, fill=p.fill)
+    return img
+
+
+def _fog_colour(pal: dict[str, np.ndarray]) -> np.ndarray:
+    return pal["sky"] * 0.5 + np.array([170.0, 170.0, 175.0]) * pal["light"] * 0.5
+
+
+def render(
+    scene: Scene,
+    road: Sequence[RoadStrip],
+    camera: object,
+    style: Style = Style(),
+    *,
+    background: Image.Image | None = None,
+) -> Rendered:
+    """Draw ``scene`` on ``road`` through ``camera`` (a :class:`PinholeView` or a ``Camera``);
+    ``background``: the :func:`render_road` layer of the same road, camera and style, if drawn."""
+    view = as_view(camera)
+    pal = _palette(style)
+    fog_colour = _fog_colour(pal)
+    if background is None:
+        background = render_road(road, view, style)
+    img = background.copy()
+    draw = ImageDraw.Draw(img)
+    eye = view.centre
 
     # debris and vehicles, far to near; each vehicle's own faces back to front
     light = pal["light"]

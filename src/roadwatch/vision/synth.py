@@ -16,14 +16,17 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from PIL import Image
 
 from roadwatch.classes import CLASS_CODE
+from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap, straight_road
+from roadwatch.vision.camera import Camera
 from roadwatch.vision.render import (
     LIGHTINGS,
     PinholeView,
@@ -32,6 +35,8 @@ from roadwatch.vision.render import (
     Style,
     look_at_view,
     render,
+    render_road,
+    to_camera,
 )
 
 #: TUMTraf Basler cameras: 1920 x 1200 px; focal lengths in px of the 8 mm and 16 mm lenses.
@@ -42,7 +47,7 @@ CAMERA_HEIGHT_M = (6.0, 10.0)
 CAMERA_PITCH_RAD = (math.radians(4.0), math.radians(13.0))
 #: Range ahead of the camera where an accident is placed, m, for the 8 mm lens (it must be seen
 #: well; scaled with the focal length for longer lenses).
-ACCIDENT_RANGE_M = (18.0, 65.0)
+ACCIDENT_RANGE_M = (15.0, 55.0)
 #: Part of the image the accident's centre must fall in (share of width, share of height).
 ACCIDENT_WINDOW = ((0.08, 0.92), (0.15, 0.95))
 #: Tries to find an accident spot in view.
@@ -317,3 +322,98 @@ def scene_from_rows(
         tilt=tilt,
         debris=np.concatenate(debris) if debris else np.zeros((0, 3)),
     )
+
+
+# ------------------------------------------------------------------ images of a simulated recording
+
+#: Gantry cameras of the simulation benchmark: height m, downward pitch rad.
+GANTRY_HEIGHT_M = 8.0
+GANTRY_PITCH_RAD = math.radians(9.0)
+
+
+def gantry_cameras(
+    x_positions: Sequence[float],
+    y: float,
+    *,
+    heading: float = 0.0,
+    height_m: float = GANTRY_HEIGHT_M,
+    pitch_rad: float = GANTRY_PITCH_RAD,
+    focal_px: float = FOCAL_8MM_PX,
+    scale: float = 0.5,
+    prefix: str = "gantry",
+) -> dict[str, Camera]:
+    """TUMTraf-like cameras (1920 x 1200 at ``scale``, 8 mm lens by default) on gantries at
+    ``x_positions`` (m) over ``y`` (m), looking along ``heading`` (rad) and down by ``pitch_rad``."""
+    out = {}
+    for k, x in enumerate(x_positions):
+        view = look_at_view(
+            (float(x), float(y), height_m),
+            heading,
+            pitch_rad,
+            focal_px=focal_px,
+            width=TUMTRAF_WIDTH_PX,
+            height=TUMTRAF_HEIGHT_PX,
+        ).scaled(scale)
+        name = f"{prefix}{k}"
+        out[name] = to_camera(view, name)
+    return out
+
+
+def wrecks_from_events(events: Sequence[Event]) -> dict[str, tuple[int, float]]:
+    """Track id -> (accident group, impact time s) for the accident events (e.g. the truth)."""
+    out: dict[str, tuple[int, float]] = {}
+    for g, ev in enumerate(e for e in events if e.type == "accident" and e.counts):
+        for tid in ev.track_ids:
+            out.setdefault(str(tid), (g, float(ev.start_time)))
+    return out
+
+
+class SimulatedImages:
+    """An :class:`~roadwatch.vision.verify.ImageSource` that renders each requested frame of a
+    recording through ``cameras`` (synthetic images, see :mod:`roadwatch.vision.render`); the
+    tracks in ``wrecks`` (:func:`wrecks_from_events`) are drawn as wrecks from their impact on.
+    ``renders`` counts the images drawn."""
+
+    def __init__(
+        self,
+        recording: Recording,
+        lanes: LaneMap,
+        cameras: Mapping[str, Camera],
+        wrecks: Mapping[str, tuple[int, float]],
+        *,
+        style: Style = Style(),
+    ) -> None:
+        self.recording = recording
+        self.lanes = list(lanes)
+        self._cameras = dict(cameras)
+        self.wrecks = dict(wrecks)
+        self.style = style
+        self.renders = 0
+        self._backgrounds: dict[str, Image.Image] = {}
+
+    @property
+    def cameras(self) -> Mapping[str, Camera]:
+        return self._cameras
+
+    def frames(self, camera: str) -> np.ndarray:
+        return np.arange(self.recording.n_frames, dtype=np.int64)
+
+    def render(self, camera: str, frame: int) -> Rendered:
+        rows = self.recording.frame_rows(int(frame))
+        t = float(self.recording.frame_times[int(frame)])
+        scene = scene_from_rows(self.recording, rows, time_s=t, wrecks=self.wrecks)
+        style = Style(
+            lighting=self.style.lighting,
+            weather=self.style.weather,
+            noise=self.style.noise,
+            blur=self.style.blur,
+            seed=self.style.seed * 100003 + int(frame),
+        )
+        self.renders += 1
+        bg = self._backgrounds.get(camera)
+        if bg is None:
+            bg = self._backgrounds[camera] = render_road(self.lanes, self._cameras[camera], style)
+        return render(scene, self.lanes, self._cameras[camera], style, background=bg)
+
+    def load(self, camera: str, frame: int) -> np.ndarray:
+        return np.asarray(self.render(camera, frame).image)
