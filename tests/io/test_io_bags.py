@@ -530,3 +530,18 @@ def test_cli_bad_bag_exits_2_with_one_line(cli, tmp_path: Path, damage: str) -> 
     assert len(lines) == 1 and str(path) in lines[0]
     assert "Traceback" not in res.output
     assert not (tmp_path / "out.csv").exists()
+
+
+def test_big_endian_cdr_goes_through_rosbags(tmp_path: Path) -> None:
+    """The vectorised decoder takes little-endian CDR; big-endian chunks fall back to rosbags."""
+    store = _user_store(2)
+    msgs, rows = _user_messages(store, 2)
+    raws = [
+        bytes(store.serialize_cdr(m, "my_msgs/msg/BlobList", little_endian=False)) for m in msgs
+    ]
+    assert raws[0][:2] == b"\x00\x00"  # CDR_BE
+    be = _write_raw(tmp_path / "be", "ros2-mcap", {"/blobs": ("my_msgs/msg/BlobList", raws, store)})
+    le = _write_raw(tmp_path / "le", "ros2-mcap", {"/blobs": ("my_msgs/msg/BlobList", msgs, store)})
+    a = read_bag(be, mapping=USER_MAPPING)
+    b = read_bag(le, mapping=USER_MAPPING)
+    assert a.n_rows == len(rows) and a.to_arrow().equals(b.to_arrow())

@@ -251,13 +251,32 @@ def _decoder(bag: _Bag, conns: list[Connection], msgtype: str, mp: BagMapping) -
     )
     try:
         try:
-            return ChunkDecoder(defs, msgtype, **args)
+            return _Decoding(ChunkDecoder(defs, msgtype, **args), defs, msgtype, args)
         except UnsupportedType:
             return _RosbagsDecoder(defs, msgtype, **args)
     except (ValueError, KeyError) as err:
         raise InputError(
             f"mapping '{mp.name}' does not fit {msgtype}: {err}", source=bag.path
         ) from None
+
+
+class _Decoding:
+    """The vectorised decoder; a chunk it cannot take (big-endian CDR) goes to rosbags."""
+
+    def __init__(self, fast: ChunkDecoder, defs: Any, msgtype: str, args: dict[str, Any]) -> None:
+        self.fast = fast
+        self.kinds = fast.kinds
+        self._slow_args = (defs, msgtype, args)
+        self._slow: _RosbagsDecoder | None = None
+
+    def decode(self, raws: Sequence[bytes]) -> DecodedChunk:
+        try:
+            return self.fast.decode(raws)
+        except UnsupportedType:
+            if self._slow is None:
+                defs, msgtype, args = self._slow_args
+                self._slow = _RosbagsDecoder(defs, msgtype, **args)
+            return self._slow.decode(raws)
 
 
 class _RosbagsDecoder:
