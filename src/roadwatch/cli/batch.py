@@ -82,8 +82,8 @@ def batch(
             )
     except KeyboardInterrupt:
         err_console.print(
-            f"interrupted: {progress.finished} recordings finished this run; "
-            "run the same command again to resume",
+            f"interrupted: {progress.finished} recordings finished this run (those in progress "
+            "finish before exit); run the same command again to resume",
             markup=False,
         )
         raise typer.Exit(EXIT_INTERRUPTED) from None
@@ -148,7 +148,10 @@ def _print_summary(s: BatchSummary) -> None:
         "recordings",
         f"{s.recordings:,} ({s.processed:,} processed, {s.skipped:,} already done, {s.failed:,} failed)",
     )
-    table.add_row("hours", f"{s.hours:,.2f}" + (f" over {s.days} days" if s.days else ""))
+    table.add_row(
+        "hours",
+        f"{s.hours:,.2f}" + (f" over {s.days} day{'s' if s.days != 1 else ''}" if s.days else ""),
+    )
     table.add_row("unique vehicles", f"{s.unique_vehicles:,} ({s.tracks:,} tracks)")
     table.add_row("detections", f"{s.detections:,}")
     table.add_row(

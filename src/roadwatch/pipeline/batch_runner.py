@@ -465,6 +465,10 @@ def plan(
     options = tuple(
         sorted((k, str(v) if isinstance(v, Path) else v) for k, v in (read_options or {}).items())
     )
+    # files named by read options (a bag field mapping): their changes count too
+    option_files = {
+        k: _stat(Path(v)) for k, v in options if isinstance(v, str) and Path(v).is_file()
+    }
     tasks = []
     keys: set[str] = set()
     for p in paths:
@@ -472,7 +476,8 @@ def plan(
         if lp is not None and not lp.is_file():
             raise InputError("no such lane map", source=lp)
         key = recording_key(p)
-        assert key not in keys
+        if key in keys:
+            raise InputError(f"two inputs share the output name {key}", source=p)
         keys.add(key)
         fingerprint = {
             "input": str(p),
@@ -480,6 +485,7 @@ def plan(
             "config": chash,
             "lanes": None if lp is None else {"path": str(lp), **_stat(lp)},
             "read_options": [list(o) for o in options],
+            "option_files": option_files,
             "roadwatch": roadwatch.__version__,
         }
         tasks.append(
