@@ -107,6 +107,7 @@ def main() -> int:
     ap.add_argument("--work", type=Path, default=ROOT / "runs" / "demo_model")
     ap.add_argument("--output", type=Path, default=DEMO_MODEL)
     ap.add_argument("--skip-render", action="store_true", help="reuse the rendered dataset")
+    ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
     a = ap.parse_args()
     dataset = a.work / "dataset"
     if not a.skip_render:
@@ -121,7 +122,7 @@ def main() -> int:
         epochs=a.epochs,
         batch=a.batch,
         seed=a.seed,
-        extra={"close_mosaic": max(1, a.epochs // 5)},
+        extra={"close_mosaic": 5, **({"time": a.hours} if a.hours else {})},
     )
     print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
     a.output.parent.mkdir(parents=True, exist_ok=True)

@@ -62,7 +62,10 @@ def test_split_rejects_bad_fractions() -> None:
     [
         ("rec7/000123.jpg", "rec7"),
         ("cam3_000123.jpg", "cam3"),
-        ("1646667310_044372291_s110_camera_basler_south1_8mm.jpg", "s110_camera_basler_south1_8mm@27444455"),
+        (
+            "1646667310_044372291_s110_camera_basler_south1_8mm.jpg",
+            "s110_camera_basler_south1_8mm@27444455",
+        ),
     ],
 )
 def test_sequence_of(name: str, seq: str) -> None:
@@ -138,13 +141,22 @@ def test_yolo_folder_bad_inputs(tmp_path: Path) -> None:
 
 def test_write_dataset_round_trip(tmp_path: Path) -> None:
     items = [
-        LabelledImage(f"f{k}", f"s{k // 2}", 64, 32, np.array([[24.0, 8.0, 40.0, 24.0]]) if k % 2 else np.zeros((0, 4)),
-                      np.zeros(k % 2, dtype=np.int64), data=_jpeg())
+        LabelledImage(
+            f"f{k}",
+            f"s{k // 2}",
+            64,
+            32,
+            np.array([[24.0, 8.0, 40.0, 24.0]]) if k % 2 else np.zeros((0, 4)),
+            np.zeros(k % 2, dtype=np.int64),
+            data=_jpeg(),
+        )
         for k in range(6)
     ]
     split = np.array([0, 0, 1, 1, 2, 2])
     data_yaml = write_yolo_dataset(items, split, tmp_path / "ds")
-    assert (tmp_path / "ds" / "labels" / "val" / "f3.txt").read_text() == "0 0.500000 0.500000 0.250000 0.500000\n"
+    assert (
+        tmp_path / "ds" / "labels" / "val" / "f3.txt"
+    ).read_text() == "0 0.500000 0.500000 0.250000 0.500000\n"
     assert "names:\n  0: accident" in data_yaml.read_text()
     back = {it.name: it for it in read_yolo(tmp_path / "ds")}
     np.testing.assert_allclose(back["f3"].boxes, items[3].boxes)

@@ -62,6 +62,15 @@ def detect(
     stream: bool = typer.Option(
         False, "--stream", help="Use the live (frame-by-frame) driver instead of the batch one."
     ),
+    images: Path | None = typer.Option(
+        None, "--images", help="Camera images: DIR/<camera>/<frame or timestamp>.jpg (docs/vision.md)."
+    ),
+    model: Path | None = typer.Option(
+        None, "--model", help="YOLOv8 ONNX model (default: the synthetic-trained demo model)."
+    ),
+    mode: str | None = typer.Option(
+        None, "--mode", help="rules, hybrid (default with --images) or vision (images only)."
+    ),
 ) -> None:
     """Detect accidents, standing vehicles, breakdowns, jams, speeding, wrong-way drivers, near
     misses and pedestrians; write OUT/events.jsonl and print a summary."""
@@ -104,6 +113,11 @@ def detect(
             events = run_detect(
                 rec, lane_map, cfg, progress=lambda f: progress.update(task, completed=f)
             )
+    from roadwatch.cli.vision_stage import apply_vision
+
+    events = apply_vision(
+        rec, rec_path, lane_map, cfg, events, images=images, model=model, mode=mode
+    )
     out_path = write_events(out / "events.jsonl", events)
     if openlabel:
         from roadwatch.io.openlabel import write_openlabel

@@ -4,7 +4,9 @@ Layout of an images folder (``roadwatch detect INPUT --images DIR``)::
 
     DIR/cameras.json            calibration of every camera (optional when INPUT is OpenLABEL,
                                 whose streams and coordinate systems give the cameras)
-    DIR/<camera>/<name>.jpg     one image per frame (.jpg, .jpeg, .png)
+    DIR/<camera>/<name>.jpg     one image per frame (.jpg, .jpeg, .png), or
+    DIR/<name>.jpg              flat, where the name contains the camera's name (TUMTraf:
+                                ``<sec>_<nsec>_<camera>.jpg``; the longest matching name wins)
 
 ``<camera>`` is the camera's name (as in ``cameras.json`` or the OpenLABEL streams). The image
 name says which frame it shows, in one of three ways:
@@ -148,9 +150,18 @@ class FolderImages:
         pos_of_id = {int(v): k for k, v in enumerate(ids)}
         half = float(np.median(np.diff(times))) / 2 if len(times) > 1 else np.inf
         files: dict[str, dict[int, Path]] = {}
-        for cam_dir in sorted(p for p in folder.iterdir() if p.is_dir()):
+        groups: dict[str, list[Path]] = {
+            d.name: sorted(d.iterdir()) for d in sorted(folder.iterdir()) if d.is_dir()
+        }
+        # flat layout: DIR/<...camera name...>.jpg (TUMTraf file names carry the camera)
+        for img in sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
+            cam = max((c for c in cameras if c in img.stem), key=len, default=None)
+            if cam is None:
+                raise InputError("image name names no known camera", source=img, field="camera")
+            groups.setdefault(cam, []).append(img)
+        for cam_name, paths in groups.items():
             found: dict[int, Path] = {}
-            for img in sorted(cam_dir.iterdir()):
+            for img in paths:
                 if img.suffix.lower() not in IMAGE_SUFFIXES:
                     continue
                 key = frame_key(img.stem)
@@ -171,7 +182,7 @@ class FolderImages:
                 if pos is not None:
                     found[pos] = img
             if found:
-                files[cam_dir.name] = found
+                files[cam_name] = found
         if not files:
             raise InputError(
                 "no images of the recording's frames found", source=folder, field="images"

@@ -4,8 +4,9 @@ The rules raise a candidate at a place and time (and name the vehicles involved)
 the candidate's 3D region (the involved vehicles' boxes and a disc of ``region_radius_m`` around
 its location) is projected through the camera's calibration into an image rectangle; an image
 detection *supports* the candidate only where it overlaps that rectangle (intersection over the
-smaller of the two boxes at least ``min_overlap``) and its score is at least ``confidence``
-(the paper: 0.8). A camera *confirms* when it supports the candidate in at least
+smaller of the two boxes at least ``min_overlap``), its bottom edge stands on the candidate's
+footprint on the road (so a box of something nearer or farther along the same line of sight does
+not count) and its score is at least ``confidence`` (the paper: 0.8). A camera *confirms* when it supports the candidate in at least
 ``min_consecutive_frames`` consecutive frames (the paper: 3; a frame without support, or without
 an image, breaks the run). The candidate is confirmed when at least ``min_cameras`` cameras
 confirm. Cameras that cannot see the region are not asked.
@@ -32,6 +33,9 @@ from roadwatch.vision.decode import Detections
 DISC_POINTS = 12
 #: Height of the candidate region above the road, m (vehicles, debris, smoke).
 REGION_HEIGHT_M = 2.0
+#: How far a box's bottom edge may lie outside the candidate's ground band, as a share of the
+#: box's height (loose boxes, occluded wheels).
+BOTTOM_TOLERANCE = 0.25
 
 Detector = Callable[[Sequence[np.ndarray]], list[Detections]]
 
@@ -131,14 +135,44 @@ def overlap_share(boxes: np.ndarray, region: np.ndarray) -> np.ndarray:
 
 
 def support_score(
-    det: Detections, region: np.ndarray, *, confidence: float, min_overlap: float
+    det: Detections,
+    region: np.ndarray,
+    *,
+    confidence: float,
+    min_overlap: float,
+    ground: tuple[float, float] | None = None,
 ) -> float:
-    """Best score of the detections that support ``region`` (score >= ``confidence`` and overlap
-    share >= ``min_overlap``); 0.0 when none does."""
+    """Best score of the detections that support ``region`` (score >= ``confidence``, overlap
+    share >= ``min_overlap`` and, with ``ground`` = the image rows (v_min, v_max) px where the
+    candidate meets the road, the box's bottom edge within them up to :data:`BOTTOM_TOLERANCE`
+    of its height: a box standing on the road nearer or farther away is another object);
+    0.0 when none does."""
     if len(det) == 0:
         return 0.0
     ok = (det.scores >= confidence) & (overlap_share(det.boxes, region) >= min_overlap)
+    if ground is not None:
+        tol = BOTTOM_TOLERANCE * (det.boxes[:, 3] - det.boxes[:, 1])
+        ok &= (det.boxes[:, 3] >= ground[0] - tol) & (det.boxes[:, 3] <= ground[1] + tol)
     return float(det.scores[ok].max()) if ok.any() else 0.0
+
+
+def ground_band(camera: Camera, cand: Candidate, *, radius_m: float) -> tuple[float, float] | None:
+    """Image rows (v_min, v_max) px of the candidate's footprint on the road: the disc of
+    ``radius_m`` and the bottoms of its vehicles' boxes; ``None`` when none of it is in front."""
+    a = np.linspace(0.0, 2 * np.pi, DISC_POINTS, endpoint=False)
+    pts = np.column_stack(
+        [cand.x + radius_m * np.cos(a), cand.y + radius_m * np.sin(a), np.full(DISC_POINTS, cand.z)]
+    )
+    if len(cand.boxes):
+        b = np.asarray(cand.boxes, dtype=np.float64).reshape(-1, 7)
+        corners = Camera.box_corners(*b.T)
+        bottoms = corners[:, :, 2] <= corners[:, :, 2].min(axis=1, keepdims=True) + 1e-9
+        pts = np.vstack([pts, corners[bottoms]])
+    uv, front, _ = camera.project(pts)
+    if not front.any():
+        return None
+    v = uv[front, 1]
+    return float(v.min()), float(v.max())
 
 
 def candidate_region(camera: Camera, cand: Candidate, *, radius_m: float) -> np.ndarray | None:
@@ -241,6 +275,7 @@ class Verifier:
         cfg = self.config
         t0, t1 = self.window(cand)
         regions: dict[str, np.ndarray] = {}
+        bands: dict[str, tuple[float, float] | None] = {}
         frames: dict[str, np.ndarray] = {}
         for name, cam in self.source.cameras.items():
             region = candidate_region(cam, cand, radius_m=cfg.region_radius_m)
@@ -251,6 +286,7 @@ class Verifier:
             fr = fr[(self.frame_times[fr] >= t0) & (self.frame_times[fr] <= t1)]
             if fr.size:
                 regions[name], frames[name] = region, fr
+                bands[name] = ground_band(cam, cand, radius_m=cfg.region_radius_m)
         before = self.images_run
         if not regions:
             return Verification(False, False, 0.0, None, (), 0)
@@ -270,7 +306,11 @@ class Verifier:
                 checked[c].append(int(f))
                 scores[c].append(
                     support_score(
-                        dets[c], regions[c], confidence=cfg.confidence, min_overlap=cfg.min_overlap
+                        dets[c],
+                        regions[c],
+                        confidence=cfg.confidence,
+                        min_overlap=cfg.min_overlap,
+                        ground=bands[c],
                     )
                 )
                 _best, at = confirm_run(

@@ -1,0 +1,78 @@
+"""The image stage of ``roadwatch detect`` (``--images DIR [--model M] [--mode M]``).
+
+Images map to frames as :mod:`roadwatch.io.images` documents (``DIR/<camera>/<frame or
+timestamp>.jpg`` or TUMTraf names, calibration in ``DIR/cameras.json`` or, for OpenLABEL input,
+from its streams and coordinate systems). Without ``--model`` the shipped demo model is used: it
+was trained on SYNTHETIC renderings only and is meant for the demo, not for real cameras.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from roadwatch.cli.common import console, err_console
+from roadwatch.config import Config
+from roadwatch.errors import InputError
+from roadwatch.events import Event
+from roadwatch.recording import Recording
+
+MODES = ("rules", "hybrid", "vision")
+DEMO_MODEL = "accident_demo.onnx"
+
+
+def demo_model_path() -> Path:
+    """The shipped demo model (package data ``roadwatch/models/accident_demo.onnx``)."""
+    return Path(str(resources.files("roadwatch").joinpath("models", DEMO_MODEL)))
+
+
+def apply_vision(
+    rec: Recording,
+    rec_path: Path,
+    lane_map: object,
+    cfg: Config,
+    rule_events: list[Event],
+    *,
+    images: Path | None,
+    model: Path | None,
+    mode: str | None,
+) -> list[Event]:
+    """The events after the image stage of ``mode`` (default: ``hybrid`` with ``--images``,
+    else ``rules``); prints what the stage cost."""
+    mode = mode or ("hybrid" if images is not None else "rules")
+    if mode not in MODES:
+        raise InputError(f"unknown mode {mode!r} (expected {', '.join(MODES)})", source="--mode")
+    if mode == "rules":
+        if images is not None or model is not None:
+            raise InputError("--images/--model need --mode hybrid or vision", source="--mode")
+        return rule_events
+    if images is None:
+        raise InputError(f"mode {mode} needs --images DIR", source="--images")
+    from roadwatch.io.images import FolderImages
+    from roadwatch.pipeline.hybrid import run_hybrid
+    from roadwatch.vision.onnx_detector import OnnxDetector
+
+    cameras = None
+    if rec_path.suffix.lower() == ".json" or (rec_path.is_dir() and any(rec_path.glob("*.json"))):
+        from roadwatch.io.openlabel import read_openlabel
+
+        cameras = read_openlabel(rec_path).cameras or None
+    source = FolderImages.from_folder(images, rec.frame_ids, rec.frame_times, cameras)
+    if model is None:
+        model = demo_model_path()
+        err_console.print(
+            f"note: using the demo model {model.name} (trained on synthetic images only)"
+        )
+    v = cfg.vision
+    det = OnnxDetector(
+        model, imgsz=v.imgsz or None, score_threshold=v.decode_confidence, iou_threshold=v.nms_iou
+    )
+    res = run_hybrid(
+        rec, lane_map, cfg, detector=det.detect, images=source, mode=mode, rule_events=rule_events
+    )
+    console.print(
+        f"image stage ({mode}): {res.candidates} candidates, detector on {res.frames_verified} of "
+        f"{res.frames_total} frames ({res.verified_share:.1%}), {res.images_run} images, "
+        f"{len(source.cameras)} cameras"
+    )
+    return res.events

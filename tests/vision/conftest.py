@@ -1,0 +1,11 @@
+"""Vision tests: the ``train`` marker (tests that need the optional ultralytics extra)."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "train: needs the optional 'train' extra (ultralytics, torch)"
+    )

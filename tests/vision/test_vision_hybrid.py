@@ -1,0 +1,139 @@
+"""Hybrid and vision-only modes on a tiny recording with a fake detector and a level camera."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from roadwatch.config import load_config
+from roadwatch.events import Event
+from roadwatch.pipeline.hybrid import fuse, ground_point, run_hybrid
+from roadwatch.recording import Recording
+from roadwatch.vision.decode import Detections
+from roadwatch.vision.render import look_at_view, to_camera
+
+# camera at (0, 0, 2) m looking along +x, level, f = 1000 px, 1000 x 600 px:
+# a road point (x, y, 0) is seen at u = 500 - 1000 y / x, v = 300 + 2000 / x
+CAM = to_camera(
+    look_at_view((0.0, 0.0, 2.0), 0.0, 0.0, focal_px=1000.0, width=1000, height=600), "cam"
+)
+N_FRAMES = 40  # 10 Hz, 4 s
+
+
+def _recording() -> Recording:
+    """Two cars standing at x = 30 m and x = 60 m for 4 s."""
+    t = np.repeat(np.arange(N_FRAMES) * 0.1, 2)
+    tid = np.tile(["a", "b"], N_FRAMES)
+    x = np.tile([30.0, 60.0], N_FRAMES)
+    return Recording.from_columns(t, tid, x, np.zeros_like(x), yaw=np.zeros_like(x))
+
+
+class Source:
+    def __init__(self):
+        self.cameras = {"cam": CAM}
+
+    def frames(self, camera):
+        return np.arange(N_FRAMES)
+
+    def load(self, camera, frame):
+        return np.full((1, 1, 3), frame, dtype=np.uint8)
+
+
+def detector_at(box, frames, score=0.9):
+    def run(images):
+        out = []
+        for im in images:
+            on = int(im[0, 0, 0]) in frames
+            b = np.asarray([box], dtype=float) if on else np.zeros((0, 4))
+            out.append(Detections(b, np.full(len(b), score), np.zeros(len(b), dtype=np.int64)))
+        return out
+
+    return run
+
+
+# box around car "a": at x = 30 m the road is at v = 300 + 2000 / 30 = 366.7
+BOX_A = (470.0, 320.0, 530.0, 367.0)
+CFG = load_config("default")
+
+
+def _event(
+    tid: str, x: float, typ: str = "accident", status: str = "confirmed", conf=None
+) -> Event:
+    return Event(typ, (tid,), 1.0, 2.0, x, 0.0, detected_time=1.0, status=status, confidence=conf)
+
+
+def test_fuse() -> None:
+    assert fuse(0.5, 0.8) == pytest.approx(0.9)  # 1 - 0.5 * 0.2
+    assert fuse(None, 0.0) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    ("x", "status", "expected"),
+    [
+        (30.0, "confirmed", "confirmed"),  # the camera sees a wreck there
+        (
+            30.0,
+            "withdrawn",
+            "confirmed",
+        ),  # a rule accident withdrawn by the rules, confirmed by images
+        (60.0, "confirmed", "withdrawn"),  # seen, but the box is elsewhere: dismissed
+    ],
+)
+def test_hybrid_verdicts(x: float, status: str, expected: str) -> None:
+    rec = _recording()
+    ev = _event("a" if x == 30.0 else "b", x, status=status, conf=0.6)
+    res = run_hybrid(
+        rec,
+        None,
+        CFG,
+        detector=detector_at(BOX_A, set(range(N_FRAMES))),
+        images=Source(),
+        mode="hybrid",
+        rule_events=[ev],
+    )
+    (out,) = [e for e in res.events if e.type == "accident"]
+    assert out.status == expected
+    assert out.sources == ("rules", "vision")
+    if expected == "confirmed":
+        # window starts 0.5 s before the candidate (t = 0.5 s, frame 5): confirmed at frame 7
+        assert out.detected_time == pytest.approx(1.0)  # the rules' time is later than 0.7 s
+        assert out.confidence == pytest.approx(1 - 0.4 * 0.1)
+    assert res.candidates == 1 and 0 < res.frames_verified < N_FRAMES
+
+
+def test_standing_vehicle_confirmed_adds_an_accident() -> None:
+    rec = _recording()
+    ev = _event("a", 30.0, typ="standing_vehicle")
+    res = run_hybrid(
+        rec,
+        None,
+        CFG,
+        detector=detector_at(BOX_A, {10, 11, 12}),
+        images=Source(),
+        mode="hybrid",
+        rule_events=[ev],
+    )
+    types = sorted(e.type for e in res.events)
+    assert types == ["accident", "standing_vehicle"]
+    acc = next(e for e in res.events if e.type == "accident")
+    assert acc.detected_time == pytest.approx(1.2) and acc.track_ids == ("a",)
+
+
+def test_ground_point_by_hand() -> None:
+    # v = 300 + 2000 / x -> x = 2000 / (v - 300); u = 500 - 1000 y / x -> y = (500 - u) x / 1000
+    x, y = ground_point(CAM, 400.0, 350.0)
+    assert x == pytest.approx(40.0) and y == pytest.approx(4.0)
+    assert ground_point(CAM, 500.0, 250.0) is None  # above the horizon
+
+
+def test_vision_only_needs_three_consecutive_frames() -> None:
+    rec = _recording()
+    det = detector_at(BOX_A, {3, 4, 10, 11, 12, 13})
+    res = run_hybrid(rec, None, CFG, detector=det, images=Source(), mode="vision")
+    (ev,) = res.events
+    assert ev.start_time == pytest.approx(1.0) and ev.detected_time == pytest.approx(1.2)
+    assert ev.end_time == pytest.approx(1.3)
+    # bottom centre (500, 367): x = 2000 / 67 = 29.85 m, y = 0
+    assert ev.x == pytest.approx(2000 / 67) and ev.y == pytest.approx(0.0, abs=1e-9)
+    assert ev.track_ids == ("a",) and ev.sources == ("vision",)
+    assert res.frames_verified == N_FRAMES
