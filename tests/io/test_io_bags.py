@@ -545,3 +545,22 @@ def test_big_endian_cdr_goes_through_rosbags(tmp_path: Path) -> None:
     a = read_bag(be, mapping=USER_MAPPING)
     b = read_bag(le, mapping=USER_MAPPING)
     assert a.n_rows == len(rows) and a.to_arrow().equals(b.to_arrow())
+
+
+def test_mapping_without_topic_picks_the_topic_whose_type_fits(tmp_path: Path) -> None:
+    ros_store = _user_store(1)
+    msgs, rows = _user_messages(ros_store, 1)
+    rw = bags.rosmsg.typestore(1)
+    T = rw.types
+    hdr = T["std_msgs/msg/Header"](
+        seq=0, stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id=""
+    )
+    path = _write_raw(
+        tmp_path / "two.bag",
+        "ros1",
+        {
+            "/blobs": ("my_msgs/msg/BlobList", msgs, ros_store),
+            "/header": ("std_msgs/msg/Header", [hdr], rw),
+        },
+    )
+    assert read_bag(path, mapping=USER_MAPPING).n_rows == len(rows)

@@ -154,15 +154,20 @@ def _choose(
         if mapping is not None and mapping.msgtype:
             cands = [t for t in topics if t.msgtype == mapping.msgtype]
         elif mapping is not None:
-            cands = topics
+            misfits = {t.name: _misfit(bag, t, mapping) for t in topics}
+            cands = [t for t in topics if misfits[t.name] is None]
+            if not cands and len(topics) == 1:
+                raise misfits[topics[0].name]  # type: ignore[misc]
         else:
             cands = [t for t in topics if t.msgtype in BUILTIN_MAPPINGS]
         if not cands:
-            raise InputError(
-                "no topic with a known object message type; choose one with a topic and a "
-                f"field mapping (topics: {_listing(topics)})",
-                source=bag.path,
+            what = (
+                f"no topic fits mapping '{mapping.name}'"
+                if mapping is not None
+                else "no topic with a known object message type; choose one with a topic and a "
+                "field mapping"
             )
+            raise InputError(f"{what} (topics: {_listing(topics)})", source=bag.path)
         if len(cands) > 1:
             raise InputError(
                 f"ambiguous: {len(cands)} topics could be the objects; choose one with a topic "
@@ -184,6 +189,16 @@ def _choose(
             source=bag.path,
         )
     return chosen, mapping
+
+
+def _misfit(bag: _Bag, topic: BagTopic, mapping: BagMapping) -> InputError | None:
+    """Why the mapping does not fit the topic's message type (``None``: it fits)."""
+    conns = [c for c in bag.connections if c.topic == topic.name and c.msgtype == topic.msgtype]
+    try:
+        _decoder(bag, conns, topic.msgtype, mapping)
+    except InputError as err:
+        return err
+    return None
 
 
 # ---------------------------------------------------------------------------- reading
