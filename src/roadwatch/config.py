@@ -39,6 +39,14 @@ SIGNED_KEYS: frozenset[str] = frozenset({"min_gap_m", "contact_gap_m"})
 
 
 @dataclass(frozen=True)
+class InputConfig:
+    """Which detections the detector uses: those with ``score`` at least ``min_score`` (0..1);
+    detections without a score are always used."""
+
+    min_score: float
+
+
+@dataclass(frozen=True)
 class KinematicsConfig:
     """Velocity, speed and acceleration per track (causal fixed-window regression).
 
@@ -78,8 +86,9 @@ class AccidentConfig:
     by ``contact_margin_m`` on each side) touching, else withdrawn. ``contact_*``: rear contact
     (gap <= ``contact_gap_m`` while closing faster than ``contact_closing_mps``) as a candidate.
     ``lateral_*``: boxes of two vehicles both faster than ``lateral_min_speed_kmh`` overlapping by
-    at least ``lateral_overlap_m``. ``missed_*``: a vehicle stopped in a driving lane within
-    ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, touching (margin
+    at least ``lateral_overlap_m``. ``missed_enabled``: a vehicle stopped in a driving lane within
+    ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, having lost that speed at
+    ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
     ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; an accident ends when no
     hit or evidence was seen for ``merge_gap_s``.
@@ -102,6 +111,7 @@ class AccidentConfig:
     lateral_overlap_m: float
     missed_enabled: bool
     abrupt_from_kmh: float
+    abrupt_decel_mps2: float
     abrupt_within_s: float
     neighbour_margin_m: float
     merge_radius_m: float
@@ -235,6 +245,7 @@ class VisionConfig:
 class Config:
     """The whole detector configuration; ``name`` is the preset or file it came from."""
 
+    input: InputConfig
     kinematics: KinematicsConfig
     lanes: LanesConfig
     accident: AccidentConfig

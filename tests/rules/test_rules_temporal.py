@@ -16,8 +16,9 @@ def _both(key, t, pred, gap, tol):
     new = np.zeros(len(t), dtype=bool)
     order = np.argsort(t, kind="stable")
     for i in order:
-        s, nw = st.update(np.array([np.searchsorted(keys, key[i])]), t[i], np.array([pred[i]]))
-        start[i], new[i] = s[0], nw[0]
+        slot = np.array([np.searchsorted(keys, key[i])])
+        s, nw = st.update(slot, float(t[i]), np.array([[pred[i]]]))
+        start[i], new[i] = s[0, 0], nw[0, 0]
     np.testing.assert_array_equal(start, b.start)
     np.testing.assert_array_equal(new, b.new)
     return b

@@ -37,6 +37,12 @@ from roadwatch.rules.temporal import runs
 KMH = 3.6
 
 
+def usable_rows(rec: Recording, cfg: Config) -> Recording:
+    """The detections the detector uses: score >= ``input.min_score`` or no score."""
+    keep = ~(rec.score < cfg.input.min_score)
+    return rec if keep.all() else rec.take(np.flatnonzero(keep))
+
+
 def frame_index(rec: Recording) -> np.ndarray:
     """Per row: the position of its frame in ``rec.frame_ids``; checks each track's frames rise."""
     fi = np.searchsorted(rec.frame_ids, rec.frame).astype(np.int64)
@@ -64,8 +70,8 @@ def recording_features(rec: Recording, lanes: LaneMap, cfg: Config) -> tuple[Fea
         fkey=fi,
         t=ft,
         cls=rec.cls,
-        x=rec.x,
-        y=rec.y,
+        x=kin.x,
+        y=kin.y,
         yaw=rec.yaw,
         length=rec.length,
         width=rec.width,
@@ -90,6 +96,7 @@ def detect_batch(
         if progress is not None:
             progress(f)
 
+    rec = usable_rows(rec, cfg)
     feat, fi = recording_features(rec, lanes, cfg)
     tick(0.4)
     fr = feat.frames
@@ -219,16 +226,20 @@ def jam_details(count: int, mean_speed: float, road: int) -> dict:
     return {"vehicles": int(count), "mean_speed_kmh": _r(mean_speed * KMH), "road_index": int(road)}
 
 
-def _last_fast(key: np.ndarray, t: np.ndarray, fast: np.ndarray) -> np.ndarray:
-    """Per row (sorted by key, t): the time of the last row of the same key, this one included,
-    where ``fast`` holds (-inf if none)."""
+def last_fast(
+    key: np.ndarray, t: np.ndarray, speed: np.ndarray, fast: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row (sorted by key, t): time and speed of the last row of the same key, this one
+    included, where ``fast`` holds (-inf and NaN if none)."""
     n = len(t)
     idx = np.arange(n)
     first = np.ones(n, dtype=bool)
     first[1:] = key[1:] != key[:-1]
     key_start = np.maximum.accumulate(np.where(first, idx, 0))
     ff = np.maximum.accumulate(np.where(fast, idx, -1))
-    return np.where(ff >= key_start, t[np.maximum(ff, 0)], -np.inf)
+    ok = ff >= key_start
+    ffc = np.maximum(ff, 0)
+    return np.where(ok, t[ffc], -np.inf), np.where(ok, speed[ffc], np.nan)
 
 
 def _pair_events(
@@ -241,11 +252,9 @@ def _pair_events(
 ) -> list[Event]:
     t = feat.frames.t
     a = cfg.accident
-    with np.errstate(invalid="ignore"):
-        fast = feat.frames.speed * KMH >= a.abrupt_from_kmh
-    last_fast = _last_fast(rec.track, t, fast)
-    recent = t - last_fast <= a.abrupt_within_s
-    acc_hits = engine.accident_hits(feat, recent, last_fast, cfg)
+    speed = feat.frames.speed
+    lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
+    acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg)
     nm_hits = engine.near_miss_hits(feat, cfg)
     ev = engine.evidence_pairs(feat, cfg)
     n_frames = len(rec.frame_ids)

@@ -138,12 +138,13 @@ def _cat(parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]) -> PairHit
     )
 
 
-def accident_hits(feat: Features, recent_fast: np.ndarray, last_fast_t: np.ndarray,
-                  cfg: Config) -> PairHits:  # fmt: skip
+def accident_hits(
+    feat: Features, last_fast_t: np.ndarray, last_fast_v: np.ndarray, cfg: Config
+) -> PairHits:
     """All accident hits of the rows (one or many frames).
 
-    ``recent_fast`` per row: moved at ``abrupt_from_kmh`` within ``abrupt_within_s``;
-    ``last_fast_t``: when it last did (s).
+    ``last_fast_t``, ``last_fast_v`` per row: when (s) the vehicle last moved at
+    ``abrupt_from_kmh`` or more, at which speed (m/s); -inf / NaN if never.
     """
     a = cfg.accident
     if not a.enabled:
@@ -165,6 +166,7 @@ def accident_hits(feat: Features, recent_fast: np.ndarray, last_fast_t: np.ndarr
         if len(p):
             parts.append((2, feat.pair_i[p], feat.pair_j[p], t[feat.pair_i[p]]))
     if a.missed_enabled and len(feat.pair_i):
+        recent_fast = acc_rules.abrupt_stop(feat, last_fast_t, last_fast_v, a)
         p = np.flatnonzero(acc_rules.missed_impact(feat, recent_fast, a))
         if len(p):
             i, j = feat.pair_i[p], feat.pair_j[p]

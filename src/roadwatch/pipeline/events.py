@@ -83,8 +83,7 @@ def batch_run_events(
 ) -> list[Event]:
     """Events of all held runs. Rows sorted by (key, t); ``origin`` per row (the event start at
     the run's first row); ``make(first_row, detection_row, start, detected, end)`` builds one."""
-    with np.errstate(invalid="ignore"):
-        held = pred & (t - rn.start >= rule.min_s)
+    held = pred & (t - rn.start >= rule.min_s)
     hr = np.flatnonzero(held)
     if not len(hr):
         return []
@@ -105,35 +104,41 @@ def batch_run_events(
 
 
 class RunEventTracker:
-    """Streaming counterpart of :func:`batch_run_events` for one rule: per slot, the open event.
+    """Streaming counterpart of :func:`batch_run_events` for several run rules at once: per
+    (rule, slot) the open event. Call :meth:`update` after the rules'
+    :class:`~roadwatch.rules.temporal.RunState` with the run starts and ``new`` flags."""
 
-    Call :meth:`update` after the rule's :class:`~roadwatch.rules.temporal.RunState` with the
-    run starts and the ``new`` flags; it returns the events closed (runs that ended) and opened
-    in this sample as ``(closed, opened)`` lists of slot payloads.
-    """
-
-    def __init__(self, rule: RunRule, capacity: int) -> None:
-        self.rule = rule
-        self.open = np.zeros(capacity, dtype=bool)
-        self.origin = np.full(capacity, np.nan)
-        self.end = np.full(capacity, np.nan)
-        self.info: dict[int, dict[str, Any]] = {}
+    def __init__(self, rules: Sequence[RunRule], capacity: int) -> None:
+        self.rules = tuple(rules)
+        r = len(self.rules)
+        self.min_s = np.array([rule.min_s for rule in self.rules], dtype=np.float64)[:, None]
+        self.open = np.zeros((r, capacity), dtype=bool)
+        self.origin = np.full((r, capacity), np.nan)
+        self.end = np.full((r, capacity), np.nan)
+        self.finishers: dict[tuple[int, int], Callable[[float], Event]] = {}
 
     def grow(self, capacity: int) -> None:
-        extra = capacity - len(self.open)
+        extra = capacity - self.open.shape[1]
         if extra > 0:
-            self.open = np.concatenate([self.open, np.zeros(extra, dtype=bool)])
-            self.origin = np.concatenate([self.origin, np.full(extra, np.nan)])
-            self.end = np.concatenate([self.end, np.full(extra, np.nan)])
+            r = len(self.rules)
+            self.open = np.hstack([self.open, np.zeros((r, extra), dtype=bool)])
+            self.origin = np.hstack([self.origin, np.full((r, extra), np.nan)])
+            self.end = np.hstack([self.end, np.full((r, extra), np.nan)])
 
     def close(self, slots: np.ndarray) -> list[Event]:
-        """Close the open events of ``slots`` (their runs ended); returns the final events."""
+        """Close every open event of ``slots`` (their runs ended); returns the final events."""
+        sub = self.open[:, slots]
+        if not sub.any():
+            return []
         out = []
-        for s in slots[self.open[slots]].tolist():
-            info = self.info.pop(s)
-            self.open[s] = False
-            out.append(info["finish"](float(self.end[s])))
+        for r, k in zip(*np.nonzero(sub), strict=True):
+            s = int(slots[k])
+            out.append(self._close_one(int(r), s))
         return out
+
+    def _close_one(self, r: int, s: int) -> Event:
+        self.open[r, s] = False
+        return self.finishers.pop((r, s))(float(self.end[r, s]))
 
     def update(
         self,
@@ -143,23 +148,34 @@ class RunEventTracker:
         start: np.ndarray,
         new: np.ndarray,
         origin: np.ndarray,
-        opener: Callable[[int, float, float], tuple[Event, Callable[[float], Event]]],
+        opener: Callable[[int, int, float, float], tuple[Event, Callable[[float], Event]]],
     ) -> tuple[list[Event], list[Event]]:
-        """Advance with one sample per slot. ``opener(row, start, detected)`` returns the event
-        as raised now and a function building the final event from the end time."""
-        closed = self.close(slots[new])
-        # origin at the run's first sample
-        self.origin[slots[new]] = origin[new]
-        with np.errstate(invalid="ignore"):
-            held = pred & (t - start >= self.rule.min_s)
-        self.end[slots[pred]] = t
-        opened = []
-        for row in np.flatnonzero(held & ~self.open[slots]).tolist():
-            s = int(slots[row])
-            ev, finish = opener(row, float(self.origin[s]), t)
-            self.open[s] = True
-            self.info[s] = {"finish": finish}
-            opened.append(ev)
+        """Advance with one sample per slot; ``pred``, ``start``, ``new``, ``origin`` are
+        (n_rules, n). ``opener(rule, row, start, detected)`` returns the event as raised now and
+        a function building the final event from its end time. Returns (closed, opened)."""
+        closed: list[Event] = []
+        opened: list[Event] = []
+        o = self.open[:, slots]
+        ending = o & new
+        if ending.any():
+            for r, k in zip(*np.nonzero(ending), strict=True):
+                closed.append(self._close_one(int(r), int(slots[k])))
+            o = self.open[:, slots]
+        if new.any():
+            rr, kk = np.nonzero(new)
+            self.origin[rr, slots[kk]] = origin[rr, kk]
+        if pred.any():
+            rr, kk = np.nonzero(pred)
+            self.end[rr, slots[kk]] = t
+            held = pred & (t - start >= self.min_s) & ~o
+            if held.any():
+                for r, k in zip(*np.nonzero(held), strict=True):
+                    r, k = int(r), int(k)
+                    s = int(slots[k])
+                    ev, finish = opener(r, k, float(self.origin[r, s]), t)
+                    self.open[r, s] = True
+                    self.finishers[(r, s)] = finish
+                    opened.append(ev)
         return closed, opened
 
 

@@ -141,12 +141,11 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     reach = 0.5 * np.sqrt(fr.length * fr.length + fr.width * fr.width) + margin_max
     pi, pj = near_pairs(fr.fkey, fr.x, fr.y, reach)
 
-    def overlap(margin: float) -> np.ndarray:
-        return boxes_overlap(
-            fr.x[pi], fr.y[pi], ux[pi], uy[pi], fr.length[pi], fr.width[pi],
-            fr.x[pj], fr.y[pj], ux[pj], uy[pj], fr.length[pj], fr.width[pj],
-            margin,
-        )  # fmt: skip
+    lateral, contact, neighbour = boxes_overlap(
+        fr.x[pi], fr.y[pi], ux[pi], uy[pi], fr.length[pi], fr.width[pi],
+        fr.x[pj], fr.y[pj], ux[pj], uy[pj], fr.length[pj], fr.width[pj],
+        (-0.5 * acc.lateral_overlap_m, acc.contact_margin_m, acc.neighbour_margin_m),
+    )  # fmt: skip
 
     return Features(
         frames=fr,
@@ -170,9 +169,9 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         road_speed=road_speed,
         pair_i=pi,
         pair_j=pj,
-        pair_lateral=overlap(-0.5 * acc.lateral_overlap_m),
-        pair_contact=overlap(acc.contact_margin_m),
-        pair_neighbour=overlap(acc.neighbour_margin_m),
+        pair_lateral=lateral,
+        pair_contact=contact,
+        pair_neighbour=neighbour,
     )
 
 

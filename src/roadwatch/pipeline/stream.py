@@ -63,14 +63,18 @@ class StreamDetector:
         gap = cfg.kinematics.max_gap_s
         self._stand = RunState(cap, gap, cfg.standing.tolerance_s)
         self._rules = engine.track_rules(cfg)
-        self._runs = {tr.rule.type: RunState(cap, gap, tr.tolerance_s) for tr in self._rules}
-        self._trackers = {tr.rule.type: RunEventTracker(tr.rule, cap) for tr in self._rules}
+        self._kinds = [tr.rule.type for tr in self._rules]
+        self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[:, None]
+        tol = np.array([tr.tolerance_s for tr in self._rules], dtype=np.float64)
+        self._runs = RunState(cap, gap, tol, n_rules=len(self._rules))
+        self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
         self._last_fast = np.full(cap, -np.inf)
+        self._last_fast_v = np.full(cap, np.nan)
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
         self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
         self._jam_tracker = (
-            RunEventTracker(self._jam_rule, n_roads) if self._jam_rule is not None else None
+            RunEventTracker([self._jam_rule], n_roads) if self._jam_rule is not None else None
         )
         self._acc = PairAssembler(engine.accident_rules(cfg))
         self._nm = PairAssembler(engine.near_miss_rules(cfg))
@@ -90,12 +94,11 @@ class StreamDetector:
         extra = cap - len(self._last_seen)
         self._last_seen = np.concatenate([self._last_seen, np.full(extra, -np.inf)])
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
+        self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
         self._kin.grow(cap)
         self._stand.grow(cap)
-        for r in self._runs.values():
-            r.grow(cap)
-        for tr in self._trackers.values():
-            tr.grow(cap)
+        self._runs.grow(cap)
+        self._tracker.grow(cap)
 
     def _slots(self, ids: Sequence[str]) -> np.ndarray:
         slot_of = self._slot_of
@@ -121,9 +124,9 @@ class StreamDetector:
     def _reset(self, slots: np.ndarray) -> None:
         self._kin.reset(slots)
         self._stand.reset(slots)
-        for r in self._runs.values():
-            r.reset(slots)
+        self._runs.reset(slots)
         self._last_fast[slots] = -np.inf
+        self._last_fast_v[slots] = np.nan
 
     def _prune(self, t: float) -> list[Event]:
         """Forget tracks unseen for longer than the retention; close their open events."""
@@ -132,9 +135,8 @@ class StreamDetector:
         )
         if not len(stale):
             return []
-        out = []
-        for tr in self._trackers.values():
-            out += tr.close(stale)
+        out = self._tracker.close(stale)
+        self._closed += out
         for s in stale.tolist():
             name = self._names[s]
             if name is not None:
@@ -160,13 +162,15 @@ class StreamDetector:
         width: np.ndarray | None = None,
         vx: np.ndarray | None = None,
         vy: np.ndarray | None = None,
+        score: np.ndarray | None = None,
     ) -> list[Event]:
         """Feed one frame: the detections seen at ``frame_time`` (s, strictly increasing).
 
         ``track_id`` one id per detection (distinct); ``x, y`` m in the map frame; optional per
         detection: ``cls`` (class names or :data:`~roadwatch.classes.CLASS_NAMES` codes, default
         CAR), ``timestamp`` (s, default ``frame_time``), ``yaw`` rad, ``length``/``width`` m
-        (default: class sizes), ``vx, vy`` m/s (NaN: estimate). Returns this frame's updates.
+        (default: class sizes), ``vx, vy`` m/s (NaN: estimate), ``score`` 0..1 (detections
+        below ``input.min_score`` are ignored; NaN: always used). Returns this frame's updates.
         """
         if self._finished:
             raise RuntimeError("push() after finish()")
@@ -177,14 +181,21 @@ class StreamDetector:
                 field="timestamp",
             )
         self._last_t = t
+        if score is not None:
+            keep = ~(np.asarray(score, dtype=np.float64) < self.cfg.input.min_score)
+            if not keep.all():
+                sel = np.flatnonzero(keep)
+                pick = lambda v: None if v is None else np.asarray(v)[sel]  # noqa: E731
+                track_id, x, y = pick(track_id), pick(x), pick(y)
+                cls, timestamp, yaw = pick(cls), pick(timestamp), pick(yaw)
+                length, width, vx, vy = pick(length), pick(width), pick(vx), pick(vy)
         ids = [str(v) for v in track_id]
         n = len(ids)
         updates: list[Event] = []
         if t - self._last_prune >= self.retention_s:
             updates += self._prune(t)
             self._last_prune = t
-        if n == 0:
-            updates += self._step_pairs(t, None, [], [])
+        if n == 0:  # nothing seen: like a frame absent from the recording, it decides nothing
             return updates
         if len(set(ids)) != n:
             raise InputError(f"a track id appears twice in the frame at {t}", field="track_id")
@@ -212,8 +223,8 @@ class StreamDetector:
             fkey=np.zeros(n, dtype=np.int64),
             t=np.full(n, t),
             cls=codes,
-            x=xs,
-            y=ys,
+            x=kin.x,
+            y=kin.y,
             yaw=yaw_,
             length=length_,
             width=width_,
@@ -239,37 +250,33 @@ class StreamDetector:
     ) -> list[Event]:
         cfg = self.cfg
         stand = st_rules.standing(feat, cfg.standing)
-        stand_start, _ = self._stand.update(slots, t, stand)
+        stand_start, _ = self._stand.update(slots, t, stand[None, :])
+        stand_start = stand_start[0]
+        if not self._rules:
+            return []
         preds = engine.track_predicates(feat, cfg, stand, stand_start)
+        pred = np.stack([preds[k] for k in self._kinds])
+        start, new = self._runs.update(slots, t, pred)
+        origin = np.where(self._is_breakdown, stand_start[None, :], t)
         lane_ids = self.lanes.lane_ids
         fr = feat.frames
-        out: list[Event] = []
-        for tr in self._rules:
-            kind = tr.rule.type
-            pred = preds[kind]
-            start, new = self._runs[kind].update(slots, t, pred)
-            origin = stand_start if kind == "breakdown" else fr.t
+        rules = self._tracker.rules
 
-            def opener(row: int, st: float, det: float, rule=tr.rule) -> tuple[Event, Callable]:
-                lane = int(feat.lane[row])
-                args = (
-                    rule,
-                    (str(name_of(np.array([row]))[0]),),
-                    st,
-                    det,
-                )
-                rest = (
-                    float(fr.x[row]),
-                    float(fr.y[row]),
-                    lane_ids[lane] if lane >= 0 else None,
-                    track_details(rule.type, feat, row),
-                )
-                return run_event(*args, det, *rest), lambda end: run_event(*args, end, *rest)
+        def opener(r: int, row: int, st: float, det: float) -> tuple[Event, Callable]:
+            rule = rules[r]
+            lane = int(feat.lane[row])
+            head = (rule, (str(name_of(np.array([row]))[0]),), st, det)
+            rest = (
+                float(fr.x[row]),
+                float(fr.y[row]),
+                lane_ids[lane] if lane >= 0 else None,
+                track_details(rule.type, feat, row),
+            )
+            return run_event(*head, det, *rest), lambda end: run_event(*head, end, *rest)
 
-            closed, opened = self._trackers[kind].update(slots, t, pred, start, new, origin, opener)
-            self._closed += closed
-            out += closed + opened
-        return out
+        closed, opened = self._tracker.update(slots, t, pred, start, new, origin, opener)
+        self._closed += closed
+        return closed + opened
 
     def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
         if self._jam_tracker is None:
@@ -289,10 +296,10 @@ class StreamDetector:
         mx, my = sx / cnt, sy / cnt
         pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)
         slots = uroad.astype(np.int64)
-        start, new = self._jam_run.update(slots, t, pred)
+        start, new = self._jam_run.update(slots, t, pred[None, :])
         rule = self._jam_rule
 
-        def opener(g: int, st: float, det: float) -> tuple[Event, Callable]:
+        def opener(_r: int, g: int, st: float, det: float) -> tuple[Event, Callable]:
             members = [str(v) for v in name_of(rows[inv == g])]
             rest = (float(mx[g]), float(my[g]), None, jam_details(cnt[g], mean_v[g], uroad[g]))
             return (
@@ -301,7 +308,7 @@ class StreamDetector:
             )
 
         closed, opened = self._jam_tracker.update(
-            slots, t, pred, start, new, np.full(len(slots), t), opener
+            slots, t, pred[None, :], start, new, np.full((1, len(slots)), t), opener
         )
         self._closed += closed
         return closed + opened
@@ -315,12 +322,10 @@ class StreamDetector:
             evidence = None
         else:
             fr = feat.frames
-            with np.errstate(invalid="ignore"):
-                fast = fr.speed * KMH >= cfg.accident.abrupt_from_kmh
+            fast = fr.speed * KMH >= cfg.accident.abrupt_from_kmh
             self._last_fast[slots[fast]] = t
-            last_fast = self._last_fast[slots]
-            recent = t - last_fast <= cfg.accident.abrupt_within_s
-            ah = engine.accident_hits(feat, recent, last_fast, cfg)
+            self._last_fast_v[slots[fast]] = fr.speed[fast]
+            ah = engine.accident_hits(feat, self._last_fast[slots], self._last_fast_v[slots], cfg)
             acc_hits = engine.make_hits(
                 ah, engine.ACCIDENT_KINDS, engine.ACCIDENT_CONFIRMS, feat, name_of, lanes
             )
@@ -342,10 +347,9 @@ class StreamDetector:
         """End of input: close all open events; returns every event of the stream (final)."""
         if not self._finished:
             self._finished = True
-            for tr in self._trackers.values():
-                self._closed += tr.close(np.flatnonzero(tr.open))
-            if self._jam_tracker is not None:
-                self._closed += self._jam_tracker.close(np.flatnonzero(self._jam_tracker.open))
+            for tracker in (self._tracker, self._jam_tracker):
+                if tracker is not None:
+                    self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=0)))
             self._acc.finish()
             self._nm.finish()
         return sort_events(self._closed + self._acc.events() + self._nm.events())
@@ -358,6 +362,7 @@ def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]
     given_v = np.isfinite(rec.vx) & np.isfinite(rec.vy)
     has_v = bool(given_v.any())
     has_yaw = bool(np.isfinite(rec.yaw).any())
+    has_score = bool(np.isfinite(rec.score).any())
     for _, t, rows in rec.iter_frames():
         cols: dict[str, np.ndarray] = {
             "track_id": names[rec.track[rows]],
@@ -373,6 +378,8 @@ def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]
         if has_v:
             cols["vx"] = rec.vx[rows]
             cols["vy"] = rec.vy[rows]
+        if has_score:
+            cols["score"] = rec.score[rows]
         yield t, cols
 
 

@@ -96,24 +96,35 @@ def boxes_overlap(
     uy2: np.ndarray,
     len2: np.ndarray,
     wid2: np.ndarray,
-    margin: float = 0.0,
-) -> np.ndarray:
+    margin: float | tuple[float, ...] = 0.0,
+) -> np.ndarray | tuple[np.ndarray, ...]:
     """Whether oriented rectangles overlap (separating-axis test), vectorised over pairs.
 
     Box k: centre ``(xk, yk)``, unit heading ``(uxk, uyk)``, full ``lenk`` along it and ``widk``
-    across. ``margin`` m is added to every half extent (negative shrinks). Touching counts.
+    across. ``margin`` m is added to every half extent (negative shrinks; a half extent never
+    goes below 0). Touching counts. With a tuple of margins, one result per margin.
     """
-    a1 = np.maximum(0.5 * len1 + margin, 0.0)
-    b1 = np.maximum(0.5 * wid1 + margin, 0.0)
-    a2 = np.maximum(0.5 * len2 + margin, 0.0)
-    b2 = np.maximum(0.5 * wid2 + margin, 0.0)
+    margins = margin if isinstance(margin, tuple) else (margin,)
     dx = x2 - x1
     dy = y2 - y1
-    # axes: u1, v1 = perp(u1), u2, v2
     c = np.abs(ux1 * ux2 + uy1 * uy2)  # |u1.u2| = |v1.v2|
     s = np.abs(ux1 * uy2 - uy1 * ux2)  # |u1.v2| = |v1.u2|
-    sep = np.abs(dx * ux1 + dy * uy1) > a1 + a2 * c + b2 * s
-    sep |= np.abs(-dx * uy1 + dy * ux1) > b1 + a2 * s + b2 * c
-    sep |= np.abs(dx * ux2 + dy * uy2) > a2 + a1 * c + b1 * s
-    sep |= np.abs(-dx * uy2 + dy * ux2) > b2 + a1 * s + b1 * c
-    return ~sep
+    # projections of the centre offset on the four axes u1, v1, u2, v2
+    p = (
+        np.abs(dx * ux1 + dy * uy1),
+        np.abs(-dx * uy1 + dy * ux1),
+        np.abs(dx * ux2 + dy * uy2),
+        np.abs(-dx * uy2 + dy * ux2),
+    )
+    out = []
+    for m in margins:
+        a1 = np.maximum(0.5 * len1 + m, 0.0)
+        b1 = np.maximum(0.5 * wid1 + m, 0.0)
+        a2 = np.maximum(0.5 * len2 + m, 0.0)
+        b2 = np.maximum(0.5 * wid2 + m, 0.0)
+        sep = p[0] > a1 + a2 * c + b2 * s
+        sep |= p[1] > b1 + a2 * s + b2 * c
+        sep |= p[2] > a2 + a1 * c + b1 * s
+        sep |= p[3] > b2 + a1 * s + b1 * c
+        out.append(~sep)
+    return tuple(out) if isinstance(margin, tuple) else out[0]

@@ -28,14 +28,13 @@ def six_rules(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     lead = np.maximum(ctx.leader, 0)
     v = feat.frames.speed
     v_lead = v[lead]
-    with np.errstate(invalid="ignore"):
-        r1 = v * KMH >= cfg.min_speed_kmh
-        r2 = v > v_lead
-        r3 = ~(ctx.max_speed_ahead > v)  # NaN (nobody ahead) passes; leader exists anyway
-        r4 = ctx.gap_m >= cfg.min_gap_m
-        dv = (v - v_lead) * KMH / cfg.closing_divisor_kmh
-        r5 = ctx.gap_m < dv * dv
-        r6 = ctx.ttc_s <= cfg.ttc_s
+    r1 = v * KMH >= cfg.min_speed_kmh
+    r2 = v > v_lead
+    r3 = ~(ctx.max_speed_ahead > v)  # NaN (nobody ahead) passes; leader exists anyway
+    r4 = ctx.gap_m >= cfg.min_gap_m
+    dv = (v - v_lead) * KMH / cfg.closing_divisor_kmh
+    r5 = ctx.gap_m < dv * dv
+    r6 = ctx.ttc_s <= cfg.ttc_s
     return has & r1 & r2 & r3 & r4 & r5 & r6
 
 
@@ -43,13 +42,12 @@ def rear_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     """Per row: the boxes of a vehicle and its leader touch (``gap <= contact_gap_m``) while it
     closes in faster than ``contact_closing_mps`` at ``min_speed_kmh`` or more."""
     ctx = feat.ctx
-    with np.errstate(invalid="ignore"):
-        return (
-            (ctx.leader >= 0)
-            & (ctx.gap_m <= cfg.contact_gap_m)
-            & (ctx.closing_mps >= cfg.contact_closing_mps)
-            & (feat.frames.speed * KMH >= cfg.min_speed_kmh)
-        )
+    return (
+        (ctx.leader >= 0)
+        & (ctx.gap_m <= cfg.contact_gap_m)
+        & (ctx.closing_mps >= cfg.contact_closing_mps)
+        & (feat.frames.speed * KMH >= cfg.min_speed_kmh)
+    )
 
 
 def lateral_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
@@ -57,18 +55,14 @@ def lateral_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     by at least ``lateral_overlap_m``."""
     sp = feat.frames.speed
     i, j = feat.pair_i, feat.pair_j
-    with np.errstate(invalid="ignore"):
-        moving = (sp[i] * KMH >= cfg.lateral_min_speed_kmh) & (
-            sp[j] * KMH >= cfg.lateral_min_speed_kmh
-        )
+    moving = (sp[i] * KMH >= cfg.lateral_min_speed_kmh) & (sp[j] * KMH >= cfg.lateral_min_speed_kmh)
     return feat.pair_lateral & moving & feat.is_vehicle[i] & feat.is_vehicle[j]
 
 
 def stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     """Per row: a vehicle with known speed at most ``stop_speed_mps``."""
     sp = feat.frames.speed
-    with np.errstate(invalid="ignore"):
-        return feat.is_vehicle & (sp <= cfg.stop_speed_mps)
+    return feat.is_vehicle & (sp <= cfg.stop_speed_mps)
 
 
 def evidence(feat: Features, cfg: AccidentConfig) -> np.ndarray:
@@ -78,10 +72,26 @@ def evidence(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     return feat.pair_contact & st[feat.pair_i] & st[feat.pair_j]
 
 
+def abrupt_stop(
+    feat: Features, last_fast_t: np.ndarray, last_fast_v: np.ndarray, cfg: AccidentConfig
+) -> np.ndarray:
+    """Per row: stopped now, and within ``abrupt_within_s`` of last moving at
+    ``abrupt_from_kmh`` or more (at time ``last_fast_t`` s with speed ``last_fast_v`` m/s), the
+    speed lost at ``abrupt_decel_mps2`` or more on average."""
+    t = feat.frames.t
+    since = t - last_fast_t
+    lost = last_fast_v - feat.frames.speed
+    return (
+        stopped(feat, cfg)
+        & (since <= cfg.abrupt_within_s)
+        & (lost >= cfg.abrupt_decel_mps2 * since)
+    )
+
+
 def missed_impact(feat: Features, recently_fast: np.ndarray, cfg: AccidentConfig) -> np.ndarray:
-    """Per near pair: one vehicle stopped in a driving/ramp lane within ``abrupt_within_s`` of
-    moving at ``abrupt_from_kmh`` (``recently_fast`` per row), touching another stopped vehicle
-    (boxes grown by ``neighbour_margin_m``)."""
+    """Per near pair: one vehicle stopped abruptly in a driving/ramp lane (``recently_fast``
+    per row, see :func:`abrupt_stop`), touching another stopped vehicle (boxes grown by
+    ``neighbour_margin_m``)."""
     st = stopped(feat, cfg)
     i, j = feat.pair_i, feat.pair_j
     abrupt = recently_fast & st & feat.on_road_lane

@@ -10,9 +10,9 @@ The estimator is causal, so the live stream and the batch driver compute the sam
 * acceleration is the least-squares slope of the speed over the last ``accel_window_s``;
 * where the input gives ``vx, vy`` (and ``use_given_velocity``) they are used instead.
 
-Both drivers feed :func:`window_slopes` the same ``(n, K)`` lag matrices (lag 0 = the sample
-itself) and it accumulates the sums strictly in lag order (``cumsum`` along the lag axis), so the
-results are bit-identical whatever the batch size. Units: s, m, m/s, m/s².
+Both drivers feed :func:`window_slopes` the same lag-major ``(K, n)`` matrices (lag 0 = the sample
+itself) and it accumulates the sums strictly in lag order, so the results are bit-identical
+whatever the batch size. Units: s, m, m/s, m/s².
 """
 
 from __future__ import annotations
@@ -24,43 +24,68 @@ import numpy as np
 from roadwatch.config import KinematicsConfig
 
 #: Rows per chunk in the batch estimator (bounds the (rows x max_samples) temporaries).
-BATCH_CHUNK = 1 << 16
+BATCH_CHUNK = 1 << 15
+#: Rows up to which :func:`window_slopes` sums with one ``cumsum`` call.
+SMALL_ROWS = 512
 
 
 def window_slopes(
     dt: np.ndarray, values: tuple[np.ndarray, ...], valid: np.ndarray
 ) -> tuple[np.ndarray, ...]:
-    """Least-squares slopes d(value)/dt per row over the valid lags.
+    """Least-squares slopes d(value)/dt per row over the valid lags (see :func:`window_fit`)."""
+    return window_fit(dt, values, valid)[0]
 
-    ``dt`` (n, K): lag time minus the row's time (s, <= 0); ``values``: (n, K) arrays, each
-    relative to the row's own value; ``valid`` (n, K) bool. Rows with fewer than two valid lags
-    or no spread in time get NaN. Sums are accumulated sequentially along the lag axis.
+
+def window_fit(
+    dt: np.ndarray, values: tuple[np.ndarray, ...], valid: np.ndarray
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Least-squares lines per row over the valid lags: (slopes, values at lag time 0).
+
+    Lag-major arrays: ``dt`` (K, n): lag time minus the row's time (s, <= 0); ``values``: (K, n)
+    arrays, each relative to the row's own value; ``valid`` (K, n) bool. Rows with fewer than two
+    valid lags or no spread in time get NaN. Sums are accumulated lag by lag (lag 0 first), so a
+    row's result does not depend on the other rows.
     """
-    w = valid.astype(np.float64)
-    dtw = np.where(valid, dt, 0.0)
     m = len(values)
-    stack = np.empty((3 + 2 * m, *dt.shape))
-    stack[0] = w
-    stack[1] = dtw
-    stack[2] = dtw * dtw
+    k = dt.shape[0]
+    stack = np.empty((k, 3 + 2 * m, dt.shape[1]))
+    stack[:, 0] = valid
+    dtw = np.where(valid, dt, 0.0)
+    stack[:, 1] = dtw
+    np.multiply(dtw, dtw, out=stack[:, 2])
     for j, v in enumerate(values):
         vw = np.where(valid, v, 0.0)
-        stack[3 + 2 * j] = vw
-        stack[4 + 2 * j] = dtw * vw
-    sums = np.cumsum(stack, axis=2)[:, :, -1]
+        stack[:, 3 + 2 * j] = vw
+        np.multiply(dtw, vw, out=stack[:, 4 + 2 * j])
+    # sequential sums in lag order; both ways add the same numbers in the same order, so the
+    # result is bit-identical (one call for small inputs, vector adds for large ones)
+    if stack.shape[2] <= SMALL_ROWS:
+        sums = np.cumsum(stack, axis=0)[-1]
+    else:
+        sums = stack[0].copy()
+        for lag in range(1, k):
+            sums += stack[lag]
     n, st, stt = sums[0], sums[1], sums[2]
     den = n * stt - st * st
     ok = (n >= 2) & (den > 0)
     safe = np.where(ok, den, 1.0)
-    out = []
+    slopes = []
+    at0 = []
+    n_safe = np.where(ok, n, 1.0)
     for j in range(m):
         sv, stv = sums[3 + 2 * j], sums[4 + 2 * j]
-        out.append(np.where(ok, (n * stv - st * sv) / safe, np.nan))
-    return tuple(out)
+        b = np.where(ok, (n * stv - st * sv) / safe, np.nan)
+        slopes.append(b)
+        at0.append(np.where(ok, (sv - b * st) / n_safe, np.nan))
+    return tuple(slopes), tuple(at0)
 
 
 def _speed(vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
     return np.sqrt(vx * vx + vy * vy)
+
+
+def _smoothed(raw: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    return np.where(np.isfinite(offset), raw + offset, raw)
 
 
 def segment_starts(
@@ -81,8 +106,12 @@ def segment_starts(
 @dataclass(frozen=True, eq=False)
 class Kinematics:
     """Per row: velocity ``vx, vy`` (m/s), ``speed`` (m/s), ``accel`` (m/s², along the speed),
-    ``segment_start`` (bool). NaN where not estimable (first sample of a segment)."""
+    ``segment_start`` (bool); NaN where not estimable (first sample of a segment). ``x, y``:
+    the smoothed position (m): the window fit's value at the sample (the raw one where there is
+    no fit)."""
 
+    x: np.ndarray
+    y: np.ndarray
     vx: np.ndarray
     vy: np.ndarray
     speed: np.ndarray
@@ -91,12 +120,12 @@ class Kinematics:
 
 
 def _lag_matrices(pos: np.ndarray, lo: int, hi: int, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row indices of lags 0..k-1 for rows lo..hi-1 and whether each lag lies in the segment."""
+    """(K, rows) indices of lags 0..k-1 for rows lo..hi-1 and whether each lies in the segment."""
     rows = np.arange(lo, hi)
     lag = np.arange(k)
-    idx = rows[:, None] - lag[None, :]
-    in_seg = lag[None, :] <= pos[lo:hi, None]
-    return np.where(in_seg, idx, rows[:, None]), in_seg
+    idx = rows[None, :] - lag[:, None]
+    in_seg = lag[:, None] <= pos[None, lo:hi]
+    return np.where(in_seg, idx, rows[None, :]), in_seg
 
 
 def track_kinematics(
@@ -119,15 +148,20 @@ def track_kinematics(
     k = cfg.max_samples
     vx = np.empty(n)
     vy = np.empty(n)
+    xs = np.empty(n)
+    ys = np.empty(n)
     for lo in range(0, n, BATCH_CHUNK):
         hi = min(lo + BATCH_CHUNK, n)
         idx, in_seg = _lag_matrices(pos, lo, hi, k)
-        t0 = t[lo:hi, None]
-        dt = t[idx] - t0
+        dt = t[idx] - t[None, lo:hi]
         valid = in_seg & (-dt <= cfg.window_s)
-        sx, sy = window_slopes(dt, (x[idx] - x[lo:hi, None], y[idx] - y[lo:hi, None]), valid)
+        (sx, sy), (ox, oy) = window_fit(
+            dt, (x[idx] - x[None, lo:hi], y[idx] - y[None, lo:hi]), valid
+        )
         vx[lo:hi] = sx
         vy[lo:hi] = sy
+        xs[lo:hi] = _smoothed(x[lo:hi], ox)
+        ys[lo:hi] = _smoothed(y[lo:hi], oy)
     if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
         given = np.isfinite(vx_given) & np.isfinite(vy_given)
         vx = np.where(given, vx_given, vx)
@@ -137,28 +171,29 @@ def track_kinematics(
     for lo in range(0, n, BATCH_CHUNK):
         hi = min(lo + BATCH_CHUNK, n)
         idx, in_seg = _lag_matrices(pos, lo, hi, k)
-        dt = t[idx] - t[lo:hi, None]
+        dt = t[idx] - t[None, lo:hi]
         sv = speed[idx]
         valid = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
-        (acc,) = window_slopes(dt, (sv - speed[lo:hi, None],), valid)
+        (acc,) = window_slopes(dt, (sv - speed[None, lo:hi],), valid)
         accel[lo:hi] = acc
-    return Kinematics(vx=vx, vy=vy, speed=speed, accel=accel, segment_start=starts)
+    return Kinematics(x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=starts)
 
 
 class KinematicsState:
     """Per-track history for the live stream: the last ``max_samples`` samples of each slot.
 
-    Slots are integer handles the stream assigns to tracks; :meth:`reset` frees one. The same
-    :func:`window_slopes` runs on the histories, so results equal :func:`track_kinematics`.
+    Slots are integer handles the stream assigns to tracks; :meth:`reset` frees one. Histories
+    are lag-major ``(max_samples, capacity)`` arrays (row 0 = the latest sample), fed to the
+    same :func:`window_slopes`, so results equal :func:`track_kinematics` bit for bit.
     """
 
     def __init__(self, cfg: KinematicsConfig, capacity: int = 64) -> None:
         self.cfg = cfg
         k = cfg.max_samples
-        self.t = np.full((capacity, k), np.nan)
-        self.x = np.zeros((capacity, k))
-        self.y = np.zeros((capacity, k))
-        self.v = np.full((capacity, k), np.nan)
+        self.t = np.full((k, capacity), np.nan)
+        self.x = np.zeros((k, capacity))
+        self.y = np.zeros((k, capacity))
+        self.v = np.full((k, capacity), np.nan)
         self.count = np.zeros(capacity, dtype=np.int64)
 
     @property
@@ -171,17 +206,17 @@ class KinematicsState:
         if extra <= 0:
             return
         k = self.cfg.max_samples
-        self.t = np.vstack([self.t, np.full((extra, k), np.nan)])
-        self.x = np.vstack([self.x, np.zeros((extra, k))])
-        self.y = np.vstack([self.y, np.zeros((extra, k))])
-        self.v = np.vstack([self.v, np.full((extra, k), np.nan)])
+        self.t = np.hstack([self.t, np.full((k, extra), np.nan)])
+        self.x = np.hstack([self.x, np.zeros((k, extra))])
+        self.y = np.hstack([self.y, np.zeros((k, extra))])
+        self.v = np.hstack([self.v, np.full((k, extra), np.nan)])
         self.count = np.concatenate([self.count, np.zeros(extra, dtype=np.int64)])
 
     def reset(self, slots: np.ndarray) -> None:
         """Forget the histories of ``slots``."""
         self.count[slots] = 0
-        self.t[slots] = np.nan
-        self.v[slots] = np.nan
+        self.t[:, slots] = np.nan
+        self.v[:, slots] = np.nan
 
     def update(
         self,
@@ -195,43 +230,50 @@ class KinematicsState:
         """Add one sample per slot (distinct slots) and return the kinematics of these samples."""
         cfg = self.cfg
         k = cfg.max_samples
-        ht = self.t[slots]
-        hx = self.x[slots]
-        hy = self.y[slots]
-        hv = self.v[slots]
+        ht = self.t[:, slots]
+        hx = self.x[:, slots]
+        hy = self.y[:, slots]
+        hv = self.v[:, slots]
         cnt = self.count[slots]
         # segment break against the previous sample of the slot
-        dt_prev = t - ht[:, 0]
-        dx = x - hx[:, 0]
-        dy = y - hy[:, 0]
+        dt_prev = t - ht[0]
+        dx = x - hx[0]
+        dy = y - hy[0]
         reach = cfg.max_jump_mps * dt_prev
         brk = (cnt == 0) | (dt_prev > cfg.max_gap_s) | (dx * dx + dy * dy > reach * reach)
         cnt = np.where(brk, 1, np.minimum(cnt + 1, k))
         # shift the histories by one lag and put the new sample at lag 0
-        ht[:, 1:] = ht[:, :-1]
-        hx[:, 1:] = hx[:, :-1]
-        hy[:, 1:] = hy[:, :-1]
-        hv[:, 1:] = hv[:, :-1]
-        ht[:, 0] = t
-        hx[:, 0] = x
-        hy[:, 0] = y
-        lag = np.arange(k)
-        in_seg = lag[None, :] < cnt[:, None]
-        dt = np.where(in_seg, ht - t[:, None], 0.0)
+        ht[1:] = ht[:-1]
+        hx[1:] = hx[:-1]
+        hy[1:] = hy[:-1]
+        hv[1:] = hv[:-1]
+        ht[0] = t
+        hx[0] = x
+        hy[0] = y
+        in_seg = np.arange(k)[:, None] < cnt[None, :]
+        dt = np.where(in_seg, ht - t[None, :], 0.0)
         valid = in_seg & (-dt <= cfg.window_s)
-        vx, vy = window_slopes(dt, (hx - x[:, None], hy - y[:, None]), valid)
+        (vx, vy), (ox, oy) = window_fit(dt, (hx - x[None, :], hy - y[None, :]), valid)
         if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
             given = np.isfinite(vx_given) & np.isfinite(vy_given)
             vx = np.where(given, vx_given, vx)
             vy = np.where(given, vy_given, vy)
         speed = _speed(vx, vy)
-        hv[:, 0] = speed
+        hv[0] = speed
         sv = np.where(in_seg, hv, np.nan)
         valid_a = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
-        (accel,) = window_slopes(dt, (sv - speed[:, None],), valid_a)
-        self.t[slots] = ht
-        self.x[slots] = hx
-        self.y[slots] = hy
-        self.v[slots] = hv
+        (accel,) = window_slopes(dt, (sv - speed[None, :],), valid_a)
+        self.t[:, slots] = ht
+        self.x[:, slots] = hx
+        self.y[:, slots] = hy
+        self.v[:, slots] = hv
         self.count[slots] = cnt
-        return Kinematics(vx=vx, vy=vy, speed=speed, accel=accel, segment_start=brk)
+        return Kinematics(
+            x=_smoothed(x, ox),
+            y=_smoothed(y, oy),
+            vx=vx,
+            vy=vy,
+            speed=speed,
+            accel=accel,
+            segment_start=brk,
+        )

@@ -18,11 +18,10 @@ def near_miss(feat: Features, cfg: NearMissConfig) -> np.ndarray:
     """Per row: TTC to the leader at most ``ttc_s`` while closing at ``min_closing_mps`` or more
     and driving at ``min_speed_kmh`` or more."""
     ctx = feat.ctx
-    with np.errstate(invalid="ignore"):
-        return (
-            (ctx.leader >= 0)
-            & (ctx.ttc_s <= cfg.ttc_s)
-            & (ctx.closing_mps >= cfg.min_closing_mps)
-            & (feat.frames.speed * KMH >= cfg.min_speed_kmh)
-            & feat.is_vehicle
-        )
+    return (
+        (ctx.leader >= 0)
+        & (ctx.ttc_s <= cfg.ttc_s)
+        & (ctx.closing_mps >= cfg.min_closing_mps)
+        & (feat.frames.speed * KMH >= cfg.min_speed_kmh)
+        & feat.is_vehicle
+    )

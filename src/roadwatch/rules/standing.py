@@ -17,8 +17,7 @@ KMH = 3.6  # km/h per m/s
 def standing(feat: Features, cfg: StandingConfig) -> np.ndarray:
     """A vehicle on any lane with a known speed below ``speed_mps``."""
     sp = feat.frames.speed
-    with np.errstate(invalid="ignore"):
-        slow = sp < cfg.speed_mps
+    slow = sp < cfg.speed_mps
     return feat.is_vehicle & feat.on_lane & slow & np.isfinite(sp)
 
 
@@ -39,7 +38,6 @@ def breakdown(
     shoulder, or in a driving lane while the carriageway's mean speed is at least
     ``jam_speed_kmh`` (otherwise the stop is explained by a jam)."""
     t = feat.frames.t
-    with np.errstate(invalid="ignore"):
-        long_enough = stand & (t - stand_start >= cfg.min_s)
-        traffic_flows = feat.road_speed * KMH >= cfg.jam_speed_kmh
+    long_enough = stand & (t - stand_start >= cfg.min_s)
+    traffic_flows = feat.road_speed * KMH >= cfg.jam_speed_kmh
     return long_enough & (feat.on_shoulder | (feat.on_road_lane & traffic_flows))

@@ -53,44 +53,49 @@ def runs(
 
 
 class RunState:
-    """Streaming :func:`runs`: per slot the last true time, the first false time since, and the
-    current run's start. Slots are integer handles (tracks or roads)."""
+    """Streaming :func:`runs` for ``n_rules`` predicates at once: per (rule, slot) the last true
+    time, the first false time since, and the current run's start. Slots are integer handles
+    (tracks or roads); ``tolerance_s`` is one value per rule."""
 
-    def __init__(self, capacity: int, gap_s: float, tolerance_s: float) -> None:
+    def __init__(
+        self, capacity: int, gap_s: float, tolerance_s: float | np.ndarray, n_rules: int = 1
+    ) -> None:
         self.gap_s = gap_s
-        self.tolerance_s = tolerance_s
-        self.last_true = np.full(capacity, -np.inf)
-        self.first_false = np.full(capacity, np.nan)
-        self.start = np.full(capacity, np.nan)
+        self.tolerance_s = np.broadcast_to(
+            np.asarray(tolerance_s, dtype=np.float64), (n_rules,)
+        ).reshape(n_rules, 1)
+        self.last_true = np.full((n_rules, capacity), -np.inf)
+        self.first_false = np.full((n_rules, capacity), np.nan)
+        self.start = np.full((n_rules, capacity), np.nan)
 
     def grow(self, capacity: int) -> None:
-        extra = capacity - len(self.last_true)
+        extra = capacity - self.last_true.shape[1]
         if extra > 0:
-            self.last_true = np.concatenate([self.last_true, np.full(extra, -np.inf)])
-            self.first_false = np.concatenate([self.first_false, np.full(extra, np.nan)])
-            self.start = np.concatenate([self.start, np.full(extra, np.nan)])
+            r = self.last_true.shape[0]
+            self.last_true = np.hstack([self.last_true, np.full((r, extra), -np.inf)])
+            self.first_false = np.hstack([self.first_false, np.full((r, extra), np.nan)])
+            self.start = np.hstack([self.start, np.full((r, extra), np.nan)])
 
     def reset(self, slots: np.ndarray) -> None:
-        self.last_true[slots] = -np.inf
-        self.first_false[slots] = np.nan
-        self.start[slots] = np.nan
+        self.last_true[:, slots] = -np.inf
+        self.first_false[:, slots] = np.nan
+        self.start[:, slots] = np.nan
 
     def update(
-        self, slots: np.ndarray, t: np.ndarray | float, pred: np.ndarray
+        self, slots: np.ndarray, t: float, pred: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """One sample per (distinct) slot; returns per row the run start (NaN where false) and
-        whether the row starts a new run."""
-        t = np.broadcast_to(np.asarray(t, dtype=np.float64), slots.shape)
-        lt = self.last_true[slots]
-        ffl = self.first_false[slots]
-        had = np.isfinite(lt)
+        """One sample per (distinct) slot at time ``t``; ``pred`` (n_rules, n). Returns per
+        (rule, row) the run start (NaN where false) and whether the row starts a new run."""
+        lt = self.last_true[:, slots]
+        ffl = self.first_false[:, slots]
         adjacent = np.isnan(ffl)
-        with np.errstate(invalid="ignore"):
-            cont = had & np.where(adjacent, t - lt <= self.gap_s, t - ffl <= self.tolerance_s)
+        cont = np.isfinite(lt) & np.where(
+            adjacent, t - lt <= self.gap_s, t - ffl <= self.tolerance_s
+        )
         new = pred & ~cont
-        start = np.where(new, t, self.start[slots])
-        start = np.where(pred, start, np.nan)
-        self.start[slots] = np.where(pred, start, self.start[slots])
-        self.last_true[slots] = np.where(pred, t, lt)
-        self.first_false[slots] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
+        old_start = self.start[:, slots]
+        start = np.where(pred, np.where(new, t, old_start), np.nan)
+        self.start[:, slots] = np.where(pred, start, old_start)
+        self.last_true[:, slots] = np.where(pred, t, lt)
+        self.first_false[:, slots] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
         return start, new

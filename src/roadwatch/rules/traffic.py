@@ -27,8 +27,7 @@ def speed_limit_kmh(feat: Features, cfg: SpeedingConfig) -> np.ndarray:
 def speeding(feat: Features, cfg: SpeedingConfig) -> np.ndarray:
     """A vehicle on a lane faster than its limit plus ``tolerance_kmh``."""
     sp = feat.frames.speed
-    with np.errstate(invalid="ignore"):
-        fast = sp * KMH > speed_limit_kmh(feat, cfg) + cfg.tolerance_kmh
+    fast = sp * KMH > speed_limit_kmh(feat, cfg) + cfg.tolerance_kmh
     return feat.is_vehicle & feat.on_lane & fast
 
 
@@ -37,9 +36,8 @@ def wrong_way(feat: Features, cfg: WrongWayConfig) -> np.ndarray:
     ``min_angle_deg`` away from the lane's direction of travel."""
     sp = feat.frames.speed
     cos_limit = math.cos(math.radians(cfg.min_angle_deg))
-    with np.errstate(invalid="ignore"):
-        moving = sp * KMH >= cfg.min_speed_kmh
-        against = feat.v_along < cos_limit * sp
+    moving = sp * KMH >= cfg.min_speed_kmh
+    against = feat.v_along < cos_limit * sp
     return feat.is_vehicle & feat.on_lane & moving & against
 
 
@@ -52,5 +50,4 @@ def pedestrian_on_road(feat: Features, cfg: PedestrianConfig) -> np.ndarray:
 def traffic_jam(count: np.ndarray, mean_speed_mps: np.ndarray, cfg: TrafficJamConfig) -> np.ndarray:
     """Per (frame, carriageway): at least ``min_vehicles`` vehicles with a mean speed below
     ``speed_kmh``."""
-    with np.errstate(invalid="ignore"):
-        return (count >= cfg.min_vehicles) & (mean_speed_mps * KMH < cfg.speed_kmh)
+    return (count >= cfg.min_vehicles) & (mean_speed_mps * KMH < cfg.speed_kmh)
