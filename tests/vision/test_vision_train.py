@@ -1,0 +1,56 @@
+"""Train -> ONNX export -> roadwatch's own inference, offline (needs the optional 'train' extra)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ultralytics")
+
+from roadwatch.io.yolo import write_yolo_dataset
+from roadwatch.vision.dataset import LabelledImage
+from roadwatch.vision.onnx_detector import OnnxDetector
+from roadwatch.vision.synth import random_frame
+from roadwatch.vision.train import reduced_model_yaml, train
+
+pytestmark = pytest.mark.train
+
+
+def test_tiny_training_run_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("YOLO_CONFIG_DIR", str(tmp_path / "cfg"))
+    items = []
+    for k in range(8):
+        rendered, _ = random_frame(70_000 + k, accident=k % 2 == 0, scale=0.2)
+        buf = io.BytesIO()
+        rendered.image.save(buf, format="JPEG")
+        w, h = rendered.image.size
+        items.append(
+            LabelledImage(
+                f"f{k}",
+                f"s{k}",
+                w,
+                h,
+                rendered.boxes,
+                np.zeros(len(rendered.boxes), dtype=np.int64),
+                data=buf.getvalue(),
+            )
+        )
+    data = write_yolo_dataset(items, np.array([0, 0, 0, 0, 1, 1, 2, 2]), tmp_path / "ds")
+    model = reduced_model_yaml(tmp_path / "yolov8n-test.yaml", nc=1)
+    result = train(data, tmp_path / "run", model=model, imgsz=64, epochs=1, batch=4)
+    assert result.weights.is_file() and result.onnx.is_file()
+    det = OnnxDetector(result.onnx, score_threshold=0.0)
+    assert det.imgsz == 64 and det.names == {0: "accident"}
+    out = det.detect([np.asarray(random_frame(1, scale=0.2)[0].image)] * 2)
+    assert len(out) == 2 and out[0].boxes.shape[1] == 4
+
+
+def test_bare_pt_name_is_refused(tmp_path: Path) -> None:
+    from roadwatch.errors import InputError
+
+    (tmp_path / "data.yaml").write_text("path: .\n")
+    with pytest.raises(InputError, match="would be downloaded"):
+        train(tmp_path / "data.yaml", tmp_path / "run", model="yolov8n.pt")
