@@ -112,3 +112,48 @@ def test_bad_usage_exits_2_with_one_line(
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], res.stderr
     assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_ctrl_c_stops_the_pool_and_the_rerun_resumes(cli, tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    n = 40
+    for i in range(n):
+        write_table(_scene(10, 100.0 * i), tmp_path / "in" / f"r{i:02d}.csv")
+    write_lanes(straight_road(), tmp_path / "in" / "lanes.geojson")
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "roadwatch",
+            "batch",
+            str(tmp_path / "in"),
+            "--out",
+            str(out),
+            "-j",
+            "2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    deadline = time.monotonic() + 120
+    while not list(out.glob("recordings/*/done.json")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not [p for p in out.rglob("*") if p.name.startswith(".")]
+    done = len(list(out.glob("recordings/*/done.json")))
+    assert 1 <= done < n
+    res = cli("batch", tmp_path / "in", "--out", out, "-j", "2")
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["skipped"], summary["processed"]) == (done, n - done)
+    assert summary["events_by_type"] == {"standing_vehicle": n}

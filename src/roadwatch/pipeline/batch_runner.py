@@ -375,11 +375,17 @@ def _run_local(tasks: Sequence[Task], workers: int) -> Iterator[Outcome]:
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(tasks)), mp_context=ctx, initializer=_ignore_sigint
     )
+    futures: dict[Any, Task] = {}
     try:
-        futures = {pool.submit(run_task, t): t for t in tasks}
+        for t in tasks:
+            futures[pool.submit(run_task, t)] = t
         for fut in as_completed(futures):
             yield _result(fut, futures[fut])
     except BaseException:
+        # cancel here: once this frame is gone the pool object may be collected before its
+        # manager thread gets to cancel_futures, and it would then run every queued task
+        for fut in futures:
+            fut.cancel()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
@@ -406,13 +412,15 @@ def _run_dask(tasks: Sequence[Task], address: str) -> Iterator[Outcome]:
         raise InputError(
             f"cannot connect to the Dask scheduler ({_one_line(err)})", source=address
         ) from None
+    futures: list[Any] = []
     try:
         futures = client.map(run_task, list(tasks), pure=False)
         index = {f.key: t for f, t in zip(futures, tasks, strict=True)}
         for fut in dask_completed(futures):
             yield _result(fut, index[fut.key])
     except BaseException:
-        client.cancel(futures)
+        if futures:
+            client.cancel(futures)
         raise
     finally:
         client.close()
