@@ -564,3 +564,41 @@ def test_mapping_without_topic_picks_the_topic_whose_type_fits(tmp_path: Path) -
         },
     )
     assert read_bag(path, mapping=USER_MAPPING).n_rows == len(rows)
+
+
+@pytest.mark.parametrize(
+    ("fmt", "compression"),
+    [
+        ("ros1", "bz2"),
+        ("ros1", "lz4"),
+        ("ros2-sqlite3", "file"),
+        ("ros2-mcap", "message"),
+        ("ros2-mcap", "storage"),
+    ],
+)
+def test_compressed_bags(tmp_path: Path, fmt: str, compression: str) -> None:
+    from rosbags.rosbag1 import Reader as Reader1
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin
+    from rosbags.rosbag2 import Reader as Reader2
+    from rosbags.rosbag2 import Writer as Writer2
+
+    rec = _recording()
+    plain = write_bag(rec, tmp_path / ("p.bag" if fmt == "ros1" else "p"), format=fmt)
+    with Reader1(plain) if fmt == "ros1" else Reader2(plain) as r:
+        msgs = [(c.msgtype, t, bytes(raw)) for c, t, raw in r.messages()]
+    path = tmp_path / ("c.bag" if fmt == "ros1" else "c")
+    if fmt == "ros1":
+        writer = Writer1(path)
+        writer.set_compression(Writer1.CompressionFormat[compression.upper()])
+        store = bags.rosmsg.typestore(1)
+    else:
+        plugin = StoragePlugin.MCAP if fmt == "ros2-mcap" else StoragePlugin.SQLITE3
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+        writer.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
+        store = bags.rosmsg.typestore(2)
+    with writer:
+        conn = writer.add_connection("/o", msgs[0][0], typestore=store)
+        for _, t, raw in msgs:
+            writer.write(conn, t, raw)
+    assert read_bag(path).to_arrow().equals(rec.to_arrow())
