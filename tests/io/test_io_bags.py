@@ -15,6 +15,7 @@ from roadwatch.io.bag_mapping import FUSED_MAPPING, BagMapping, load_mapping
 from roadwatch.io.bags import list_topics, read_bag, write_bag
 from roadwatch.io.inputs import read_recording
 from roadwatch.io.rosdecode import ChunkDecoder
+from roadwatch.io.table import read_table, write_table
 from roadwatch.recording import Recording
 
 FORMATS = [
@@ -58,10 +59,14 @@ def _recording(t0: float = 1_700_000_000.0, n_frames: int = 12) -> Recording:
 
 @pytest.mark.parametrize(("fmt", "name"), FORMATS)
 def test_round_trip_roadwatch_layout_is_exact(tmp_path: Path, fmt: str, name: str) -> None:
-    rec = _recording()
+    table = write_table(_recording(), tmp_path / "in.csv")
+    rec = read_table(table)
     out = write_bag(rec, tmp_path / name, format=fmt)
     back = read_recording(out)
     assert back.to_arrow().equals(rec.to_arrow())
+    assert write_table(back, tmp_path / "back.csv").read_bytes() == table.read_bytes()
+    (tmp_path / "in.csv").unlink()
+    (tmp_path / "back.csv").unlink()
     # by hand: 12 frames of a, b and 6 of c; 25 Hz measured from the stamps
     assert back.n_rows == 12 + 12 + 6
     assert back.n_frames == 12
