@@ -43,8 +43,9 @@ from roadwatch.vision.synth import (
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
 KINDS = "rear_end,pileup,side_swipe,breakdown_lane,breakdown_shoulder,jam,near_miss,normal"
-#: Gantry positions (x, m) of the four cameras: together they see the sensors' 1000..1400 m.
-CAMERA_X = (985.0, 1065.0, 1145.0, 1225.0)
+#: Gantry positions (x, m) of the cameras (16 mm lens, looking along +x: each sees ~25..150 m
+#: ahead), placed over the part of the sensors' 1000..1400 m where the incidents happen.
+CAMERA_X = "1030,1160"
 #: Camera pitch for the 16 mm lens, rad.
 CAMERA_PITCH = 0.095
 
@@ -58,10 +59,15 @@ def main() -> int:
     ap.add_argument("--model", type=Path, default=DEMO_MODEL)
     ap.add_argument("--scale", type=float, default=0.25, help="image size relative to 1920x1200")
     ap.add_argument("--modes", default="rules,hybrid,vision")
+    ap.add_argument("--cameras", default=CAMERA_X, help="gantry x positions, m")
+    ap.add_argument("--candidates", default=None, help="override [vision] candidate_types")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     a = ap.parse_args()
 
     cfg = load_config("default")
+    if a.candidates:
+        cfg = cfg.with_(vision={"candidate_types": a.candidates})
+    camera_x = [float(v) for v in a.cameras.split(",")]
     det = OnnxDetector(
         a.model,
         imgsz=cfg.vision.imgsz or None,
@@ -79,7 +85,7 @@ def main() -> int:
             sc = simulate(kind, seed=seed, duration_s=a.duration, noise=a.noise)
             lane_y = float(np.mean([ln.xy[:, 1].mean() for ln in sc.lanes if ln.kind == "driving"]))
             cams = gantry_cameras(
-                CAMERA_X, lane_y, focal_px=FOCAL_16MM_PX, pitch_rad=CAMERA_PITCH, scale=a.scale
+                camera_x, lane_y, focal_px=FOCAL_16MM_PX, pitch_rad=CAMERA_PITCH, scale=a.scale
             )
             lighting = ("day", "day", "dusk", "night")[seed % 4]
             images = SimulatedImages(

@@ -162,3 +162,85 @@ def test_write_dataset_round_trip(tmp_path: Path) -> None:
     np.testing.assert_allclose(back["f3"].boxes, items[3].boxes)
     with pytest.raises(InputError, match="not empty"):
         write_yolo_dataset(items, split, tmp_path / "ds")
+
+
+def _openlabel(tmp_path: Path) -> Path:
+    import orjson
+
+    cam = "s040_camera_basler_north_16mm"
+    frame = {
+        "frame_properties": {
+            "timestamp": 1.0,
+            "image_file_names": [f"1646667310_044372291_{cam}.jpg"],
+        },
+        "objects": {
+            "u1": {
+                "object_data": {
+                    "type": "ACCIDENT",
+                    "bbox": [
+                        {
+                            "name": "full_bbox",
+                            "val": [100, 50, 40, 20],
+                            "attributes": {"text": [{"name": "sensor_id", "val": cam}]},
+                        }
+                    ],
+                }
+            },
+            "u2": {
+                "object_data": {
+                    "type": "CAR",
+                    "bbox": [{"name": "full_bbox", "val": [10, 10, 4, 4]}],
+                }
+            },
+        },
+    }
+    doc = {
+        "openlabel": {
+            "metadata": {"schema_version": "1.0.0"},
+            "frames": {"0": frame},
+            "streams": {
+                cam: {
+                    "type": "camera",
+                    "stream_properties": {
+                        "intrinsics_pinhole": {"width_px": 1920, "height_px": 1200}
+                    },
+                }
+            },
+        }
+    }
+    path = tmp_path / "labels.json"
+    path.write_bytes(orjson.dumps(doc))
+    return path
+
+
+def test_openlabel_2d_boxes(tmp_path: Path) -> None:
+    from roadwatch.io.yolo import read_openlabel_2d
+
+    (item,) = read_openlabel_2d(_openlabel(tmp_path))
+    # full_bbox is centre/size: [100, 50, 40, 20] -> [80, 40, 120, 60]; the CAR is no accident
+    np.testing.assert_allclose(item.boxes, [[80, 40, 120, 60]])
+    assert (item.width, item.height) == (1920, 1200) and item.path is None
+
+
+def test_dataset_build_cli(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from roadwatch.cli.main import app
+
+    (tmp_path / "seqA").mkdir()
+    for n in ("000001.jpg", "000002.jpg"):
+        (tmp_path / "seqA" / n).write_bytes(_jpeg(1920, 1200))
+    (tmp_path / "ann.xml").write_text(CVAT)
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["dataset", "build", str(tmp_path / "ann.xml"), "--out", str(tmp_path / "ds")]
+    )
+    assert res.exit_code == 0, res.output
+    assert "total" in res.output and "50.00 %" in res.output
+    assert (tmp_path / "ds" / "data.yaml").is_file()
+    (tmp_path / "bad.xml").write_text(CVAT.replace('label="Accident"', 'label="fire"'))
+    res = runner.invoke(
+        app, ["dataset", "build", str(tmp_path / "bad.xml"), "--out", str(tmp_path / "ds2")]
+    )
+    assert res.exit_code == 2 and "unknown label 'fire'" in res.output
+    assert not (tmp_path / "ds2").exists()
