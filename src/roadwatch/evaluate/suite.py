@@ -1,0 +1,411 @@
+"""The accuracy suite: a fixed grid of simulated scenarios, scored per detector configuration.
+
+A :class:`SuiteSpec` names the grid — scenario kinds × seeds × noise levels × frame rates, one
+recording length — and enumerates it as :class:`ScenarioKey` s. The runner
+(:mod:`roadwatch.pipeline.suite_runner`) generates (or loads from its cache) each scenario, runs
+the detector on it and hands back one :class:`ScenarioOutcome` per scenario and configuration;
+:func:`summarize` turns those into a :class:`SuiteReport`: every scenario pooled with
+:func:`~roadwatch.evaluate.evaluate_many`, the same broken down by noise level, frame rate and
+kind, the accident and breakdown alarms raised in scenarios where there is neither (``jam``,
+``normal``), and the accident detection delay.
+
+Everything here is core: no files, no screen, no SUMO. The paper's reported figures
+(:data:`PAPER_RESULTS`) and the detector's accuracy targets (:data:`ACCURACY_TARGETS`,
+:func:`check_targets`) are kept beside the suite so that every report can be read against them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from itertools import product
+from typing import Any
+
+from roadwatch.errors import InputError
+from roadwatch.evaluate.matching import MatchConfig
+from roadwatch.evaluate.metrics import EvaluationReport, ScenarioCase, TypeMetrics, evaluate_many
+from roadwatch.events import Event
+
+#: Scenario kinds of the simulator (``roadwatch.sim.scenarios.KINDS``; repeated here so that the
+#: core does not import the simulator, checked equal in the tests).
+SIM_KINDS: tuple[str, ...] = (
+    "normal",
+    "rear_end",
+    "pileup",
+    "side_swipe",
+    "breakdown_shoulder",
+    "breakdown_lane",
+    "jam",
+    "near_miss",
+    "wrong_way",
+)
+#: Noise levels of the simulator (``roadwatch.sim.noise.NOISE_LEVELS``), mildest first.
+SIM_NOISE_LEVELS: tuple[str, ...] = ("clean", "moderate", "heavy")
+#: Frame rates of the simulator, Hz.
+SIM_RATES_HZ: tuple[int, ...] = (10, 25)
+#: Shortest and longest recording the simulator makes, s.
+SIM_MIN_DURATION_S = 30.0
+SIM_MAX_DURATION_S = 3600.0
+
+#: Kinds in which neither an accident nor a breakdown happens: any such alarm there is false.
+QUIET_KINDS: tuple[str, ...] = ("jam", "normal")
+#: The alarm types that must stay silent in :data:`QUIET_KINDS`.
+QUIET_ALARM_TYPES: tuple[str, ...] = ("accident", "breakdown")
+#: The event type the paper (and the headline table) scores.
+ACCIDENT = "accident"
+#: The noise level the detector's accuracy targets are stated at.
+TARGET_NOISE = "moderate"
+
+
+@dataclass(frozen=True, order=True)
+class ScenarioKey:
+    """One scenario of the grid: kind, seed, noise level, frame rate (Hz), recording length (s)."""
+
+    kind: str
+    seed: int
+    noise: str
+    rate_hz: int
+    duration_s: float
+
+    @property
+    def name(self) -> str:
+        """A readable, file-name-safe id, e.g. ``rear_end-s1-moderate-10hz-90s``."""
+        return f"{self.kind}-s{self.seed}-{self.noise}-{self.rate_hz}hz-{self.duration_s:g}s"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "seed": self.seed,
+            "noise": self.noise,
+            "rate_hz": self.rate_hz,
+            "duration_s": self.duration_s,
+        }
+
+
+@dataclass(frozen=True)
+class SuiteSpec:
+    """A grid of scenarios: every combination of ``kinds`` × ``seeds`` × ``noises`` × ``rates_hz``,
+    each ``duration_s`` s long. Values are validated against what the simulator offers."""
+
+    name: str
+    kinds: tuple[str, ...]
+    seeds: tuple[int, ...]
+    noises: tuple[str, ...]
+    rates_hz: tuple[int, ...]
+    duration_s: float
+
+    def __post_init__(self) -> None:
+        for attr in ("kinds", "seeds", "noises", "rates_hz"):
+            values = tuple(getattr(self, attr))
+            object.__setattr__(self, attr, values)
+            if not values:
+                raise InputError(f"suite {self.name!r}: no {attr} given", field=attr)
+            if len(set(values)) != len(values):
+                raise InputError(f"suite {self.name!r}: duplicate {attr} {values}", field=attr)
+        _check_members(self.name, "kinds", self.kinds, SIM_KINDS)
+        _check_members(self.name, "noises", self.noises, SIM_NOISE_LEVELS)
+        _check_members(self.name, "rates_hz", self.rates_hz, SIM_RATES_HZ)
+        for s in self.seeds:
+            if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+                raise InputError(f"suite {self.name!r}: bad seed {s!r}", field="seeds")
+        d = self.duration_s
+        if not (math.isfinite(d) and SIM_MIN_DURATION_S <= d <= SIM_MAX_DURATION_S):
+            raise InputError(
+                f"suite {self.name!r}: duration {d!r} s outside "
+                f"{SIM_MIN_DURATION_S:g}..{SIM_MAX_DURATION_S:g} s",
+                field="duration_s",
+            )
+        object.__setattr__(self, "duration_s", float(d))
+
+    def keys(self) -> tuple[ScenarioKey, ...]:
+        """Every scenario of the grid, ordered by kind, seed, noise, rate (as given)."""
+        return tuple(
+            ScenarioKey(k, s, n, r, self.duration_s)
+            for k, s, n, r in product(self.kinds, self.seeds, self.noises, self.rates_hz)
+        )
+
+    def __len__(self) -> int:
+        return len(self.kinds) * len(self.seeds) * len(self.noises) * len(self.rates_hz)
+
+    @property
+    def recorded_s(self) -> float:
+        """Total recording time of the grid, s."""
+        return len(self) * self.duration_s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "kinds": list(self.kinds),
+            "seeds": list(self.seeds),
+            "noises": list(self.noises),
+            "rates_hz": list(self.rates_hz),
+            "duration_s": self.duration_s,
+            "n_scenarios": len(self),
+        }
+
+
+def _check_members(name: str, attr: str, values: Sequence[Any], allowed: Sequence[Any]) -> None:
+    bad = [v for v in values if v not in allowed]
+    if bad:
+        raise InputError(
+            f"suite {name!r}: unknown {attr} {bad} (expected some of {list(allowed)})", field=attr
+        )
+
+
+#: The standard suite: all kinds, 3 seeds, 3 noise levels, 10 and 25 Hz, 90 s each (162
+#: scenarios, 4.05 h of recording).
+DEFAULT_SPEC = SuiteSpec(
+    name="default",
+    kinds=SIM_KINDS,
+    seeds=(1, 2, 3),
+    noises=SIM_NOISE_LEVELS,
+    rates_hz=SIM_RATES_HZ,
+    duration_s=90.0,
+)
+#: A small suite for a quick look (and CI-like runs): 4 kinds, one seed, moderate noise, 10 Hz.
+QUICK_SPEC = SuiteSpec(
+    name="quick",
+    kinds=("normal", "rear_end", "breakdown_lane", "jam"),
+    seeds=(1,),
+    noises=("moderate",),
+    rates_hz=(10,),
+    duration_s=60.0,
+)
+#: The named suites.
+SPECS: dict[str, SuiteSpec] = {s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC)}
+
+
+def get_spec(name: str) -> SuiteSpec:
+    """The named suite (``default``, ``quick``); an unknown name is an :class:`InputError`."""
+    try:
+        return SPECS[name]
+    except KeyError:
+        raise InputError(
+            f"unknown suite {name!r} (expected one of {', '.join(SPECS)})", field="spec"
+        ) from None
+
+
+@dataclass(frozen=True)
+class ScenarioOutcome:
+    """One scenario run through one detector configuration.
+
+    ``pred``: the detector's events (withdrawn ones included; the scoring ignores them);
+    ``truth``: the scenario's true events; ``absent_types``: types the scenario declares absent;
+    ``detect_s``: wall-clock s the detector took; ``n_detections``: rows of the recording.
+    """
+
+    key: ScenarioKey
+    pred: tuple[Event, ...]
+    truth: tuple[Event, ...]
+    absent_types: tuple[str, ...] = ()
+    detect_s: float = 0.0
+    n_detections: int = 0
+
+    @property
+    def case(self) -> ScenarioCase:
+        return ScenarioCase(self.pred, self.truth, self.key.duration_s, self.absent_types)
+
+
+@dataclass(frozen=True)
+class QuietAlarm:
+    """An accident or breakdown claimed in a scenario where there is none (``jam``/``normal``)."""
+
+    scenario: str
+    noise: str
+    type: str
+    start_time: float
+    detected_time: float | None
+    track_ids: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario,
+            "noise": self.noise,
+            "type": self.type,
+            "start_time": self.start_time,
+            "detected_time": self.detected_time,
+            "track_ids": list(self.track_ids),
+        }
+
+
+@dataclass(frozen=True)
+class SuiteReport:
+    """Scores of one detector configuration over a suite.
+
+    ``overall``: every scenario pooled; ``by_noise`` / ``by_rate`` / ``by_kind``: the scenarios of
+    each noise level, frame rate (Hz), kind pooled (in the spec's order); ``quiet_alarms``: the
+    accident/breakdown claims in :data:`QUIET_KINDS` scenarios; ``quiet_scenarios``: how many
+    such scenarios were scored; ``detect_s``: detector wall-clock s summed over scenarios;
+    ``n_detections``: rows summed.
+    """
+
+    label: str
+    n_scenarios: int
+    overall: EvaluationReport
+    by_noise: Mapping[str, EvaluationReport]
+    by_rate: Mapping[int, EvaluationReport]
+    by_kind: Mapping[str, EvaluationReport]
+    quiet_alarms: tuple[QuietAlarm, ...]
+    quiet_scenarios: int
+    detect_s: float
+    n_detections: int
+    extra: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    def accident(self, noise: str | None = None) -> TypeMetrics | None:
+        """The accident row, pooled over all scenarios or one noise level (``None``: no row)."""
+        return _type_row(self.overall if noise is None else self.by_noise.get(noise), ACCIDENT)
+
+    def quiet_alarm_counts(self, noise: str | None = None) -> dict[str, int]:
+        """Quiet-kind alarms per type (all of :data:`QUIET_ALARM_TYPES`, 0 when none)."""
+        counts = dict.fromkeys(QUIET_ALARM_TYPES, 0)
+        for a in self.quiet_alarms:
+            if noise is None or a.noise == noise:
+                counts[a.type] = counts.get(a.type, 0) + 1
+        return counts
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "n_scenarios": self.n_scenarios,
+            "overall": self.overall.to_dict(),
+            "by_noise": {k: v.to_dict() for k, v in self.by_noise.items()},
+            "by_rate": {str(k): v.to_dict() for k, v in self.by_rate.items()},
+            "by_kind": {k: v.to_dict() for k, v in self.by_kind.items()},
+            "quiet_scenarios": self.quiet_scenarios,
+            "quiet_alarm_counts": self.quiet_alarm_counts(),
+            "quiet_alarms": [a.to_dict() for a in self.quiet_alarms],
+            "detect_s": self.detect_s,
+            "n_detections": self.n_detections,
+            **dict(self.extra),
+        }
+
+
+def _type_row(report: EvaluationReport | None, event_type: str) -> TypeMetrics | None:
+    if report is None:
+        return None
+    try:
+        return report.row(event_type)
+    except KeyError:
+        return None
+
+
+def summarize(
+    outcomes: Iterable[ScenarioOutcome],
+    *,
+    label: str = "",
+    config: MatchConfig | None = None,
+) -> SuiteReport:
+    """Pool the outcomes of one configuration: overall, per noise level, rate and kind (groups in
+    first-seen order), and collect the accident/breakdown claims made in quiet scenarios."""
+    items = list(outcomes)
+    by_noise: dict[str, list[ScenarioCase]] = {}
+    by_rate: dict[int, list[ScenarioCase]] = {}
+    by_kind: dict[str, list[ScenarioCase]] = {}
+    alarms: list[QuietAlarm] = []
+    n_quiet = 0
+    for o in items:
+        case = o.case
+        by_noise.setdefault(o.key.noise, []).append(case)
+        by_rate.setdefault(o.key.rate_hz, []).append(case)
+        by_kind.setdefault(o.key.kind, []).append(case)
+        if o.key.kind in QUIET_KINDS:
+            n_quiet += 1
+            alarms.extend(
+                QuietAlarm(
+                    o.key.name, o.key.noise, e.type, e.start_time, e.detected_time, e.track_ids
+                )
+                for e in o.pred
+                if e.counts and e.type in QUIET_ALARM_TYPES
+            )
+
+    def pool(cases: Sequence[ScenarioCase]) -> EvaluationReport:
+        return evaluate_many(cases, config=config)
+
+    return SuiteReport(
+        label=label,
+        n_scenarios=len(items),
+        overall=pool([o.case for o in items]),
+        by_noise={k: pool(v) for k, v in by_noise.items()},
+        by_rate={k: pool(v) for k, v in by_rate.items()},
+        by_kind={k: pool(v) for k, v in by_kind.items()},
+        quiet_alarms=tuple(alarms),
+        quiet_scenarios=n_quiet,
+        detect_s=float(sum(o.detect_s for o in items)),
+        n_detections=int(sum(o.n_detections for o in items)),
+    )
+
+
+@dataclass(frozen=True)
+class PaperResult:
+    """An accident-detection result the reference paper reports on its test set (P, R, F1, AP;
+    ``ms_per_frame``: its reported processing time per frame in ms)."""
+
+    method: str
+    precision: float
+    recall: float
+    f1: float
+    ap: float
+    ms_per_frame: float
+
+
+#: The paper's results (``reference-method.md``): real recordings, not this suite.
+PAPER_RESULTS: tuple[PaperResult, ...] = (
+    PaperResult("rule-based", precision=1.000, recall=0.500, f1=0.667, ap=0.97, ms_per_frame=10.41),
+    PaperResult(
+        "learning-based", precision=0.800, recall=1.000, f1=0.889, ap=0.75, ms_per_frame=16.13
+    ),
+)
+
+
+@dataclass(frozen=True)
+class Target:
+    """One accuracy target of the detector: ``metric`` compared with ``op`` (``>=``, ``<=``) to
+    ``value``."""
+
+    name: str
+    op: str
+    value: float
+
+
+@dataclass(frozen=True)
+class TargetCheck:
+    """A target and what was measured (``None``: not measurable — no such events)."""
+
+    target: Target
+    measured: float | None
+
+    @property
+    def passed(self) -> bool | None:
+        if self.measured is None:
+            return None
+        if self.target.op == ">=":
+            return self.measured >= self.target.value
+        return self.measured <= self.target.value
+
+
+#: The detector's accuracy targets on the suite at :data:`TARGET_NOISE` (the detector issue).
+MIN_ACCIDENT_PRECISION = 0.95
+MIN_ACCIDENT_RECALL = 0.95
+MAX_QUIET_ALARMS = 0
+MAX_MEAN_ACCIDENT_DELAY_S = 1.0
+ACCURACY_TARGETS: tuple[Target, ...] = (
+    Target("accident precision", ">=", MIN_ACCIDENT_PRECISION),
+    Target("accident recall", ">=", MIN_ACCIDENT_RECALL),
+    Target("accident/breakdown alarms in jam+normal", "<=", MAX_QUIET_ALARMS),
+    Target("mean accident delay (s)", "<=", MAX_MEAN_ACCIDENT_DELAY_S),
+)
+
+
+def check_targets(report: SuiteReport, noise: str = TARGET_NOISE) -> tuple[TargetCheck, ...]:
+    """Measure :data:`ACCURACY_TARGETS` on the scenarios of noise level ``noise``."""
+    acc = report.accident(noise)
+    has_noise = noise in report.by_noise
+    quiet = sum(report.quiet_alarm_counts(noise).values()) if has_noise else None
+    measured = (
+        None if acc is None else acc.precision,
+        None if acc is None else acc.recall,
+        None if quiet is None else float(quiet),
+        None if acc is None else acc.mean_delay_s,
+    )
+    return tuple(TargetCheck(t, m) for t, m in zip(ACCURACY_TARGETS, measured, strict=True))
