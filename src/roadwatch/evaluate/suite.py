@@ -1,6 +1,6 @@
 """The accuracy suite: a fixed grid of simulated scenarios, scored per detector configuration.
 
-A :class:`SuiteSpec` names the grid — scenario kinds × seeds × noise levels × frame rates, one
+A :class:`SuiteSpec` names the grid — scenario kinds x seeds x noise levels x frame rates, one
 recording length — and enumerates it as :class:`ScenarioKey` s. The runner
 (:mod:`roadwatch.pipeline.suite_runner`) generates (or loads from its cache) each scenario, runs
 the detector on it and hands back one :class:`ScenarioOutcome` per scenario and configuration;
@@ -85,7 +85,7 @@ class ScenarioKey:
 
 @dataclass(frozen=True)
 class SuiteSpec:
-    """A grid of scenarios: every combination of ``kinds`` × ``seeds`` × ``noises`` × ``rates_hz``,
+    """A grid of scenarios: every combination of ``kinds`` x ``seeds`` x ``noises`` x ``rates_hz``,
     each ``duration_s`` s long. Values are validated against what the simulator offers."""
 
     name: str
