@@ -32,8 +32,12 @@ def test_plan_is_a_function_of_the_seed():
 @pytest.mark.parametrize("kind", KINDS)
 def test_incident_falls_inside_the_recording(kind):
     plan = plan_scenario(kind, 1, 60.0)
-    # 15..30 % of 60 s is 9..18 s after the start, i.e. 89..98 s of simulation time
-    assert WARMUP_S + 9.0 - 1e-9 <= plan.incident_time <= WARMUP_S + 18.0 + 1e-9
+    if kind == "jam":
+        # the queue head turns red 0..10 % of 60 s in, but at least 6 s after the start
+        assert WARMUP_S + 6.0 - 1e-9 <= plan.incident_time <= WARMUP_S + 6.0 + 1e-9
+    else:
+        # 15..30 % of 60 s is 9..18 s after the start, i.e. 89..98 s of simulation time
+        assert WARMUP_S + 9.0 - 1e-9 <= plan.incident_time <= WARMUP_S + 18.0 + 1e-9
     if kind in ("breakdown_shoulder", "breakdown_lane"):
         road = plan.road
         assert road.fov_start_m < plan.incident["stop_x"] < road.fov_end_m

@@ -46,6 +46,8 @@ SIDE_WINDOW_M = (10.0, 150.0)
 BREAKDOWN_LEAD_M = (180.0, 320.0)
 #: s: stop duration of a broken-down vehicle (for the rest of the run).
 BREAKDOWN_STOP_S = 1.0e6
+#: s: yellow time of the jam's queue-head signal before each red.
+JAM_YELLOW_S = 4.0
 #: m: near miss: follower bumper gap range at the pick.
 NEAR_GAP_M = (10.0, 38.0)
 #: s: the leader keeps its low speed this long after the follower has matched it ...
@@ -66,6 +68,13 @@ WW_STOP_GAP_M = 6.0
 WW_LAT_MARGIN_M = 0.3
 #: m: the wrong-way driver leaves the simulation this far behind the FOV (upstream end).
 WW_REMOVE_BEHIND_M = 300.0
+#: s: oncoming drivers start clearing the lane this long before the wrong-way driver appears.
+WW_PRECLEAR_S = 15.0
+#: m: half the width of the wrong-way car (before it is on the road).
+WW_HALF_WIDTH_M = 0.925
+WW_LENGTH_M = 4.6
+#: m: the longest vehicle type (bounds the search for vehicles beside the wrong-way car).
+MAX_VEHICLE_LENGTH_M = 16.5
 
 
 def _safe(fn, *args):
@@ -321,9 +330,15 @@ class Jam(Incident):
         if self.t0 is None:
             self.t0 = t
             self.log["trigger_time"] = t
-        cycle = self.inc["red_s"] + self.inc["green_s"]
+        # yellow, red, green, yellow, red, ... (the first yellow starts at incident_time)
+        cycle = JAM_YELLOW_S + self.inc["red_s"] + self.inc["green_s"]
         phase = (t - t_start) % cycle
-        self.set("r" if phase < self.inc["red_s"] else "G")
+        if phase < JAM_YELLOW_S:
+            self.set("y")
+        elif phase < JAM_YELLOW_S + self.inc["red_s"]:
+            self.set("r")
+        else:
+            self.set("G")
 
 
 class NearMiss(Incident):
@@ -441,9 +456,16 @@ class WrongWay(Incident):
         self.log["vehicles"] = [self.VID]
         self.log["lane"] = road["n_lanes"]
         self.log["depart"] = depart
+        self.depart = depart
 
     def step(self, t: float) -> None:
+        road = self.cfg["road"]
         if self.VID not in self.cfg["_present"]:
+            if self.t0 is None and t >= self.depart - WW_PRECLEAR_S:
+                # not on the road yet: oncoming drivers clear its lane where it is about to be
+                x_virtual = road["length_m"] + self.speed * (self.depart - t)
+                y = road["shoulder_width_m"] + (road["n_lanes"] - 0.5) * road["lane_width_m"]
+                self.evade(x_virtual, y, WW_HALF_WIDTH_M, brake=False)
             return
         if self.t0 is None:
             self.t0 = t
@@ -452,7 +474,7 @@ class WrongWay(Incident):
             ls.vehicle.setMaxSpeed(self.VID, self.speed)
             self.v = self.speed
         x_ww, y_ww = ls.vehicle.getPosition(self.VID)  # front bumper, heading -x
-        if x_ww < self.cfg["road"]["fov_start_m"] - WW_REMOVE_BEHIND_M:
+        if x_ww < road["fov_start_m"] - WW_REMOVE_BEHIND_M:
             ls.vehicle.remove(self.VID)  # out of sight: no need to drive through the on-ramp zone
             self.cfg["_present"].discard(self.VID)
             for vid in self.braking:
@@ -460,24 +482,39 @@ class WrongWay(Incident):
                 _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
             self.braking.clear()
             return
-        half_w = 0.5 * ls.vehicle.getWidth(self.VID)
+        nearest = self.evade(x_ww, y_ww, 0.5 * ls.vehicle.getWidth(self.VID), brake=True)
+        # the wrong-way driver, too, brakes for what is in its way and waits until it moved aside
+        allow = math.sqrt(2.0 * WW_DECEL * max(0.5 * (nearest - WW_STOP_GAP_M), 0.0))
+        self.v = max(min(allow, self.v + WW_ACCEL * self.dt), self.v - MAX_DECEL * self.dt, 0.0)
+        ls.vehicle.setSpeed(self.VID, self.v)
+
+    def evade(self, x_ww: float, y_ww: float, half_w: float, *, brake: bool) -> float:
+        """Oncoming vehicles ahead of the front bumper ``x_ww`` clear the inner lane (and brake,
+        with ``brake``, when they cannot); returns the distance to the nearest one in its way."""
         n = self.cfg["road"]["n_lanes"]
         nearest = math.inf
         blocking: set[str] = set()
         for edge, (x0, x1) in self.edges.items():
-            if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww + 5.0:
+            if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww + WW_LENGTH_M + MAX_VEHICLE_LENGTH_M:
                 continue
             for lane in (n, n - 1):
                 for vid, pos in lane_vehicles(edge, lane):
                     x = x0 + pos
-                    if not x_ww - EVADE_AHEAD_M <= x <= x_ww + 5.0:
+                    # ahead of the wrong-way car, or beside it (bodies overlap lengthwise)
+                    if (
+                        not x_ww - EVADE_AHEAD_M
+                        <= x
+                        <= x_ww + WW_LENGTH_M + ls.vehicle.getLength(vid)
+                    ):
                         continue
                     # lane n moves over to lane n - 1, and lane n - 1 stays there
                     _safe(ls.vehicle.changeLane, vid, n - 1, EVADE_HOLD_S)
+                    if not brake:
+                        continue
                     y = ls.vehicle.getPosition(vid)[1]
                     if abs(y - y_ww) >= half_w + 0.5 * ls.vehicle.getWidth(vid) + WW_LAT_MARGIN_M:
                         continue
-                    gap = x_ww - x
+                    gap = max(x_ww - x, 0.0)
                     nearest = min(nearest, gap)
                     # each side brakes so that it could stop within half the gap
                     allow = math.sqrt(2.0 * EVADE_DECEL * max(0.5 * (gap - WW_STOP_GAP_M), 0.0))
@@ -492,10 +529,7 @@ class WrongWay(Incident):
             _safe(ls.vehicle.setSpeed, vid, -1.0)
             _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
         self.braking &= blocking
-        # the wrong-way driver, too, brakes for what is in its way and waits until it moved aside
-        allow = math.sqrt(2.0 * WW_DECEL * max(0.5 * (nearest - WW_STOP_GAP_M), 0.0))
-        self.v = max(min(allow, self.v + WW_ACCEL * self.dt), self.v - MAX_DECEL * self.dt, 0.0)
-        ls.vehicle.setSpeed(self.VID, self.v)
+        return nearest
 
 
 INCIDENTS = {

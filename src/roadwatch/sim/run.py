@@ -100,7 +100,7 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "--step-length", f"{plan.step_s:.6f}",
             "--begin", "0",
             "--end", f"{plan.end_time:.6f}",
-            "--seed", str(plan.seed % (2**31 - 1)),
+            "--seed", str(plan.sumo_seed),
             "--lateral-resolution", str(LATERAL_RESOLUTION_M),
             "--collision.action", "warn",
             "--collision.mingap-factor", "0",

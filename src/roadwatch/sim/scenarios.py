@@ -37,13 +37,23 @@ CRASH_KINDS: frozenset[str] = frozenset({"rear_end", "pileup", "side_swipe"})
 RATES_HZ: tuple[int, ...] = (10, 25)
 #: s of simulation before the recording starts (the road fills with traffic).
 WARMUP_S = 80.0
+#: A redraw (attempt k) runs SUMO with seed + k * this.
+SUMO_SEED_STRIDE = 1_000_003
 #: Shortest and longest recording, s.
 MIN_DURATION_S = 30.0
 MAX_DURATION_S = 3600.0
 #: The incident is triggered this fraction of the recording after its start (uniform) ...
 INCIDENT_AT_FRACTION = (0.15, 0.3)
-#: ... but at least this many s after it (short recordings).
+#: The jam's queue head (out of sight) turns red this fraction of the recording after its start
+#: (the queue then needs some 20-30 s to grow back into the FOV) ...
+JAM_AT_FRACTION = (0.0, 0.1)
+#: ... but incidents start at least this many s after the start (short recordings).
 INCIDENT_MIN_LEAD_S = 6.0
+
+
+#: SUMO sublane model: lateral speed at most this fraction of the forward speed (a car turns at
+#: most atan(0.3) = 17 degrees off its lane while changing lanes; none moves sideways standing).
+LAT_SPEED_FACTOR = 0.3
 
 
 @dataclass(frozen=True)
@@ -68,7 +78,8 @@ class VehicleType:
             f'width="{self.width}" height="{self.height}" maxSpeed="{self.max_speed}" '
             f'accel="{self.accel}" decel="{self.decel}" emergencyDecel="9.0" '
             f'speedFactor="{self.speed_factor}" sigma="0.5" minGap="2.5" tau="1.0" '
-            f'latAlignment="center" lcSublane="1.0" maxSpeedLat="1.2"/>'
+            f'latAlignment="center" lcSublane="1.0" maxSpeedLat="1.2" '
+            f'lcMaxSpeedLatStanding="0" lcMaxSpeedLatFactor="{LAT_SPEED_FACTOR}"/>'
         )
 
 
@@ -118,6 +129,12 @@ class ScenarioPlan:
     demand_per_lane: float  # vehicles/h
     incident_time: float  # s, simulation time the incident logic starts looking for its vehicles
     incident: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    attempt: int = 0  # > 0: a redraw after the incident could not be staged (see simulate)
+
+    @property
+    def sumo_seed(self) -> int:
+        """SUMO's ``--seed`` (its own random numbers: departures, driver imperfection)."""
+        return (self.seed + SUMO_SEED_STRIDE * self.attempt) % (2**31 - 1)
 
     @property
     def step_s(self) -> float:
@@ -162,6 +179,7 @@ def plan_scenario(
     duration_s: float,
     rate_hz: int = 10,
     road: RoadSpec | None = None,
+    attempt: int = 0,
 ) -> ScenarioPlan:
     """Draw a scenario from ``seed``.
 
@@ -179,10 +197,12 @@ def plan_scenario(
     """
     validate_request(kind, duration_s, rate_hz)
     road = road or RoadSpec()
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5105]))
+    entropy = [int(seed), 0x5105] + ([int(attempt)] if attempt else [])
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
     lo, hi = DEMAND_PER_LANE.get(kind, DEFAULT_DEMAND_PER_LANE)
     demand = float(np.round(rng.uniform(lo, hi), 1))
-    lead = max(INCIDENT_MIN_LEAD_S, float(rng.uniform(*INCIDENT_AT_FRACTION)) * duration_s)
+    frac = JAM_AT_FRACTION if kind == "jam" else INCIDENT_AT_FRACTION
+    lead = max(INCIDENT_MIN_LEAD_S, float(rng.uniform(*frac)) * duration_s)
     incident_time = float(np.round(WARMUP_S + lead, 1))
     lane = int(rng.integers(1, road.n_lanes + 1))
     inc: dict[str, Any] = {"lane": lane}
@@ -224,6 +244,7 @@ def plan_scenario(
     return ScenarioPlan(
         kind=kind,
         seed=int(seed),
+        attempt=int(attempt),
         duration_s=float(duration_s),
         rate_hz=int(rate_hz),
         road=road,

@@ -15,12 +15,47 @@ from roadwatch.scenario import ScenarioMeta
 from roadwatch.sim.network import RoadSpec
 from roadwatch.sim.noise import IdMap, NoiseParams, apply_noise, noise_params
 from roadwatch.sim.run import run_plan
-from roadwatch.sim.scenarios import ScenarioPlan, plan_scenario
+from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, plan_scenario
 from roadwatch.sim.tracks import SimTracks, sim_tracks
 from roadwatch.sim.truth import build_truth
 
 #: s: truth ids are the output ids a vehicle has from this long before the event's start ...
 ID_LOOKBACK_S = 2.0
+#: A scenario whose incident could not be staged (no suitable vehicles, the crash happened out of
+#: sight, an unplanned collision) is redrawn from the same seed, at most this many times.
+MAX_ATTEMPTS = 4
+#: Event types each kind must show (in the field of view).
+REQUIRED_TYPES: dict[str, frozenset[str]] = {
+    "normal": frozenset(),
+    "rear_end": frozenset({"accident"}),
+    "pileup": frozenset({"accident"}),
+    "side_swipe": frozenset({"accident"}),
+    "breakdown_shoulder": frozenset({"breakdown", "standing_shoulder"}),
+    "breakdown_lane": frozenset({"breakdown", "standing_vehicle"}),
+    "jam": frozenset({"traffic_jam"}),
+    "near_miss": frozenset({"near_miss"}),
+    "wrong_way": frozenset({"wrong_way"}),
+}
+#: Vehicles a pile-up involves at least.
+PILEUP_MIN_VEHICLES = 3
+
+
+def staging_problem(kind: str, events: tuple[Event, ...]) -> str | None:
+    """Why the truth does not show what ``kind`` promises (``None``: it does).
+
+    Crash kinds need their accident, the others must show their events and no accident at all.
+    """
+    types = {e.type for e in events}
+    missing = REQUIRED_TYPES[kind] - types
+    if missing:
+        return f"no {', '.join(sorted(missing))} in the field of view"
+    if kind not in CRASH_KINDS and "accident" in types:
+        return "an unplanned collision in the field of view"
+    if kind == "pileup" and max(len(e.track_ids) for e in events if e.type == "accident") < (
+        PILEUP_MIN_VEHICLES
+    ):
+        return f"fewer than {PILEUP_MIN_VEHICLES} vehicles in the pile-up"
+    return None
 
 
 @dataclass(frozen=True)
@@ -67,14 +102,25 @@ def simulate(
     10/25 Hz) raise :class:`~roadwatch.errors.InputError`.
     """
     params = noise_params(noise)
-    plan = plan_scenario(kind, seed, duration_s, rate_hz, road)
-    out = run_plan(plan)
-    log = out.log
-    failed = log.get("incident", {}).get("failed")
-    if failed:
-        raise RuntimeError(f"scenario {kind} seed {seed}: {failed}")
-    tracks = sim_tracks(out.fcd, plan, log["collisions"])
-    truth = build_truth(plan, tracks, log)
+    problems: list[str] = []
+    for attempt in range(MAX_ATTEMPTS):
+        plan = plan_scenario(kind, seed, duration_s, rate_hz, road, attempt=attempt)
+        out = run_plan(plan)
+        log = out.log
+        problem = log.get("incident", {}).get("failed")
+        if problem is None:
+            tracks = sim_tracks(out.fcd, plan, log["collisions"])
+            truth = build_truth(plan, tracks, log)
+            problem = staging_problem(kind, truth.events)
+        if problem is None:
+            break
+        problems.append(f"attempt {attempt}: {problem}")
+    else:
+        raise RuntimeError(
+            f"scenario {kind} seed {seed}: could not stage it in {MAX_ATTEMPTS} attempts ("
+            + "; ".join(problems)
+            + ")"
+        )
     clean = tracks.to_recording(source=f"<sim {kind} seed {seed}>")
     noisy = apply_noise(clean, params, seed)
     events = tuple(map_event_ids(e, noisy.id_map) for e in truth.events)
@@ -86,6 +132,7 @@ def simulate(
         "detections": int(rec.n_rows),
         "frames": int(rec.n_frames),
         "events": len(events),
+        "attempts": plan.attempt + 1,
         **truth.counts,
         **noisy.counts,
     }

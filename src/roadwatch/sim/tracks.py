@@ -13,6 +13,7 @@ Units: s, m, rad, m/s.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pyarrow as pa
@@ -64,9 +65,16 @@ class SimTracks:
     lane: np.ndarray
     in_fov: np.ndarray
 
+    @cached_property
+    def _rows_by_vid(self) -> dict[str, np.ndarray]:
+        names, inv = np.unique(self.vid.astype(str), return_inverse=True)
+        order = np.argsort(inv, kind="stable")  # rows are in frame order: stays time order
+        cuts = np.searchsorted(inv[order], np.arange(names.size + 1))
+        return {str(n): order[cuts[i] : cuts[i + 1]] for i, n in enumerate(names)}
+
     def rows_of(self, vid: str) -> np.ndarray:
-        """Row indices of one vehicle, in time order."""
-        return np.flatnonzero(self.vid == vid)
+        """Row indices of one vehicle, in time order (empty if it never appears)."""
+        return self._rows_by_vid.get(vid, np.empty(0, dtype=np.int64))
 
     def to_recording(self, source: str = "<sumo>") -> Recording:
         """The detections in the field of view as a clean :class:`Recording` (ids = SUMO ids)."""
@@ -115,8 +123,11 @@ def sim_tracks(fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict]) -> Sim
 
     frame = frame[idx]
     vid = col("vehicle_id").astype(object)
-    types = np.array([str(s).split("@", 1)[0] for s in col("vehicle_type")], dtype=object)
-    uniq, inv = np.unique(types, return_inverse=True)
+    raw_types, raw_inv = np.unique(col("vehicle_type").astype(str), return_inverse=True)
+    # a vehicle whose class was changed (broken down onto the shoulder) reports "type@vehicle"
+    base = np.array([t.split("@", 1)[0] for t in raw_types])
+    uniq, base_inv = np.unique(base, return_inverse=True)
+    inv = base_inv.reshape(-1)[raw_inv.reshape(-1)]
     unknown = [u for u in uniq if u not in _TYPES]
     if unknown:
         raise RuntimeError(f"SUMO reported unknown vehicle types {unknown}")
@@ -176,7 +187,7 @@ def _settle_wrecks(
     first = impact_times(collisions, plan.rate_hz)
     if not first:
         return yaw, x, y
-    rng = np.random.default_rng(np.random.SeedSequence([plan.seed, WRECK_STREAM]))
+    rng = np.random.default_rng(np.random.SeedSequence([plan.seed, WRECK_STREAM, plan.attempt]))
     yaw, x, y = yaw.copy(), x.copy(), y.copy()
     for name in sorted(first):
         d_yaw = rng.uniform(*WRECK_YAW_RAD) * rng.choice([-1.0, 1.0])

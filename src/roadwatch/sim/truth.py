@@ -92,7 +92,7 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
     elif kind == "jam":
         events += _jam(plan, tracks)
     elif kind == "near_miss":
-        events += _near_miss(plan, tracks, inc)
+        events += _near_miss(plan, tracks, inc, collisions)
     elif kind == "wrong_way":
         events += _wrong_way(plan, tracks, inc, float(plan.incident["speed"]))
     absent = absent_types(plan, tracks, collisions)
@@ -177,8 +177,9 @@ def _state_at(tr: SimTracks, vid: str, t: float) -> int | None:
 
 def _last_seen(tr: SimTracks, ids: list[str] | tuple[str, ...], t0: float) -> float:
     """Last time any of ``ids`` is in the field of view (at least ``t0``)."""
-    m = np.isin(tr.vid, list(ids)) & tr.in_fov
-    return float(max(t0, tr.t[m].max())) if m.any() else t0
+    rows = np.concatenate([tr.rows_of(v) for v in ids])
+    rows = rows[tr.in_fov[rows]]
+    return float(max(t0, tr.t[rows].max())) if rows.size else t0
 
 
 # --------------------------------------------------------------------------- breakdowns
@@ -252,24 +253,35 @@ def _jam(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
 def pair_ttc(
     tr: SimTracks, leader: str, follower: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(times, bumper gap m, time to collision s; inf where not closing) of a leader/follower."""
+    """(times, bumper gap m, time to collision s) of a leader and its follower.
+
+    Only frames where both are in the same lane with the follower behind (or overlapping) count;
+    elsewhere gap and TTC are inf, and TTC is inf where the follower is not closing in.
+    """
     rl, rf = tr.rows_of(leader), tr.rows_of(follower)
     _common, il, jf = np.intersect1d(tr.frame[rl], tr.frame[rf], return_indices=True)
     rl, rf = rl[il], rf[jf]
     gap = (tr.front_x[rl] - tr.length[rl]) - tr.front_x[rf]
     closing = tr.speed[rf] - tr.speed[rl]
+    following = (tr.lane[rl] == tr.lane[rf]) & (gap > -tr.length[rl] - tr.length[rf])
     with np.errstate(divide="ignore", invalid="ignore"):
-        ttc = np.where(closing > 0, gap / closing, np.inf)
-    return tr.t[rf], gap, ttc
+        ttc = np.where(following & (closing > 0), gap / closing, np.inf)
+    return tr.t[rf], np.where(following, gap, np.inf), ttc
 
 
-def _near_miss(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
+def _in_collision(collisions: list[dict], *vids: str) -> bool:
+    return any(c["collider"] in vids or c["victim"] in vids for c in collisions)
+
+
+def _near_miss(
+    plan: ScenarioPlan, tr: SimTracks, inc: dict, log_collisions: list[dict]
+) -> list[Event]:
     if len(inc.get("vehicles", ())) != 2:
         return []
     leader, follower = inc["vehicles"]
     t, gap, ttc = pair_ttc(tr, leader, follower)
     below = np.flatnonzero(ttc < NEAR_MISS_TTC_S)
-    if below.size == 0 or (gap <= 0).any():
+    if below.size == 0 or (gap <= 0).any() or _in_collision(log_collisions, leader, follower):
         return []
     k = int(np.argmin(ttc))
     # the contiguous stretch below the threshold around the minimum
