@@ -607,3 +607,27 @@ def test_compressed_bags(tmp_path: Path, fmt: str, compression: str) -> None:
         for _, t, raw in msgs:
             writer.write(conn, t, raw)
     assert read_bag(path).to_arrow().equals(rec.to_arrow())
+
+
+def test_broken_stored_definition(tmp_path: Path) -> None:
+    rec = _recording()
+    good = write_bag(rec, tmp_path / "g.bag")
+    from rosbags.rosbag1 import Reader
+
+    with Reader(good) as r:
+        raws = [bytes(raw) for _, _, raw in r.messages()]
+    path = tmp_path / "b.bag"
+    from rosbags.rosbag1 import Writer
+
+    with Writer(path) as w:
+        conn = w.add_connection(
+            "/o",
+            "roadwatch_msgs/msg/TrackedObjectArray",
+            msgdef="std_msgs/Header header\nuint8[ objects\n",
+            md5sum="0" * 32,
+        )
+        for k, raw in enumerate(raws):
+            w.write(conn, k + 1, raw)
+    with pytest.raises(InputError, match="cannot parse the message definition") as err:
+        read_bag(path)
+    assert str(err.value).startswith(str(path))

@@ -250,7 +250,13 @@ def read_bag(
 
 
 def _decoder(bag: _Bag, conns: list[Connection], msgtype: str, mp: BagMapping) -> Any:
-    defs = rosmsg.fielddefs_for(conns, bag.ros_version)
+    try:
+        defs = rosmsg.fielddefs_for(conns, bag.ros_version)
+    except Exception as err:
+        raise InputError(
+            f"cannot parse the message definition stored for {msgtype} ({_reason(err)})",
+            source=bag.path,
+        ) from None
     if msgtype not in defs:
         raise InputError(
             f"the bag stores no definition of {msgtype} and roadwatch does not know it",
