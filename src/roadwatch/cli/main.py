@@ -13,6 +13,7 @@ from roadwatch.cli.detect import detect
 from roadwatch.cli.evaluate import evaluate
 from roadwatch.cli.info import info
 from roadwatch.cli.simulate import simulate
+from roadwatch.cli.suite import suite
 from roadwatch.cli.train import train
 from roadwatch.errors import InputError
 
@@ -42,6 +43,7 @@ app.command()(detect)
 app.command()(info)
 app.command()(evaluate)
 app.command()(simulate)
+app.command()(suite)
 app.command()(train)
 app.add_typer(dataset_app, name="dataset")
 
