@@ -35,7 +35,7 @@ PRESETS: tuple[str, ...] = ("default", "paper")
 #: Unit suffixes of key names; a key with the right stem but another unit is reported as such.
 UNIT_SUFFIXES: tuple[str, ...] = ("_kmh", "_mps", "_mps2", "_s", "_m", "_deg", "_hz")
 #: Keys whose value may be negative (all other numbers must be >= 0).
-SIGNED_KEYS: frozenset[str] = frozenset({"min_gap_m", "contact_gap_m"})
+SIGNED_KEYS: frozenset[str] = frozenset({"min_gap_m", "contact_gap_m", "leader_lateral_margin_m"})
 
 
 @dataclass(frozen=True)
@@ -67,11 +67,13 @@ class KinematicsConfig:
 
 @dataclass(frozen=True)
 class LanesConfig:
-    """Lane context: ``margin_m`` widens lanes on each side when locating (m);
-    leaders farther than ``max_leader_gap_m`` (bumper to bumper) are ignored."""
+    """Lane context: ``margin_m`` widens lanes on each side when locating (m); leaders farther
+    than ``max_leader_gap_m`` (bumper to bumper) are ignored; a vehicle ahead is a leader only if
+    it overlaps laterally, give or take ``leader_lateral_margin_m`` (m)."""
 
     margin_m: float
     max_leader_gap_m: float
+    leader_lateral_margin_m: float
 
 
 @dataclass(frozen=True)
@@ -81,17 +83,21 @@ class AccidentConfig:
     Six rules (vehicle *i*, leader *l*): ``v_i >= min_speed_kmh``; ``v_i > v_l``; ``v_i`` at least
     the speed of every vehicle ahead in the lane; ``gap >= min_gap_m``;
     ``gap < ((v_i - v_l) / closing_divisor_kmh)^2`` (speeds km/h, gap m); ``ttc <= ttc_s``.
-    With ``require_evidence`` such a hit is a candidate, confirmed when within
-    ``evidence_horizon_s`` both vehicles are at or below ``stop_speed_mps`` with their boxes (grown
-    by ``contact_margin_m`` on each side) touching, else withdrawn. ``contact_*``: rear contact
+    With ``require_evidence`` such a hit is a candidate, confirmed within ``evidence_horizon_s``
+    by crash evidence, else withdrawn. Evidence is either both vehicles at or below
+    ``stop_speed_mps`` with their boxes (grown by ``contact_margin_m`` on each side) touching, or
+    contact (a rear or lateral contact hit, or boxes interpenetrating by ``penetration_m`` while
+    their velocities differ by ``contact_closing_mps`` or more) together with a vehicle of the
+    incident braking at ``hard_decel_mps2`` or harder. ``contact_*``: rear contact
     (gap <= ``contact_gap_m`` while closing faster than ``contact_closing_mps``) as a candidate.
     ``lateral_*``: boxes of two vehicles both faster than ``lateral_min_speed_kmh`` overlapping by
     at least ``lateral_overlap_m``. ``missed_enabled``: a vehicle stopped in a driving lane within
     ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, having lost that speed at
     ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
-    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; an accident ends when no
-    hit or evidence was seen for ``merge_gap_s``.
+    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; a confirmed accident
+    lasts while one of its vehicles stands, and ends when none did and no hit or evidence was
+    seen for ``merge_gap_s``.
     """
 
     enabled: bool
@@ -103,6 +109,8 @@ class AccidentConfig:
     evidence_horizon_s: float
     stop_speed_mps: float
     contact_margin_m: float
+    penetration_m: float
+    hard_decel_mps2: float
     contact_enabled: bool
     contact_gap_m: float
     contact_closing_mps: float

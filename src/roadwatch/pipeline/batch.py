@@ -256,18 +256,26 @@ def _pair_events(
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
     acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg)
     nm_hits = engine.near_miss_hits(feat, cfg)
-    ev = engine.evidence_pairs(feat, cfg)
+    evr = engine.evidence_rows(feat, cfg)
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
 
-    def by_frame(frames_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        order = np.argsort(frames_of, kind="stable")
-        off = np.searchsorted(frames_of[order], np.arange(n_frames + 1))
-        return order, off
+    def by_frame(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Order of items by frame index ``f`` and the offsets of each frame."""
+        order = np.argsort(f, kind="stable")
+        return order, np.searchsorted(f[order], np.arange(n_frames + 1))
 
     acc_order, acc_off = by_frame(fi[acc_hits.a])
     nm_order, nm_off = by_frame(fi[nm_hits.a])
-    ev_order, ev_off = by_frame(fi[feat.pair_i[ev]])
+    groups = []
+    for sel, rows in (
+        (evr.touching, feat.pair_i[evr.touching]),
+        (evr.impacts, feat.pair_i[evr.impacts]),
+        (evr.stopped, evr.stopped),
+        (evr.braking, evr.braking),
+    ):
+        order, off = by_frame(fi[rows])
+        groups.append((sel[order], off))
     hit_frames = np.unique(np.concatenate([fi[acc_hits.a], fi[nm_hits.a]]))
 
     acc = PairAssembler(engine.accident_rules(cfg))
@@ -281,8 +289,13 @@ def _pair_events(
         hits = engine.make_hits(
             ah, engine.ACCIDENT_KINDS, engine.ACCIDENT_CONFIRMS, feat, name_of, lanes
         )
-        sel = ev[ev_order[ev_off[k] : ev_off[k + 1]]]
-        acc.step(tk, hits, lambda sel=sel: engine.name_pairs(feat, sel, name_of))
+        acc.step(
+            tk,
+            hits,
+            lambda k=k: engine.frame_evidence(
+                feat, *(g[o[k] : o[k + 1]] for g, o in groups), name_of
+            ),
+        )
         nh = nm_hits.take(nm_order[nm_off[k] : nm_off[k + 1]])
         nm.step(
             tk,

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from roadwatch.config import Config
-from roadwatch.pipeline.events import AssemblerRules, Hit, RunRule, _r
+from roadwatch.pipeline.events import AssemblerRules, Evidence, Hit, RunRule, _r
 from roadwatch.pipeline.features import Features
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import accident as acc_rules
@@ -185,11 +185,32 @@ def near_miss_hits(feat: Features, cfg: Config) -> PairHits:
     return _cat([(0, r, feat.ctx.leader[r], feat.frames.t[r])])
 
 
-def evidence_pairs(feat: Features, cfg: Config) -> np.ndarray:
-    """Indices into the near pairs that are crash evidence."""
-    if not cfg.accident.enabled or not len(feat.pair_i):
-        return np.empty(0, dtype=np.int64)
-    return np.flatnonzero(acc_rules.evidence(feat, cfg.accident))
+@dataclass(frozen=True, eq=False)
+class EvidenceRows:
+    """Crash evidence of the rows as indices: near pairs ``touching`` and ``impacts``, rows
+    ``stopped`` and ``braking``."""
+
+    touching: np.ndarray
+    impacts: np.ndarray
+    stopped: np.ndarray
+    braking: np.ndarray
+
+
+def evidence_rows(feat: Features, cfg: Config) -> EvidenceRows:
+    """Crash evidence of all rows (one or many frames)."""
+    a = cfg.accident
+    if not len(feat.pair_i):
+        e = np.empty(0, dtype=np.int64)
+        touch, imp = e, e
+    else:
+        touch = np.flatnonzero(acc_rules.touching_stopped(feat, a))
+        imp = np.flatnonzero(acc_rules.impact(feat, a))
+    return EvidenceRows(
+        touch,
+        imp,
+        np.flatnonzero(acc_rules.stopped(feat, a)),
+        np.flatnonzero(acc_rules.braking(feat, a)),
+    )
 
 
 def make_hits(
@@ -206,6 +227,7 @@ def make_hits(
     fr = feat.frames
     na = name_of(hits.a)
     nb = name_of(hits.b)
+    contact_kinds = {"rear_contact", "lateral_contact"}
     out = []
     for k in range(len(hits)):
         i = int(hits.a[k])
@@ -231,6 +253,7 @@ def make_hits(
                 lane_id=lanes.lane_ids[lane] if lane >= 0 else None,
                 start=float(hits.start[k]),
                 confirms=confirms[kind],
+                contact=kinds[kind] in contact_kinds,
                 details=details,
             )
         )
@@ -242,14 +265,26 @@ def make_hits(
 ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True)
 
 
-def name_pairs(
-    feat: Features, sel: np.ndarray, name_of: Callable[[np.ndarray], np.ndarray]
-) -> set[tuple[str, str]]:
-    """The near pairs ``sel`` as sorted name pairs."""
-    a = name_of(feat.pair_i[sel])
-    b = name_of(feat.pair_j[sel])
-    out = set()
-    for x, y in zip(a.tolist(), b.tolist(), strict=True):
-        x, y = str(x), str(y)
-        out.add((x, y) if x < y else (y, x))
-    return out
+def frame_evidence(
+    feat: Features,
+    touching: np.ndarray,
+    impacts: np.ndarray,
+    stopped: np.ndarray,
+    braking: np.ndarray,
+    name_of: Callable[[np.ndarray], np.ndarray],
+) -> Evidence:
+    """One frame's :class:`Evidence` from pair indices and row indices."""
+
+    def pairs(sel: np.ndarray) -> tuple[tuple[str, str], ...]:
+        a = name_of(feat.pair_i[sel])
+        b = name_of(feat.pair_j[sel])
+        out = set()
+        for x, y in zip(a.tolist(), b.tolist(), strict=True):
+            x, y = str(x), str(y)
+            out.add((x, y) if x < y else (y, x))
+        return tuple(sorted(out))
+
+    def names(rows: np.ndarray) -> frozenset[str]:
+        return frozenset(str(v) for v in name_of(rows))
+
+    return Evidence(pairs(touching), pairs(impacts), names(stopped), names(braking))

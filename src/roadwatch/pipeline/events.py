@@ -193,7 +193,19 @@ class Hit:
     lane_id: str | None
     start: float
     confirms: bool
+    contact: bool = False
     details: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One frame's crash evidence: pairs (sorted names) stopped and touching, pairs in impact
+    contact, and the vehicles stopped and braking hard."""
+
+    touching: tuple[tuple[str, str], ...]
+    impacts: tuple[tuple[str, str], ...]
+    stopped: frozenset[str]
+    braking: frozenset[str]
 
 
 @dataclass
@@ -213,6 +225,9 @@ class Incident:
     detected_time: float | None = None
     status: str = "candidate"
     closed: bool = False
+    contact: bool = False
+    side_only: bool = True
+    braking: set[str] = field(default_factory=set)
 
 
 @dataclass(frozen=True)
@@ -272,11 +287,16 @@ class PairAssembler:
         self,
         t: float,
         hits: Sequence[Hit],
-        evidence: Callable[[], set[tuple[str, str]]] | None = None,
+        evidence: Callable[[], Evidence] | None = None,
         blocked_tracks: set[str] | None = None,
     ) -> list[Event]:
         """Advance to frame time ``t`` (s). ``hits`` sorted deterministically; ``evidence()``
-        returns this frame's evidence pairs (called only when needed); ``blocked_tracks``: tracks
+        returns this frame's :class:`Evidence` (called only when needed): a candidate is
+        confirmed by a touching pair within it, or by contact (a contact hit or an impact pair)
+        and one of its vehicles braking hard in any frame since it was raised (two of them
+        when the only contact was lateral); a pair sharing
+        a vehicle with a confirmed incident adds the other vehicle; a confirmed incident lasts
+        while one of its vehicles is stopped; ``blocked_tracks``: tracks
         whose incidents must be withdrawn (timeout mode). Returns the updates of this frame:
         events raised, confirmed, withdrawn or ended."""
         rules = self.rules
@@ -301,6 +321,8 @@ class PairAssembler:
                     y=hit.y,
                     lane_id=hit.lane_id,
                     details=dict(hit.details),
+                    contact=hit.contact,
+                    side_only=hit.kind == "lateral_contact" or not hit.contact,
                 )
                 self.open.append(inc)
                 if rules.mode == "evidence" and (hit.confirms or not rules.require_evidence):
@@ -310,6 +332,9 @@ class PairAssembler:
                 inc.tracks |= {hit.a, hit.b}
                 inc.pairs.add((hit.a, hit.b))
                 inc.kinds.add(hit.kind)
+                inc.contact |= hit.contact
+                if hit.contact and hit.kind != "lateral_contact":
+                    inc.side_only = False
                 inc.start = min(inc.start, hit.start)
                 inc.last_time = t
                 if inc.status == "candidate":  # follow the hits until confirmed
@@ -318,16 +343,32 @@ class PairAssembler:
                     inc.status, inc.detected_time = "confirmed", t
                     updates.append(inc)
         if rules.mode == "evidence" and self.open and evidence is not None:
-            ev_pairs = evidence()
-            if ev_pairs:
-                for inc in self.open:
-                    if inc.status == "withdrawn":
-                        continue
-                    if any(a in inc.tracks and b in inc.tracks for a, b in ev_pairs):
-                        inc.last_time = t
-                        if inc.status == "candidate":
-                            inc.status, inc.detected_time = "confirmed", t
-                            updates.append(inc)
+            ev = evidence()
+            for inc in self.open:
+                if inc.status == "withdrawn":
+                    continue
+                seen = touched = False
+                for pairs, is_touch in ((ev.touching, True), (ev.impacts, False)):
+                    for a, b in pairs:
+                        ina, inb = a in inc.tracks, b in inc.tracks
+                        if ina and inb:
+                            seen = inc.contact = True
+                            touched |= is_touch
+                            if not is_touch:
+                                inc.side_only = False
+                        elif (ina or inb) and inc.status == "confirmed":
+                            inc.tracks.add(b if ina else a)  # e.g. a crashed vehicle's new id
+                            seen = True
+                inc.braking |= inc.tracks & ev.braking
+                # a side contact needs both vehicles braking, a rear impact one of them
+                need = 2 if inc.side_only else 1
+                if inc.status == "candidate" and (
+                    touched or (inc.contact and len(inc.braking) >= need)
+                ):
+                    inc.status, inc.detected_time = "confirmed", t
+                    updates.append(inc)
+                if seen or (inc.status == "confirmed" and inc.tracks & ev.stopped):
+                    inc.last_time = t  # the wreck is still there
         still = []
         for inc in self.open:
             if inc.status == "candidate":

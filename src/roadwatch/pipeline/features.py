@@ -59,7 +59,8 @@ class Features:
     driving/ramp lanes in this frame and ``road_speed`` their mean speed (m/s, NaN off-road).
     ``pair_i, pair_j``: nearby pairs (row indices, i < j); ``pair_lateral``: their boxes overlap by
     the lateral threshold; ``pair_contact``: touching within the evidence margin;
-    ``pair_neighbour``: touching within the missed-impact margin.
+    ``pair_neighbour``: touching within the missed-impact margin; ``pair_deep``: interpenetrating
+    by the penetration threshold.
     """
 
     frames: Frames
@@ -86,6 +87,7 @@ class Features:
     pair_lateral: np.ndarray
     pair_contact: np.ndarray
     pair_neighbour: np.ndarray
+    pair_deep: np.ndarray
 
 
 def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
@@ -104,19 +106,31 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     hx = np.where(on_lane, np.cos(np.where(on_lane, loc.heading, 0.0)), 1.0)
     hy = np.where(on_lane, np.sin(np.where(on_lane, loc.heading, 0.0)), 0.0)
     v_along = fr.vx * hx + fr.vy * hy
-    # box heading: yaw where given, else the direction of motion, else the lane
+    # box heading of a moving vehicle: its yaw where given, else its direction of motion; of a
+    # slow one (the yaw of standing objects is unreliable): the lane's, off-lane its yaw
     has_yaw = np.isfinite(fr.yaw)
     yaw0 = np.where(has_yaw, fr.yaw, 0.0)
     moving = fr.speed >= cfg.kinematics.min_heading_speed_mps
     sp = np.where(moving, fr.speed, 1.0)
-    ux = np.where(has_yaw, np.cos(yaw0), np.where(moving, fr.vx / sp, hx))
-    uy = np.where(has_yaw, np.sin(yaw0), np.where(moving, fr.vy / sp, hy))
+    cy, sy = np.cos(yaw0), np.sin(yaw0)
+    use_yaw = has_yaw & (moving | ~on_lane)
+    ux = np.where(use_yaw, cy, np.where(moving, fr.vx / sp, hx))
+    uy = np.where(use_yaw, sy, np.where(moving, fr.vy / sp, hy))
     limit = np.where(on_lane, lanes.speed_limits[li], np.nan)
 
     eligible = on_lane & is_vehicle
     group = fr.fkey * len(lanes) + li
     ctx = lane_context(
-        group, loc.s, fr.length, fr.speed, v_along, eligible, cfg.lanes.max_leader_gap_m
+        group,
+        loc.s,
+        fr.length,
+        fr.speed,
+        v_along,
+        eligible,
+        cfg.lanes.max_leader_gap_m,
+        loc.d,
+        fr.width,
+        cfg.lanes.leader_lateral_margin_m,
     )
 
     # carriageway statistics per (frame, road) over vehicles on driving / ramp lanes
@@ -141,10 +155,15 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     reach = 0.5 * np.sqrt(fr.length * fr.length + fr.width * fr.width) + margin_max
     pi, pj = near_pairs(fr.fkey, fr.x, fr.y, reach)
 
-    lateral, contact, neighbour = boxes_overlap(
+    lateral, contact, neighbour, deep = boxes_overlap(
         fr.x[pi], fr.y[pi], ux[pi], uy[pi], fr.length[pi], fr.width[pi],
         fr.x[pj], fr.y[pj], ux[pj], uy[pj], fr.length[pj], fr.width[pj],
-        (-0.5 * acc.lateral_overlap_m, acc.contact_margin_m, acc.neighbour_margin_m),
+        (
+            -0.5 * acc.lateral_overlap_m,
+            acc.contact_margin_m,
+            acc.neighbour_margin_m,
+            -0.5 * acc.penetration_m,
+        ),
     )  # fmt: skip
 
     return Features(
@@ -172,6 +191,7 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         pair_lateral=lateral,
         pair_contact=contact,
         pair_neighbour=neighbour,
+        pair_deep=deep,
     )
 
 

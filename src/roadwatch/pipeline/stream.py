@@ -23,6 +23,7 @@ from roadwatch.events import Event
 from roadwatch.pipeline import engine
 from roadwatch.pipeline.batch import jam_details, track_details
 from roadwatch.pipeline.events import (
+    Evidence,
     PairAssembler,
     RunEventTracker,
     run_event,
@@ -332,8 +333,11 @@ class StreamDetector:
             nh = engine.near_miss_hits(feat, cfg)
             nm_hits = engine.make_hits(nh, (engine.NEAR_MISS_KIND,), (False,), feat, name_of, lanes)
 
-            def evidence() -> set[tuple[str, str]]:
-                return engine.name_pairs(feat, engine.evidence_pairs(feat, cfg), name_of)
+            def evidence() -> Evidence:
+                e = engine.evidence_rows(feat, cfg)
+                return engine.frame_evidence(
+                    feat, e.touching, e.impacts, e.stopped, e.braking, name_of
+                )
 
         out: list[Event] = []
         if acc_hits or self._acc.busy:

@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: How many vehicles ahead in the lane are checked for lateral overlap when finding a leader.
+LEADER_LOOKAHEAD = 3
+
 
 @dataclass(frozen=True, eq=False)
 class LaneContext:
@@ -43,11 +46,17 @@ def lane_context(
     v_along: np.ndarray,
     eligible: np.ndarray,
     max_gap_m: float = np.inf,
+    d: np.ndarray | None = None,
+    width: np.ndarray | None = None,
+    lateral_margin_m: float = 0.0,
 ) -> LaneContext:
     """Leader/follower relations of ``eligible`` rows within each ``group`` (int64 key).
 
     ``s`` m along the lane (vehicle centre), ``length`` m, ``speed`` m/s (magnitude),
     ``v_along`` m/s (velocity along the lane's direction). Ties in ``s`` keep input order.
+    With ``d`` (lateral offset, m) and ``width`` (m), the leader is the nearest vehicle ahead
+    among the next :data:`LEADER_LOOKAHEAD` that overlaps laterally (``|d_i - d_j| <=
+    (w_i + w_j) / 2 + lateral_margin_m``): a vehicle beside one in a wide lane is no leader.
     Leaders farther than ``max_gap_m`` (bumper to bumper) are dropped.
     """
     n = len(s)
@@ -77,8 +86,22 @@ def lane_context(
     rank_in_group = np.arange(m) - gstart[gid]
     n_ahead[order] = (gend[gid] - gstart[gid]) - rank_in_group - 1
 
-    cur = order[:-1][same_next[:-1]]
-    nxt = order[1:][same_next[:-1]]
+    if d is None or width is None:
+        has = same_next.copy()
+        has[-1] = False
+        cur = order[has]
+        nxt = order[np.flatnonzero(has) + 1]
+    else:
+        pos = np.arange(m)
+        found = np.full(m, -1, dtype=np.int64)
+        for k in range(1, LEADER_LOOKAHEAD + 1):
+            ahead = np.minimum(pos + k, m - 1)
+            ok = (pos + k < m) & (gs[ahead] == gs) & (found < 0)
+            a, b = order, order[ahead]
+            ok &= np.abs(d[a] - d[b]) <= 0.5 * (width[a] + width[b]) + lateral_margin_m
+            found = np.where(ok, ahead, found)
+        cur = order[found >= 0]
+        nxt = order[found[found >= 0]]
     g_m = (s[nxt] - 0.5 * length[nxt]) - (s[cur] + 0.5 * length[cur])
     keep = g_m <= max_gap_m
     cur, nxt, g_m = cur[keep], nxt[keep], g_m[keep]

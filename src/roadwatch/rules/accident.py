@@ -65,11 +65,29 @@ def stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     return feat.is_vehicle & (sp <= cfg.stop_speed_mps)
 
 
-def evidence(feat: Features, cfg: AccidentConfig) -> np.ndarray:
-    """Per near pair: crash evidence, both vehicles stopped with their boxes touching (grown by
-    ``contact_margin_m``)."""
+def touching_stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per near pair: both vehicles stopped with their boxes touching (grown by
+    ``contact_margin_m``): crash evidence by itself."""
     st = stopped(feat, cfg)
-    return feat.pair_contact & st[feat.pair_i] & st[feat.pair_j]
+    i, j = feat.pair_i, feat.pair_j
+    return feat.pair_contact & st[i] & st[j] & feat.is_vehicle[i] & feat.is_vehicle[j]
+
+
+def impact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per near pair: boxes interpenetrating by ``penetration_m`` while the velocities differ by
+    ``contact_closing_mps`` or more: contact (evidence together with hard braking)."""
+    fr = feat.frames
+    i, j = feat.pair_i, feat.pair_j
+    dvx = fr.vx[i] - fr.vx[j]
+    dvy = fr.vy[i] - fr.vy[j]
+    lim = cfg.contact_closing_mps
+    both = feat.is_vehicle[i] & feat.is_vehicle[j]
+    return both & feat.pair_deep & (dvx * dvx + dvy * dvy >= lim * lim)
+
+
+def braking(feat: Features, cfg: AccidentConfig) -> np.ndarray:
+    """Per row: a vehicle decelerating at ``hard_decel_mps2`` or harder."""
+    return feat.is_vehicle & (feat.frames.accel <= -cfg.hard_decel_mps2)
 
 
 def abrupt_stop(
