@@ -216,6 +216,14 @@ def test_pooled_counts_and_rates(outcomes) -> None:
     # 5 x 90 s = 0.125 h; 2 accident FPs -> 16 per hour
     assert rep.overall.duration_s == pytest.approx(450.0)
     assert a.false_alarms_per_hour == pytest.approx(16.0)
+    assert rep.accident_counts == {
+        "rear_end-s1-clean-10hz-90s": (1, 0, 0),
+        "rear_end-s1-heavy-10hz-90s": (0, 1, 1),
+        "rear_end-s1-clean-25hz-90s": (1, 0, 0),
+        "jam-s1-heavy-25hz-90s": (0, 1, 0),
+        "normal-s1-clean-10hz-90s": (0, 0, 0),
+    }
+    assert list(rep.accident_errors()) == ["rear_end-s1-heavy-10hz-90s", "jam-s1-heavy-25hz-90s"]
     assert rep.detect_s == pytest.approx(3.5)
     assert rep.n_detections == 300
 

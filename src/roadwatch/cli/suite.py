@@ -35,6 +35,8 @@ from roadwatch.pipeline.suite_runner import ScenarioRun, SuiteRun, default_cache
 
 #: Quiet-kind alarms listed one by one per preset (the rest are counted only).
 QUIET_DETAIL_LIMIT = 12
+#: Scenarios with accident errors listed by name per preset.
+ERROR_LIST_LIMIT = 40
 DEFAULT_PRESETS: tuple[str, ...] = ("default", "paper")
 
 
@@ -196,6 +198,23 @@ def print_quiet_detail(console: Console, rep: SuiteReport, limit: int = QUIET_DE
         )
 
 
+def print_accident_errors(
+    console: Console, rep: SuiteReport, limit: int = ERROR_LIST_LIMIT
+) -> None:
+    """The scenarios where the preset missed an accident or claimed a false one."""
+    errors = rep.accident_errors()
+    if not errors:
+        return
+    shown = list(errors.items())[:limit]
+    console.print(
+        f"  '{rep.label}' accident errors in {len(errors)} scenario(s) (TP/FP/FN"
+        + (f", first {limit}" if len(errors) > limit else "")
+        + "): "
+        + ", ".join(f"{k} {tp}/{fp}/{fn}" for k, (tp, fp, fn) in shown),
+        markup=False,
+    )
+
+
 def render_suite(run: SuiteRun, console: Console, commit: str = "") -> None:
     """Print every table of a suite run."""
     s = run.spec
@@ -215,6 +234,7 @@ def render_suite(run: SuiteRun, console: Console, commit: str = "") -> None:
     console.print(quiet_table(run))
     for rep in run.reports.values():
         print_quiet_detail(console, rep)
+        print_accident_errors(console, rep)
     for f in run.failures:
         last = (f.error or "").strip().splitlines()[-1:] or ["?"]
         console.print(f"FAILED {f.key.name}: {last[0]}", markup=False)

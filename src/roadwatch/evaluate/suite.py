@@ -237,7 +237,8 @@ class SuiteReport:
     each noise level, frame rate (Hz), kind pooled (in the spec's order); ``quiet_alarms``: the
     accident/breakdown claims in :data:`QUIET_KINDS` scenarios; ``quiet_scenarios``: how many
     such scenarios were scored; ``detect_s``: detector wall-clock s summed over scenarios;
-    ``n_detections``: rows summed.
+    ``n_detections``: rows summed; ``accident_counts``: scenario name → accident ``(TP, FP, FN)``
+    (matched within the scenario, as in the pooled counts).
     """
 
     label: str
@@ -250,7 +251,12 @@ class SuiteReport:
     quiet_scenarios: int
     detect_s: float
     n_detections: int
+    accident_counts: Mapping[str, tuple[int, int, int]] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    def accident_errors(self) -> dict[str, tuple[int, int, int]]:
+        """Scenario name → accident ``(TP, FP, FN)`` for the scenarios with a FP or a FN."""
+        return {k: v for k, v in self.accident_counts.items() if v[1] or v[2]}
 
     def accident(self, noise: str | None = None) -> TypeMetrics | None:
         """The accident row, pooled over all scenarios or one noise level (``None``: no row)."""
@@ -277,6 +283,7 @@ class SuiteReport:
             "quiet_alarms": [a.to_dict() for a in self.quiet_alarms],
             "detect_s": self.detect_s,
             "n_detections": self.n_detections,
+            "accident_counts": {k: list(v) for k, v in self.accident_counts.items()},
             **dict(self.extra),
         }
 
@@ -304,8 +311,11 @@ def summarize(
     by_kind: dict[str, list[ScenarioCase]] = {}
     alarms: list[QuietAlarm] = []
     n_quiet = 0
+    acc_counts: dict[str, tuple[int, int, int]] = {}
     for o in items:
         case = o.case
+        acc = evaluate_many([case], config=config, types=(ACCIDENT,)).overall
+        acc_counts[o.key.name] = (acc.tp, acc.fp, acc.fn)
         by_noise.setdefault(o.key.noise, []).append(case)
         by_rate.setdefault(o.key.rate_hz, []).append(case)
         by_kind.setdefault(o.key.kind, []).append(case)
@@ -333,6 +343,7 @@ def summarize(
         quiet_scenarios=n_quiet,
         detect_s=float(sum(o.detect_s for o in items)),
         n_detections=int(sum(o.n_detections for o in items)),
+        accident_counts=acc_counts,
     )
 
 
