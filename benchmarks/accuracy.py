@@ -21,7 +21,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from roadwatch.cli.suite import run_and_report
+from roadwatch.cli.suite import EXIT_INTERRUPTED, INTERRUPTED, run_and_report
 from roadwatch.errors import InputError
 from roadwatch.evaluate.suite import SPECS
 
@@ -57,6 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return EXIT_INTERRUPTED
     return 0
 
 

@@ -38,6 +38,9 @@ QUIET_DETAIL_LIMIT = 12
 #: Scenarios with accident errors listed by name per preset.
 ERROR_LIST_LIMIT = 40
 DEFAULT_PRESETS: tuple[str, ...] = ("default", "paper")
+#: Exit code and message after Ctrl-C (the scenarios cached so far are kept).
+EXIT_INTERRUPTED = 130
+INTERRUPTED = "interrupted: the scenarios cached so far are kept; a rerun reuses them"
 
 
 def fmt(v: float | None, digits: int = 3) -> str:
@@ -338,5 +341,9 @@ def suite(
     quiet: bool = typer.Option(False, "--quiet", help="No per-scenario progress lines."),
 ) -> None:
     """Accuracy suite: simulate (or load cached) scenarios, detect, score, print beside the paper."""
-    run_and_report(spec, preset, cache, no_cache, workers, json, quiet, default_console)
+    try:
+        run_and_report(spec, preset, cache, no_cache, workers, json, quiet, default_console)
+    except KeyboardInterrupt:
+        err_console.print(INTERRUPTED, markup=False)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     sys.stdout.flush()

@@ -214,8 +214,15 @@ def _process_safe(
         return ScenarioRun(key, error=traceback.format_exc(limit=6))
 
 
-def _ignore_sigint() -> None:
+def _init_worker() -> None:
+    """Pool workers leave Ctrl-C to the parent, which ends them with SIGTERM: that raises
+    ``SystemExit`` in the worker, so a running SUMO child process is killed too."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def resolve_configs(configs: Sequence[Config | str]) -> dict[str, Config]:
@@ -266,15 +273,17 @@ def run_suite(
             done(_process_safe(key, cfg_list, cache, fingerprint))
     else:
         ctx = multiprocessing.get_context("forkserver")
-        pool = ProcessPoolExecutor(
-            max_workers=n_workers, mp_context=ctx, initializer=_ignore_sigint
-        )
+        pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker)
         try:
             futures = [pool.submit(_process_safe, k, cfg_list, cache, fingerprint) for k in keys]
             for fut in as_completed(futures):
                 done(fut.result())
         except BaseException:
+            # Ctrl-C (or an error here): drop what has not started, stop what is running.
+            procs = list((getattr(pool, "_processes", None) or {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                proc.terminate()
             raise
         pool.shutdown()
     ordered = tuple(runs[k] for k in keys)
