@@ -307,6 +307,7 @@ def run_and_report(
         )
 
     cache_dir = None if no_cache else (cache or default_cache_dir())
+    commit = git_head()  # before the run: others may commit while it runs
     run = run_suite(
         spec,
         presets or list(DEFAULT_PRESETS),
@@ -314,7 +315,6 @@ def run_and_report(
         workers=workers,
         progress=progress,
     )
-    commit = git_head()
     render_suite(run, console, commit)
     if json_out is not None:
         try:

@@ -153,12 +153,15 @@ def _check_members(name: str, attr: str, values: Sequence[Any], allowed: Sequenc
         )
 
 
+#: Seeds of the suites: kept apart from the seeds the tests (1) and the tuning sweeps (2..7) use,
+#: so the suite stays a held-out check — do not tune thresholds on these.
+SUITE_SEEDS: tuple[int, ...] = (11, 12, 13)
 #: The standard suite: all kinds, 3 seeds, 3 noise levels, 10 and 25 Hz, 90 s each (162
 #: scenarios, 4.05 h of recording).
 DEFAULT_SPEC = SuiteSpec(
     name="default",
     kinds=SIM_KINDS,
-    seeds=(1, 2, 3),
+    seeds=SUITE_SEEDS,
     noises=SIM_NOISE_LEVELS,
     rates_hz=SIM_RATES_HZ,
     duration_s=90.0,
@@ -167,7 +170,7 @@ DEFAULT_SPEC = SuiteSpec(
 QUICK_SPEC = SuiteSpec(
     name="quick",
     kinds=("normal", "rear_end", "breakdown_lane", "jam"),
-    seeds=(1,),
+    seeds=SUITE_SEEDS[:1],
     noises=("moderate",),
     rates_hz=(10,),
     duration_s=60.0,

@@ -203,26 +203,43 @@ def process_scenario(
     return ScenarioRun(key, cached=cached, gen_s=gen_s, outcomes=tuple(outcomes))
 
 
+class _Terminated(BaseException):
+    """Raised in a pool worker by SIGTERM while it works on a scenario."""
+
+
+#: Whether this (worker) process is working on a scenario right now.
+_in_task = False
+
+
 def _process_safe(
     key: ScenarioKey, configs: Sequence[Config], cache_dir: str | None, fingerprint: str | None
 ) -> ScenarioRun:
     """:func:`process_scenario` in a pool worker: an unexpected error comes back as ``error``
-    (with its traceback) instead of stopping the suite."""
+    (with its traceback) instead of stopping the suite; SIGTERM ends the worker (after the
+    unwinding has killed a running SUMO child)."""
+    global _in_task
+    _in_task = True
     try:
         return process_scenario(key, configs, cache_dir, fingerprint)
+    except _Terminated as stop:
+        os._exit(int(stop.args[0]))
     except Exception:
         return ScenarioRun(key, error=traceback.format_exc(limit=6))
+    finally:
+        _in_task = False
 
 
 def _init_worker() -> None:
-    """Pool workers leave Ctrl-C to the parent, which ends them with SIGTERM: that raises
-    ``SystemExit`` in the worker, so a running SUMO child process is killed too."""
+    """Pool workers leave Ctrl-C to the parent, which ends them with SIGTERM."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    signal.signal(signal.SIGTERM, _on_sigterm)
 
 
-def _exit_on_sigterm(signum: int, frame: object) -> None:
-    raise SystemExit(128 + signum)
+def _on_sigterm(signum: int, frame: object) -> None:
+    """Idle: exit now. Busy: unwind first (``subprocess.run`` kills its child on the way)."""
+    if _in_task:
+        raise _Terminated(128 + signum)
+    os._exit(128 + signum)
 
 
 def resolve_configs(configs: Sequence[Config | str]) -> dict[str, Config]:
