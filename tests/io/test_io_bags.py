@@ -631,3 +631,23 @@ def test_broken_stored_definition(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="cannot parse the message definition") as err:
         read_bag(path)
     assert str(err.value).startswith(str(path))
+
+
+def test_string_that_is_not_utf8(tmp_path: Path) -> None:
+    store = bags.rosmsg.typestore(1)
+    good = write_bag(_recording(), tmp_path / "g.bag")
+    from rosbags.rosbag1 import Reader
+
+    with Reader(good) as r:
+        raws = [bytearray(raw) for _, _, raw in r.messages()]
+    # ROS1 layout: seq u32, stamp 2 x u32, frame_id u32 + "map", count u32, id u32 + "a" ...
+    first_id = 4 + 8 + 4 + 3 + 4 + 4
+    assert raws[2][first_id : first_id + 1] == b"a"
+    raws[2][first_id] = 0xFF
+    path = _write_raw(
+        tmp_path / "u.bag",
+        "ros1",
+        {"/o": ("roadwatch_msgs/msg/TrackedObjectArray", [bytes(r) for r in raws], store)},
+    )
+    with pytest.raises(InputError, match="not UTF-8"):
+        read_bag(path)
