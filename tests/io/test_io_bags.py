@@ -495,22 +495,60 @@ def test_empty_topic_and_no_known_topic(tmp_path: Path) -> None:
 
 def test_writer_leaves_nothing_on_failure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     rec = _recording()
-    calls = {"n": 0}
-    real = bags._build_roadwatch
+    real = bags._serialized
 
     def failing(*args, **kwargs):
-        for item in real(*args, **kwargs):
-            calls["n"] += 1
-            if calls["n"] == 4:
+        for n, item in enumerate(real(*args, **kwargs)):
+            if n == 3:
                 raise RuntimeError("disk full")
             yield item
 
-    monkeypatch.setattr(bags, "_build_roadwatch", failing)
+    monkeypatch.setattr(bags, "_serialized", failing)
     for fmt, name in FORMATS:
-        calls["n"] = 0
         with pytest.raises(RuntimeError):
             write_bag(rec, tmp_path / name, format=fmt)
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("layout", ["roadwatch", "fused"])
+@pytest.mark.parametrize("fmt", ["ros1", "ros2-mcap"])
+@pytest.mark.parametrize("frame_id", ["", "m", "map", "odom", "world_frame"])
+def test_vectorised_writer_gives_rosbags_bytes(
+    tmp_path: Path, layout: str, fmt: str, frame_id: str
+) -> None:
+    """Byte for byte what rosbags' own serialisers give, for every alignment case."""
+    rec = _recording(n_frames=5)
+    ids = np.array(["a", "bb", "ccc", "fahrzeug-\u00e4\u00f6", "x" * 13])
+    varied = Recording.from_columns(
+        rec.timestamp,
+        ids[rec.track + (rec.frame % 2) * 2],
+        rec.x,
+        rec.y,
+        classes=rec.class_name,
+        z=rec.z,
+        yaw=rec.yaw,
+        vx=rec.vx,
+        score=rec.score,
+    )
+    paths = {}
+    for ser in ("numpy", "rosbags"):
+        paths[ser] = write_bag(
+            varied,
+            tmp_path / f"{ser}{'.bag' if fmt == 'ros1' else ''}",
+            format=fmt,
+            layout=layout,
+            frame_id=frame_id,
+            serializer=ser,
+        )
+    from rosbags.rosbag1 import Reader as Reader1
+    from rosbags.rosbag2 import Reader as Reader2
+
+    got = {}
+    for ser, p in paths.items():
+        with Reader1(p) if fmt == "ros1" else Reader2(p) as r:
+            got[ser] = [(t, bytes(raw)) for _, t, raw in r.messages()]
+    assert len(got["numpy"]) == 5
+    assert got["numpy"] == got["rosbags"]
 
 
 def test_writer_replaces_an_existing_bag_folder(tmp_path: Path) -> None:

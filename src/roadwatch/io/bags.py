@@ -50,6 +50,8 @@ BAG_FORMATS: tuple[str, ...] = ("ros1", "ros2-sqlite3", "ros2-mcap", "mcap")
 CHUNK_MESSAGES = 4096
 #: … or this many bytes of raw messages.
 CHUNK_BYTES = 32 * 2**20
+#: Frames serialised at once by the writer.
+WRITE_CHUNK_FRAMES = 2048
 #: rosbag2 metadata version the writer produces.
 ROSBAG2_VERSION = 9
 _NS = 1_000_000_000
@@ -544,6 +546,7 @@ def write_bag(
     layout: Literal["roadwatch", "fused"] = "roadwatch",
     *,
     frame_id: str = "map",
+    serializer: Literal["numpy", "rosbags"] = "numpy",
 ) -> Path:
     """Write a recording as a bag: one message per frame, stamped with the frame's time.
 
@@ -553,6 +556,8 @@ def write_bag(
     track ids that are not integers are renumbered 0..n-1 in track order, yaw and score are not
     carried). The bag is written beside ``path`` and renamed into place, so a failure leaves
     no partial bag. Per-row times inside one frame become the frame's (earliest) time.
+    ``serializer``: ``numpy`` (vectorised, :mod:`roadwatch.io.rosencode`) or ``rosbags``
+    (message objects through rosbags' serialisers: the slow reference; same bytes).
     """
     if format not in BAG_FORMATS:
         raise ValueError(f"unknown bag format {format!r} (expected {', '.join(BAG_FORMATS)})")
@@ -563,7 +568,8 @@ def write_bag(
     store = rosmsg.typestore(ros_version)
     msgtype = LAYOUTS[layout].msgtype
     assert msgtype
-    build = _build_roadwatch if layout == "roadwatch" else _build_fused
+    if serializer not in ("numpy", "rosbags"):
+        raise ValueError(f"unknown serializer {serializer!r}")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmpdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
@@ -578,16 +584,65 @@ def write_bag(
 
             plugin = StoragePlugin.SQLITE3 if format == "ros2-sqlite3" else StoragePlugin.MCAP
             writer = Writer2(target, version=ROSBAG2_VERSION, storage_plugin=plugin)
-        serialize = store.serialize_ros1 if ros_version == 1 else store.serialize_cdr
         with writer:
             conn = writer.add_connection(topic, msgtype, typestore=store)
-            for _seq, stamp_ns, msg in build(recording, store, ros_version, frame_id):
-                writer.write(conn, stamp_ns, serialize(msg, msgtype))
+            for stamp_ns, raw in _serialized(
+                recording, layout, store, ros_version, frame_id, serializer
+            ):
+                writer.write(conn, stamp_ns, raw)
         produced = target / "bag.mcap" if format == "mcap" else target
         _replace(produced, path)
     finally:
         shutil.rmtree(tmpdir, ignore_errors=True)
     return path
+
+
+def _serialized(
+    rec: Recording, layout: str, store: Any, ros_version: int, frame_id: str, serializer: str
+) -> Iterator[tuple[int, bytes | memoryview]]:
+    """``(stamp ns, serialised message)`` per frame, in frame order."""
+    msgtype = LAYOUTS[layout].msgtype
+    if serializer == "rosbags":
+        build = _build_roadwatch if layout == "roadwatch" else _build_fused
+        serialize = store.serialize_ros1 if ros_version == 1 else store.serialize_cdr
+        for _seq, stamp_ns, msg in build(rec, store, ros_version, frame_id):
+            yield stamp_ns, serialize(msg, msgtype)
+        return
+    from roadwatch.io.rosencode import ObjectColumns, encode
+
+    sec, nsec = _s_to_sec_nsec(rec.frame_times)
+    offsets = rec.frame_offsets
+    zeros = np.zeros(rec.n_rows)
+    if layout == "roadwatch":
+        cols = [rec.x, rec.y, rec.z, rec.vx, rec.vy, zeros, rec.yaw, rec.length, rec.width]
+        cols += [rec.height, rec.score]
+        ids, id_pool = rec.track, [str(n).encode() for n in rec.track_names]
+    else:
+        cols = [rec.x, rec.y, rec.z, rec.vx, rec.vy, zeros, rec.length, rec.width, rec.height]
+        ids, id_pool = _fused_ids(rec)[rec.track], []
+    floats = np.stack(cols, axis=1)
+    class_pool = [c.encode() for c in CLASS_NAMES]
+    for k0 in range(0, rec.n_frames, WRITE_CHUNK_FRAMES):
+        k1 = min(k0 + WRITE_CHUNK_FRAMES, rec.n_frames)
+        rows = rec.frame_order[offsets[k0] : offsets[k1]]
+        raws = encode(
+            layout,
+            cdr=ros_version == 2,
+            seq=np.arange(k0, k1),
+            sec=sec[k0:k1],
+            nanosec=nsec[k0:k1],
+            frame_id=frame_id,
+            objects=ObjectColumns(
+                counts=np.diff(offsets[k0 : k1 + 1]),
+                floats=floats[rows],
+                ids=ids[rows],
+                classes=rec.cls[rows],
+            ),
+            id_pool=id_pool,
+            class_pool=class_pool,
+        )
+        for k, raw in zip(range(k0, k1), raws, strict=True):
+            yield int(sec[k]) * _NS + int(nsec[k]), raw
 
 
 def _replace(src: Path, dst: Path) -> None:
