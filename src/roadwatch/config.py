@@ -97,7 +97,8 @@ class AccidentConfig:
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
     ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; a confirmed accident
     lasts while one of its vehicles stands, and ends when none did and no hit or evidence was
-    seen for ``merge_gap_s``.
+    seen for ``merge_gap_s``. While an accident is in progress, vehicles within
+    ``scene_radius_m`` of it raise no standing / breakdown events (the accident explains them).
     """
 
     enabled: bool
@@ -124,6 +125,7 @@ class AccidentConfig:
     neighbour_margin_m: float
     merge_radius_m: float
     merge_gap_s: float
+    scene_radius_m: float
     confidence: float
 
 
@@ -131,10 +133,14 @@ class AccidentConfig:
 class StandingConfig:
     """Standing vehicles: speed below ``speed_mps`` held for ``min_s`` (gaps in the condition up
     to ``tolerance_s`` do not break it). Driving/ramp lane → ``standing_vehicle``, shoulder →
-    ``standing_shoulder``."""
+    ``standing_shoulder``. A vehicle queued behind a standing leader at most ``queue_gap_m``
+    ahead (bumper to bumper) is part of a queue, not a standing vehicle (``queue_gap_m`` 0: no
+    such exclusion); nor is a vehicle at the scene of an accident in progress; nor, in a driving
+    lane, one on a carriageway whose mean speed is below ``breakdown.jam_speed_kmh`` (a jam)."""
 
     enabled: bool
     speed_mps: float
+    queue_gap_m: float
     min_s: float
     tolerance_s: float
     confidence: float
@@ -143,11 +149,13 @@ class StandingConfig:
 @dataclass(frozen=True)
 class BreakdownConfig:
     """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane while the mean
-    speed of the carriageway is at least ``jam_speed_kmh`` (else it is explained by a jam)."""
+    speed of the carriageway around it (vehicles within about ``local_window_m`` along the road,
+    centred on it) is at least ``jam_speed_kmh`` (else it is explained by a jam)."""
 
     enabled: bool
     min_s: float
     jam_speed_kmh: float
+    local_window_m: float
     confidence: float
 
 

@@ -160,8 +160,9 @@ def test_missed_impact_occluded_crash():
 
 def test_standing_in_lane_and_on_shoulder_and_breakdowns():
     # traffic flows at 30 m/s in lanes 2 and 3; S stands on the shoulder, L in lane 1, 40 s
+    # (a car every 50 m, so the mean speed around L stays far above the jam speed)
     flow = {
-        f"f{k}": (mover(k * 60, 30.0, LANE2 if k % 2 else LANE3), "CAR", 0, 99) for k in range(8)
+        f"f{k}": (mover(k * 50, 30.0, LANE2 if k % 2 else LANE3), "CAR", 0, 99) for k in range(20)
     }
     tracks = {
         **flow,
@@ -183,7 +184,7 @@ def test_standing_in_lane_and_on_shoulder_and_breakdowns():
     assert not of_type(ev, "accident") and not of_type(ev, "traffic_jam")
 
 
-def test_standing_in_a_jam_is_no_breakdown_but_a_jam():
+def test_standing_in_a_jam_is_no_standing_vehicle_nor_breakdown_but_a_jam():
     # 12 vehicles crawl at 2 m/s (7.2 km/h < 20) in lanes 1-3; L stands in lane 1 for 45 s
     rows = (LANE1, LANE2, LANE3)
     crawl = {
@@ -191,7 +192,8 @@ def test_standing_in_a_jam_is_no_breakdown_but_a_jam():
     }
     tracks = {**crawl, "L": (still(400, LANE1), "CAR", 0, 99)}
     ev = run_both(scene(tracks, duration=45.0))
-    assert [e.track_ids for e in of_type(ev, "standing_vehicle")] == [("L",)]
+    # mean speed (12 x 2 + 0) / 13 = 1.85 m/s = 6.6 km/h < 20 km/h: the jam explains the stop
+    assert not of_type(ev, "standing_vehicle")
     assert not of_type(ev, "breakdown")
     jam = of_type(ev, "traffic_jam")
     assert len(jam) == 1

@@ -110,10 +110,18 @@ def detect_batch(
         return names[key[rows]]
 
     events: list[Event] = []
+    # -- accidents and near misses first: their vehicles do not raise standing / breakdown
+    pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg)
+    events += pair_events
+    in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
+    tick(0.6)
     # -- per-track run rules
     stand = st_rules.standing(feat, cfg.standing)
     rn_stand = runs(key, t, stand, gap_s, cfg.standing.tolerance_s)
-    preds = engine.track_predicates(feat, cfg, stand, rn_stand.start)
+    cond = engine.standing_conditions(feat, cfg, stand, rn_stand.start)
+    sv = cond[0]  # not latched: a queue forming behind the first to stop ends its "standing"
+    bd = st_rules.latch(cond[1], rn_stand.run)
+    preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident)
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
         rn = runs(key, t, pred, gap_s, tr.tolerance_s)
@@ -121,14 +129,11 @@ def detect_batch(
         events += batch_run_events(
             tr.rule, t, pred, rn, origin, _track_maker(tr.rule, feat, name_of, lane_ids)
         )
-    tick(0.6)
+    tick(0.8)
     # -- traffic jams per carriageway
     jr = engine.jam_rule(cfg)
     if jr is not None:
         events += _jam_events(jr, feat, fi, name_of, cfg)
-    tick(0.7)
-    # -- accidents and near misses
-    events += _pair_events(rec, feat, fi, name_of, lanes, cfg)
     tick(1.0)
     return sort_events(events)
 
@@ -249,7 +254,7 @@ def _pair_events(
     name_of: Callable[[np.ndarray], np.ndarray],
     lanes: LaneMap,
     cfg: Config,
-) -> list[Event]:
+) -> tuple[list[Event], list[tuple[float, frozenset[str]]]]:
     t = feat.frames.t
     a = cfg.accident
     speed = feat.frames.speed
@@ -278,10 +283,10 @@ def _pair_events(
         groups.append((sel[order], off))
     hit_frames = np.unique(np.concatenate([fi[acc_hits.a], fi[nm_hits.a]]))
 
-    acc = PairAssembler(engine.accident_rules(cfg))
+    acc = PairAssembler(engine.accident_rules(cfg), record_active=True)
     nm = PairAssembler(engine.near_miss_rules(cfg))
     if not len(hit_frames):
-        return []
+        return [], []
     k = int(hit_frames[0])
     while k < n_frames:
         tk = float(frame_times[k])
@@ -312,4 +317,47 @@ def _pair_events(
             k = int(hit_frames[nxt])
     acc.finish()
     nm.finish()
-    return acc.events() + nm.events()
+    return acc.events() + nm.events(), acc.active_log or []
+
+
+def _in_accident(
+    rec: Recording,
+    fi: np.ndarray,
+    feat: Features,
+    log: list[tuple[float, frozenset[str], tuple]],
+    radius_m: float,
+) -> np.ndarray:
+    """Per row: its vehicle was in an accident in progress, or within ``radius_m`` of one, at
+    its frame (after that frame's accident step), from the assembler's log of (frame time,
+    active tracks, active places)."""
+    out = np.zeros(rec.n_rows, dtype=bool)
+    if not log:
+        return out
+    frame_of = {float(tk): k for k, tk in enumerate(rec.frame_times.tolist())}
+    names = rec.track_names.astype(str)
+    order = np.argsort(fi, kind="stable")
+    offsets = np.searchsorted(fi[order], np.arange(len(rec.frame_ids) + 1))
+    x, y = feat.frames.x, feat.frames.y
+    for tk, tracks, places in log:
+        k = frame_of[tk]
+        rows = order[offsets[k] : offsets[k + 1]]
+        out[rows] = scene_mask(names[rec.track[rows]], x[rows], y[rows], tracks, places, radius_m)
+    return out
+
+
+def scene_mask(
+    names: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    tracks: frozenset[str],
+    places: tuple[tuple[float, float], ...],
+    radius_m: float,
+) -> np.ndarray:
+    """Rows of one frame that are vehicles of an active accident or within ``radius_m`` of one."""
+    out = np.array([n in tracks for n in names.tolist()], dtype=bool)
+    r2 = radius_m * radius_m
+    for px, py in places:
+        dx = x - px
+        dy = y - py
+        out |= dx * dx + dy * dy <= r2
+    return out

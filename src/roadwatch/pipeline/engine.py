@@ -89,17 +89,29 @@ def near_miss_rules(cfg: Config) -> AssemblerRules:
     )
 
 
+#: Per-track rules a vehicle of an accident in progress does not raise (the accident explains it).
+EXPLAINED_BY_ACCIDENT = ("standing_vehicle", "standing_shoulder", "breakdown")
+
+
 def track_predicates(
-    feat: Features, cfg: Config, stand: np.ndarray, stand_start: np.ndarray
+    feat: Features,
+    cfg: Config,
+    stand: np.ndarray,
+    standing_lane: np.ndarray,
+    breakdown: np.ndarray,
+    in_accident: np.ndarray,
 ) -> dict[str, np.ndarray]:
-    """Per-row predicates of the per-track rules (``stand``: standing, ``stand_start``: start of
-    its run, s)."""
+    """Per-row predicates of the per-track rules (``stand``: standing; ``standing_lane``: the
+    standing-vehicle condition and ``breakdown`` the latched breakdown condition, see
+    :func:`standing_conditions`;
+    ``in_accident``: the row's vehicle is at the scene of an accident in progress)."""
     out: dict[str, np.ndarray] = {}
+    free = ~in_accident
     if cfg.standing.enabled:
-        out["standing_vehicle"] = st_rules.standing_in_lane(stand, feat)
-        out["standing_shoulder"] = st_rules.standing_on_shoulder(stand, feat)
+        out["standing_vehicle"] = standing_lane & feat.on_road_lane & free
+        out["standing_shoulder"] = st_rules.standing_on_shoulder(stand, feat) & free
     if cfg.breakdown.enabled:
-        out["breakdown"] = st_rules.breakdown(stand, stand_start, feat, cfg.breakdown)
+        out["breakdown"] = breakdown & free
     if cfg.speeding.enabled:
         out["speeding"] = tr_rules.speeding(feat, cfg.speeding)
     if cfg.wrong_way.enabled:
@@ -107,6 +119,18 @@ def track_predicates(
     if cfg.pedestrian.enabled:
         out["pedestrian_on_road"] = tr_rules.pedestrian_on_road(feat, cfg.pedestrian)
     return out
+
+
+def standing_conditions(
+    feat: Features, cfg: Config, stand: np.ndarray, stand_start: np.ndarray
+) -> np.ndarray:
+    """(2, n): the per-row conditions of ``standing_vehicle`` (standing in a lane, not queued,
+    no jam around) and ``breakdown``. The breakdown condition is latched over the vehicle's
+    standing run by the drivers (once met, it holds until the vehicle moves), so a flickering
+    queue or traffic state does not split one breakdown into several events."""
+    sv = st_rules.standing_in_lane(stand, feat, cfg.standing, cfg.breakdown)
+    bd = st_rules.breakdown_qualifies(stand, stand_start, feat, cfg.breakdown, cfg.standing)
+    return np.stack([sv, bd])
 
 
 @dataclass(frozen=True, eq=False)

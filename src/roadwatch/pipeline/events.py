@@ -254,10 +254,15 @@ class AssemblerRules:
 class PairAssembler:
     """Frame-by-frame incident assembly shared by the stream and the batch driver."""
 
-    def __init__(self, rules: AssemblerRules) -> None:
+    def __init__(self, rules: AssemblerRules, record_active: bool = False) -> None:
         self.rules = rules
         self.open: list[Incident] = []
         self.done: list[Incident] = []
+        #: with ``record_active``: per stepped frame time, the :meth:`active_tracks` and
+        #: :meth:`active_places` after it
+        self.active_log: list[tuple[float, frozenset[str], tuple]] | None = (
+            [] if record_active else None
+        )
 
     @property
     def busy(self) -> bool:
@@ -271,6 +276,10 @@ class PairAssembler:
             if inc.status != "withdrawn":
                 out |= inc.tracks
         return out
+
+    def active_places(self) -> tuple[tuple[float, float], ...]:
+        """Locations (m) of open incidents that are not withdrawn."""
+        return tuple((inc.x, inc.y) for inc in self.open if inc.status != "withdrawn")
 
     def _find(self, hit: Hit) -> Incident | None:
         r2 = self.rules.merge_radius_m**2
@@ -390,6 +399,10 @@ class PairAssembler:
             else:
                 still.append(inc)
         self.open = still
+        if self.active_log is not None and self.open:
+            active = self.active_tracks()
+            if active:
+                self.active_log.append((t, frozenset(active), self.active_places()))
         seen: set[int] = set()
         out = []
         for inc in updates:

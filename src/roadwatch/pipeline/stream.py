@@ -21,7 +21,7 @@ from roadwatch.config import Config, load_config
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
-from roadwatch.pipeline.batch import jam_details, track_details
+from roadwatch.pipeline.batch import jam_details, scene_mask, track_details
 from roadwatch.pipeline.events import (
     Evidence,
     PairAssembler,
@@ -71,6 +71,7 @@ class StreamDetector:
         self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
+        self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
         self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
@@ -96,6 +97,7 @@ class StreamDetector:
         self._last_seen = np.concatenate([self._last_seen, np.full(extra, -np.inf)])
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
+        self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
         self._kin.grow(cap)
         self._stand.grow(cap)
         self._runs.grow(cap)
@@ -128,6 +130,7 @@ class StreamDetector:
         self._runs.reset(slots)
         self._last_fast[slots] = -np.inf
         self._last_fast_v[slots] = np.nan
+        self._latch[slots] = False
 
     def _prune(self, t: float) -> list[Event]:
         """Forget tracks unseen for longer than the retention; close their open events."""
@@ -240,22 +243,42 @@ class StreamDetector:
         def name_of(rows: np.ndarray) -> np.ndarray:
             return names[rows]
 
-        updates += self._step_tracks(t, slots, feat, name_of)
-        updates += self._step_jam(t, feat, name_of)
         updates += self._step_pairs(t, feat, slots, name_of)
+        active = self._acc.active_tracks()
+        if active:
+            in_acc = scene_mask(
+                names,
+                feat.frames.x,
+                feat.frames.y,
+                frozenset(active),
+                self._acc.active_places(),
+                self.cfg.accident.scene_radius_m,
+            )
+        else:
+            in_acc = np.zeros(n, dtype=bool)
+        updates += self._step_tracks(t, slots, feat, name_of, in_acc)
+        updates += self._step_jam(t, feat, name_of)
         return updates
 
     # -------------------------------------------------------------------- stages
     def _step_tracks(
-        self, t: float, slots: np.ndarray, feat: Features, name_of: Callable
+        self,
+        t: float,
+        slots: np.ndarray,
+        feat: Features,
+        name_of: Callable,
+        in_accident: np.ndarray,
     ) -> list[Event]:
         cfg = self.cfg
         stand = st_rules.standing(feat, cfg.standing)
-        stand_start, _ = self._stand.update(slots, t, stand[None, :])
-        stand_start = stand_start[0]
+        stand_start, stand_new = self._stand.update(slots, t, stand[None, :])
+        stand_start, stand_new = stand_start[0], stand_new[0]
         if not self._rules:
             return []
-        preds = engine.track_predicates(feat, cfg, stand, stand_start)
+        cond = engine.standing_conditions(feat, cfg, stand, stand_start)
+        latch = stand & ((self._latch[slots] & ~stand_new) | cond[1])
+        self._latch[slots] = latch
+        preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
         pred = np.stack([preds[k] for k in self._kinds])
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[None, :], t)

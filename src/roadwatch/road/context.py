@@ -25,7 +25,9 @@ class LaneContext:
     leader's. ``ttc_s``: gap / closing while closing (0 when already overlapping), +inf otherwise.
     ``headway_s``: gap / own along-lane speed (+inf when not moving forward). ``max_speed_ahead``:
     the highest speed among all vehicles ahead in the lane (NaN: none ahead; -inf: only vehicles
-    of unknown speed), ``n_ahead``: how many are ahead. NaN gap/closing where there is no leader.
+    of unknown speed), ``n_ahead``: how many are ahead. ``ahead``: the next vehicle ahead in the
+    lane whether it overlaps laterally or not (-1: none), ``ahead_gap_m`` the gap to it. NaN
+    gap/closing where there is no leader.
     """
 
     leader: np.ndarray
@@ -36,6 +38,8 @@ class LaneContext:
     headway_s: np.ndarray
     max_speed_ahead: np.ndarray
     n_ahead: np.ndarray
+    ahead: np.ndarray
+    ahead_gap_m: np.ndarray
 
 
 def lane_context(
@@ -68,9 +72,13 @@ def lane_context(
     headway = np.full(n, np.inf)
     max_ahead = np.full(n, np.nan)
     n_ahead = np.zeros(n, dtype=np.int64)
+    ahead = np.full(n, -1, dtype=np.int64)
+    ahead_gap = np.full(n, np.nan)
     rows = np.flatnonzero(eligible)
     if len(rows) == 0:
-        return LaneContext(leader, follower, gap, closing, ttc, headway, max_ahead, n_ahead)
+        return LaneContext(
+            leader, follower, gap, closing, ttc, headway, max_ahead, n_ahead, ahead, ahead_gap
+        )
     g = group[rows]
     order = rows[np.lexsort((s[rows], g))]
     gs = group[order]
@@ -85,6 +93,10 @@ def lane_context(
     gend = np.append(gstart[1:], m)
     rank_in_group = np.arange(m) - gstart[gid]
     n_ahead[order] = (gend[gid] - gstart[gid]) - rank_in_group - 1
+    nx_pos = np.flatnonzero(same_next)
+    a_cur, a_nxt = order[nx_pos], order[nx_pos + 1]
+    ahead[a_cur] = a_nxt
+    ahead_gap[a_cur] = (s[a_nxt] - 0.5 * length[a_nxt]) - (s[a_cur] + 0.5 * length[a_cur])
 
     if d is None or width is None:
         has = same_next.copy()
@@ -95,11 +107,11 @@ def lane_context(
         pos = np.arange(m)
         found = np.full(m, -1, dtype=np.int64)
         for k in range(1, LEADER_LOOKAHEAD + 1):
-            ahead = np.minimum(pos + k, m - 1)
-            ok = (pos + k < m) & (gs[ahead] == gs) & (found < 0)
-            a, b = order, order[ahead]
+            cand = np.minimum(pos + k, m - 1)
+            ok = (pos + k < m) & (gs[cand] == gs) & (found < 0)
+            a, b = order, order[cand]
             ok &= np.abs(d[a] - d[b]) <= 0.5 * (width[a] + width[b]) + lateral_margin_m
-            found = np.where(ok, ahead, found)
+            found = np.where(ok, cand, found)
         cur = order[found >= 0]
         nxt = order[found[found >= 0]]
     g_m = (s[nxt] - 0.5 * length[nxt]) - (s[cur] + 0.5 * length[cur])
@@ -134,4 +146,6 @@ def lane_context(
     values = np.concatenate([[-np.inf], uniq])
     out = np.where(excl < 0, np.nan, values[np.maximum(excl, 0)])
     max_ahead[order] = out
-    return LaneContext(leader, follower, gap, closing, ttc, headway, max_ahead, n_ahead)
+    return LaneContext(
+        leader, follower, gap, closing, ttc, headway, max_ahead, n_ahead, ahead, ahead_gap
+    )

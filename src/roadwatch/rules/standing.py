@@ -21,9 +21,25 @@ def standing(feat: Features, cfg: StandingConfig) -> np.ndarray:
     return feat.is_vehicle & feat.on_lane & slow & np.isfinite(sp)
 
 
-def standing_in_lane(stand: np.ndarray, feat: Features) -> np.ndarray:
-    """Standing on a driving or ramp lane (event type ``standing_vehicle``)."""
-    return stand & feat.on_road_lane
+def queued(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.ndarray:
+    """Standing right behind a standing vehicle: the next vehicle ahead in the lane (laterally
+    offset or not) stands at most ``queue_gap_m`` ahead, bumper to bumper."""
+    ahead = feat.ctx.ahead
+    has = ahead >= 0
+    return has & stand & stand[np.maximum(ahead, 0)] & (feat.ctx.ahead_gap_m <= cfg.queue_gap_m)
+
+
+def traffic_flows(feat: Features, cfg: BreakdownConfig) -> np.ndarray:
+    """The carriageway's mean speed around the vehicle is at least ``jam_speed_kmh`` (no jam
+    explains a stop there)."""
+    return feat.local_speed * KMH >= cfg.jam_speed_kmh
+
+
+def standing_in_lane(
+    stand: np.ndarray, feat: Features, cfg: StandingConfig, bd: BreakdownConfig
+) -> np.ndarray:
+    """Standing on a driving or ramp lane, not queued, not in a jam (``standing_vehicle``)."""
+    return stand & feat.on_road_lane & ~queued(stand, feat, cfg) & traffic_flows(feat, bd)
 
 
 def standing_on_shoulder(stand: np.ndarray, feat: Features) -> np.ndarray:
@@ -31,13 +47,25 @@ def standing_on_shoulder(stand: np.ndarray, feat: Features) -> np.ndarray:
     return stand & feat.on_shoulder
 
 
-def breakdown(
-    stand: np.ndarray, stand_start: np.ndarray, feat: Features, cfg: BreakdownConfig
+def breakdown_qualifies(
+    stand: np.ndarray,
+    stand_start: np.ndarray,
+    feat: Features,
+    cfg: BreakdownConfig,
+    standing_cfg: StandingConfig,
 ) -> np.ndarray:
     """Standing for at least ``min_s`` (``stand_start``: start of the standing run, s), on the
-    shoulder, or in a driving lane while the carriageway's mean speed is at least
-    ``jam_speed_kmh`` (otherwise the stop is explained by a jam)."""
+    shoulder, or in a driving lane, not queued, while the carriageway's mean speed is at least
+    ``jam_speed_kmh`` (otherwise the stop is explained by a jam). Once this held in a standing
+    run, the rest of the run is the breakdown (see :func:`latch`)."""
     t = feat.frames.t
     long_enough = stand & (t - stand_start >= cfg.min_s)
-    traffic_flows = feat.road_speed * KMH >= cfg.jam_speed_kmh
-    return long_enough & (feat.on_shoulder | (feat.on_road_lane & traffic_flows))
+    in_lane = feat.on_road_lane & traffic_flows(feat, cfg) & ~queued(stand, feat, standing_cfg)
+    return long_enough & (feat.on_shoulder | in_lane)
+
+
+def latch(cond: np.ndarray, run: np.ndarray) -> np.ndarray:
+    """Batch: per row (sorted by key, time) of a run (``run`` id, -1 outside runs), whether
+    ``cond`` held at this or an earlier row of the same run."""
+    last = np.maximum.accumulate(np.where(cond & (run >= 0), run, -1))
+    return (run >= 0) & (last == run)
