@@ -19,8 +19,8 @@ pytestmark = [
 ]
 
 #: s: recording length per kind in these tests.
-DURATION_S = {"jam": 60.0, "breakdown_shoulder": 50.0, "breakdown_lane": 50.0}
-SHORT_S = 40.0
+DURATION_S = {"jam": 60.0, "breakdown_shoulder": 45.0, "breakdown_lane": 45.0}
+SHORT_S = 30.0
 SEED = 1
 _cache: dict[tuple, object] = {}
 
@@ -79,7 +79,10 @@ def test_crash_lies_in_the_window_and_wrecks_stand(kind):
         # and it is seen until the end of the recording
         assert rec.timestamp[rows[-1]] == pytest.approx(sc.plan.duration_s - 0.1)
     # the two vehicles of the first impact touch: their boxes' centres are about a car apart
-    first = rows_of(rec, acc.track_ids[0]), rows_of(rec, acc.track_ids[1])
+    # (clean noise: one output id per vehicle, in the order of the source ids)
+    out_id = dict(zip(acc.details["source_ids"], acc.track_ids, strict=True))
+    pair = (out_id[collisions[0]["collider"]], out_id[collisions[0]["victim"]])
+    first = rows_of(rec, pair[0]), rows_of(rec, pair[1])
     t0 = acc.start_time
     a = first[0][np.isclose(rec.timestamp[first[0]], t0)]
     b = first[1][np.isclose(rec.timestamp[first[1]], t0)]

@@ -22,6 +22,9 @@ import libsumo as ls
 
 #: m/s²: how hard a wreck slides to a standstill after the impact.
 WRECK_DECEL = 8.0
+#: kg: vehicle masses for the momentum of an impact, by SUMO type.
+MASS_KG = {"car": 1500.0, "van": 2500.0, "truck": 12000.0, "semi": 25000.0, "wrongway": 1500.0}
+DEFAULT_MASS_KG = 1500.0
 #: m/s²: the hardest a scripted driver brakes.
 MAX_DECEL = 9.5
 #: Speed mode / lane-change mode that switch all of SUMO's safety checks off.
@@ -60,16 +63,26 @@ EVADE_AHEAD_M = 300.0
 #: s: duration of the requested evasive lane change; m/s² of the evasive braking.
 EVADE_HOLD_S = 10.0
 EVADE_DECEL = 7.0
+#: m/s: lateral speed of a standing vehicle blocked by the wrong-way driver (SUMO's default 0
+#: would leave both standing face to face); the SUMO lane-change parameter that sets it.
+EVADE_LAT_STANDING_MPS = 0.4
+LAT_STANDING_PARAM = "laneChangeModel.lcMaxSpeedLatStanding"
 #: Wrong-way driver: m/s² braking and acceleration, m gap it keeps to what blocks its way,
 #: m lateral clearance below which a vehicle blocks it.
 WW_DECEL = 6.0
 WW_ACCEL = 2.0
 WW_STOP_GAP_M = 6.0
-WW_LAT_MARGIN_M = 0.3
+WW_LAT_MARGIN_M = 0.5
+#: rad: a car's yaw off the road direction, at most (as in roadwatch.sim.tracks: atan 0.3).
+MAX_YAW_OFF_ROAD = math.atan(0.3)
 #: m: the wrong-way driver leaves the simulation this far behind the FOV (upstream end).
 WW_REMOVE_BEHIND_M = 300.0
 #: s: oncoming drivers start clearing the lane this long before the wrong-way driver appears.
-WW_PRECLEAR_S = 15.0
+WW_PRECLEAR_S = 30.0
+#: m: the inner lane is closed to the traffic on edges within this distance ahead of it; the
+#: classes still allowed there.
+WW_CLOSE_AHEAD_M = 800.0
+WW_CLOSED_ALLOW = ["emergency", "authority"]
 #: m: half the width of the wrong-way car (before it is on the road).
 WW_HALF_WIDTH_M = 0.925
 WW_LENGTH_M = 4.6
@@ -85,7 +98,11 @@ def _safe(fn, *args):
 
 
 class Wrecks:
-    """Every vehicle SUMO reports in a collision becomes a wreck: it slides to a halt and stays."""
+    """Every vehicle SUMO reports in a collision becomes a wreck: it slides to a halt and stays.
+
+    At each impact collider and victim take their common speed (an inelastic collision), so a
+    wreck does not slide through the vehicle it hit.
+    """
 
     def __init__(self, dt: float) -> None:
         self.dt = dt
@@ -113,19 +130,23 @@ class Wrecks:
                     "pos": c.pos,
                 }
             )
+            # a plastic impact: both move on at the common speed (momentum kept), then slide
+            m_c = MASS_KG.get(c.colliderType.split("@")[0], DEFAULT_MASS_KG)
+            m_v = MASS_KG.get(c.victimType.split("@")[0], DEFAULT_MASS_KG)
+            v_c = self.speed.get(c.collider, c.colliderSpeed)
+            v_v = self.speed.get(c.victim, c.victimSpeed)
+            v_common = (m_c * v_c + m_v * v_v) / (m_c + m_v)
             for vid in (c.collider, c.victim):
-                self.make(vid)
+                self.make(vid, v_common)
 
-    def make(self, vid: str) -> None:
-        if vid in self.speed:
-            return
-        v = _safe(ls.vehicle.getSpeed, vid)
-        if v is None:
-            return
-        ls.vehicle.setSpeedMode(vid, ALL_CHECKS_OFF)
-        ls.vehicle.setLaneChangeMode(vid, ALL_CHECKS_OFF)
-        _safe(ls.vehicle.changeSublane, vid, 0.0)
-        self.speed[vid] = v
+    def make(self, vid: str, speed: float) -> None:
+        if vid not in self.speed:
+            if _safe(ls.vehicle.getSpeed, vid) is None:
+                return
+            ls.vehicle.setSpeedMode(vid, ALL_CHECKS_OFF)
+            ls.vehicle.setLaneChangeMode(vid, ALL_CHECKS_OFF)
+            _safe(ls.vehicle.changeSublane, vid, 0.0)
+        self.speed[vid] = speed
 
     def step(self) -> None:
         for vid, v in self.speed.items():
@@ -457,6 +478,7 @@ class WrongWay(Incident):
         self.log["lane"] = road["n_lanes"]
         self.log["depart"] = depart
         self.depart = depart
+        self.closed: set[str] = set()
 
     def step(self, t: float) -> None:
         road = self.cfg["road"]
@@ -473,61 +495,109 @@ class WrongWay(Incident):
             ls.vehicle.setSpeedMode(self.VID, ALL_CHECKS_OFF)
             ls.vehicle.setMaxSpeed(self.VID, self.speed)
             self.v = self.speed
+            tc = ls.constants
+            ls.vehicle.subscribeContext(
+                self.VID,
+                tc.CMD_GET_VEHICLE_VARIABLE,
+                EVADE_AHEAD_M + MAX_VEHICLE_LENGTH_M,
+                [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_LENGTH, tc.VAR_WIDTH],
+            )
         x_ww, y_ww = ls.vehicle.getPosition(self.VID)  # front bumper, heading -x
         if x_ww < road["fov_start_m"] - WW_REMOVE_BEHIND_M:
+            tc = ls.constants
+            ls.vehicle.unsubscribeContext(
+                self.VID, tc.CMD_GET_VEHICLE_VARIABLE, EVADE_AHEAD_M + MAX_VEHICLE_LENGTH_M
+            )
             ls.vehicle.remove(self.VID)  # out of sight: no need to drive through the on-ramp zone
             self.cfg["_present"].discard(self.VID)
             for vid in self.braking:
                 _safe(ls.vehicle.setSpeed, vid, -1.0)
                 _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
             self.braking.clear()
+            self.close_lane(-math.inf)  # reopen everything
             return
         nearest = self.evade(x_ww, y_ww, 0.5 * ls.vehicle.getWidth(self.VID), brake=True)
         # the wrong-way driver, too, brakes for what is in its way and waits until it moved aside
         allow = math.sqrt(2.0 * WW_DECEL * max(0.5 * (nearest - WW_STOP_GAP_M), 0.0))
+        allow = min(allow, self.speed)
         self.v = max(min(allow, self.v + WW_ACCEL * self.dt), self.v - MAX_DECEL * self.dt, 0.0)
         ls.vehicle.setSpeed(self.VID, self.v)
+
+    def close_lane(self, x_ww: float) -> None:
+        """Close the inner lane ahead of the wrong-way driver (a moving lane closure, as after a
+        warning): SUMO's drivers leave it strategically and none enters; reopen it behind."""
+        n = self.cfg["road"]["n_lanes"]
+        for edge, (x0, x1) in self.edges.items():
+            closed = x1 >= x_ww - WW_CLOSE_AHEAD_M and x0 <= x_ww
+            if closed != (edge in self.closed):
+                lane = f"{edge}_{n}"
+                if closed:
+                    ls.lane.setAllowed(lane, WW_CLOSED_ALLOW)
+                    self.closed.add(edge)
+                else:
+                    ls.lane.setAllowed(lane, [])  # all classes again
+                    self.closed.discard(edge)
 
     def evade(self, x_ww: float, y_ww: float, half_w: float, *, brake: bool) -> float:
         """Oncoming vehicles ahead of the front bumper ``x_ww`` clear the inner lane (and brake,
         with ``brake``, when they cannot); returns the distance to the nearest one in its way."""
+        self.close_lane(x_ww)
         n = self.cfg["road"]["n_lanes"]
-        nearest = math.inf
-        blocking: set[str] = set()
         for edge, (x0, x1) in self.edges.items():
-            if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww + WW_LENGTH_M + MAX_VEHICLE_LENGTH_M:
+            if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww:
                 continue
             for lane in (n, n - 1):
                 for vid, pos in lane_vehicles(edge, lane):
-                    x = x0 + pos
-                    # ahead of the wrong-way car, or beside it (bodies overlap lengthwise)
-                    if (
-                        not x_ww - EVADE_AHEAD_M
-                        <= x
-                        <= x_ww + WW_LENGTH_M + ls.vehicle.getLength(vid)
-                    ):
-                        continue
-                    # lane n moves over to lane n - 1, and lane n - 1 stays there
-                    _safe(ls.vehicle.changeLane, vid, n - 1, EVADE_HOLD_S)
-                    if not brake:
-                        continue
-                    y = ls.vehicle.getPosition(vid)[1]
-                    if abs(y - y_ww) >= half_w + 0.5 * ls.vehicle.getWidth(vid) + WW_LAT_MARGIN_M:
-                        continue
-                    gap = max(x_ww - x, 0.0)
-                    nearest = min(nearest, gap)
-                    # each side brakes so that it could stop within half the gap
-                    allow = math.sqrt(2.0 * EVADE_DECEL * max(0.5 * (gap - WW_STOP_GAP_M), 0.0))
-                    v = ls.vehicle.getSpeed(vid)
-                    if allow < v or vid in self.braking:
-                        if vid not in self.braking:
-                            ls.vehicle.setSpeedMode(vid, SPEED_MODE_NO_DECEL_LIMIT)
-                            self.braking.add(vid)
-                        ls.vehicle.setSpeed(vid, max(min(allow, v), v - EVADE_DECEL * self.dt, 0.0))
-                        blocking.add(vid)
-        for vid in self.braking - blocking:  # moved aside or passed: SUMO drives again
+                    if x_ww - EVADE_AHEAD_M <= x0 + pos <= x_ww:
+                        # lane n moves over to lane n - 1, and lane n - 1 stays there
+                        _safe(ls.vehicle.changeLane, vid, n - 1, EVADE_HOLD_S)
+        if not brake:
+            return math.inf
+        nearest = math.inf
+        blocking: set[str] = set()
+        near = ls.vehicle.getContextSubscriptionResults(self.VID) or {}
+        tc = ls.constants
+        for vid in sorted(near):
+            if vid == self.VID:
+                continue
+            var = near[vid]
+            x_f, y_f = var[tc.VAR_POSITION]
+            length, width = var[tc.VAR_LENGTH], var[tc.VAR_WIDTH]
+            yaw = math.radians(90.0 - var[tc.VAR_ANGLE])
+            if math.cos(yaw) <= 0.0:
+                continue
+            yaw = max(
+                -MAX_YAW_OFF_ROAD, min(MAX_YAW_OFF_ROAD, math.atan2(math.sin(yaw), math.cos(yaw)))
+            )
+            # ahead of the wrong-way car or beside it, and in its way (box centre, SUMO's front
+            # point swings out when a car edges sideways)
+            if not (x_ww - EVADE_AHEAD_M <= x_f and x_f - length <= x_ww + WW_LENGTH_M):
+                continue
+            y_c = y_f - 0.5 * length * math.sin(yaw)
+            if abs(y_c - y_ww) >= half_w + 0.5 * width + WW_LAT_MARGIN_M:
+                continue
+            gap = max(x_ww - x_f, 0.0)
+            nearest = min(nearest, gap)
+            # each side brakes so that it could stop within half the gap
+            allow = math.sqrt(2.0 * EVADE_DECEL * max(0.5 * (gap - WW_STOP_GAP_M), 0.0))
+            v = var[tc.VAR_SPEED]
+            if allow < v or vid in self.braking:
+                if vid not in self.braking:
+                    _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_NO_DECEL_LIMIT)
+                    # blocked: it may edge aside while standing, to clear the way
+                    _safe(
+                        ls.vehicle.setParameter,
+                        vid,
+                        LAT_STANDING_PARAM,
+                        str(EVADE_LAT_STANDING_MPS),
+                    )
+                    self.braking.add(vid)
+                _safe(ls.vehicle.setSpeed, vid, max(min(allow, v), v - EVADE_DECEL * self.dt, 0.0))
+                blocking.add(vid)
+        for vid in sorted(self.braking - blocking):  # moved aside or passed: SUMO drives again
             _safe(ls.vehicle.setSpeed, vid, -1.0)
             _safe(ls.vehicle.setSpeedMode, vid, SPEED_MODE_DEFAULT)
+            _safe(ls.vehicle.setParameter, vid, LAT_STANDING_PARAM, "0")
         self.braking &= blocking
         return nearest
 

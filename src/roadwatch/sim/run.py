@@ -131,7 +131,7 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
         cfg_path.write_text(json.dumps(config, indent=1, sort_keys=True))
         env = dict(os.environ, SUMO_HOME=str(home), LIBSUMO_AS_TRACI="quiet")
         done = subprocess.run(
-            [sys.executable, str(WORKER), str(cfg_path)],
+            [sys.executable, "-I", str(WORKER), str(cfg_path)],  # -I: no script dir on sys.path
             capture_output=True,
             text=True,
             env=env,

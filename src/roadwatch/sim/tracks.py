@@ -22,6 +22,7 @@ from roadwatch.classes import CLASS_CODE, CLASS_NAMES
 from roadwatch.recording import Recording
 from roadwatch.sim.network import RoadSpec
 from roadwatch.sim.scenarios import (
+    LAT_SPEED_FACTOR,
     VEHICLE_TYPE,
     WARMUP_S,
     WRONG_WAY_TYPE,
@@ -35,6 +36,9 @@ WRECK_SETTLE_S = 1.2
 WRECK_YAW_RAD = (np.deg2rad(4.0), np.deg2rad(35.0))
 #: m: magnitude range of a wreck's lateral shift.
 WRECK_SHIFT_M = (0.1, 0.9)
+#: rad: largest angle between a (non-wrecked) vehicle and the road: atan of SUMO's lateral speed
+#: factor (0.3), about 17 degrees.
+MAX_YAW_OFF_ROAD = float(np.arctan(LAT_SPEED_FACTOR))
 #: Random stream of the wreck poses (mixed with the scenario seed).
 WRECK_STREAM = 0x3EC
 _TYPES = {**VEHICLE_TYPE, WRONG_WAY_TYPE.type_id: WRONG_WAY_TYPE}
@@ -139,6 +143,11 @@ def sim_tracks(fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict]) -> Sim
     fx = col("vehicle_x").astype(np.float64)
     fy = col("vehicle_y").astype(np.float64)
     yaw = wrap_angle(np.deg2rad(90.0 - col("vehicle_angle").astype(np.float64)))
+    # SUMO's angle is the direction of motion; a vehicle edging sideways at a crawl would point
+    # far off its lane. A car cannot: keep the yaw within MAX_YAW_OFF_ROAD of the travel direction
+    # (+x, or -x for the wrong-way driver).
+    along = np.where(np.cos(yaw) >= 0.0, 0.0, np.pi)
+    yaw = wrap_angle(along + np.clip(wrap_angle(yaw - along), -MAX_YAW_OFF_ROAD, MAX_YAW_OFF_ROAD))
     speed = col("vehicle_speed").astype(np.float64)
     x = fx - 0.5 * length * np.cos(yaw)
     y = fy - 0.5 * length * np.sin(yaw)
