@@ -32,6 +32,7 @@ def _frames(x, y, vx, vy, length, width=None, cls=None, fkey=None):
         vy=vy,
         speed=np.sqrt(vx * vx + vy * vy),
         accel=np.zeros(n),
+        segment_start=np.zeros(n, dtype=bool),
     )
 
 

@@ -79,6 +79,7 @@ def recording_features(rec: Recording, lanes: LaneMap, cfg: Config) -> tuple[Fea
         vy=kin.vy,
         speed=kin.speed,
         accel=kin.accel,
+        segment_start=kin.segment_start,
     )
     return compute_features(fr, lanes, cfg), fi
 
@@ -122,6 +123,12 @@ def detect_batch(
     sv = cond[0]  # not latched: a queue forming behind the first to stop ends its "standing"
     bd = st_rules.latch(cond[1], rn_stand.run)
     preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident)
+    if "wrong_way" in preds:
+        raw = preds["wrong_way"]
+        rn = runs(key, t, raw, gap_s, cfg.wrong_way.tolerance_s)
+        held = raw & (t - rn.start >= cfg.wrong_way.min_s)
+        segment = np.cumsum(feat.frames.segment_start) - 1
+        preds["wrong_way"] = engine.wrong_way_latched(feat, raw, st_rules.latch(held, segment))
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
         rn = runs(key, t, pred, gap_s, tr.tolerance_s)

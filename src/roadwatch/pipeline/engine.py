@@ -133,6 +133,13 @@ def standing_conditions(
     return np.stack([sv, bd])
 
 
+def wrong_way_latched(feat: Features, raw: np.ndarray, latched: np.ndarray) -> np.ndarray:
+    """The wrong-way condition once a vehicle was caught: a wrong-way driver stays one (while on
+    a lane) for the rest of its track segment, even standing or turning, so one event covers it.
+    ``raw``: the per-frame condition; ``latched``: it was held for ``min_s`` in this segment."""
+    return raw | (latched & feat.on_lane & feat.is_vehicle)
+
+
 @dataclass(frozen=True, eq=False)
 class PairHits:
     """Hits as arrays: ``kind`` index into the kinds tuple, rows ``a``, ``b`` (a is the rear /

@@ -31,8 +31,8 @@ class Frames:
     """Input rows for :func:`compute_features` (one entry per row; units s, m, m/s, rad).
 
     ``fkey``: int64 frame key (rows of one frame share it); ``t``: the frame's time;
-    ``cls``: class codes; ``yaw`` NaN where not given; ``vx, vy, speed, accel`` from
-    :mod:`roadwatch.rules.kinematics`.
+    ``cls``: class codes; ``yaw`` NaN where not given; ``vx, vy, speed, accel`` and
+    ``segment_start`` (the row starts a track segment) from :mod:`roadwatch.rules.kinematics`.
     """
 
     fkey: np.ndarray
@@ -47,6 +47,7 @@ class Frames:
     vy: np.ndarray
     speed: np.ndarray
     accel: np.ndarray
+    segment_start: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)

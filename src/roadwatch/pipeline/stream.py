@@ -72,6 +72,8 @@ class StreamDetector:
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
+        self._ww_run = RunState(cap, gap, cfg.wrong_way.tolerance_s)
+        self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
         self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
@@ -98,6 +100,8 @@ class StreamDetector:
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
+        self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
+        self._ww_run.grow(cap)
         self._kin.grow(cap)
         self._stand.grow(cap)
         self._runs.grow(cap)
@@ -131,6 +135,8 @@ class StreamDetector:
         self._last_fast[slots] = -np.inf
         self._last_fast_v[slots] = np.nan
         self._latch[slots] = False
+        self._ww_latch[slots] = False
+        self._ww_run.reset(slots)
 
     def _prune(self, t: float) -> list[Event]:
         """Forget tracks unseen for longer than the retention; close their open events."""
@@ -236,6 +242,7 @@ class StreamDetector:
             vy=kin.vy,
             speed=kin.speed,
             accel=kin.accel,
+            segment_start=kin.segment_start,
         )
         feat = compute_features(fr, self.lanes, self.cfg)
         names = np.asarray(ids, dtype=object)
@@ -279,6 +286,13 @@ class StreamDetector:
         latch = stand & ((self._latch[slots] & ~stand_new) | cond[1])
         self._latch[slots] = latch
         preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
+        if "wrong_way" in preds:
+            raw = preds["wrong_way"]
+            ww_start, _ = self._ww_run.update(slots, t, raw[None, :])
+            held = raw & (t - ww_start[0] >= cfg.wrong_way.min_s)
+            ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
+            self._ww_latch[slots] = ww
+            preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)
         pred = np.stack([preds[k] for k in self._kinds])
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[None, :], t)
