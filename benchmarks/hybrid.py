@@ -30,6 +30,7 @@ from roadwatch.config import load_config
 from roadwatch.evaluate.metrics import ScenarioCase, evaluate_many
 from roadwatch.pipeline.detect import detect
 from roadwatch.pipeline.hybrid import run_hybrid
+from roadwatch.sim.scenarios import CRASH_KINDS
 from roadwatch.sim.simulate import simulate
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.render import Style
@@ -53,8 +54,9 @@ CAMERA_PITCH = 0.095
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kinds", default=KINDS)
-    ap.add_argument("--seeds", default="1,2", help="comma-separated seeds; every kind runs each")
-    ap.add_argument("--duration", type=float, default=60.0, help="s per scenario")
+    ap.add_argument("--seeds", default="1", help="comma-separated seeds; every kind runs each")
+    ap.add_argument("--crash-seeds", default="1,2,3", help="seeds of the crash kinds")
+    ap.add_argument("--duration", type=float, default=45.0, help="s per scenario")
     ap.add_argument("--noise", default="moderate")
     ap.add_argument("--model", type=Path, default=DEMO_MODEL)
     ap.add_argument("--scale", type=float, default=0.25, help="image size relative to 1920x1200")
@@ -81,7 +83,8 @@ def main() -> int:
         for m in modes
     }
     for kind in a.kinds.split(","):
-        for seed in (int(s) for s in a.seeds.split(",")):
+        seeds = a.crash_seeds if kind in CRASH_KINDS else a.seeds
+        for seed in (int(s) for s in seeds.split(",")):
             sc = simulate(kind, seed=seed, duration_s=a.duration, noise=a.noise)
             lane_y = float(np.mean([ln.xy[:, 1].mean() for ln in sc.lanes if ln.kind == "driving"]))
             cams = gantry_cameras(

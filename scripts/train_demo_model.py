@@ -66,7 +66,9 @@ def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
 
 
 def evaluate_onnx(model: Path, dataset: Path, imgsz: int) -> dict[str, float]:
-    test = [it for it in read_yolo(dataset) if it.path is not None and it.path.parent.name == "test"]
+    test = [
+        it for it in read_yolo(dataset) if it.path is not None and it.path.parent.name == "test"
+    ]
     det = OnnxDetector(model, imgsz=imgsz, score_threshold=0.001)
     pb, ps, pi, gb, gi = [], [], [], [], []
     t0 = time.perf_counter()
@@ -108,21 +110,27 @@ def main() -> int:
     ap.add_argument("--output", type=Path, default=DEMO_MODEL)
     ap.add_argument("--skip-render", action="store_true", help="reuse the rendered dataset")
     ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
+    ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
     a = ap.parse_args()
     dataset = a.work / "dataset"
     if not a.skip_render:
         render_dataset(a.frames, dataset, a.seed)
-    model_yaml = reduced_model_yaml(a.work / "yolov8n-accident-tiny.yaml", nc=1)
+    model = a.init or reduced_model_yaml(a.work / "yolov8n-accident-tiny.yaml", nc=1)
     t0 = time.perf_counter()
     result = train(
         dataset / "data.yaml",
         a.work,
-        model=model_yaml,
+        model=model,
         imgsz=a.imgsz,
         epochs=a.epochs,
         batch=a.batch,
         seed=a.seed,
-        extra={"close_mosaic": 5, **({"time": a.hours} if a.hours else {})},
+        extra={
+            "close_mosaic": 5,
+            "cache": "ram",
+            "warmup_epochs": 1 if a.init else 3,
+            **({"time": a.hours} if a.hours else {}),
+        },
     )
     print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
     a.output.parent.mkdir(parents=True, exist_ok=True)
