@@ -164,6 +164,10 @@ def test_near_miss_has_low_ttc_and_no_contact():
     lead, fol = (rows_of(rec, t) for t in nm.track_ids)
     common, i, j = np.intersect1d(rec.timestamp[lead], rec.timestamp[fol], return_indices=True)
     lead, fol = lead[i], fol[j]
+    # around the event, both in one lane (afterwards the follower may change lane and pass)
+    near = (common >= nm.start_time - 2.0) & (common <= nm.end_time + 2.0)
+    common, lead, fol = common[near], lead[near], fol[near]
+    assert np.all(np.abs(rec.y[lead] - rec.y[fol]) < 1.0)
     # bumper gap from box centres and lengths; closing speed from the velocities
     gap = (rec.x[lead] - rec.length[lead] / 2) - (rec.x[fol] + rec.length[fol] / 2)
     closing = rec.vx[fol] - rec.vx[lead]
@@ -188,6 +192,16 @@ def test_wrong_way_driver_heads_against_the_lanes():
     # every other vehicle drives along +x
     others = rec.track != rec.track[rows[0]]
     assert np.all(np.cos(rec.yaw[others]) > 0.0)
+    # oncoming drivers get out of its way: no box overlaps the wrong-way car's in any frame
+    frame_of = dict(zip(rec.timestamp[rows].tolist(), rows.tolist(), strict=True))
+    other = np.flatnonzero(others & np.isin(rec.timestamp, rec.timestamp[rows]))
+    w = np.array([frame_of[t] for t in rec.timestamp[other].tolist()])
+    dx = np.abs(rec.x[other] - rec.x[w])
+    dy = np.abs(rec.y[other] - rec.y[w])
+    overlap = (dx < 0.5 * (rec.length[other] + rec.length[w])) & (
+        dy < 0.5 * (rec.width[other] + rec.width[w])
+    )
+    assert not overlap.any()
 
 
 def test_normal_traffic_has_no_events_and_tracks_cross_the_window():
