@@ -20,6 +20,7 @@ needs_sumo = pytest.mark.skipif(
         (["--kind", "normal", "--duration", "-5"], "--duration: duration must be 30..3600 s"),
         (["--kind", "normal", "--hz", "12"], "--hz: rate must be one of 10, 25 Hz"),
         (["--kind", "normal", "--noise", "loud"], "--noise: unknown noise level 'loud'"),
+        (["--kind", "normal", "--lanes", "5"], "--lanes: expected 2..4 driving lanes, got 5"),
     ],
 )
 def test_bad_requests_exit_2_before_simulating(cli, tmp_path, args, fragment):

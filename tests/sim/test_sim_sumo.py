@@ -25,12 +25,14 @@ SEED = 1
 _cache: dict[tuple, object] = {}
 
 
-def scenario(kind: str, seed: int = SEED, noise: str = "clean", hz: int = 10):
+def scenario(kind: str, seed: int = SEED, noise: str = "clean", hz: int = 10, lanes: int = 3):
+    from roadwatch.sim.network import RoadSpec
     from roadwatch.sim.simulate import simulate
 
-    key = (kind, seed, noise, hz)
+    key = (kind, seed, noise, hz, lanes)
     if key not in _cache:
-        _cache[key] = simulate(kind, seed, DURATION_S.get(kind, SHORT_S), hz, noise)
+        road = RoadSpec(n_lanes=lanes)
+        _cache[key] = simulate(kind, seed, DURATION_S.get(kind, SHORT_S), hz, noise, road)
     return _cache[key]
 
 
@@ -244,3 +246,16 @@ def test_truth_ids_are_the_ids_in_the_noisy_tracks():
     # every involved vehicle is named at least once
     assert len(acc.track_ids) >= len(acc.details["source_ids"])
     assert sc.meta.counts["ghost_tracks"] > 0
+
+
+@pytest.mark.parametrize(("kind", "lanes"), [("side_swipe", 2), ("wrong_way", 4)])
+def test_two_and_four_lanes(kind, lanes):
+    sc = scenario(kind, lanes=lanes)
+    assert sorted(sc.lanes.lane_ids) == [*map(str, range(1, lanes + 1)), "shoulder"]
+    rec = sc.recording
+    # all vehicles on the carriageway: shoulder edge y = 0 to 3.5 + lanes * 3.75
+    assert rec.y.min() > 0.0 and rec.y.max() < 3.5 + lanes * 3.75
+    expected = "accident" if kind == "side_swipe" else "wrong_way"
+    ev = only(sc.events, expected)
+    if kind == "wrong_way":
+        assert ev.lane_id == str(lanes)

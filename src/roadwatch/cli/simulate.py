@@ -12,6 +12,8 @@ from roadwatch.errors import InputError
 
 #: Exit code when the simulation itself cannot run (SUMO missing or failing).
 EXIT_SIM_FAILED = 1
+#: Driving lanes the simulated carriageway may have.
+MIN_LANES, MAX_LANES = 2, 4
 
 
 def simulate(
@@ -26,6 +28,7 @@ def simulate(
     duration: float = typer.Option(120.0, "--duration", help="Recording length in s (30..3600)."),
     hz: int = typer.Option(10, "--hz", help="Frame rate in Hz (10 or 25); SUMO step = 1/hz."),
     noise: str = typer.Option("clean", "--noise", help="Perception noise: clean, moderate, heavy."),
+    lanes: int = typer.Option(3, "--lanes", help="Driving lanes of the carriageway (2..4)."),
     openlabel: bool = typer.Option(
         False, "--openlabel", help="Also write the recording as OpenLABEL (openlabel/, per frame)."
     ),
@@ -38,6 +41,10 @@ def simulate(
     try:
         validate_request(kind, duration, hz)
         noise_params(noise)
+        if not MIN_LANES <= lanes <= MAX_LANES:
+            raise InputError(
+                f"expected {MIN_LANES}..{MAX_LANES} driving lanes, got {lanes}", field="lanes"
+            )
     except InputError as err:
         raise InputError(err.reason, source=f"--{err.field}") from None
     from roadwatch.sim.run import SumoUnavailable
@@ -45,9 +52,17 @@ def simulate(
     started = time.perf_counter()
     try:
         from roadwatch.sim.export import write_scenario
+        from roadwatch.sim.network import RoadSpec
         from roadwatch.sim.simulate import simulate as run
 
-        scenario = run(kind, seed=seed, duration_s=duration, rate_hz=hz, noise=noise)
+        scenario = run(
+            kind,
+            seed=seed,
+            duration_s=duration,
+            rate_hz=hz,
+            noise=noise,
+            road=RoadSpec(n_lanes=lanes),
+        )
         write_scenario(scenario, outdir, openlabel=openlabel)
     except (SumoUnavailable, RuntimeError) as err:
         err_console.print(f"error: {err}", markup=False)
