@@ -8,7 +8,7 @@ workers (loopback only). Prints throughput, the 2-vs-1 scaling ratio, a resume r
 skipped), and an extrapolation to the paper's field run (12,290 fifteen-minute recordings).
 The machine's core count and load bound the scaling: the figures are for this machine.
 
-Run: .venv/bin/python benchmarks/batch.py [--recordings 6] [--minutes 2]
+Run: .venv/bin/python benchmarks/batch.py [--recordings 8] [--minutes 5]
 """
 
 from __future__ import annotations
@@ -51,8 +51,8 @@ def _run(label: str, inputs: Path, out: Path, **kw: object) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--recordings", type=int, default=6)
-    ap.add_argument("--minutes", type=float, default=2.0)
+    ap.add_argument("--recordings", type=int, default=8)
+    ap.add_argument("--minutes", type=float, default=5.0)
     ap.add_argument("--no-dask", action="store_true")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="rw-bench-batch-"))
@@ -73,16 +73,22 @@ def main() -> None:
         run_batch([inputs], tmp / "o", workers=2)
         print(f"{'resume (all done)':24s} {time.perf_counter() - t0:8.2f} s")
         if not args.no_dask:
+            import dask
             from dask.distributed import LocalCluster
 
+            from roadwatch.pipeline.batch_runner import DASK_CONFIG
+
             for n in (1, 2):
-                with LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                ) as cluster:
+                with (
+                    dask.config.set(DASK_CONFIG),
+                    LocalCluster(
+                        n_workers=n,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                    ) as cluster,
+                ):
                     rates[f"dask {n}"] = _run(
                         f"dask LocalCluster, {n}",
                         inputs,

@@ -243,11 +243,19 @@ def test_pool_and_inline_give_the_same(tmp_path: Path, inputs: Path) -> None:
 
 def test_local_and_dask_give_the_same(tmp_path: Path, inputs: Path) -> None:
     """With the real detector (lanes.geojson beside the recordings)."""
+    dask = pytest.importorskip("dask")
     distributed = pytest.importorskip("dask.distributed")
     local = br.run_batch([inputs], tmp_path / "local", workers=2)
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-    ) as cluster:
+    with (
+        dask.config.set(br.DASK_CONFIG),
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+    ):
         remote = br.run_batch([inputs], tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert (local.processed, local.failed) == (4, 0)
     assert remote.processed == 4 and remote.events_by_type == local.events_by_type

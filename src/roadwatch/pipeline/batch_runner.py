@@ -61,6 +61,17 @@ _KEY_MAX_CHARS = 80
 _S_PER_HOUR = 3600.0
 #: s to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT_S = 10.0
+#: Dask config for clusters that run roadwatch: the nanny's default worker environment sets
+#: ``MALLOC_TRIM_THRESHOLD_``, which fixes glibc's mmap threshold and makes every numpy
+#: temporary a fresh mmap: detection then runs ~2x slower. Use with ``dask.config.set(...)``
+#: around ``LocalCluster`` (or run ``dask worker --no-nanny``).
+DASK_CONFIG: dict[str, Any] = {
+    "distributed.nanny.pre-spawn-environ": {
+        "OMP_NUM_THREADS": 1,
+        "MKL_NUM_THREADS": 1,
+        "OPENBLAS_NUM_THREADS": 1,
+    }
+}
 
 
 # ---------------------------------------------------------------------------- inputs
