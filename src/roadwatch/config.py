@@ -148,9 +148,10 @@ class StandingConfig:
 
 @dataclass(frozen=True)
 class BreakdownConfig:
-    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane while the mean
-    speed of the carriageway around it (vehicles within about ``local_window_m`` along the road,
-    centred on it) is at least ``jam_speed_kmh`` (else it is explained by a jam)."""
+    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane unless a jam
+    explains it: at least :data:`roadwatch.rules.standing.JAM_MIN_VEHICLES` vehicles around it (within about
+    ``local_window_m`` along the road, centred on it) with a mean speed below
+    ``jam_speed_kmh``."""
 
     enabled: bool
     min_s: float

@@ -190,7 +190,8 @@ def test_standing_in_a_jam_is_no_standing_vehicle_nor_breakdown_but_a_jam():
     crawl = {
         f"c{k}": (mover(100 + 12 * (k // 3), 2.0, rows[k % 3]), "CAR", 0, 99) for k in range(12)
     }
-    tracks = {**crawl, "L": (still(400, LANE1), "CAR", 0, 99)}
+    # L stands 240 m along lane 1, just ahead of the crawling queue (which ends below 226 m)
+    tracks = {**crawl, "L": (still(240, LANE1), "CAR", 0, 99)}
     ev = run_both(scene(tracks, duration=45.0))
     # mean speed (12 x 2 + 0) / 13 = 1.85 m/s = 6.6 km/h < 20 km/h: the jam explains the stop
     assert not of_type(ev, "standing_vehicle")

@@ -51,8 +51,9 @@ def test_straight_road_gap_ttc_headway_and_other_lane():
     assert ctx.ttc_s[0] == pytest.approx(gap / 10.0)
     assert ctx.headway_s[0] == pytest.approx(gap / 30.0)
     assert math.isinf(ctx.ttc_s[1]) and np.isnan(ctx.gap_m[1])
-    assert ctx.max_speed_ahead[0] == pytest.approx(20.0) and ctx.n_ahead[0] == 1
-    assert np.isnan(ctx.max_speed_ahead[2])
+    fastest = ctx.fastest_ahead(np.array([0, 2]))
+    assert fastest[0] == pytest.approx(20.0) and ctx.n_ahead[0] == 1
+    assert np.isnan(fastest[1])
 
 
 def test_opening_gap_has_no_ttc_and_overlap_has_zero_ttc():
@@ -65,7 +66,7 @@ def test_opening_gap_has_no_ttc_and_overlap_has_zero_ttc():
     assert ctx.gap_m[2] == pytest.approx(-1.5)
     assert ctx.ttc_s[2] == 0.0
     # fastest ahead of the first: max(25, 30, 10)
-    assert ctx.max_speed_ahead[0] == pytest.approx(30.0)
+    assert ctx.fastest_ahead(np.array([0]))[0] == pytest.approx(30.0)
     assert list(ctx.n_ahead) == [3, 2, 1, 0]
 
 
@@ -95,6 +96,20 @@ def test_frames_are_separate_groups():
     s = np.array([0.0, 10.0, 5.0, 20.0])
     ctx = lane_context(g, s, np.full(4, 4.0), np.ones(4), np.ones(4), np.ones(4, bool))
     assert list(ctx.leader) == [1, -1, 3, -1]
+
+
+def test_vehicle_beside_in_a_wide_lane_is_no_leader():
+    # one 5 m wide group; B is 2.5 m to the left of A (no lateral overlap of 1.8 m cars),
+    # C straight ahead: A's leader is C, not the nearer B; B (2.3 m beside C) has none
+    g = np.zeros(3, dtype=np.int64)
+    s = np.array([0.0, 6.0, 20.0])
+    d = np.array([0.0, 2.5, 0.2])
+    w = np.full(3, 1.8)
+    ctx = lane_context(g, s, np.full(3, 4.5), np.ones(3), np.ones(3), np.ones(3, bool),
+                       d=d, width=w)  # fmt: skip
+    assert list(ctx.leader) == [2, -1, -1]
+    assert ctx.gap_m[0] == pytest.approx(20.0 - 4.5)
+    assert list(ctx.ahead) == [1, 2, -1]
 
 
 def test_pedestrians_are_not_leaders():

@@ -63,7 +63,9 @@ def detect(
         False, "--stream", help="Use the live (frame-by-frame) driver instead of the batch one."
     ),
     images: Path | None = typer.Option(
-        None, "--images", help="Camera images: DIR/<camera>/<frame or timestamp>.jpg (docs/vision.md)."
+        None,
+        "--images",
+        help="Camera images: DIR/<camera>/<frame or timestamp>.jpg (docs/vision.md).",
     ),
     model: Path | None = typer.Option(
         None, "--model", help="YOLOv8 ONNX model (default: the synthetic-trained demo model)."

@@ -105,40 +105,38 @@ def batch_run_events(
 
 class RunEventTracker:
     """Streaming counterpart of :func:`batch_run_events` for several run rules at once: per
-    (rule, slot) the open event. Call :meth:`update` after the rules'
+    (slot, rule) the open event. Call :meth:`update` after the rules'
     :class:`~roadwatch.rules.temporal.RunState` with the run starts and ``new`` flags."""
 
     def __init__(self, rules: Sequence[RunRule], capacity: int) -> None:
         self.rules = tuple(rules)
         r = len(self.rules)
-        self.min_s = np.array([rule.min_s for rule in self.rules], dtype=np.float64)[:, None]
-        self.open = np.zeros((r, capacity), dtype=bool)
-        self.origin = np.full((r, capacity), np.nan)
-        self.end = np.full((r, capacity), np.nan)
+        self.min_s = np.array([rule.min_s for rule in self.rules], dtype=np.float64)[None, :]
+        self.open = np.zeros((capacity, r), dtype=bool)
+        self.origin = np.full((capacity, r), np.nan)
+        self.end = np.full((capacity, r), np.nan)
         self.finishers: dict[tuple[int, int], Callable[[float], Event]] = {}
 
     def grow(self, capacity: int) -> None:
-        extra = capacity - self.open.shape[1]
+        extra = capacity - self.open.shape[0]
         if extra > 0:
             r = len(self.rules)
-            self.open = np.hstack([self.open, np.zeros((r, extra), dtype=bool)])
-            self.origin = np.hstack([self.origin, np.full((r, extra), np.nan)])
-            self.end = np.hstack([self.end, np.full((r, extra), np.nan)])
+            self.open = np.vstack([self.open, np.zeros((extra, r), dtype=bool)])
+            self.origin = np.vstack([self.origin, np.full((extra, r), np.nan)])
+            self.end = np.vstack([self.end, np.full((extra, r), np.nan)])
 
     def close(self, slots: np.ndarray) -> list[Event]:
         """Close every open event of ``slots`` (their runs ended); returns the final events."""
-        sub = self.open[:, slots]
+        sub = self.open[slots]
         if not sub.any():
             return []
-        out = []
-        for r, k in zip(*np.nonzero(sub), strict=True):
-            s = int(slots[k])
-            out.append(self._close_one(int(r), s))
-        return out
+        return [
+            self._close_one(int(r), int(slots[k])) for k, r in zip(*np.nonzero(sub), strict=True)
+        ]
 
     def _close_one(self, r: int, s: int) -> Event:
-        self.open[r, s] = False
-        return self.finishers.pop((r, s))(float(self.end[r, s]))
+        self.open[s, r] = False
+        return self.finishers.pop((r, s))(float(self.end[s, r]))
 
     def update(
         self,
@@ -151,29 +149,29 @@ class RunEventTracker:
         opener: Callable[[int, int, float, float], tuple[Event, Callable[[float], Event]]],
     ) -> tuple[list[Event], list[Event]]:
         """Advance with one sample per slot; ``pred``, ``start``, ``new``, ``origin`` are
-        (n_rules, n). ``opener(rule, row, start, detected)`` returns the event as raised now and
+        (n, n_rules). ``opener(rule, row, start, detected)`` returns the event as raised now and
         a function building the final event from its end time. Returns (closed, opened)."""
         closed: list[Event] = []
         opened: list[Event] = []
-        o = self.open[:, slots]
+        o = self.open[slots]
         ending = o & new
         if ending.any():
-            for r, k in zip(*np.nonzero(ending), strict=True):
+            for k, r in zip(*np.nonzero(ending), strict=True):
                 closed.append(self._close_one(int(r), int(slots[k])))
-            o = self.open[:, slots]
+            o = self.open[slots]
         if new.any():
-            rr, kk = np.nonzero(new)
-            self.origin[rr, slots[kk]] = origin[rr, kk]
+            kk, rr = np.nonzero(new)
+            self.origin[slots[kk], rr] = origin[kk, rr]
         if pred.any():
-            rr, kk = np.nonzero(pred)
-            self.end[rr, slots[kk]] = t
+            kk, rr = np.nonzero(pred)
+            self.end[slots[kk], rr] = t
             held = pred & (t - start >= self.min_s) & ~o
             if held.any():
-                for r, k in zip(*np.nonzero(held), strict=True):
+                for k, r in zip(*np.nonzero(held), strict=True):
                     r, k = int(r), int(k)
                     s = int(slots[k])
-                    ev, finish = opener(r, k, float(self.origin[r, s]), t)
-                    self.open[r, s] = True
+                    ev, finish = opener(r, k, float(self.origin[s, r]), t)
+                    self.open[s, r] = True
                     self.finishers[(r, s)] = finish
                     opened.append(ev)
         return closed, opened

@@ -22,6 +22,8 @@ from roadwatch.road.lanes import KIND_RAMP, KIND_SHOULDER, LaneMap
 from roadwatch.road.proximity import boxes_overlap, near_pairs
 
 PEDESTRIAN_CODE = CLASS_CODE["PEDESTRIAN"]
+#: Largest key space for which per-bin sums use direct tables instead of a sorted lookup.
+DENSE_KEYS_MAX = 1 << 22
 _IS_VEHICLE = np.zeros(256, dtype=bool)
 _IS_VEHICLE[VEHICLE_CODES.astype(np.int64)] = True
 
@@ -58,7 +60,8 @@ class Features:
     ``on_road_lane`` (on a driving or ramp lane), ``on_shoulder``, ``is_vehicle``;
     ``ux, uy`` unit box heading; ``v_along`` m/s; ``road_count`` vehicles on the carriageway's
     driving/ramp lanes in this frame and ``road_speed`` their mean speed (m/s, NaN off-road);
-    ``local_speed`` the same within about ``breakdown.local_window_m`` along the road.
+    ``local_speed`` and ``local_count`` the same within about ``breakdown.local_window_m`` along
+    the road.
     ``pair_i, pair_j``: nearby pairs (row indices, i < j); ``pair_lateral``: their boxes overlap by
     the lateral threshold; ``pair_contact``: touching within the evidence margin;
     ``pair_neighbour``: touching within the missed-impact margin; ``pair_deep``: interpenetrating
@@ -85,6 +88,7 @@ class Features:
     road_count: np.ndarray
     road_speed: np.ndarray
     local_speed: np.ndarray
+    local_count: np.ndarray
     pair_i: np.ndarray
     pair_j: np.ndarray
     pair_lateral: np.ndarray
@@ -152,7 +156,9 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         road_count = np.where(hit, cnt[pos_c], 0)
         road_speed = np.where(hit, tot[pos_c] / np.maximum(cnt[pos_c], 1), np.nan)
 
-    local_speed = _local_speed(fr, loc.s, road, counted, n_roads, cfg.breakdown.local_window_m)
+    local_speed, local_count = _local_speed(
+        fr, loc.s, road, counted, n_roads, cfg.breakdown.local_window_m
+    )
 
     # nearby pairs and contact tests
     acc = cfg.accident
@@ -192,6 +198,7 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         road_count=road_count,
         road_speed=road_speed,
         local_speed=local_speed,
+        local_count=local_count,
         pair_i=pi,
         pair_j=pj,
         pair_lateral=lateral,
@@ -208,31 +215,40 @@ def _local_speed(
     counted: np.ndarray,
     n_roads: int,
     window_m: float,
-) -> np.ndarray:
-    """Per row on a road lane: mean speed (m/s) of the counted vehicles of its frame and road in
-    its bin of ``window_m / 3`` along ``s`` and the two bins beside (NaN where none)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row on a road lane: mean speed (m/s) and number of the counted vehicles of its frame
+    and road in its bin of ``window_m / 3`` along ``s`` and the two bins beside (NaN, 0 where
+    none)."""
     n = len(s)
     out = np.full(n, np.nan)
     if not counted.any():
-        return out
+        return out, np.zeros(n, dtype=np.int64)
     bin_m = window_m / 3.0
     b = np.floor(np.where(road >= 0, s, 0.0) / bin_m).astype(np.int64) + 1
     n_bins = int(b.max()) + 2
     key = (fr.fkey * n_roads + np.maximum(road, 0)) * n_bins + b
-    uk, inv = np.unique(key[counted], return_inverse=True)
-    cnt = np.bincount(inv, minlength=len(uk)).astype(np.float64)
-    tot = np.bincount(inv, weights=fr.speed[counted], minlength=len(uk))
-    c_sum = np.zeros(n)
-    t_sum = np.zeros(n)
-    for off in (-1, 0, 1):
-        k = key + off
-        pos = np.minimum(np.searchsorted(uk, k), len(uk) - 1)
-        hit = uk[pos] == k
-        c_sum = c_sum + np.where(hit, cnt[pos], 0.0)
-        t_sum = t_sum + np.where(hit, tot[pos], 0.0)
+    kc = key[counted]
+    span = int(key.max()) + 2
+    if span <= DENSE_KEYS_MAX:  # direct tables (same sums, in the same row order)
+        cnt = np.bincount(kc, minlength=span).astype(np.float64)
+        tot = np.bincount(kc, weights=fr.speed[counted], minlength=span)
+        c_sum = (cnt[key - 1] + cnt[key]) + cnt[key + 1]
+        t_sum = (tot[key - 1] + tot[key]) + tot[key + 1]
+    else:
+        uk, inv = np.unique(kc, return_inverse=True)
+        cnt = np.bincount(inv, minlength=len(uk)).astype(np.float64)
+        tot = np.bincount(inv, weights=fr.speed[counted], minlength=len(uk))
+        c_sum = np.zeros(n)
+        t_sum = np.zeros(n)
+        for off in (-1, 0, 1):
+            k = key + off
+            pos = np.minimum(np.searchsorted(uk, k), len(uk) - 1)
+            hit = uk[pos] == k
+            c_sum = c_sum + np.where(hit, cnt[pos], 0.0)
+            t_sum = t_sum + np.where(hit, tot[pos], 0.0)
     ok = (road >= 0) & (c_sum > 0)
     out[ok] = t_sum[ok] / c_sum[ok]
-    return out
+    return out, np.where(road >= 0, c_sum, 0.0).astype(np.int64)
 
 
 __all__ = ["KIND_RAMP", "Features", "Frames", "compute_features"]

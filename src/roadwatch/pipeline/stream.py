@@ -65,7 +65,7 @@ class StreamDetector:
         self._stand = RunState(cap, gap, cfg.standing.tolerance_s)
         self._rules = engine.track_rules(cfg)
         self._kinds = [tr.rule.type for tr in self._rules]
-        self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[:, None]
+        self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[None, :]
         tol = np.array([tr.tolerance_s for tr in self._rules], dtype=np.float64)
         self._runs = RunState(cap, gap, tol, n_rules=len(self._rules))
         self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
@@ -278,8 +278,8 @@ class StreamDetector:
     ) -> list[Event]:
         cfg = self.cfg
         stand = st_rules.standing(feat, cfg.standing)
-        stand_start, stand_new = self._stand.update(slots, t, stand[None, :])
-        stand_start, stand_new = stand_start[0], stand_new[0]
+        stand_start, stand_new = self._stand.update(slots, t, stand[:, None])
+        stand_start, stand_new = stand_start[:, 0], stand_new[:, 0]
         if not self._rules:
             return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start)
@@ -288,14 +288,14 @@ class StreamDetector:
         preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
         if "wrong_way" in preds:
             raw = preds["wrong_way"]
-            ww_start, _ = self._ww_run.update(slots, t, raw[None, :])
-            held = raw & (t - ww_start[0] >= cfg.wrong_way.min_s)
+            ww_start, _ = self._ww_run.update(slots, t, raw[:, None])
+            held = raw & (t - ww_start[:, 0] >= cfg.wrong_way.min_s)
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
             preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)
-        pred = np.stack([preds[k] for k in self._kinds])
+        pred = np.stack([preds[k] for k in self._kinds], axis=1)
         start, new = self._runs.update(slots, t, pred)
-        origin = np.where(self._is_breakdown, stand_start[None, :], t)
+        origin = np.where(self._is_breakdown, stand_start[:, None], t)
         lane_ids = self.lanes.lane_ids
         fr = feat.frames
         rules = self._tracker.rules
@@ -334,7 +334,7 @@ class StreamDetector:
         mx, my = sx / cnt, sy / cnt
         pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)
         slots = uroad.astype(np.int64)
-        start, new = self._jam_run.update(slots, t, pred[None, :])
+        start, new = self._jam_run.update(slots, t, pred[:, None])
         rule = self._jam_rule
 
         def opener(_r: int, g: int, st: float, det: float) -> tuple[Event, Callable]:
@@ -346,7 +346,7 @@ class StreamDetector:
             )
 
         closed, opened = self._jam_tracker.update(
-            slots, t, pred[None, :], start, new, np.full((1, len(slots)), t), opener
+            slots, t, pred[:, None], start, new, np.full((len(slots), 1), t), opener
         )
         self._closed += closed
         return closed + opened
@@ -390,7 +390,7 @@ class StreamDetector:
             self._finished = True
             for tracker in (self._tracker, self._jam_tracker):
                 if tracker is not None:
-                    self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=0)))
+                    self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=1)))
             self._acc.finish()
             self._nm.finish()
         return sort_events(self._closed + self._acc.events() + self._nm.events())

@@ -23,11 +23,10 @@ class LaneContext:
     behind in the same lane and frame (-1: none). ``gap_m``: leader's rear minus own front along
     the lane (negative when the boxes overlap). ``closing_mps``: own along-lane speed minus the
     leader's. ``ttc_s``: gap / closing while closing (0 when already overlapping), +inf otherwise.
-    ``headway_s``: gap / own along-lane speed (+inf when not moving forward). ``max_speed_ahead``:
-    the highest speed among all vehicles ahead in the lane (NaN: none ahead; -inf: only vehicles
-    of unknown speed), ``n_ahead``: how many are ahead. ``ahead``: the next vehicle ahead in the
-    lane whether it overlaps laterally or not (-1: none), ``ahead_gap_m`` the gap to it. NaN
-    gap/closing where there is no leader.
+    ``headway_s``: gap / own along-lane speed (+inf when not moving forward). ``n_ahead``: how
+    many vehicles are ahead in the lane; :meth:`fastest_ahead` the highest speed among them.
+    ``ahead``: the next vehicle ahead in the lane whether it overlaps laterally or not (-1:
+    none), ``ahead_gap_m`` the gap to it. NaN gap/closing where there is no leader.
     """
 
     leader: np.ndarray
@@ -36,10 +35,36 @@ class LaneContext:
     closing_mps: np.ndarray
     ttc_s: np.ndarray
     headway_s: np.ndarray
-    max_speed_ahead: np.ndarray
     n_ahead: np.ndarray
     ahead: np.ndarray
     ahead_gap_m: np.ndarray
+    speed: np.ndarray
+    order: np.ndarray  # eligible rows sorted by (group, s)
+    pos: np.ndarray  # per row: its position in ``order`` (-1: not eligible)
+
+    def fastest_ahead(self, rows: np.ndarray) -> np.ndarray:
+        """Per row of ``rows``: the highest known speed (m/s) among the vehicles ahead of it in
+        its lane (paper's rule 3); NaN when none is ahead, -inf when none ahead has a known
+        speed. Computed on demand (rules need it for few rows)."""
+        out = np.full(len(rows), np.nan)
+        sp_sorted = self.speed[self.order]
+        for k, r in enumerate(np.asarray(rows).tolist()):
+            n = int(self.n_ahead[r])
+            if n <= 0:
+                continue
+            p = int(self.pos[r])
+            seg = sp_sorted[p + 1 : p + 1 + n]
+            seg = seg[np.isfinite(seg)]
+            out[k] = seg.max() if len(seg) else -np.inf
+        return out
+
+
+def _sorted_order(group: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Indices sorting by (group, s), ties kept in input order (= ``np.lexsort((s, group))``):
+    a stable sort by ``s``, then a stable (radix) sort by the integer group."""
+    o1 = np.argsort(s, kind="stable")
+    o2 = np.argsort(group[o1], kind="stable")
+    return o1[o2]
 
 
 def lane_context(
@@ -70,53 +95,61 @@ def lane_context(
     closing = np.full(n, np.nan)
     ttc = np.full(n, np.inf)
     headway = np.full(n, np.inf)
-    max_ahead = np.full(n, np.nan)
     n_ahead = np.zeros(n, dtype=np.int64)
     ahead = np.full(n, -1, dtype=np.int64)
     ahead_gap = np.full(n, np.nan)
+    pos_of = np.full(n, -1, dtype=np.int64)
     rows = np.flatnonzero(eligible)
-    if len(rows) == 0:
+    m = len(rows)
+    if m == 0:
         return LaneContext(
-            leader, follower, gap, closing, ttc, headway, max_ahead, n_ahead, ahead, ahead_gap
-        )
-    g = group[rows]
-    order = rows[np.lexsort((s[rows], g))]
+            leader, follower, gap, closing, ttc, headway, n_ahead, ahead, ahead_gap, speed,
+            rows, pos_of,
+        )  # fmt: skip
+    order = rows[_sorted_order(group[rows], s[rows])]
+    pos_of[order] = np.arange(m)
     gs = group[order]
-    m = len(order)
+    so = s[order]
+    lo = length[order]
     same_next = np.zeros(m, dtype=bool)
     same_next[:-1] = gs[1:] == gs[:-1]
-    # position of each row within its group and the group's size
+    # vehicles ahead in the group: distance to the group's end
     new = np.ones(m, dtype=bool)
     new[1:] = ~same_next[:-1]
-    gid = np.cumsum(new) - 1
     gstart = np.flatnonzero(new)
     gend = np.append(gstart[1:], m)
-    rank_in_group = np.arange(m) - gstart[gid]
-    n_ahead[order] = (gend[gid] - gstart[gid]) - rank_in_group - 1
+    size = np.repeat(gend - gstart, gend - gstart)
+    first = np.repeat(gstart, gend - gstart)
+    n_ahead[order] = size - (np.arange(m) - first) - 1
     nx_pos = np.flatnonzero(same_next)
     a_cur, a_nxt = order[nx_pos], order[nx_pos + 1]
     ahead[a_cur] = a_nxt
-    ahead_gap[a_cur] = (s[a_nxt] - 0.5 * length[a_nxt]) - (s[a_cur] + 0.5 * length[a_cur])
+    ahead_gap[a_cur] = (so[nx_pos + 1] - 0.5 * lo[nx_pos + 1]) - (so[nx_pos] + 0.5 * lo[nx_pos])
 
     if d is None or width is None:
-        has = same_next.copy()
-        has[-1] = False
-        cur = order[has]
-        nxt = order[np.flatnonzero(has) + 1]
+        cur_p, nxt_p = nx_pos, nx_pos + 1
     else:
-        pos = np.arange(m)
-        found = np.full(m, -1, dtype=np.int64)
+        do = d[order]
+        wo = width[order]
+        cur_l, nxt_l = [], []
+        todo = nx_pos  # positions still looking for a leader (with someone ahead)
         for k in range(1, LEADER_LOOKAHEAD + 1):
-            cand = np.minimum(pos + k, m - 1)
-            ok = (pos + k < m) & (gs[cand] == gs) & (found < 0)
-            a, b = order, order[cand]
-            ok &= np.abs(d[a] - d[b]) <= 0.5 * (width[a] + width[b]) + lateral_margin_m
-            found = np.where(ok, cand, found)
-        cur = order[found >= 0]
-        nxt = order[found[found >= 0]]
-    g_m = (s[nxt] - 0.5 * length[nxt]) - (s[cur] + 0.5 * length[cur])
+            cand = todo + k
+            ok = cand < m
+            todo, cand = todo[ok], cand[ok]
+            ok = gs[cand] == gs[todo]
+            todo, cand = todo[ok], cand[ok]
+            over = np.abs(do[todo] - do[cand]) <= 0.5 * (wo[todo] + wo[cand]) + lateral_margin_m
+            cur_l.append(todo[over])
+            nxt_l.append(cand[over])
+            todo = todo[~over]
+            if not len(todo):
+                break
+        cur_p = np.concatenate(cur_l)
+        nxt_p = np.concatenate(nxt_l)
+    g_m = (so[nxt_p] - 0.5 * lo[nxt_p]) - (so[cur_p] + 0.5 * lo[cur_p])
     keep = g_m <= max_gap_m
-    cur, nxt, g_m = cur[keep], nxt[keep], g_m[keep]
+    cur, nxt, g_m = order[cur_p[keep]], order[nxt_p[keep]], g_m[keep]
     leader[cur] = nxt
     follower[nxt] = cur
     gap[cur] = g_m
@@ -128,24 +161,7 @@ def lane_context(
         h = np.where(va > 0, np.maximum(g_m, 0.0) / np.where(va > 0, va, 1.0), np.inf)
     ttc[cur] = t_c
     headway[cur] = h
-
-    # fastest vehicle ahead in the lane: segmented suffix maximum of exact dense speed ranks
-    sp = speed[order]
-    known = np.isfinite(sp)
-    uniq, inv = np.unique(sp[known], return_inverse=True)
-    rank = np.full(m, -1, dtype=np.int64)
-    rank[known] = inv.reshape(-1)
-    span = len(uniq) + 2
-    n_groups = int(gid[-1]) + 1
-    lift = (n_groups - 1 - gid[::-1]) * span
-    incl_rev = np.maximum.accumulate(rank[::-1] + 1 + lift) - lift  # 0: unknown speed
-    incl = incl_rev[::-1]
-    excl = np.zeros(m, dtype=np.int64)
-    excl[:-1] = np.where(same_next[:-1], incl[1:], -1)
-    excl[-1] = -1
-    values = np.concatenate([[-np.inf], uniq])
-    out = np.where(excl < 0, np.nan, values[np.maximum(excl, 0)])
-    max_ahead[order] = out
     return LaneContext(
-        leader, follower, gap, closing, ttc, headway, max_ahead, n_ahead, ahead, ahead_gap
-    )
+        leader, follower, gap, closing, ttc, headway, n_ahead, ahead, ahead_gap, speed,
+        order, pos_of,
+    )  # fmt: skip

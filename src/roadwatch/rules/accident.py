@@ -30,12 +30,15 @@ def six_rules(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     v_lead = v[lead]
     r1 = v * KMH >= cfg.min_speed_kmh
     r2 = v > v_lead
-    r3 = ~(ctx.max_speed_ahead > v)  # NaN (nobody ahead) passes; leader exists anyway
     r4 = ctx.gap_m >= cfg.min_gap_m
     dv = (v - v_lead) * KMH / cfg.closing_divisor_kmh
     r5 = ctx.gap_m < dv * dv
     r6 = ctx.ttc_s <= cfg.ttc_s
-    return has & r1 & r2 & r3 & r4 & r5 & r6
+    out = has & r1 & r2 & r4 & r5 & r6
+    rows = np.flatnonzero(out)
+    if len(rows):  # rule 3 only where the others hold (it needs every vehicle ahead)
+        out[rows] = ~(ctx.fastest_ahead(rows) > v[rows])
+    return out
 
 
 def rear_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:

@@ -29,10 +29,15 @@ def queued(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.ndarray
     return has & stand & stand[np.maximum(ahead, 0)] & (feat.ctx.ahead_gap_m <= cfg.queue_gap_m)
 
 
+#: Vehicles around a stop (itself included) from which a low mean speed counts as a jam.
+JAM_MIN_VEHICLES = 5
+
+
 def traffic_flows(feat: Features, cfg: BreakdownConfig) -> np.ndarray:
-    """The carriageway's mean speed around the vehicle is at least ``jam_speed_kmh`` (no jam
-    explains a stop there)."""
-    return feat.local_speed * KMH >= cfg.jam_speed_kmh
+    """No jam explains a stop here: fewer than :data:`JAM_MIN_VEHICLES` vehicles around it, or
+    their mean speed is at least ``jam_speed_kmh``."""
+    jammed = (feat.local_count >= JAM_MIN_VEHICLES) & (feat.local_speed * KMH < cfg.jam_speed_kmh)
+    return feat.on_lane & ~jammed
 
 
 def standing_in_lane(

@@ -53,9 +53,10 @@ def runs(
 
 
 class RunState:
-    """Streaming :func:`runs` for ``n_rules`` predicates at once: per (rule, slot) the last true
+    """Streaming :func:`runs` for ``n_rules`` predicates at once: per (slot, rule) the last true
     time, the first false time since, and the current run's start. Slots are integer handles
-    (tracks or roads); ``tolerance_s`` is one value per rule."""
+    (tracks or roads); ``tolerance_s`` is one value per rule. Arrays are (capacity, n_rules), so
+    a frame's slots are gathered as whole rows."""
 
     def __init__(
         self, capacity: int, gap_s: float, tolerance_s: float | np.ndarray, n_rules: int = 1
@@ -63,39 +64,39 @@ class RunState:
         self.gap_s = gap_s
         self.tolerance_s = np.broadcast_to(
             np.asarray(tolerance_s, dtype=np.float64), (n_rules,)
-        ).reshape(n_rules, 1)
-        self.last_true = np.full((n_rules, capacity), -np.inf)
-        self.first_false = np.full((n_rules, capacity), np.nan)
-        self.start = np.full((n_rules, capacity), np.nan)
+        ).reshape(1, n_rules)
+        self.last_true = np.full((capacity, n_rules), -np.inf)
+        self.first_false = np.full((capacity, n_rules), np.nan)
+        self.start = np.full((capacity, n_rules), np.nan)
 
     def grow(self, capacity: int) -> None:
-        extra = capacity - self.last_true.shape[1]
+        extra = capacity - self.last_true.shape[0]
         if extra > 0:
-            r = self.last_true.shape[0]
-            self.last_true = np.hstack([self.last_true, np.full((r, extra), -np.inf)])
-            self.first_false = np.hstack([self.first_false, np.full((r, extra), np.nan)])
-            self.start = np.hstack([self.start, np.full((r, extra), np.nan)])
+            r = self.last_true.shape[1]
+            self.last_true = np.vstack([self.last_true, np.full((extra, r), -np.inf)])
+            self.first_false = np.vstack([self.first_false, np.full((extra, r), np.nan)])
+            self.start = np.vstack([self.start, np.full((extra, r), np.nan)])
 
     def reset(self, slots: np.ndarray) -> None:
-        self.last_true[:, slots] = -np.inf
-        self.first_false[:, slots] = np.nan
-        self.start[:, slots] = np.nan
+        self.last_true[slots] = -np.inf
+        self.first_false[slots] = np.nan
+        self.start[slots] = np.nan
 
     def update(
         self, slots: np.ndarray, t: float, pred: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """One sample per (distinct) slot at time ``t``; ``pred`` (n_rules, n). Returns per
-        (rule, row) the run start (NaN where false) and whether the row starts a new run."""
-        lt = self.last_true[:, slots]
-        ffl = self.first_false[:, slots]
+        """One sample per (distinct) slot at time ``t``; ``pred`` (n, n_rules). Returns per
+        (row, rule) the run start (NaN where false) and whether the row starts a new run."""
+        lt = self.last_true[slots]
+        ffl = self.first_false[slots]
         adjacent = np.isnan(ffl)
         cont = np.isfinite(lt) & np.where(
             adjacent, t - lt <= self.gap_s, t - ffl <= self.tolerance_s
         )
         new = pred & ~cont
-        old_start = self.start[:, slots]
+        old_start = self.start[slots]
         start = np.where(pred, np.where(new, t, old_start), np.nan)
-        self.start[:, slots] = np.where(pred, start, old_start)
-        self.last_true[:, slots] = np.where(pred, t, lt)
-        self.first_false[:, slots] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
+        self.start[slots] = np.where(pred, start, old_start)
+        self.last_true[slots] = np.where(pred, t, lt)
+        self.first_false[slots] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
         return start, new

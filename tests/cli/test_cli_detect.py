@@ -1,0 +1,99 @@
+"""``roadwatch detect``: events.jsonl, scenario folders, presets/configs, stream driver,
+OpenLABEL output, and bad input -> exit code 2 with a one-line message."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roadwatch.io.events import read_events
+from roadwatch.io.lanes import write_lanes
+from roadwatch.io.table import write_table
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import straight_road
+
+
+@pytest.fixture
+def scenario(tmp_path: Path) -> Path:
+    """A scenario folder: a car standing in lane 1 for 5 s while another passes in lane 2."""
+    t = np.round(np.arange(0, 5, 0.1), 3)
+    rec = Recording.from_columns(
+        np.concatenate([t, t]),
+        np.array(["parked"] * len(t) + ["mover"] * len(t)),
+        np.concatenate([np.full(len(t), 300.0), 100 + 30 * t]),
+        np.concatenate([np.full(len(t), 5.375), np.full(len(t), 9.125)]),
+    )
+    d = tmp_path / "scene"
+    d.mkdir()
+    write_table(rec, d / "tracks.parquet")
+    write_lanes(straight_road(), d / "lanes.geojson")
+    return d
+
+
+def test_scenario_folder_defaults_lanes_and_writes_events(cli, scenario, tmp_path):
+    out = tmp_path / "out"
+    res = cli("detect", scenario, "--out", out)
+    assert res.exit_code == 0, res.output
+    events = read_events(out / "events.jsonl")
+    # standing from t = 0.1 (speed known from the 2nd sample), held 2 s
+    assert [(e.type, e.track_ids, e.detected_time) for e in events] == [
+        ("standing_vehicle", ("parked",), pytest.approx(2.1))
+    ]
+    assert "standing_vehicle" in res.output
+
+
+def test_stream_driver_and_openlabel(cli, scenario, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli("detect", scenario, "--out", a).exit_code == 0
+    res = cli("detect", scenario, "--out", b, "--stream", "--openlabel")
+    assert res.exit_code == 0, res.output
+    assert (a / "events.jsonl").read_bytes() == (b / "events.jsonl").read_bytes()
+    assert (b / "events.openlabel.json").is_file()
+
+
+def test_preset_and_config_file(cli, scenario, tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[standing]\nmin_s = 10.0\n")
+    res = cli("detect", scenario, "--out", tmp_path / "o1", "--config", cfg)
+    assert res.exit_code == 0
+    assert read_events(tmp_path / "o1" / "events.jsonl") == []  # never held 10 s
+    res = cli("detect", scenario, "--out", tmp_path / "o2", "--preset", "paper")
+    assert res.exit_code == 0
+    assert {e.type for e in read_events(tmp_path / "o2" / "events.jsonl")} == {"standing_vehicle"}
+
+
+def test_table_input_with_lanes_option(cli, scenario, tmp_path):
+    res = cli(
+        "detect", scenario / "tracks.parquet", "--lanes", scenario / "lanes.geojson",
+        "--out", tmp_path / "o",
+    )  # fmt: skip
+    assert res.exit_code == 0
+    assert len(read_events(tmp_path / "o" / "events.jsonl")) == 1
+
+
+@pytest.mark.parametrize(
+    ("make_args", "words"),
+    [
+        (lambda s, tmp: [s / "tracks.parquet"], "no lane map"),
+        (lambda s, tmp: [tmp / "missing.csv", "--lanes", s / "lanes.geojson"], "missing.csv"),
+        (lambda s, tmp: [s, "--preset", "fast"], "not a preset"),
+        (lambda s, tmp: [s, "--preset", "paper", "--config", s / "lanes.geojson"], "not both"),
+    ],
+)
+def test_bad_input_exits_2(cli, scenario, tmp_path, make_args, words):
+    out = tmp_path / "never"
+    res = cli("detect", *make_args(scenario, tmp_path), "--out", out)
+    assert res.exit_code == 2
+    assert words in res.output
+    assert "Traceback" not in res.output
+    assert not (out / "events.jsonl").exists()
+
+
+def test_bad_config_key_exits_2_naming_it(cli, scenario, tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[accident]\nttc_seconds = 1\n")
+    res = cli("detect", scenario, "--config", cfg, "--out", tmp_path / "o")
+    assert res.exit_code == 2
+    assert "accident.ttc_seconds" in res.output and "bad.toml" in res.output
