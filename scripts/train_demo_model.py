@@ -111,10 +111,13 @@ def main() -> int:
     ap.add_argument("--skip-render", action="store_true", help="reuse the rendered dataset")
     ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
     ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
+    ap.add_argument("--render-only", action="store_true", help="only render the dataset")
     a = ap.parse_args()
     dataset = a.work / "dataset"
     if not a.skip_render:
         render_dataset(a.frames, dataset, a.seed)
+    if a.render_only:
+        return 0
     model = a.init or reduced_model_yaml(a.work / "yolov8n-accident-tiny.yaml", nc=1)
     t0 = time.perf_counter()
     result = train(

@@ -57,11 +57,38 @@ def test_label_matches_drawn_pixels_and_camera_projection() -> None:
     # ... and the changed pixels span the label box (within 2 px)
     assert cols.min() <= box[0] + 2 and cols.max() >= box[2] - 2
     assert rows.min() <= box[1] + 2 and rows.max() >= box[3] - 2
-    # the label lies within the camera model's rectangle of the vehicle's full 3D box
+    # the label lies within the camera model's rectangle of the vehicle's full 3D box (1 px)
     rect, front, _ = to_camera(VIEW).project_box(40.0, 7.5, 0.75, 1.0, 4.5, 1.8, 1.5)
     assert front[0]
-    assert (box[:2] >= rect[0, :2] - 1e-6).all() and (box[2:] <= rect[0, 2:] + 1e-6).all()
+    assert (box[:2] >= rect[0, :2] - 1).all() and (box[2:] <= rect[0, 2:] + 1).all()
     assert len(without.boxes) == 0
+
+
+def test_hidden_accident_has_no_label() -> None:
+    wreck = _scene(40.0, 1.0, 0)
+    # a 3.8 m high truck standing across the road 26 m ahead hides the wreck at 40 m: the ray
+    # from the camera (7 m high) to the wreck's farthest top corner (42.3 m, 1.5 m) passes the
+    # truck's far side (27.25 m) at 7 - 5.5 * 27.25 / 42.3 = 3.46 m < 3.8 m
+    both = Scene(
+        *(
+            np.concatenate([getattr(wreck, f), v])
+            for f, v in (
+                ("x", [26.0]),
+                ("y", [7.5]),
+                ("z", [0.0]),
+                ("yaw", [np.pi / 2]),
+                ("length", [12.0]),
+                ("width", [2.5]),
+                ("height", [3.8]),
+                ("colour", [1]),
+                ("truck", [True]),
+                ("wreck", [-1]),
+                ("tilt", [0.0]),
+            )
+        )
+    )
+    assert len(render(wreck, ROAD, VIEW, Style(noise=0.0)).boxes) == 1
+    assert len(render(both, ROAD, VIEW, Style(noise=0.0)).boxes) == 0
 
 
 def test_intact_vehicle_has_no_label_and_far_accident_is_dropped() -> None:

@@ -11,7 +11,8 @@ A scene is the road (lane polygons, shoulder, dashed and solid markings) plus ve
 3D boxes (body and cabin), drawn far to near (painter's algorithm) with back faces culled and
 polygons clipped at the camera's near plane. Wrecks are vehicles turned across the lane, pushed
 into each other, some dark and scorched, with debris on the road; the label of an accident is the
-image box around its wrecks and debris (YOLO: class 0 ``accident``). Day, dusk and night lighting
+image box around the visible pixels of its wrecks and debris (occluders and the image border
+taken into account; YOLO: class 0 ``accident``). Day, dusk and night lighting
 (head and tail lights at night), rain and fog vary the look.
 """
 
@@ -33,8 +34,8 @@ NEAR_PLANE_M = 0.5
 FAR_PLANE_M = 600.0
 #: Smallest label box kept, pixels (either side); smaller accidents are too far to see.
 MIN_LABEL_PX = 12.0
-#: Share of a label box that must lie inside the image for the label to be kept.
-MIN_VISIBLE_SHARE = 0.4
+#: Share of an accident's pixels (as if nothing hid it) that must stay visible for a label.
+MIN_VISIBLE_SHARE = 0.3
 #: Class names of the rendered labels (YOLO class index = position).
 LABEL_NAMES: tuple[str, ...] = ("accident",)
 #: Body share of a car's height (the rest is the cabin).
@@ -407,9 +408,9 @@ def render(
 
     # debris and vehicles, far to near; each vehicle's own faces back to front
     light = pal["light"]
-    groups: list[tuple[float, list[_Poly]]] = []
+    groups: list[tuple[float, list[_Poly], int]] = []
     debris_colour = np.array([25.0, 25.0, 25.0]) + 40 * light
-    for dx, dy, _g in scene.debris:
+    for dx, dy, dg in scene.debris:
         quad = np.array(
             [
                 [dx - 0.25, dy - 0.2, 0.02],
@@ -419,7 +420,8 @@ def render(
             ]
         )
         groups.extend(
-            (p.depth, [p]) for p in _project_poly(view, quad, debris_colour, style, fog_colour)
+            (p.depth, [p], int(dg))
+            for p in _project_poly(view, quad, debris_colour, style, fog_colour)
         )
     lamps: list[tuple[float, float, float, tuple[int, int, int]]] = []
     for i in range(scene.n):
@@ -432,19 +434,56 @@ def render(
         if polys:
             polys.sort(key=lambda q: -q.depth)
             depth = float(view.to_camera(np.array([[scene.x[i], scene.y[i], scene.z[i]]]))[0, 2])
-            groups.append((depth, polys))
+            groups.append((depth, polys, int(scene.wreck[i])))
         if style.lighting != "day":
             lamps.extend(_lamps(view, scene, i, eye))
     groups.sort(key=lambda g: -g[0])
-    for _depth, polys in groups:
+    for _depth, polys, _g in groups:
         for p in polys:
             draw.polygon(p.pixels, fill=p.fill)
     for u, v, r, colour in lamps:
         draw.ellipse([u - r, v - r, u + r, v + r], fill=colour)
 
     img = _finish(img, style)
-    boxes, groups = _labels(view, scene)
-    return Rendered(img, boxes, groups)
+    boxes, kept = _visible_labels(view, groups, np.unique(scene.wreck[scene.wreck >= 0]))
+    return Rendered(img, boxes, kept)
+
+
+def _visible_labels(
+    view: PinholeView, groups: list[tuple[float, list[_Poly], int]], accidents: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """One box per accident: the extent of its *visible* pixels (wrecks and debris after all
+    occluders are drawn, by the same painter's order). An accident is labelled only where at
+    least :data:`MIN_VISIBLE_SHARE` of the pixels it would cover alone stay visible and the box
+    is at least :data:`MIN_LABEL_PX` on both sides."""
+    boxes, kept = [], []
+    if accidents.size == 0:
+        return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+    size = (view.width, view.height)
+    mask = Image.new("I", size, 0)
+    draw = ImageDraw.Draw(mask)
+    for _depth, polys, g in groups:
+        for p in polys:
+            draw.polygon(p.pixels, fill=g + 1)
+    ids = np.asarray(mask)
+    for g in accidents.tolist():
+        alone = Image.new("L", size, 0)
+        da = ImageDraw.Draw(alone)
+        for _depth, polys, gg in groups:
+            if gg == g:
+                for p in polys:
+                    da.polygon(p.pixels, fill=1)
+        full = int(np.count_nonzero(np.asarray(alone)))
+        rows, cols = np.nonzero(ids == g + 1)
+        if full == 0 or rows.size < MIN_VISIBLE_SHARE * full:
+            continue
+        x1, x2 = float(cols.min()), float(cols.max() + 1)
+        y1, y2 = float(rows.min()), float(rows.max() + 1)
+        if x2 - x1 < MIN_LABEL_PX or y2 - y1 < MIN_LABEL_PX:
+            continue
+        boxes.append((x1, y1, x2, y2))
+        kept.append(int(g))
+    return np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.asarray(kept, dtype=np.int64)
 
 
 def _draw_sky(draw: ImageDraw.ImageDraw, view: PinholeView, pal, style: Style, fog) -> None:
@@ -603,33 +642,3 @@ def _finish(img: Image.Image, style: Style) -> Image.Image:
     if style.blur > 0:
         out = out.filter(ImageFilter.GaussianBlur(style.blur))
     return out
-
-
-def _labels(view: PinholeView, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """One box per accident group: the image extent of its wrecks (all box corners) and debris."""
-    groups = np.unique(scene.wreck[scene.wreck >= 0])
-    boxes, kept = [], []
-    for g in groups:
-        pts = [
-            corners
-            for i in np.flatnonzero(scene.wreck == g)
-            for corners, _f in _vehicle_parts(scene, int(i))
-        ]
-        deb = scene.debris[scene.debris[:, 2] == g] if scene.debris.size else np.zeros((0, 3))
-        if deb.size:
-            pts.append(np.column_stack([deb[:, 0], deb[:, 1], np.zeros(len(deb))]))
-        cam = view.to_camera(np.concatenate(pts))
-        if (cam[:, 2] <= NEAR_PLANE_M).any() or cam[:, 2].min() > FAR_PLANE_M:
-            continue
-        px = view.pixels(cam)
-        x1, y1 = px.min(axis=0)
-        x2, y2 = px.max(axis=0)
-        cx1, cy1 = max(0.0, x1), max(0.0, y1)
-        cx2, cy2 = min(float(view.width), x2), min(float(view.height), y2)
-        if cx2 - cx1 < MIN_LABEL_PX or cy2 - cy1 < MIN_LABEL_PX:
-            continue
-        if (cx2 - cx1) * (cy2 - cy1) < MIN_VISIBLE_SHARE * (x2 - x1) * (y2 - y1):
-            continue
-        boxes.append((cx1, cy1, cx2, cy2))
-        kept.append(int(g))
-    return np.asarray(boxes, dtype=np.float64).reshape(-1, 4), np.asarray(kept, dtype=np.int64)
