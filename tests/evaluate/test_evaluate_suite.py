@@ -257,9 +257,9 @@ def test_quiet_alarms(outcomes) -> None:
     rep = summarize(outcomes)
     assert rep.quiet_scenarios == 2
     # the withdrawn accident does not count; the candidate breakdown does
-    assert [(a.scenario, a.type) for a in rep.quiet_alarms] == [
-        ("jam-s1-heavy-25hz-90s", "accident"),
-        ("jam-s1-heavy-25hz-90s", "breakdown"),
+    assert [(a.scenario, a.type, a.status) for a in rep.quiet_alarms] == [
+        ("jam-s1-heavy-25hz-90s", "accident", "confirmed"),
+        ("jam-s1-heavy-25hz-90s", "breakdown", "candidate"),
     ]
     assert rep.quiet_alarm_counts() == {"accident": 1, "breakdown": 1}
     assert rep.quiet_alarm_counts("heavy") == {"accident": 1, "breakdown": 1}

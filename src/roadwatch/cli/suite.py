@@ -196,7 +196,8 @@ def print_quiet_detail(console: Console, rep: SuiteReport, limit: int = QUIET_DE
     console.print(f"  '{rep.label}' quiet-kind alarms (first {limit}):")
     for a in rep.quiet_alarms[:limit]:
         console.print(
-            f"    {a.scenario}: {a.type} at {a.start_time:.1f} s, tracks {list(a.track_ids[:4])}",
+            f"    {a.scenario}: {a.type} ({a.status}) at {a.start_time:.1f} s, "
+            f"tracks {list(a.track_ids[:4])}",
             markup=False,
         )
 

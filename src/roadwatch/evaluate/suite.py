@@ -220,6 +220,7 @@ class QuietAlarm:
     start_time: float
     detected_time: float | None
     track_ids: tuple[str, ...]
+    status: str = "confirmed"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -229,6 +230,7 @@ class QuietAlarm:
             "start_time": self.start_time,
             "detected_time": self.detected_time,
             "track_ids": list(self.track_ids),
+            "status": self.status,
         }
 
 
@@ -326,7 +328,13 @@ def summarize(
             n_quiet += 1
             alarms.extend(
                 QuietAlarm(
-                    o.key.name, o.key.noise, e.type, e.start_time, e.detected_time, e.track_ids
+                    o.key.name,
+                    o.key.noise,
+                    e.type,
+                    e.start_time,
+                    e.detected_time,
+                    e.track_ids,
+                    e.status,
                 )
                 for e in o.pred
                 if e.counts and e.type in QUIET_ALARM_TYPES

@@ -184,7 +184,9 @@ def process_scenario(
     try:
         files, cached = load_or_generate(key, cache_dir, fingerprint)
     except (InputError, RuntimeError, OSError) as err:
-        return ScenarioRun(key, error=f"{type(err).__name__}: {err}")
+        return ScenarioRun(
+            key, gen_s=time.perf_counter() - t0, error=f"{type(err).__name__}: {err}"
+        )
     gen_s = time.perf_counter() - t0
     outcomes = []
     for cfg in configs:
