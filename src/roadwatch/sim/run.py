@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from roadwatch.sim.network import EDGE_IDS, JAM_TLS, write_network
-from roadwatch.sim.scenarios import ScenarioPlan, routes_xml
+from roadwatch.sim.scenarios import LANE_CHANGE_S, ScenarioPlan, routes_xml
 
 #: m: SUMO's lateral resolution (sublane model: vehicles can share and straddle lanes).
 LATERAL_RESOLUTION_M = 0.8
@@ -101,7 +101,6 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "--begin", "0",
             "--end", f"{plan.end_time:.6f}",
             "--seed", str(plan.sumo_seed),
-            "--lateral-resolution", str(LATERAL_RESOLUTION_M),
             "--collision.action", "warn",
             "--collision.mingap-factor", "0",
             "--collision.check-junctions", "true",
@@ -114,6 +113,10 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "--xml-validation", "never",
             "--duration-log.disable", "true",
         ]  # fmt: skip
+        if plan.sublane:
+            cmd += ["--lateral-resolution", str(LATERAL_RESOLUTION_M)]
+        else:
+            cmd += ["--lanechange.duration", str(LANE_CHANGE_S)]
         x = plan.road.node_x
         config = {
             "sumo_cmd": cmd,

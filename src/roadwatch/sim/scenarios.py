@@ -51,9 +51,18 @@ JAM_AT_FRACTION = (0.0, 0.1)
 INCIDENT_MIN_LEAD_S = 6.0
 
 
+#: Kinds simulated with SUMO's sublane model (SL2015, vehicles may share and straddle lanes):
+#: the side-swipe needs it, the wrong-way evasion lets blocked cars edge aside. It costs some ten
+#: times the run time in queues, so the other kinds use LC2013 with lane changes spread over
+#: :data:`LANE_CHANGE_S`.
+SUBLANE_KINDS: frozenset[str] = frozenset({"side_swipe", "wrong_way"})
+#: s: duration of a lane change without the sublane model.
+LANE_CHANGE_S = 3.0
 #: SUMO sublane model: lateral speed at most this fraction of the forward speed (a car turns at
-#: most atan(0.3) = 17 degrees off its lane while changing lanes; none moves sideways standing).
+#: most atan(0.3) = 17 degrees off its lane while changing lanes; none moves sideways standing),
+#: and at most this lateral speed, m/s.
 LAT_SPEED_FACTOR = 0.3
+MAX_SPEED_LAT_MPS = 1.2
 
 
 @dataclass(frozen=True)
@@ -72,14 +81,19 @@ class VehicleType:
     speed_factor: str  # SUMO distribution of the desired speed / speed limit
     share: float  # of the demand
 
-    def xml(self) -> str:
+    def xml(self, sublane: bool) -> str:
+        """The SUMO ``vType`` element (with the sublane model's parameters when ``sublane``)."""
+        lateral = (
+            f'latAlignment="center" lcSublane="1.0" maxSpeedLat="{MAX_SPEED_LAT_MPS}" '
+            f'lcMaxSpeedLatStanding="0" lcMaxSpeedLatFactor="{LAT_SPEED_FACTOR}"'
+            if sublane
+            else 'laneChangeModel="LC2013"'
+        )
         return (
             f'  <vType id="{self.type_id}" vClass="{self.vclass}" length="{self.length}" '
             f'width="{self.width}" height="{self.height}" maxSpeed="{self.max_speed}" '
             f'accel="{self.accel}" decel="{self.decel}" emergencyDecel="9.0" '
-            f'speedFactor="{self.speed_factor}" sigma="0.5" minGap="2.5" tau="1.0" '
-            f'latAlignment="center" lcSublane="1.0" maxSpeedLat="1.2" '
-            f'lcMaxSpeedLatStanding="0" lcMaxSpeedLatFactor="{LAT_SPEED_FACTOR}"/>'
+            f'speedFactor="{self.speed_factor}" sigma="0.5" minGap="2.5" tau="1.0" {lateral}/>'
         )
 
 
@@ -135,6 +149,11 @@ class ScenarioPlan:
     def sumo_seed(self) -> int:
         """SUMO's ``--seed`` (its own random numbers: departures, driver imperfection)."""
         return (self.seed + SUMO_SEED_STRIDE * self.attempt) % (2**31 - 1)
+
+    @property
+    def sublane(self) -> bool:
+        """Whether SUMO runs its sublane model for this kind (see :data:`SUBLANE_KINDS`)."""
+        return self.kind in SUBLANE_KINDS
 
     @property
     def step_s(self) -> float:
@@ -259,9 +278,9 @@ def routes_xml(plan: ScenarioPlan) -> str:
     edges = " ".join(("up", "fov", "down", "tail"))
     total = plan.demand_per_lane * plan.road.n_lanes / 3600.0  # vehicles/s
     lines = ["<routes>"]
-    lines += [t.xml() for t in VEHICLE_TYPES]
+    lines += [t.xml(plan.sublane) for t in VEHICLE_TYPES]
     if plan.kind == "wrong_way":
-        lines.append(WRONG_WAY_TYPE.xml())
+        lines.append(WRONG_WAY_TYPE.xml(plan.sublane))
         lines.append('  <route id="ww_route" edges="ww"/>')
     lines.append(f'  <route id="main" edges="{edges}"/>')
     for t in VEHICLE_TYPES:
