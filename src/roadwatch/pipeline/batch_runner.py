@@ -59,6 +59,15 @@ _SNIFF_BYTES = 4096
 _KEY_HASH_CHARS = 12
 _KEY_MAX_CHARS = 80
 _S_PER_HOUR = 3600.0
+#: Modules imported once by the forkserver, so pool workers start with them loaded.
+FORKSERVER_PRELOAD: list[str] = [
+    "roadwatch.pipeline.batch_runner",
+    "roadwatch.io.inputs",
+    "roadwatch.io.bags",
+    "roadwatch.io.table",
+    "roadwatch.io.lanes",
+    "roadwatch.pipeline.detect",
+]
 #: s to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT_S = 10.0
 #: Dask config for clusters that run roadwatch: the nanny's default worker environment sets
@@ -382,7 +391,7 @@ def _run_local(tasks: Sequence[Task], workers: int) -> Iterator[Outcome]:
             yield run_task(t)
         return
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["roadwatch.pipeline.batch_runner"])
+    ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(tasks)), mp_context=ctx, initializer=_ignore_sigint
     )
