@@ -325,11 +325,16 @@ class StreamDetector:
         if not len(rows):
             return []
         road = feat.road[rows]
-        uroad, first, inv = np.unique(road, return_index=True, return_inverse=True)
-        inv = inv.reshape(-1)
-        cnt = np.bincount(inv, minlength=len(uroad))
-        sx = np.bincount(inv, weights=fr.x[rows], minlength=len(uroad))
-        sy = np.bincount(inv, weights=fr.y[rows], minlength=len(uroad))
+        n_roads = len(self.lanes.road_names)
+        cnt_all = np.bincount(road, minlength=n_roads)
+        uroad = np.flatnonzero(cnt_all)  # the roads present, ascending
+        first_all = np.empty(n_roads, dtype=np.int64)
+        first_all[road[::-1]] = np.arange(len(road) - 1, -1, -1)  # first row of each road
+        first = first_all[uroad]
+        inv = np.searchsorted(uroad, road)
+        cnt = cnt_all[uroad]
+        sx = np.bincount(road, weights=fr.x[rows], minlength=n_roads)[uroad]
+        sy = np.bincount(road, weights=fr.y[rows], minlength=n_roads)[uroad]
         mean_v = feat.road_speed[rows[first]]
         mx, my = sx / cnt, sy / cnt
         pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)

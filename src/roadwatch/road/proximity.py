@@ -116,15 +116,24 @@ def boxes_overlap(
         np.abs(dx * ux2 + dy * uy2),
         np.abs(-dx * uy2 + dy * ux2),
     )
+    # the reach on each axis grows linearly with the margin: base + margin * slope
+    a1, b1, a2, b2 = 0.5 * len1, 0.5 * wid1, 0.5 * len2, 0.5 * wid2
+    base = (a1 + a2 * c + b2 * s, b1 + a2 * s + b2 * c, a2 + a1 * c + b1 * s, b2 + a1 * s + b1 * c)
+    slope = 1.0 + c + s
     out = []
     for m in margins:
-        a1 = np.maximum(0.5 * len1 + m, 0.0)
-        b1 = np.maximum(0.5 * wid1 + m, 0.0)
-        a2 = np.maximum(0.5 * len2 + m, 0.0)
-        b2 = np.maximum(0.5 * wid2 + m, 0.0)
-        sep = p[0] > a1 + a2 * c + b2 * s
-        sep |= p[1] > b1 + a2 * s + b2 * c
-        sep |= p[2] > a2 + a1 * c + b1 * s
-        sep |= p[3] > b2 + a1 * s + b1 * c
+        if m < 0:  # shrinking: no half extent below 0 (exact form)
+            a1m, b1m = np.maximum(a1 + m, 0.0), np.maximum(b1 + m, 0.0)
+            a2m, b2m = np.maximum(a2 + m, 0.0), np.maximum(b2 + m, 0.0)
+            sep = p[0] > a1m + a2m * c + b2m * s
+            sep |= p[1] > b1m + a2m * s + b2m * c
+            sep |= p[2] > a2m + a1m * c + b1m * s
+            sep |= p[3] > b2m + a1m * s + b1m * c
+        else:
+            grow = m * slope
+            sep = p[0] > base[0] + grow
+            sep |= p[1] > base[1] + grow
+            sep |= p[2] > base[2] + grow
+            sep |= p[3] > base[3] + grow
         out.append(~sep)
     return tuple(out) if isinstance(margin, tuple) else out[0]
