@@ -22,6 +22,8 @@ import libsumo as ls
 
 #: m/s²: how hard a wreck slides to a standstill after the impact.
 WRECK_DECEL = 8.0
+#: m: bumper gap a rear-ender is put back to after the impact (crumpled, touching).
+WRECK_CONTACT_GAP_M = 0.05
 #: kg: vehicle masses for the momentum of an impact, by SUMO type.
 MASS_KG = {"car": 1500.0, "van": 2500.0, "truck": 12000.0, "semi": 25000.0, "wrongway": 1500.0}
 DEFAULT_MASS_KG = 1500.0
@@ -138,6 +140,17 @@ class Wrecks:
             v_common = (m_c * v_c + m_v * v_v) / (m_c + m_v)
             for vid in (c.collider, c.victim):
                 self.make(vid, v_common)
+            if c.type == "collision":
+                self.separate(c.collider, c.victim)
+
+    def separate(self, collider: str, victim: str) -> None:
+        """SUMO sees the contact a step late: put a rear-ender back to touching its victim."""
+        lane = _safe(ls.vehicle.getLaneID, collider)
+        if lane is None or lane != _safe(ls.vehicle.getLaneID, victim):
+            return
+        back = ls.vehicle.getLanePosition(victim) - ls.vehicle.getLength(victim)
+        if ls.vehicle.getLanePosition(collider) > back - WRECK_CONTACT_GAP_M and back > 0.0:
+            _safe(ls.vehicle.moveTo, collider, lane, back - WRECK_CONTACT_GAP_M)
 
     def make(self, vid: str, speed: float) -> None:
         if vid not in self.speed:
