@@ -146,15 +146,14 @@ class Recording:
         else:
             fr = np.unique(ts, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
-        names, track = np.unique(tid, return_inverse=True)
-        track = track.reshape(-1).astype(np.int32)
+        names, track = _factorize(tid)
         order = np.lexsort((ts, track))
         ts_s, tr_s = ts[order], track[order]
         dup = np.flatnonzero((tr_s[1:] == tr_s[:-1]) & (ts_s[1:] == ts_s[:-1]))
         if dup.size:
             rows = sorted((int(order[dup[0]]) + 1, int(order[dup[0] + 1]) + 1))
             raise InputError(
-                f"duplicate (track_id, timestamp) = ({names[tr_s[dup[0]]]}, {ts_s[dup[0]]!r}), "
+                f"duplicate (track_id, timestamp) = ({names[tr_s[dup[0]]]}, {float(ts_s[dup[0]])!r}), "
                 f"also in row {rows[0]}",
                 source=source,
                 field="timestamp",
@@ -368,6 +367,16 @@ class Recording:
             source=source,
             **floats,
         )
+
+
+def _factorize(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct strings in sorted order and the int32 code of every value (hashing, O(n))."""
+    enc = pa.array(values, pa.string()).dictionary_encode()
+    names = enc.dictionary.to_numpy(zero_copy_only=False).astype(str)
+    order = np.argsort(names, kind="stable")
+    rank = np.empty(len(order), dtype=np.int32)
+    rank[order] = np.arange(len(order), dtype=np.int32)
+    return names[order], rank[enc.indices.to_numpy(zero_copy_only=False)]
 
 
 def _arrow_float(table: pa.Table, name: str, source: str) -> np.ndarray:
