@@ -61,3 +61,27 @@ def test_python_dash_m_entry_point():
     )
     assert res.returncode == 0
     assert "convert" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("name", "fmt"), [("t.bag", None), ("t.mcap", None), ("r2", "ros2-sqlite3")]
+)
+def test_convert_table_to_bag_and_back(cli, shared_data, tmp_path, name, fmt):
+    src = shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv"
+    bag = tmp_path / name
+    res = cli("convert", src, bag, *(["--bag-format", fmt] if fmt else []))
+    assert res.exit_code == 0, res.output
+    back = tmp_path / "back.csv"
+    assert cli("convert", bag, back).exit_code == 0
+    a, b = read_table(src), read_table(back)
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.timestamp, a.timestamp, rtol=0, atol=1e-9)
+    assert b.track_names.tolist() == a.track_names.tolist()
+
+
+def test_convert_unknown_bag_format(cli, tmp_path):
+    src = tmp_path / "t.csv"
+    src.write_text("timestamp,track_id,x,y\n0,a,1,2\n")
+    res = cli("convert", src, tmp_path / "out", "--bag-format", "ros3")
+    assert res.exit_code == 2
+    assert "unknown bag format" in res.output

@@ -1,4 +1,4 @@
-"""``roadwatch convert``: between trajectory tables and OpenLABEL."""
+"""``roadwatch convert``: between trajectory tables, OpenLABEL and bags."""
 
 from __future__ import annotations
 
@@ -9,13 +9,23 @@ import typer
 from roadwatch.cli.common import console
 from roadwatch.io.inputs import read_recording
 
+#: Bag format written for an output suffix when ``--bag-format`` is not given.
+BAG_SUFFIXES: dict[str, str] = {".bag": "ros1", ".mcap": "mcap"}
+
 
 def convert(
     input: Path = typer.Argument(..., help="Recording: table, OpenLABEL file or folder, or bag."),
     output: Path = typer.Argument(
         ...,
-        help="Output: .csv or .parquet table, .json (one multi-frame OpenLABEL file) "
-        "or a folder ending in / (one OpenLABEL file per frame).",
+        help="Output: .csv or .parquet table, .json (one multi-frame OpenLABEL file), "
+        ".bag (ROS1) or .mcap bag, or a folder (one OpenLABEL file per frame, or a ROS2 bag "
+        "with --bag-format).",
+    ),
+    topic: str | None = typer.Option(None, "--topic", help="Bag input: the objects topic."),
+    bag_format: str | None = typer.Option(
+        None,
+        "--bag-format",
+        help="Bag output: ros1, ros2-sqlite3, ros2-mcap or mcap (default from the suffix).",
     ),
     frame_rate: float | None = typer.Option(
         None, "--frame-rate", help="OpenLABEL without frame times: time frames by index, Hz."
@@ -24,19 +34,32 @@ def convert(
         False, "--z-is-bottom", help="OpenLABEL cuboid z is the box bottom (A9 highway labels)."
     ),
 ) -> None:
-    """Convert a recording to a trajectory table or OpenLABEL."""
+    """Convert a recording to a trajectory table, OpenLABEL or a bag."""
+    from roadwatch.io.bags import BAG_FORMATS
     from roadwatch.io.inputs import sniff_format
 
     suffix = output.suffix.lower()
+    if bag_format is None and suffix in BAG_SUFFIXES:
+        bag_format = BAG_SUFFIXES[suffix]
+    if bag_format is not None and bag_format not in BAG_FORMATS:
+        raise typer.BadParameter(
+            f"unknown bag format {bag_format!r} (expected {', '.join(BAG_FORMATS)})",
+            param_hint="--bag-format",
+        )
     data = None
-    if sniff_format(input) == "openlabel":
+    kind = sniff_format(input)
+    if kind == "openlabel":
         from roadwatch.io.openlabel import read_openlabel
 
         data = read_openlabel(input, frame_rate_hz=frame_rate, z_is_bottom=z_is_bottom)
         rec = data.recording
     else:
-        rec = read_recording(input)
-    if suffix in (".csv", ".parquet", ".pq"):
+        rec = read_recording(input, **({"topic": topic} if topic and kind != "table" else {}))
+    if bag_format is not None:
+        from roadwatch.io.bags import write_bag
+
+        write_bag(rec, output, format=bag_format)
+    elif suffix in (".csv", ".parquet", ".pq"):
         from roadwatch.io.table import write_table
 
         write_table(rec, output)
