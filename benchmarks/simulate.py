@@ -1,7 +1,8 @@
-"""Time the scenario simulator: a 10-minute scenario at 10 and 25 Hz, SUMO run vs the rest.
+"""Time the scenario simulator end to end: a 10-minute scenario at 10 and 25 Hz.
 
-Run: ``.venv/bin/python benchmarks/simulate.py [KIND] [DURATION_S]`` (needs ``roadwatch[sim]``).
-Prints wall-clock seconds per stage and the ratio of simulated to wall-clock time.
+Run: ``.venv/bin/python benchmarks/simulate.py [KIND [DURATION_S [RATES]]]`` (needs
+``roadwatch[sim]``; RATES e.g. ``10,25``). Prints wall-clock seconds of the SUMO run and of the
+rest (tracks, truth, noise), of writing the files, and the ratio of simulated to wall-clock time.
 """
 
 from __future__ import annotations
@@ -11,40 +12,38 @@ import tempfile
 import time
 from pathlib import Path
 
+import roadwatch.sim.simulate as sim
 from roadwatch.sim.export import write_scenario
-from roadwatch.sim.noise import apply_noise
-from roadwatch.sim.run import run_plan
-from roadwatch.sim.scenarios import plan_scenario
-from roadwatch.sim.tracks import sim_tracks
-from roadwatch.sim.truth import build_truth
 
 
 def main() -> None:
     kind = sys.argv[1] if len(sys.argv) > 1 else "rear_end"
     duration = float(sys.argv[2]) if len(sys.argv) > 2 else 600.0
-    from roadwatch.sim.simulate import simulate
+    rates = [int(r) for r in (sys.argv[3] if len(sys.argv) > 3 else "10,25").split(",")]
+    sumo_s: list[float] = []
+    run_plan = sim.run_plan
 
-    for hz in (10, 25):
-        plan = plan_scenario(kind, 1, duration, hz)
+    def timed_run_plan(plan):  # the SUMO part of simulate(), timed
         t0 = time.perf_counter()
         out = run_plan(plan)
+        sumo_s.append(time.perf_counter() - t0)
+        return out
+
+    sim.run_plan = timed_run_plan
+    for hz in rates:
+        sumo_s.clear()
+        t0 = time.perf_counter()
+        sc = sim.simulate(kind, 1, duration, hz, "moderate")
         t1 = time.perf_counter()
-        tracks = sim_tracks(out.fcd, plan, out.log["collisions"])
-        build_truth(plan, tracks, out.log)
-        clean = tracks.to_recording()
-        t2 = time.perf_counter()
-        apply_noise(clean, "heavy", 1)
-        t3 = time.perf_counter()
-        sc = simulate(kind, 1, duration, hz, "moderate")
         with tempfile.TemporaryDirectory() as tmp:
-            t4 = time.perf_counter()
             write_scenario(sc, Path(tmp))
-            t5 = time.perf_counter()
-        total = (t1 - t0) + (t2 - t1) + (t5 - t4)
+        t2 = time.perf_counter()
+        sumo = sum(sumo_s)
         print(
-            f"{kind} {duration:g} s at {hz} Hz: SUMO {t1 - t0:.1f} s ({out.fcd.num_rows:,} FCD rows), "
-            f"tracks+truth {t2 - t1:.2f} s, heavy noise {t3 - t2:.2f} s, write {t5 - t4:.2f} s; "
-            f"{clean.n_rows:,} detections in the FOV; simulated/wall = {duration / total:.1f}x"
+            f"{kind} {duration:g} s at {hz} Hz: SUMO {sumo:.1f} s ({len(sumo_s)} attempt(s)), "
+            f"tracks+truth+noise {t1 - t0 - sumo:.1f} s, write {t2 - t1:.2f} s, "
+            f"total {t2 - t0:.1f} s; {sc.recording.n_rows:,} detections, "
+            f"{sc.recording.n_tracks} tracks; simulated/wall = {duration / (t2 - t0):.1f}x"
         )
 
 
