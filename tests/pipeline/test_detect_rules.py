@@ -257,3 +257,19 @@ def test_free_flow_with_noise_paper_preset_raises_no_incident():
     rec = free_flow(duration_s=60.0, hz=10.0, n_vehicles=40, noise_m=0.3, seed=4)
     types = {e.type for e in run_both(rec, PAPER)}
     assert not types & {"accident", "breakdown", "wrong_way", "standing_vehicle"}
+
+
+def test_head_on_with_a_wrong_way_driver_is_no_near_miss():
+    # W drives -x in lane 3 at 30 m/s, C +x at 20 m/s: gap 695.5 - 50 t, TTC <= 1 s from
+    # t = 12.9 s; the scene ends at 13.5 s before they meet
+    ev = run_both(
+        scene(
+            {
+                "W": (lambda t: (800 - 30 * t, np.full(t.shape, LANE3)), "CAR", 0, 99),
+                "C": (lambda t: (100 + 20 * t, np.full(t.shape, LANE3)), "CAR", 0, 99),
+            },
+            duration=13.5,
+        )
+    )
+    assert [e.track_ids for e in of_type(ev, "wrong_way")] == [("W",)]
+    assert not of_type(ev, "near_miss")
