@@ -114,3 +114,25 @@ def test_stream_equals_batch_on_simulated_scenarios(kind):
     batch = detect(sc.recording, sc.lanes, cfg)
     stream = run_stream(sc.recording, sc.lanes, cfg)
     assert [e.to_dict() for e in batch] == [e.to_dict() for e in stream]
+
+
+def test_bad_stream_input_is_an_input_error():
+    from roadwatch.errors import InputError
+
+    det = StreamDetector(LANES, load_config())
+    det.push(1.0, ["a"], np.array([10.0]), np.array([5.0]))
+    with pytest.raises(InputError, match="not after"):
+        det.push(1.0, ["a"], np.array([11.0]), np.array([5.0]))
+    with pytest.raises(InputError, match="twice"):
+        det.push(2.0, ["a", "a"], np.array([11.0, 12.0]), np.array([5.0, 5.0]))
+
+
+def test_track_twice_in_one_frame_is_an_input_error_in_batch():
+    from roadwatch.errors import InputError
+
+    rec = Recording.from_columns(
+        np.array([0.0, 0.05, 0.1]), np.array(["a", "a", "a"]), np.array([0.0, 1.0, 2.0]),
+        np.full(3, 5.0), frame=np.array([0, 0, 1]),
+    )  # fmt: skip
+    with pytest.raises(InputError, match="twice in frame"):
+        detect(rec, LANES, load_config())
