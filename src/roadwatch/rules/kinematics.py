@@ -182,19 +182,22 @@ def track_kinematics(
 class KinematicsState:
     """Per-track history for the live stream: the last ``max_samples`` samples of each slot.
 
-    Slots are integer handles the stream assigns to tracks; :meth:`reset` frees one. Histories
-    are lag-major ``(max_samples, capacity)`` arrays (row 0 = the latest sample), fed to the
-    same :func:`window_slopes`, so results equal :func:`track_kinematics` bit for bit.
+    Slots are integer handles the stream assigns to tracks; :meth:`reset` frees one. The history
+    is one ``(capacity, 4, max_samples)`` array (time, x, y, speed; lag 0 = the latest sample),
+    gathered and stored back in one step per frame; its lag-major views go to the same
+    :func:`window_fit` as the batch, so results equal :func:`track_kinematics` bit for bit.
     """
 
     def __init__(self, cfg: KinematicsConfig, capacity: int = 64) -> None:
         self.cfg = cfg
-        k = cfg.max_samples
-        self.t = np.full((k, capacity), np.nan)
-        self.x = np.zeros((k, capacity))
-        self.y = np.zeros((k, capacity))
-        self.v = np.full((k, capacity), np.nan)
+        self.hist = self._empty(capacity)
         self.count = np.zeros(capacity, dtype=np.int64)
+
+    def _empty(self, n: int) -> np.ndarray:
+        h = np.zeros((n, 4, self.cfg.max_samples))
+        h[:, 0] = np.nan
+        h[:, 3] = np.nan
+        return h
 
     @property
     def capacity(self) -> int:
@@ -205,18 +208,13 @@ class KinematicsState:
         extra = capacity - self.capacity
         if extra <= 0:
             return
-        k = self.cfg.max_samples
-        self.t = np.hstack([self.t, np.full((k, extra), np.nan)])
-        self.x = np.hstack([self.x, np.zeros((k, extra))])
-        self.y = np.hstack([self.y, np.zeros((k, extra))])
-        self.v = np.hstack([self.v, np.full((k, extra), np.nan)])
+        self.hist = np.concatenate([self.hist, self._empty(extra)])
         self.count = np.concatenate([self.count, np.zeros(extra, dtype=np.int64)])
 
     def reset(self, slots: np.ndarray) -> None:
         """Forget the histories of ``slots``."""
         self.count[slots] = 0
-        self.t[:, slots] = np.nan
-        self.v[:, slots] = np.nan
+        self.hist[slots] = self._empty(len(slots))
 
     def update(
         self,
@@ -230,26 +228,22 @@ class KinematicsState:
         """Add one sample per slot (distinct slots) and return the kinematics of these samples."""
         cfg = self.cfg
         k = cfg.max_samples
-        ht = self.t[:, slots]
-        hx = self.x[:, slots]
-        hy = self.y[:, slots]
-        hv = self.v[:, slots]
+        h = self.hist[slots]  # (n, 4, K) copy
         cnt = self.count[slots]
         # segment break against the previous sample of the slot
-        dt_prev = t - ht[0]
-        dx = x - hx[0]
-        dy = y - hy[0]
+        dt_prev = t - h[:, 0, 0]
+        dx = x - h[:, 1, 0]
+        dy = y - h[:, 2, 0]
         reach = cfg.max_jump_mps * dt_prev
-        brk = (cnt == 0) | (dt_prev > cfg.max_gap_s) | (dx * dx + dy * dy > reach * reach)
+        with np.errstate(invalid="ignore"):
+            brk = (cnt == 0) | (dt_prev > cfg.max_gap_s) | (dx * dx + dy * dy > reach * reach)
         cnt = np.where(brk, 1, np.minimum(cnt + 1, k))
         # shift the histories by one lag and put the new sample at lag 0
-        ht[1:] = ht[:-1]
-        hx[1:] = hx[:-1]
-        hy[1:] = hy[:-1]
-        hv[1:] = hv[:-1]
-        ht[0] = t
-        hx[0] = x
-        hy[0] = y
+        h[:, :, 1:] = h[:, :, :-1]
+        h[:, 0, 0] = t
+        h[:, 1, 0] = x
+        h[:, 2, 0] = y
+        ht, hx, hy = h[:, 0].T, h[:, 1].T, h[:, 2].T  # lag-major (K, n) views
         in_seg = np.arange(k)[:, None] < cnt[None, :]
         dt = np.where(in_seg, ht - t[None, :], 0.0)
         valid = in_seg & (-dt <= cfg.window_s)
@@ -259,14 +253,11 @@ class KinematicsState:
             vx = np.where(given, vx_given, vx)
             vy = np.where(given, vy_given, vy)
         speed = _speed(vx, vy)
-        hv[0] = speed
-        sv = np.where(in_seg, hv, np.nan)
+        h[:, 3, 0] = speed
+        sv = np.where(in_seg, h[:, 3].T, np.nan)
         valid_a = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
         (accel,) = window_slopes(dt, (sv - speed[None, :],), valid_a)
-        self.t[:, slots] = ht
-        self.x[:, slots] = hx
-        self.y[:, slots] = hy
-        self.v[:, slots] = hv
+        self.hist[slots] = h
         self.count[slots] = cnt
         return Kinematics(
             x=_smoothed(x, ox),
