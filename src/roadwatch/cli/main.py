@@ -9,6 +9,7 @@ from roadwatch.cli.batch import batch
 from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
 from roadwatch.cli.convert import convert
 from roadwatch.cli.dataset import dataset_app
+from roadwatch.cli.demo import demo
 from roadwatch.cli.detect import detect
 from roadwatch.cli.evaluate import evaluate
 from roadwatch.cli.info import info
@@ -39,6 +40,7 @@ app = typer.Typer(
 )
 app.command()(batch)
 app.command()(convert)
+app.command()(demo)
 app.command()(detect)
 app.command()(info)
 app.command()(evaluate)

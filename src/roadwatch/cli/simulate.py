@@ -22,7 +22,7 @@ def simulate(
         ...,
         "--kind",
         help="normal, rear_end, pileup, side_swipe, breakdown_shoulder, breakdown_lane, jam, "
-        "near_miss or wrong_way.",
+        "near_miss, wrong_way or crash_and_breakdown (both incidents in one run).",
     ),
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same files)."),
     duration: float = typer.Option(120.0, "--duration", help="Recording length in s (30..3600)."),

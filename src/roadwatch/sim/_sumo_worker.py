@@ -615,6 +615,30 @@ class WrongWay(Incident):
         return nearest
 
 
+class Composite(Incident):
+    """Several incidents in one run (``incident["parts"]``), each one of the classes above with
+    its own kind, time and parameters; they share the wrecks. It has started when all have."""
+
+    def __init__(self, cfg: dict, wrecks: Wrecks) -> None:
+        super().__init__(cfg, wrecks)
+        self.parts: list[Incident] = []
+        for part in self.inc["parts"]:
+            sub_cfg = dict(cfg, **part)
+            self.parts.append(INCIDENTS[part["kind"]](sub_cfg, wrecks))
+        self.log = {"parts": [p.log for p in self.parts], "vehicles": [], "events": []}
+
+    def step(self, t: float) -> None:
+        for part in self.parts:
+            part.step(t)
+        failed = [p.log["failed"] for p in self.parts if "failed" in p.log]
+        if failed and "failed" not in self.log:
+            self.log["failed"] = "; ".join(failed)
+        if self.t0 is None and all(p.t0 is not None for p in self.parts):
+            self.t0 = t
+            self.log["trigger_time"] = min(p.t0 for p in self.parts)
+        self.log["vehicles"] = [v for p in self.parts for v in p.log.get("vehicles", [])]
+
+
 INCIDENTS = {
     "normal": Normal,
     "rear_end": RearEnd,
@@ -625,6 +649,7 @@ INCIDENTS = {
     "jam": Jam,
     "near_miss": NearMiss,
     "wrong_way": WrongWay,
+    "crash_and_breakdown": Composite,
 }
 
 

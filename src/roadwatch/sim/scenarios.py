@@ -31,8 +31,17 @@ KINDS: tuple[str, ...] = (
     "near_miss",
     "wrong_way",
 )
-#: Kinds whose incident is a crash.
-CRASH_KINDS: frozenset[str] = frozenset({"rear_end", "pileup", "side_swipe"})
+#: Composite kinds: several incidents of the kinds above staged in one SUMO run. They are valid
+#: ``--kind`` values but not part of :data:`KINDS` (the accuracy suite's grid).
+#: ``crash_and_breakdown``: a breakdown on the hard shoulder early, a rear-end crash later (the
+#: bundled demo recording, ``roadwatch demo``).
+COMPOSITE_KINDS: dict[str, tuple[str, ...]] = {
+    "crash_and_breakdown": ("breakdown_shoulder", "rear_end"),
+}
+#: Every kind ``roadwatch simulate --kind`` accepts.
+ALL_KINDS: tuple[str, ...] = KINDS + tuple(COMPOSITE_KINDS)
+#: Kinds whose incident is a crash (or, for a composite, includes one).
+CRASH_KINDS: frozenset[str] = frozenset({"rear_end", "pileup", "side_swipe", "crash_and_breakdown"})
 #: Sensor frame rates the simulator supports, Hz (the SUMO step is 1 / rate).
 RATES_HZ: tuple[int, ...] = (10, 25)
 #: s of simulation before the recording starts (the road fills with traffic).
@@ -49,6 +58,15 @@ INCIDENT_AT_FRACTION = (0.15, 0.3)
 JAM_AT_FRACTION = (0.0, 0.1)
 #: ... but incidents start at least this many s after the start (short recordings).
 INCIDENT_MIN_LEAD_S = 6.0
+#: ``crash_and_breakdown``: the breakdown starts this fraction of the recording in, the crash
+#: this fraction (uniform), and the vehicle breaks down this fraction along the FOV (downstream
+#: of where the crash happens: its leader is picked 20-110 m into the FOV and stops within some
+#: 80 m).
+COMPOSITE_BREAKDOWN_AT_FRACTION = (0.06, 0.12)
+COMPOSITE_CRASH_AT_FRACTION = (0.4, 0.5)
+COMPOSITE_BREAKDOWN_STOP_FRACTION = (0.62, 0.85)
+#: A composite's part k is drawn as its own kind from seed + k * this.
+COMPOSITE_SEED_STRIDE = 7919
 
 
 #: Kinds simulated with SUMO's sublane model (SL2015, vehicles may share and straddle lanes):
@@ -177,9 +195,9 @@ def recording_time(sim_time: float, rate_hz: int) -> float:
 
 def validate_request(kind: str, duration_s: float, rate_hz: float) -> None:
     """Bad scenario requests raise :class:`InputError` naming the option."""
-    if kind not in KINDS:
+    if kind not in ALL_KINDS:
         raise InputError(
-            f"unknown scenario kind {kind!r} (expected one of {', '.join(KINDS)})", field="kind"
+            f"unknown scenario kind {kind!r} (expected one of {', '.join(ALL_KINDS)})", field="kind"
         )
     if not np.isfinite(duration_s) or not MIN_DURATION_S <= duration_s <= MAX_DURATION_S:
         raise InputError(
@@ -212,10 +230,14 @@ def plan_scenario(
     ``near_miss``: ``leader_decel``, ``leader_end_ratio`` (speed after braking / before),
     ``min_gap`` m (the follower's closest approach), ``rel_decel`` m/s² (the follower brakes at the
     last moment: when it must shed its closing speed at this deceleration relative to the leader);
-    ``wrong_way``: ``speed`` m/s of the wrong-way driver.
+    ``wrong_way``: ``speed`` m/s of the wrong-way driver;
+    composite kinds (:data:`COMPOSITE_KINDS`): ``parts``, one dict per incident with ``kind``,
+    ``incident_time`` and ``incident`` (that kind's keys), and ``incident_time`` is the first.
     """
     validate_request(kind, duration_s, rate_hz)
     road = road or RoadSpec()
+    if kind in COMPOSITE_KINDS:
+        return _plan_composite(kind, seed, duration_s, rate_hz, road, attempt)
     entropy = [int(seed), 0x5105] + ([int(attempt)] if attempt else [])
     rng = np.random.default_rng(np.random.SeedSequence(entropy))
     lo, hi = DEMAND_PER_LANE.get(kind, DEFAULT_DEMAND_PER_LANE)
@@ -270,6 +292,45 @@ def plan_scenario(
         demand_per_lane=demand,
         incident_time=incident_time,
         incident=inc,
+    )
+
+
+def _plan_composite(
+    kind: str, seed: int, duration_s: float, rate_hz: int, road: RoadSpec, attempt: int
+) -> ScenarioPlan:
+    """A composite kind: each part drawn as its own kind, then placed in time (and space)."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xC0B1, int(attempt)]))
+    lo, hi = DEFAULT_DEMAND_PER_LANE
+    demand = float(np.round(rng.uniform(lo, hi), 1))
+    fractions = {"breakdown_shoulder": COMPOSITE_BREAKDOWN_AT_FRACTION}
+    parts: list[dict[str, Any]] = []
+    for k, part_kind in enumerate(COMPOSITE_KINDS[kind]):
+        sub = plan_scenario(
+            part_kind, seed + k * COMPOSITE_SEED_STRIDE, duration_s, rate_hz, road, attempt
+        )
+        frac = fractions.get(part_kind, COMPOSITE_CRASH_AT_FRACTION)
+        lead = max(INCIDENT_MIN_LEAD_S, float(rng.uniform(*frac)) * duration_s)
+        inc = dict(sub.incident)
+        if part_kind == "breakdown_shoulder":
+            f = float(rng.uniform(*COMPOSITE_BREAKDOWN_STOP_FRACTION))
+            inc["stop_x"] = round(road.fov_start_m + f * (road.fov_end_m - road.fov_start_m), 1)
+        parts.append(
+            {
+                "kind": part_kind,
+                "incident_time": float(np.round(WARMUP_S + lead, 1)),
+                "incident": inc,
+            }
+        )
+    return ScenarioPlan(
+        kind=kind,
+        seed=int(seed),
+        attempt=int(attempt),
+        duration_s=float(duration_s),
+        rate_hz=int(rate_hz),
+        road=road,
+        demand_per_lane=demand,
+        incident_time=min(p["incident_time"] for p in parts),
+        incident={"parts": parts},
     )
 
 

@@ -35,6 +35,7 @@ REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "jam": frozenset({"traffic_jam"}),
     "near_miss": frozenset({"near_miss"}),
     "wrong_way": frozenset({"wrong_way"}),
+    "crash_and_breakdown": frozenset({"accident", "breakdown", "standing_shoulder"}),
 }
 #: Vehicles a pile-up involves at least.
 PILEUP_MIN_VEHICLES = 3

@@ -60,6 +60,7 @@ ABSENT_CANDIDATES: dict[str, tuple[str, ...]] = {
     "breakdown_lane": ("accident", "standing_shoulder", "wrong_way"),
     "near_miss": ("accident", "breakdown", "standing_vehicle", "standing_shoulder", "wrong_way"),
     "wrong_way": ("accident", "breakdown", "standing_shoulder", "near_miss"),
+    "crash_and_breakdown": ("wrong_way",),
 }
 
 
@@ -95,6 +96,10 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
         events += _near_miss(plan, tracks, inc, collisions)
     elif kind == "wrong_way":
         events += _wrong_way(plan, tracks, inc, float(plan.incident["speed"]))
+    elif kind == "crash_and_breakdown":  # the crash's accident comes from the collisions above
+        for part in inc.get("parts", ()):
+            if part.get("lane") == 0:  # the breakdown on the shoulder
+                events += _breakdown(plan, tracks, part)
     absent = absent_types(plan, tracks, collisions)
     events.sort(key=lambda e: (e.start_time, e.type))
     counts = {
