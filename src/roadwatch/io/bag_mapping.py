@@ -40,22 +40,10 @@ from typing import Any
 from roadwatch.classes import CLASS_NAMES, normalize_class
 from roadwatch.errors import InputError
 from roadwatch.io.rosmsg import FUSED_OBJECT_LIST, TRACKED_OBJECT_ARRAY
+from roadwatch.recording import FLOAT_COLUMNS
 
 #: Contract columns a mapping may fill. ``track_id``, ``x`` and ``y`` are required.
-MAPPABLE_COLUMNS: tuple[str, ...] = (
-    "track_id",
-    "class",
-    "x",
-    "y",
-    "z",
-    "yaw",
-    "length",
-    "width",
-    "height",
-    "vx",
-    "vy",
-    "score",
-)
+MAPPABLE_COLUMNS: tuple[str, ...] = ("track_id", "class", *FLOAT_COLUMNS)
 REQUIRED_MAPPED: tuple[str, ...] = ("track_id", "x", "y")
 #: ``stamp`` value that selects the bag's receive time instead of a message field.
 RECEIVE_TIME = "receive"
