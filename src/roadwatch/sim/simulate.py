@@ -56,6 +56,10 @@ def staging_problem(kind: str, events: tuple[Event, ...]) -> str | None:
         PILEUP_MIN_VEHICLES
     ):
         return f"fewer than {PILEUP_MIN_VEHICLES} vehicles in the pile-up"
+    if kind == "crash_and_breakdown":
+        broken = {v for e in events if e.type == "breakdown" for v in e.track_ids}
+        if any(broken & set(e.track_ids) for e in events if e.type == "accident"):
+            return "the broken-down vehicle is in the accident"
     return None
 
 
