@@ -9,9 +9,6 @@ place and swapped in, so a reader never sees half a dataset.
 from __future__ import annotations
 
 import datetime as dt
-import os
-import shutil
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -20,6 +17,7 @@ import pyarrow as pa
 import pyarrow.dataset as ds
 
 from roadwatch.events import Event
+from roadwatch.io.atomic import atomic_dir
 
 #: Times at or above this (s) are taken as Unix time (2001-09-09) and get a calendar date.
 UNIX_TIME_MIN_S = 1e9
@@ -82,9 +80,7 @@ def events_table(groups: Iterable[tuple[str, str, Iterable[Event]]]) -> pa.Table
 def write_events_dataset(table: pa.Table, path: str | Path) -> Path:
     """Write ``table`` as a dataset folder partitioned by ``type``, replacing ``path`` atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
-    try:
+    with atomic_dir(path) as tmp:
         if table.num_rows:
             ds.write_dataset(
                 table,
@@ -94,15 +90,6 @@ def write_events_dataset(table: pa.Table, path: str | Path) -> Path:
                 existing_data_behavior="overwrite_or_ignore",
                 basename_template="part-{i}.parquet",
             )
-        if path.is_dir():
-            old = path.with_name(f".{path.name}.old-{os.getpid()}")
-            os.replace(path, old)
-            os.replace(tmp, path)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return path
 
 
