@@ -156,9 +156,12 @@ def _summary(events: list[Event], source: Path, preset: str, driver: str) -> Non
         return
     tab = Table(title=f"events (first {len(shown)})" if len(shown) == TABLE_MAX_ROWS else "events")
     for col in ("type", "status", "start s", "detected s", "end s", "tracks", "lane", "x m", "y m"):
-        tab.add_column(col, justify="right" if col.endswith(" s") or col.endswith(" m") else "left")
+        numeric = col.endswith((" s", " m"))
+        tab.add_column(col, justify="right" if numeric else "left", no_wrap=col != "tracks")
     for e in shown:
-        tracks = ", ".join(e.track_ids[:4]) + (" …" if len(e.track_ids) > 4 else "")
+        tracks = ",".join(e.track_ids[:3]) + (
+            f" +{len(e.track_ids) - 3}" if len(e.track_ids) > 3 else ""
+        )
         tab.add_row(
             e.type,
             e.status,
