@@ -33,11 +33,13 @@ DEFAULT_OUT = Path("roadwatch-demo")
 PRESET = "default"
 #: False alarms of these types are named in the verdict (the incidents the demo is about).
 ALARM_TYPES: tuple[str, ...] = ("accident", "breakdown")
+#: How the verdict names an event type (default: the type with spaces).
+TYPE_WORDS: dict[str, str] = {"standing_shoulder": "vehicle standing on the shoulder"}
 #: How the verdict names what a true event's start is, by type.
 START_WORDS: dict[str, str] = {
     "accident": "the impact",
     "breakdown": "the vehicle stopped",
-    "standing_shoulder": "it stopped on the shoulder",
+    "standing_shoulder": "it stopped",
     "standing_vehicle": "it stopped",
 }
 
@@ -67,6 +69,12 @@ def example_folder() -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _type_order(event_type: str) -> tuple[int, str]:
+    """Accidents first, then breakdowns, then the rest by name."""
+    first = {"accident": 0, "breakdown": 1}
+    return first.get(event_type, 2), event_type
+
+
 def _ago(delay: float) -> str:
     return f"{delay:.1f} s after" if delay >= 0 else f"{-delay:.1f} s before"
 
@@ -74,12 +82,12 @@ def _ago(delay: float) -> str:
 def verdict(events: list[Event], truth: list[Event], report: EvaluationReport) -> str:
     """One line: for each true event when it was found (or that it was missed), then the false
     alarms of :data:`ALARM_TYPES`."""
-    truth = sorted(truth, key=lambda t: (t.type != "accident", t.type != "breakdown", t.start_time))
+    truth = sorted(truth, key=lambda t: (_type_order(t.type), t.start_time))
     match = match_events(events, truth, report.config)
     parts: list[str] = []
     for j, t in enumerate(truth):
         i = int(match.truth_match[j])
-        what = t.type.replace("_", " ")
+        what = TYPE_WORDS.get(t.type, t.type.replace("_", " "))
         if i < 0:
             parts.append(f"missed the {what}")
             continue
@@ -123,7 +131,7 @@ def demo(
         meta = read_meta(folder / "meta.json")
     console.print(
         f"roadwatch demo: synthetic recording ({meta.kind}, seed {meta.seed}, "
-        f"{meta.duration_s:g} s at {meta.rate_hz:g} Hz, noise {meta.noise}): "
+        f"{meta.duration_s:g} s at {meta.rate_hz:g} Hz, noise {meta.noise})\n"
         f"{rec.n_rows:,} detections, {rec.n_tracks} tracks",
         highlight=False,
     )
@@ -133,7 +141,7 @@ def demo(
         events, Path(*EXAMPLE_PARTS) / "tracks.parquet", cfg.name, "stream" if stream else "batch"
     )
     console.print(f"wrote {out_path}", highlight=False)
-    truth_types = list(dict.fromkeys(t.type for t in truth))
+    truth_types = sorted({t.type for t in truth}, key=_type_order)
     report = evaluate(
         events,
         truth,
@@ -147,6 +155,14 @@ def demo(
         delay = "—" if m.mean_delay_s is None else f"{m.mean_delay_s:+.1f} s"
         console.print(
             f"  {typ:<18} TP {m.tp}  FP {m.fp}  FN {m.fn}  delay {delay}", highlight=False
+        )
+    unscored = sorted(
+        {e.type for e in events if e.counts} - set(truth_types) - set(meta.absent_types)
+    )
+    if unscored:
+        console.print(
+            f"  not scored (the truth makes no claim about them): {', '.join(unscored)}",
+            highlight=False,
         )
     full = evaluate(events, truth, duration_s=meta.duration_s, absent_types=meta.absent_types)
     console.print(verdict(events, truth, full), highlight=False)
