@@ -43,10 +43,10 @@ from roadwatch.vision.synth import (
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
-KINDS = "rear_end,pileup,side_swipe,breakdown_lane,breakdown_shoulder,jam,near_miss,normal"
+KINDS = "rear_end,pileup,side_swipe,breakdown_lane,jam,near_miss,normal"
 #: Gantry positions (x, m) of the cameras (16 mm lens, looking along +x: each sees ~25..150 m
-#: ahead), placed over the part of the sensors' 1000..1400 m where the incidents happen.
-CAMERA_X = "1030,1160"
+#: ahead), 80 m apart over the sensors' field of view (1000..1400 m).
+CAMERA_X = "1000,1080,1160,1240"
 #: Camera pitch for the 16 mm lens, rad.
 CAMERA_PITCH = 0.095
 
@@ -55,8 +55,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kinds", default=KINDS)
     ap.add_argument("--seeds", default="1", help="comma-separated seeds; every kind runs each")
-    ap.add_argument("--crash-seeds", default="1,2,3", help="seeds of the crash kinds")
-    ap.add_argument("--duration", type=float, default=45.0, help="s per scenario")
+    ap.add_argument("--crash-seeds", default="1,2", help="seeds of the crash kinds")
+    ap.add_argument("--duration", type=float, default=40.0, help="s per scenario")
     ap.add_argument("--noise", default="moderate")
     ap.add_argument("--model", type=Path, default=DEMO_MODEL)
     ap.add_argument("--scale", type=float, default=0.25, help="image size relative to 1920x1200")

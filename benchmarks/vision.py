@@ -122,8 +122,10 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=200, help="held-out synthetic frames for AP")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--skip-yolov8n", action="store_true")
+    ap.add_argument("--skip-demo", action="store_true")
     a = ap.parse_args()
-    demo_model(a.frames, a.repeats)
+    if not a.skip_demo:
+        demo_model(a.frames, a.repeats)
     if not a.skip_yolov8n:
         yolov8n_comparison(a.repeats)
     return 0

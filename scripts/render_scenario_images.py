@@ -32,7 +32,7 @@ from roadwatch.vision.synth import (
 )
 
 #: Gantry x positions, m, and camera pitch, rad (as in benchmarks/hybrid.py).
-CAMERA_X = "1030,1160"
+CAMERA_X = "1000,1080,1160,1240"
 CAMERA_PITCH = 0.095
 
 

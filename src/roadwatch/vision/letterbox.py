@@ -80,13 +80,18 @@ def letterbox(
     """Letterbox one RGB image into ``size`` x ``size``.
 
     ``image``: ``(H, W, 3)`` uint8 array or a PIL image. Returns the ``(size, size, 3)`` uint8
-    input and its :class:`Letterbox` geometry. Resampling is bilinear.
+    input and its :class:`Letterbox` geometry. Resampling: an integer box-filter reduction where
+    the image shrinks by 2x or more, then bilinear to the exact size.
     """
     pil = image if isinstance(image, Image.Image) else _to_pil(image)
     if pil.mode != "RGB":
         pil = pil.convert("RGB")
     lb = Letterbox.fit(pil.width, pil.height, size)
     if (lb.new_width, lb.new_height) != (pil.width, pil.height):
+        # a large reduction first by an integer box filter (fast, anti-aliased), then bilinear
+        factor = int(min(pil.width / lb.new_width, pil.height / lb.new_height))
+        if factor >= 2:
+            pil = pil.reduce(factor)
         pil = pil.resize((lb.new_width, lb.new_height), Image.Resampling.BILINEAR)
     out = np.full((size, size, 3), pad_value, dtype=np.uint8)
     out[lb.pad_y : lb.pad_y + lb.new_height, lb.pad_x : lb.pad_x + lb.new_width] = np.asarray(pil)
