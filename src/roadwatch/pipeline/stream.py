@@ -330,24 +330,23 @@ class StreamDetector:
         uroad = np.flatnonzero(cnt_all)  # the roads present, ascending
         first_all = np.empty(n_roads, dtype=np.int64)
         first_all[road[::-1]] = np.arange(len(road) - 1, -1, -1)  # first row of each road
-        first = first_all[uroad]
-        inv = np.searchsorted(uroad, road)
         cnt = cnt_all[uroad]
-        sx = np.bincount(road, weights=fr.x[rows], minlength=n_roads)[uroad]
-        sy = np.bincount(road, weights=fr.y[rows], minlength=n_roads)[uroad]
-        mean_v = feat.road_speed[rows[first]]
-        mx, my = sx / cnt, sy / cnt
+        mean_v = feat.road_speed[rows[first_all[uroad]]]
         pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)
         slots = uroad.astype(np.int64)
         start, new = self._jam_run.update(slots, t, pred[:, None])
         rule = self._jam_rule
 
         def opener(_r: int, g: int, st: float, det: float) -> tuple[Event, Callable]:
-            members = [str(v) for v in name_of(rows[inv == g])]
-            rest = (float(mx[g]), float(my[g]), None, jam_details(cnt[g], mean_v[g], uroad[g]))
+            members = rows[road == uroad[g]]
+            one = np.zeros(len(members), dtype=np.int64)  # sequential sums, as the batch's
+            mx = float(np.bincount(one, weights=fr.x[members])[0] / cnt[g])
+            my = float(np.bincount(one, weights=fr.y[members])[0] / cnt[g])
+            names = [str(v) for v in name_of(members)]
+            rest = (mx, my, None, jam_details(cnt[g], mean_v[g], uroad[g]))
             return (
-                run_event(rule, members, st, det, det, *rest),
-                lambda end: run_event(rule, members, st, det, end, *rest),
+                run_event(rule, names, st, det, det, *rest),
+                lambda end: run_event(rule, names, st, det, end, *rest),
             )
 
         closed, opened = self._jam_tracker.update(
