@@ -140,7 +140,7 @@ def demo(
     _summary(
         events, Path(*EXAMPLE_PARTS) / "tracks.parquet", cfg.name, "stream" if stream else "batch"
     )
-    console.print(f"wrote {out_path}", highlight=False)
+    console.print(f"wrote {out_path}", highlight=False, soft_wrap=True)
     truth_types = sorted({t.type for t in truth}, key=_type_order)
     report = evaluate(
         events,
