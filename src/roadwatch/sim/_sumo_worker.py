@@ -59,6 +59,12 @@ NEAR_GAP_M = (10.0, 38.0)
 NEAR_HOLD_S = 2.0
 #: s: ... or this long, if the follower never had to brake.
 NEAR_RELEASE_S = 6.0
+#: m/s: the follower has matched the leader's speed once it closes in slower than this (its
+#: last-moment braking approaches the leader's speed only asymptotically, step by step).
+NEAR_MATCHED_MPS = 0.05
+#: s: a near-miss manoeuvre not over this long after the pick is abandoned (and the scenario
+#: redrawn).
+NEAR_MAX_MANOEUVRE_S = 40.0
 #: m: wrong way: oncoming vehicles on its lane change lane within this distance ahead of it
 #: (and brake if they cannot).
 EVADE_AHEAD_M = 300.0
@@ -422,7 +428,32 @@ class NearMiss(Incident):
         _safe(ls.vehicle.setLaneChangeMode, vid, LC_MODE_DEFAULT)
         self.scripted.discard(vid)
 
+    def abandon(self, t: float, why: str) -> None:
+        """Stop steering the pair (releasing whichever is still driving) and report ``failed``
+        (so that the scenario is redrawn)."""
+        for vid in (self.leader, self.follower):
+            if vid in self.scripted and vid not in self.wrecks.speed:
+                self.release(vid)
+        self.phase_l = self.phase_f = "free"
+        self.log.setdefault("failed", f"near miss at {t:.2f} s: {why}")
+
     def drive(self, t: float) -> None:
+        if self.phase_l == "free" and self.phase_f == "free":
+            return
+        present = set(ls.vehicle.getIDList())
+        gone = [v for v in (self.leader, self.follower) if v not in present]
+        if gone and self.phase_f == "free":  # the near miss is over: nothing left to steer
+            self.phase_l = "free"
+            return
+        if gone:  # arrived at the end of the road (or removed) while still steered
+            self.abandon(t, f"{', '.join(gone)} left the network during the manoeuvre")
+            return
+        if self.leader in self.wrecks.speed or self.follower in self.wrecks.speed:
+            self.abandon(t, "a vehicle of the pair collided")
+            return
+        if self.phase_f != "free" and t - self.t0 > NEAR_MAX_MANOEUVRE_S:
+            self.abandon(t, f"the manoeuvre was not over after {NEAR_MAX_MANOEUVRE_S:g} s")
+            return
         a_l = 0.0
         if self.phase_l == "brake":
             a_l = self.inc["leader_decel"]
@@ -451,7 +482,9 @@ class NearMiss(Incident):
         if self.phase_f == "cruise" and rel >= self.inc["rel_decel"]:
             self.phase_f = "brake"
             self.log["follower_brake_time"] = t
-        if (self.phase_f == "brake" and closing <= 0.0) or self.phase_l == "free":
+        # braking ends when it has matched the leader's speed or reached its closest approach
+        matched = closing <= NEAR_MATCHED_MPS or gap <= self.inc["min_gap"]
+        if (self.phase_f == "brake" and matched) or self.phase_l == "free":
             self.release(self.follower)
             self.phase_f = "free"
             self.t_follower_free = t
