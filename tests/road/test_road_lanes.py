@@ -402,3 +402,31 @@ def test_ids_of():
     loc = m.locate([10.0, 10.0, 10.0, 10.0], [1.0, 5.0, 9.0, 50.0])
     assert m.ids_of(loc).tolist() == ["shoulder", "1", "2", None]
     assert m.ids_of(np.array([1, -1])).tolist() == ["2", None]
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.3])
+def test_direct_small_batch_path_gives_the_grid_answer(monkeypatch, margin):
+    """Few points are tested against every segment directly: the same answer as the grid, bit
+    for bit, on a curvy map (many segments per lane, points near ends and between lanes)."""
+    import roadwatch.road.lanes as lanes_module
+
+    t = np.linspace(0, 300, 61)
+    base = np.column_stack([t, 15 * np.sin(t / 40)])
+    tang = np.gradient(base, axis=0)
+    tang /= np.linalg.norm(tang, axis=1)[:, None]
+    nrm = np.column_stack([-tang[:, 1], tang[:, 0]])
+    m = LaneMap([Lane(lane_id=str(k), width=3.5, xy=base + (k * 3.5) * nrm) for k in range(3)])
+    rng = np.random.default_rng(11)
+    x = np.concatenate([rng.uniform(-10, 310, 30), [0.0, 300.0, np.nan]])
+    y = np.concatenate([rng.uniform(-5, 15, 30), [1.75, 0.0, 0.0]])
+    assert len(x) * len(m._grid(margin).ax) <= lanes_module.DIRECT_MAX_PAIRS
+    direct = m.locate(x, y, margin=margin)
+    monkeypatch.setattr(lanes_module, "DIRECT_MAX_PAIRS", 0)
+    grid = m.locate(x, y, margin=margin)
+    assert direct.on_lane.sum() > 5
+    for a, b in zip(
+        (direct.lane, direct.s, direct.d, direct.heading),
+        (grid.lane, grid.s, grid.d, grid.heading),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(a, b)

@@ -48,6 +48,9 @@ NEIGHBOUR_PROBE_M = 0.25
 NEIGHBOUR_SAMPLES: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 #: Points per chunk in :meth:`LaneMap.locate` (bounds the temporary point x candidate arrays).
 LOCATE_CHUNK = 65_536
+#: Up to this many (point, segment) pairs :meth:`LaneMap.locate` tests every point against every
+#: segment directly instead of through the grid (few points, e.g. one live frame: fewer calls).
+DIRECT_MAX_PAIRS = 8192
 #: Grid cells at most for the dense cell table of the spatial index; larger maps use a sorted
 #: table of occupied cells instead.
 DENSE_GRID_MAX_CELLS = 1 << 22
@@ -263,6 +266,8 @@ class _Segments:
     heading: np.ndarray
     first: np.ndarray
     last: np.ndarray
+    lane_start: np.ndarray  # per lane: its first segment (segments run lane by lane)
+    lane_limit2: np.ndarray  # per lane: squared on-lane distance limit (half width + margin)
     # grid
     x0: float
     y0: float
@@ -298,6 +303,7 @@ def _build_segments(lanes: Sequence[Lane], margin: float) -> _Segments:
     cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
     ax, ay, ux, uy, length, s0, lane_of, half, first, last = cols
     heading = np.arctan2(uy, ux)
+    lane_limit = np.array([lane.width / 2.0 for lane in lanes]) + (margin + WIDTH_TOLERANCE_M)
     bx, by = ax + ux * length, ay + uy * length
     pad = half + margin + END_TOLERANCE_M + WIDTH_TOLERANCE_M
     max_width = max(lane.width for lane in lanes)
@@ -356,6 +362,8 @@ def _build_segments(lanes: Sequence[Lane], margin: float) -> _Segments:
         heading=heading,
         first=first,
         last=last,
+        lane_start=np.flatnonzero(np.diff(lane_of, prepend=-1)),
+        lane_limit2=lane_limit * lane_limit,
         x0=x0,
         y0=y0,
         cell=cell,
@@ -500,12 +508,62 @@ class LaneMap:
         s = np.full(n, np.nan)
         d = np.full(n, np.nan)
         heading = np.full(n, np.nan)
+        if n * len(g.ax) <= DIRECT_MAX_PAIRS:
+            self._locate_direct(g, x, y, lane, s, d, heading)
+            return LaneLocation(lane=lane, s=s, d=d, heading=heading)
         for lo in range(0, n, LOCATE_CHUNK):
             hi = min(lo + LOCATE_CHUNK, n)
             self._locate_chunk(
                 g, margin, x[lo:hi], y[lo:hi], lane[lo:hi], s[lo:hi], d[lo:hi], heading[lo:hi]
             )
         return LaneLocation(lane=lane, s=s, d=d, heading=heading)
+
+    @staticmethod
+    def _locate_direct(
+        g: _Segments,
+        x: np.ndarray,
+        y: np.ndarray,
+        lane_out: np.ndarray,
+        s_out: np.ndarray,
+        d_out: np.ndarray,
+        heading_out: np.ndarray,
+    ) -> None:
+        """Few points: (point, segment) matrices over all segments. Same arithmetic and the same
+        ties (lowest segment, then lowest lane) as :meth:`_locate_chunk`, whose grid candidates
+        hold every segment near enough to matter, so the answers are identical."""
+        n_seg = len(g.ax)
+        with np.errstate(invalid="ignore"):
+            rx = x[:, None] - g.ax
+            ry = y[:, None] - g.ay
+            t = rx * g.ux + ry * g.uy
+            tc = np.minimum(np.maximum(t, 0.0), g.length)
+            ex = rx - tc * g.ux
+            ey = ry - tc * g.uy
+            dist2 = ex * ex + ey * ey
+            # per (point, lane): the nearest segment, the first one at the minimum
+            gmin = np.minimum.reduceat(dist2, g.lane_start, axis=1)
+            at_min = dist2 == gmin[:, g.lane]
+            pick = np.minimum.reduceat(
+                np.where(at_min, np.arange(n_seg), n_seg), g.lane_start, axis=1
+            )
+            np.minimum(pick, n_seg - 1, out=pick)  # NaN points: no segment at the minimum
+            tp = np.take_along_axis(t, pick, axis=1)
+            valid = gmin <= g.lane_limit2
+            valid &= ~(g.first[pick] & (tp < -END_TOLERANCE_M))
+            valid &= ~(g.last[pick] & (tp > g.length[pick] + END_TOLERANCE_M))
+        # per point: the nearest of the lanes it is on (the first at the minimum)
+        best = np.where(valid, gmin, np.inf).argmin(axis=1)
+        pts = np.flatnonzero(valid[np.arange(len(x)), best])
+        if not len(pts):
+            return
+        lane = best[pts]
+        w = pick[pts, lane]
+        lane_out[pts] = lane
+        s_out[pts] = g.s0[w] + tc[pts, w]
+        dist = np.sqrt(dist2[pts, w])
+        cross = g.ux[w] * ry[pts, w] - g.uy[w] * rx[pts, w]  # > 0: left of the direction of travel
+        d_out[pts] = np.where(cross < 0.0, -dist, dist)
+        heading_out[pts] = g.heading[w]
 
     @staticmethod
     def _locate_chunk(
