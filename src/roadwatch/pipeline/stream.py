@@ -62,7 +62,9 @@ class StreamDetector:
         self._last_seen = np.full(cap, -np.inf)
         self._kin = KinematicsState(cfg.kinematics, cap)
         gap = cfg.kinematics.max_gap_s
-        self._stand = RunState(cap, gap, cfg.standing.tolerance_s)
+        # the runs of standing (column 0) and of the raw wrong-way condition (column 1)
+        tol_sw = np.array([cfg.standing.tolerance_s, cfg.wrong_way.tolerance_s])
+        self._stand_ww = RunState(cap, gap, tol_sw, n_rules=2)
         self._rules = engine.track_rules(cfg)
         self._kinds = [tr.rule.type for tr in self._rules]
         self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[None, :]
@@ -72,7 +74,6 @@ class StreamDetector:
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
-        self._ww_run = RunState(cap, gap, cfg.wrong_way.tolerance_s)
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
@@ -101,9 +102,8 @@ class StreamDetector:
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
-        self._ww_run.grow(cap)
         self._kin.grow(cap)
-        self._stand.grow(cap)
+        self._stand_ww.grow(cap)
         self._runs.grow(cap)
         self._tracker.grow(cap)
 
@@ -130,13 +130,12 @@ class StreamDetector:
 
     def _reset(self, slots: np.ndarray) -> None:
         self._kin.reset(slots)
-        self._stand.reset(slots)
+        self._stand_ww.reset(slots)
         self._runs.reset(slots)
         self._last_fast[slots] = -np.inf
         self._last_fast_v[slots] = np.nan
         self._latch[slots] = False
         self._ww_latch[slots] = False
-        self._ww_run.reset(slots)
 
     def _prune(self, t: float) -> list[Event]:
         """Forget tracks unseen for longer than the retention; close their open events."""
@@ -199,7 +198,10 @@ class StreamDetector:
                 track_id, x, y = pick(track_id), pick(x), pick(y)
                 cls, timestamp, yaw = pick(cls), pick(timestamp), pick(yaw)
                 length, width, vx, vy = pick(length), pick(width), pick(vx), pick(vy)
-        ids = [str(v) for v in track_id]
+        if isinstance(track_id, np.ndarray) and track_id.dtype.kind == "U":
+            ids = track_id.tolist()  # str already (a faster path than str() of each)
+        else:
+            ids = [str(v) for v in track_id]
         n = len(ids)
         updates: list[Event] = []
         if t - self._last_prune >= self.retention_s:
@@ -218,14 +220,12 @@ class StreamDetector:
             codes = arr.astype(np.int8) if arr.dtype.kind in "iu" else class_codes(arr)
         ts = np.full(n, t) if timestamp is None else np.asarray(timestamp, dtype=np.float64)
 
-        def col(v: np.ndarray | None, default: np.ndarray | float) -> np.ndarray:
-            if v is None:
-                return np.broadcast_to(np.asarray(default, dtype=np.float64), (n,)).copy()
+        def col(v: np.ndarray | None) -> np.ndarray:
             return np.ascontiguousarray(v, dtype=np.float64)
 
-        length_ = col(length, DEFAULT_SIZE_TABLE[codes, 0])
-        width_ = col(width, DEFAULT_SIZE_TABLE[codes, 1])
-        yaw_ = col(yaw, np.nan)
+        length_ = DEFAULT_SIZE_TABLE[codes, 0] if length is None else col(length)
+        width_ = DEFAULT_SIZE_TABLE[codes, 1] if width is None else col(width)
+        yaw_ = np.full(n, np.nan) if yaw is None else col(yaw)
         slots = self._slots(ids)
         self._last_seen[slots] = t
         kin = self._kin.update(slots, ts, xs, ys, vx, vy)
@@ -278,8 +278,9 @@ class StreamDetector:
     ) -> list[Event]:
         cfg = self.cfg
         stand = st_rules.standing(feat, cfg.standing)
-        stand_start, stand_new = self._stand.update(slots, t, stand[:, None])
-        stand_start, stand_new = stand_start[:, 0], stand_new[:, 0]
+        raw_ww = tr_rules.wrong_way(feat, cfg.wrong_way)
+        sw_start, sw_new = self._stand_ww.update(slots, t, np.stack([stand, raw_ww], axis=1))
+        stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]
         if not self._rules:
             return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start)
@@ -288,8 +289,7 @@ class StreamDetector:
         preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
         if "wrong_way" in preds:
             raw = preds["wrong_way"]
-            ww_start, _ = self._ww_run.update(slots, t, raw[:, None])
-            held = raw & (t - ww_start[:, 0] >= cfg.wrong_way.min_s)
+            held = raw & (t - sw_start[:, 1] >= cfg.wrong_way.min_s)
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
             preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)

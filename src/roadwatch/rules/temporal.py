@@ -55,8 +55,11 @@ def runs(
 class RunState:
     """Streaming :func:`runs` for ``n_rules`` predicates at once: per (slot, rule) the last true
     time, the first false time since, and the current run's start. Slots are integer handles
-    (tracks or roads); ``tolerance_s`` is one value per rule. Arrays are (capacity, n_rules), so
-    a frame's slots are gathered as whole rows."""
+    (tracks or roads); ``tolerance_s`` is one value per rule. The state is one
+    (capacity, 3, n_rules) array, so a frame's slots are gathered and stored as whole rows."""
+
+    #: Rows of :attr:`state`: last true time, first false time since (NaN: none), run start.
+    LAST_TRUE, FIRST_FALSE, START = 0, 1, 2
 
     def __init__(
         self, capacity: int, gap_s: float, tolerance_s: float | np.ndarray, n_rules: int = 1
@@ -65,38 +68,38 @@ class RunState:
         self.tolerance_s = np.broadcast_to(
             np.asarray(tolerance_s, dtype=np.float64), (n_rules,)
         ).reshape(1, n_rules)
-        self.last_true = np.full((capacity, n_rules), -np.inf)
-        self.first_false = np.full((capacity, n_rules), np.nan)
-        self.start = np.full((capacity, n_rules), np.nan)
+        self.state = self._empty(capacity, n_rules)
+
+    @staticmethod
+    def _empty(n: int, n_rules: int) -> np.ndarray:
+        out = np.full((n, 3, n_rules), np.nan)
+        out[:, RunState.LAST_TRUE] = -np.inf
+        return out
 
     def grow(self, capacity: int) -> None:
-        extra = capacity - self.last_true.shape[0]
+        extra = capacity - self.state.shape[0]
         if extra > 0:
-            r = self.last_true.shape[1]
-            self.last_true = np.vstack([self.last_true, np.full((extra, r), -np.inf)])
-            self.first_false = np.vstack([self.first_false, np.full((extra, r), np.nan)])
-            self.start = np.vstack([self.start, np.full((extra, r), np.nan)])
+            self.state = np.concatenate([self.state, self._empty(extra, self.state.shape[2])])
 
     def reset(self, slots: np.ndarray) -> None:
-        self.last_true[slots] = -np.inf
-        self.first_false[slots] = np.nan
-        self.start[slots] = np.nan
+        self.state[slots] = self._empty(1, self.state.shape[2])
 
     def update(
         self, slots: np.ndarray, t: float, pred: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """One sample per (distinct) slot at time ``t``; ``pred`` (n, n_rules). Returns per
         (row, rule) the run start (NaN where false) and whether the row starts a new run."""
-        lt = self.last_true[slots]
-        ffl = self.first_false[slots]
+        st = self.state.take(slots, axis=0)
+        lt, ffl, old_start = st[:, 0], st[:, 1], st[:, 2]
         adjacent = np.isnan(ffl)
         cont = np.isfinite(lt) & np.where(
             adjacent, t - lt <= self.gap_s, t - ffl <= self.tolerance_s
         )
         new = pred & ~cont
-        old_start = self.start[slots]
-        start = np.where(pred, np.where(new, t, old_start), np.nan)
-        self.start[slots] = np.where(pred, start, old_start)
-        self.last_true[slots] = np.where(pred, t, lt)
-        self.first_false[slots] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
+        kept = np.where(new, t, old_start)  # a new run starts now, else the old start stays
+        start = np.where(pred, kept, np.nan)
+        st[:, 1] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
+        st[:, 0] = np.where(pred, t, lt)
+        st[:, 2] = kept
+        self.state[slots] = st
         return start, new
