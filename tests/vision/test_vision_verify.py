@@ -90,7 +90,9 @@ def fake_detector(per_frame):
 
 
 def _verifier(per_frame, n_frames=20, **cfg):
-    vision = dataclasses.replace(load_config("default").vision, **cfg)
+    # the paper's thresholds, stated here so the test does not depend on a preset's tuning
+    paper = {"confidence": 0.8, "min_consecutive_frames": 3, "min_cameras": 1, "min_overlap": 0.3}
+    vision = dataclasses.replace(load_config("default").vision, **{**paper, **cfg})
     det, calls = fake_detector(per_frame)
     times = np.arange(n_frames) * 0.1  # 10 Hz
     return Verifier(det, FakeSource({"cam": CAM}, np.arange(n_frames)), vision, times), calls
