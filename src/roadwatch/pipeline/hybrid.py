@@ -114,18 +114,29 @@ def track_boxes(recording: Recording, track_ids: Sequence[str], time_s: float) -
     return np.asarray(out, dtype=np.float64).reshape(-1, 7)
 
 
-def candidate_of(recording: Recording, event: Event) -> Candidate:
+#: Times across the verification window at which the involved vehicles' boxes are taken.
+WINDOW_SAMPLES = 6
+
+
+def candidate_of(recording: Recording, event: Event, cfg: VisionConfig | None = None) -> Candidate:
     """The verifier's candidate for a rule event: raised at ``candidate_time`` (else
-    ``detected_time``, else ``start_time``), at the event's place, with its vehicles' boxes."""
+    ``detected_time``, else ``start_time``), at the event's place, with its vehicles' boxes at
+    :data:`WINDOW_SAMPLES` times across the verification window of ``cfg`` (wrecks slide after
+    the impact: the region covers their path), or at that time only without ``cfg``."""
     t = event.candidate_time if event.candidate_time is not None else event.detected_time
     if t is None:
         t = event.start_time
+    if cfg is None:
+        boxes = track_boxes(recording, event.track_ids, t)
+    else:
+        times = np.linspace(t - cfg.window_before_s, t + cfg.window_after_s, WINDOW_SAMPLES)
+        boxes = np.vstack([track_boxes(recording, event.track_ids, float(u)) for u in times])
     return Candidate(
         frame=frame_at(recording, t),
         time_s=float(t),
         x=event.x,
         y=event.y,
-        boxes=track_boxes(recording, event.track_ids, t),
+        boxes=boxes,
     )
 
 
@@ -154,7 +165,7 @@ def verify_events(
         if ev.type not in types or (ev.type != "accident" and not ev.counts):
             out.append(ev if ev.sources else ev.with_(sources=(SOURCE_RULES,)))
             continue
-        cand = candidate_of(recording, ev)
+        cand = candidate_of(recording, ev, cfg)
         v = _covered(cand, checked, verifier, cfg)
         if v is None:
             n += 1
