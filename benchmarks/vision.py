@@ -28,6 +28,8 @@ DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
 #: First seed of the held-out frames (training used seeds from 1000 up, a few thousand at most).
 HELD_OUT_SEED = 500_000
 CONFIDENCE = 0.8
+#: The default preset's confidence (tuned to the demo model's scores).
+DEFAULT_CONFIDENCE = 0.4
 
 
 def time_onnx(det: OnnxDetector, images: list[np.ndarray], repeats: int) -> float:
@@ -61,6 +63,7 @@ def demo_model(frames: int, repeats: int) -> None:
     args = tuple(np.concatenate(x) for x in (pb, ps, pi, gb, gi))
     ap50 = image_ap(*args, iou=0.5)
     p, r = precision_recall_at(*args, threshold=CONFIDENCE, iou=0.5)
+    p4, r4 = precision_recall_at(*args, threshold=DEFAULT_CONFIDENCE, iou=0.5)
     size_mb = DEMO_MODEL.stat().st_size / 1e6
     ms = time_onnx(det, images[: min(10, len(images))], repeats)
     print(
@@ -68,7 +71,8 @@ def demo_model(frames: int, repeats: int) -> None:
     )
     print(
         f"  held-out synthetic frames: {frames} ({n_acc} with an accident, {len(args[3])} boxes): "
-        f"AP@0.5 {ap50:.3f}, precision {p:.3f}, recall {r:.3f} at confidence {CONFIDENCE}"
+        f"AP@0.5 {ap50:.3f}, precision {p:.3f}, recall {r:.3f} at confidence {CONFIDENCE} "
+        f"(paper), {p4:.3f} / {r4:.3f} at {DEFAULT_CONFIDENCE} (default preset)"
     )
     print(f"  {ms:.1f} ms/frame (960x600 image, letterbox + forward + decode + NMS, CPU)")
 
