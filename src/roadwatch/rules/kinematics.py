@@ -25,7 +25,7 @@ from roadwatch.config import KinematicsConfig
 
 #: Rows per chunk in the batch estimator (bounds the (rows x max_samples) temporaries).
 BATCH_CHUNK = 1 << 15
-#: Rows up to which :func:`window_slopes` sums with one ``cumsum`` call.
+#: Rows up to which :func:`window_slopes` sums with one ``add.reduce`` call.
 SMALL_ROWS = 512
 
 
@@ -58,9 +58,11 @@ def window_fit(
         stack[:, 3 + 2 * j] = vw
         np.multiply(dtw, vw, out=stack[:, 4 + 2 * j])
     # sequential sums in lag order; both ways add the same numbers in the same order, so the
-    # result is bit-identical (one call for small inputs, vector adds for large ones)
+    # result is bit-identical (one call for small inputs, vector adds for large ones). A
+    # reduction over the outer axis adds whole lag rows in order (pairwise summation applies
+    # only along the contiguous axis); it is ~10x cheaper than a cumsum over it.
     if stack.shape[2] <= SMALL_ROWS:
-        sums = np.cumsum(stack, axis=0)[-1]
+        sums = np.add.reduce(stack, axis=0)
     else:
         sums = stack[0].copy()
         for lag in range(1, k):
@@ -69,15 +71,11 @@ def window_fit(
     den = n * stt - st * st
     ok = (n >= 2) & (den > 0)
     safe = np.where(ok, den, 1.0)
-    slopes = []
-    at0 = []
     n_safe = np.where(ok, n, 1.0)
-    for j in range(m):
-        sv, stv = sums[3 + 2 * j], sums[4 + 2 * j]
-        b = np.where(ok, (n * stv - st * sv) / safe, np.nan)
-        slopes.append(b)
-        at0.append(np.where(ok, (sv - b * st) / n_safe, np.nan))
-    return tuple(slopes), tuple(at0)
+    sv, stv = sums[3::2], sums[4::2]  # (m, rows): all values at once
+    b = np.where(ok, (n * stv - st * sv) / safe, np.nan)
+    at0 = np.where(ok, (sv - b * st) / n_safe, np.nan)
+    return tuple(b), tuple(at0)
 
 
 def _speed(vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
@@ -192,6 +190,7 @@ class KinematicsState:
         self.cfg = cfg
         self.hist = self._empty(capacity)
         self.count = np.zeros(capacity, dtype=np.int64)
+        self._lag = np.arange(cfg.max_samples)[:, None]  # (K, 1) lag numbers
 
     def _empty(self, n: int) -> np.ndarray:
         h = np.zeros((n, 4, self.cfg.max_samples))
@@ -228,7 +227,7 @@ class KinematicsState:
         """Add one sample per slot (distinct slots) and return the kinematics of these samples."""
         cfg = self.cfg
         k = cfg.max_samples
-        h = self.hist[slots]  # (n, 4, K) copy
+        h = self.hist.take(slots, axis=0)  # (n, 4, K) copy
         cnt = self.count[slots]
         # segment break against the previous sample of the slot
         dt_prev = t - h[:, 0, 0]
@@ -244,10 +243,10 @@ class KinematicsState:
         h[:, 1, 0] = x
         h[:, 2, 0] = y
         ht, hx, hy = h[:, 0].T, h[:, 1].T, h[:, 2].T  # lag-major (K, n) views
-        in_seg = np.arange(k)[:, None] < cnt[None, :]
-        dt = np.where(in_seg, ht - t[None, :], 0.0)
-        valid = in_seg & (-dt <= cfg.window_s)
-        (vx, vy), (ox, oy) = window_fit(dt, (hx - x[None, :], hy - y[None, :]), valid)
+        in_seg = self._lag < cnt
+        dt = np.where(in_seg, ht - t, 0.0)
+        valid = in_seg & (dt >= -cfg.window_s)
+        (vx, vy), (ox, oy) = window_fit(dt, (hx - x, hy - y), valid)
         if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
             given = np.isfinite(vx_given) & np.isfinite(vy_given)
             vx = np.where(given, vx_given, vx)
@@ -255,8 +254,8 @@ class KinematicsState:
         speed = _speed(vx, vy)
         h[:, 3, 0] = speed
         sv = np.where(in_seg, h[:, 3].T, np.nan)
-        valid_a = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
-        (accel,) = window_slopes(dt, (sv - speed[None, :],), valid_a)
+        valid_a = in_seg & (dt >= -cfg.accel_window_s) & np.isfinite(sv)
+        (accel,) = window_slopes(dt, (sv - speed,), valid_a)
         self.hist[slots] = h
         self.count[slots] = cnt
         return Kinematics(
