@@ -15,6 +15,12 @@ import numpy as np
 
 #: Rows up to which :func:`near_pairs` tests all pairs of one group directly.
 EXHAUSTIVE_MAX = 256
+# boxes_overlap, per axis u1, v1, u2, v2: the other box's long and short half extent (rows of
+# a1, b1, a2, b2) and which of |cos|, |sin| (rows of c, s) multiplies each
+_OTHER_LONG = np.array([2, 2, 0, 0])
+_OTHER_SHORT = np.array([3, 3, 1, 1])
+_LONG_FACTOR = np.array([0, 1, 0, 1])
+_SHORT_FACTOR = np.array([1, 0, 1, 0])
 
 
 @lru_cache(maxsize=64)
@@ -109,31 +115,22 @@ def boxes_overlap(
     dy = y2 - y1
     c = np.abs(ux1 * ux2 + uy1 * uy2)  # |u1.u2| = |v1.v2|
     s = np.abs(ux1 * uy2 - uy1 * ux2)  # |u1.v2| = |v1.u2|
-    # projections of the centre offset on the four axes u1, v1, u2, v2
-    p = (
-        np.abs(dx * ux1 + dy * uy1),
-        np.abs(-dx * uy1 + dy * ux1),
-        np.abs(dx * ux2 + dy * uy2),
-        np.abs(-dx * uy2 + dy * ux2),
-    )
-    # the reach on each axis grows linearly with the margin: base + margin * slope
-    a1, b1, a2, b2 = 0.5 * len1, 0.5 * wid1, 0.5 * len2, 0.5 * wid2
-    base = (a1 + a2 * c + b2 * s, b1 + a2 * s + b2 * c, a2 + a1 * c + b1 * s, b2 + a1 * s + b1 * c)
-    slope = 1.0 + c + s
-    out = []
-    for m in margins:
-        if m < 0:  # shrinking: no half extent below 0 (exact form)
-            a1m, b1m = np.maximum(a1 + m, 0.0), np.maximum(b1 + m, 0.0)
-            a2m, b2m = np.maximum(a2 + m, 0.0), np.maximum(b2 + m, 0.0)
-            sep = p[0] > a1m + a2m * c + b2m * s
-            sep |= p[1] > b1m + a2m * s + b2m * c
-            sep |= p[2] > a2m + a1m * c + b1m * s
-            sep |= p[3] > b2m + a1m * s + b1m * c
-        else:
-            grow = m * slope
-            sep = p[0] > base[0] + grow
-            sep |= p[1] > base[1] + grow
-            sep |= p[2] > base[2] + grow
-            sep |= p[3] > base[3] + grow
-        out.append(~sep)
+    # rows = the four axes u1, v1, u2, v2: projections of the centre offset on them
+    p = np.abs(dx * np.array([ux1, -uy1, ux2, -uy2]) + dy * np.array([uy1, ux1, uy2, ux2]))
+    # half extents a1, b1, a2, b2; the reach on axis k is its own box's half extent plus the
+    # other box's projected: a1 + a2 c + b2 s, b1 + a2 s + b2 c, a2 + a1 c + b1 s, b2 + a1 s + b1 c
+    half = 0.5 * np.array([len1, wid1, len2, wid2])
+    cs = np.array([c, s])
+    f_long, f_short = cs[_LONG_FACTOR], cs[_SHORT_FACTOR]
+    m_all = np.asarray(margins, dtype=np.float64)[:, None, None]
+    shrink = m_all[:, 0, 0] < 0
+    out = np.empty((len(margins), len(dx)), dtype=bool)
+    if shrink.any():  # shrinking: no half extent below 0 (exact form)
+        hm = np.maximum(half + m_all[shrink], 0.0)
+        reach = hm + hm[:, _OTHER_LONG] * f_long + hm[:, _OTHER_SHORT] * f_short
+        out[shrink] = ~(p > reach).any(axis=1)
+    if not shrink.all():  # growing: the reach grows linearly, base + margin * slope
+        base = half + half[_OTHER_LONG] * f_long + half[_OTHER_SHORT] * f_short
+        grow = m_all[~shrink] * (1.0 + c + s)
+        out[~shrink] = ~(p > base + grow).any(axis=1)
     return tuple(out) if isinstance(margin, tuple) else out[0]
