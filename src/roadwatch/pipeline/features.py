@@ -12,6 +12,7 @@ alone or inside a whole recording.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -26,6 +27,16 @@ PEDESTRIAN_CODE = CLASS_CODE["PEDESTRIAN"]
 DENSE_KEYS_MAX = 1 << 22
 _IS_VEHICLE = np.zeros(256, dtype=bool)
 _IS_VEHICLE[VEHICLE_CODES.astype(np.int64)] = True
+
+
+@lru_cache(maxsize=8)
+def _lane_tables(lanes: LaneMap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per lane: kind code, road index and speed limit (km/h), each with one more entry for
+    off-lane points (lane index -1): -1, -1 and NaN."""
+    kind = np.append(lanes.kind_codes, -1).astype(np.int8)
+    road = np.append(lanes.road_index, -1).astype(np.int32)
+    limit = np.append(lanes.speed_limits, np.nan)
+    return kind, road, limit
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,14 +115,16 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     lane = loc.lane
     on_lane = lane >= 0
     li = np.maximum(lane, 0)
-    kind = np.where(on_lane, lanes.kind_codes[li], -1).astype(np.int8)
-    road = np.where(on_lane, lanes.road_index[li], -1).astype(np.int32)
-    is_vehicle = _IS_VEHICLE[fr.cls.astype(np.int64)]
+    kind_of, road_of, limit_of = _lane_tables(lanes)
+    kind = kind_of[lane]
+    road = road_of[lane]
+    is_vehicle = _IS_VEHICLE[fr.cls]
     is_ped = fr.cls == PEDESTRIAN_CODE
     on_shoulder = on_lane & (kind == KIND_SHOULDER)
     on_road_lane = on_lane & ~on_shoulder
-    hx = np.where(on_lane, np.cos(np.where(on_lane, loc.heading, 0.0)), 1.0)
-    hy = np.where(on_lane, np.sin(np.where(on_lane, loc.heading, 0.0)), 0.0)
+    lane_heading = np.where(on_lane, loc.heading, 0.0)  # off-lane: (1, 0) below
+    hx = np.cos(lane_heading)
+    hy = np.sin(lane_heading)
     v_along = fr.vx * hx + fr.vy * hy
     # box heading of a moving vehicle: its yaw where given, else its direction of motion; of a
     # slow one (the yaw of standing objects is unreliable): the lane's, off-lane its yaw
@@ -123,7 +136,7 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     use_yaw = has_yaw & (moving | ~on_lane)
     ux = np.where(use_yaw, cy, np.where(moving, fr.vx / sp, hx))
     uy = np.where(use_yaw, sy, np.where(moving, fr.vy / sp, hy))
-    limit = np.where(on_lane, lanes.speed_limits[li], np.nan)
+    limit = limit_of[lane]
 
     eligible = on_lane & is_vehicle
     group = fr.fkey * len(lanes) + li
@@ -147,12 +160,19 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     road_count = np.zeros(n, dtype=np.int64)
     road_speed = np.full(n, np.nan)
     if counted.any():
-        uk, inv = np.unique(rkey[counted], return_inverse=True)
-        cnt = np.bincount(inv, minlength=len(uk))
-        tot = np.bincount(inv, weights=fr.speed[counted], minlength=len(uk))
-        pos = np.searchsorted(uk, rkey)
-        pos_c = np.minimum(pos, len(uk) - 1)
-        hit = on_road_lane & (uk[pos_c] == rkey)
+        span = int(rkey.max()) + 1
+        if span <= DENSE_KEYS_MAX:  # direct tables (same sums, in the same row order)
+            kc = rkey[counted]
+            cnt = np.bincount(kc, minlength=span)
+            tot = np.bincount(kc, weights=fr.speed[counted], minlength=span)
+            pos_c = rkey
+            hit = on_road_lane & (cnt[rkey] > 0)
+        else:
+            uk, inv = np.unique(rkey[counted], return_inverse=True)
+            cnt = np.bincount(inv, minlength=len(uk))
+            tot = np.bincount(inv, weights=fr.speed[counted], minlength=len(uk))
+            pos_c = np.minimum(np.searchsorted(uk, rkey), len(uk) - 1)
+            hit = on_road_lane & (uk[pos_c] == rkey)
         road_count = np.where(hit, cnt[pos_c], 0)
         road_speed = np.where(hit, tot[pos_c] / np.maximum(cnt[pos_c], 1), np.nan)
 
@@ -166,16 +186,19 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     reach = 0.5 * np.sqrt(fr.length * fr.length + fr.width * fr.width) + margin_max
     pi, pj = near_pairs(fr.fkey, fr.x, fr.y, reach)
 
-    lateral, contact, neighbour, deep = boxes_overlap(
-        fr.x[pi], fr.y[pi], ux[pi], uy[pi], fr.length[pi], fr.width[pi],
-        fr.x[pj], fr.y[pj], ux[pj], uy[pj], fr.length[pj], fr.width[pj],
-        (
-            -0.5 * acc.lateral_overlap_m,
-            acc.contact_margin_m,
-            acc.neighbour_margin_m,
-            -0.5 * acc.penetration_m,
-        ),
-    )  # fmt: skip
+    if len(pi):
+        lateral, contact, neighbour, deep = boxes_overlap(
+            fr.x[pi], fr.y[pi], ux[pi], uy[pi], fr.length[pi], fr.width[pi],
+            fr.x[pj], fr.y[pj], ux[pj], uy[pj], fr.length[pj], fr.width[pj],
+            (
+                -0.5 * acc.lateral_overlap_m,
+                acc.contact_margin_m,
+                acc.neighbour_margin_m,
+                -0.5 * acc.penetration_m,
+            ),
+        )  # fmt: skip
+    else:  # no pair near enough to touch (most live frames)
+        lateral = contact = neighbour = deep = np.zeros(0, dtype=bool)
 
     return Features(
         frames=fr,
