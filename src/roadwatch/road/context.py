@@ -89,17 +89,12 @@ def lane_context(
     Leaders farther than ``max_gap_m`` (bumper to bumper) are dropped.
     """
     n = len(s)
-    leader = np.full(n, -1, dtype=np.int64)
-    follower = np.full(n, -1, dtype=np.int64)
-    gap = np.full(n, np.nan)
-    closing = np.full(n, np.nan)
-    ttc = np.full(n, np.inf)
-    headway = np.full(n, np.inf)
+    # the output columns, allocated together (rows of three blocks)
+    leader, follower, ahead, pos_of = np.full((4, n), -1, dtype=np.int64)
+    gap, closing, ahead_gap = np.full((3, n), np.nan)
+    ttc, headway = np.full((2, n), np.inf)
     n_ahead = np.zeros(n, dtype=np.int64)
-    ahead = np.full(n, -1, dtype=np.int64)
-    ahead_gap = np.full(n, np.nan)
-    pos_of = np.full(n, -1, dtype=np.int64)
-    rows = np.flatnonzero(eligible)
+    rows = eligible.nonzero()[0]
     m = len(rows)
     if m == 0:
         return LaneContext(
@@ -111,20 +106,20 @@ def lane_context(
     gs = group[order]
     so = s[order]
     lo = length[order]
+    rear = so - 0.5 * lo  # along the lane, sorted positions
+    front = so + 0.5 * lo
     same_next = np.zeros(m, dtype=bool)
     same_next[:-1] = gs[1:] == gs[:-1]
     # vehicles ahead in the group: distance to the group's end
     new = np.ones(m, dtype=bool)
     new[1:] = ~same_next[:-1]
-    gstart = np.flatnonzero(new)
+    gstart = new.nonzero()[0]
     gend = np.append(gstart[1:], m)
-    size = np.repeat(gend - gstart, gend - gstart)
-    first = np.repeat(gstart, gend - gstart)
-    n_ahead[order] = size - (np.arange(m) - first) - 1
-    nx_pos = np.flatnonzero(same_next)
+    n_ahead[order] = np.repeat(gend - 1, gend - gstart) - np.arange(m)
+    nx_pos = same_next.nonzero()[0]
     a_cur, a_nxt = order[nx_pos], order[nx_pos + 1]
     ahead[a_cur] = a_nxt
-    ahead_gap[a_cur] = (so[nx_pos + 1] - 0.5 * lo[nx_pos + 1]) - (so[nx_pos] + 0.5 * lo[nx_pos])
+    ahead_gap[a_cur] = rear[nx_pos + 1] - front[nx_pos]
 
     if d is None or width is None:
         cur_p, nxt_p = nx_pos, nx_pos + 1
@@ -135,10 +130,11 @@ def lane_context(
         todo = nx_pos  # positions still looking for a leader (with someone ahead)
         for k in range(1, LEADER_LOOKAHEAD + 1):
             cand = todo + k
-            ok = cand < m
-            todo, cand = todo[ok], cand[ok]
-            ok = gs[cand] == gs[todo]
-            todo, cand = todo[ok], cand[ok]
+            if k > 1:  # the next one (k = 1) exists and is in the group: todo is nx_pos
+                ok = cand < m
+                todo, cand = todo[ok], cand[ok]
+                ok = gs[cand] == gs[todo]
+                todo, cand = todo[ok], cand[ok]
             over = np.abs(do[todo] - do[cand]) <= 0.5 * (wo[todo] + wo[cand]) + lateral_margin_m
             cur_l.append(todo[over])
             nxt_l.append(cand[over])
@@ -147,7 +143,7 @@ def lane_context(
                 break
         cur_p = np.concatenate(cur_l)
         nxt_p = np.concatenate(nxt_l)
-    g_m = (so[nxt_p] - 0.5 * lo[nxt_p]) - (so[cur_p] + 0.5 * lo[cur_p])
+    g_m = rear[nxt_p] - front[cur_p]
     keep = g_m <= max_gap_m
     cur, nxt, g_m = order[cur_p[keep]], order[nxt_p[keep]], g_m[keep]
     leader[cur] = nxt
@@ -156,9 +152,13 @@ def lane_context(
     c = v_along[cur] - v_along[nxt]
     closing[cur] = c
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_c = np.where(c > 0, np.where(g_m > 0, g_m / np.where(c > 0, c, 1.0), 0.0), np.inf)
+        closing_in = c > 0
+        t_c = np.where(
+            closing_in, np.where(g_m > 0, g_m / np.where(closing_in, c, 1.0), 0.0), np.inf
+        )
         va = v_along[cur]
-        h = np.where(va > 0, np.maximum(g_m, 0.0) / np.where(va > 0, va, 1.0), np.inf)
+        forward = va > 0
+        h = np.where(forward, np.maximum(g_m, 0.0) / np.where(forward, va, 1.0), np.inf)
     ttc[cur] = t_c
     headway[cur] = h
     return LaneContext(
