@@ -130,7 +130,7 @@ def standing_conditions(
     queue or traffic state does not split one breakdown into several events."""
     sv = st_rules.standing_in_lane(stand, feat, cfg.standing, cfg.breakdown)
     bd = st_rules.breakdown_qualifies(stand, stand_start, feat, cfg.breakdown, cfg.standing)
-    return np.stack([sv, bd])
+    return np.array([sv, bd])
 
 
 def wrong_way_latched(feat: Features, raw: np.ndarray, latched: np.ndarray) -> np.ndarray:
@@ -183,22 +183,22 @@ def accident_hits(
     t = feat.frames.t
     ctx = feat.ctx
     parts = []
-    r = np.flatnonzero(acc_rules.six_rules(feat, a))
+    r = acc_rules.six_rules(feat, a).nonzero()[0]
     if len(r):
         ttc = ctx.ttc_s[r]
         start = t[r] + np.where(np.isfinite(ttc), ttc, 0.0)
         parts.append((0, r, ctx.leader[r], start))
     if a.contact_enabled:
-        r = np.flatnonzero(acc_rules.rear_contact(feat, a))
+        r = acc_rules.rear_contact(feat, a).nonzero()[0]
         if len(r):
             parts.append((1, r, ctx.leader[r], t[r]))
     if a.lateral_enabled and len(feat.pair_i):
-        p = np.flatnonzero(acc_rules.lateral_contact(feat, a))
+        p = acc_rules.lateral_contact(feat, a).nonzero()[0]
         if len(p):
             parts.append((2, feat.pair_i[p], feat.pair_j[p], t[feat.pair_i[p]]))
     if a.missed_enabled and len(feat.pair_i):
         recent_fast = acc_rules.abrupt_stop(feat, last_fast_t, last_fast_v, a)
-        p = np.flatnonzero(acc_rules.missed_impact(feat, recent_fast, a))
+        p = acc_rules.missed_impact(feat, recent_fast, a).nonzero()[0]
         if len(p):
             i, j = feat.pair_i[p], feat.pair_j[p]
             first_i = recent_fast[i] & feat.on_road_lane[i]
@@ -212,8 +212,8 @@ def near_miss_hits(feat: Features, cfg: Config) -> PairHits:
     """Near-miss hits: rows with a short TTC to their leader."""
     if not cfg.near_miss.enabled:
         return _cat([])
-    r = np.flatnonzero(nm_rules.near_miss(feat, cfg.near_miss))
-    return _cat([(0, r, feat.ctx.leader[r], feat.frames.t[r])])
+    r = nm_rules.near_miss(feat, cfg.near_miss).nonzero()[0]
+    return _cat([(0, r, feat.ctx.leader[r], feat.frames.t[r])] if len(r) else [])
 
 
 @dataclass(frozen=True, eq=False)

@@ -279,7 +279,7 @@ class StreamDetector:
         cfg = self.cfg
         stand = st_rules.standing(feat, cfg.standing)
         raw_ww = tr_rules.wrong_way(feat, cfg.wrong_way)
-        sw_start, sw_new = self._stand_ww.update(slots, t, np.stack([stand, raw_ww], axis=1))
+        sw_start, sw_new = self._stand_ww.update(slots, t, np.array([stand, raw_ww]).T)
         stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]
         if not self._rules:
             return []
@@ -293,7 +293,7 @@ class StreamDetector:
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
             preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)
-        pred = np.stack([preds[k] for k in self._kinds], axis=1)
+        pred = np.array([preds[k] for k in self._kinds]).T  # (rows, rules)
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[:, None], t)
         lane_ids = self.lanes.lane_ids
@@ -321,13 +321,13 @@ class StreamDetector:
             return []
         fr = feat.frames
         counted = feat.is_vehicle & feat.on_road_lane & np.isfinite(fr.speed)
-        rows = np.flatnonzero(counted)
+        rows = counted.nonzero()[0]
         if not len(rows):
             return []
         road = feat.road[rows]
         n_roads = len(self.lanes.road_names)
         cnt_all = np.bincount(road, minlength=n_roads)
-        uroad = np.flatnonzero(cnt_all)  # the roads present, ascending
+        uroad = cnt_all.nonzero()[0]  # the roads present, ascending
         first_all = np.empty(n_roads, dtype=np.int64)
         first_all[road[::-1]] = np.arange(len(road) - 1, -1, -1)  # first row of each road
         cnt = cnt_all[uroad]

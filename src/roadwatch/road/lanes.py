@@ -547,13 +547,13 @@ class LaneMap:
                 np.where(at_min, np.arange(n_seg), n_seg), g.lane_start, axis=1
             )
             np.minimum(pick, n_seg - 1, out=pick)  # NaN points: no segment at the minimum
-            tp = np.take_along_axis(t, pick, axis=1)
+            tp = t[np.arange(len(x))[:, None], pick]
             valid = gmin <= g.lane_limit2
             valid &= ~(g.first[pick] & (tp < -END_TOLERANCE_M))
             valid &= ~(g.last[pick] & (tp > g.length[pick] + END_TOLERANCE_M))
         # per point: the nearest of the lanes it is on (the first at the minimum)
         best = np.where(valid, gmin, np.inf).argmin(axis=1)
-        pts = np.flatnonzero(valid[np.arange(len(x)), best])
+        pts = valid[np.arange(len(x)), best].nonzero()[0]
         if not len(pts):
             return
         lane = best[pts]

@@ -35,7 +35,7 @@ def six_rules(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     r5 = ctx.gap_m < dv * dv
     r6 = ctx.ttc_s <= cfg.ttc_s
     out = has & r1 & r2 & r4 & r5 & r6
-    rows = np.flatnonzero(out)
+    rows = out.nonzero()[0]
     if len(rows):  # rule 3 only where the others hold (it needs every vehicle ahead)
         out[rows] = ~(ctx.fastest_ahead(rows) > v[rows])
     return out
