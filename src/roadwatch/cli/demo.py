@@ -112,8 +112,11 @@ def demo(
         False, "--stream", help="Use the live (frame-by-frame) driver instead of the batch one."
     ),
 ) -> None:
-    """Run the detector on the bundled synthetic example (a breakdown on the shoulder and a
-    rear-end crash in normal traffic), write OUT/events.jsonl and score it against the truth."""
+    """Run the detector on the bundled example and score it against its truth.
+
+    The example is synthetic: a breakdown on the shoulder and a rear-end crash in ordinary
+    traffic. Writes OUT/events.jsonl.
+    """
     from roadwatch.cli.detect import _summary
     from roadwatch.config import load_config
     from roadwatch.io.events import read_events, write_events

@@ -74,8 +74,11 @@ def detect(
         None, "--mode", help="rules, hybrid (default with --images) or vision (images only)."
     ),
 ) -> None:
-    """Detect accidents, standing vehicles, breakdowns, jams, speeding, wrong-way drivers, near
-    misses and pedestrians; write OUT/events.jsonl and print a summary."""
+    """Detect accidents and incidents in one recording; write OUT/events.jsonl.
+
+    Accidents, standing vehicles, breakdowns, jams, speeding, wrong-way drivers, near misses
+    and pedestrians on the road; prints a summary of what was found.
+    """
     from roadwatch.config import load_config
     from roadwatch.io.events import write_events
     from roadwatch.io.inputs import read_recording

@@ -33,8 +33,10 @@ def simulate(
         False, "--openlabel", help="Also write the recording as OpenLABEL (openlabel/, per frame)."
     ),
 ) -> None:
-    """Simulate a highway scenario in Eclipse SUMO: tracks.parquet, lanes.geojson, truth.jsonl,
-    meta.json."""
+    """Simulate a highway scenario in Eclipse SUMO, with its ground truth.
+
+    Writes OUTDIR/tracks.parquet, lanes.geojson, truth.jsonl and meta.json.
+    """
     from roadwatch.sim.noise import noise_params
     from roadwatch.sim.scenarios import validate_request
 
