@@ -91,7 +91,10 @@ class AccidentConfig:
     incident braking at ``hard_decel_mps2`` or harder. ``contact_*``: rear contact
     (gap <= ``contact_gap_m`` while closing faster than ``contact_closing_mps``) as a candidate.
     ``lateral_*``: boxes of two vehicles both faster than ``lateral_min_speed_kmh`` overlapping by
-    at least ``lateral_overlap_m``. ``missed_enabled``: a vehicle stopped in a driving lane within
+    at least ``lateral_overlap_m``; with ``lateral_graze_enabled`` also boxes merely touching
+    (grown by ``contact_margin_m`` on each side) while both do ``lateral_graze_min_speed_kmh`` or
+    more and their speeds differ by at most ``lateral_graze_max_dv_kmh`` (a graze between vehicles alongside, see
+    :func:`roadwatch.rules.accident.lateral_contact`). ``missed_enabled``: a vehicle stopped in a driving lane within
     ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, having lost that speed at
     ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
@@ -118,6 +121,9 @@ class AccidentConfig:
     lateral_enabled: bool
     lateral_min_speed_kmh: float
     lateral_overlap_m: float
+    lateral_graze_enabled: bool
+    lateral_graze_min_speed_kmh: float
+    lateral_graze_max_dv_kmh: float
     missed_enabled: bool
     abrupt_from_kmh: float
     abrupt_decel_mps2: float

@@ -7,6 +7,8 @@ Expected times are worked out from the scene's closed-form motion.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -136,8 +138,10 @@ def test_lateral_side_swipe():
     acc = of_type(ev, "accident")
     assert len(acc) == 1 and acc[0].track_ids == ("A", "B")
     assert "lateral_contact" in acc[0].details["kinds"]
-    # boxes (1.8 m wide) overlap by 0.2 m once B moved 3.75 - 1.8 + 0.2 = 2.15 m: t = 5.9 s
-    assert 5.8 <= acc[0].candidate_time <= 6.0
+    # boxes (1.8 m wide) graze (within 0.2 m at equal speeds) once B moved 3.75 - 1.8 - 0.2 =
+    # 1.75 m: t = 5.73 s (its box, turned atan(2.4/25) by the drift, reaches a frame earlier);
+    # they overlap by 0.2 m once B moved 2.15 m: t = 5.9 s
+    assert 5.6 <= acc[0].candidate_time <= 6.0
     assert acc[0].detected_time <= 7.5
 
 
@@ -273,3 +277,51 @@ def test_head_on_with_a_wrong_way_driver_is_no_near_miss():
     )
     assert [e.track_ids for e in of_type(ev, "wrong_way")] == [("W",)]
     assert not of_type(ev, "near_miss")
+
+
+def _braked(x0: float, v: float, t_brake: float, decel: float):
+    """x(t) of a vehicle at ``v`` m/s from ``x0`` that brakes at ``decel`` m/s^2 from
+    ``t_brake`` s to a stop."""
+
+    def x(t):
+        tau = np.clip(t - t_brake, 0.0, v / decel)
+        return x0 + v * np.minimum(t, t_brake) + v * tau - 0.5 * decel * tau * tau
+
+    return x
+
+
+def _graze_scene(v_a: float, v_b: float) -> Recording:
+    # A in lane 2, B in lane 1 alongside; from t=5 B drifts left at 1 m/s until t=6.9 (1.9 m):
+    # lane centres 3.75 m apart, widths 1.8 m, so the boxes end 3.75 - 1.8 - 1.9 = 0.05 m apart,
+    # within the default contact margin (0.1 m each) but never overlapping by 0.2 m. From t=7
+    # both brake at 8 m/s^2 to a stop (a wreck's slide).
+    xa, xb = _braked(100.0, v_a, 7.0, 8.0), _braked(101.0, v_b, 7.0, 8.0)
+
+    def a(t):
+        return xa(t), np.full(t.shape, LANE2)
+
+    def b(t):
+        return xb(t), LANE1 + np.clip(t - 5.0, 0.0, 1.9)
+
+    return scene({"A": (a, "CAR", 0, 99), "B": (b, "CAR", 0, 99)})
+
+
+def test_lateral_graze_side_swipe():
+    rec = _graze_scene(25.0, 25.0)
+    acc = of_type(run_both(rec), "accident")
+    assert len(acc) == 1 and acc[0].track_ids == ("A", "B")
+    assert acc[0].details["kinds"] == ["lateral_contact"]
+    # boxes within 0.2 m once B moved 3.75 - 1.8 - 0.2 = 1.75 m (t = 6.75 s; its box turned
+    # atan(1/25) by the drift reaches a little earlier); confirmed once both brake hard
+    assert 6.3 <= acc[0].candidate_time <= 6.8
+    assert acc[0].detected_time <= 7.0 + DEFAULT.accident.evidence_horizon_s
+    # without the graze the touch is no lateral contact (no 0.2 m overlap): no accident
+    no_graze = replace(DEFAULT, accident=replace(DEFAULT.accident, lateral_graze_enabled=False))
+    assert of_type(run_both(rec, no_graze), "accident") == []
+
+
+def test_lateral_touch_at_different_speeds_is_no_graze():
+    # the same touch with A 18 km/h faster (5 m/s > lateral_graze_max_dv_kmh 10 km/h): a close
+    # pass, not a side swipe, though both then brake hard
+    assert DEFAULT.accident.lateral_graze_max_dv_kmh < 5.0 * 3.6
+    assert of_type(run_both(_graze_scene(30.0, 25.0)), "accident") == []

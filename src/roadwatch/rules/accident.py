@@ -55,11 +55,31 @@ def rear_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
 
 def lateral_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     """Per near pair: both vehicles faster than ``lateral_min_speed_kmh`` and their boxes overlap
-    by at least ``lateral_overlap_m``."""
+    by at least ``lateral_overlap_m`` or (``lateral_graze_enabled``) graze: touch (each grown by
+    ``contact_margin_m``) while both do ``lateral_graze_min_speed_kmh`` or more and their speeds
+    differ by at most ``lateral_graze_max_dv_kmh``.
+
+    Why the graze: a side swipe is a lane change into a vehicle alongside. The boxes close only
+    at the changer's lateral speed (at most ~1.2 m/s, a few degrees off the lane), and at contact
+    the drivers steer apart and both brake, so the boxes interpenetrate by about one frame of
+    lateral travel (<= 0.12 m at 10 Hz, 0.05 m at 25 Hz) and never by ``lateral_overlap_m``:
+    they only touch. A touch between vehicles at clearly different speeds is no side swipe but a
+    close pass (one overtakes the other, e.g. zipping past a blocked lane); a real impact at such
+    a relative speed interpenetrates and is caught by the overlap or the rear rules. Nor is a
+    touch at low speed: vehicles zipping past a blocked lane or merging in a slow queue pass at
+    centimetres of lateral clearance (SUMO's sublane model does too). Like every
+    lateral hit, a graze is a candidate only: it needs both vehicles braking hard (or stopped
+    touching) within the evidence horizon to be confirmed.
+    """
     sp = feat.frames.speed
     i, j = feat.pair_i, feat.pair_j
     moving = (sp[i] * KMH >= cfg.lateral_min_speed_kmh) & (sp[j] * KMH >= cfg.lateral_min_speed_kmh)
-    return feat.pair_lateral & moving & feat.is_vehicle[i] & feat.is_vehicle[j]
+    touch = feat.pair_lateral
+    if cfg.lateral_graze_enabled:
+        fast = np.minimum(sp[i], sp[j]) * KMH >= cfg.lateral_graze_min_speed_kmh
+        alongside = fast & (np.abs(sp[i] - sp[j]) * KMH <= cfg.lateral_graze_max_dv_kmh)
+        touch = touch | (feat.pair_contact & alongside)
+    return touch & moving & feat.is_vehicle[i] & feat.is_vehicle[j]
 
 
 def stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
