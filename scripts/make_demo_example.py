@@ -99,7 +99,8 @@ def main() -> None:
     scenario = rounded(scenario)
     paths = write_scenario(scenario, a.out)
     truth = ", ".join(
-        f"{e.type} {e.start_time:.1f}-{e.end_time:.1f} s (lane {e.lane_id})" for e in scenario.events
+        f"{e.type} {e.start_time:.1f}-{e.end_time:.1f} s (lane {e.lane_id})"
+        for e in scenario.events
     )
     rec = scenario.recording
     (a.out / "README.md").write_text(
