@@ -17,6 +17,7 @@ import orjson
 
 from roadwatch.errors import InputError
 from roadwatch.io.atomic import atomic_path
+from roadwatch.io.jsonfile import load_json
 from roadwatch.road.lanes import DEFAULT_KIND, DEFAULT_ROAD, Lane, LaneMap
 
 #: Properties that map to :class:`Lane` fields; everything else goes to ``Lane.extras``.
@@ -25,16 +26,7 @@ LANE_PROPERTIES: tuple[str, ...] = ("lane_id", "width", "kind", "road", "speed_l
 
 def read_lanes(path: str | Path) -> LaneMap:
     """Read a GeoJSON lane map (contract section 2) into a :class:`LaneMap`."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as err:
-        raise InputError(f"cannot read lane map ({err.strerror})", source=path) from None
-    try:
-        doc = orjson.loads(data)
-    except orjson.JSONDecodeError as err:
-        raise InputError(f"lane map is not valid JSON ({err})", source=path) from None
-    return lanes_from_geojson(doc, source=str(path))
+    return lanes_from_geojson(load_json(path, "lane map"), source=str(path))
 
 
 def lanes_from_geojson(doc: Any, *, source: str = "<memory>") -> LaneMap:

@@ -6,23 +6,14 @@ from pathlib import Path
 
 import orjson
 
-from roadwatch.errors import InputError
 from roadwatch.io.atomic import atomic_path
+from roadwatch.io.jsonfile import load_json
 from roadwatch.scenario import ScenarioMeta
 
 
 def read_meta(path: str | Path) -> ScenarioMeta:
     """Read and validate a ``meta.json``; any problem is an ``InputError`` naming file and key."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as err:
-        raise InputError(f"cannot read meta file ({err.strerror})", source=path) from None
-    try:
-        obj = orjson.loads(data)
-    except orjson.JSONDecodeError as err:
-        raise InputError(f"not valid JSON ({err})", source=path) from None
-    return ScenarioMeta.from_dict(obj, source=str(path))
+    return ScenarioMeta.from_dict(load_json(path, "meta file"), source=str(path))
 
 
 def write_meta(path: str | Path, meta: ScenarioMeta) -> Path:

@@ -28,6 +28,7 @@ from roadwatch.classes import CLASS_CODE, CLASS_NAMES, normalize_class
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.io.atomic import atomic_dir, atomic_path
+from roadwatch.io.jsonfile import load_json
 from roadwatch.recording import CONTRACT_COLUMNS, Recording
 from roadwatch.vision.camera import Camera
 
@@ -267,16 +268,7 @@ def _pose_from_json(pose: Any) -> np.ndarray | None:
 # ---------------------------------------------------------------------------- file access
 def _load(path: Path) -> dict[str, Any]:
     """The ``openlabel`` object of one file (errors name the file and the field)."""
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise InputError(f"cannot read file ({err.strerror})", source=path) from None
-    if not raw.strip():
-        raise InputError("empty file", source=path)
-    try:
-        doc = orjson.loads(raw)
-    except orjson.JSONDecodeError as err:
-        raise InputError(f"not valid JSON ({err})", source=path) from None
+    doc = load_json(path)
     if not isinstance(doc, dict) or "openlabel" not in doc:
         raise InputError(
             "no top-level 'openlabel' object (not an OpenLABEL file)",
