@@ -11,10 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from roadwatch.recording import Recording
+from roadwatch.road.lanes import straight_road
 
-#: Lane centre offsets to the left of the road edge for ``straight_road`` defaults, m.
-SHOULDER_WIDTH_M = 3.5
-LANE_WIDTH_M = 3.75
 #: Relative amplitude and period of the speed wave.
 SPEED_WAVE = 0.05
 SPEED_WAVE_PERIOD_S = 40.0
@@ -53,7 +51,9 @@ def free_flow(
     pos = x0[None, :] + travel
     lap = np.floor(pos / length_m).astype(np.int64)
     x = pos - lap * length_m
-    y = SHOULDER_WIDTH_M + (lane + 0.5) * LANE_WIDTH_M
+    road = straight_road(n_lanes, length=length_m)
+    centres = np.array([road.lane(road.index_of(str(k + 1))).xy[0, 1] for k in range(n_lanes)])
+    y = centres[lane]
     y = np.broadcast_to(y[None, :], x.shape)
     if noise_m > 0:
         x = x + rng.normal(0.0, noise_m, x.shape)
