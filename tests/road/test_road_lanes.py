@@ -404,29 +404,66 @@ def test_ids_of():
     assert m.ids_of(np.array([1, -1])).tolist() == ["2", None]
 
 
-@pytest.mark.parametrize("margin", [0.0, 0.3])
-def test_direct_small_batch_path_gives_the_grid_answer(monkeypatch, margin):
-    """Few points are tested against every segment directly: the same answer as the grid, bit
-    for bit, on a curvy map (many segments per lane, points near ends and between lanes)."""
-    import roadwatch.road.lanes as lanes_module
-
+def _curvy_map() -> LaneMap:
     t = np.linspace(0, 300, 61)
     base = np.column_stack([t, 15 * np.sin(t / 40)])
     tang = np.gradient(base, axis=0)
     tang /= np.linalg.norm(tang, axis=1)[:, None]
     nrm = np.column_stack([-tang[:, 1], tang[:, 0]])
-    m = LaneMap([Lane(lane_id=str(k), width=3.5, xy=base + (k * 3.5) * nrm) for k in range(3)])
+    return LaneMap([Lane(lane_id=str(k), width=3.5, xy=base + (k * 3.5) * nrm) for k in range(3)])
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.3])
+def test_locate_matches_a_brute_force_reference(margin):
+    """Against shapely distances to every lane's whole polyline on a curvy map (many segments
+    per lane, points near the ends, between lanes and off the map)."""
+    from shapely.geometry import LineString, Point
+
+    m = _curvy_map()
     rng = np.random.default_rng(11)
-    x = np.concatenate([rng.uniform(-10, 310, 30), [0.0, 300.0, np.nan]])
-    y = np.concatenate([rng.uniform(-5, 15, 30), [1.75, 0.0, 0.0]])
-    assert len(x) * len(m._grid(margin).ax) <= lanes_module.DIRECT_MAX_PAIRS
-    direct = m.locate(x, y, margin=margin)
-    monkeypatch.setattr(lanes_module, "DIRECT_MAX_PAIRS", 0)
-    grid = m.locate(x, y, margin=margin)
-    assert direct.on_lane.sum() > 5
-    for a, b in zip(
-        (direct.lane, direct.s, direct.d, direct.heading),
-        (grid.lane, grid.s, grid.d, grid.heading),
-        strict=True,
-    ):
-        np.testing.assert_array_equal(a, b)
+    x = np.concatenate([rng.uniform(-10, 310, 400), [0.0, 300.0, np.nan]])
+    y = np.concatenate([rng.uniform(-5, 15, 400), [1.75, 0.0, 0.0]])
+    loc = m.locate(x, y, margin=margin)
+    lines = [LineString(m.lane(k).xy) for k in range(len(m))]
+    checked = 0
+    for i in range(len(x) - 1):
+        p = Point(x[i], y[i])
+        dist = np.array([ln.distance(p) for ln in lines])
+        s = np.array([ln.project(p) for ln in lines])
+        # on a lane: within half its width (+ margin), foot point not at (beyond) its ends
+        inside = (
+            (dist <= 1.75 + margin)
+            & (s > 1e-6)
+            & (s < np.array([ln.length for ln in lines]) - 1e-6)
+        )
+        ranked = np.sort(np.where(inside, dist, np.inf))
+        if (
+            (ranked[0] < np.inf
+            and ranked[1] - ranked[0] < 1e-6)
+            or np.any(np.abs(dist - 1.75 - margin) < 1e-6)
+        ):
+            continue  # a tie or an edge case: either answer is right
+        want = int(np.argmin(np.where(inside, dist, np.inf))) if inside.any() else -1
+        assert loc.lane[i] == want, i
+        if want >= 0:
+            checked += 1
+            assert loc.s[i] == pytest.approx(s[want], abs=1e-9)
+            assert abs(loc.d[i]) == pytest.approx(dist[want], abs=1e-9)
+    assert checked > 50
+    assert loc.lane[-1] == -1 and np.isnan(loc.s[-1])
+
+
+def test_locate_of_one_point_equals_its_answer_in_a_batch():
+    """The live driver locates one frame, the batch whole recordings: bit-identical answers."""
+    m = _curvy_map()
+    rng = np.random.default_rng(12)
+    x, y = rng.uniform(-10, 310, 300), rng.uniform(-5, 15, 300)
+    whole = m.locate(x, y, margin=0.3)
+    for i in range(0, 300, 7):
+        one = m.locate(x[i : i + 1], y[i : i + 1], margin=0.3)
+        for a, b in zip(
+            (one.lane, one.s, one.d, one.heading),
+            (whole.lane, whole.s, whole.d, whole.heading),
+            strict=True,
+        ):
+            np.testing.assert_array_equal(a, b[i : i + 1])

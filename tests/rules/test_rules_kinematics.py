@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from roadwatch.config import load_config
-from roadwatch.rules.kinematics import SMALL_ROWS, KinematicsState, track_kinematics, window_slopes
+from roadwatch.rules.kinematics import KinematicsState, track_kinematics
 
 
 @pytest.fixture
@@ -93,18 +93,3 @@ def test_stream_state_equals_batch_bit_for_bit(kcfg):
         s_acc = np.array([k.accel[tr] for k in live])
         np.testing.assert_array_equal(s_speed, b.speed)
         np.testing.assert_array_equal(s_acc, b.accel)
-
-
-def test_window_slopes_small_and_large_paths_agree():
-    rng = np.random.default_rng(5)
-    k, n = 12, SMALL_ROWS * 3
-    dt = -np.sort(rng.uniform(0, 1, (k, n)), axis=0)
-    dt[0] = 0.0
-    v = rng.normal(0, 10, (k, n))
-    valid = rng.uniform(size=(k, n)) < 0.8
-    (big,) = window_slopes(dt, (v,), valid)
-    small = np.concatenate(
-        [window_slopes(dt[:, i : i + 7], (v[:, i : i + 7],), valid[:, i : i + 7])[0]
-         for i in range(0, n, 7)]
-    )  # fmt: skip
-    np.testing.assert_array_equal(big, small)

@@ -25,6 +25,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from roadwatch.errors import InputError
 
@@ -46,11 +47,6 @@ WIDTH_TOLERANCE_M = 1e-9
 NEIGHBOUR_PROBE_M = 0.25
 #: Fractions of a lane's length at which :meth:`LaneMap.neighbours` probes (without ``s``).
 NEIGHBOUR_SAMPLES: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
-#: Points per chunk in :meth:`LaneMap.locate` (bounds the temporary point x candidate arrays).
-LOCATE_CHUNK = 65_536
-#: Up to this many (point, segment) pairs :meth:`LaneMap.locate` tests every point against every
-#: segment directly instead of through the grid (few points, e.g. one live frame: fewer calls).
-DIRECT_MAX_PAIRS = 8192
 #: Grid cells at most for the dense cell table of the spatial index; larger maps use a sorted
 #: table of occupied cells instead.
 DENSE_GRID_MAX_CELLS = 1 << 22
@@ -266,8 +262,6 @@ class _Segments:
     heading: np.ndarray
     first: np.ndarray
     last: np.ndarray
-    lane_start: np.ndarray  # per lane: its first segment (segments run lane by lane)
-    lane_limit2: np.ndarray  # per lane: squared on-lane distance limit (half width + margin)
     # grid
     x0: float
     y0: float
@@ -303,7 +297,6 @@ def _build_segments(lanes: Sequence[Lane], margin: float) -> _Segments:
     cols = [np.concatenate(c) for c in zip(*parts, strict=True)]
     ax, ay, ux, uy, length, s0, lane_of, half, first, last = cols
     heading = np.arctan2(uy, ux)
-    lane_limit = np.array([lane.width / 2.0 for lane in lanes]) + (margin + WIDTH_TOLERANCE_M)
     bx, by = ax + ux * length, ay + uy * length
     pad = half + margin + END_TOLERANCE_M + WIDTH_TOLERANCE_M
     max_width = max(lane.width for lane in lanes)
@@ -362,8 +355,6 @@ def _build_segments(lanes: Sequence[Lane], margin: float) -> _Segments:
         heading=heading,
         first=first,
         last=last,
-        lane_start=np.flatnonzero(np.diff(lane_of, prepend=-1)),
-        lane_limit2=lane_limit * lane_limit,
         x0=x0,
         y0=y0,
         cell=cell,
@@ -374,6 +365,98 @@ def _build_segments(lanes: Sequence[Lane], margin: float) -> _Segments:
         offsets=offsets,
         cand=cand,
     )
+
+
+@njit(cache=True)
+def _locate_points(
+    x,
+    y,
+    ax,
+    ay,
+    ux,
+    uy,
+    length,
+    s0,
+    seg_lane,
+    half_width,
+    heading,
+    first,
+    last,
+    slack,
+    end_tol,
+    x0,
+    y0,
+    cell,
+    nx,
+    ny,
+    dense,
+    keys,
+    offsets,
+    cand,
+    lane_out,
+    s_out,
+    d_out,
+    heading_out,
+):  # pragma: no cover - compiled
+    """:meth:`LaneMap.locate` for every point (one compiled loop, any number of points): the
+    point's grid cell holds, sorted by segment id (so lane by lane), every segment near enough
+    to matter. Per lane the nearest segment (the first at the minimum) decides whether the point
+    is on it; of the lanes it is on, the nearest wins (the first at the minimum)."""
+    for i in range(len(x)):
+        fx = (x[i] - x0) / cell
+        fy = (y[i] - y0) / cell
+        if not (fx >= 0 and fx < nx and fy >= 0 and fy < ny):  # also NaN
+            continue
+        key = int(fx) * ny + int(fy)
+        if dense:
+            lo, hi = offsets[key], offsets[key + 1]
+        else:
+            p = np.searchsorted(keys, key)
+            if p >= len(keys) or keys[p] != key:
+                continue
+            lo, hi = offsets[p], offsets[p + 1]
+        best_d2 = np.inf
+        best = -1
+        best_tc = 0.0
+        cur = -1
+        g_d2 = np.inf
+        g_seg = -1
+        g_t = g_tc = 0.0
+        for c in range(lo, hi + 1):
+            seg = cand[c] if c < hi else -1
+            ln = seg_lane[seg] if seg >= 0 else -1
+            if ln != cur:  # close the previous lane's group
+                if g_seg >= 0:
+                    lim = half_width[g_seg] + slack
+                    ok = g_d2 <= lim * lim
+                    ok = ok and not (first[g_seg] and g_t < -end_tol)
+                    ok = ok and not (last[g_seg] and g_t > length[g_seg] + end_tol)
+                    if ok and g_d2 < best_d2:
+                        best_d2, best, best_tc = g_d2, g_seg, g_tc
+                cur = ln
+                g_d2 = np.inf
+                g_seg = -1
+            if seg < 0:
+                break
+            rx = x[i] - ax[seg]
+            ry = y[i] - ay[seg]
+            t = rx * ux[seg] + ry * uy[seg]
+            tc = min(max(t, 0.0), length[seg])
+            ex = rx - tc * ux[seg]
+            ey = ry - tc * uy[seg]
+            d2 = ex * ex + ey * ey
+            if d2 < g_d2:
+                g_d2, g_seg, g_t, g_tc = d2, seg, t, tc
+        if best < 0:
+            continue
+        lane_out[i] = seg_lane[best]
+        s_out[i] = s0[best] + best_tc
+        dist = np.sqrt(best_d2)
+        rx = x[i] - ax[best]
+        ry = y[i] - ay[best]
+        cross = ux[best] * ry - uy[best] * rx  # > 0: left of the direction of travel
+        d_out[i] = -dist if cross < 0.0 else dist
+        heading_out[i] = heading[best]
 
 
 class LaneMap:
@@ -508,160 +591,12 @@ class LaneMap:
         s = np.full(n, np.nan)
         d = np.full(n, np.nan)
         heading = np.full(n, np.nan)
-        if n * len(g.ax) <= DIRECT_MAX_PAIRS:
-            self._locate_direct(g, x, y, lane, s, d, heading)
-            return LaneLocation(lane=lane, s=s, d=d, heading=heading)
-        for lo in range(0, n, LOCATE_CHUNK):
-            hi = min(lo + LOCATE_CHUNK, n)
-            self._locate_chunk(
-                g, margin, x[lo:hi], y[lo:hi], lane[lo:hi], s[lo:hi], d[lo:hi], heading[lo:hi]
-            )
+        _locate_points(
+            x, y, g.ax, g.ay, g.ux, g.uy, g.length, g.s0, g.lane, g.half_width, g.heading,
+            g.first, g.last, margin + WIDTH_TOLERANCE_M, END_TOLERANCE_M, g.x0, g.y0, g.cell,
+            g.nx, g.ny, g.dense, g.keys, g.offsets, g.cand, lane, s, d, heading,
+        )  # fmt: skip
         return LaneLocation(lane=lane, s=s, d=d, heading=heading)
-
-    @staticmethod
-    def _locate_direct(
-        g: _Segments,
-        x: np.ndarray,
-        y: np.ndarray,
-        lane_out: np.ndarray,
-        s_out: np.ndarray,
-        d_out: np.ndarray,
-        heading_out: np.ndarray,
-    ) -> None:
-        """Few points: (point, segment) matrices over all segments. Same arithmetic and the same
-        ties (lowest segment, then lowest lane) as :meth:`_locate_chunk`, whose grid candidates
-        hold every segment near enough to matter, so the answers are identical."""
-        n_seg = len(g.ax)
-        with np.errstate(invalid="ignore"):
-            rx = x[:, None] - g.ax
-            ry = y[:, None] - g.ay
-            t = rx * g.ux + ry * g.uy
-            tc = np.minimum(np.maximum(t, 0.0), g.length)
-            ex = rx - tc * g.ux
-            ey = ry - tc * g.uy
-            dist2 = ex * ex + ey * ey
-            # per (point, lane): the nearest segment, the first one at the minimum
-            gmin = np.minimum.reduceat(dist2, g.lane_start, axis=1)
-            at_min = dist2 == gmin[:, g.lane]
-            pick = np.minimum.reduceat(
-                np.where(at_min, np.arange(n_seg), n_seg), g.lane_start, axis=1
-            )
-            np.minimum(pick, n_seg - 1, out=pick)  # NaN points: no segment at the minimum
-            tp = t[np.arange(len(x))[:, None], pick]
-            valid = gmin <= g.lane_limit2
-            valid &= ~(g.first[pick] & (tp < -END_TOLERANCE_M))
-            valid &= ~(g.last[pick] & (tp > g.length[pick] + END_TOLERANCE_M))
-        # per point: the nearest of the lanes it is on (the first at the minimum)
-        best = np.where(valid, gmin, np.inf).argmin(axis=1)
-        pts = valid[np.arange(len(x)), best].nonzero()[0]
-        if not len(pts):
-            return
-        lane = best[pts]
-        w = pick[pts, lane]
-        lane_out[pts] = lane
-        s_out[pts] = g.s0[w] + tc[pts, w]
-        dist = np.sqrt(dist2[pts, w])
-        cross = g.ux[w] * ry[pts, w] - g.uy[w] * rx[pts, w]  # > 0: left of the direction of travel
-        d_out[pts] = np.where(cross < 0.0, -dist, dist)
-        heading_out[pts] = g.heading[w]
-
-    @staticmethod
-    def _locate_chunk(
-        g: _Segments,
-        margin: float,
-        x: np.ndarray,
-        y: np.ndarray,
-        lane_out: np.ndarray,
-        s_out: np.ndarray,
-        d_out: np.ndarray,
-        heading_out: np.ndarray,
-    ) -> None:
-        with np.errstate(invalid="ignore"):
-            fx = (x - g.x0) / g.cell
-            fy = (y - g.y0) / g.cell
-            inside = (fx >= 0) & (fx < g.nx) & (fy >= 0) & (fy < g.ny)
-        idx = np.flatnonzero(inside)
-        if not len(idx):
-            return
-        key = fx[idx].astype(np.int64) * g.ny + fy[idx].astype(np.int64)
-        if g.dense:
-            start = g.offsets[key]
-            count = g.offsets[key + 1] - start
-        else:
-            pos = np.searchsorted(g.keys, key)
-            pos_c = np.minimum(pos, len(g.keys) - 1)
-            hit = g.keys[pos_c] == key
-            start = np.where(hit, g.offsets[pos_c], 0)
-            count = np.where(hit, g.offsets[pos_c + 1] - g.offsets[pos_c], 0)
-        has = count > 0
-        idx, start, count = idx[has], start[has], count[has]
-        if not len(idx):
-            return
-        total = int(count.sum())
-        group_start = np.cumsum(count) - count
-        owner = np.repeat(np.arange(len(idx)), count)
-        seg = g.cand[np.arange(total) - group_start[owner] + start[owner]]
-        # point relative to the segment start, projection t onto the segment, squared distance
-        # to the nearest point of the segment (in place: fewer temporaries)
-        rx = x[idx][owner]
-        rx -= g.ax[seg]
-        ry = y[idx][owner]
-        ry -= g.ay[seg]
-        ux = g.ux[seg]
-        uy = g.uy[seg]
-        t = rx * ux
-        t += ry * uy
-        seglen = g.length[seg]
-        tc = np.maximum(t, 0.0)
-        np.minimum(tc, seglen, out=tc)
-        ex = tc * ux
-        np.subtract(rx, ex, out=ex)
-        ex *= ex
-        ey = tc * uy
-        np.subtract(ry, ey, out=ey)
-        ey *= ey
-        dist2 = ex
-        dist2 += ey
-        # 1. per (point, lane): the nearest segment. Candidates of a point are sorted by segment
-        # id, and segment ids run lane by lane, so each (point, lane) group is contiguous.
-        pair_lane = g.lane[seg]
-        brk = np.ones(total, dtype=bool)
-        brk[1:] = (owner[1:] != owner[:-1]) | (pair_lane[1:] != pair_lane[:-1])
-        gstart = np.flatnonzero(brk)
-        gmin = np.minimum.reduceat(dist2, gstart)
-        gid = np.cumsum(brk) - 1
-        at_min = np.flatnonzero(dist2 == gmin[gid])
-        keep = np.ones(len(at_min), dtype=bool)
-        keep[1:] = gid[at_min[1:]] != gid[at_min[:-1]]
-        pick = at_min[keep]  # one pair per (point, lane) group
-        # 2. is the point on that lane: within half the width, not beyond the lane's ends
-        ps = seg[pick]
-        limit = g.half_width[ps] + (margin + WIDTH_TOLERANCE_M)
-        valid = gmin <= limit * limit
-        valid &= ~(g.first[ps] & (t[pick] < -END_TOLERANCE_M))
-        valid &= ~(g.last[ps] & (t[pick] > seglen[pick] + END_TOLERANCE_M))
-        pick, gmin = pick[valid], gmin[valid]
-        if not len(pick):
-            return
-        # 3. per point: the nearest of the lanes it is on (groups are sorted by point)
-        pown = owner[pick]
-        ostart = np.ones(len(pick), dtype=bool)
-        ostart[1:] = pown[1:] != pown[:-1]
-        ostart_idx = np.flatnonzero(ostart)
-        omin = np.minimum.reduceat(gmin, ostart_idx)
-        oid = np.cumsum(ostart) - 1
-        at_omin = np.flatnonzero(gmin == omin[oid])
-        keep = np.ones(len(at_omin), dtype=bool)
-        keep[1:] = oid[at_omin[1:]] != oid[at_omin[:-1]]
-        w = pick[at_omin[keep]]
-        pts = idx[owner[w]]
-        ws = seg[w]
-        lane_out[pts] = g.lane[ws]
-        s_out[pts] = g.s0[ws] + tc[w]
-        dist = np.sqrt(dist2[w])
-        cross = ux[w] * ry[w] - uy[w] * rx[w]  # > 0: left of the direction of travel
-        d_out[pts] = np.where(cross < 0.0, -dist, dist)
-        heading_out[pts] = g.heading[ws]
 
     # -- neighbours ------------------------------------------------------------------------
 

@@ -10,9 +10,9 @@ The estimator is causal, so the live stream and the batch driver compute the sam
 * acceleration is the least-squares slope of the speed over the last ``accel_window_s``;
 * where the input gives ``vx, vy`` (and ``use_given_velocity``) they are used instead.
 
-Both drivers feed :func:`window_slopes` the same lag-major ``(K, n)`` matrices (lag 0 = the sample
-itself) and it accumulates the sums strictly in lag order, so the results are bit-identical
-whatever the batch size. Units: s, m, m/s, m/s².
+Both drivers fit each sample with the same compiled kernel (:func:`_fit`), which reads the
+sample's window in lag order (lag 0 = the sample itself) and accumulates the sums strictly in
+that order, so the results are bit-identical whatever the batch size. Units: s, m, m/s, m/s².
 """
 
 from __future__ import annotations
@@ -20,70 +20,110 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from roadwatch.config import KinematicsConfig
 
-#: Rows per chunk in the batch estimator (bounds the (rows x max_samples) temporaries).
-BATCH_CHUNK = 1 << 15
-#: Rows up to which :func:`window_slopes` sums with one ``add.reduce`` call.
-SMALL_ROWS = 512
 
-
-def window_slopes(
-    dt: np.ndarray, values: tuple[np.ndarray, ...], valid: np.ndarray
-) -> tuple[np.ndarray, ...]:
-    """Least-squares slopes d(value)/dt per row over the valid lags (see :func:`window_fit`)."""
-    return window_fit(dt, values, valid)[0]
-
-
-def window_fit(
-    dt: np.ndarray, values: tuple[np.ndarray, ...], valid: np.ndarray
-) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-    """Least-squares lines per row over the valid lags: (slopes, values at lag time 0).
-
-    Lag-major arrays: ``dt`` (K, n): lag time minus the row's time (s, <= 0); ``values``: (K, n)
-    arrays, each relative to the row's own value; ``valid`` (K, n) bool. Rows with fewer than two
-    valid lags or no spread in time get NaN. Sums are accumulated lag by lag (lag 0 first), so a
-    row's result does not depend on the other rows.
-    """
-    m = len(values)
-    k = dt.shape[0]
-    stack = np.empty((k, 3 + 2 * m, dt.shape[1]))
-    stack[:, 0] = valid
-    dtw = np.where(valid, dt, 0.0)
-    stack[:, 1] = dtw
-    np.multiply(dtw, dtw, out=stack[:, 2])
-    for j, v in enumerate(values):
-        vw = np.where(valid, v, 0.0)
-        stack[:, 3 + 2 * j] = vw
-        np.multiply(dtw, vw, out=stack[:, 4 + 2 * j])
-    # sequential sums in lag order; both ways add the same numbers in the same order, so the
-    # result is bit-identical (one call for small inputs, vector adds for large ones). A
-    # reduction over the outer axis adds whole lag rows in order (pairwise summation applies
-    # only along the contiguous axis); it is ~10x cheaper than a cumsum over it.
-    if stack.shape[2] <= SMALL_ROWS:
-        sums = np.add.reduce(stack, axis=0)
-    else:
-        sums = stack[0].copy()
-        for lag in range(1, k):
-            sums += stack[lag]
-    n, st, stt = sums[0], sums[1], sums[2]
+@njit(cache=True, inline="always")
+def _fit(tl, vl, t0, v0, count, window_s, need_finite):  # pragma: no cover - compiled
+    """Least-squares line of ``vl - v0`` over ``tl - t0`` for the first ``count`` lags with
+    ``tl - t0 >= -window_s`` (and finite values if ``need_finite``): (slope, value at t0);
+    NaN for fewer than two lags or no spread in time. ``tl, vl`` are in lag order."""
+    n = st = stt = sv = stv = 0.0
+    for lag in range(count):
+        dt = tl[lag] - t0
+        v = vl[lag] - v0
+        if dt >= -window_s and not (need_finite and not np.isfinite(v)):
+            n += 1.0
+            st += dt
+            stt += dt * dt
+            sv += v
+            stv += dt * v
     den = n * stt - st * st
-    ok = (n >= 2) & (den > 0)
-    safe = np.where(ok, den, 1.0)
-    n_safe = np.where(ok, n, 1.0)
-    sv, stv = sums[3::2], sums[4::2]  # (m, rows): all values at once
-    b = np.where(ok, (n * stv - st * sv) / safe, np.nan)
-    at0 = np.where(ok, (sv - b * st) / n_safe, np.nan)
-    return tuple(b), tuple(at0)
+    if n >= 2.0 and den > 0.0:
+        b = (n * stv - st * sv) / den
+        return b, (sv - b * st) / n
+    return np.nan, np.nan
 
 
-def _speed(vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
-    return np.sqrt(vx * vx + vy * vy)
+@njit(cache=True)
+def _batch_velocity(t, x, y, pos, k, window_s, out):  # pragma: no cover - compiled
+    """Per row of a (track, time)-sorted table: vx, vy and the smoothed x, y into ``out`` (4, n);
+    ``pos`` = samples before the row in its segment."""
+    for i in range(len(t)):
+        count = min(pos[i] + 1, k)
+        lo = i - count + 1
+        tl = t[lo : i + 1][::-1]
+        vx, ox = _fit(tl, x[lo : i + 1][::-1], t[i], x[i], count, window_s, False)
+        vy, oy = _fit(tl, y[lo : i + 1][::-1], t[i], y[i], count, window_s, False)
+        out[0, i] = vx
+        out[1, i] = vy
+        out[2, i] = x[i] + ox if np.isfinite(ox) else x[i]
+        out[3, i] = y[i] + oy if np.isfinite(oy) else y[i]
 
 
-def _smoothed(raw: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    return np.where(np.isfinite(offset), raw + offset, raw)
+@njit(cache=True)
+def _batch_accel(t, speed, pos, k, window_s, out):  # pragma: no cover - compiled
+    for i in range(len(t)):
+        count = min(pos[i] + 1, k)
+        lo = i - count + 1
+        out[i] = _fit(
+            t[lo : i + 1][::-1], speed[lo : i + 1][::-1], t[i], speed[i], count, window_s, True
+        )[0]
+
+
+@njit(cache=True)
+def _stream_update(
+    hist,
+    count,
+    slots,
+    t,
+    x,
+    y,
+    vxg,
+    vyg,
+    use_given,
+    max_gap_s,
+    max_jump_mps,
+    window_s,
+    accel_window_s,
+    out,
+    brk,
+):  # pragma: no cover - compiled
+    """One sample per slot: shift the slot's history (time, x, y, speed; lag 0 latest), detect a
+    segment break, fit; ``out`` (6, n): smoothed x, y, vx, vy, speed, accel."""
+    k = hist.shape[2]
+    for r in range(len(slots)):
+        h = hist[slots[r]]
+        c = count[slots[r]]
+        dtp = t[r] - h[0, 0]
+        dx = x[r] - h[1, 0]
+        dy = y[r] - h[2, 0]
+        reach = max_jump_mps * dtp
+        b = c == 0 or dtp > max_gap_s or dx * dx + dy * dy > reach * reach
+        c = 1 if b else min(c + 1, k)
+        for lag in range(k - 1, 0, -1):
+            for q in range(4):
+                h[q, lag] = h[q, lag - 1]
+        h[0, 0] = t[r]
+        h[1, 0] = x[r]
+        h[2, 0] = y[r]
+        vx, ox = _fit(h[0], h[1], t[r], x[r], c, window_s, False)
+        vy, oy = _fit(h[0], h[2], t[r], y[r], c, window_s, False)
+        if use_given and np.isfinite(vxg[r]) and np.isfinite(vyg[r]):
+            vx = vxg[r]
+            vy = vyg[r]
+        speed = np.sqrt(vx * vx + vy * vy)
+        h[3, 0] = speed
+        out[0, r] = x[r] + ox if np.isfinite(ox) else x[r]
+        out[1, r] = y[r] + oy if np.isfinite(oy) else y[r]
+        out[2, r] = vx
+        out[3, r] = vy
+        out[4, r] = speed
+        out[5, r] = _fit(h[0], h[3], t[r], speed, c, accel_window_s, True)[0]
+        count[slots[r]] = c
+        brk[r] = b
 
 
 def segment_starts(
@@ -117,13 +157,8 @@ class Kinematics:
     segment_start: np.ndarray
 
 
-def _lag_matrices(pos: np.ndarray, lo: int, hi: int, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """(K, rows) indices of lags 0..k-1 for rows lo..hi-1 and whether each lies in the segment."""
-    rows = np.arange(lo, hi)
-    lag = np.arange(k)
-    idx = rows[None, :] - lag[:, None]
-    in_seg = lag[:, None] <= pos[None, lo:hi]
-    return np.where(in_seg, idx, rows[None, :]), in_seg
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def track_kinematics(
@@ -139,41 +174,22 @@ def track_kinematics(
 
     ``t`` s, ``x, y`` m; ``vx_given, vy_given`` m/s with NaN where not given.
     """
+    t, x, y = _f64(t), _f64(x), _f64(y)
     n = len(t)
     starts = segment_starts(t, x, y, first, cfg)
     seg_first = np.maximum.accumulate(np.where(starts, np.arange(n), 0))
     pos = np.arange(n) - seg_first  # samples before this one in the segment
     k = cfg.max_samples
-    vx = np.empty(n)
-    vy = np.empty(n)
-    xs = np.empty(n)
-    ys = np.empty(n)
-    for lo in range(0, n, BATCH_CHUNK):
-        hi = min(lo + BATCH_CHUNK, n)
-        idx, in_seg = _lag_matrices(pos, lo, hi, k)
-        dt = t[idx] - t[None, lo:hi]
-        valid = in_seg & (-dt <= cfg.window_s)
-        (sx, sy), (ox, oy) = window_fit(
-            dt, (x[idx] - x[None, lo:hi], y[idx] - y[None, lo:hi]), valid
-        )
-        vx[lo:hi] = sx
-        vy[lo:hi] = sy
-        xs[lo:hi] = _smoothed(x[lo:hi], ox)
-        ys[lo:hi] = _smoothed(y[lo:hi], oy)
+    fit = np.empty((4, n))
+    _batch_velocity(t, x, y, pos, k, cfg.window_s, fit)
+    vx, vy, xs, ys = fit
     if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
         given = np.isfinite(vx_given) & np.isfinite(vy_given)
         vx = np.where(given, vx_given, vx)
         vy = np.where(given, vy_given, vy)
-    speed = _speed(vx, vy)
+    speed = np.sqrt(vx * vx + vy * vy)
     accel = np.empty(n)
-    for lo in range(0, n, BATCH_CHUNK):
-        hi = min(lo + BATCH_CHUNK, n)
-        idx, in_seg = _lag_matrices(pos, lo, hi, k)
-        dt = t[idx] - t[None, lo:hi]
-        sv = speed[idx]
-        valid = in_seg & (-dt <= cfg.accel_window_s) & np.isfinite(sv)
-        (acc,) = window_slopes(dt, (sv - speed[None, lo:hi],), valid)
-        accel[lo:hi] = acc
+    _batch_accel(t, speed, pos, k, cfg.accel_window_s, accel)
     return Kinematics(x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=starts)
 
 
@@ -181,16 +197,15 @@ class KinematicsState:
     """Per-track history for the live stream: the last ``max_samples`` samples of each slot.
 
     Slots are integer handles the stream assigns to tracks; :meth:`reset` frees one. The history
-    is one ``(capacity, 4, max_samples)`` array (time, x, y, speed; lag 0 = the latest sample),
-    gathered and stored back in one step per frame; its lag-major views go to the same
-    :func:`window_fit` as the batch, so results equal :func:`track_kinematics` bit for bit.
+    is one ``(capacity, 4, max_samples)`` array (time, x, y, speed; lag 0 = the latest sample)
+    updated in place by one compiled call per frame, which fits each sample with the same kernel
+    as the batch, so results equal :func:`track_kinematics` bit for bit.
     """
 
     def __init__(self, cfg: KinematicsConfig, capacity: int = 64) -> None:
         self.cfg = cfg
         self.hist = self._empty(capacity)
         self.count = np.zeros(capacity, dtype=np.int64)
-        self._lag = np.arange(cfg.max_samples)[:, None]  # (K, 1) lag numbers
 
     def _empty(self, n: int) -> np.ndarray:
         h = np.zeros((n, 4, self.cfg.max_samples))
@@ -226,44 +241,16 @@ class KinematicsState:
     ) -> Kinematics:
         """Add one sample per slot (distinct slots) and return the kinematics of these samples."""
         cfg = self.cfg
-        k = cfg.max_samples
-        h = self.hist.take(slots, axis=0)  # (n, 4, K) copy
-        cnt = self.count[slots]
-        # segment break against the previous sample of the slot
-        dt_prev = t - h[:, 0, 0]
-        dx = x - h[:, 1, 0]
-        dy = y - h[:, 2, 0]
-        reach = cfg.max_jump_mps * dt_prev
-        with np.errstate(invalid="ignore"):
-            brk = (cnt == 0) | (dt_prev > cfg.max_gap_s) | (dx * dx + dy * dy > reach * reach)
-        cnt = np.where(brk, 1, np.minimum(cnt + 1, k))
-        # shift the histories by one lag and put the new sample at lag 0
-        h[:, :, 1:] = h[:, :, :-1]
-        h[:, 0, 0] = t
-        h[:, 1, 0] = x
-        h[:, 2, 0] = y
-        ht, hx, hy = h[:, 0].T, h[:, 1].T, h[:, 2].T  # lag-major (K, n) views
-        in_seg = self._lag < cnt
-        dt = np.where(in_seg, ht - t, 0.0)
-        valid = in_seg & (dt >= -cfg.window_s)
-        (vx, vy), (ox, oy) = window_fit(dt, (hx - x, hy - y), valid)
-        if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
-            given = np.isfinite(vx_given) & np.isfinite(vy_given)
-            vx = np.where(given, vx_given, vx)
-            vy = np.where(given, vy_given, vy)
-        speed = _speed(vx, vy)
-        h[:, 3, 0] = speed
-        sv = np.where(in_seg, h[:, 3].T, np.nan)
-        valid_a = in_seg & (dt >= -cfg.accel_window_s) & np.isfinite(sv)
-        (accel,) = window_slopes(dt, (sv - speed,), valid_a)
-        self.hist[slots] = h
-        self.count[slots] = cnt
-        return Kinematics(
-            x=_smoothed(x, ox),
-            y=_smoothed(y, oy),
-            vx=vx,
-            vy=vy,
-            speed=speed,
-            accel=accel,
-            segment_start=brk,
-        )
+        n = len(slots)
+        use_given = cfg.use_given_velocity and vx_given is not None and vy_given is not None
+        nan = np.full(n, np.nan) if not use_given else None
+        out = np.empty((6, n))
+        brk = np.empty(n, dtype=np.bool_)
+        _stream_update(
+            self.hist, self.count, np.ascontiguousarray(slots, dtype=np.int64), _f64(t),
+            _f64(x), _f64(y), nan if nan is not None else _f64(vx_given),
+            nan if nan is not None else _f64(vy_given), use_given, cfg.max_gap_s,
+            cfg.max_jump_mps, cfg.window_s, cfg.accel_window_s, out, brk,
+        )  # fmt: skip
+        xs, ys, vx, vy, speed, accel = out
+        return Kinematics(x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=brk)
