@@ -118,3 +118,22 @@ def test_pedestrians_are_not_leaders():
     fr = _frames([0, 20], [y, y], [20, 0], [0, 0], [4.5, 0.6], cls=[0, 6])
     ctx = compute_features(fr, lanes, CFG).ctx
     assert list(ctx.leader) == [-1, -1]
+
+
+def test_follower_is_the_nearest_vehicle_behind_that_follows():
+    # one wide lane, s ascending A (0), B (8), D (10, d=2.6), C (25): A follows B, B follows C
+    # (D beside B does not overlap laterally); D is 2.5 m > 1.8 m beside C: no leader
+    g = np.zeros(4, dtype=np.int64)
+    s = np.array([0.0, 8.0, 25.0, 10.0])
+    d = np.array([0.0, 0.3, 0.1, 2.6])
+    ctx = lane_context(g, s, np.full(4, 4.0), np.ones(4), np.ones(4), np.ones(4, bool),
+                       d=d, width=np.full(4, 1.8))  # fmt: skip
+    assert list(ctx.leader) == [1, 2, -1, -1]
+    assert list(ctx.follower) == [-1, 0, 1, -1]
+    # without B, A's leader is C two positions ahead (D beside in between): C's follower is A
+    keep = np.array([True, False, True, True])
+    ctx = lane_context(g, s, np.full(4, 4.0), np.ones(4), np.ones(4), keep,
+                       d=d, width=np.full(4, 1.8))  # fmt: skip
+    assert list(ctx.leader) == [2, -1, -1, -1]
+    assert list(ctx.follower) == [-1, -1, 0, -1]
+    assert ctx.gap_m[0] == pytest.approx(25.0 - 4.0)

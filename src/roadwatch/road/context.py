@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 #: How many vehicles ahead in the lane are checked for lateral overlap when finding a leader.
 LEADER_LOOKAHEAD = 3
@@ -95,73 +96,74 @@ def lane_context(
     ttc, headway = np.full((2, n), np.inf)
     n_ahead = np.zeros(n, dtype=np.int64)
     rows = eligible.nonzero()[0]
-    m = len(rows)
-    if m == 0:
-        return LaneContext(
-            leader, follower, gap, closing, ttc, headway, n_ahead, ahead, ahead_gap, speed,
-            rows, pos_of,
-        )  # fmt: skip
-    order = rows[_sorted_order(group[rows], s[rows])]
-    pos_of[order] = np.arange(m)
-    gs = group[order]
-    so = s[order]
-    lo = length[order]
-    rear = so - 0.5 * lo  # along the lane, sorted positions
-    front = so + 0.5 * lo
-    same_next = np.zeros(m, dtype=bool)
-    same_next[:-1] = gs[1:] == gs[:-1]
-    # vehicles ahead in the group: distance to the group's end
-    new = np.ones(m, dtype=bool)
-    new[1:] = ~same_next[:-1]
-    gstart = new.nonzero()[0]
-    gend = np.append(gstart[1:], m)
-    n_ahead[order] = np.repeat(gend - 1, gend - gstart) - np.arange(m)
-    nx_pos = same_next.nonzero()[0]
-    a_cur, a_nxt = order[nx_pos], order[nx_pos + 1]
-    ahead[a_cur] = a_nxt
-    ahead_gap[a_cur] = rear[nx_pos + 1] - front[nx_pos]
-
-    if d is None or width is None:
-        cur_p, nxt_p = nx_pos, nx_pos + 1
-    else:
-        do = d[order]
-        wo = width[order]
-        cur_l, nxt_l = [], []
-        todo = nx_pos  # positions still looking for a leader (with someone ahead)
-        for k in range(1, LEADER_LOOKAHEAD + 1):
-            cand = todo + k
-            if k > 1:  # the next one (k = 1) exists and is in the group: todo is nx_pos
-                ok = cand < m
-                todo, cand = todo[ok], cand[ok]
-                ok = gs[cand] == gs[todo]
-                todo, cand = todo[ok], cand[ok]
-            over = np.abs(do[todo] - do[cand]) <= 0.5 * (wo[todo] + wo[cand]) + lateral_margin_m
-            cur_l.append(todo[over])
-            nxt_l.append(cand[over])
-            todo = todo[~over]
-            if not len(todo):
-                break
-        cur_p = np.concatenate(cur_l)
-        nxt_p = np.concatenate(nxt_l)
-    g_m = rear[nxt_p] - front[cur_p]
-    keep = g_m <= max_gap_m
-    cur, nxt, g_m = order[cur_p[keep]], order[nxt_p[keep]], g_m[keep]
-    leader[cur] = nxt
-    follower[nxt] = cur
-    gap[cur] = g_m
-    c = v_along[cur] - v_along[nxt]
-    closing[cur] = c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        closing_in = c > 0
-        t_c = np.where(
-            closing_in, np.where(g_m > 0, g_m / np.where(closing_in, c, 1.0), 0.0), np.inf
-        )
-        va = v_along[cur]
-        forward = va > 0
-        h = np.where(forward, np.maximum(g_m, 0.0) / np.where(forward, va, 1.0), np.inf)
-    ttc[cur] = t_c
-    headway[cur] = h
+    order = rows[_sorted_order(group[rows], s[rows])] if len(rows) else rows
+    lateral = d is not None and width is not None
+    _relate(
+        order, group, s, length, v_along, d if lateral else s, width if lateral else s, lateral,
+        float(max_gap_m), float(lateral_margin_m), LEADER_LOOKAHEAD, leader, follower, ahead,
+        pos_of, gap, closing, ahead_gap, ttc, headway, n_ahead,
+    )  # fmt: skip
     return LaneContext(
         leader, follower, gap, closing, ttc, headway, n_ahead, ahead, ahead_gap, speed,
         order, pos_of,
     )  # fmt: skip
+
+
+@njit(cache=True)
+def _relate(
+    order,
+    group,
+    s,
+    length,
+    v_along,
+    d,
+    width,
+    lateral,
+    max_gap_m,
+    lateral_margin_m,
+    lookahead,
+    leader,
+    follower,
+    ahead,
+    pos_of,
+    gap,
+    closing,
+    ahead_gap,
+    ttc,
+    headway,
+    n_ahead,
+):  # pragma: no cover - compiled
+    """Fill the :class:`LaneContext` columns from the rows sorted by (group, s)."""
+    m = len(order)
+    end = m  # one past the last position of the current group, scanning backwards
+    for p in range(m - 1, -1, -1):
+        r = order[p]
+        pos_of[r] = p
+        if p + 1 < m and group[order[p + 1]] != group[r]:
+            end = p + 1
+        n_ahead[r] = end - 1 - p
+        if p + 1 < end:
+            q = order[p + 1]
+            ahead[r] = q
+            ahead_gap[r] = (s[q] - 0.5 * length[q]) - (s[r] + 0.5 * length[r])
+    for p in range(m):
+        r = order[p]
+        for k in range(1, lookahead + 1):
+            if p + k >= m or group[order[p + k]] != group[r]:
+                break
+            q = order[p + k]
+            if lateral and abs(d[r] - d[q]) > 0.5 * (width[r] + width[q]) + lateral_margin_m:
+                continue
+            g_m = (s[q] - 0.5 * length[q]) - (s[r] + 0.5 * length[r])
+            if g_m <= max_gap_m:
+                leader[r] = q
+                follower[q] = r  # positions ascend: the last one is the nearest behind
+                gap[r] = g_m
+                c = v_along[r] - v_along[q]
+                closing[r] = c
+                if c > 0:
+                    ttc[r] = g_m / c if g_m > 0 else 0.0
+                va = v_along[r]
+                if va > 0:
+                    headway[r] = max(g_m, 0.0) / va
+            break
