@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,17 +90,32 @@ class RunState:
     ) -> tuple[np.ndarray, np.ndarray]:
         """One sample per (distinct) slot at time ``t``; ``pred`` (n, n_rules). Returns per
         (row, rule) the run start (NaN where false) and whether the row starts a new run."""
-        st = self.state.take(slots, axis=0)
-        lt, ffl, old_start = st[:, 0], st[:, 1], st[:, 2]
-        adjacent = np.isnan(ffl)
-        cont = np.isfinite(lt) & np.where(
-            adjacent, t - lt <= self.gap_s, t - ffl <= self.tolerance_s
-        )
-        new = pred & ~cont
-        kept = np.where(new, t, old_start)  # a new run starts now, else the old start stays
-        start = np.where(pred, kept, np.nan)
-        st[:, 1] = np.where(pred, np.nan, np.where(adjacent, t, ffl))
-        st[:, 0] = np.where(pred, t, lt)
-        st[:, 2] = kept
-        self.state[slots] = st
+        pred = np.ascontiguousarray(pred, dtype=np.bool_).reshape(len(slots), -1)
+        start = np.empty(pred.shape)
+        new = np.empty(pred.shape, dtype=np.bool_)
+        _step(self.state, np.asarray(slots, dtype=np.int64), float(t), pred, self.gap_s,
+              self.tolerance_s[0], start, new)  # fmt: skip
         return start, new
+
+
+@njit(cache=True)
+def _step(state, slots, t, pred, gap_s, tolerance_s, start, new):  # pragma: no cover - compiled
+    """:meth:`RunState.update` in one compiled loop over (slot, rule)."""
+    for r in range(len(slots)):
+        st = state[slots[r]]
+        for k in range(pred.shape[1]):
+            last_true, first_false = st[0, k], st[1, k]
+            adjacent = np.isnan(first_false)
+            since = t - last_true if adjacent else t - first_false
+            cont = np.isfinite(last_true) and since <= (gap_s if adjacent else tolerance_s[k])
+            p = pred[r, k]
+            fresh = p and not cont
+            kept = t if fresh else st[2, k]  # a new run starts now, else the old start stays
+            start[r, k] = kept if p else np.nan
+            new[r, k] = fresh
+            if p:
+                st[0, k] = t
+                st[1, k] = np.nan
+            elif adjacent:
+                st[1, k] = t
+            st[2, k] = kept
