@@ -130,16 +130,19 @@ def decode_yolov8(
     results: list[Detections] = []
     for pred in out:
         cls_scores = pred[4:]  # (nc, anchors)
-        best = np.argmax(cls_scores, axis=0)
-        score = cls_scores[best, np.arange(cls_scores.shape[1])].astype(np.float64)
-        idx = np.flatnonzero(score >= score_threshold)
+        # the best score of every anchor first (a max over rows, cheap); the best class only for
+        # the anchors that pass the threshold
+        score_all = cls_scores.max(axis=0)
+        idx = np.flatnonzero(score_all >= np.float64(score_threshold))  # compared in float64
         if idx.size == 0:
             results.append(Detections.empty())
             continue
+        score = score_all[idx].astype(np.float64)
         if idx.size > max_candidates:
-            top = np.argpartition(-score[idx], max_candidates - 1)[:max_candidates]
-            idx = idx[top]
+            top = np.argpartition(-score, max_candidates - 1)[:max_candidates]
+            idx, score = idx[top], score[top]
+        best = np.argmax(cls_scores[:, idx], axis=0)
         boxes = xywh_to_xyxy(pred[:4, idx].T)
-        keep = nms(boxes, score[idx], iou_threshold, classes=best[idx])[:max_detections]
-        results.append(Detections(boxes[keep], score[idx][keep], best[idx][keep].astype(np.int64)))
+        keep = nms(boxes, score, iou_threshold, classes=best)[:max_detections]
+        results.append(Detections(boxes[keep], score[keep], best[keep].astype(np.int64)))
     return results

@@ -1,16 +1,21 @@
 """YOLOv8 inference through onnxruntime: letterbox, one batched forward, decode, NMS.
 
 No torch is needed. The model is a YOLOv8 detection model exported to ONNX (as ``roadwatch train``
-and ultralytics' ``export(format="onnx")`` write it): one input ``(batch, 3, size, size)`` float32
-RGB in 0..1, one output ``(batch, 4 + nc, anchors)``. A model exported with a fixed batch of 1 is
-run image by image; a dynamic-batch model gets all images (e.g. one per camera) in one call.
+and ultralytics' ``export(format="onnx")`` write it): one input ``(batch, 3, height, width)``
+float32 RGB in 0..1, one output ``(batch, 4 + nc, anchors)``. A model exported with a fixed batch
+of 1 is run image by image; a dynamic-batch model gets all images of one input shape (e.g. one per
+camera) in one call. A model with dynamic height and width is run at a rectangular input (the
+image's aspect padded to the stride, as ultralytics' ``predict`` does: 640 x 416 for a 1920 x 1200
+image at 640, a third fewer pixels than the square); a model with a fixed input gets the square.
 CPU by default; CUDA / TensorRT providers are used when onnxruntime offers them.
 """
 
 from __future__ import annotations
 
 import ast
+import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +28,7 @@ from roadwatch.vision.decode import (
     Detections,
     decode_yolov8,
 )
-from roadwatch.vision.letterbox import Letterbox, letterbox
+from roadwatch.vision.letterbox import STRIDE, Letterbox, as_rgb, letterbox_into
 
 #: Input size used when neither the model nor the caller fixes one, pixels.
 DEFAULT_IMGSZ = 640
@@ -45,13 +50,48 @@ def available_providers(*, gpu: bool = True) -> list[str]:
     return [p for p in wanted if p in have] or ["CPUExecutionProvider"]
 
 
+def cpu_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def session_options(threads: int | None = None):
+    """onnxruntime session options: all graph optimisations, sequential execution, ``threads``
+    intra-op threads (default: :func:`cpu_cores`)."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.intra_op_num_threads = int(threads) if threads is not None else cpu_cores()
+    return opts
+
+
+@dataclass(frozen=True, eq=False)
+class InputBatch:
+    """Images that share one input shape: ``indices`` into the list given to
+    :meth:`OnnxDetector.preprocess`, ``inputs`` ``(n, 3, height, width)`` float32 in 0..1 and
+    each image's :class:`Letterbox`."""
+
+    indices: tuple[int, ...]
+    inputs: np.ndarray
+    letterboxes: tuple[Letterbox, ...]
+
+
 class OnnxDetector:
     """A YOLOv8 ONNX model ready to run on RGB images.
 
-    ``imgsz`` (pixels) overrides the model's own input size, which is read from a static input
-    shape or from ultralytics' ``imgsz`` metadata. ``score_threshold`` is the decoding threshold
-    (keep it below the verifier's confidence so the verifier sees near misses); ``iou_threshold``
-    the NMS overlap. ``names`` maps class index to name (from the model's ``names`` metadata).
+    ``imgsz`` (pixels, the input's long side) overrides the model's own input size, which is read
+    from a static input shape or from ultralytics' ``imgsz`` metadata. ``rect``: run at the
+    image's aspect padded to the stride (needs dynamic height and width); ``None`` (default)
+    does so whenever the model allows it, ``False`` always letterboxes to the square.
+    ``score_threshold`` is the decoding threshold (keep it below the verifier's confidence so the
+    verifier sees near misses); ``iou_threshold`` the NMS overlap. ``names`` maps class index to
+    name (from the model's ``names`` metadata). ``threads``: onnxruntime intra-op threads
+    (default: the cores this process may use).
     """
 
     def __init__(
@@ -59,6 +99,7 @@ class OnnxDetector:
         model_path: str | Path,
         *,
         imgsz: int | None = None,
+        rect: bool | None = None,
         score_threshold: float = DEFAULT_SCORE_THRESHOLD,
         iou_threshold: float = DEFAULT_IOU_THRESHOLD,
         providers: Sequence[str] | None = None,
@@ -69,12 +110,11 @@ class OnnxDetector:
         path = Path(model_path)
         if not path.is_file():
             raise InputError("model file not found", source=path, field="model")
-        opts = ort.SessionOptions()
-        if threads is not None:
-            opts.intra_op_num_threads = int(threads)
         try:
             self.session = ort.InferenceSession(
-                str(path), sess_options=opts, providers=list(providers or available_providers())
+                str(path),
+                sess_options=session_options(threads),
+                providers=list(providers or available_providers()),
             )
         except Exception as err:  # onnxruntime raises its own exception types
             raise InputError(
@@ -87,25 +127,35 @@ class OnnxDetector:
             )
         self.path = path
         self.input_name = inputs[0].name
-        shape = inputs[0].shape
         meta = self.session.get_modelmeta().custom_metadata_map
         self.names = _parse_names(meta.get("names"))
-        static = [d if isinstance(d, int) else None for d in shape]
+        self.stride = _parse_int(meta.get("stride")) or STRIDE
+        static = [d if isinstance(d, int) and d > 0 else None for d in inputs[0].shape]
         self.fixed_batch = static[0]
-        model_size = static[2] if static[2] is not None and static[2] == static[3] else None
-        if model_size is None:
-            model_size = _parse_imgsz(meta.get("imgsz"))
-        if (
-            imgsz is not None
-            and model_size is not None
-            and static[2] is not None
-            and imgsz != model_size
-        ):
+        fixed_hw = static[2] is not None or static[3] is not None
+        if fixed_hw and static[2] != static[3]:
+            raise InputError(
+                f"the model's input is fixed at {static[3]}x{static[2]} px; only square or "
+                "dynamic inputs are supported",
+                source=path,
+                field="model",
+            )
+        model_size = static[2] if fixed_hw else _parse_imgsz(meta.get("imgsz"))
+        if imgsz is not None and fixed_hw and imgsz != model_size:
             raise InputError(
                 f"the model's input is fixed at {model_size} px; imgsz {imgsz} does not fit",
                 source=path,
                 field="imgsz",
             )
+        if rect and fixed_hw:
+            raise InputError(
+                f"the model's input is fixed at {model_size} x {model_size} px: it cannot run "
+                "rectangular inputs (export it with dynamic height and width)",
+                source=path,
+                field="rect",
+            )
+        #: Whether inputs keep the image's aspect (padded to ``stride``) instead of the square.
+        self.rect = bool(not fixed_hw if rect is None else rect)
         self.imgsz = int(imgsz or model_size or DEFAULT_IMGSZ)
         self.score_threshold = float(score_threshold)
         self.iou_threshold = float(iou_threshold)
@@ -114,18 +164,25 @@ class OnnxDetector:
     def providers(self) -> list[str]:
         return list(self.session.get_providers())
 
-    def preprocess(
-        self, images: Sequence[np.ndarray | Image.Image]
-    ) -> tuple[np.ndarray, list[Letterbox]]:
-        """Letterbox the images into one ``(n, 3, imgsz, imgsz)`` float32 batch in 0..1."""
-        batch = np.empty((len(images), 3, self.imgsz, self.imgsz), dtype=np.float32)
-        boxes: list[Letterbox] = []
-        for i, img in enumerate(images):
-            arr, lb = letterbox(img, self.imgsz)
-            batch[i] = arr.transpose(2, 0, 1)
-            boxes.append(lb)
-        batch *= np.float32(1.0 / 255.0)
-        return batch, boxes
+    def letterbox_for(self, width: int, height: int) -> Letterbox:
+        """The letterbox this detector uses for a ``width`` x ``height`` image (pixels)."""
+        return Letterbox.fit(width, height, self.imgsz, rect=self.rect, stride=self.stride)
+
+    def preprocess(self, images: Sequence[np.ndarray | Image.Image]) -> list[InputBatch]:
+        """Letterbox the images into float32 batches in 0..1, one per input shape (in the order
+        each shape first occurs; images of one size, e.g. all cameras of a rig, share one)."""
+        pils = [as_rgb(img) for img in images]
+        lbs = [self.letterbox_for(p.width, p.height) for p in pils]
+        groups: dict[tuple[int, int], list[int]] = {}
+        for i, lb in enumerate(lbs):
+            groups.setdefault(lb.shape, []).append(i)
+        batches: list[InputBatch] = []
+        for (height, width), idx in groups.items():
+            inputs = np.empty((len(idx), 3, height, width), dtype=np.float32)
+            for j, i in enumerate(idx):
+                letterbox_into(pils[i], lbs[i], inputs[j])
+            batches.append(InputBatch(tuple(idx), inputs, tuple(lbs[i] for i in idx)))
+        return batches
 
     def forward(self, batch: np.ndarray) -> np.ndarray:
         """Raw head output ``(n, 4 + nc, anchors)`` for a preprocessed batch."""
@@ -139,17 +196,16 @@ class OnnxDetector:
 
     def detect(self, images: Sequence[np.ndarray | Image.Image]) -> list[Detections]:
         """Detections per image, boxes in each image's own pixels, best score first."""
-        if len(images) == 0:
-            return []
-        batch, lbs = self.preprocess(images)
-        raw = self.forward(batch)
-        decoded = decode_yolov8(
-            raw, score_threshold=self.score_threshold, iou_threshold=self.iou_threshold
-        )
-        return [
-            Detections(lb.to_source(d.boxes), d.scores, d.classes)
-            for d, lb in zip(decoded, lbs, strict=True)
-        ]
+        results: list[Detections | None] = [None] * len(images)
+        for batch in self.preprocess(images):
+            decoded = decode_yolov8(
+                self.forward(batch.inputs),
+                score_threshold=self.score_threshold,
+                iou_threshold=self.iou_threshold,
+            )
+            for i, d, lb in zip(batch.indices, decoded, batch.letterboxes, strict=True):
+                results[i] = Detections(lb.to_source(d.boxes), d.scores, d.classes)
+        return results  # type: ignore[return-value]  # every index is filled
 
 
 def _parse_names(text: str | None) -> dict[int, str]:
@@ -165,6 +221,14 @@ def _parse_names(text: str | None) -> dict[int, str]:
     if isinstance(value, list | tuple):
         return {i: str(v) for i, v in enumerate(value)}
     return {}
+
+
+def _parse_int(text: str | None) -> int | None:
+    try:
+        value = ast.literal_eval(text) if text else None
+    except (ValueError, SyntaxError):
+        return None
+    return value if isinstance(value, int) and value > 0 else None
 
 
 def _parse_imgsz(text: str | None) -> int | None:
