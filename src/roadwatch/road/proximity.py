@@ -9,24 +9,11 @@ rectangles, with a margin that grows (or, negative, shrinks) both boxes. Units: 
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
+from numba import njit
 
 #: Rows up to which :func:`near_pairs` tests all pairs of one group directly.
 EXHAUSTIVE_MAX = 256
-# boxes_overlap, per axis u1, v1, u2, v2: the other box's long and short half extent (rows of
-# a1, b1, a2, b2) and which of |cos|, |sin| (rows of c, s) multiplies each
-_OTHER_LONG = np.array([2, 2, 0, 0])
-_OTHER_SHORT = np.array([3, 3, 1, 1])
-_LONG_FACTOR = np.array([0, 1, 0, 1])
-_SHORT_FACTOR = np.array([1, 0, 1, 0])
-
-
-@lru_cache(maxsize=64)
-def _triu(n: int) -> tuple[np.ndarray, np.ndarray]:
-    i, j = np.triu_indices(n, k=1)
-    return i.astype(np.int64), j.astype(np.int64)
 
 
 def near_pairs(
@@ -39,9 +26,8 @@ def near_pairs(
         e = np.empty(0, dtype=np.int64)
         return e, e
     if n <= EXHAUSTIVE_MAX and (group[0] == group).all():
-        i, j = _triu(n)
-    else:
-        i, j = _grid_candidates(group, x, y, 2.0 * float(reach.max()))
+        return _all_pairs(x, y, np.ascontiguousarray(reach, dtype=np.float64))
+    i, j = _grid_candidates(group, x, y, 2.0 * float(reach.max()))
     dx = x[j] - x[i]
     dy = y[j] - y[i]
     r = reach[i] + reach[j]
@@ -49,6 +35,25 @@ def near_pairs(
     i, j = i[ok], j[ok]
     order = np.lexsort((j, i))
     return i[order], j[order]
+
+
+@njit(cache=True)
+def _all_pairs(x, y, reach):  # pragma: no cover - compiled
+    """Every near pair of one small group, tested directly; sorted by (i, j)."""
+    n = len(x)
+    count = 0
+    ii = np.empty(n * (n - 1) // 2, dtype=np.int64)
+    jj = np.empty_like(ii)
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = x[j] - x[i]
+            dy = y[j] - y[i]
+            r = reach[i] + reach[j]
+            if dx * dx + dy * dy <= r * r:
+                ii[count] = i
+                jj[count] = j
+                count += 1
+    return ii[:count], jj[:count]
 
 
 def _grid_candidates(
@@ -110,27 +115,47 @@ def boxes_overlap(
     across. ``margin`` m is added to every half extent (negative shrinks; a half extent never
     goes below 0). Touching counts. With a tuple of margins, one result per margin.
     """
-    margins = margin if isinstance(margin, tuple) else (margin,)
-    dx = x2 - x1
-    dy = y2 - y1
-    c = np.abs(ux1 * ux2 + uy1 * uy2)  # |u1.u2| = |v1.v2|
-    s = np.abs(ux1 * uy2 - uy1 * ux2)  # |u1.v2| = |v1.u2|
-    # rows = the four axes u1, v1, u2, v2: projections of the centre offset on them
-    p = np.abs(dx * np.array([ux1, -uy1, ux2, -uy2]) + dy * np.array([uy1, ux1, uy2, ux2]))
-    # half extents a1, b1, a2, b2; the reach on axis k is its own box's half extent plus the
-    # other box's projected: a1 + a2 c + b2 s, b1 + a2 s + b2 c, a2 + a1 c + b1 s, b2 + a1 s + b1 c
-    half = 0.5 * np.array([len1, wid1, len2, wid2])
-    cs = np.array([c, s])
-    f_long, f_short = cs[_LONG_FACTOR], cs[_SHORT_FACTOR]
-    m_all = np.asarray(margins, dtype=np.float64)[:, None, None]
-    shrink = m_all[:, 0, 0] < 0
-    out = np.empty((len(margins), len(dx)), dtype=bool)
-    if shrink.any():  # shrinking: no half extent below 0 (exact form)
-        hm = np.maximum(half + m_all[shrink], 0.0)
-        reach = hm + hm[:, _OTHER_LONG] * f_long + hm[:, _OTHER_SHORT] * f_short
-        out[shrink] = ~(p > reach).any(axis=1)
-    if not shrink.all():  # growing: the reach grows linearly, base + margin * slope
-        base = half + half[_OTHER_LONG] * f_long + half[_OTHER_SHORT] * f_short
-        grow = m_all[~shrink] * (1.0 + c + s)
-        out[~shrink] = ~(p > base + grow).any(axis=1)
+    margins = np.asarray(margin if isinstance(margin, tuple) else (margin,), dtype=np.float64)
+    f = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    out = np.empty((len(margins), len(np.atleast_1d(x1))), dtype=np.bool_)
+    _overlap(
+        f(x1), f(y1), f(ux1), f(uy1), f(len1), f(wid1),
+        f(x2), f(y2), f(ux2), f(uy2), f(len2), f(wid2), margins, out,
+    )  # fmt: skip
     return tuple(out) if isinstance(margin, tuple) else out[0]
+
+
+@njit(cache=True)
+def _overlap(
+    x1, y1, ux1, uy1, len1, wid1, x2, y2, ux2, uy2, len2, wid2, margins, out
+):  # pragma: no cover - compiled
+    """:func:`boxes_overlap` per pair and margin. On the four axes u1, v1, u2, v2 the centre
+    offset's projection must not exceed the reach: the axis box's half extent plus the other
+    box's projected, a1 + a2 c + b2 s, b1 + a2 s + b2 c, a2 + a1 c + b1 s, b2 + a1 s + b1 c
+    (c = |u1.u2|, s = |u1.v2|)."""
+    for k in range(len(x1)):
+        dx = x2[k] - x1[k]
+        dy = y2[k] - y1[k]
+        c = abs(ux1[k] * ux2[k] + uy1[k] * uy2[k])
+        s = abs(ux1[k] * uy2[k] - uy1[k] * ux2[k])
+        p0 = abs(dx * ux1[k] + dy * uy1[k])
+        p1 = abs(dx * -uy1[k] + dy * ux1[k])
+        p2 = abs(dx * ux2[k] + dy * uy2[k])
+        p3 = abs(dx * -uy2[k] + dy * ux2[k])
+        for m in range(len(margins)):
+            g = margins[m]
+            if g < 0:  # shrinking: no half extent below 0
+                a1 = max(0.5 * len1[k] + g, 0.0)
+                b1 = max(0.5 * wid1[k] + g, 0.0)
+                a2 = max(0.5 * len2[k] + g, 0.0)
+                b2 = max(0.5 * wid2[k] + g, 0.0)
+                grow = 0.0
+            else:  # growing: the reach grows linearly, base + margin * slope
+                a1, b1, a2, b2 = 0.5 * len1[k], 0.5 * wid1[k], 0.5 * len2[k], 0.5 * wid2[k]
+                grow = g * (1.0 + c + s)
+            out[m, k] = not (
+                p0 > a1 + a2 * c + b2 * s + grow
+                or p1 > b1 + a2 * s + b2 * c + grow
+                or p2 > a2 + a1 * c + b1 * s + grow
+                or p3 > b2 + a1 * s + b1 * c + grow
+            )
