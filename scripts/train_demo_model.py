@@ -4,16 +4,23 @@ SYNTHETIC: the frames are renderings of random motorway scenes (roadwatch.vision
 camera images; the model only demonstrates the pipeline end to end and is no accident detector
 for real cameras. Needs the ``train`` extra (ultralytics, torch, onnx, onnxslim); runs offline on
 the CPU. Steps: render frames -> YOLO dataset (80/10/10 by sequence, stratified) -> train a
-reduced YOLOv8 -> export ONNX -> image-level AP@0.5 and P/R at confidence 0.8 on the test split
+reduced YOLOv8 (width 0.25, depth 0.33, channels capped at 64: 0.9 M parameters) -> export ONNX
+-> image-level AP@0.5 and P/R at confidence 0.8 (and at ``--low-confidence``) on the test split
+and on ``--heldout`` fresh frames (seeds from 500,000, never used in training), per condition,
 with roadwatch's own onnxruntime inference.
 
-    .venv-train/bin/python scripts/train_demo_model.py --frames 600 --epochs 20 --imgsz 416
+The shipped model was made by exactly this command (one torch thread pinned to one core, on a
+2-core machine shared with other jobs):
+
+    taskset -c 1 env OMP_NUM_THREADS=1 .venv-train/bin/python scripts/train_demo_model.py \
+        --frames 2000 --imgsz 416 --epochs 40 --hours 1.0 --threads 1 --heldout 300
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import os
 import shutil
 import sys
 import time
@@ -26,12 +33,20 @@ from roadwatch.io.yolo import load_image, read_yolo, write_yolo_dataset
 from roadwatch.vision.dataset import LabelledImage, composition, split_by_sequence
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.synth import random_frame
-from roadwatch.vision.train import reduced_model_yaml, train
+from roadwatch.vision.train import (
+    REDUCED_MAX_CHANNELS,
+    REDUCED_WIDTH,
+    reduced_model_yaml,
+    train,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
 #: Confidence at which the verifier counts a detection (the paper's 0.8).
 VERIFY_CONFIDENCE = 0.8
+#: First seed of the held-out frames (training renders seeds from ``--seed``, 1000, up; the same
+#: seeds as ``benchmarks/vision.py``).
+HELD_OUT_SEED = 500_000
 
 
 def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
@@ -65,7 +80,22 @@ def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
     return write_yolo_dataset(items, splits, out, overwrite=True)
 
 
-def evaluate_onnx(model: Path, dataset: Path, imgsz: int) -> dict[str, float]:
+def _scores(pb, ps, pi, gb, gi, low: float) -> dict[str, float]:
+    args = tuple(np.concatenate(x) if x else np.zeros((0, 4)) for x in (pb, ps, pi, gb, gi))
+    ap = image_ap(*args, iou=0.5)
+    p, r = precision_recall_at(*args, threshold=VERIFY_CONFIDENCE, iou=0.5)
+    pl, rl = precision_recall_at(*args, threshold=low, iou=0.5)
+    return {
+        "ap50": ap,
+        f"P@{VERIFY_CONFIDENCE}": p,
+        f"R@{VERIFY_CONFIDENCE}": r,
+        f"P@{low}": pl,
+        f"R@{low}": rl,
+        "boxes": float(len(args[3])),
+    }
+
+
+def evaluate_onnx(model: Path, dataset: Path, imgsz: int, low: float) -> dict[str, float]:
     test = [
         it for it in read_yolo(dataset) if it.path is not None and it.path.parent.name == "test"
     ]
@@ -73,36 +103,50 @@ def evaluate_onnx(model: Path, dataset: Path, imgsz: int) -> dict[str, float]:
     pb, ps, pi, gb, gi = [], [], [], [], []
     t0 = time.perf_counter()
     for k, it in enumerate(test):
-        truth = it
         (d,) = det.detect([load_image(it.path)])
         pb.append(d.boxes)
         ps.append(d.scores)
         pi.append(np.full(len(d), k))
-        gb.append(truth.boxes)
-        gi.append(np.full(len(truth.boxes), k))
+        gb.append(it.boxes)
+        gi.append(np.full(len(it.boxes), k))
     ms = (time.perf_counter() - t0) / max(1, len(test)) * 1000
-    args = (
-        np.concatenate(pb),
-        np.concatenate(ps),
-        np.concatenate(pi),
-        np.concatenate(gb),
-        np.concatenate(gi),
-    )
-    ap = image_ap(*args, iou=0.5)
-    p, r = precision_recall_at(*args, threshold=VERIFY_CONFIDENCE, iou=0.5)
-    return {
-        "ap50": ap,
-        "precision@0.8": p,
-        "recall@0.8": r,
-        "ms_per_frame": ms,
-        "frames": len(test),
-    }
+    return {**_scores(pb, ps, pi, gb, gi, low), "ms_per_frame": ms, "frames": len(test)}
+
+
+def evaluate_held_out(model: Path, n_frames: int, imgsz: int, low: float) -> None:
+    """AP@0.5 and P/R on ``n_frames`` fresh frames (seeds from :data:`HELD_OUT_SEED`), overall
+    and per lighting and weather; printed."""
+    det = OnnxDetector(model, imgsz=imgsz, score_threshold=0.001)
+    per: dict[str, list] = {}
+    rows = []
+    for k in range(n_frames):
+        rendered, spec = random_frame(HELD_OUT_SEED + k)
+        (d,) = det.detect([np.asarray(rendered.image)])
+        item = (
+            d.boxes,
+            d.scores,
+            np.full(len(d), k),
+            rendered.boxes,
+            np.full(len(rendered.boxes), k),
+        )
+        rows.append(item)
+        for key in ("all", spec.lighting, spec.weather):
+            per.setdefault(key, []).append(item)
+    for key in ("all", "day", "dusk", "night", "clear", "rain", "fog"):
+        if key not in per:
+            continue
+        items = per[key]
+        sc = _scores(*(list(col) for col in zip(*items, strict=True)), low)
+        print(
+            f"held-out {key:>5} ({len(items):3d} frames, {int(sc.pop('boxes')):3d} accidents): "
+            + ", ".join(f"{k} {v:.3f}" for k, v in sc.items())
+        )
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=600)
-    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--frames", type=int, default=2000)
+    ap.add_argument("--epochs", type=int, default=40)
     ap.add_argument("--imgsz", type=int, default=416)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--seed", type=int, default=1000)
@@ -112,13 +156,42 @@ def main() -> int:
     ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
     ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
     ap.add_argument("--render-only", action="store_true", help="only render the dataset")
+    ap.add_argument("--width", type=float, default=REDUCED_WIDTH, help="width multiplier")
+    ap.add_argument("--max-channels", type=int, default=REDUCED_MAX_CHANNELS)
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads for training")
+    ap.add_argument("--heldout", type=int, default=0, help="also score this many fresh frames")
+    ap.add_argument("--low-confidence", type=float, default=0.4, help="second P/R threshold")
+    ap.add_argument("--eval-only", action="store_true", help="only score --output")
     a = ap.parse_args()
+    if a.threads:
+        os.environ["OMP_NUM_THREADS"] = str(a.threads)
+    if a.eval_only:
+        print(
+            "test split: "
+            + ", ".join(
+                f"{k} {v:.3f}"
+                for k, v in evaluate_onnx(
+                    a.output, a.work / "dataset", a.imgsz, a.low_confidence
+                ).items()
+            )
+        )
+        if a.heldout:
+            evaluate_held_out(a.output, a.heldout, a.imgsz, a.low_confidence)
+        return 0
     dataset = a.work / "dataset"
     if not a.skip_render:
         render_dataset(a.frames, dataset, a.seed)
     if a.render_only:
         return 0
-    model = a.init or reduced_model_yaml(a.work / "yolov8n-accident-tiny.yaml", nc=1)
+    model = a.init or reduced_model_yaml(
+        a.work / "yolov8n-accident-demo.yaml", nc=1, width=a.width, max_channels=a.max_channels
+    )
+    if a.threads:
+        import torch
+        import ultralytics.utils.torch_utils as tu
+
+        torch.set_num_threads(a.threads)
+        tu.NUM_THREADS = a.threads  # ultralytics resets the torch threads to this on the CPU
     t0 = time.perf_counter()
     result = train(
         dataset / "data.yaml",
@@ -139,8 +212,10 @@ def main() -> int:
     a.output.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(result.onnx, a.output)
     print(f"wrote {a.output} ({a.output.stat().st_size / 1e6:.2f} MB)")
-    scores = evaluate_onnx(a.output, dataset, a.imgsz)
+    scores = evaluate_onnx(a.output, dataset, a.imgsz, a.low_confidence)
     print("test split: " + ", ".join(f"{k} {v:.3f}" for k, v in scores.items()))
+    if a.heldout:
+        evaluate_held_out(a.output, a.heldout, a.imgsz, a.low_confidence)
     return 0
 
 

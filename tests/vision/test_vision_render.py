@@ -115,3 +115,37 @@ def test_random_frames_are_deterministic_and_labelled() -> None:
     assert a.image.size == (960, 600)
     c, spec_c = random_frame(4, accident=False)
     assert not spec_c.accident and len(c.boxes) == 0
+
+
+def test_accident_zone_height_in_closed_form() -> None:
+    from roadwatch.vision.synth import _zone_height_px
+
+    # level camera 8 m up, f = 1000 px: a ground point at x is f * 8 / x below the centre row and
+    # the zone's top (1.5 m) f * 6.5 / x; the zone spans x = d -/+ 4 m
+    view = look_at_view((0.0, 0.0, 8.0), 0.0, 0.0, focal_px=1000.0, width=1000, height=600)
+    assert _zone_height_px(view, 50.0, 0.0, 0.0) == pytest.approx(8000 / 46 - 6500 / 54)
+    assert _zone_height_px(view, 2.0, 0.0, 0.0) == 0.0  # partly behind the camera
+
+
+def test_haze_depth_scale() -> None:
+    from roadwatch.errors import InputError
+    from roadwatch.vision.render import _fog_mix
+
+    black, white = np.zeros(3), np.full(3, 255.0)
+    # a black object at the haze depth keeps exp(-1) of its contrast: 255 * (1 - 1/e) = 161.2
+    assert _fog_mix(black, 100.0, Style(weather="fog", haze_m=100.0), white) == (161, 161, 161)
+    assert _fog_mix(black, 90.0, Style(weather="fog"), white) == (161, 161, 161)  # default 90 m
+    assert _fog_mix(black, 400.0, Style(weather="rain"), white) == (161, 161, 161)  # rain 400 m
+    with pytest.raises(InputError, match="haze"):
+        Style(weather="fog", haze_m=0.0)
+
+
+@pytest.mark.parametrize("seed", range(10, 22))
+def test_random_accidents_are_tall_enough_to_see(seed: int) -> None:
+    from roadwatch.vision.synth import MIN_ACCIDENT_HEIGHT_PX
+
+    rendered, spec = random_frame(seed, accident=True)
+    assert spec.accident == (len(rendered.boxes) > 0)
+    assert np.isfinite(spec.distance_m) == spec.accident
+    # 960 x 600 frames are half the 1920 x 1200 camera: at least 48 / 2 = 24 px tall
+    assert (rendered.boxes[:, 3] - rendered.boxes[:, 1] >= MIN_ACCIDENT_HEIGHT_PX / 2).all()

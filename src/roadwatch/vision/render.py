@@ -34,6 +34,9 @@ NEAR_PLANE_M = 0.5
 FAR_PLANE_M = 600.0
 #: Smallest label box kept, pixels (either side); smaller accidents are too far to see.
 MIN_LABEL_PX = 12.0
+#: Depth scale of the haze, m (a colour keeps ``exp(-depth / scale)`` of its contrast): the
+#: default of fog (meteorological visibility about 3 x 90 = 270 m) and of rain.
+FOG_HAZE_M, RAIN_HAZE_M = 90.0, 400.0
 #: Share of an accident's pixels (as if nothing hid it) that must stay visible for a label.
 MIN_VISIBLE_SHARE = 0.3
 #: Class names of the rendered labels (YOLO class index = position).
@@ -217,19 +220,24 @@ class Scene:
 @dataclass(frozen=True)
 class Style:
     """Look of one image: ``lighting`` day/dusk/night, ``weather`` clear/rain/fog, sensor
-    ``noise`` (std of 0..255 values), ``blur`` radius px, ``seed`` for rain streaks and noise."""
+    ``noise`` (std of 0..255 values), ``blur`` radius px, ``seed`` for rain streaks and noise,
+    ``haze_m`` depth scale of the fog or rain haze, m (None: :data:`FOG_HAZE_M` /
+    :data:`RAIN_HAZE_M`)."""
 
     lighting: str = "day"
     weather: str = "clear"
     noise: float = 3.0
     blur: float = 0.0
     seed: int = 0
+    haze_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.lighting not in LIGHTINGS:
             raise InputError(f"unknown lighting {self.lighting!r}", field="lighting")
         if self.weather not in WEATHERS:
             raise InputError(f"unknown weather {self.weather!r}", field="weather")
+        if self.haze_m is not None and not (math.isfinite(self.haze_m) and self.haze_m > 0):
+            raise InputError(f"haze depth must be > 0 m, got {self.haze_m!r}", field="haze_m")
 
 
 @dataclass(frozen=True, eq=False)
@@ -286,10 +294,9 @@ def _palette(style: Style) -> dict[str, np.ndarray]:
 
 
 def _fog_mix(colour: np.ndarray, depth: float, style: Style, fog_colour: np.ndarray) -> tuple:
-    if style.weather == "fog":
-        share = 1.0 - math.exp(-depth / 90.0)
-    elif style.weather == "rain":
-        share = 1.0 - math.exp(-depth / 400.0)
+    if style.weather in ("fog", "rain"):
+        default = FOG_HAZE_M if style.weather == "fog" else RAIN_HAZE_M
+        share = 1.0 - math.exp(-depth / (style.haze_m or default))
     else:
         share = 0.0
     c = colour * (1 - share) + fog_colour * share
@@ -394,9 +401,12 @@ def render(
     style: Style = Style(),
     *,
     background: Image.Image | None = None,
+    min_label_height_px: float = MIN_LABEL_PX,
 ) -> Rendered:
     """Draw ``scene`` on ``road`` through ``camera`` (a :class:`PinholeView` or a ``Camera``);
-    ``background``: the :func:`render_road` layer of the same road, camera and style, if drawn."""
+    ``background``: the :func:`render_road` layer of the same road, camera and style, if drawn;
+    ``min_label_height_px``: an accident whose visible box is less tall than this (px of this
+    image) gets no label (at least :data:`MIN_LABEL_PX` either way)."""
     view = as_view(camera)
     pal = _palette(style)
     fog_colour = _fog_colour(pal)
@@ -445,17 +455,22 @@ def render(
         draw.ellipse([u - r, v - r, u + r, v + r], fill=colour)
 
     img = _finish(img, style)
-    boxes, kept = _visible_labels(view, groups, np.unique(scene.wreck[scene.wreck >= 0]))
+    boxes, kept = _visible_labels(
+        view, groups, np.unique(scene.wreck[scene.wreck >= 0]), min_label_height_px
+    )
     return Rendered(img, boxes, kept)
 
 
 def _visible_labels(
-    view: PinholeView, groups: list[tuple[float, list[_Poly], int]], accidents: np.ndarray
+    view: PinholeView,
+    groups: list[tuple[float, list[_Poly], int]],
+    accidents: np.ndarray,
+    min_height_px: float = MIN_LABEL_PX,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One box per accident: the extent of its *visible* pixels (wrecks and debris after all
     occluders are drawn, by the same painter's order). An accident is labelled only where at
     least :data:`MIN_VISIBLE_SHARE` of the pixels it would cover alone stay visible and the box
-    is at least :data:`MIN_LABEL_PX` on both sides."""
+    is at least :data:`MIN_LABEL_PX` on both sides and ``min_height_px`` tall."""
     boxes, kept = [], []
     if accidents.size == 0:
         return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
@@ -479,7 +494,7 @@ def _visible_labels(
             continue
         x1, x2 = float(cols.min()), float(cols.max() + 1)
         y1, y2 = float(rows.min()), float(rows.max() + 1)
-        if x2 - x1 < MIN_LABEL_PX or y2 - y1 < MIN_LABEL_PX:
+        if x2 - x1 < MIN_LABEL_PX or y2 - y1 < max(MIN_LABEL_PX, min_height_px):
             continue
         boxes.append((x1, y1, x2, y2))
         kept.append(int(g))

@@ -46,8 +46,22 @@ FOCAL_8MM_PX, FOCAL_16MM_PX = 1300.0, 2700.0
 CAMERA_HEIGHT_M = (6.0, 10.0)
 CAMERA_PITCH_RAD = (math.radians(4.0), math.radians(13.0))
 #: Range ahead of the camera where an accident is placed, m, for the 8 mm lens (it must be seen
-#: well; scaled with the focal length for longer lenses).
+#: well; scaled with the focal length for longer lenses: about 31-114 m for the 16 mm lens). Like a
+#: TUMTraf camera, each camera watches its own section of road; an accident beyond it is another
+#: camera's to see.
 ACCIDENT_RANGE_M = (15.0, 55.0)
+#: Smallest height of an accident's image box, px of the full 1920 x 1200 camera image (scaled
+#: with the rendering): 24 px in the 960 x 600 training frames, about 10 px at a 416 px network
+#: input (8 px at 320). A placement whose wreck zone (:data:`ACCIDENT_ZONE_M`) projects less tall
+#: is redrawn, and a rendered label less tall (after occlusion) is dropped and its wrecks erased,
+#: so no frame shows an accident no detector could see at the network's input.
+MIN_ACCIDENT_HEIGHT_PX = 48.0
+#: Half length / half width along the lane and height of the zone a wreck group and its debris
+#: occupy, m (the placement test projects its corners).
+ACCIDENT_ZONE_M = (4.0, 3.0, 1.5)
+#: Fog's haze depth scale drawn per frame, m: at the far end of the 16 mm range (about 115 m) a
+#: wreck keeps at least exp(-115 / 100) = 32 % of its contrast (meteorological visibility 300-750 m).
+FOG_HAZE_RANGE_M = (100.0, 250.0)
 #: Part of the image the accident's centre must fall in (share of width, share of height).
 ACCIDENT_WINDOW = ((0.08, 0.92), (0.15, 0.95))
 #: Tries to find an accident spot in view.
@@ -72,6 +86,8 @@ class FrameSpec:
     weather: str
     focal_px: float
     sequence: int
+    #: Distance from the camera to the accident along the ground, m (NaN without one).
+    distance_m: float = math.nan
 
 
 def tumtraf_like_view(
@@ -122,7 +138,7 @@ def random_frame(
     if accident is None:
         accident = bool(rng.random() < 0.5)
     direction = 1.0 if math.cos(_heading_of(view)) > 0 else -1.0
-    scene = _random_scene(rng, lanes, view, cam_x, direction, accident)
+    scene, spot = _random_scene(rng, lanes, view, cam_x, direction, accident)
     lighting = lighting or str(rng.choice(LIGHTINGS, p=[0.55, 0.2, 0.25]))
     weather = weather or str(rng.choice(["clear", "rain", "fog"], p=[0.6, 0.25, 0.15]))
     style = Style(
@@ -131,16 +147,67 @@ def random_frame(
         noise=float(rng.uniform(1.0, 6.0)),
         blur=float(rng.choice([0.0, 0.0, 0.6, 1.0])),
         seed=seed,
+        haze_m=float(rng.uniform(*FOG_HAZE_RANGE_M)) if weather == "fog" else None,
     )
-    out = render(scene, lanes, view, style)
+    min_h = MIN_ACCIDENT_HEIGHT_PX * view.width / TUMTRAF_WIDTH_PX
+    out = render(scene, lanes, view, style, min_label_height_px=min_h)
+    if len(out.boxes) == 0 and (scene.wreck >= 0).any():
+        # hidden behind traffic or too small: draw the frame without the wrecks, so a frame
+        # without a label never shows (part of) an accident
+        scene = _without_wrecks(scene)
+        out = render(scene, lanes, view, style, min_label_height_px=min_h)
+    distance = math.nan
+    if len(out.boxes):
+        c = view.centre
+        distance = math.hypot(spot[0] - c[0], spot[1] - c[1])
     spec = FrameSpec(
         accident=bool(len(out.boxes) > 0),
         lighting=lighting,
         weather=weather,
         focal_px=float(view.K[0, 0] / scale),
         sequence=seed,
+        distance_m=distance,
     )
     return out, spec
+
+
+def _without_wrecks(scene: Scene) -> Scene:
+    keep = scene.wreck < 0
+    return Scene(
+        **{
+            k: getattr(scene, k)[keep]
+            for k in (
+                "x",
+                "y",
+                "z",
+                "yaw",
+                "length",
+                "width",
+                "height",
+                "colour",
+                "truck",
+                "wreck",
+                "tilt",
+            )
+        },
+        debris=np.zeros((0, 3)),
+    )
+
+
+def _zone_height_px(view: PinholeView, x: float, y: float, heading: float) -> float:
+    """Image height, px, of the accident zone (:data:`ACCIDENT_ZONE_M`) centred at ``x, y`` m;
+    0 when part of it is behind the camera."""
+    hl, hw, ht = ACCIDENT_ZONE_M
+    c, s = math.cos(heading), math.sin(heading)
+    a, b, z = np.meshgrid([-hl, hl], [-hw, hw], [0.0, ht], indexing="ij")
+    pts = np.column_stack(
+        [x + a.ravel() * c - b.ravel() * s, y + a.ravel() * s + b.ravel() * c, z.ravel()]
+    )
+    cam = view.to_camera(pts)
+    if (cam[:, 2] <= 1.0).any():
+        return 0.0
+    v = view.pixels(cam)[:, 1]
+    return float(v.max() - v.min())
 
 
 def _heading_of(view: PinholeView) -> float:
@@ -155,7 +222,8 @@ def _random_scene(
     cam_x: float,
     direction: float,
     accident: bool,
-) -> Scene:
+) -> tuple[Scene, tuple[float, float]]:
+    """The vehicles of a random frame and the accident's centre x, y m (NaN without one)."""
     cols: dict[str, list] = {
         k: [] for k in ("x", "y", "yaw", "l", "w", "h", "col", "truck", "wreck", "tilt")
     }
@@ -199,6 +267,7 @@ def _random_scene(
     if accident:
         driving = [ln for ln in lanes if ln.kind == "driving"]
         reach = view.K[0, 0] / (FOCAL_8MM_PX * view.width / TUMTRAF_WIDTH_PX)
+        min_h = MIN_ACCIDENT_HEIGHT_PX * view.width / TUMTRAF_WIDTH_PX
         (u0, u1), (v0, v1) = ACCIDENT_WINDOW
         for _try in range(ACCIDENT_TRIES):
             lane = driving[int(rng.integers(len(driving)))]
@@ -211,6 +280,7 @@ def _random_scene(
             if (
                 u0 * view.width <= u <= u1 * view.width
                 and v0 * view.height <= v <= v1 * view.height
+                and _zone_height_px(view, ax, ay, float(lane.heading_at(0.0))) >= min_h
             ):
                 break
         # clear the accident spot of other traffic
@@ -237,7 +307,8 @@ def _random_scene(
         a = rng.uniform(0, 2 * math.pi, m)
         debris = np.column_stack([ax + r * np.cos(a), ay + r * np.sin(a), np.zeros(m)])
     n = len(cols["x"])
-    return Scene(
+    spot = (ax, ay) if accident else (math.nan, math.nan)
+    scene = Scene(
         x=np.asarray(cols["x"], dtype=np.float64),
         y=np.asarray(cols["y"], dtype=np.float64),
         z=np.zeros(n),
@@ -251,6 +322,7 @@ def _random_scene(
         tilt=np.asarray(cols["tilt"], dtype=np.float64),
         debris=debris,
     )
+    return scene, spot
 
 
 def _y_at(lane, x: float) -> float:

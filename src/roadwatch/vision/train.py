@@ -24,8 +24,10 @@ from roadwatch.errors import InputError
 
 #: The paper's best input size, px (1920 / 1280 / 960 were tried).
 PAPER_IMGSZ = 1280
-#: Width and depth multipliers and channel cap of the reduced demo model (YOLOv8n: 0.25, 0.33, 1024).
-REDUCED_WIDTH, REDUCED_DEPTH, REDUCED_MAX_CHANNELS = 0.125, 0.33, 256
+#: Width and depth multipliers and channel cap of the reduced demo model (YOLOv8n: 0.25, 0.33,
+#: 1024). ultralytics caps a layer's channels at ``min(c, max_channels) * width``, so 0.25 and 256
+#: give at most 64 channels: about 0.9 M parameters (YOLOv8n: 3.0 M, 256 channels).
+REDUCED_WIDTH, REDUCED_DEPTH, REDUCED_MAX_CHANNELS = 0.25, 0.33, 256
 #: Fonts tried for ultralytics' Arial.ttf when ``fc-list`` finds none.
 FALLBACK_FONTS: tuple[str, ...] = (
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
