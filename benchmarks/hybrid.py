@@ -1,37 +1,53 @@
-"""Rules-only vs vision-only vs hybrid on the simulation suite (accident events), side by side.
+"""Rules-only vs vision-only vs hybrid on simulation suites (accident events), side by side.
 
-Each scenario is simulated in SUMO (extra ``sim``), seen by TUMTraf-like gantry cameras (16 mm
-lens, 8 m high) that cover the sensors' field of view; their images are SYNTHETIC renderings of
-the simulated world (roadwatch.vision.render; the truth's crashed vehicles are drawn as wrecks
-from their impact on), run through the ONNX model (default: the shipped demo model).
+Each scenario is simulated in SUMO (extra ``sim``; scenarios are cached as ``roadwatch suite``
+caches them, ``~/.cache/roadwatch/suite``) and seen by TUMTraf-like gantry cameras (16 mm lens,
+8 m high) that cover the sensors' field of view. The images are SYNTHETIC renderings
+(roadwatch.vision.render) of the simulated WORLD — the clean tracks of the same SUMO run, the
+truth's crashed vehicles drawn as wrecks from their impact on — not of the tracker's noisy
+output: perception noise (ghosts, gaps, jitter) is what the rules see, the cameras see the road.
+They go through the ONNX model (default: the shipped ``accident_demo.onnx``, read when the
+benchmark starts, so a retrained model there is picked up by re-running).
+
+Suites: the same kinds and seeds at each noise level of ``--noises`` (default moderate and heavy),
+so every suite has the same worlds and images; only the tracks the rules see differ. Modes:
 
 * rules: ``roadwatch.pipeline.detect.detect`` on every frame;
-* vision: the image detector on every frame of every camera (3 consecutive frames at 0.8);
+* vision: the image detector on every frame of every camera (3 consecutive frames at the
+  preset's ``confidence``);
 * hybrid: rules on every frame, the verifier only around the rule candidates.
 
-Prints P / R / F1 / AP of the accident events per mode (pooled over the suite, matching as
-``roadwatch evaluate``), the share of frames the image detector ran on, and the time.
+Prints per suite and mode P / R / F1 / AP of the accident events (pooled over the suite, matched
+as ``roadwatch evaluate``), TP / FP / FN, the share of frames the image detector ran on, the
+images it needed and the candidates checked; then what the hybrid did to each rule accident.
+Detections are cached per (world, camera, frame) and shared by the modes and suites, so each
+image is rendered and detected once; the costs printed are what each mode needed on its own.
 
-    .venv/bin/python benchmarks/hybrid.py                      # the default suite
-    .venv/bin/python benchmarks/hybrid.py --duration 40 --kinds rear_end,jam --seeds 1
+    .venv/bin/python benchmarks/hybrid.py                          # both suites, ~12 min, 1 core
+    .venv/bin/python benchmarks/hybrid.py --kinds rear_end,jam --seeds 1 --noises heavy
+    .venv/bin/python benchmarks/hybrid.py --model runs/x/best.onnx --confidence 0.8
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from roadwatch.config import load_config
 from roadwatch.evaluate.metrics import ScenarioCase, evaluate_many
+from roadwatch.evaluate.suite import ScenarioKey
+from roadwatch.events import Event
 from roadwatch.pipeline.detect import detect
 from roadwatch.pipeline.hybrid import run_hybrid
-from roadwatch.sim.scenarios import CRASH_KINDS
-from roadwatch.sim.simulate import simulate
+from roadwatch.pipeline.suite_runner import default_cache_dir, load_or_generate
+from roadwatch.vision.camera import Camera
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.render import Style
 from roadwatch.vision.synth import (
@@ -49,26 +65,96 @@ KINDS = "rear_end,pileup,side_swipe,breakdown_lane,jam,near_miss,normal"
 CAMERA_X = "1000,1080,1160,1240"
 #: Camera pitch for the 16 mm lens, rad.
 CAMERA_PITCH = 0.095
+#: Lighting of a world by seed (seed % 4).
+LIGHTINGS = ("day", "day", "dusk", "night")
+
+
+class MatchedFrames:
+    """An image source over a recording whose frames are not those of the rendered world: frame
+    ``k`` of the recording shows the world frame at the same time (within half a frame)."""
+
+    def __init__(self, inner: SimulatedImages, times: np.ndarray, world_times: np.ndarray):
+        self.inner = inner
+        j = np.clip(np.searchsorted(world_times, times), 1, len(world_times) - 1)
+        j = np.where(np.abs(world_times[j - 1] - times) <= np.abs(world_times[j] - times), j - 1, j)
+        half = 0.5 * float(np.median(np.diff(world_times))) if len(world_times) > 1 else 0.0
+        ok = np.abs(world_times[j] - times) <= half + 1e-9
+        self._frames = np.flatnonzero(ok).astype(np.int64)
+        self._world = j
+
+    @property
+    def cameras(self) -> Mapping[str, Camera]:
+        return self.inner.cameras
+
+    def frames(self, camera: str) -> np.ndarray:
+        return self._frames
+
+    def load(self, camera: str, frame: int) -> np.ndarray:
+        return self.inner.load(camera, int(self._world[int(frame)]))
+
+
+def _model_id(path: Path) -> str:
+    data = path.read_bytes()
+    return f"{path.name} ({len(data) / 1e6:.2f} MB, sha256 {hashlib.sha256(data).hexdigest()[:12]})"
+
+
+def _fmt(v: float | None) -> str:
+    return "    — " if v is None else f"{v:6.3f}"
+
+
+def _verdicts(rules: list[Event], hybrid: list[Event]) -> list[str]:
+    """One line per rule accident: rules status -> hybrid status, the cameras' evidence."""
+    out = []
+    for ev in (e for e in hybrid if e.type == "accident" and "vision" in e.details):
+        vis = ev.details["vision"]
+        cams = ", ".join(
+            f"{c} run {d['best_run']}/{d['frames']}" for c, d in vis.get("cameras", {}).items()
+        )
+        blind = ", ".join(
+            f"{c} {d['height_px']:.1f}px/{d['visible_share']:.0%}"
+            for c, d in vis.get("not_seeing", {}).items()
+        )
+        before = next(
+            (r.status for r in rules if r.type == "accident" and r.track_ids == ev.track_ids),
+            "?",
+        )
+        out.append(
+            f"    t {ev.start_time:6.1f} s x {ev.x:7.1f} m: rules {before:>9} -> {ev.status:>9}"
+            f"; asked [{cams or '-'}]; not seeing [{blind or '-'}]"
+        )
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kinds", default=KINDS)
-    ap.add_argument("--seeds", default="1", help="comma-separated seeds; every kind runs each")
-    ap.add_argument("--crash-seeds", default="1,2", help="seeds of the crash kinds")
-    ap.add_argument("--duration", type=float, default=40.0, help="s per scenario")
-    ap.add_argument("--noise", default="moderate")
+    ap.add_argument("--seeds", default="1,2,3", help="comma-separated seeds; every kind runs each")
+    ap.add_argument("--noises", default="moderate,heavy", help="one suite per noise level")
+    ap.add_argument("--duration", type=float, default=30.0, help="s per scenario")
+    ap.add_argument("--rate", type=int, default=10, help="frame rate, Hz (10 or 25)")
     ap.add_argument("--model", type=Path, default=DEMO_MODEL)
+    ap.add_argument("--preset", default="default")
+    ap.add_argument("--confidence", type=float, default=None, help="override [vision] confidence")
+    ap.add_argument("--min-region-px", type=float, default=None, help="override min_region_px")
     ap.add_argument("--scale", type=float, default=0.25, help="image size relative to 1920x1200")
     ap.add_argument("--modes", default="rules,hybrid,vision")
     ap.add_argument("--cameras", default=CAMERA_X, help="gantry x positions, m")
     ap.add_argument("--candidates", default=None, help="override [vision] candidate_types")
+    ap.add_argument("--cache", type=Path, default=None, help="scenario cache (default: suite's)")
+    ap.add_argument("--verdicts", action="store_true", help="print the hybrid's verdicts")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     a = ap.parse_args()
 
-    cfg = load_config("default")
+    cfg = load_config(a.preset)
+    over = {}
     if a.candidates:
-        cfg = cfg.with_(vision={"candidate_types": a.candidates})
+        over["candidate_types"] = a.candidates
+    if a.confidence is not None:
+        over["confidence"] = a.confidence
+    if a.min_region_px is not None:
+        over["min_region_px"] = a.min_region_px
+    if over:
+        cfg = cfg.with_(vision=over)
     camera_x = [float(v) for v in a.cameras.split(",")]
     det = OnnxDetector(
         a.model,
@@ -77,73 +163,131 @@ def main() -> int:
         iou_threshold=cfg.vision.nms_iou,
     )
     modes = a.modes.split(",")
-    cases: dict[str, list[ScenarioCase]] = {m: [] for m in modes}
+    noises = a.noises.split(",")
+    cache_dir = a.cache or default_cache_dir()
+    v = cfg.vision
+    print(
+        f"model {_model_id(a.model)}, input {det.imgsz} px; preset {a.preset}: confidence "
+        f"{v.confidence}, {v.min_consecutive_frames} frames, min_region_px {v.min_region_px}, "
+        f"min_visible_share {v.min_visible_share}; {a.rate} Hz x {a.duration:g} s, seeds {a.seeds}",
+        flush=True,
+    )
+    cases = {(n, m): [] for n in noises for m in modes}
     cost = {
-        m: {"frames": 0, "frames_verified": 0, "images": 0, "seconds": 0.0, "candidates": 0}
+        (n, m): {"frames": 0, "frames_verified": 0, "images": 0, "candidates": 0}
+        for n in noises
         for m in modes
     }
+    verdicts: dict[str, list[str]] = {n: [] for n in noises}
+    t_start = time.perf_counter()
+    t_images = 0.0
+    n_computed = 0
+    skipped: list[str] = []
     for kind in a.kinds.split(","):
-        seeds = a.crash_seeds if kind in CRASH_KINDS else a.seeds
-        for seed in (int(s) for s in seeds.split(",")):
-            sc = simulate(kind, seed=seed, duration_s=a.duration, noise=a.noise)
-            lane_y = float(np.mean([ln.xy[:, 1].mean() for ln in sc.lanes if ln.kind == "driving"]))
+        for seed in (int(s) for s in a.seeds.split(",")):
+            try:
+                world, _ = load_or_generate(
+                    ScenarioKey(kind, seed, "clean", a.rate, a.duration), cache_dir
+                )
+            except RuntimeError as err:  # SUMO could not stage it: left out of every suite
+                skipped.append(f"{kind} seed {seed}: {err}")
+                print(f"{kind:>15} seed {seed}: not staged, left out", flush=True)
+                continue
+            lane_y = float(
+                np.mean([ln.xy[:, 1].mean() for ln in world.lanes if ln.kind == "driving"])
+            )
             cams = gantry_cameras(
                 camera_x, lane_y, focal_px=FOCAL_16MM_PX, pitch_rad=CAMERA_PITCH, scale=a.scale
             )
-            lighting = ("day", "day", "dusk", "night")[seed % 4]
+            lighting = LIGHTINGS[seed % 4]
             images = SimulatedImages(
-                sc.recording,
-                sc.lanes,
+                world.recording,
+                world.lanes,
                 cams,
-                wrecks_from_events(sc.events),
+                wrecks_from_events(world.truth),
                 style=Style(lighting=lighting, seed=seed),
             )
-            t0 = time.perf_counter()
-            rules = detect(sc.recording, sc.lanes, cfg)
-            t_rules = time.perf_counter() - t0
-            line = [f"{kind:>18} seed {seed} ({lighting:>5}):"]
-            for m in modes:
-                t0 = time.perf_counter()
-                res = run_hybrid(
-                    sc.recording,
-                    sc.lanes,
-                    cfg,
-                    detector=det.detect,
-                    images=images,
-                    mode=m,
-                    rule_events=rules,
+            shared: dict = {}  # (camera, world frame) -> detections, for every mode and suite
+            for noise in noises:
+                sc, _ = load_or_generate(
+                    ScenarioKey(kind, seed, noise, a.rate, a.duration), cache_dir
                 )
-                dt = time.perf_counter() - t0 + (t_rules if m != "vision" else 0.0)
-                cases[m].append(ScenarioCase.from_meta(res.events, sc.events, sc.meta))
-                c = cost[m]
-                c["frames"] += res.frames_total
-                c["frames_verified"] += res.frames_verified
-                c["images"] += res.images_run
-                c["seconds"] += dt
-                c["candidates"] += res.candidates
-                n_acc = sum(1 for e in res.events if e.type == "accident" and e.counts)
-                line.append(f"{m} {n_acc} acc ({res.verified_share:.1%} frames)")
-            n_true = sum(1 for e in sc.events if e.type == "accident")
-            print(" ".join(line) + f"; truth {n_true} acc", flush=True)
+                times = sc.recording.frame_times
+                if np.array_equal(times, world.recording.frame_times):
+                    source, cache = images, shared
+                else:  # frames differ from the world's: map by time, own cache
+                    source, cache = MatchedFrames(images, times, world.recording.frame_times), {}
+                rules = detect(sc.recording, sc.lanes, cfg)
+                line = [f"{kind:>15} seed {seed} ({lighting:>5}) {noise:>8}:"]
+                for m in modes:
+                    before = len(cache)
+                    t0 = time.perf_counter()
+                    res = run_hybrid(
+                        sc.recording,
+                        sc.lanes,
+                        cfg,
+                        detector=det.detect,
+                        images=source,
+                        mode=m,
+                        rule_events=rules,
+                        cache=cache,
+                    )
+                    if len(cache) > before:
+                        t_images += time.perf_counter() - t0
+                        n_computed += len(cache) - before
+                    cases[(noise, m)].append(ScenarioCase.from_meta(res.events, sc.truth, sc.meta))
+                    c = cost[(noise, m)]
+                    c["frames"] += res.frames_total
+                    c["frames_verified"] += res.frames_verified
+                    c["images"] += res.images_run
+                    c["candidates"] += res.candidates
+                    n_acc = sum(1 for e in res.events if e.type == "accident" and e.counts)
+                    line.append(f"{m} {n_acc}")
+                    if m == "hybrid":
+                        verdicts[noise] += [
+                            f"  {kind} seed {seed}:",
+                            *_verdicts(rules, res.events),
+                        ]
+                n_true = sum(1 for e in sc.truth if e.type == "accident" and e.counts)
+                print(" ".join(line) + f"; truth {n_true} accidents", flush=True)
+    wall = time.perf_counter() - t_start
     print()
     print(
-        f"{'mode':>7} {'TP':>4} {'FP':>4} {'FN':>4} {'P':>6} {'R':>6} {'F1':>6} {'AP':>6} {'frames run':>11} {'images':>7} {'cand':>5} {'s':>7}"
+        f"{'suite':>9} {'mode':>7} {'TP':>4} {'FP':>4} {'FN':>4} {'P':>6} {'R':>6} {'F1':>6} "
+        f"{'AP':>6} {'frames run':>11} {'images':>7} {'cand':>5}"
     )
-    out = {}
-    for m in modes:
-        rep = evaluate_many(cases[m], types={"accident"})
-        row = rep.row("accident")
-        c = cost[m]
-        share = c["frames_verified"] / c["frames"] if c["frames"] else 0.0
-
-        def f(v):
-            return "  —  " if v is None else f"{v:6.3f}"
-
-        print(
-            f"{m:>7} {row.tp:4d} {row.fp:4d} {row.fn:4d} {f(row.precision)} {f(row.recall)} {f(row.f1)} "
-            f"{f(row.ap)} {share:10.2%} {c['images']:7d} {c['candidates']:5d} {c['seconds']:7.1f}"
-        )
-        out[m] = {**row.to_dict(), **c, "verified_share": share}
+    out: dict = {
+        "model": _model_id(a.model),
+        "preset": a.preset,
+        "vision": {k: getattr(v, k) for k in v.__dataclass_fields__},
+        "args": {k: str(val) for k, val in vars(a).items()},
+        "skipped": skipped,
+        "suites": {},
+    }
+    for noise in noises:
+        out["suites"][noise] = {}
+        for m in modes:
+            row = evaluate_many(cases[(noise, m)], types={"accident"}).row("accident")
+            c = cost[(noise, m)]
+            share = c["frames_verified"] / c["frames"] if c["frames"] else 0.0
+            print(
+                f"{noise:>9} {m:>7} {row.tp:4d} {row.fp:4d} {row.fn:4d} {_fmt(row.precision)} "
+                f"{_fmt(row.recall)} {_fmt(row.f1)} {_fmt(row.ap)} {share:10.2%} "
+                f"{c['images']:7d} {c['candidates']:5d}"
+            )
+            out["suites"][noise][m] = {**row.to_dict(), **c, "verified_share": share}
+    per_image = 1000 * t_images / n_computed if n_computed else 0.0
+    print(
+        f"\n{len(cases[(noises[0], modes[0])])} scenarios per suite, wall {wall:.0f} s; "
+        f"{n_computed} images rendered + detected ({per_image:.1f} ms each)"
+    )
+    for s in skipped:
+        print(f"left out: {s}")
+    if a.verdicts:
+        for noise in noises:
+            print(f"\nhybrid verdicts on rule accidents, {noise}:")
+            print("\n".join(verdicts[noise]))
+    out["wall_s"], out["ms_per_image"] = wall, per_image
     if a.json:
         a.json.write_text(json.dumps(out, indent=2, default=str))
     return 0

@@ -246,7 +246,11 @@ class VisionConfig:
     The region is a disc of ``region_radius_m`` around the candidate plus its vehicles' boxes;
     frames from ``window_before_s`` before to ``window_after_s`` after the candidate are checked.
     ``candidate_types``: comma-separated rule event types the verifier checks. Accident events
-    within ``merge_gap_s`` and ``merge_distance_m`` are one accident.
+    within ``merge_gap_s`` and ``merge_distance_m`` are one accident. A camera counts as seeing
+    a candidate only where its place (the disc up to 2 m) is at least ``min_region_px`` tall in
+    network-input pixels (image pixels x the letterbox scale) and at least ``min_visible_share``
+    (0..1) of its image rectangle lies inside the image; other cameras neither confirm nor
+    withdraw it.
     """
 
     confidence: float
@@ -262,6 +266,8 @@ class VisionConfig:
     candidate_types: str
     merge_gap_s: float
     merge_distance_m: float
+    min_region_px: float
+    min_visible_share: float
 
 
 @dataclass(frozen=True)
@@ -407,6 +413,12 @@ def _check_consistency(cfg: Config, source: str) -> None:
     for key in ("window_s", "accel_window_s", "max_gap_s", "max_jump_mps"):
         if getattr(k, key) <= 0:
             raise InputError("must be > 0", source=source, field=f"kinematics.{key}")
+    if cfg.vision.min_visible_share > 1:
+        raise InputError(
+            f"must be within 0..1, got {cfg.vision.min_visible_share}",
+            source=source,
+            field="vision.min_visible_share",
+        )
     if cfg.accident.closing_divisor_kmh <= 0:
         raise InputError("must be > 0", source=source, field="accident.closing_divisor_kmh")
 

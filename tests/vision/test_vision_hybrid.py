@@ -7,7 +7,7 @@ import pytest
 
 from roadwatch.config import load_config
 from roadwatch.events import Event
-from roadwatch.pipeline.hybrid import fuse, ground_point, run_hybrid
+from roadwatch.pipeline.hybrid import detector_input_px, fuse, ground_point, run_hybrid
 from roadwatch.recording import Recording
 from roadwatch.vision.decode import Detections
 from roadwatch.vision.render import look_at_view, to_camera
@@ -137,3 +137,51 @@ def test_vision_only_needs_three_consecutive_frames() -> None:
     assert ev.x == pytest.approx(2000 / 67) and ev.y == pytest.approx(0.0, abs=1e-9)
     assert ev.track_ids == ("a",) and ev.sources == ("vision",)
     assert res.frames_verified == N_FRAMES
+
+
+@pytest.mark.parametrize(
+    ("tid", "x", "expected"),
+    [
+        # place of car "a" (disc of 4 m at 30 m, up to 2 m; camera 2 m high): from v = 300 to the
+        # road at the nearest point, 300 + 2000 / 26 -> 76.9 px, x 0.32 (1000 px -> 320) = 24.6 px
+        ("a", 30.0, "confirmed"),
+        # car "b" at 60 m: 2000 / 56 = 35.7 px -> 11.4 px < 20: the camera cannot see it, so the
+        # rules' verdict stands instead of "withdrawn" (seen without evidence)
+        ("b", 60.0, "confirmed"),
+    ],
+)
+def test_tiny_place_keeps_the_rules_verdict(tid: str, x: float, expected: str) -> None:
+    cfg = CFG.with_(vision={"min_region_px": 20.0, "min_visible_share": 0.5})
+    res = run_hybrid(
+        _recording(),
+        None,
+        cfg,
+        detector=detector_at(BOX_A, set(range(N_FRAMES))),
+        images=Source(),
+        mode="hybrid",
+        rule_events=[_event(tid, x, conf=0.6)],
+        input_px=320,
+    )
+    (out,) = [e for e in res.events if e.type == "accident"]
+    assert out.status == expected
+    if tid == "b":
+        assert out.sources == ("rules",) and res.frames_verified == 0
+        blind = out.details["vision"]["not_seeing"]["cam"]
+        assert blind["height_px"] == pytest.approx(2000 / 56 * 0.32, abs=0.01)
+    else:
+        assert out.sources == ("rules", "vision")
+
+
+class Sized:
+    imgsz = 416
+
+    def detect(self, images):
+        return []
+
+
+def test_detector_input_px() -> None:
+    assert detector_input_px(Sized().detect, CFG.vision) == 416  # from the bound method's object
+    assert detector_input_px(Sized(), CFG.vision) == 416
+    assert detector_input_px(lambda images: [], CFG.vision) is None
+    with_size = CFG.with_(vision={"imgsz": 640}).vision
+    assert detector_input_px(Sized().detect, with_size) == 640  # the config's imgsz wins

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from roadwatch.config import load_config
+from roadwatch.errors import InputError
+from roadwatch.vision.camera import Camera
 from roadwatch.vision.decode import Detections
 from roadwatch.vision.render import look_at_view, to_camera
 from roadwatch.vision.verify import (
@@ -15,7 +17,9 @@ from roadwatch.vision.verify import (
     Verifier,
     candidate_region,
     confirm_run,
+    input_scale,
     overlap_share,
+    place_visibility,
 )
 
 # camera at (0, 0, 2) m looking along +x, level, f = 1000 px, 1000 x 600 px:
@@ -148,3 +152,138 @@ def test_unseen_candidate_and_min_cameras() -> None:
     assert not v.seen and not v.confirmed and calls == []
     ver, _ = _verifier({f: (ON_CANDIDATE, 0.9) for f in range(20)}, min_cameras=2)
     assert not ver.verify(CAND).confirmed  # only one camera can confirm
+
+
+# ------------------------------------------------------------------ visibility (min_region_px)
+
+# A camera built from P and pose directly: at (0, 0, 1) m looking along +x, level, f = 1000 px,
+# 1000 x 600 px. pose maps the map frame to the camera frame (right = -y, down = 1 - z,
+# forward = x), so a point (x, y, z) is seen at u = 500 - 1000 y / x, v = 300 + 1000 (1 - z) / x.
+F_PX = 1000.0
+LEVEL = Camera(
+    "level",
+    1000,
+    600,
+    P=np.array([[F_PX, 0.0, 500.0, 0.0], [0.0, F_PX, 300.0, 0.0], [0.0, 0.0, 1.0, 0.0]]),
+    pose=np.array(
+        [[0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    ),
+)
+
+
+def _hand_rect(x0: float, y0: float, r: float) -> tuple[float, float, float, float]:
+    """The place's rectangle by the closed form above: 12 ring points at z = 0 and z = 2."""
+    a = np.arange(12) * np.pi / 6
+    x, y = x0 + r * np.cos(a), y0 + r * np.sin(a)
+    u = 500 - F_PX * y / x
+    v = np.concatenate([300 + F_PX * 1 / x, 300 - F_PX * 1 / x])  # z = 0 and z = 2
+    return u.min(), v.min(), u.max(), v.max()
+
+
+@pytest.mark.parametrize(
+    ("distance_m", "input_px", "height_px"),
+    [
+        # the camera is at mid-height of the 2 m region, so top and bottom are both widest at the
+        # nearest ring point, distance - 2 m away: h = f * 2 m / Z
+        (42.0, None, 1000 * 2 / 40),  # 50 image px
+        (42.0, 320, 1000 * 2 / 40 * 0.32),  # letterbox 1000 x 600 -> 320: scale 0.32 -> 16 px
+        (82.0, 320, 1000 * 2 / 80 * 0.32),  # 8 px
+        (22.0, 640, 1000 * 2 / 20 * 0.64),  # 64 px
+    ],
+)
+def test_place_height_by_hand(distance_m: float, input_px: int | None, height_px: float) -> None:
+    vis = place_visibility(
+        LEVEL, Candidate(0, 0.0, distance_m, 0.0), radius_m=2.0, input_px=input_px
+    )
+    assert vis.height_px == pytest.approx(height_px)
+    assert vis.visible_share == pytest.approx(1.0)
+    assert input_scale(LEVEL, input_px) == pytest.approx(
+        1.0 if input_px is None else input_px / 1000
+    )
+
+
+@pytest.mark.parametrize(("min_px", "sees"), [(15.9, True), (16.0, True), (16.1, False)])
+def test_min_region_px_threshold(min_px: float, sees: bool) -> None:
+    cfg = dataclasses.replace(load_config("default").vision, min_region_px=min_px)
+    vis = place_visibility(LEVEL, Candidate(0, 0.0, 42.0, 0.0), radius_m=2.0, input_px=320)
+    assert vis.sees(cfg) is sees
+
+
+def test_partial_visibility_by_hand() -> None:
+    # centre of the place 42 m ahead and 21 m to the left: u = 500 - 1000 * 21 / 42 = 0, on the
+    # left image border; the near ring points lie farther left, so a little more than half of
+    # the rectangle is cut off (the share follows from the closed form)
+    x1, y1, x2, y2 = _hand_rect(42.0, 21.0, 2.0)
+    assert x1 < 0 < x2
+    share = (x2 - 0.0) / (x2 - x1)  # fully inside vertically: 300 -+ 1000 / 40 in 0..600
+    vis = place_visibility(LEVEL, Candidate(0, 0.0, 42.0, 21.0), radius_m=2.0)
+    assert vis.visible_share == pytest.approx(share)
+    assert vis.height_px == pytest.approx(y2 - y1)
+    cfg = load_config("default").vision
+    half = dataclasses.replace(cfg, min_region_px=0.0, min_visible_share=0.5)
+    assert vis.sees(half) is bool(share >= 0.5)
+    assert vis.sees(dataclasses.replace(half, min_visible_share=share - 0.01))
+    assert not vis.sees(dataclasses.replace(half, min_visible_share=share + 0.01))
+
+
+def test_place_partly_behind_the_camera_is_not_seen() -> None:
+    # ring points at x = 1 - 2 = -1 m are behind the camera
+    vis = place_visibility(LEVEL, Candidate(0, 0.0, 1.0, 0.0), radius_m=2.0)
+    assert vis.visible_share == 0.0 and vis.height_px == 0.0
+    cfg = dataclasses.replace(
+        load_config("default").vision, min_region_px=0.0, min_visible_share=0.0
+    )
+    assert not vis.sees(cfg)
+
+
+def _level_verifier(per_frame, **cfg):
+    paper = {"confidence": 0.8, "min_consecutive_frames": 3, "min_cameras": 1, "min_overlap": 0.3}
+    vision = dataclasses.replace(
+        load_config("default").vision, region_radius_m=2.0, **{**paper, **cfg}
+    )
+    det, calls = fake_detector(per_frame)
+    ver = Verifier(
+        det, FakeSource({"level": LEVEL}, np.arange(20)), vision, np.arange(20) * 0.1, input_px=320
+    )
+    return ver, calls
+
+
+# a box standing on the place 42 m ahead: the road there is at v = 300 + 1000 / 40 .. 1000 / 44
+ON_PLACE_42 = np.array([[480.0, 290.0, 520.0, 324.0]])
+
+
+@pytest.mark.parametrize(
+    ("min_px", "seen", "confirmed"),
+    [
+        (12.0, True, True),  # 16 px tall in the input: seen, and the box confirms
+        (20.0, False, False),  # too small to count: not asked, the rules' verdict stands
+    ],
+)
+def test_verifier_skips_cameras_that_see_the_place_too_small(min_px, seen, confirmed) -> None:
+    ver, calls = _level_verifier({f: (ON_PLACE_42, 0.9) for f in range(20)}, min_region_px=min_px)
+    v = ver.verify(Candidate(frame=5, time_s=0.5, x=42.0, y=0.0))
+    assert v.seen is seen and v.confirmed is confirmed
+    if not seen:
+        assert calls == [] and v.cameras == ()
+        (blind,) = v.not_seeing
+        assert blind.camera == "level" and blind.height_px == pytest.approx(16.0)
+        assert v.to_details()["not_seeing"] == {"level": {"height_px": 16.0, "visible_share": 1.0}}
+
+
+def test_shared_cache_runs_each_image_once() -> None:
+    cache: dict = {}
+    det, calls = fake_detector({f: (ON_CANDIDATE, 0.9) for f in (5, 6, 7)})
+    vision = dataclasses.replace(load_config("default").vision, confidence=0.8)
+    source = FakeSource({"cam": CAM}, np.arange(20))
+    times = np.arange(20) * 0.1
+    first = Verifier(det, source, vision, times, cache=cache)
+    assert first.verify(CAND).confirmed
+    n = len(calls)
+    second = Verifier(det, source, vision, times, cache=cache)
+    assert second.verify(CAND).confirmed and len(calls) == n  # no new detector calls
+    assert second.images_run == first.images_run == n and second.images_computed == 0
+
+
+def test_min_visible_share_above_one_is_refused() -> None:
+    with pytest.raises(InputError, match="min_visible_share"):
+        load_config("default").with_(vision={"min_visible_share": 1.5})

@@ -11,9 +11,12 @@ Modes (the paper's two rows plus their combination):
   (accidents, whatever their status, and e.g. standing vehicles) is checked by the
   :class:`~roadwatch.vision.verify.Verifier` in a window around it. A rule accident the images
   confirm is ``confirmed`` with ``sources ["rules", "vision"]``; one that cameras saw without
-  evidence is ``withdrawn``; one no camera could see keeps the rules' verdict. A confirmed
-  non-accident candidate (a vehicle standing in a lane after a crash) adds an accident event.
-  The verifier's cost scales with the number of candidates, not with the frames.
+  evidence is ``withdrawn``; one no camera could see keeps the rules' verdict — a camera on
+  which the candidate's place is less than ``min_region_px`` tall in the network input, or
+  clipped by the image border to less than ``min_visible_share``, does not count as seeing it
+  (:class:`~roadwatch.vision.verify.Visibility`). A confirmed non-accident candidate (a vehicle
+  standing in a lane after a crash) adds an accident event. The verifier's cost scales with the
+  number of candidates, not with the frames.
 
 Fused confidence (hybrid): ``1 - (1 - c_rules) (1 - c_vision)`` (noisy-or; a rule event without a
 confidence counts :data:`RULES_PRIOR`).
@@ -21,7 +24,7 @@ confidence counts :data:`RULES_PRIOR`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import MutableMapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +33,9 @@ from roadwatch.config import Config, VisionConfig
 from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.vision.camera import Camera
+from roadwatch.vision.decode import Detections
 from roadwatch.vision.verify import (
+    CacheKey,
     Candidate,
     Detector,
     ImageSource,
@@ -320,10 +325,13 @@ def vision_events(
     detector: Detector,
     source: ImageSource,
     cfg: VisionConfig,
+    *,
+    cache: MutableMapping[CacheKey, Detections] | None = None,
 ) -> tuple[list[Event], Verifier]:
-    """Vision-only accident events over every frame of every camera (module docstring)."""
+    """Vision-only accident events over every frame of every camera (module docstring);
+    ``cache`` shares detections with other runs on the same images."""
     times = recording.frame_times
-    verifier = Verifier(detector, source, cfg, times)
+    verifier = Verifier(detector, source, cfg, times, cache=cache)
     cams = list(source.cameras)
     frames = {c: np.asarray(source.frames(c), dtype=np.int64) for c in cams}
     all_frames = (
@@ -413,6 +421,20 @@ def _tracks_near(recording: Recording, frame: int, x: float, y: float) -> tuple[
 # ------------------------------------------------------------------------------------- driver
 
 
+def detector_input_px(detector: object, cfg: VisionConfig) -> int | None:
+    """The detector's square network input, px: ``cfg.imgsz`` when set, else the ``imgsz`` of
+    the detector object (or of the object a bound ``detect`` method belongs to, e.g.
+    :class:`~roadwatch.vision.onnx_detector.OnnxDetector`); ``None`` when unknown (the verifier
+    then measures regions in image pixels)."""
+    if cfg.imgsz:
+        return int(cfg.imgsz)
+    for obj in (detector, getattr(detector, "__self__", None)):
+        size = getattr(obj, "imgsz", None)
+        if isinstance(size, int | np.integer) and size > 0:
+            return int(size)
+    return None
+
+
 def run_hybrid(
     recording: Recording,
     lanes: object,
@@ -422,10 +444,16 @@ def run_hybrid(
     images: ImageSource | None = None,
     mode: str = "hybrid",
     rule_events: Sequence[Event] | None = None,
+    input_px: int | None = None,
+    cache: MutableMapping[CacheKey, Detections] | None = None,
 ) -> HybridResult:
     """Run one mode on a recording (``lanes``: the :class:`~roadwatch.road.lanes.LaneMap`).
 
-    ``rule_events`` reuses events the rules already produced (else they are computed).
+    ``rule_events`` reuses events the rules already produced (else they are computed);
+    ``input_px`` is the detector's network input (default :func:`detector_input_px`);
+    ``cache`` (camera, frame) -> detections shares the detector's work between runs on the
+    same images (the result's ``frames_verified`` / ``images_run`` count what this run needed,
+    whether computed or cached).
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -433,7 +461,7 @@ def run_hybrid(
     if mode != "rules" and (detector is None or images is None):
         raise ValueError(f"mode {mode!r} needs a detector and images")
     if mode == "vision":
-        events, ver = vision_events(recording, detector, images, config.vision)
+        events, ver = vision_events(recording, detector, images, config.vision, cache=cache)
         return HybridResult(events, mode, n_frames, len(ver.frames_run), ver.images_run, 0)
     if rule_events is None:
         from roadwatch.pipeline.detect import detect
@@ -441,6 +469,10 @@ def run_hybrid(
         rule_events = detect(recording, lanes, config)
     if mode == "rules":
         return HybridResult(list(rule_events), mode, n_frames, 0, 0, 0)
-    verifier = Verifier(detector, images, config.vision, recording.frame_times)
+    if input_px is None:
+        input_px = detector_input_px(detector, config.vision)
+    verifier = Verifier(
+        detector, images, config.vision, recording.frame_times, input_px=input_px, cache=cache
+    )
     events, n = verify_events(recording, rule_events, verifier, config.vision)
     return HybridResult(events, mode, n_frames, len(verifier.frames_run), verifier.images_run, n)

@@ -9,7 +9,16 @@ footprint on the road (so a box of something nearer or farther along the same li
 not count) and its score is at least ``confidence`` (the paper: 0.8). A camera *confirms* when it supports the candidate in at least
 ``min_consecutive_frames`` consecutive frames (the paper: 3; a frame without support, or without
 an image, breaks the run). The candidate is confirmed when at least ``min_cameras`` cameras
-confirm. Cameras that cannot see the region are not asked.
+confirm.
+
+A camera is only asked when it can *see* the candidate: the candidate's place — the disc of
+``region_radius_m`` from the road up to :data:`REGION_HEIGHT_M` — must lie in front of it, at
+least ``min_visible_share`` of that place's image rectangle must fall inside the image, and the
+rectangle must be at least ``min_region_px`` tall in the *network input* (image pixels times the
+letterbox scale ``min(imgsz / width, imgsz / height)``). A camera on which the place is a few
+pixels tall, or that shows only a sliver of it at the image border, could not have seen a wreck
+there: it neither confirms nor withdraws the candidate. When no camera can see the candidate the
+verdict is ``seen = False`` and the rules' verdict stands.
 
 The verifier only reads the frames in a window around each candidate, caches the detections of
 every (camera, frame) it has run, stops a candidate as soon as it is decided, and runs the
@@ -19,7 +28,7 @@ detector on all cameras of one frame in one batch. It knows no files: images com
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -28,6 +37,7 @@ import numpy as np
 from roadwatch.config import VisionConfig
 from roadwatch.vision.camera import Camera
 from roadwatch.vision.decode import Detections
+from roadwatch.vision.letterbox import Letterbox
 
 #: Points on the disc around a candidate's location that are projected (its outline), count.
 DISC_POINTS = 12
@@ -38,6 +48,8 @@ REGION_HEIGHT_M = 2.0
 BOTTOM_TOLERANCE = 0.25
 
 Detector = Callable[[Sequence[np.ndarray]], list[Detections]]
+#: Key of one image in a detection cache: (camera name, frame index of the image source).
+CacheKey = tuple[str, int]
 
 
 class ImageSource(Protocol):
@@ -72,6 +84,28 @@ class Candidate:
 
 
 @dataclass(frozen=True)
+class Visibility:
+    """How well one camera shows a candidate's place (the disc of ``region_radius_m`` up to
+    :data:`REGION_HEIGHT_M`): ``height_px`` the height of its image rectangle inside the image,
+    in network-input pixels (image pixels x letterbox scale; 0 when none of it is visible),
+    ``visible_share`` the share of the rectangle's area inside the image (0..1; 0 when part of
+    the place is behind the camera)."""
+
+    camera: str
+    height_px: float
+    visible_share: float
+
+    def sees(self, config: VisionConfig) -> bool:
+        """Whether the camera counts as able to see the candidate under ``config``
+        (``min_region_px``, ``min_visible_share``)."""
+        return bool(
+            self.visible_share > 0.0
+            and self.height_px >= config.min_region_px
+            and self.visible_share >= config.min_visible_share
+        )
+
+
+@dataclass(frozen=True)
 class CameraEvidence:
     """One camera's answer: ``frames`` checked, ``best_run`` longest run of supported consecutive
     frames, ``confirmed_frame`` the frame where the run reached the required length (``None``
@@ -89,7 +123,9 @@ class Verification:
     """The verdict on one candidate: ``confirmed``; ``seen`` (some camera saw the region and had
     images in the window); ``confidence`` 0..1 (mean score of the confirming cameras, else the
     best score seen); ``confirmed_frame`` the frame where the last needed camera confirmed;
-    ``cameras`` the evidence per camera that was asked; ``frames_run`` detector calls it cost."""
+    ``cameras`` the evidence per camera that was asked; ``frames_run`` detector calls it cost;
+    ``not_seeing`` the cameras that show part of the candidate's place but too small or too
+    clipped to count (see :class:`Visibility`), not asked."""
 
     confirmed: bool
     seen: bool
@@ -97,6 +133,7 @@ class Verification:
     confirmed_frame: int | None
     cameras: tuple[CameraEvidence, ...]
     frames_run: int
+    not_seeing: tuple[Visibility, ...] = ()
 
     def to_details(self) -> dict:
         return {
@@ -111,6 +148,13 @@ class Verification:
                     "confirmed_frame": c.confirmed_frame,
                 }
                 for c in self.cameras
+            },
+            "not_seeing": {
+                v.camera: {
+                    "height_px": round(v.height_px, 2),
+                    "visible_share": round(v.visible_share, 3),
+                }
+                for v in self.not_seeing
             },
         }
 
@@ -203,6 +247,43 @@ def candidate_region(camera: Camera, cand: Candidate, *, radius_m: float) -> np.
     return np.array([x1, y1, x2, y2])
 
 
+def input_scale(camera: Camera, input_px: int | None) -> float:
+    """Letterbox scale from ``camera``'s image pixels to a square network input of ``input_px``
+    pixels: ``min(input_px / width, input_px / height)``; 1.0 without an input size."""
+    if not input_px:
+        return 1.0
+    return Letterbox.fit(camera.width_px, camera.height_px, int(input_px)).scale
+
+
+def place_visibility(
+    camera: Camera, cand: Candidate, *, radius_m: float, input_px: int | None = None
+) -> Visibility:
+    """How ``camera`` shows the candidate's place: the disc of ``radius_m`` around its location
+    from the road up to :data:`REGION_HEIGHT_M` (not the vehicles' boxes, which may span their
+    whole path through the window). Its rectangle is the hull of the projected points; its height
+    inside the image is scaled to the network input of ``input_px`` px (see :func:`input_scale`).
+    A place partly behind the camera has ``visible_share`` 0."""
+    a = np.linspace(0.0, 2 * np.pi, DISC_POINTS, endpoint=False)
+    ring = np.column_stack([cand.x + radius_m * np.cos(a), cand.y + radius_m * np.sin(a)])
+    pts = np.vstack(
+        [
+            np.column_stack([ring, np.full(DISC_POINTS, cand.z)]),
+            np.column_stack([ring, np.full(DISC_POINTS, cand.z + REGION_HEIGHT_M)]),
+        ]
+    )
+    uv, front, _ = camera.project(pts)
+    if not front.all():
+        return Visibility(camera.name, 0.0, 0.0)
+    (x1, y1), (x2, y2) = uv.min(axis=0), uv.max(axis=0)
+    area = (x2 - x1) * (y2 - y1)
+    cx1, cx2 = max(0.0, x1), min(float(camera.width_px), x2)
+    cy1, cy2 = max(0.0, y1), min(float(camera.height_px), y2)
+    if cx2 <= cx1 or cy2 <= cy1 or area <= 0:
+        return Visibility(camera.name, 0.0, 0.0)
+    share = float((cx2 - cx1) * (cy2 - cy1) / area)
+    return Visibility(camera.name, float((cy2 - cy1) * input_scale(camera, input_px)), share)
+
+
 def confirm_run(
     frames: np.ndarray, supported: np.ndarray, min_consecutive: int
 ) -> tuple[int, int | None]:
@@ -235,7 +316,10 @@ class Verifier:
 
     ``detector``: images -> detections (e.g. :meth:`OnnxDetector.detect`); ``source``: the
     :class:`ImageSource`; ``frame_times``: timestamp (s) of each recording frame index, to turn
-    the config's windows in seconds into frames.
+    the config's windows in seconds into frames; ``input_px``: the detector's square network
+    input, px (for ``min_region_px``; ``None``: the region is measured in image pixels);
+    ``cache``: a mapping (camera, frame) -> detections to share between verifiers on the same
+    images (a fresh dict by default).
     """
 
     def __init__(
@@ -244,27 +328,43 @@ class Verifier:
         source: ImageSource,
         config: VisionConfig,
         frame_times: np.ndarray,
+        *,
+        input_px: int | None = None,
+        cache: MutableMapping[CacheKey, Detections] | None = None,
     ) -> None:
         self.detector = detector
         self.source = source
         self.config = config
         self.frame_times = np.asarray(frame_times, dtype=np.float64)
-        self._cache: dict[tuple[str, int], Detections] = {}
+        self.input_px = int(input_px) if input_px else None
+        self._cache: MutableMapping[CacheKey, Detections] = {} if cache is None else cache
         self._frames = {
             name: np.asarray(source.frames(name), dtype=np.int64) for name in source.cameras
         }
-        self.images_run = 0
+        self._needed: set[CacheKey] = set()
+        #: Images the detector actually ran on here (the others came from a shared ``cache``).
+        self.images_computed = 0
+        #: Distinct frames this verifier needed detections of (whether computed or cached).
         self.frames_run: set[int] = set()
+
+    @property
+    def images_run(self) -> int:
+        """Distinct images (camera, frame) this verifier needed detections of: the detector's
+        cost when its cache is its own."""
+        return len(self._needed)
 
     def detections(self, frame: int, cameras: Sequence[str]) -> dict[str, Detections]:
         """Detections of ``frame`` in ``cameras`` (one batched detector call for the missing ones)."""
+        frame = int(frame)
         todo = [c for c in cameras if (c, frame) not in self._cache]
         if todo:
             images = [self.source.load(c, frame) for c in todo]
             for c, det in zip(todo, self.detector(images), strict=True):
                 self._cache[(c, frame)] = det
-            self.images_run += len(todo)
-            self.frames_run.add(int(frame))
+            self.images_computed += len(todo)
+        if cameras:
+            self._needed.update((c, frame) for c in cameras)
+            self.frames_run.add(frame)
         return {c: self._cache[(c, frame)] for c in cameras}
 
     def window(self, cand: Candidate) -> tuple[float, float]:
@@ -277,9 +377,15 @@ class Verifier:
         regions: dict[str, np.ndarray] = {}
         bands: dict[str, tuple[float, float] | None] = {}
         frames: dict[str, np.ndarray] = {}
+        blind: list[Visibility] = []
         for name, cam in self.source.cameras.items():
             region = candidate_region(cam, cand, radius_m=cfg.region_radius_m)
             if region is None:
+                continue
+            vis = place_visibility(cam, cand, radius_m=cfg.region_radius_m, input_px=self.input_px)
+            if not vis.sees(cfg):
+                if vis.height_px > 0:
+                    blind.append(vis)
                 continue
             fr = self._frames[name]
             fr = fr[(fr >= 0) & (fr < len(self.frame_times))]
@@ -289,7 +395,7 @@ class Verifier:
                 bands[name] = ground_band(cam, cand, radius_m=cfg.region_radius_m)
         before = self.images_run
         if not regions:
-            return Verification(False, False, 0.0, None, (), 0)
+            return Verification(False, False, 0.0, None, (), 0, tuple(blind))
         all_frames = np.unique(np.concatenate(list(frames.values())))
         scores: dict[str, list[float]] = {c: [] for c in regions}
         checked: dict[str, list[int]] = {c: [] for c in regions}
@@ -350,4 +456,5 @@ class Verifier:
             confirmed_frame=decided_frame if confirmed else None,
             cameras=tuple(evidence),
             frames_run=self.images_run - before,
+            not_seeing=tuple(blind),
         )
