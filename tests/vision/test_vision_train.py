@@ -44,6 +44,10 @@ def test_tiny_training_run_end_to_end(tmp_path: Path, monkeypatch: pytest.Monkey
     assert result.weights.is_file() and result.onnx.is_file()
     det = OnnxDetector(result.onnx, score_threshold=0.0)
     assert det.imgsz == 64 and det.names == {0: "accident"}
+    # the export has dynamic batch, height and width: rect inputs, all images in one call
+    shape = det.session.get_inputs()[0].shape
+    assert [isinstance(d, str) for d in shape] == [True, False, True, True]
+    assert det.rect and det.fixed_batch is None
     out = det.detect([np.asarray(random_frame(1, scale=0.2)[0].image)] * 2)
     assert len(out) == 2 and out[0].boxes.shape[1] == 4
 

@@ -58,15 +58,23 @@ def cpu_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def session_options(threads: int | None = None):
-    """onnxruntime session options: all graph optimisations, sequential execution, ``threads``
-    intra-op threads (default: :func:`cpu_cores`)."""
+def session_options(threads: int | None = None, *, spin: bool = False):
+    """onnxruntime session options: ``threads`` intra-op threads (default: :func:`cpu_cores`) and,
+    unless ``spin``, worker threads that sleep between operators instead of busy-waiting.
+
+    Graph optimisation level (all) and sequential execution are onnxruntime's defaults and are
+    left so. Busy-waiting costs little on an idle machine but, where other processes share the
+    cores (the rule engine, other cameras, anything else), a spinning pool competes with them and
+    with itself: on a shared 2-core machine a YOLOv8n forward took 1.6-1.9x as long with
+    spinning as without (``benchmarks/vision.py``).
+    """
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
-    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.intra_op_num_threads = int(threads) if threads is not None else cpu_cores()
+    if not spin:
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        opts.add_session_config_entry("session.inter_op.allow_spinning", "0")
     return opts
 
 
@@ -91,7 +99,8 @@ class OnnxDetector:
     ``score_threshold`` is the decoding threshold (keep it below the verifier's confidence so the
     verifier sees near misses); ``iou_threshold`` the NMS overlap. ``names`` maps class index to
     name (from the model's ``names`` metadata). ``threads``: onnxruntime intra-op threads
-    (default: the cores this process may use).
+    (default: the cores this process may use); ``spin``: let them busy-wait between operators
+    (see :func:`session_options`).
     """
 
     def __init__(
@@ -104,6 +113,7 @@ class OnnxDetector:
         iou_threshold: float = DEFAULT_IOU_THRESHOLD,
         providers: Sequence[str] | None = None,
         threads: int | None = None,
+        spin: bool = False,
     ) -> None:
         import onnxruntime as ort
 
@@ -113,7 +123,7 @@ class OnnxDetector:
         try:
             self.session = ort.InferenceSession(
                 str(path),
-                sess_options=session_options(threads),
+                sess_options=session_options(threads, spin=spin),
                 providers=list(providers or available_providers()),
             )
         except Exception as err:  # onnxruntime raises its own exception types

@@ -6,9 +6,9 @@ private config folder holding a local TrueType font under the name it would othe
 (``Ultralytics/Arial.ttf``), models are built from a model *definition* (``yolov8n.yaml``, or the
 reduced :func:`reduced_model_yaml`) or from weights the user gives (a bare ``*.pt`` name such as
 ``yolov8n.pt`` would be downloaded, so it is refused unless the file exists), and plots are off.
-The result is the trained weights and their ONNX export (``(batch, 3, imgsz, imgsz)`` in,
-``(batch, 4 + nc, anchors)`` out), which :class:`~roadwatch.vision.onnx_detector.OnnxDetector`
-runs without torch.
+The result is the trained weights and their ONNX export (``(batch, 3, height, width)`` in, all
+three dynamic, ``(batch, 4 + nc, anchors)`` out), which
+:class:`~roadwatch.vision.onnx_detector.OnnxDetector` runs without torch, at the image's aspect.
 """
 
 from __future__ import annotations
@@ -192,7 +192,16 @@ def train(
 
 
 def export_onnx(weights: str | Path, *, imgsz: int, dynamic: bool = True) -> Path:
-    """Export trained weights to ONNX (dynamic batch, simplified with onnxslim); returns its path."""
+    """Export trained weights to ONNX, simplified with onnxslim; returns its path (the weights'
+    path with ``.onnx``).
+
+    ``dynamic`` (default): batch, height and width are dynamic axes, so
+    :class:`~roadwatch.vision.onnx_detector.OnnxDetector` runs all cameras in one call and at a
+    rectangular input (the image's aspect padded to the stride: 640 x 416 for a 1920 x 1200 image
+    at 640, a third fewer pixels than the square). ``imgsz`` (px) is the size traced and stored
+    as the model's default input size. ``dynamic=False`` fixes the input at 1 x 3 x ``imgsz`` x
+    ``imgsz`` (run square, image by image).
+    """
     weights = Path(weights)
     if not weights.is_file():
         raise InputError("weights file not found", source=weights, field="model")
