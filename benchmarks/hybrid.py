@@ -15,7 +15,9 @@ so every suite has the same worlds and images; only the tracks the rules see dif
 * rules: ``roadwatch.pipeline.detect.detect`` on every frame;
 * vision: the image detector on every frame of every camera (3 consecutive frames at the
   preset's ``confidence``);
-* hybrid: rules on every frame, the verifier only around the rule candidates.
+* hybrid: rules on every frame, the verifier only around the rule candidates (the accidents the
+  rules withdrew are not re-checked);
+* hybrid+w: the same, re-checking the accidents the rules withdrew too (``check_withdrawn``).
 
 Prints per suite and mode P / R / F1 / AP of the accident events (pooled over the suite, matched
 as ``roadwatch evaluate``), TP / FP / FN, the share of frames the image detector ran on, the
@@ -137,7 +139,7 @@ def main() -> int:
     ap.add_argument("--confidence", type=float, default=None, help="override [vision] confidence")
     ap.add_argument("--min-region-px", type=float, default=None, help="override min_region_px")
     ap.add_argument("--scale", type=float, default=0.25, help="image size relative to 1920x1200")
-    ap.add_argument("--modes", default="rules,hybrid,vision")
+    ap.add_argument("--modes", default="rules,hybrid,hybrid+w,vision")
     ap.add_argument("--cameras", default=CAMERA_X, help="gantry x positions, m")
     ap.add_argument("--candidates", default=None, help="override [vision] candidate_types")
     ap.add_argument("--cache", type=Path, default=None, help="scenario cache (default: suite's)")
@@ -163,15 +165,26 @@ def main() -> int:
         iou_threshold=cfg.vision.nms_iou,
     )
     modes = a.modes.split(",")
+    # mode -> (run_hybrid mode, config)
+    runs = {
+        m: (
+            m.split("+")[0],
+            cfg.with_(vision={"check_withdrawn": m.endswith("+w")})
+            if m.startswith("hybrid")
+            else cfg,
+        )
+        for m in modes
+    }
     noises = a.noises.split(",")
     cache_dir = a.cache or default_cache_dir()
     v = cfg.vision
     print(
         f"model {_model_id(a.model)}, input {det.imgsz} px; preset {a.preset}: confidence "
         f"{v.confidence}, {v.min_consecutive_frames} frames, min_region_px {v.min_region_px}, "
-        f"min_visible_share {v.min_visible_share}; {a.rate} Hz x {a.duration:g} s, seeds {a.seeds}",
+        f"min_visible_share {v.min_visible_share}, check_withdrawn {v.check_withdrawn}; {a.rate} Hz x {a.duration:g} s, seeds {a.seeds}",
         flush=True,
     )
+    modes_with_verdicts = "hybrid+w" if "hybrid+w" in modes else "hybrid"
     cases = {(n, m): [] for n in noises for m in modes}
     cost = {
         (n, m): {"frames": 0, "frames_verified": 0, "images": 0, "candidates": 0}
@@ -225,10 +238,10 @@ def main() -> int:
                     res = run_hybrid(
                         sc.recording,
                         sc.lanes,
-                        cfg,
+                        runs[m][1],
                         detector=det.detect,
                         images=source,
-                        mode=m,
+                        mode=runs[m][0],
                         rule_events=rules,
                         cache=cache,
                     )
@@ -243,7 +256,7 @@ def main() -> int:
                     c["candidates"] += res.candidates
                     n_acc = sum(1 for e in res.events if e.type == "accident" and e.counts)
                     line.append(f"{m} {n_acc}")
-                    if m == "hybrid":
+                    if m == modes_with_verdicts:
                         verdicts[noise] += [
                             f"  {kind} seed {seed}:",
                             *_verdicts(rules, res.events),
@@ -285,7 +298,7 @@ def main() -> int:
         print(f"left out: {s}")
     if a.verdicts:
         for noise in noises:
-            print(f"\nhybrid verdicts on rule accidents, {noise}:")
+            print(f"\n{modes_with_verdicts} verdicts on rule accidents, {noise}:")
             print("\n".join(verdicts[noise]))
     out["wall_s"], out["ms_per_image"] = wall, per_image
     if a.json:

@@ -250,7 +250,8 @@ class VisionConfig:
     a candidate only where its place (the disc up to 2 m) is at least ``min_region_px`` tall in
     network-input pixels (image pixels x the letterbox scale) and at least ``min_visible_share``
     (0..1) of its image rectangle lies inside the image; other cameras neither confirm nor
-    withdraw it.
+    withdraw it. ``check_withdrawn``: also check the accidents the rules withdrew (a true one
+    confirmed by the images counts again).
     """
 
     confidence: float
@@ -268,6 +269,7 @@ class VisionConfig:
     merge_distance_m: float
     min_region_px: float
     min_visible_share: float
+    check_withdrawn: bool
 
 
 @dataclass(frozen=True)

@@ -68,24 +68,21 @@ def test_fuse() -> None:
 
 
 @pytest.mark.parametrize(
-    ("x", "status", "expected"),
+    ("x", "status", "recheck", "expected"),
     [
-        (30.0, "confirmed", "confirmed"),  # the camera sees a wreck there
-        (
-            30.0,
-            "withdrawn",
-            "confirmed",
-        ),  # a rule accident withdrawn by the rules, confirmed by images
-        (60.0, "confirmed", "withdrawn"),  # seen, but the box is elsewhere: dismissed
+        (30.0, "confirmed", False, "confirmed"),  # the camera sees a wreck there
+        # a rule accident withdrawn by the rules, confirmed by images when re-checked
+        (30.0, "withdrawn", True, "confirmed"),
+        (60.0, "confirmed", False, "withdrawn"),  # seen, but the box is elsewhere: dismissed
     ],
 )
-def test_hybrid_verdicts(x: float, status: str, expected: str) -> None:
+def test_hybrid_verdicts(x: float, status: str, recheck: bool, expected: str) -> None:
     rec = _recording()
     ev = _event("a" if x == 30.0 else "b", x, status=status, conf=0.6)
     res = run_hybrid(
         rec,
         None,
-        CFG,
+        CFG.with_(vision={"check_withdrawn": recheck}),
         detector=detector_at(BOX_A, set(range(N_FRAMES))),
         images=Source(),
         mode="hybrid",
@@ -185,3 +182,19 @@ def test_detector_input_px() -> None:
     assert detector_input_px(lambda images: [], CFG.vision) is None
     with_size = CFG.with_(vision={"imgsz": 640}).vision
     assert detector_input_px(Sized().detect, with_size) == 640  # the config's imgsz wins
+
+
+def test_withdrawn_rule_accident_not_rechecked_by_default_switch() -> None:
+    ev = _event("a", 30.0, status="withdrawn", conf=0.6)
+    res = run_hybrid(
+        _recording(),
+        None,
+        CFG.with_(vision={"check_withdrawn": False}),
+        detector=detector_at(BOX_A, set(range(N_FRAMES))),
+        images=Source(),
+        mode="hybrid",
+        rule_events=[ev],
+    )
+    (out,) = res.events
+    assert out.status == "withdrawn" and out.sources == ("rules",)
+    assert res.candidates == 0 and res.frames_verified == 0

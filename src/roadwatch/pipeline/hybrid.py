@@ -7,8 +7,9 @@ Modes (the paper's two rows plus their combination):
   ``confidence`` linked from frame to frame by overlap, an accident where a chain reaches
   ``min_consecutive_frames``; its place is the ground point below the box (through the camera
   calibration), chains of several cameras close in space and time are one event.
-* ``hybrid``: the rules run on every frame; each rule event of a type in ``candidate_types``
-  (accidents, whatever their status, and e.g. standing vehicles) is checked by the
+* ``hybrid``: the rules run on every frame; each counting rule event of a type in
+  ``candidate_types`` (accidents — with ``check_withdrawn`` also those the rules withdrew — and
+  e.g. standing vehicles) is checked by the
   :class:`~roadwatch.vision.verify.Verifier` in a window around it. A rule accident the images
   confirm is ``confirmed`` with ``sources ["rules", "vision"]``; one that cameras saw without
   evidence is ``withdrawn``; one no camera could see keeps the rules' verdict — a camera on
@@ -165,9 +166,10 @@ def verify_events(
     order = sorted(range(len(events)), key=lambda i: _raised_at(events[i]))
     for i in order:
         ev = events[i]
-        # accidents are checked whatever their status (the rules may have withdrawn a true one);
-        # other candidate types only while they count
-        if ev.type not in types or (ev.type != "accident" and not ev.counts):
+        # accidents the rules withdrew are re-checked with ``check_withdrawn`` (the rules may
+        # have withdrawn a true one); other candidates only while they count
+        recheck = ev.type == "accident" and cfg.check_withdrawn
+        if ev.type not in types or (not ev.counts and not recheck):
             out.append(ev if ev.sources else ev.with_(sources=(SOURCE_RULES,)))
             continue
         cand = candidate_of(recording, ev, cfg)
