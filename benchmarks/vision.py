@@ -92,9 +92,12 @@ def demo_model(frames: int, repeats: int) -> None:
     )
 
 
-def _interleaved(methods: dict[str, Callable[[], None]], repeats: int, frames: int) -> dict:
-    """Median ms/frame of each method; every repetition runs each method once, in an order that
-    rotates from one repetition to the next, so load from other processes hits all alike."""
+def _runs(
+    methods: dict[str, Callable[[], None]], repeats: int, frames: int
+) -> dict[str, np.ndarray]:
+    """ms/frame of each method in each repetition; every repetition runs each method once, in an
+    order that rotates from one repetition to the next, so load from other processes hits all
+    alike."""
     names = list(methods)
     for name in names:
         methods[name]()  # warm-up
@@ -104,7 +107,12 @@ def _interleaved(methods: dict[str, Callable[[], None]], repeats: int, frames: i
             t0 = time.perf_counter()
             methods[name]()
             times[name].append((time.perf_counter() - t0) / frames * 1000.0)
-    return {n: float(np.median(v)) for n, v in times.items()}
+    return {n: np.asarray(v) for n, v in times.items()}
+
+
+def _interleaved(methods: dict[str, Callable[[], None]], repeats: int, frames: int) -> dict:
+    """Median ms/frame of each method over interleaved repetitions (see :func:`_runs`)."""
+    return {n: float(np.median(v)) for n, v in _runs(methods, repeats, frames).items()}
 
 
 #: onnxruntime settings compared by :func:`ort_options`: (threads or None for all cores, spin).
@@ -162,7 +170,6 @@ def yolov8n_comparison(repeats: int) -> None:
             f"{'ul onnx':>8}   {'torch/rect':>10} {'square/rect':>11} {'ul onnx/rect':>12}"
         )
         print(head)
-        rows = {}
         for imgsz in (640, 1280):
             static = YOLO(str(pt)).export(
                 format="onnx", imgsz=imgsz, dynamic=False, simplify=True, device="cpu"
@@ -172,10 +179,10 @@ def yolov8n_comparison(repeats: int) -> None:
             assert rect.rect and not square.rect
             yp = YOLO(str(pt), task="detect")
             yo = YOLO(str(dynamic), task="detect")
-            ms = _interleaved(
+            runs = _runs(
                 {
-                    "rw rect": lambda d=rect: d.detect(images),
-                    "rw square": lambda d=square: d.detect(images),
+                    "rw rect": lambda d=rect: [d.detect([im]) for im in images],
+                    "rw square": lambda d=square: [d.detect([im]) for im in images],
                     "ul torch": lambda y=yp, s=imgsz: [
                         y.predict(im, imgsz=s, device="cpu", verbose=False) for im in bgr
                     ],
@@ -187,14 +194,17 @@ def yolov8n_comparison(repeats: int) -> None:
                 n,
             )
             lb = rect.letterbox_for(1920, 1200)
-            rows[imgsz] = ms
+            ms = {k: float(np.median(v)) for k, v in runs.items()}
+            ratio = {k: float(np.median(runs[k] / runs["rw rect"])) for k in runs}
             print(
                 f"{imgsz:5d} {lb.width:4d}x{lb.height:<4d} {ms['rw rect']:6.1f} ms "
                 f"{ms['rw square']:7.1f} ms {ms['ul torch']:6.1f} ms {ms['ul onnx']:5.1f} ms   "
-                f"{ms['ul torch'] / ms['rw rect']:9.2f}x {ms['rw square'] / ms['rw rect']:10.2f}x "
-                f"{ms['ul onnx'] / ms['rw rect']:11.2f}x"
+                f"{ratio['ul torch']:9.2f}x {ratio['rw square']:10.2f}x {ratio['ul onnx']:11.2f}x"
             )
-        print("(ratios above 1: roadwatch rect is faster)")
+        print(
+            "(one image per call for all four; ratios are medians of the per-repetition ratios, "
+            "above 1: roadwatch rect is faster)"
+        )
         stages(rect_model=dynamic, images=images, repeats=repeats)
         ort_options(dynamic, images, repeats, cores, ort)
 
