@@ -95,6 +95,7 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "dynamic": _cell_model(d / "dyn.onnx", box=32, shape=["batch", 3, "height", "width"]),
         "dynamic_nms": _cell_model(d / "nms.onnx", box=96, shape=["batch", 3, "height", "width"]),
         "static": _cell_model(d / "static.onnx", box=32, shape=[1, 3, 640, 640]),
+        "half_fixed": _cell_model(d / "half.onnx", box=32, shape=["batch", 3, 384, "width"]),
     }
 
 
@@ -198,3 +199,6 @@ def test_static_model_falls_back_to_the_square(models: dict[str, Path]) -> None:
         OnnxDetector(models["static"], rect=True)
     with pytest.raises(InputError, match="imgsz 320 does not fit"):
         OnnxDetector(models["static"], imgsz=320)
+    with pytest.raises(InputError, match=r"input is \?x384 px") as err:
+        OnnxDetector(models["half_fixed"])
+    assert "half.onnx" in str(err.value)

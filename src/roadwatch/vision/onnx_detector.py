@@ -144,9 +144,10 @@ class OnnxDetector:
         self.fixed_batch = static[0]
         fixed_hw = static[2] is not None or static[3] is not None
         if fixed_hw and static[2] != static[3]:
+            hw = "x".join("?" if d is None else str(d) for d in (static[3], static[2]))
             raise InputError(
-                f"the model's input is fixed at {static[3]}x{static[2]} px; only square or "
-                "dynamic inputs are supported",
+                f"the model's input is {hw} px (width x height); only a square fixed input or "
+                "a dynamic height and width are supported",
                 source=path,
                 field="model",
             )
