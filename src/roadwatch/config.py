@@ -251,7 +251,8 @@ class VisionConfig:
     network-input pixels (image pixels x the letterbox scale) and at least ``min_visible_share``
     (0..1) of its image rectangle lies inside the image; other cameras neither confirm nor
     withdraw it. ``check_withdrawn``: also check the accidents the rules withdrew (a true one
-    confirmed by the images counts again).
+    confirmed by the images counts again). A candidate within ``merge_distance_m`` of an
+    accident the images confirmed, raised up to ``site_hold_s`` after it, is that accident.
     """
 
     confidence: float
@@ -270,6 +271,7 @@ class VisionConfig:
     min_region_px: float
     min_visible_share: float
     check_withdrawn: bool
+    site_hold_s: float
 
 
 @dataclass(frozen=True)

@@ -198,3 +198,44 @@ def test_withdrawn_rule_accident_not_rechecked_by_default_switch() -> None:
     (out,) = res.events
     assert out.status == "withdrawn" and out.sources == ("rules",)
     assert res.candidates == 0 and res.frames_verified == 0
+
+
+class LongSource(Source):
+    def frames(self, camera):
+        return np.arange(120)
+
+
+@pytest.mark.parametrize(("hold_s", "accidents", "candidates"), [(900.0, 1, 1), (0.0, 2, 2)])
+def test_candidates_at_a_confirmed_accident_site(
+    hold_s: float, accidents: int, candidates: int
+) -> None:
+    # car "a" stands at x = 30 m for 12 s; the rules report it standing at 1 s, again under a
+    # new track id "z" at 8 s (an id switch), and an accident "q" there at 9.5 s. With the site
+    # held, the images are asked once: the later candidates are the accident confirmed at 0.7 s
+    # (frames 5, 6, 7 of the window from 0.5 s). Without, "z" is checked anew and adds an
+    # accident 6 s after the first one ended (beyond merge_gap_s, no shared track); "q" lies in
+    # z's window and place, so it takes z's verdict without new images and merges into it.
+    t = np.repeat(np.arange(120) * 0.1, 2)
+    rec = Recording.from_columns(
+        t, np.tile(["a", "b"], 120), np.tile([30.0, 60.0], 120), np.zeros(240), yaw=np.zeros(240)
+    )
+    events = [
+        Event("standing_vehicle", ("a",), 1.0, 2.0, 30.0, 0.0, detected_time=1.0),
+        Event("standing_vehicle", ("z",), 8.0, 9.0, 30.5, 0.0, detected_time=8.0),
+        Event("accident", ("q",), 9.5, 10.0, 31.0, 0.0, detected_time=9.5, status="confirmed"),
+    ]
+    res = run_hybrid(
+        rec,
+        None,
+        CFG.with_(vision={"site_hold_s": hold_s}),
+        detector=detector_at(BOX_A, set(range(120))),
+        images=LongSource(),
+        mode="hybrid",
+        rule_events=events,
+    )
+    acc = [e for e in res.events if e.type == "accident" and e.counts]
+    assert len(acc) == accidents and res.candidates == candidates
+    assert acc[0].detected_time == pytest.approx(0.7)
+    if hold_s:
+        assert set(acc[0].track_ids) == {"a", "q"} and acc[0].end_time == pytest.approx(10.0)
+        assert sum(e.type == "standing_vehicle" for e in res.events) == 2

@@ -16,8 +16,11 @@ Modes (the paper's two rows plus their combination):
   which the candidate's place is less than ``min_region_px`` tall in the network input, or
   clipped by the image border to less than ``min_visible_share``, does not count as seeing it
   (:class:`~roadwatch.vision.verify.Visibility`). A confirmed non-accident candidate (a vehicle
-  standing in a lane after a crash) adds an accident event. The verifier's cost scales with the
-  number of candidates, not with the frames.
+  standing in a lane after a crash) adds an accident event. A candidate raised at the place of
+  an accident the images confirmed (within ``merge_distance_m``), up to ``site_hold_s`` after the
+  confirmation, is that accident — wrecks stay; a standing vehicle there, or the same wreck
+  under a new track id, is not a new accident — and costs no images. The verifier's cost
+  scales with the number of candidates, not with the frames.
 
 Fused confidence (hybrid): ``1 - (1 - c_rules) (1 - c_vision)`` (noisy-or; a rule event without a
 confidence counts :data:`RULES_PRIOR`).
@@ -163,6 +166,8 @@ def verify_events(
     added: list[Event] = []
     n = 0
     checked: list[tuple[Candidate, Verification]] = []
+    # places the images confirmed an accident at: (x, y, time confirmed s, list, index)
+    sites: list[tuple[float, float, float, list[Event], int]] = []
     order = sorted(range(len(events)), key=lambda i: _raised_at(events[i]))
     for i in order:
         ev = events[i]
@@ -171,6 +176,30 @@ def verify_events(
         recheck = ev.type == "accident" and cfg.check_withdrawn
         if ev.type not in types or (not ev.counts and not recheck):
             out.append(ev if ev.sources else ev.with_(sources=(SOURCE_RULES,)))
+            continue
+        site = _site_of(ev, sites, cfg)
+        if site is not None:
+            # a candidate at a confirmed accident's place, later: that accident (no new images)
+            lst, k = site
+            acc = lst[k]
+            tracks = acc.track_ids
+            if ev.type == "accident":
+                tracks = tuple(dict.fromkeys(acc.track_ids + ev.track_ids))
+            lst[k] = acc.with_(
+                track_ids=tracks,
+                end_time=max(acc.end_time, ev.end_time),
+                details={
+                    **acc.details,
+                    "site_candidates": acc.details.get("site_candidates", 0) + 1,
+                },
+            )
+            if ev.type != "accident":
+                site_note = {"vision": {"site_of_accident_at": round(acc.start_time, 3)}}
+                out.append(
+                    ev.with_(
+                        sources=ev.sources or (SOURCE_RULES,), details={**ev.details, **site_note}
+                    )
+                )
             continue
         cand = candidate_of(recording, ev, cfg)
         v = _covered(cand, checked, verifier, cfg)
@@ -199,6 +228,7 @@ def verify_events(
                         details=details,
                     )
                 )
+                sites.append((ev.x, ev.y, float(t_conf), out, len(out) - 1))
             elif v.seen:
                 out.append(
                     ev.with_(
@@ -229,7 +259,23 @@ def verify_events(
                     details={"candidate": ev.type, "vision": v.to_details()},
                 )
             )
+            sites.append((ev.x, ev.y, t_conf, added, len(added) - 1))
     return merge_accidents(out + added, cfg), n
+
+
+def _site_of(
+    ev: Event, sites: Sequence[tuple[float, float, float, list[Event], int]], cfg: VisionConfig
+) -> tuple[list[Event], int] | None:
+    """The confirmed accident whose place ``ev`` is at (within ``merge_distance_m``), raised after
+    its confirmation and within ``site_hold_s`` of it; ``None`` when there is none."""
+    t = _raised_at(ev)
+    for x, y, t_conf, lst, k in sites:
+        if (
+            t_conf <= t <= t_conf + cfg.site_hold_s
+            and np.hypot(ev.x - x, ev.y - y) <= cfg.merge_distance_m
+        ):
+            return lst, k
+    return None
 
 
 def _raised_at(ev: Event) -> float:
