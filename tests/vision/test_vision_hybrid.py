@@ -142,8 +142,9 @@ def test_vision_only_needs_three_consecutive_frames() -> None:
         # place of car "a" (disc of 4 m at 30 m, up to 2 m; camera 2 m high): from v = 300 to the
         # road at the nearest point, 300 + 2000 / 26 -> 76.9 px, x 0.32 (1000 px -> 320) = 24.6 px
         ("a", 30.0, "confirmed"),
-        # car "b" at 60 m: 2000 / 56 = 35.7 px -> 11.4 px < 20: the camera cannot see it, so the
-        # rules' verdict stands instead of "withdrawn" (seen without evidence)
+        # car "b" at 60 m: 2000 / 56 = 35.7 px -> 11.4 px < 20: the camera cannot see it, and
+        # finds nothing there (the box is at car "a"), so the rules' verdict stands instead of
+        # "withdrawn" (seen without evidence)
         ("b", 60.0, "confirmed"),
     ],
 )
@@ -162,7 +163,7 @@ def test_tiny_place_keeps_the_rules_verdict(tid: str, x: float, expected: str) -
     (out,) = [e for e in res.events if e.type == "accident"]
     assert out.status == expected
     if tid == "b":
-        assert out.sources == ("rules",) and res.frames_verified == 0
+        assert out.sources == ("rules",) and not out.details["vision"]["seen"]
         blind = out.details["vision"]["not_seeing"]["cam"]
         assert blind["height_px"] == pytest.approx(2000 / 56 * 0.32, abs=0.01)
     else:

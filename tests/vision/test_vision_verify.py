@@ -253,21 +253,28 @@ ON_PLACE_42 = np.array([[480.0, 290.0, 520.0, 324.0]])
 
 
 @pytest.mark.parametrize(
-    ("min_px", "seen", "confirmed"),
+    ("min_px", "support", "seen", "confirmed"),
     [
-        (12.0, True, True),  # 16 px tall in the input: seen, and the box confirms
-        (20.0, False, False),  # too small to count: not asked, the rules' verdict stands
+        (12.0, True, True, True),  # 16 px tall in the input: seen, and the box confirms
+        (12.0, False, True, False),  # seen without evidence (the hybrid withdraws)
+        (20.0, True, True, True),  # too small to count as seeing, but a wreck found confirms
+        (20.0, False, False, False),  # too small, nothing found: "could not see it"
     ],
 )
-def test_verifier_skips_cameras_that_see_the_place_too_small(min_px, seen, confirmed) -> None:
-    ver, calls = _level_verifier({f: (ON_PLACE_42, 0.9) for f in range(20)}, min_region_px=min_px)
+def test_camera_that_sees_the_place_too_small_cannot_withdraw(
+    min_px, support, seen, confirmed
+) -> None:
+    per_frame = {f: (ON_PLACE_42, 0.9) for f in range(20)} if support else {}
+    ver, calls = _level_verifier(per_frame, min_region_px=min_px)
     v = ver.verify(Candidate(frame=5, time_s=0.5, x=42.0, y=0.0))
     assert v.seen is seen and v.confirmed is confirmed
-    if not seen:
-        assert calls == [] and v.cameras == ()
+    assert calls  # asked either way
+    if min_px > 16:
         (blind,) = v.not_seeing
         assert blind.camera == "level" and blind.height_px == pytest.approx(16.0)
         assert v.to_details()["not_seeing"] == {"level": {"height_px": 16.0, "visible_share": 1.0}}
+    else:
+        assert v.not_seeing == ()
 
 
 def test_shared_cache_runs_each_image_once() -> None:

@@ -15,7 +15,7 @@ Modes (the paper's two rows plus their combination):
   evidence is ``withdrawn``; one no camera could see keeps the rules' verdict — a camera on
   which the candidate's place is less than ``min_region_px`` tall in the network input, or
   clipped by the image border to less than ``min_visible_share``, does not count as seeing it
-  (:class:`~roadwatch.vision.verify.Visibility`). A confirmed non-accident candidate (a vehicle
+  (:class:`~roadwatch.vision.verify.Visibility`; its detections may still confirm). A confirmed non-accident candidate (a vehicle
   standing in a lane after a crash) adds an accident event. A candidate raised at the place of
   an accident the images confirmed (within ``merge_distance_m``), up to ``site_hold_s`` after the
   confirmation, is that accident — wrecks stay; a standing vehicle there, or the same wreck

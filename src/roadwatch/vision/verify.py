@@ -11,14 +11,16 @@ not count) and its score is at least ``confidence`` (the paper: 0.8). A camera *
 an image, breaks the run). The candidate is confirmed when at least ``min_cameras`` cameras
 confirm.
 
-A camera is only asked when it can *see* the candidate: the candidate's place — the disc of
-``region_radius_m`` from the road up to :data:`REGION_HEIGHT_M` — must lie in front of it, at
-least ``min_visible_share`` of that place's image rectangle must fall inside the image, and the
+A camera *sees* the candidate when the candidate's place — the disc of ``region_radius_m``
+from the road up to :data:`REGION_HEIGHT_M` — lies in front of it, at least
+``min_visible_share`` of that place's image rectangle falls inside the image, and the
 rectangle must be at least ``min_region_px`` tall in the *network input* (image pixels times the
 letterbox scale ``min(imgsz / width, imgsz / height)``). A camera on which the place is a few
 pixels tall, or that shows only a sliver of it at the image border, could not have seen a wreck
-there: it neither confirms nor withdraws the candidate. When no camera can see the candidate the
-verdict is ``seen = False`` and the rules' verdict stands.
+there: its silence is "could not see it", not "saw no accident". Such a camera is still asked
+(its detections may confirm: a wreck found there is evidence), but it does not make the
+candidate *seen*; when no camera can see the candidate and none confirms, the verdict is
+``seen = False`` and the rules' verdict stands.
 
 The verifier only reads the frames in a window around each candidate, caches the detections of
 every (camera, frame) it has run, stops a candidate as soon as it is decided, and runs the
@@ -125,7 +127,8 @@ class Verification:
     best score seen); ``confirmed_frame`` the frame where the last needed camera confirmed;
     ``cameras`` the evidence per camera that was asked; ``frames_run`` detector calls it cost;
     ``not_seeing`` the cameras that show part of the candidate's place but too small or too
-    clipped to count (see :class:`Visibility`), not asked."""
+    clipped to count as seeing it (see :class:`Visibility`): asked, they may confirm, but their
+    silence does not make the candidate ``seen``."""
 
     confirmed: bool
     seen: bool
@@ -383,17 +386,18 @@ class Verifier:
             if region is None:
                 continue
             vis = place_visibility(cam, cand, radius_m=cfg.region_radius_m, input_px=self.input_px)
-            if not vis.sees(cfg):
-                if vis.height_px > 0:
-                    blind.append(vis)
+            if vis.height_px <= 0:  # the place is behind the camera or out of the image
                 continue
             fr = self._frames[name]
             fr = fr[(fr >= 0) & (fr < len(self.frame_times))]
             fr = fr[(self.frame_times[fr] >= t0) & (self.frame_times[fr] <= t1)]
+            if not vis.sees(cfg):
+                blind.append(vis)
             if fr.size:
                 regions[name], frames[name] = region, fr
                 bands[name] = ground_band(cam, cand, radius_m=cfg.region_radius_m)
         before = self.images_run
+        seeing = [c for c in regions if c not in {b.camera for b in blind}]
         if not regions:
             return Verification(False, False, 0.0, None, (), 0, tuple(blind))
         all_frames = np.unique(np.concatenate(list(frames.values())))
@@ -451,7 +455,7 @@ class Verifier:
             confidence = float(max((max(s) for s in scores.values() if s), default=0.0))
         return Verification(
             confirmed=confirmed,
-            seen=True,
+            seen=bool(seeing) or confirmed,
             confidence=confidence,
             confirmed_frame=decided_frame if confirmed else None,
             cameras=tuple(evidence),
