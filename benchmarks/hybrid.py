@@ -27,7 +27,7 @@ image is rendered and detected once; the costs printed are what each mode needed
 
     .venv/bin/python benchmarks/hybrid.py                          # both suites, ~12 min, 1 core
     .venv/bin/python benchmarks/hybrid.py --kinds rear_end,jam --seeds 1 --noises heavy
-    .venv/bin/python benchmarks/hybrid.py --model runs/x/best.onnx --confidence 0.8
+    .venv/bin/python benchmarks/hybrid.py --model runs/x/best.onnx --confidence 0.4,0.8
 """
 
 from __future__ import annotations
@@ -136,7 +136,12 @@ def main() -> int:
     ap.add_argument("--rate", type=int, default=10, help="frame rate, Hz (10 or 25)")
     ap.add_argument("--model", type=Path, default=DEMO_MODEL)
     ap.add_argument("--preset", default="default")
-    ap.add_argument("--confidence", type=float, default=None, help="override [vision] confidence")
+    ap.add_argument(
+        "--confidence",
+        default=None,
+        help="override [vision] confidence; several (0.4,0.8): the image modes at each, labelled"
+        " mode@confidence, on the same detections",
+    )
     ap.add_argument("--min-region-px", type=float, default=None, help="override min_region_px")
     ap.add_argument("--scale", type=float, default=0.25, help="image size relative to 1920x1200")
     ap.add_argument("--modes", default="rules,hybrid,hybrid+w,vision")
@@ -151,8 +156,9 @@ def main() -> int:
     over = {}
     if a.candidates:
         over["candidate_types"] = a.candidates
-    if a.confidence is not None:
-        over["confidence"] = a.confidence
+    confidences = [float(c) for c in a.confidence.split(",")] if a.confidence else []
+    if len(confidences) == 1:
+        over["confidence"] = confidences[0]
     if a.min_region_px is not None:
         over["min_region_px"] = a.min_region_px
     if over:
@@ -164,17 +170,20 @@ def main() -> int:
         score_threshold=cfg.vision.decode_confidence,
         iou_threshold=cfg.vision.nms_iou,
     )
-    modes = a.modes.split(",")
-    # mode -> (run_hybrid mode, config)
-    runs = {
-        m: (
-            m.split("+")[0],
+    # mode label -> (run_hybrid mode, config)
+    runs = {}
+    for m in a.modes.split(","):
+        mcfg = (
             cfg.with_(vision={"check_withdrawn": m.endswith("+w")})
             if m.startswith("hybrid")
-            else cfg,
+            else cfg
         )
-        for m in modes
-    }
+        if m == "rules" or len(confidences) < 2:
+            runs[m] = (m.split("+")[0], mcfg)
+        else:
+            for c in confidences:
+                runs[f"{m}@{c:g}"] = (m.split("+")[0], mcfg.with_(vision={"confidence": c}))
+    modes = list(runs)
     noises = a.noises.split(",")
     cache_dir = a.cache or default_cache_dir()
     v = cfg.vision
@@ -184,7 +193,7 @@ def main() -> int:
         f"min_visible_share {v.min_visible_share}, check_withdrawn {v.check_withdrawn}; {a.rate} Hz x {a.duration:g} s, seeds {a.seeds}",
         flush=True,
     )
-    modes_with_verdicts = "hybrid+w" if "hybrid+w" in modes else "hybrid"
+    modes_with_verdicts = next((m for m in modes if m.startswith("hybrid")), "")
     cases = {(n, m): [] for n in noises for m in modes}
     cost = {
         (n, m): {"frames": 0, "frames_verified": 0, "images": 0, "candidates": 0}
@@ -266,7 +275,7 @@ def main() -> int:
     wall = time.perf_counter() - t_start
     print()
     print(
-        f"{'suite':>9} {'mode':>7} {'TP':>4} {'FP':>4} {'FN':>4} {'P':>6} {'R':>6} {'F1':>6} "
+        f"{'suite':>9} {'mode':>12} {'TP':>4} {'FP':>4} {'FN':>4} {'P':>6} {'R':>6} {'F1':>6} "
         f"{'AP':>6} {'frames run':>11} {'images':>7} {'cand':>5}"
     )
     out: dict = {
@@ -284,7 +293,7 @@ def main() -> int:
             c = cost[(noise, m)]
             share = c["frames_verified"] / c["frames"] if c["frames"] else 0.0
             print(
-                f"{noise:>9} {m:>7} {row.tp:4d} {row.fp:4d} {row.fn:4d} {_fmt(row.precision)} "
+                f"{noise:>9} {m:>12} {row.tp:4d} {row.fp:4d} {row.fn:4d} {_fmt(row.precision)} "
                 f"{_fmt(row.recall)} {_fmt(row.f1)} {_fmt(row.ap)} {share:10.2%} "
                 f"{c['images']:7d} {c['candidates']:5d}"
             )
