@@ -9,11 +9,21 @@ reduced YOLOv8 (width 0.25, depth 0.33, channels capped at 64: 0.9 M parameters)
 and on ``--heldout`` fresh frames (seeds from 500,000, never used in training), per condition,
 with roadwatch's own onnxruntime inference.
 
-The shipped model was made by exactly this command (one torch thread pinned to one core, on a
-2-core machine shared with other jobs):
+The shipped model was made by exactly these two commands (one torch thread pinned to one core
+of a 2-core machine shared with other jobs): 16 epochs from scratch (66.5 min) and 7 more from
+those weights (27 min); the second output was copied to ``src/roadwatch/models/``. ``--hours``
+lets ultralytics fit the epochs to the time, so a rerun elsewhere gives a similar model, not a
+bit-identical one.
 
     taskset -c 1 env OMP_NUM_THREADS=1 .venv-train/bin/python scripts/train_demo_model.py \
-        --frames 2000 --imgsz 416 --epochs 40 --hours 1.0 --threads 1 --heldout 300
+        --frames 2500 --imgsz 416 --epochs 40 --hours 1.1 --threads 1 --heldout 300 \
+        --work runs/demo_model6 --output runs/demo_model6/accident_demo.onnx
+    cp runs/demo_model6/train/weights/best.pt runs/demo_model6/stage1_best.pt
+    mkdir -p runs/demo_model6b && ln -sfn ../demo_model6/dataset runs/demo_model6b/dataset
+    taskset -c 1 env OMP_NUM_THREADS=1 .venv-train/bin/python scripts/train_demo_model.py \
+        --skip-render --init runs/demo_model6/stage1_best.pt --imgsz 416 --epochs 10 \
+        --hours 0.45 --threads 1 --heldout 300 \
+        --work runs/demo_model6b --output runs/demo_model6b/accident_demo.onnx
 """
 
 from __future__ import annotations
