@@ -437,10 +437,8 @@ def test_locate_matches_a_brute_force_reference(margin):
             & (s < np.array([ln.length for ln in lines]) - 1e-6)
         )
         ranked = np.sort(np.where(inside, dist, np.inf))
-        if (
-            (ranked[0] < np.inf
-            and ranked[1] - ranked[0] < 1e-6)
-            or np.any(np.abs(dist - 1.75 - margin) < 1e-6)
+        if (ranked[0] < np.inf and ranked[1] - ranked[0] < 1e-6) or np.any(
+            np.abs(dist - 1.75 - margin) < 1e-6
         ):
             continue  # a tie or an edge case: either answer is right
         want = int(np.argmin(np.where(inside, dist, np.inf))) if inside.any() else -1
