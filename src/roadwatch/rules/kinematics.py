@@ -243,14 +243,14 @@ class KinematicsState:
         cfg = self.cfg
         n = len(slots)
         use_given = cfg.use_given_velocity and vx_given is not None and vy_given is not None
-        nan = np.full(n, np.nan) if not use_given else None
+        vxg = _f64(vx_given) if use_given else np.full(n, np.nan)
+        vyg = _f64(vy_given) if use_given else vxg
         out = np.empty((6, n))
         brk = np.empty(n, dtype=np.bool_)
         _stream_update(
             self.hist, self.count, np.ascontiguousarray(slots, dtype=np.int64), _f64(t),
-            _f64(x), _f64(y), nan if nan is not None else _f64(vx_given),
-            nan if nan is not None else _f64(vy_given), use_given, cfg.max_gap_s,
-            cfg.max_jump_mps, cfg.window_s, cfg.accel_window_s, out, brk,
+            _f64(x), _f64(y), vxg, vyg, use_given, cfg.max_gap_s, cfg.max_jump_mps,
+            cfg.window_s, cfg.accel_window_s, out, brk,
         )  # fmt: skip
         xs, ys, vx, vy, speed, accel = out
         return Kinematics(x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=brk)
