@@ -250,8 +250,8 @@ class VisionConfig:
     a candidate only where its place (the disc up to 2 m) is at least ``min_region_px`` tall in
     network-input pixels (image pixels x the letterbox scale) and at least ``min_visible_share``
     (0..1) of its image rectangle lies inside the image; other cameras may confirm it but
-    cannot withdraw it. ``check_withdrawn``: also check the accidents the rules withdrew (a true one
-    confirmed by the images counts again). A candidate within ``merge_distance_m`` of an
+    cannot withdraw it. ``check_withdrawn``: also check the accidents the rules withdrew (a
+    true one confirmed by the images counts again). A candidate within ``merge_distance_m`` of an
     accident the images confirmed, raised up to ``site_hold_s`` after it, is that accident.
     """
 

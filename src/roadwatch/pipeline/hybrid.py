@@ -15,11 +15,12 @@ Modes (the paper's two rows plus their combination):
   evidence is ``withdrawn``; one no camera could see keeps the rules' verdict — a camera on
   which the candidate's place is less than ``min_region_px`` tall in the network input, or
   clipped by the image border to less than ``min_visible_share``, does not count as seeing it
-  (:class:`~roadwatch.vision.verify.Visibility`; its detections may still confirm). A confirmed non-accident candidate (a vehicle
-  standing in a lane after a crash) adds an accident event. A candidate raised at the place of
-  an accident the images confirmed (within ``merge_distance_m``), up to ``site_hold_s`` after the
-  confirmation, is that accident — wrecks stay; a standing vehicle there, or the same wreck
-  under a new track id, is not a new accident — and costs no images. The verifier's cost
+  (:class:`~roadwatch.vision.verify.Visibility`; its detections may still confirm). A confirmed
+  non-accident candidate (a vehicle standing in a lane after a crash) adds an accident event.
+  A candidate raised at the place of an accident the images confirmed (within
+  ``merge_distance_m``), up to ``site_hold_s`` after the confirmation, is that accident —
+  wrecks stay; a standing vehicle there, or the same wreck under a new track id, is not a new
+  accident — and costs no images. The verifier's cost
   scales with the number of candidates, not with the frames.
 
 Fused confidence (hybrid): ``1 - (1 - c_rules) (1 - c_vision)`` (noisy-or; a rule event without a
@@ -470,7 +471,7 @@ def _tracks_near(recording: Recording, frame: int, x: float, y: float) -> tuple[
 
 
 def detector_input_px(detector: object, cfg: VisionConfig) -> int | None:
-    """The detector's square network input, px: ``cfg.imgsz`` when set, else the ``imgsz`` of
+    """The detector's network input size (its long side), px: ``cfg.imgsz`` when set, else the ``imgsz`` of
     the detector object (or of the object a bound ``detect`` method belongs to, e.g.
     :class:`~roadwatch.vision.onnx_detector.OnnxDetector`); ``None`` when unknown (the verifier
     then measures regions in image pixels)."""

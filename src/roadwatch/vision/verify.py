@@ -251,8 +251,9 @@ def candidate_region(camera: Camera, cand: Candidate, *, radius_m: float) -> np.
 
 
 def input_scale(camera: Camera, input_px: int | None) -> float:
-    """Letterbox scale from ``camera``'s image pixels to a square network input of ``input_px``
-    pixels: ``min(input_px / width, input_px / height)``; 1.0 without an input size."""
+    """Letterbox scale from ``camera``'s image pixels to a network input of size ``input_px``
+    (long side; square or rectangular, the scale is the same):
+    ``min(input_px / width, input_px / height)``; 1.0 without an input size."""
     if not input_px:
         return 1.0
     return Letterbox.fit(camera.width_px, camera.height_px, int(input_px)).scale
@@ -319,8 +320,8 @@ class Verifier:
 
     ``detector``: images -> detections (e.g. :meth:`OnnxDetector.detect`); ``source``: the
     :class:`ImageSource`; ``frame_times``: timestamp (s) of each recording frame index, to turn
-    the config's windows in seconds into frames; ``input_px``: the detector's square network
-    input, px (for ``min_region_px``; ``None``: the region is measured in image pixels);
+    the config's windows in seconds into frames; ``input_px``: the detector's network input
+    size (long side), px (for ``min_region_px``; ``None``: the region is measured in image pixels);
     ``cache``: a mapping (camera, frame) -> detections to share between verifiers on the same
     images (a fresh dict by default).
     """
