@@ -140,10 +140,69 @@ def test_window_limits_the_frames_run_and_stops_when_confirmed() -> None:
     assert v.confirmed and v.confirmed_frame == 2 and calls == [0, 1, 2]
     ver.verify(CAND)  # cached: no new detector calls
     assert calls == [0, 1, 2]
-    # without any support: frames 0 .. 65 (t <= 6.5 s) are all checked, then it stops
+    # without any support: of frames 0 .. 65 (t <= 6.5 s) every third is checked (any run of 3
+    # consecutive frames holds one of them), then it stops
     ver, calls = _verifier({}, n_frames=100, window_before_s=1.0, window_after_s=6.0)
     assert not ver.verify(CAND).confirmed
-    assert calls == list(range(66))
+    assert calls == list(range(0, 66, 3))
+
+
+@pytest.mark.parametrize("start", [0, 1, 2, 3, 7, 8])
+@pytest.mark.parametrize(("length", "confirmed"), [(2, False), (3, True), (5, True)])
+def test_a_run_is_found_wherever_it_starts(start: int, length: int, confirmed: bool) -> None:
+    # window frames 0 .. 15 (t from -0.5 .. 1.5 s is clipped to frames 0 .. 15 at 10 Hz)
+    ver, calls = _verifier({f: (ON_CANDIDATE, 0.9) for f in range(start, start + length)})
+    v = ver.verify(Candidate(frame=5, time_s=0.5, x=30.0, y=0.0))
+    assert v.confirmed is confirmed
+    assert v.confirmed_frame == (start + 2 if confirmed else None)
+    assert len(set(calls)) <= 6 + 4  # samples 0, 3, .., 15 and at most 4 neighbours
+
+
+def _dense_reference(support: np.ndarray, has_image: np.ndarray, k: int, need: int):
+    """Every frame of every camera checked in order: the frame where the need-th camera's run
+    first reached k frames (``None`` if fewer cameras get there)."""
+    firsts = []
+    for s_cam, img in zip(support, has_image, strict=True):
+        frames = np.flatnonzero(img)
+        _, at = confirm_run(frames, s_cam[frames], k)
+        if at is not None:
+            firsts.append(at)
+    return sorted(firsts)[need - 1] if len(firsts) >= need else None
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_strided_search_agrees_with_checking_every_frame(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n_cams, n_frames = int(rng.integers(1, 4)), 40
+    k, need = int(rng.integers(1, 5)), int(rng.integers(1, n_cams + 1))
+    support = rng.random((n_cams, n_frames)) < rng.uniform(0.2, 0.8)
+    has_image = rng.random((n_cams, n_frames)) < 0.9
+    cams = {f"c{i}": dataclasses.replace(CAM, name=f"c{i}") for i in range(n_cams)}
+
+    class Source(FakeSource):
+        def frames(self, camera):
+            return np.flatnonzero(has_image[int(camera[1:])])
+
+        def load(self, camera, frame):
+            return np.full((1, 1, 3), int(camera[1:]) * 64 + frame, dtype=np.uint8)
+
+    def detector(images):
+        out = []
+        for im in images:
+            cam, f = divmod(int(im[0, 0, 0]), 64)
+            boxes = ON_CANDIDATE if support[cam, f] else np.zeros((0, 4))
+            out.append(Detections(boxes, np.full(len(boxes), 0.9), np.zeros(len(boxes), int)))
+        return out
+
+    paper = {"confidence": 0.8, "min_consecutive_frames": k, "min_cameras": need}
+    vision = dataclasses.replace(
+        load_config("default").vision, **paper, window_before_s=10.0, window_after_s=10.0
+    )
+    ver = Verifier(detector, Source(cams, []), vision, np.arange(n_frames) * 0.1)
+    v = ver.verify(Candidate(frame=20, time_s=2.0, x=30.0, y=0.0))
+    expected = _dense_reference(support, has_image, k, need)
+    assert v.confirmed is (expected is not None)
+    assert v.confirmed_frame == expected
 
 
 def test_unseen_candidate_and_min_cameras() -> None:

@@ -24,7 +24,12 @@ candidate *seen*; when no camera can see the candidate and none confirms, the ve
 
 The verifier only reads the frames in a window around each candidate, caches the detections of
 every (camera, frame) it has run, stops a candidate as soon as it is decided, and runs the
-detector on all cameras of one frame in one batch. It knows no files: images come from an
+detector on all cameras of one frame in one batch. It does not run every frame of the window:
+any run of ``k = min_consecutive_frames`` consecutive frames holds exactly one frame of every
+``k``-th (counted from the window's first frame), so only those are searched, and a supported
+one is extended to its neighbours (at most ``k - 1`` frames each way). The verdict and the
+confirmation frame are those of checking every frame; a candidate without support costs ``1/k``
+of its window. It knows no files: images come from an
 :class:`ImageSource` (a folder reader lives in :mod:`roadwatch.io.images`).
 """
 
@@ -110,8 +115,9 @@ class Visibility:
 @dataclass(frozen=True)
 class CameraEvidence:
     """One camera's answer: ``frames`` checked, ``best_run`` longest run of supported consecutive
-    frames, ``confirmed_frame`` the frame where the run reached the required length (``None``
-    when it did not), ``score`` mean best supporting score over that run (0..1)."""
+    frames among those checked, ``confirmed_frame`` the frame where a run first reached the
+    required length (``None`` when none did), ``score`` mean best supporting score over the
+    supported frames checked (0..1)."""
 
     camera: str
     frames: int
@@ -402,58 +408,68 @@ class Verifier:
         if not regions:
             return Verification(False, False, 0.0, None, (), 0, tuple(blind))
         all_frames = np.unique(np.concatenate(list(frames.values())))
-        scores: dict[str, list[float]] = {c: [] for c in regions}
-        checked: dict[str, list[int]] = {c: [] for c in regions}
-        confirmed_at: dict[str, int] = {}
+        k = max(1, cfg.min_consecutive_frames)
         need = max(1, cfg.min_cameras)
+        # Any run of k consecutive frame indices holds exactly one index = first (mod k): only
+        # those frames are searched, and a supported one is extended to its neighbours.
+        samples = all_frames[(all_frames - all_frames[0]) % k == 0]
         has_image = {c: set(frames[c].tolist()) for c in regions}
+        score_at: dict[str, dict[int, float]] = {c: {} for c in regions}
+        confirmed_at: dict[str, int] = {}
+
+        def support(c: str, f: int, det: Detections | None = None) -> float:
+            if f not in score_at[c]:
+                det = det if det is not None else self.detections(f, [c])[c]
+                score_at[c][f] = support_score(
+                    det,
+                    regions[c],
+                    confidence=cfg.confidence,
+                    min_overlap=cfg.min_overlap,
+                    ground=bands[c],
+                )
+            return score_at[c][f]
+
+        def supported(c: str, f: int) -> bool:
+            return f in has_image[c] and support(c, f) > 0
+
         decided_frame: int | None = None
-        for f in all_frames.tolist():
-            open_cams = [c for c in regions if c not in confirmed_at and f in has_image[c]]
-            if not open_cams:
-                continue
-            dets = self.detections(int(f), open_cams)
+        for s in samples.tolist():
+            open_cams = [c for c in regions if c not in confirmed_at and s in has_image[c]]
+            dets = self.detections(s, [c for c in open_cams if s not in score_at[c]])
             for c in open_cams:
-                checked[c].append(int(f))
-                scores[c].append(
-                    support_score(
-                        dets[c],
-                        regions[c],
-                        confidence=cfg.confidence,
-                        min_overlap=cfg.min_overlap,
-                        ground=bands[c],
-                    )
-                )
-                _best, at = confirm_run(
-                    np.array(checked[c]), np.array(scores[c]) > 0, cfg.min_consecutive_frames
-                )
-                if at is not None:
-                    confirmed_at[c] = at
+                if support(c, s, dets.get(c)) <= 0:
+                    continue
+                # a run through s starts at most k - 1 frames earlier (one reaching further
+                # back holds the previous sample, and would have confirmed there)
+                a = s
+                while s - a < k - 1 and supported(c, a - 1):
+                    a -= 1
+                e = s
+                while e - a < k - 1 and supported(c, e + 1):
+                    e += 1
+                if e - a + 1 >= k:
+                    confirmed_at[c] = a + k - 1
             if len(confirmed_at) >= need:
-                decided_frame = int(f)
+                # cameras not confirmed yet can only confirm at or after the next sample
+                decided_frame = sorted(confirmed_at.values())[need - 1]
                 break
             # cannot reach min_cameras any more: stop early
-            remaining = [c for c in regions if c not in confirmed_at and frames[c][-1] > f]
+            remaining = [c for c in regions if c not in confirmed_at and frames[c][-1] > s]
             if len(confirmed_at) + len(remaining) < need:
                 break
         evidence = []
         for c in regions:
-            ok = np.array(scores[c]) > 0
-            best, at = confirm_run(
-                np.array(checked[c], dtype=np.int64), ok, cfg.min_consecutive_frames
-            )
-            run_scores = np.array(scores[c])[ok]
-            evidence.append(
-                CameraEvidence(
-                    c, len(checked[c]), best, at, float(run_scores.mean()) if ok.any() else 0.0
-                )
-            )
+            checked = np.array(sorted(score_at[c]), dtype=np.int64)
+            sc = np.array([score_at[c][f] for f in checked.tolist()], dtype=np.float64)
+            best, _ = confirm_run(checked, sc > 0, k)
+            mean = float(sc[sc > 0].mean()) if (sc > 0).any() else 0.0
+            evidence.append(CameraEvidence(c, checked.size, best, confirmed_at.get(c), mean))
         confirmed = len(confirmed_at) >= need
         conf_scores = [e.score for e in evidence if e.confirmed_frame is not None]
         if conf_scores:
             confidence = float(np.mean(conf_scores))
         else:
-            confidence = float(max((max(s) for s in scores.values() if s), default=0.0))
+            confidence = max((max(v.values()) for v in score_at.values() if v), default=0.0)
         return Verification(
             confirmed=confirmed,
             seen=bool(seeing) or confirmed,
