@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from event_factory import ev
 
 from roadwatch.evaluate.matching import (
     DEFAULT_RADIUS_M,
@@ -13,20 +14,6 @@ from roadwatch.evaluate.matching import (
     match_events,
     shared_track_pairs,
 )
-from roadwatch.events import Event
-
-
-def ev(
-    start: float,
-    end: float,
-    x: float = 0.0,
-    y: float = 0.0,
-    *,
-    type: str = "accident",
-    tracks: tuple[str, ...] = ("t1",),
-    **kw,
-) -> Event:
-    return Event(type=type, track_ids=tracks, start_time=start, end_time=end, x=x, y=y, **kw)
 
 
 def test_defaults_are_documented_values():

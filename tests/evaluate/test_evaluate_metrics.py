@@ -7,6 +7,7 @@ from fractions import Fraction as F
 import numpy as np
 import orjson
 import pytest
+from event_factory import ev
 
 from roadwatch.errors import InputError
 from roadwatch.evaluate import (
@@ -17,20 +18,6 @@ from roadwatch.evaluate import (
     evaluate,
     evaluate_many,
 )
-from roadwatch.events import Event
-
-
-def ev(
-    start: float,
-    end: float,
-    x: float = 0.0,
-    y: float = 0.0,
-    *,
-    type: str = "accident",
-    tracks: tuple[str, ...] = ("t1",),
-    **kw,
-) -> Event:
-    return Event(type=type, track_ids=tracks, start_time=start, end_time=end, x=x, y=y, **kw)
 
 
 def approx(frac: F) -> pytest.approx:
