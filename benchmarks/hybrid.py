@@ -49,6 +49,7 @@ from roadwatch.events import Event
 from roadwatch.pipeline.detect import detect
 from roadwatch.pipeline.hybrid import run_hybrid
 from roadwatch.pipeline.suite_runner import default_cache_dir, load_or_generate
+from roadwatch.vision import demo_model_path
 from roadwatch.vision.camera import Camera
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.render import Style
@@ -59,8 +60,7 @@ from roadwatch.vision.synth import (
     wrecks_from_events,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
+DEMO_MODEL = demo_model_path()
 KINDS = "rear_end,pileup,side_swipe,breakdown_lane,jam,near_miss,normal"
 #: Gantry positions (x, m) of the cameras (16 mm lens, looking along +x: each sees ~25..150 m
 #: ahead), 80 m apart over the sensors' field of view (1000..1400 m).

@@ -31,6 +31,7 @@ from roadwatch.evaluate.suite import ScenarioKey
 from roadwatch.events import Event
 from roadwatch.pipeline.hybrid import candidate_of
 from roadwatch.pipeline.suite_runner import default_cache_dir, load_or_generate
+from roadwatch.vision import demo_model_path
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.render import Style
 from roadwatch.vision.synth import (
@@ -41,8 +42,7 @@ from roadwatch.vision.synth import (
 )
 from roadwatch.vision.verify import Verifier, place_visibility
 
-ROOT = Path(__file__).resolve().parents[1]
-DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
+DEMO_MODEL = demo_model_path()
 DISTANCES = "30,45,60,70,80,90,100,110,125,150"
 #: Bin edges of the place's height, network-input px.
 BINS = (0.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0, 30.0, 40.0, 1000.0)

@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from roadwatch.evaluate.images import image_ap, precision_recall_at
+from roadwatch.vision import demo_model_path
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.synth import random_frame
 
-ROOT = Path(__file__).resolve().parents[1]
-DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
+DEMO_MODEL = demo_model_path()
 #: First seed of the held-out frames (training used seeds from 1000 up, a few thousand at most).
 HELD_OUT_SEED = 500_000
 CONFIDENCE = 0.8

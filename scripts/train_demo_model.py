@@ -40,6 +40,7 @@ import numpy as np
 
 from roadwatch.evaluate.images import image_ap, precision_recall_at
 from roadwatch.io.yolo import load_image, read_yolo, write_yolo_dataset
+from roadwatch.vision import demo_model_path
 from roadwatch.vision.dataset import LabelledImage, composition, split_by_sequence
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.synth import random_frame
@@ -51,7 +52,7 @@ from roadwatch.vision.train import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-DEMO_MODEL = ROOT / "src" / "roadwatch" / "models" / "accident_demo.onnx"
+DEMO_MODEL = demo_model_path()
 #: Confidence at which the verifier counts a detection (the paper's 0.8).
 VERIFY_CONFIDENCE = 0.8
 #: First seed of the held-out frames (training renders seeds from ``--seed``, 1000, up; the same

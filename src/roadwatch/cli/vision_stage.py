@@ -8,7 +8,6 @@ was trained on SYNTHETIC renderings only and is meant for the demo, not for real
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 from roadwatch.cli.common import console, err_console
@@ -16,14 +15,9 @@ from roadwatch.config import Config
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.recording import Recording
+from roadwatch.vision import demo_model_path
 
 MODES = ("rules", "hybrid", "vision")
-DEMO_MODEL = "accident_demo.onnx"
-
-
-def demo_model_path() -> Path:
-    """The shipped demo model (package data ``roadwatch/models/accident_demo.onnx``)."""
-    return Path(str(resources.files("roadwatch").joinpath("models", DEMO_MODEL)))
 
 
 def apply_vision(
