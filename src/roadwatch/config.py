@@ -142,7 +142,9 @@ class StandingConfig:
     ``standing_shoulder``. A vehicle queued behind a standing leader at most ``queue_gap_m``
     ahead (bumper to bumper) is part of a queue, not a standing vehicle (``queue_gap_m`` 0: no
     such exclusion); nor is a vehicle at the scene of an accident in progress; nor, in a driving
-    lane, one on a carriageway whose mean speed is below ``breakdown.jam_speed_kmh`` (a jam)."""
+    lane, one on a carriageway whose mean speed is below ``breakdown.jam_speed_kmh`` (a jam).
+    A new id that starts standing within ``stitch_radius_m`` of a standing vehicle lost at most
+    ``stitch_gap_s`` before continues its stop (:mod:`roadwatch.pipeline.stitch`; radius 0: off)."""
 
     enabled: bool
     speed_mps: float
@@ -150,6 +152,8 @@ class StandingConfig:
     min_s: float
     tolerance_s: float
     confidence: float
+    stitch_gap_s: float
+    stitch_radius_m: float
 
 
 @dataclass(frozen=True)
@@ -318,6 +322,7 @@ class Config:
         k = self.kinematics
         tol = [
             self.standing.tolerance_s,
+            self.standing.stitch_gap_s,
             self.traffic_jam.tolerance_s,
             self.speeding.tolerance_s,
             self.wrong_way.tolerance_s,

@@ -27,6 +27,7 @@ from roadwatch.pipeline.events import (
     sort_events,
 )
 from roadwatch.pipeline.features import Features, Frames, compute_features
+from roadwatch.pipeline.stitch import STOP_TYPES, continued_details, merge_continued, stitch_batch
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
@@ -119,7 +120,10 @@ def detect_batch(
     # -- per-track run rules
     stand = st_rules.standing(feat, cfg.standing)
     rn_stand = runs(key, t, stand, gap_s, cfg.standing.tolerance_s)
-    cond = engine.standing_conditions(feat, cfg, stand, rn_stand.start)
+    stand_start, link, in_accident = stitch_batch(
+        rec, fi, fr.x, fr.y, stand, rn_stand, in_accident, cfg.standing
+    )
+    cond = engine.standing_conditions(feat, cfg, stand, stand_start)
     sv = cond[0]  # not latched: a queue forming behind the first to stop ends its "standing"
     bd = st_rules.latch(cond[1], rn_stand.run)
     preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident)
@@ -132,36 +136,50 @@ def detect_batch(
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
         rn = runs(key, t, pred, gap_s, tr.tolerance_s)
-        origin = rn_stand.start if tr.rule.type == "breakdown" else t
-        events += batch_run_events(
-            tr.rule, t, pred, rn, origin, _track_maker(tr.rule, feat, name_of, lane_ids)
-        )
+        origin = stand_start if tr.rule.type == "breakdown" else t
+        make = _track_maker(tr.rule, feat, name_of, lane_ids, link, stand_start, names)
+        events += batch_run_events(tr.rule, t, pred, rn, origin, make)
     tick(0.8)
     # -- traffic jams per carriageway
     jr = engine.jam_rule(cfg)
     if jr is not None:
         events += _jam_events(jr, feat, fi, name_of, cfg)
     tick(1.0)
-    return sort_events(events)
+    return sort_events(merge_continued(events))
 
 
 def _track_maker(
-    rule: RunRule, feat: Features, name_of: Callable[[np.ndarray], np.ndarray], lane_ids: tuple
+    rule: RunRule,
+    feat: Features,
+    name_of: Callable[[np.ndarray], np.ndarray],
+    lane_ids: tuple,
+    link: np.ndarray,
+    stand_start: np.ndarray,
+    track_names: np.ndarray,
 ) -> Callable[[int, int, float, float, float], Event]:
+    """``link``: per row the code (into ``track_names``) of the track whose stop the row's
+    continues, -1 for none (see :mod:`roadwatch.pipeline.stitch`); ``stand_start`` s."""
     fr = feat.frames
+    stop = rule.type in STOP_TYPES
 
     def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
         lane = int(feat.lane[det])
+        tracks = [str(name_of(np.array([det]))[0])]
+        details = track_details(rule.type, feat, det)
+        if stop and link[det] >= 0:
+            pred = str(track_names[link[det]])
+            tracks.append(pred)
+            details = continued_details(details, pred, stand_start[det])
         return run_event(
             rule,
-            (str(name_of(np.array([det]))[0]),),
+            tracks,
             start,
             detected,
             end,
             float(fr.x[det]),
             float(fr.y[det]),
             lane_ids[lane] if lane >= 0 else None,
-            track_details(rule.type, feat, det),
+            details,
         )
 
     return make

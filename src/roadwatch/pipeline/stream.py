@@ -30,6 +30,12 @@ from roadwatch.pipeline.events import (
     sort_events,
 )
 from roadwatch.pipeline.features import Features, Frames, compute_features
+from roadwatch.pipeline.stitch import (
+    STOP_TYPES,
+    assign_stitches,
+    continued_details,
+    merge_continued,
+)
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
@@ -74,6 +80,17 @@ class StreamDetector:
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
+        # each slot's last sample, for stitching (roadwatch.pipeline.stitch): time, standing,
+        # position, standing-run start, continued by another track already; and the track
+        # whose stop the slot's current standing run continues
+        self._st_t = np.full(cap, -np.inf)
+        self._st_stand = np.zeros(cap, dtype=bool)
+        self._st_xy = np.full((cap, 2), np.nan)
+        self._st_start = np.full(cap, np.nan)
+        self._st_claimed = np.zeros(cap, dtype=bool)
+        self._st_acc = np.zeros(cap, dtype=bool)  # at an accident's scene
+        self._link: list[str | None] = [None] * cap
+        self._wreck = np.zeros(cap, dtype=bool)  # the stop continued is an accident's wreck
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
@@ -101,6 +118,14 @@ class StreamDetector:
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
+        self._st_t = np.concatenate([self._st_t, np.full(extra, -np.inf)])
+        self._st_stand = np.concatenate([self._st_stand, np.zeros(extra, dtype=bool)])
+        self._st_xy = np.vstack([self._st_xy, np.full((extra, 2), np.nan)])
+        self._st_start = np.concatenate([self._st_start, np.full(extra, np.nan)])
+        self._st_claimed = np.concatenate([self._st_claimed, np.zeros(extra, dtype=bool)])
+        self._st_acc = np.concatenate([self._st_acc, np.zeros(extra, dtype=bool)])
+        self._wreck = np.concatenate([self._wreck, np.zeros(extra, dtype=bool)])
+        self._link.extend([None] * extra)
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
         self._kin.grow(cap)
         self._stand_ww.grow(cap)
@@ -136,6 +161,13 @@ class StreamDetector:
         self._last_fast_v[slots] = np.nan
         self._latch[slots] = False
         self._ww_latch[slots] = False
+        self._st_t[slots] = -np.inf
+        self._st_stand[slots] = False
+        self._st_claimed[slots] = False
+        self._st_acc[slots] = False
+        self._wreck[slots] = False
+        for s in slots.tolist():
+            self._link[s] = None
 
     def _prune(self, t: float) -> list[Event]:
         """Forget tracks unseen for longer than the retention; close their open events."""
@@ -281,6 +313,16 @@ class StreamDetector:
         raw_ww = tr_rules.wrong_way(feat, cfg.wrong_way)
         sw_start, sw_new = self._stand_ww.update(slots, t, np.array([stand, raw_ww]).T)
         stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]
+        if stand_new.any():
+            self._stitch(t, slots, feat, stand_new, stand_start, name_of)
+        in_accident = in_accident | (self._wreck[slots] & stand)
+        fr = feat.frames
+        self._st_acc[slots] = in_accident
+        self._st_t[slots] = t
+        self._st_stand[slots] = stand
+        self._st_xy[slots, 0], self._st_xy[slots, 1] = fr.x, fr.y
+        self._st_start[slots] = stand_start
+        self._st_claimed[slots] = False
         if not self._rules:
             return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start)
@@ -297,24 +339,68 @@ class StreamDetector:
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[:, None], t)
         lane_ids = self.lanes.lane_ids
-        fr = feat.frames
         rules = self._tracker.rules
 
         def opener(r: int, row: int, st: float, det: float) -> tuple[Event, Callable]:
             rule = rules[r]
             lane = int(feat.lane[row])
-            head = (rule, (str(name_of(np.array([row]))[0]),), st, det)
+            tracks = [str(name_of(np.array([row]))[0])]
+            details = track_details(rule.type, feat, row)
+            pred = self._link[int(slots[row])] if rule.type in STOP_TYPES else None
+            if pred is not None:
+                tracks.append(pred)
+                details = continued_details(details, pred, stand_start[row])
+            head = (rule, tracks, st, det)
             rest = (
                 float(fr.x[row]),
                 float(fr.y[row]),
                 lane_ids[lane] if lane >= 0 else None,
-                track_details(rule.type, feat, row),
+                details,
             )
             return run_event(*head, det, *rest), lambda end: run_event(*head, end, *rest)
 
         closed, opened = self._tracker.update(slots, t, pred, start, new, origin, opener)
         self._closed += closed
         return closed + opened
+
+    def _stitch(
+        self,
+        t: float,
+        slots: np.ndarray,
+        feat: Features,
+        stand_new: np.ndarray,
+        stand_start: np.ndarray,
+        name_of: Callable,
+    ) -> None:
+        """Continue lost stops in the standing runs that start now (updates ``stand_start``, the
+        run state, the links and the wreck flags in place); see :mod:`roadwatch.pipeline.stitch`."""
+        q = np.flatnonzero(stand_new)
+        for s in slots[q].tolist():
+            self._link[s] = None
+        self._wreck[slots[q]] = False
+        cfg = self.cfg.standing
+        if cfg.stitch_radius_m <= 0:
+            return
+        lost = (t - self._st_t <= cfg.stitch_gap_s) & self._st_stand & ~self._st_claimed
+        lost[slots] = False  # seen in this frame: not lost
+        c = np.flatnonzero(lost)
+        if not len(c):
+            return
+        fr = feat.frames
+        pairs = assign_stitches(
+            [str(v) for v in name_of(q)],
+            np.column_stack([fr.x[q], fr.y[q]]),
+            [str(self._names[s]) for s in c.tolist()],
+            self._st_xy[c],
+            cfg.stitch_radius_m,
+        )
+        for i, j in pairs:
+            b, a = int(slots[q[i]]), int(c[j])
+            self._st_claimed[a] = True
+            stand_start[q[i]] = self._st_start[a]
+            self._stand_ww.state[b, RunState.START, 0] = self._st_start[a]
+            self._link[b] = self._names[a]
+            self._wreck[b] = self._st_acc[a]
 
     def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
         if self._jam_tracker is None:
@@ -397,7 +483,7 @@ class StreamDetector:
                     self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=1)))
             self._acc.finish()
             self._nm.finish()
-        return sort_events(self._closed + self._acc.events() + self._nm.events())
+        return sort_events(merge_continued(self._closed + self._acc.events() + self._nm.events()))
 
 
 def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]:

@@ -1,0 +1,184 @@
+"""Stops continued under a new track id: a standing vehicle whose tracker switched its id.
+
+A tracker that loses a standing vehicle (occlusion, a missed detection, an id switch) often picks
+it up again under a new id. Without stitching the stop restarts: its standing time counts from
+zero (a breakdown needs ``breakdown.min_s`` under one id) and it raises a second event. Both
+drivers use the rule below, with the same values, so they stitch the same tracks.
+
+A new standing run of track ``b`` that starts at time ``t`` **continues** the stop of track
+``a`` when
+
+* ``a``'s last sample before ``t`` is at ``t_a`` with ``0 < t - t_a <= stitch_gap_s``, ``a``
+  stood there, and ``a`` has no sample at ``t`` (it is gone, not standing beside ``b``);
+* ``a``'s position at ``t_a`` is within ``stitch_radius_m`` of ``b``'s at ``t``;
+* that last sample of ``a`` has not been continued by another track already.
+
+Several such pairs in one frame are taken greedily by distance (then by the names of ``b`` and
+``a``), one successor per lost stop. ``b``'s standing run then starts when ``a``'s did, so a
+breakdown counts the whole stop; if ``a`` was at the scene of an accident, so is ``b`` in that
+run (a wreck under a new id raises no breakdown); ``b``'s stop events (:data:`STOP_TYPES`) in that run name both
+tracks and carry ``details["continues"]`` (``a``) and ``details["stop_start_s"]``; and
+:func:`merge_continued` joins each with ``a``'s event of the same type in the same stop, so a stop
+under two ids is one event. ``stitch_radius_m = 0`` turns stitching off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from roadwatch.config import StandingConfig
+from roadwatch.events import Event
+from roadwatch.recording import Recording
+from roadwatch.rules.temporal import Runs
+
+#: The event types of a stop, which a continued stop carries over.
+STOP_TYPES = frozenset({"standing_vehicle", "standing_shoulder", "breakdown"})
+
+
+def assign_stitches(
+    q_names: Sequence[str],
+    q_xy: np.ndarray,
+    c_names: Sequence[str],
+    c_xy: np.ndarray,
+    radius_m: float,
+) -> list[tuple[int, int]]:
+    """One frame's stitches: new standing runs ``q`` (names, positions ``(n, 2)`` m) against the
+    lost stops ``c`` that qualify in time (see the module docstring); pairs within ``radius_m``,
+    greedily by (distance, q name, c name), each q and c used once. Returns (q index, c index)."""
+    if not len(q_names) or not len(c_names) or radius_m <= 0:
+        return []
+    q = np.asarray(q_xy, dtype=np.float64).reshape(-1, 2)
+    c = np.asarray(c_xy, dtype=np.float64).reshape(-1, 2)
+    d = np.hypot(q[:, None, 0] - c[None, :, 0], q[:, None, 1] - c[None, :, 1])
+    qi, ci = np.nonzero(d <= radius_m)
+    order = sorted(
+        zip(d[qi, ci].tolist(), qi.tolist(), ci.tolist(), strict=True),
+        key=lambda p: (p[0], q_names[p[1]], c_names[p[2]]),
+    )
+    used_q: set[int] = set()
+    used_c: set[int] = set()
+    out = []
+    for _, i, j in order:
+        if i not in used_q and j not in used_c and q_names[i] != c_names[j]:
+            used_q.add(i)
+            used_c.add(j)
+            out.append((i, j))
+    return out
+
+
+def stitch_batch(
+    rec: Recording,
+    fi: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    stand: np.ndarray,
+    rn: Runs,
+    in_accident: np.ndarray,
+    cfg: StandingConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The batch driver's stitches over a whole recording (rows sorted by track, time; ``fi``
+    frame index per row, ``x, y`` m the filtered positions, ``stand`` and its runs ``rn``,
+    ``in_accident`` the rows at an accident's scene). Returns per row: the standing-run start
+    with continued stops starting where their predecessor's did (s, NaN outside runs); the
+    predecessor's track code in a continued run (-1 elsewhere); and ``in_accident`` extended to
+    the continued runs of vehicles that were at an accident's scene (a wreck under a new id is
+    still the accident's, not a breakdown). Loops over the frames where a standing run starts."""
+    start = rn.start.copy()
+    link = np.full(len(start), -1, dtype=np.int64)
+    wreck = in_accident.copy()
+    new_rows = np.flatnonzero(rn.new)
+    if cfg.stitch_radius_m <= 0 or not len(new_rows):
+        return start, link, wreck
+    ft, order, off = rec.frame_times, rec.frame_order, rec.frame_offsets
+    key, names = rec.track, rec.track_names
+    t = ft[fi]
+    gap = cfg.stitch_gap_s
+    # last row of every standing run (run ids increase with the row)
+    true_rows = np.flatnonzero(rn.run >= 0)
+    last_of_run = true_rows[np.r_[rn.run[true_rows][1:] != rn.run[true_rows][:-1], True]]
+    claimed = np.zeros(len(start), dtype=bool)
+    by_frame = new_rows[np.argsort(fi[new_rows], kind="stable")]
+    bounds = np.flatnonzero(np.r_[True, np.diff(fi[by_frame]) != 0, True])
+    for g in range(len(bounds) - 1):
+        q = by_frame[bounds[g] : bounds[g + 1]]
+        k = int(fi[q[0]])
+        k0 = int(np.searchsorted(ft, ft[k] - 2.0 * gap, side="left"))
+        window = order[off[k0] : off[k]][::-1]  # the frames before, latest first
+        if not len(window):
+            continue
+        _, first = np.unique(key[window], return_index=True)
+        last = window[first]  # every track's last row before frame k
+        present = np.isin(key[last], key[order[off[k] : off[k + 1]]])
+        ok = (ft[k] - t[last] <= gap) & stand[last] & ~claimed[last] & ~present
+        c = last[ok]
+        pairs = assign_stitches(
+            names[key[q]].tolist(),
+            np.column_stack([x[q], y[q]]),
+            names[key[c]].tolist(),
+            np.column_stack([x[c], y[c]]),
+            cfg.stitch_radius_m,
+        )
+        for i, j in pairs:
+            b, a = int(q[i]), int(c[j])
+            claimed[a] = True
+            rows = np.arange(b, last_of_run[rn.run[b]] + 1)
+            rows = rows[rn.run[rows] == rn.run[b]]
+            start[rows] = start[a]
+            link[rows] = key[a]
+            wreck[rows] |= wreck[a]
+    return start, link, wreck
+
+
+def continued_details(details: dict, predecessor: str, stop_start: float) -> dict:
+    """``details`` of an event of a continued stop: the predecessor's id and the stop's start (s)."""
+    return {**details, "continues": predecessor, "stop_start_s": float(stop_start)}
+
+
+def merge_continued(events: Sequence[Event]) -> list[Event]:
+    """Join every stop event that continues another track's stop (``details["continues"]``) with
+    that track's event of the same type in the same stop (it ended at or after the stop's start);
+    chains of id switches become one event. The joined event keeps the first one's place, lane
+    and details, spans both in time and names all tracks. Other events pass unchanged; the
+    order of the input is kept (joined events at the place of the first)."""
+    out: list[Event | None] = list(events)
+    # where each (type, track) stop event sits in ``out``, latest end last
+    by_track: dict[tuple[str, str], list[int]] = {}
+    order = sorted(range(len(out)), key=lambda i: (out[i].detected_time or out[i].start_time, i))
+    for i in order:
+        ev = out[i]
+        pred = ev.details.get("continues") if ev.type in STOP_TYPES else None
+        target = None
+        if pred is not None:
+            since = float(ev.details.get("stop_start_s", ev.start_time))
+            for j in reversed(by_track.get((ev.type, str(pred)), [])):
+                prev = out[j]
+                if prev is not None and prev.end_time >= since and prev.end_time <= ev.end_time:
+                    target = j
+                    break
+        if target is None:
+            for tr in ev.track_ids:
+                by_track.setdefault((ev.type, tr), []).append(i)
+            continue
+        out[target] = _join(out[target], ev)
+        out[i] = None
+        for tr in ev.track_ids:
+            by_track.setdefault((ev.type, tr), []).append(target)
+    return [e for e in out if e is not None]
+
+
+def _join(first: Event, later: Event) -> Event:
+    end = max(first.end_time, later.end_time)
+    details = dict(first.details)
+    if "duration_s" in details:
+        details["duration_s"] = round(end - first.start_time, 3)
+    detected = [d for d in (first.detected_time, later.detected_time) if d is not None]
+    return replace(
+        first,
+        track_ids=tuple(sorted(set(first.track_ids) | set(later.track_ids))),
+        end_time=end,
+        detected_time=min(detected) if detected else None,
+        details=details,
+    )

@@ -1,0 +1,145 @@
+"""Stops continued under a new track id: the assignment, the event merge, and whole scenes in
+both drivers (``roadwatch.pipeline.stitch``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_detect_rules import (
+    DEFAULT,
+    LANE1,
+    LANE2,
+    LANE3,
+    mover,
+    of_type,
+    rear_end_scene,
+    run_both,
+    scene,
+    still,
+)
+
+from roadwatch.events import Event
+from roadwatch.pipeline.stitch import assign_stitches, merge_continued
+
+
+def test_assign_greedy_by_distance_one_each() -> None:
+    # q0-c0 1 m, q1-c0 2 m, q1-c1 0.1 m, q0-c1 2.9 m (beyond 2.5): q1-c1 first, then q0-c0
+    pairs = assign_stitches(
+        ["q0", "q1"], np.array([[0.0, 0.0], [3.0, 0.0]]),
+        ["c0", "c1"], np.array([[1.0, 0.0], [2.9, 0.0]]), 2.5,
+    )  # fmt: skip
+    assert sorted(pairs) == [(0, 0), (1, 1)]
+
+
+@pytest.mark.parametrize(("radius", "expected"), [(0.0, []), (0.9, []), (1.0, [(1, 0)])])
+def test_assign_radius_and_name_tie_break(radius: float, expected: list) -> None:
+    # two new runs 1 m either side of one lost stop: the name decides ("a" before "b")
+    pairs = assign_stitches(
+        ["b", "a"], np.array([[-1.0, 0.0], [1.0, 0.0]]), ["lost"], np.array([[0.0, 0.0]]), radius
+    )
+    assert pairs == expected
+
+
+def _stop(tracks, start, end, *, typ="standing_vehicle", **details) -> Event:
+    return Event(
+        type=typ, track_ids=tracks, start_time=start, end_time=end, x=0.0, y=0.0,
+        detected_time=start + 2.0, details={"duration_s": end - start, **details},
+    )  # fmt: skip
+
+
+def test_merge_joins_the_stop_it_continues_and_chains() -> None:
+    earlier = _stop(("a",), 0.0, 10.0)  # a's earlier stop: ended before this stop began
+    a = _stop(("a",), 20.0, 25.0)
+    b = _stop(("a", "b"), 26.0, 30.0, continues="a", stop_start_s=19.0)
+    c = _stop(("b", "c"), 31.0, 40.0, continues="b", stop_start_s=19.0)
+    other_type = _stop(("a", "b"), 26.0, 30.0, typ="breakdown", continues="a", stop_start_s=19.0)
+    out = merge_continued([earlier, a, b, c, other_type])
+    assert out[0] == earlier and out[2] == other_type  # no breakdown of a to join
+    j = out[1]
+    assert (j.track_ids, j.start_time, j.end_time, j.detected_time) == (("a", "b", "c"), 20, 40, 22)
+    assert j.details == {"duration_s": 20.0}
+    assert len(out) == 3
+
+
+# --------------------------------------------------------------------- whole scenes, both drivers
+FLOW = {f"f{k}": (mover(k * 50, 30.0, LANE2 if k % 2 else LANE3), "CAR", 0, 99) for k in range(20)}
+
+
+def _switch_scene(parts: list[tuple[str, float, float, float]]) -> dict:
+    """One vehicle standing in lane 1 at x under the ids of ``parts`` (name, x, t_from, t_to)."""
+    return {**FLOW, **{n: (still(x, LANE1), "CAR", t0, t1) for n, x, t0, t1 in parts}}
+
+
+def test_an_id_switch_keeps_one_stop_and_its_breakdown() -> None:
+    # L stands at 600 m from 0 s; the tracker switches it to L2 at 20.1 s (same place).
+    # L: speed known from 0.1 s -> standing from 0.1, standing_vehicle held 2 s -> 2.1 s.
+    # L2: speed known from 20.2 s; 0.2 s after L's last sample at 20.0, 0 m away: it continues
+    # L's stop, so its standing began at 0.1 s and the breakdown (30 s) is due at 30.1 s.
+    ev = run_both(scene(_switch_scene([("L", 600, 0, 20.0), ("L2", 600, 20.1, 99)]), 40.0))
+    (sv,) = of_type(ev, "standing_vehicle")
+    assert sv.track_ids == ("L", "L2")
+    assert (sv.start_time, sv.detected_time, sv.end_time) == pytest.approx((0.1, 2.1, 39.9))
+    (bd,) = of_type(ev, "breakdown")
+    assert bd.track_ids == ("L", "L2")
+    assert (bd.start_time, bd.detected_time) == pytest.approx((0.1, 30.1))
+    assert bd.details["continues"] == "L" and bd.details["stop_start_s"] == pytest.approx(0.1)
+
+
+def test_a_chain_of_switches() -> None:
+    parts = [("L", 600, 0, 15.0), ("L2", 600.5, 15.1, 28.0), ("L3", 600, 28.1, 99)]
+    ev = run_both(scene(_switch_scene(parts), 40.0))
+    (sv,) = of_type(ev, "standing_vehicle")
+    assert sv.track_ids == ("L", "L2", "L3") and sv.start_time == pytest.approx(0.1)
+    (bd,) = of_type(ev, "breakdown")
+    assert bd.track_ids == ("L2", "L3") and bd.detected_time == pytest.approx(30.1)
+
+
+@pytest.mark.parametrize(
+    "parts",
+    [
+        [("L", 600, 0, 20.0), ("L2", 600, 23.0, 99)],  # 3.2 s after L's last sample (> 2 s)
+        [("L", 600, 0, 20.0), ("L2", 605, 20.1, 99)],  # 5 m away (> 2.5 m): another vehicle
+        [("L", 600, 0, 99), ("L2", 606, 20.1, 99)],  # L is still there: a second vehicle
+    ],
+)
+def test_no_stitch(parts) -> None:
+    ev = run_both(scene(_switch_scene(parts), 40.0))
+    sv = of_type(ev, "standing_vehicle")
+    assert [e.track_ids for e in sv] == [("L",), ("L2",)]
+    assert all("continues" not in e.details for e in ev)
+
+
+def test_stitching_off() -> None:
+    cfg = DEFAULT.with_(standing={"stitch_radius_m": 0.0})
+    parts = [("L", 600, 0, 20.0), ("L2", 600, 20.1, 99)]
+    ev = run_both(scene(_switch_scene(parts), 40.0), cfg)
+    assert [e.track_ids for e in of_type(ev, "standing_vehicle")] == [("L",), ("L2",)]
+    assert not of_type(ev, "breakdown")  # neither id stood 30 s
+
+
+@pytest.mark.parametrize("radius", [0.0, 2.5])
+def test_wrecks_under_new_ids_stay_the_accident(radius: float) -> None:
+    # B (25 m/s from 100 m) hits A standing at 300 m at 7.82 s; both wrecks stand, and at
+    # 12.1 s the tracker switches them to A2 and B2. The accident (A, B) ends with their ids.
+    _, t_imp = rear_end_scene()
+    contact = 300 - 4.5
+
+    def b(t):
+        return np.minimum(100 + 25 * t, contact), np.full(t.shape, LANE1)
+
+    tracks = {
+        **FLOW,
+        "A": (still(300, LANE1), "CAR", 0, 12.0),
+        "B": (b, "CAR", 0, 12.0),
+        "A2": (still(300, LANE1), "CAR", 12.1, 99),
+        "B2": (still(contact, LANE1), "CAR", 12.1, 99),
+    }
+    ev = run_both(scene(tracks, 50.0), DEFAULT.with_(standing={"stitch_radius_m": radius}))
+    (acc,) = of_type(ev, "accident")
+    assert acc.track_ids == ("A", "B") and acc.start_time == pytest.approx(t_imp)
+    after = [e for e in ev if e.type in ("standing_vehicle", "breakdown") and "A2" in e.track_ids]
+    if radius:  # A2 continues A, which was at the accident's scene: no stop events of its own
+        assert after == []
+    else:  # A2 stands from 12.2 s (speed known) and is taken for a breakdown 30 s later
+        (bd,) = of_type(after, "breakdown")
+        assert (bd.start_time, bd.detected_time) == pytest.approx((12.2, 42.2))
