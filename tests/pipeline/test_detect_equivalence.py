@@ -104,12 +104,22 @@ def test_memory_state_is_freed_for_vanished_tracks():
 
 
 @pytest.mark.sim
-@pytest.mark.parametrize("kind", ["rear_end", "side_swipe"])
-def test_stream_equals_batch_on_simulated_scenarios(kind):
+@pytest.mark.parametrize(
+    ("kind", "seed", "duration_s", "rate_hz", "noise"),
+    [
+        ("rear_end", 1, 40.0, 10, "moderate"),
+        ("side_swipe", 1, 40.0, 10, "moderate"),
+        # heavy noise: a 3 s gap in a speeding track (the batch once let a run span it), and a
+        # breakdown whose stop has tolerated gaps (the stream once lost its latch in them)
+        ("normal", 13, 90.0, 10, "heavy"),
+        ("side_swipe", 11, 90.0, 25, "heavy"),
+    ],
+)
+def test_stream_equals_batch_on_simulated_scenarios(kind, seed, duration_s, rate_hz, noise):
     pytest.importorskip("libsumo")
     from roadwatch.sim.simulate import simulate
 
-    sc = simulate(kind, seed=1, duration_s=40.0, rate_hz=10, noise="moderate")
+    sc = simulate(kind, seed=seed, duration_s=duration_s, rate_hz=rate_hz, noise=noise)
     cfg = load_config()
     batch = detect(sc.recording, sc.lanes, cfg)
     stream = run_stream(sc.recording, sc.lanes, cfg)

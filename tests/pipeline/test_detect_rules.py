@@ -188,6 +188,24 @@ def test_standing_in_lane_and_on_shoulder_and_breakdowns():
     assert not of_type(ev, "accident") and not of_type(ev, "traffic_jam")
 
 
+def test_a_breakdown_stays_one_event_over_a_tolerated_blip():
+    # L stands in lane 1 for 45 s (a breakdown from 30.1 s). From 34 s Q stands 8.5 m ahead
+    # of it (a 4 m gap: L is now queued, so the breakdown condition no longer holds; the
+    # breakdown latched in this stop goes on). At 35.0 s one position of L is 2 m off (a
+    # tracker blip): its fitted speed exceeds 1 m/s for two samples, under the 0.5 s
+    # tolerance, so the stop, and its breakdown, go on: one event to the end, in both drivers
+    def blip(t):
+        return 600.0 + 2.0 * np.isclose(t, 35.0), np.full(t.shape, LANE1)
+
+    flow = {
+        f"f{k}": (mover(k * 50, 30.0, LANE2 if k % 2 else LANE3), "CAR", 0, 99) for k in range(20)
+    }
+    tracks = {**flow, "L": (blip, "CAR", 0, 99), "Q": (still(608.5, LANE1), "CAR", 34.0, 99)}
+    ev = run_both(scene(tracks, duration=45.0))
+    (bd,) = [e for e in of_type(ev, "breakdown") if e.track_ids == ("L",)]
+    assert (bd.start_time, bd.detected_time, bd.end_time) == pytest.approx((0.1, 30.1, 44.9))
+
+
 def test_standing_in_a_jam_is_no_standing_vehicle_nor_breakdown_but_a_jam():
     # 12 vehicles crawl at 2 m/s (7.2 km/h < 20) in lanes 1-3; L stands in lane 1 for 45 s
     rows = (LANE1, LANE2, LANE3)

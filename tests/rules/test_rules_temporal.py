@@ -48,3 +48,21 @@ def test_keys_are_independent():
     pred = np.array([1, 1, 1, 0, 1, 1], dtype=bool)
     b = _both(key, t, pred, gap=1.0, tol=0.5)
     assert list(b.start[pred]) == [0.0, 0.0, 0.0, 0.1, 0.1]
+
+
+@pytest.mark.parametrize(
+    ("t", "pred", "starts"),
+    [
+        # true at 0.0, 0.2; no sample for 3 s; false at 3.2, true at 3.4 (0.2 s after the first
+        # false sample, within the tolerance): the gap breaks the run, a new one starts at 3.4
+        ([0.0, 0.2, 3.2, 3.4], [1, 1, 0, 1], [0.0, 0.0, 3.4]),
+        # the gap falls inside the false spell (false at 0.3, no sample until 3.3): broken too
+        ([0.0, 0.3, 3.3, 3.4], [1, 0, 0, 1], [0.0, 3.4]),
+        # without a gap the same spell is tolerated
+        ([0.0, 0.2, 0.3, 0.5], [1, 1, 0, 1], [0.0, 0.0, 0.0]),
+    ],
+)
+def test_a_gap_breaks_the_run_whatever_the_samples_around_it(t, pred, starts) -> None:
+    pred = np.array(pred, dtype=bool)
+    b = _both(np.zeros(len(t), int), np.array(t), pred, gap=1.0, tol=0.5)
+    assert list(b.start[pred]) == pytest.approx(starts)

@@ -326,8 +326,10 @@ class StreamDetector:
         if not self._rules:
             return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start)
-        latch = stand & ((self._latch[slots] & ~stand_new) | cond[1])
-        self._latch[slots] = latch
+        # the breakdown condition met in this standing run, kept through its tolerated gaps
+        met = (self._latch[slots] & ~stand_new) | cond[1]
+        self._latch[slots] = met
+        latch = stand & met
         preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
         if "wrong_way" in preds:
             raw = preds["wrong_way"]

@@ -2,9 +2,10 @@
 
 A **run** of a key (a track, a road) is a sequence of samples where a predicate holds. The run
 continues at a true sample when the previous sample of the key was true and at most ``gap_s``
-earlier (a longer gap without samples breaks it), or when the predicate was false for at most
-``tolerance_s`` (measured from the first false sample to this true one). A run is **held** from
-its first sample at least ``min_s`` after its start.
+earlier, or when the predicate was false for at most ``tolerance_s`` (measured from the first
+false sample to this true one). A gap of more than ``gap_s`` between two samples of the key
+breaks the run, whatever the predicate was on either side of it. A run is **held** from its
+first sample at least ``min_s`` after its start.
 
 :func:`runs` computes this for all rows at once (rows sorted by key, time);
 :class:`RunState` does the same sample by sample with O(1) state per key, for the stream. Both
@@ -45,7 +46,11 @@ def runs(
     p = np.maximum(prev_true, 0)
     adjacent = (idx - p) == 1
     after = np.minimum(p + 1, n - 1)
-    cont = (prev_true >= 0) & np.where(adjacent, t - t[p] <= gap_s, t - t[after] <= tolerance_s)
+    # stretches of a key's samples without a gap of more than gap_s
+    broken = first.copy()
+    broken[1:] |= ~(t[1:] - t[:-1] <= gap_s)
+    stretch = np.cumsum(broken)
+    cont = (prev_true >= 0) & (stretch[p] == stretch) & (adjacent | (t - t[after] <= tolerance_s))
     new = pred & ~cont
     start_idx = np.maximum.accumulate(np.where(new, idx, -1))
     start = np.where(pred, t[np.maximum(start_idx, 0)], np.nan)
@@ -57,10 +62,11 @@ class RunState:
     """Streaming :func:`runs` for ``n_rules`` predicates at once: per (slot, rule) the last true
     time, the first false time since, and the current run's start. Slots are integer handles
     (tracks or roads); ``tolerance_s`` is one value per rule. The state is one
-    (capacity, 3, n_rules) array, so a frame's slots are gathered and stored as whole rows."""
+    (capacity, 4, n_rules) array, so a frame's slots are gathered and stored as whole rows."""
 
-    #: Rows of :attr:`state`: last true time, first false time since (NaN: none), run start.
-    LAST_TRUE, FIRST_FALSE, START = 0, 1, 2
+    #: Rows of :attr:`state`: last true time, first false time since (NaN: none), run start,
+    #: last sample time.
+    LAST_TRUE, FIRST_FALSE, START, LAST_SAMPLE = 0, 1, 2, 3
 
     def __init__(
         self, capacity: int, gap_s: float, tolerance_s: float | np.ndarray, n_rules: int = 1
@@ -73,8 +79,9 @@ class RunState:
 
     @staticmethod
     def _empty(n: int, n_rules: int) -> np.ndarray:
-        out = np.full((n, 3, n_rules), np.nan)
+        out = np.full((n, 4, n_rules), np.nan)
         out[:, RunState.LAST_TRUE] = -np.inf
+        out[:, RunState.LAST_SAMPLE] = -np.inf
         return out
 
     def grow(self, capacity: int) -> None:
@@ -105,6 +112,8 @@ def _step(state, slots, t, pred, gap_s, tolerance_s, start, new):  # pragma: no 
         st = state[slots[r]]
         for k in range(pred.shape[1]):
             last_true, first_false = st[0, k], st[1, k]
+            if not t - st[3, k] <= gap_s:  # a gap without samples: what ran before is broken
+                last_true, first_false = -np.inf, np.nan
             adjacent = np.isnan(first_false)
             since = t - last_true if adjacent else t - first_false
             cont = np.isfinite(last_true) and since <= (gap_s if adjacent else tolerance_s[k])
@@ -114,8 +123,7 @@ def _step(state, slots, t, pred, gap_s, tolerance_s, start, new):  # pragma: no 
             start[r, k] = kept if p else np.nan
             new[r, k] = fresh
             if p:
-                st[0, k] = t
-                st[1, k] = np.nan
+                last_true, first_false = t, np.nan
             elif adjacent:
-                st[1, k] = t
-            st[2, k] = kept
+                first_false = t
+            st[0, k], st[1, k], st[2, k], st[3, k] = last_true, first_false, kept, t
