@@ -144,7 +144,8 @@ class StandingConfig:
     such exclusion); nor is a vehicle at the scene of an accident in progress; nor, in a driving
     lane, one on a carriageway whose mean speed is below ``breakdown.jam_speed_kmh`` (a jam).
     A new id that starts standing within ``stitch_radius_m`` of a standing vehicle lost at most
-    ``stitch_gap_s`` before continues its stop (:mod:`roadwatch.pipeline.stitch`; radius 0: off)."""
+    ``stitch_gap_s`` before continues its stop, and a stop survives a gap of up to
+    ``stitch_gap_s`` in its own track (:mod:`roadwatch.pipeline.stitch`; radius 0: neither)."""
 
     enabled: bool
     speed_mps: float

@@ -3,6 +3,8 @@ both drivers (``roadwatch.pipeline.stitch``)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from test_detect_rules import (
@@ -20,6 +22,7 @@ from test_detect_rules import (
 
 from roadwatch.events import Event
 from roadwatch.pipeline.stitch import assign_stitches, merge_continued
+from roadwatch.recording import Recording
 
 
 def test_assign_greedy_by_distance_one_each() -> None:
@@ -85,6 +88,36 @@ def test_an_id_switch_keeps_one_stop_and_its_breakdown() -> None:
     assert bd.details["continues"] == "L" and bd.details["stop_start_s"] == pytest.approx(0.1)
 
 
+@pytest.mark.parametrize(("back_at", "stitched"), [(21.5, True), (23.0, False)])
+def test_a_gap_in_a_standing_track(back_at: float, stitched: bool) -> None:
+    # L stands at 600 m, is not seen after 20.0 s, and is back at the same place at 21.5 s
+    # (or 23.0 s). The gap restarts its kinematics (> max_gap_s, 1 s): the speed is unknown at
+    # the first sample back, so L is not standing there, and stands again 0.1 s later (within
+    # the 0.5 s tolerance). A gap of 1.5 s (<= stitch_gap_s, 2 s) does not end the stop;
+    # one of 3 s does.
+    track = lambda t: (np.full(t.shape, 600.0), np.full(t.shape, LANE1))  # noqa: E731
+    tracks = {**FLOW, "L1": (track, "CAR", 0, 20.0), "L2": (track, "CAR", back_at, 99)}
+    rec = scene(tracks, 40.0)
+    # one track id for both parts
+    rec = Recording.from_columns(
+        rec.timestamp, np.where(np.char.startswith(rec.track_id.astype(str), "L"), "L", rec.track_id),
+        rec.x, rec.y, frame=rec.frame,
+    )  # fmt: skip
+    ev = run_both(rec)
+    sv = of_type(ev, "standing_vehicle")
+    bd = of_type(ev, "breakdown")
+    if stitched:
+        assert [(e.track_ids, e.start_time, e.end_time) for e in sv] == [
+            (("L",), pytest.approx(0.1), pytest.approx(39.9))
+        ]
+        assert [(e.start_time, e.detected_time) for e in bd] == [
+            (pytest.approx(0.1), pytest.approx(30.1))
+        ]
+    else:
+        assert [e.start_time for e in sv] == pytest.approx([0.1, back_at + 0.1])
+        assert bd == []
+
+
 def test_a_chain_of_switches() -> None:
     parts = [("L", 600, 0, 15.0), ("L2", 600.5, 15.1, 28.0), ("L3", 600, 28.1, 99)]
     ev = run_both(scene(_switch_scene(parts), 40.0))
@@ -143,3 +176,16 @@ def test_wrecks_under_new_ids_stay_the_accident(radius: float) -> None:
     else:  # A2 stands from 12.2 s (speed known) and is taken for a breakdown 30 s later
         (bd,) = of_type(after, "breakdown")
         assert (bd.start_time, bd.detected_time) == pytest.approx((12.2, 42.2))
+
+
+def test_merge_joins_breakdowns_of_one_stop() -> None:
+    # a breakdown's start is its stop's start: two of one track with the same start are one
+    # stop whose condition lapsed and held again; another start is another stop
+    first = _stop(("x",), 5.0, 40.0, typ="breakdown")
+    again = replace(first, detected_time=50.0, end_time=60.0)
+    other_stop = _stop(("x",), 70.0, 90.0, typ="breakdown")
+    out = merge_continued([first, again, other_stop])
+    assert [(e.start_time, e.detected_time, e.end_time) for e in out] == [
+        (5.0, 7.0, 60.0),
+        (70.0, 72.0, 90.0),
+    ]

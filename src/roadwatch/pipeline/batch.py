@@ -27,7 +27,13 @@ from roadwatch.pipeline.events import (
     sort_events,
 )
 from roadwatch.pipeline.features import Features, Frames, compute_features
-from roadwatch.pipeline.stitch import STOP_TYPES, continued_details, merge_continued, stitch_batch
+from roadwatch.pipeline.stitch import (
+    STOP_TYPES,
+    continued_details,
+    merge_continued,
+    stitch_batch,
+    stop_gap_s,
+)
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
@@ -119,9 +125,9 @@ def detect_batch(
     tick(0.6)
     # -- per-track run rules
     stand = st_rules.standing(feat, cfg.standing)
-    rn_stand = runs(key, t, stand, gap_s, cfg.standing.tolerance_s)
+    rn_stand = runs(key, t, stand, stop_gap_s(cfg), cfg.standing.tolerance_s)
     stand_start, link, in_accident = stitch_batch(
-        rec, fi, fr.x, fr.y, stand, rn_stand, in_accident, cfg.standing
+        rec, fi, fr.x, fr.y, fr.speed, stand, rn_stand, in_accident, cfg.standing
     )
     cond = engine.standing_conditions(feat, cfg, stand, stand_start)
     sv = cond[0]  # not latched: a queue forming behind the first to stop ends its "standing"
@@ -135,7 +141,7 @@ def detect_batch(
         preds["wrong_way"] = engine.wrong_way_latched(feat, raw, st_rules.latch(held, segment))
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
-        rn = runs(key, t, pred, gap_s, tr.tolerance_s)
+        rn = runs(key, t, pred, tr.gap_s, tr.tolerance_s)
         origin = stand_start if tr.rule.type == "breakdown" else t
         make = _track_maker(tr.rule, feat, name_of, lane_ids, link, stand_start, names)
         events += batch_run_events(tr.rule, t, pred, rn, origin, make)
@@ -168,7 +174,7 @@ def _track_maker(
         details = track_details(rule.type, feat, det)
         if stop and link[det] >= 0:
             pred = str(track_names[link[det]])
-            tracks.append(pred)
+            tracks = sorted({*tracks, pred})
             details = continued_details(details, pred, stand_start[det])
         return run_event(
             rule,

@@ -13,6 +13,7 @@ import numpy as np
 from roadwatch.config import Config
 from roadwatch.pipeline.events import AssemblerRules, Evidence, Hit, RunRule, _r
 from roadwatch.pipeline.features import Features
+from roadwatch.pipeline.stitch import stop_gap_s
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import accident as acc_rules
 from roadwatch.rules import near_miss as nm_rules
@@ -28,32 +29,43 @@ NEAR_MISS_KIND = "short_ttc"
 
 @dataclass(frozen=True)
 class TrackRule:
-    """A per-track run rule: event type, tolerance of its run (s) and the run rule."""
+    """A per-track run rule: the run rule, the tolerance of its run (s) and the gap without
+    samples that breaks it (s)."""
 
     rule: RunRule
     tolerance_s: float
+    gap_s: float
 
 
 def track_rules(cfg: Config) -> list[TrackRule]:
     """The enabled per-track run rules in a fixed order."""
     out = []
     st = cfg.standing
+    gap, stop_gap = cfg.kinematics.max_gap_s, stop_gap_s(cfg)
     if st.enabled:
-        out.append(TrackRule(RunRule("standing_vehicle", st.min_s, st.confidence), st.tolerance_s))
-        out.append(TrackRule(RunRule("standing_shoulder", st.min_s, st.confidence), st.tolerance_s))
+        out.append(
+            TrackRule(
+                RunRule("standing_vehicle", st.min_s, st.confidence), st.tolerance_s, stop_gap
+            )
+        )
+        out.append(
+            TrackRule(
+                RunRule("standing_shoulder", st.min_s, st.confidence), st.tolerance_s, stop_gap
+            )
+        )
     bd = cfg.breakdown
     if bd.enabled:
-        out.append(TrackRule(RunRule("breakdown", 0.0, bd.confidence), st.tolerance_s))
+        out.append(TrackRule(RunRule("breakdown", 0.0, bd.confidence), st.tolerance_s, stop_gap))
     sp = cfg.speeding
     if sp.enabled:
-        out.append(TrackRule(RunRule("speeding", sp.min_s, sp.confidence), sp.tolerance_s))
+        out.append(TrackRule(RunRule("speeding", sp.min_s, sp.confidence), sp.tolerance_s, gap))
     ww = cfg.wrong_way
     if ww.enabled:
-        out.append(TrackRule(RunRule("wrong_way", ww.min_s, ww.confidence), ww.tolerance_s))
+        out.append(TrackRule(RunRule("wrong_way", ww.min_s, ww.confidence), ww.tolerance_s, gap))
     pd = cfg.pedestrian
     if pd.enabled:
         out.append(
-            TrackRule(RunRule("pedestrian_on_road", pd.min_s, pd.confidence), pd.tolerance_s)
+            TrackRule(RunRule("pedestrian_on_road", pd.min_s, pd.confidence), pd.tolerance_s, gap)
         )
     return out
 

@@ -8,18 +8,23 @@ drivers use the rule below, with the same values, so they stitch the same tracks
 A new standing run of track ``b`` that starts at time ``t`` **continues** the stop of track
 ``a`` when
 
-* ``a``'s last sample before ``t`` is at ``t_a`` with ``0 < t - t_a <= stitch_gap_s``, ``a``
-  stood there, and ``a`` has no sample at ``t`` (it is gone, not standing beside ``b``);
+* ``a``'s last sample before ``t`` with a known speed is at ``t_a``, with
+  ``0 < t - t_a <= stitch_gap_s``; ``a`` stood there, and has no sample at ``t`` (it is gone,
+  not standing beside ``b``);
 * ``a``'s position at ``t_a`` is within ``stitch_radius_m`` of ``b``'s at ``t``;
 * that last sample of ``a`` has not been continued by another track already.
 
 Several such pairs in one frame are taken greedily by distance (then by the names of ``b`` and
 ``a``), one successor per lost stop. ``b``'s standing run then starts when ``a``'s did, so a
 breakdown counts the whole stop; if ``a`` was at the scene of an accident, so is ``b`` in that
-run (a wreck under a new id raises no breakdown); ``b``'s stop events (:data:`STOP_TYPES`) in that run name both
-tracks and carry ``details["continues"]`` (``a``) and ``details["stop_start_s"]``; and
-:func:`merge_continued` joins each with ``a``'s event of the same type in the same stop, so a stop
-under two ids is one event. ``stitch_radius_m = 0`` turns stitching off.
+run (a wreck under a new id raises no breakdown); ``b``'s stop events (:data:`STOP_TYPES`) in
+that run name both tracks and carry ``details["continues"]`` (``a``) and
+``details["stop_start_s"]``; and :func:`merge_continued` joins each with ``a``'s event of the
+same type in the same stop, so a stop under two ids is one event.
+
+Within one track, a stop survives a gap of up to ``stitch_gap_s`` without samples: the standing
+run and the runs of the stop events break only at a longer gap (other runs at
+``kinematics.max_gap_s``). ``stitch_radius_m = 0`` turns both off.
 """
 
 from __future__ import annotations
@@ -29,13 +34,21 @@ from dataclasses import replace
 
 import numpy as np
 
-from roadwatch.config import StandingConfig
+from roadwatch.config import Config, StandingConfig
 from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.rules.temporal import Runs
 
 #: The event types of a stop, which a continued stop carries over.
 STOP_TYPES = frozenset({"standing_vehicle", "standing_shoulder", "breakdown"})
+
+
+def stop_gap_s(cfg: Config) -> float:
+    """The gap without samples (s) that a stop survives within one track: ``stitch_gap_s`` when
+    stitching is on (and longer than ``kinematics.max_gap_s``), else ``max_gap_s``."""
+    gap = cfg.kinematics.max_gap_s
+    st = cfg.standing
+    return max(gap, st.stitch_gap_s) if st.stitch_radius_m > 0 else gap
 
 
 def assign_stitches(
@@ -62,7 +75,7 @@ def assign_stitches(
     used_c: set[int] = set()
     out = []
     for _, i, j in order:
-        if i not in used_q and j not in used_c and q_names[i] != c_names[j]:
+        if i not in used_q and j not in used_c:
             used_q.add(i)
             used_c.add(j)
             out.append((i, j))
@@ -74,13 +87,15 @@ def stitch_batch(
     fi: np.ndarray,
     x: np.ndarray,
     y: np.ndarray,
+    speed: np.ndarray,
     stand: np.ndarray,
     rn: Runs,
     in_accident: np.ndarray,
     cfg: StandingConfig,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The batch driver's stitches over a whole recording (rows sorted by track, time; ``fi``
-    frame index per row, ``x, y`` m the filtered positions, ``stand`` and its runs ``rn``,
+    frame index per row, ``x, y`` m the filtered positions, ``speed`` m/s (NaN: not known yet),
+    ``stand`` and its runs ``rn``,
     ``in_accident`` the rows at an accident's scene). Returns per row: the standing-run start
     with continued stops starting where their predecessor's did (s, NaN outside runs); the
     predecessor's track code in a continued run (-1 elsewhere); and ``in_accident`` extended to
@@ -107,6 +122,7 @@ def stitch_batch(
         k = int(fi[q[0]])
         k0 = int(np.searchsorted(ft, ft[k] - 2.0 * gap, side="left"))
         window = order[off[k0] : off[k]][::-1]  # the frames before, latest first
+        window = window[np.isfinite(speed[window])]  # samples that tell standing from moving
         if not len(window):
             continue
         _, first = np.unique(key[window], return_index=True)
@@ -138,35 +154,51 @@ def continued_details(details: dict, predecessor: str, stop_start: float) -> dic
 
 
 def merge_continued(events: Sequence[Event]) -> list[Event]:
-    """Join every stop event that continues another track's stop (``details["continues"]``) with
-    that track's event of the same type in the same stop (it ended at or after the stop's start);
-    chains of id switches become one event. The joined event keeps the first one's place, lane
-    and details, spans both in time and names all tracks. Other events pass unchanged; the
-    order of the input is kept (joined events at the place of the first)."""
+    """One event per stop. Joins every stop event that continues another track's stop
+    (``details["continues"]``) with that track's event of the same type in the same stop (it
+    ended at or after the stop's start), so chains of id switches become one event; and joins a
+    breakdown with an earlier one of a shared track that has the same start (the same stop: a
+    breakdown starts when its stop did, and its condition may lapse and hold again within the
+    stop). The joined event keeps the first one's place, lane and details, spans both in time
+    and names all tracks. Other events pass unchanged; the order of the input is kept (joined
+    events at the place of the first)."""
     out: list[Event | None] = list(events)
-    # where each (type, track) stop event sits in ``out``, latest end last
+    # the stop events of each (type, track) in ``out``, in the order they were raised
     by_track: dict[tuple[str, str], list[int]] = {}
     order = sorted(range(len(out)), key=lambda i: (out[i].detected_time or out[i].start_time, i))
     for i in order:
         ev = out[i]
-        pred = ev.details.get("continues") if ev.type in STOP_TYPES else None
-        target = None
-        if pred is not None:
-            since = float(ev.details.get("stop_start_s", ev.start_time))
-            for j in reversed(by_track.get((ev.type, str(pred)), [])):
-                prev = out[j]
-                if prev is not None and prev.end_time >= since and prev.end_time <= ev.end_time:
-                    target = j
-                    break
-        if target is None:
-            for tr in ev.track_ids:
-                by_track.setdefault((ev.type, tr), []).append(i)
+        if ev.type not in STOP_TYPES:
             continue
-        out[target] = _join(out[target], ev)
-        out[i] = None
+        target = _stop_of(ev, out, by_track)
+        if target is None:
+            target = i
+        else:
+            out[target] = _join(out[target], ev)
+            out[i] = None
         for tr in ev.track_ids:
             by_track.setdefault((ev.type, tr), []).append(target)
     return [e for e in out if e is not None]
+
+
+def _stop_of(
+    ev: Event, out: list[Event | None], by_track: dict[tuple[str, str], list[int]]
+) -> int | None:
+    """Index in ``out`` of the earlier event of ``ev``'s stop (see :func:`merge_continued`)."""
+    pred = ev.details.get("continues")
+    if pred is not None:
+        since = float(ev.details.get("stop_start_s", ev.start_time))
+        for j in reversed(by_track.get((ev.type, str(pred)), [])):
+            prev = out[j]
+            if prev is not None and since <= prev.end_time <= ev.end_time:
+                return j
+    if ev.type == "breakdown":
+        for tr in ev.track_ids:
+            for j in by_track.get((ev.type, tr), []):
+                prev = out[j]
+                if prev is not None and prev.start_time == ev.start_time:
+                    return j
+    return None
 
 
 def _join(first: Event, later: Event) -> Event:

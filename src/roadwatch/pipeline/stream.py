@@ -35,6 +35,7 @@ from roadwatch.pipeline.stitch import (
     assign_stitches,
     continued_details,
     merge_continued,
+    stop_gap_s,
 )
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
@@ -70,17 +71,18 @@ class StreamDetector:
         gap = cfg.kinematics.max_gap_s
         # the runs of standing (column 0) and of the raw wrong-way condition (column 1)
         tol_sw = np.array([cfg.standing.tolerance_s, cfg.wrong_way.tolerance_s])
-        self._stand_ww = RunState(cap, gap, tol_sw, n_rules=2)
+        self._stand_ww = RunState(cap, np.array([stop_gap_s(cfg), gap]), tol_sw, n_rules=2)
         self._rules = engine.track_rules(cfg)
         self._kinds = [tr.rule.type for tr in self._rules]
         self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[None, :]
         tol = np.array([tr.tolerance_s for tr in self._rules], dtype=np.float64)
-        self._runs = RunState(cap, gap, tol, n_rules=len(self._rules))
+        gaps = np.array([tr.gap_s for tr in self._rules], dtype=np.float64)
+        self._runs = RunState(cap, gaps, tol, n_rules=len(self._rules))
         self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
-        # each slot's last sample, for stitching (roadwatch.pipeline.stitch): time, standing,
+        # each slot's last sample with a known speed, for stitching (pipeline.stitch): time, standing,
         # position, standing-run start, continued by another track already; and the track
         # whose stop the slot's current standing run continues
         self._st_t = np.full(cap, -np.inf)
@@ -317,12 +319,14 @@ class StreamDetector:
             self._stitch(t, slots, feat, stand_new, stand_start, name_of)
         in_accident = in_accident | (self._wreck[slots] & stand)
         fr = feat.frames
-        self._st_acc[slots] = in_accident
-        self._st_t[slots] = t
-        self._st_stand[slots] = stand
-        self._st_xy[slots, 0], self._st_xy[slots, 1] = fr.x, fr.y
-        self._st_start[slots] = stand_start
-        self._st_claimed[slots] = False
+        known = np.isfinite(fr.speed)  # samples that tell standing from moving
+        ks = slots[known]
+        self._st_acc[ks] = in_accident[known]
+        self._st_t[ks] = t
+        self._st_stand[ks] = stand[known]
+        self._st_xy[ks, 0], self._st_xy[ks, 1] = fr.x[known], fr.y[known]
+        self._st_start[ks] = stand_start[known]
+        self._st_claimed[ks] = False
         if not self._rules:
             return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start)
@@ -350,7 +354,7 @@ class StreamDetector:
             details = track_details(rule.type, feat, row)
             pred = self._link[int(slots[row])] if rule.type in STOP_TYPES else None
             if pred is not None:
-                tracks.append(pred)
+                tracks = sorted({*tracks, pred})
                 details = continued_details(details, pred, stand_start[row])
             head = (rule, tracks, st, det)
             rest = (

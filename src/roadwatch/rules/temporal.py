@@ -61,7 +61,8 @@ def runs(
 class RunState:
     """Streaming :func:`runs` for ``n_rules`` predicates at once: per (slot, rule) the last true
     time, the first false time since, and the current run's start. Slots are integer handles
-    (tracks or roads); ``tolerance_s`` is one value per rule. The state is one
+    (tracks or roads); ``gap_s`` and ``tolerance_s`` are one value each or one per rule. The
+    state is one
     (capacity, 4, n_rules) array, so a frame's slots are gathered and stored as whole rows."""
 
     #: Rows of :attr:`state`: last true time, first false time since (NaN: none), run start,
@@ -69,12 +70,19 @@ class RunState:
     LAST_TRUE, FIRST_FALSE, START, LAST_SAMPLE = 0, 1, 2, 3
 
     def __init__(
-        self, capacity: int, gap_s: float, tolerance_s: float | np.ndarray, n_rules: int = 1
+        self,
+        capacity: int,
+        gap_s: float | np.ndarray,
+        tolerance_s: float | np.ndarray,
+        n_rules: int = 1,
     ) -> None:
-        self.gap_s = gap_s
-        self.tolerance_s = np.broadcast_to(
-            np.asarray(tolerance_s, dtype=np.float64), (n_rules,)
-        ).reshape(1, n_rules)
+        def per_rule(v: float | np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(
+                np.broadcast_to(np.asarray(v, dtype=np.float64), (n_rules,))
+            )
+
+        self.gap_s = per_rule(gap_s)
+        self.tolerance_s = per_rule(tolerance_s)
         self.state = self._empty(capacity, n_rules)
 
     @staticmethod
@@ -101,7 +109,7 @@ class RunState:
         start = np.empty(pred.shape)
         new = np.empty(pred.shape, dtype=np.bool_)
         _step(self.state, np.asarray(slots, dtype=np.int64), float(t), pred, self.gap_s,
-              self.tolerance_s[0], start, new)  # fmt: skip
+              self.tolerance_s, start, new)  # fmt: skip
         return start, new
 
 
@@ -112,11 +120,11 @@ def _step(state, slots, t, pred, gap_s, tolerance_s, start, new):  # pragma: no 
         st = state[slots[r]]
         for k in range(pred.shape[1]):
             last_true, first_false = st[0, k], st[1, k]
-            if not t - st[3, k] <= gap_s:  # a gap without samples: what ran before is broken
+            if not t - st[3, k] <= gap_s[k]:  # a gap without samples: what ran before is broken
                 last_true, first_false = -np.inf, np.nan
             adjacent = np.isnan(first_false)
             since = t - last_true if adjacent else t - first_false
-            cont = np.isfinite(last_true) and since <= (gap_s if adjacent else tolerance_s[k])
+            cont = np.isfinite(last_true) and since <= (gap_s[k] if adjacent else tolerance_s[k])
             p = pred[r, k]
             fresh = p and not cont
             kept = t if fresh else st[2, k]  # a new run starts now, else the old start stays
