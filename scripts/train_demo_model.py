@@ -9,11 +9,13 @@ reduced YOLOv8 (width 0.25, depth 0.33, channels capped at 64: 0.9 M parameters)
 and on ``--heldout`` fresh frames (seeds from 500,000, never used in training), per condition,
 with roadwatch's own onnxruntime inference.
 
-The shipped model was made by exactly these two commands (one torch thread pinned to one core
-of a 2-core machine shared with other jobs): 16 epochs from scratch (66.5 min) and 7 more from
-those weights (27 min); the second output was copied to ``src/roadwatch/models/``. ``--hours``
-lets ultralytics fit the epochs to the time, so a rerun elsewhere gives a similar model, not a
-bit-identical one.
+The shipped model was made by exactly these three commands (one torch thread pinned to one core
+of a 2-core machine shared with other jobs): 16 epochs from scratch (66.5 min), 7 more from those
+weights (27 min) and 23 more from the second stage's (84.4 min; held-out AP@0.5 0.852 after the
+second stage, 0.944 after the third); the third output was copied to ``src/roadwatch/models/``.
+Each stage restarts the learning-rate schedule from its ``--init`` weights. ``--hours`` lets
+ultralytics fit the epochs to the time, so a rerun elsewhere gives a similar model, not a
+bit-identical one; on a GPU the whole schedule takes minutes.
 
     taskset -c 1 env OMP_NUM_THREADS=1 .venv-train/bin/python scripts/train_demo_model.py \
         --frames 2500 --imgsz 416 --epochs 40 --hours 1.1 --threads 1 --heldout 300 \
@@ -24,6 +26,12 @@ bit-identical one.
         --skip-render --init runs/demo_model6/stage1_best.pt --imgsz 416 --epochs 10 \
         --hours 0.45 --threads 1 --heldout 300 \
         --work runs/demo_model6b --output runs/demo_model6b/accident_demo.onnx
+    cp runs/demo_model6b/train/weights/best.pt runs/demo_model6b/stage2_best.pt
+    mkdir -p runs/demo_model6c && ln -sfn ../demo_model6/dataset runs/demo_model6c/dataset
+    taskset -c 1 env OMP_NUM_THREADS=1 .venv-train/bin/python scripts/train_demo_model.py \
+        --skip-render --init runs/demo_model6b/stage2_best.pt --imgsz 416 --epochs 30 \
+        --hours 1.4 --threads 1 --heldout 300 \
+        --work runs/demo_model6c --output runs/demo_model6c/accident_demo.onnx
 """
 
 from __future__ import annotations
