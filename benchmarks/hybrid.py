@@ -21,7 +21,8 @@ so every suite has the same worlds and images; only the tracks the rules see dif
 
 Prints per suite and mode P / R / F1 / AP of the accident events (pooled over the suite, matched
 as ``roadwatch evaluate``), TP / FP / FN, the share of frames the image detector ran on, the
-images it needed and the candidates checked; then what the hybrid did to each rule accident.
+images it needed and the candidates checked, and the same over all suites pooled (with more than
+one); then (``--verdicts``) what the hybrid did to each rule accident.
 Detections are cached per (world, camera, frame) and shared by the modes and suites, so each
 image is rendered and detected once; the costs printed are what each mode needed on its own.
 
@@ -286,18 +287,23 @@ def main() -> int:
         "skipped": skipped,
         "suites": {},
     }
-    for noise in noises:
-        out["suites"][noise] = {}
+    # every suite, then (with several) all suites pooled: the same scenarios' cases together
+    suites = {noise: (noise,) for noise in noises}
+    if len(noises) > 1:
+        suites["pooled"] = tuple(noises)
+    for name, members in suites.items():
+        out["suites"][name] = {}
         for m in modes:
-            row = evaluate_many(cases[(noise, m)], types={"accident"}).row("accident")
-            c = cost[(noise, m)]
+            pooled = [case for noise in members for case in cases[(noise, m)]]
+            row = evaluate_many(pooled, types={"accident"}).row("accident")
+            c = {k: sum(cost[(noise, m)][k] for noise in members) for k in cost[(members[0], m)]}
             share = c["frames_verified"] / c["frames"] if c["frames"] else 0.0
             print(
-                f"{noise:>9} {m:>12} {row.tp:4d} {row.fp:4d} {row.fn:4d} {_fmt(row.precision)} "
+                f"{name:>9} {m:>12} {row.tp:4d} {row.fp:4d} {row.fn:4d} {_fmt(row.precision)} "
                 f"{_fmt(row.recall)} {_fmt(row.f1)} {_fmt(row.ap)} {share:10.2%} "
                 f"{c['images']:7d} {c['candidates']:5d}"
             )
-            out["suites"][noise][m] = {**row.to_dict(), **c, "verified_share": share}
+            out["suites"][name][m] = {**row.to_dict(), **c, "verified_share": share}
     per_image = 1000 * t_images / n_computed if n_computed else 0.0
     print(
         f"\n{len(cases[(noises[0], modes[0])])} scenarios per suite, wall {wall:.0f} s; "
