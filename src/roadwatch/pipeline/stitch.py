@@ -95,8 +95,8 @@ def stitch_batch(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The batch driver's stitches over a whole recording (rows sorted by track, time; ``fi``
     frame index per row, ``x, y`` m the filtered positions, ``speed`` m/s (NaN: not known yet),
-    ``stand`` and its runs ``rn``,
-    ``in_accident`` the rows at an accident's scene). Returns per row: the standing-run start
+    ``stand`` and its runs ``rn``, ``in_accident`` the rows at an accident's scene).
+    Returns per row: the standing-run start
     with continued stops starting where their predecessor's did (s, NaN outside runs); the
     predecessor's track code in a continued run (-1 elsewhere); and ``in_accident`` extended to
     the continued runs of vehicles that were at an accident's scene (a wreck under a new id is
