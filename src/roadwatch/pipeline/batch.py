@@ -29,9 +29,9 @@ from roadwatch.pipeline.events import (
 from roadwatch.pipeline.features import Features, Frames, compute_features
 from roadwatch.pipeline.stitch import (
     STOP_TYPES,
-    continued_details,
     merge_continued,
     stitch_batch,
+    stop_event_ids,
     stop_gap_s,
 )
 from roadwatch.recording import Recording
@@ -170,12 +170,13 @@ def _track_maker(
 
     def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
         lane = int(feat.lane[det])
-        tracks = [str(name_of(np.array([det]))[0])]
-        details = track_details(rule.type, feat, det)
-        if stop and link[det] >= 0:
-            pred = str(track_names[link[det]])
-            tracks = sorted({*tracks, pred})
-            details = continued_details(details, pred, stand_start[det])
+        pred = str(track_names[link[det]]) if stop and link[det] >= 0 else None
+        tracks, details = stop_event_ids(
+            str(name_of(np.array([det]))[0]),
+            pred,
+            track_details(rule.type, feat, det),
+            stand_start[det],
+        )
         return run_event(
             rule,
             tracks,

@@ -148,9 +148,34 @@ def stitch_batch(
     return start, link, wreck
 
 
-def continued_details(details: dict, predecessor: str, stop_start: float) -> dict:
-    """``details`` of an event of a continued stop: the predecessor's id and the stop's start (s)."""
-    return {**details, "continues": predecessor, "stop_start_s": float(stop_start)}
+def stop_event_ids(
+    track: str, predecessor: str | None, details: dict, stop_start: float
+) -> tuple[list[str], dict]:
+    """The track ids and details of a stop event of ``track``: as they are, or, when the stop
+    continues ``predecessor``'s, both ids and the details with ``continues`` (the
+    predecessor's id) and ``stop_start_s`` (s)."""
+    if predecessor is None:
+        return [track], details
+    extra = {"continues": predecessor, "stop_start_s": float(stop_start)}
+    return sorted({track, predecessor}), {**details, **extra}
+
+
+#: The stream's per-slot stitching state: the slot's last sample with a known speed (time ``t``
+#: s, ``stand``ing, position ``x, y`` m, standing-run ``start`` s, at an accident's scene
+#: ``acc``, ``claimed`` by a successor already) and whether its current standing run continues
+#: an accident's ``wreck``.
+STOP_STATE = np.dtype(
+    [("t", "f8"), ("stand", "?"), ("x", "f8"), ("y", "f8"), ("start", "f8"), ("acc", "?"),
+     ("claimed", "?"), ("wreck", "?")]
+)  # fmt: skip
+
+
+def stop_state(n: int) -> np.ndarray:
+    """``n`` empty :data:`STOP_STATE` records (never seen)."""
+    out = np.zeros(n, dtype=STOP_STATE)
+    out["t"] = -np.inf
+    out["x"] = out["y"] = out["start"] = np.nan
+    return out
 
 
 def merge_continued(events: Sequence[Event]) -> list[Event]:

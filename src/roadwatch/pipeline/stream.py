@@ -33,9 +33,10 @@ from roadwatch.pipeline.features import Features, Frames, compute_features
 from roadwatch.pipeline.stitch import (
     STOP_TYPES,
     assign_stitches,
-    continued_details,
     merge_continued,
+    stop_event_ids,
     stop_gap_s,
+    stop_state,
 )
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
@@ -82,17 +83,10 @@ class StreamDetector:
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
-        # each slot's last sample with a known speed, for stitching (pipeline.stitch): time, standing,
-        # position, standing-run start, continued by another track already; and the track
+        # stitching (pipeline.stitch): each slot's last sample with a known speed, and the track
         # whose stop the slot's current standing run continues
-        self._st_t = np.full(cap, -np.inf)
-        self._st_stand = np.zeros(cap, dtype=bool)
-        self._st_xy = np.full((cap, 2), np.nan)
-        self._st_start = np.full(cap, np.nan)
-        self._st_claimed = np.zeros(cap, dtype=bool)
-        self._st_acc = np.zeros(cap, dtype=bool)  # at an accident's scene
+        self._stop = stop_state(cap)
         self._link: list[str | None] = [None] * cap
-        self._wreck = np.zeros(cap, dtype=bool)  # the stop continued is an accident's wreck
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
@@ -120,13 +114,7 @@ class StreamDetector:
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
-        self._st_t = np.concatenate([self._st_t, np.full(extra, -np.inf)])
-        self._st_stand = np.concatenate([self._st_stand, np.zeros(extra, dtype=bool)])
-        self._st_xy = np.vstack([self._st_xy, np.full((extra, 2), np.nan)])
-        self._st_start = np.concatenate([self._st_start, np.full(extra, np.nan)])
-        self._st_claimed = np.concatenate([self._st_claimed, np.zeros(extra, dtype=bool)])
-        self._st_acc = np.concatenate([self._st_acc, np.zeros(extra, dtype=bool)])
-        self._wreck = np.concatenate([self._wreck, np.zeros(extra, dtype=bool)])
+        self._stop = np.concatenate([self._stop, stop_state(extra)])
         self._link.extend([None] * extra)
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
         self._kin.grow(cap)
@@ -163,11 +151,7 @@ class StreamDetector:
         self._last_fast_v[slots] = np.nan
         self._latch[slots] = False
         self._ww_latch[slots] = False
-        self._st_t[slots] = -np.inf
-        self._st_stand[slots] = False
-        self._st_claimed[slots] = False
-        self._st_acc[slots] = False
-        self._wreck[slots] = False
+        self._stop[slots] = stop_state(1)
         for s in slots.tolist():
             self._link[s] = None
 
@@ -317,16 +301,14 @@ class StreamDetector:
         stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]
         if stand_new.any():
             self._stitch(t, slots, feat, stand_new, stand_start, name_of)
-        in_accident = in_accident | (self._wreck[slots] & stand)
+        stop = self._stop
+        in_accident = in_accident | (stop["wreck"][slots] & stand)
         fr = feat.frames
         known = np.isfinite(fr.speed)  # samples that tell standing from moving
         ks = slots[known]
-        self._st_acc[ks] = in_accident[known]
-        self._st_t[ks] = t
-        self._st_stand[ks] = stand[known]
-        self._st_xy[ks, 0], self._st_xy[ks, 1] = fr.x[known], fr.y[known]
-        self._st_start[ks] = stand_start[known]
-        self._st_claimed[ks] = False
+        stop["t"][ks], stop["stand"][ks], stop["start"][ks] = t, stand[known], stand_start[known]
+        stop["x"][ks], stop["y"][ks], stop["acc"][ks] = fr.x[known], fr.y[known], in_accident[known]
+        stop["claimed"][ks] = False
         if not self._rules:
             return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start)
@@ -350,12 +332,12 @@ class StreamDetector:
         def opener(r: int, row: int, st: float, det: float) -> tuple[Event, Callable]:
             rule = rules[r]
             lane = int(feat.lane[row])
-            tracks = [str(name_of(np.array([row]))[0])]
-            details = track_details(rule.type, feat, row)
-            pred = self._link[int(slots[row])] if rule.type in STOP_TYPES else None
-            if pred is not None:
-                tracks = sorted({*tracks, pred})
-                details = continued_details(details, pred, stand_start[row])
+            tracks, details = stop_event_ids(
+                str(name_of(np.array([row]))[0]),
+                self._link[int(slots[row])] if rule.type in STOP_TYPES else None,
+                track_details(rule.type, feat, row),
+                stand_start[row],
+            )
             head = (rule, tracks, st, det)
             rest = (
                 float(fr.x[row]),
@@ -383,11 +365,12 @@ class StreamDetector:
         q = np.flatnonzero(stand_new)
         for s in slots[q].tolist():
             self._link[s] = None
-        self._wreck[slots[q]] = False
+        stop = self._stop
+        stop["wreck"][slots[q]] = False
         cfg = self.cfg.standing
         if cfg.stitch_radius_m <= 0:
             return
-        lost = (t - self._st_t <= cfg.stitch_gap_s) & self._st_stand & ~self._st_claimed
+        lost = (t - stop["t"] <= cfg.stitch_gap_s) & stop["stand"] & ~stop["claimed"]
         lost[slots] = False  # seen in this frame: not lost
         c = np.flatnonzero(lost)
         if not len(c):
@@ -397,16 +380,16 @@ class StreamDetector:
             [str(v) for v in name_of(q)],
             np.column_stack([fr.x[q], fr.y[q]]),
             [str(self._names[s]) for s in c.tolist()],
-            self._st_xy[c],
+            np.column_stack([stop["x"][c], stop["y"][c]]),
             cfg.stitch_radius_m,
         )
         for i, j in pairs:
             b, a = int(slots[q[i]]), int(c[j])
-            self._st_claimed[a] = True
-            stand_start[q[i]] = self._st_start[a]
-            self._stand_ww.state[b, RunState.START, 0] = self._st_start[a]
+            stop["claimed"][a] = True
+            stand_start[q[i]] = stop["start"][a]
+            self._stand_ww.state[b, RunState.START, 0] = stop["start"][a]
             self._link[b] = self._names[a]
-            self._wreck[b] = self._st_acc[a]
+            stop["wreck"][b] = stop["acc"][a]
 
     def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
         if self._jam_tracker is None:

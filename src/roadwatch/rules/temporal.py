@@ -62,8 +62,8 @@ class RunState:
     """Streaming :func:`runs` for ``n_rules`` predicates at once: per (slot, rule) the last true
     time, the first false time since, and the current run's start. Slots are integer handles
     (tracks or roads); ``gap_s`` and ``tolerance_s`` are one value each or one per rule. The
-    state is one
-    (capacity, 4, n_rules) array, so a frame's slots are gathered and stored as whole rows."""
+    state is one (capacity, 4, n_rules) array, so a frame's slots are gathered and stored as
+    whole rows."""
 
     #: Rows of :attr:`state`: last true time, first false time since (NaN: none), run start,
     #: last sample time.

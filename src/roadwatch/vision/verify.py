@@ -29,8 +29,8 @@ any run of ``k = min_consecutive_frames`` consecutive frames holds exactly one f
 ``k``-th (counted from the window's first frame), so only those are searched, and a supported
 one is extended to its neighbours (at most ``k - 1`` frames each way). The verdict and the
 confirmation frame are those of checking every frame; a candidate without support costs ``1/k``
-of its window. It knows no files: images come from an
-:class:`ImageSource` (a folder reader lives in :mod:`roadwatch.io.images`).
+of its window. It knows no files: images come from an :class:`ImageSource` (a folder reader
+lives in :mod:`roadwatch.io.images`).
 """
 
 from __future__ import annotations
@@ -404,7 +404,8 @@ class Verifier:
                 regions[name], frames[name] = region, fr
                 bands[name] = ground_band(cam, cand, radius_m=cfg.region_radius_m)
         before = self.images_run
-        seeing = [c for c in regions if c not in {b.camera for b in blind}]
+        blind_names = {b.camera for b in blind}
+        seeing = [c for c in regions if c not in blind_names]
         if not regions:
             return Verification(False, False, 0.0, None, (), 0, tuple(blind))
         all_frames = np.unique(np.concatenate(list(frames.values())))
