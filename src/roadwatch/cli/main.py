@@ -1,28 +1,84 @@
-"""The ``roadwatch`` entry point: registers the commands and turns bad input into exit code 2."""
+"""The ``roadwatch`` entry point: registers the commands and turns bad input into exit code 2.
+
+Commands are imported lazily: ``roadwatch --help`` and each command load only what that command
+needs (numba, the simulator, the service, ... are not imported for ``--help``). A command is one
+row of :data:`COMMANDS`: its name, the module that holds it, the attribute (a command function or
+a ``typer.Typer`` group) and the one-line help shown in the command list.
+"""
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass
+
+import click
 import typer
 from typer.core import TyperGroup
 
-from roadwatch.cli.batch import batch
 from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
-from roadwatch.cli.convert import convert
-from roadwatch.cli.dataset import dataset_app
-from roadwatch.cli.demo import demo
-from roadwatch.cli.detect import detect
-from roadwatch.cli.evaluate import evaluate
-from roadwatch.cli.info import info
-from roadwatch.cli.simulate import simulate
-from roadwatch.cli.suite import suite
-from roadwatch.cli.train import train
 from roadwatch.errors import InputError
 
 
-class _Commands(TyperGroup):
-    """Runs a command; bad input becomes one line on stderr and exit code 2, never a traceback."""
+@dataclass(frozen=True)
+class CommandSpec:
+    """Where a command lives and what ``roadwatch --help`` says of it."""
 
-    def invoke(self, ctx: typer.Context) -> object:
+    module: str
+    attr: str
+    help: str
+
+
+#: Every command, in the order ``--help`` lists them.
+COMMANDS: dict[str, CommandSpec] = {
+    "detect": CommandSpec("roadwatch.cli.detect", "detect", "Detect incidents in one recording."),
+    "info": CommandSpec(
+        "roadwatch.cli.info", "info", "Frames, rate, classes and lanes of a recording."
+    ),
+    "convert": CommandSpec(
+        "roadwatch.cli.convert", "convert", "Convert between recording formats."
+    ),
+    "evaluate": CommandSpec(
+        "roadwatch.cli.evaluate", "evaluate", "Score events against ground truth."
+    ),
+    "batch": CommandSpec("roadwatch.cli.batch", "batch", "Detect in many recordings (field run)."),
+    "simulate": CommandSpec("roadwatch.cli.simulate", "simulate", "Simulate a scenario with SUMO."),
+    "suite": CommandSpec("roadwatch.cli.suite", "suite", "Run the accuracy suite."),
+    "demo": CommandSpec("roadwatch.cli.demo", "demo", "Detect in the bundled example."),
+    "dataset": CommandSpec(
+        "roadwatch.cli.dataset", "dataset_app", "Image datasets for the verifier."
+    ),
+    "train": CommandSpec(
+        "roadwatch.cli.train", "train", "Train the image verifier (extra 'train')."
+    ),
+}
+
+
+def _load(name: str, spec: CommandSpec) -> click.Command:
+    obj = getattr(importlib.import_module(spec.module), spec.attr)
+    if isinstance(obj, typer.Typer):
+        group = typer.main.get_group(obj)
+        group.name = name
+        return group
+    single = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+    single.command(name=name)(obj)
+    return typer.main.get_command(single)
+
+
+class _Commands(TyperGroup):
+    """Loads commands on demand; bad input becomes one line on stderr and exit 2, no traceback."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        spec = COMMANDS.get(cmd_name)
+        return None if spec is None else _load(cmd_name, spec)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        with formatter.section("Commands"):
+            formatter.write_dl([(name, spec.help) for name, spec in COMMANDS.items()])
+
+    def invoke(self, ctx: click.Context) -> object:
         try:
             return super().invoke(ctx)
         except InputError as err:
@@ -37,17 +93,13 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
-app.command()(batch)
-app.command()(convert)
-app.command()(demo)
-app.command()(detect)
-app.command()(info)
-app.command()(evaluate)
-app.command()(simulate)
-app.command()(suite)
-app.command()(train)
-app.add_typer(dataset_app, name="dataset")
+
+
+@app.callback()
+def _root() -> None:
+    """Detect accidents and incidents on highways from roadside sensor trajectories."""
 
 
 def main() -> None:

@@ -1,0 +1,122 @@
+"""Where a site is on Earth: the transform between a lane map's metric frame and WGS84.
+
+A site's metric frame is a projected CRS shifted by a false origin: ``easting = x + origin_x``,
+``northing = y + origin_y`` (metres). Two ways to name it:
+
+* ``crs`` an EPSG code or PROJ string of a metric CRS (for example ``"EPSG:25832"``, UTM 32N
+  on ETRS89, the A9's) plus the false origin ``origin`` ``[x, y]`` in that CRS;
+* ``origin_lat`` / ``origin_lon`` (degrees): a local tangent plane, x east and y north in metres
+  from that point (a transverse Mercator centred on it, exact to millimetres over a site).
+
+Transforms use pyproj (extra ``geo``); it is imported on first use only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from roadwatch.errors import InputError
+
+WGS84 = "EPSG:4326"
+
+
+@dataclass(frozen=True)
+class Georeference:
+    """A metric site frame: ``crs`` (projected, metres) and the false origin (m) added to x, y."""
+
+    crs: str
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+
+    @classmethod
+    def local(cls, lat: float, lon: float) -> Georeference:
+        """A local tangent plane at ``lat``, ``lon`` (degrees): x east, y north, metres."""
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise InputError(f"origin {lat}, {lon} is not a latitude/longitude in degrees")
+        return cls(f"+proj=tmerc +lat_0={lat!r} +lon_0={lon!r} +k=1 +x_0=0 +y_0=0 +ellps=WGS84")
+
+    @classmethod
+    def from_mapping(cls, doc: Mapping[str, Any], *, source: str = "<memory>") -> Georeference:
+        """From ``{"crs": ..., "origin": [x, y]}`` or ``{"origin_lat": ..., "origin_lon": ...}``."""
+        if "origin_lat" in doc or "origin_lon" in doc:
+            lat, lon = (_number(doc, k, source) for k in ("origin_lat", "origin_lon"))
+            try:
+                return cls.local(lat, lon)
+            except InputError as err:
+                raise InputError(err.reason, source=source, field="origin_lat") from None
+        crs = doc.get("crs")
+        if not isinstance(crs, str) or not crs.strip():
+            raise InputError(
+                "georeference needs 'crs' (e.g. 'EPSG:25832') or 'origin_lat'/'origin_lon'",
+                source=source,
+                field="crs",
+            )
+        origin = doc.get("origin", [0.0, 0.0])
+        if (
+            not isinstance(origin, list | tuple)
+            or len(origin) != 2
+            or not all(isinstance(v, int | float) and math.isfinite(v) for v in origin)
+        ):
+            raise InputError("'origin' must be [x, y] in metres", source=source, field="origin")
+        ref = cls(crs.strip(), float(origin[0]), float(origin[1]))
+        ref.check(source=source)
+        return ref
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The inverse of :meth:`from_mapping` (the ``crs`` form)."""
+        return {"crs": self.crs, "origin": [self.origin_x, self.origin_y]}
+
+    def check(self, *, source: str = "<memory>") -> None:
+        """Raise :class:`InputError` unless ``crs`` is a known, projected (metric) CRS."""
+        from pyproj import CRS
+        from pyproj.exceptions import CRSError
+
+        try:
+            crs = CRS.from_user_input(self.crs)
+        except CRSError:
+            raise InputError(f"unknown CRS {self.crs!r}", source=source, field="crs") from None
+        if not crs.is_projected:
+            raise InputError(
+                f"CRS {self.crs!r} is not projected (metric); give a projected CRS or an origin",
+                source=source,
+                field="crs",
+            )
+
+    @cached_property
+    def _forward(self) -> Any:
+        from pyproj import Transformer
+
+        return Transformer.from_crs(self.crs, WGS84, always_xy=True)
+
+    @cached_property
+    def _inverse(self) -> Any:
+        from pyproj import Transformer
+
+        return Transformer.from_crs(WGS84, self.crs, always_xy=True)
+
+    def to_wgs84(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Map-frame ``x``, ``y`` (m; scalars or arrays) to ``(lat, lon)`` in degrees."""
+        ex = np.asarray(x, dtype=np.float64) + self.origin_x
+        ny = np.asarray(y, dtype=np.float64) + self.origin_y
+        lon, lat = self._forward.transform(ex, ny)
+        return np.asarray(lat), np.asarray(lon)
+
+    def from_wgs84(self, lat: Any, lon: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``lat``, ``lon`` (degrees) to map-frame ``(x, y)`` in metres."""
+        ex, ny = self._inverse.transform(
+            np.asarray(lon, dtype=np.float64), np.asarray(lat, dtype=np.float64)
+        )
+        return np.asarray(ex) - self.origin_x, np.asarray(ny) - self.origin_y
+
+
+def _number(doc: Mapping[str, Any], key: str, source: str) -> float:
+    v = doc.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise InputError(f"'{key}' must be a number (degrees)", source=source, field=key)
+    return float(v)
