@@ -68,9 +68,10 @@ VERIFY_CONFIDENCE = 0.8
 HELD_OUT_SEED = 500_000
 
 
-def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
+def render_items(n_frames: int, seed0: int) -> list[LabelledImage]:
+    """``n_frames`` random synthetic frames (seeds from ``seed0``), JPEG quality 90, one sequence
+    each."""
     items = []
-    t0 = time.perf_counter()
     for k in range(n_frames):
         seed = seed0 + k
         rendered, _spec = random_frame(seed)
@@ -88,6 +89,12 @@ def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
                 data=buf.getvalue(),
             )
         )
+    return items
+
+
+def render_dataset(n_frames: int, out: Path, seed0: int) -> Path:
+    t0 = time.perf_counter()
+    items = render_items(n_frames, seed0)
     acc = np.array([it.has_accident for it in items])
     splits = split_by_sequence([it.sequence for it in items], acc, seed=seed0)
     print(f"rendered {n_frames} frames in {time.perf_counter() - t0:.0f} s")

@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 
 from roadwatch.errors import InputError
-from roadwatch.evaluate.images import box_iou, image_ap, match_boxes, precision_recall_at
+from roadwatch.evaluate.images import (
+    box_iou,
+    calibration_table,
+    expected_calibration_error,
+    image_ap,
+    image_ap_range,
+    match_boxes,
+    precision_recall_at,
+    ranking_ap,
+    roc_auc,
+)
 
 
 def approx(frac: F) -> pytest.approx:
@@ -188,3 +198,61 @@ def test_vectorised_matching_agrees_with_a_plain_loop(seed):
     got = match_boxes(pb, ps, pi, gb, gi, iou=0.5)
     assert got.tolist() == _reference_hits(pb, ps, pi, gb, gi, 0.5)
     assert got.sum() > 0
+
+
+@pytest.mark.parametrize(
+    ("scores", "labels", "auc"),
+    [
+        # positives 0.9, 0.6 vs negatives 0.7, 0.5: pairs won 1, 1, 1, 0 -> 3 / 4
+        ([0.9, 0.7, 0.6, 0.5], [1, 0, 1, 0], 0.75),
+        ([0.2, 0.2, 0.2], [1, 0, 1], 0.5),  # all tied: one half per pair
+        # positive 0.5 ties negative 0.5 (1/2), beats 0.1 (1); positive 0.9 beats both (2)
+        ([0.9, 0.5, 0.5, 0.1], [1, 1, 0, 0], 3.5 / 4),
+        ([0.1, 0.9], [1, 0], 0.0),
+    ],
+)
+def test_roc_auc_by_hand(scores, labels, auc):
+    assert roc_auc(scores, labels) == pytest.approx(auc)
+
+
+def test_roc_auc_and_ranking_ap_need_both_classes():
+    assert math.isnan(roc_auc([0.1, 0.2], [1, 1]))
+    assert math.isnan(ranking_ap([0.1, 0.2], [0, 0]))
+    with pytest.raises(InputError, match="2 scores but 3 labels"):
+        roc_auc([0.1, 0.2], [1, 0, 1])
+
+
+@pytest.mark.parametrize(
+    ("scores", "labels", "ap"),
+    [
+        # ranked P N P N: recall 1/2 at precision 1, then 1/2 more at 2/3
+        ([0.9, 0.7, 0.6, 0.5], [1, 0, 1, 0], 0.5 * 1 + 0.5 * F(2, 3)),
+        # one tie group of P and N at the top: recall 1/2 at precision 1/2, then P alone (2/3)
+        ([0.8, 0.8, 0.3], [1, 0, 1], 0.5 * 0.5 + 0.5 * F(2, 3)),
+    ],
+)
+def test_ranking_ap_by_hand(scores, labels, ap):
+    assert ranking_ap(scores, labels) == pytest.approx(float(ap))
+
+
+def test_calibration_table_by_hand():
+    scores = [0.05, 0.12, 0.18, 0.95, 1.0, 0.5]
+    right = [0, 1, 0, 1, 1, 0]
+    table = calibration_table(scores, right, bins=4)  # [0, .25) [.25, .5) [.5, .75) [.75, 1]
+    assert [b.count for b in table] == [3, 0, 1, 2]
+    assert [b.positives for b in table] == [1, 0, 0, 2]
+    assert table[0].rate == pytest.approx(1 / 3)
+    assert table[0].mean_score == pytest.approx(0.35 / 3)
+    assert math.isnan(table[1].rate) and table[1].to_dict()["rate"] is None
+    assert table[3].mean_score == pytest.approx(0.975)
+    # |0.11667 - 0.3333| * 3 + |0.5 - 0| * 1 + |0.975 - 1| * 2, over 6
+    ece = (abs(0.35 / 3 - 1 / 3) * 3 + 0.5 + 0.025 * 2) / 6
+    assert expected_calibration_error(table) == pytest.approx(ece)
+
+
+def test_ap_over_iou_range_by_hand():
+    # one true box [0, 0, 32, 24]; the prediction [0, 0, 32, 32] has IoU 768 / 1024 = 0.75: a hit
+    # at IoU 0.50 ... 0.75 (6 of the 10 COCO thresholds, AP 1 each), a miss above (AP 0)
+    gt = np.array([[0.0, 0.0, 32.0, 24.0]])
+    pred = np.array([[0.0, 0.0, 32.0, 32.0]])
+    assert image_ap_range(pred, [0.9], [0], gt, [0]) == pytest.approx(0.6)

@@ -50,6 +50,8 @@ def test_composition_counts() -> None:
         ("total", 3, 3, 6),
     ]
     assert rows[0].accident_share == pytest.approx(2 / 3)
+    rows = composition(split, acc, [2, 0, 1, 0, 1, 0], ["a", "a", "b", "c", "d", "e"])
+    assert [(r.boxes, r.sequences) for r in rows] == [(3, 2), (0, 1), (1, 2), (4, 5)]
 
 
 def test_split_rejects_bad_fractions() -> None:
@@ -66,6 +68,13 @@ def test_split_rejects_bad_fractions() -> None:
             "1646667310_044372291_s110_camera_basler_south1_8mm.jpg",
             "s110_camera_basler_south1_8mm@27444455",
         ),
+        # Roboflow exports: the split folders and the ``_jpg.rf.<hash>`` suffix are no clip
+        ("train/images/5_17_jpg.rf.8675debc4a074a7ce44485fe25b2f70d.jpg", "5"),
+        ("valid/images/test11_49_jpg.rf.781297986228202e2691aaec5307f530.jpg", "test11"),
+        ("test/images/test_10_jpg.rf.5e148b9a0ef84fc8d74a6c19ce6e036b.jpg", "test"),
+        ("acc1-13-_jpg.rf.a9a91bca62e9c6f250f550c9808026f7.jpg", "acc1"),
+        ("ezgif-frame-094_jpg.rf.fc29ebb8581e750234ae06b2224d3dd3.jpg", "ezgif-frame"),
+        ("images/val/clipB/000004.png", "clipB"),
     ],
 )
 def test_sequence_of(name: str, seq: str) -> None:

@@ -1,10 +1,8 @@
 """Rectangular vs square inputs through OnnxDetector, on tiny YOLOv8-shaped ONNX graphs built here
 (needs the ``onnx`` package to build them; onnxruntime runs them).
 
-The graph is a stand-in for a detector that sees each 32 x 32 input cell on its own: it averages
-each cell, scores class 0 by ``relu(red - green)`` and class 1 by ``relu(green - red)`` (grey,
-the letterbox border included, scores 0) and puts a ``box`` x ``box`` box on the cell's centre.
-With images whose coloured blocks cover whole cells in both layouts, the square and the
+The graph (the ``cell_model`` fixture of conftest.py) is a stand-in for a detector that sees each
+32 x 32 input cell on its own. With images whose coloured blocks cover whole cells in both layouts, the square and the
 rectangular input must give the same detections in source pixels.
 """
 
@@ -15,69 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-onnx = pytest.importorskip("onnx")
-from onnx import TensorProto, helper  # noqa: E402
+from roadwatch.errors import InputError
+from roadwatch.vision.onnx_detector import OnnxDetector
 
-from roadwatch.errors import InputError  # noqa: E402
-from roadwatch.vision.onnx_detector import OnnxDetector  # noqa: E402
-
-CELL = 32  # px, the graph's stride
+CELL = 32  # px, the stride of the cell graph (conftest.py)
 BACKGROUND = 50  # grey of the test images (scores 0 like the letterbox grey)
-
-
-def _cell_model(path: Path, *, box: float, shape: list) -> Path:
-    """Write the cell-detector graph with input ``shape`` (ints or dim names); returns ``path``."""
-
-    def const(name: str, value, dtype=TensorProto.FLOAT) -> onnx.TensorProto:
-        arr = np.asarray(value)
-        return helper.make_tensor(name, dtype, arr.shape, arr.ravel().tolist())
-
-    nodes = [
-        helper.make_node(
-            "AveragePool", ["images"], ["pool"], kernel_shape=[CELL, CELL], strides=[CELL, CELL]
-        ),
-        helper.make_node("Split", ["pool", "split"], ["r", "g", "b"], axis=1),
-        helper.make_node("Sub", ["r", "g"], ["rg"]),
-        helper.make_node("Relu", ["rg"], ["s0"]),
-        helper.make_node("Neg", ["rg"], ["gr"]),
-        helper.make_node("Relu", ["gr"], ["s1"]),
-        helper.make_node("Mul", ["r", "zero"], ["r0"]),
-        helper.make_node("Add", ["r0", "one"], ["ones"]),  # (n, 1, h, w) of 1
-        helper.make_node("CumSum", ["ones", "axis_w"], ["col"]),  # 1, 2, ... along width
-        helper.make_node("CumSum", ["ones", "axis_h"], ["row"]),
-        helper.make_node("Mul", ["col", "cell"], ["col_px"]),
-        helper.make_node("Sub", ["col_px", "half"], ["cx"]),  # cell centre, input px
-        helper.make_node("Mul", ["row", "cell"], ["row_px"]),
-        helper.make_node("Sub", ["row_px", "half"], ["cy"]),
-        helper.make_node("Mul", ["ones", "box"], ["wh"]),
-        helper.make_node("Concat", ["cx", "cy", "wh", "wh", "s0", "s1"], ["grid"], axis=1),
-        helper.make_node("Reshape", ["grid", "out_shape"], ["output0"]),
-    ]
-    inits = [
-        const("split", [1, 1, 1], TensorProto.INT64),
-        const("zero", 0.0),
-        const("one", 1.0),
-        const("cell", float(CELL)),
-        const("half", CELL / 2),
-        const("box", float(box)),
-        const("axis_w", 3, TensorProto.INT64),
-        const("axis_h", 2, TensorProto.INT64),
-        const("out_shape", [0, 6, -1], TensorProto.INT64),
-    ]
-    graph = helper.make_graph(
-        nodes,
-        "cells",
-        [helper.make_tensor_value_info("images", TensorProto.FLOAT, shape)],
-        [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [shape[0], 6, "anchors"])],
-        initializer=inits,
-    )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
-    model.ir_version = 8
-    for key, value in (("stride", "32"), ("imgsz", "[640, 640]"), ("names", "{0: 'a', 1: 'b'}")):
-        model.metadata_props.add(key=key, value=value)
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
-    return path
 
 
 def _image(width: int, height: int, blocks: list[tuple[int, int, int, int, str]]) -> np.ndarray:
@@ -89,13 +29,13 @@ def _image(width: int, height: int, blocks: list[tuple[int, int, int, int, str]]
 
 
 @pytest.fixture(scope="module")
-def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def models(tmp_path_factory: pytest.TempPathFactory, cell_model) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("cells")
     return {
-        "dynamic": _cell_model(d / "dyn.onnx", box=32, shape=["batch", 3, "height", "width"]),
-        "dynamic_nms": _cell_model(d / "nms.onnx", box=96, shape=["batch", 3, "height", "width"]),
-        "static": _cell_model(d / "static.onnx", box=32, shape=[1, 3, 640, 640]),
-        "half_fixed": _cell_model(d / "half.onnx", box=32, shape=["batch", 3, 384, "width"]),
+        "dynamic": cell_model(d / "dyn.onnx", box=32, shape=["batch", 3, "height", "width"]),
+        "dynamic_nms": cell_model(d / "nms.onnx", box=96, shape=["batch", 3, "height", "width"]),
+        "static": cell_model(d / "static.onnx", box=32, shape=[1, 3, 640, 640]),
+        "half_fixed": cell_model(d / "half.onnx", box=32, shape=["batch", 3, 384, "width"]),
     }
 
 

@@ -15,6 +15,7 @@ image at once (predictions of different images never compete for a true box).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -175,3 +176,121 @@ def precision_recall_at(
     precision = tp / n_kept if n_kept else math.nan
     recall = tp / n_gt if n_gt else math.nan
     return precision, recall
+
+
+#: IoU thresholds of AP@0.5:0.95 (COCO): 0.50, 0.55, ..., 0.95.
+COCO_IOUS: tuple[float, ...] = tuple(round(0.5 + 0.05 * k, 2) for k in range(10))
+#: Score bins of the calibration table: ten equal bins over 0..1 (the last one includes 1).
+CALIBRATION_BINS = 10
+
+
+def image_ap_range(
+    pred_boxes: np.ndarray,
+    pred_scores: np.ndarray,
+    pred_image_ids: np.ndarray,
+    gt_boxes: np.ndarray,
+    gt_image_ids: np.ndarray,
+    ious: tuple[float, ...] = COCO_IOUS,
+) -> float:
+    """Mean of :func:`image_ap` over the IoU thresholds ``ious`` (AP@0.5:0.95 by default)."""
+    aps = [
+        image_ap(pred_boxes, pred_scores, pred_image_ids, gt_boxes, gt_image_ids, t) for t in ious
+    ]
+    return float(np.mean(aps))
+
+
+def _scored_labels(scores: object, labels: object) -> tuple[np.ndarray, np.ndarray]:
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    y = np.asarray(labels, dtype=bool).reshape(-1)
+    if len(s) != len(y):
+        raise InputError(f"{len(s)} scores but {len(y)} labels", field="labels")
+    if not np.isfinite(s).all():
+        raise InputError("scores must be finite", field="scores")
+    return s, y
+
+
+def roc_auc(scores: object, labels: object) -> float:
+    """ROC AUC of ``scores`` for the positives ``labels``: the probability that a random positive
+    scores above a random negative, ties counting one half (Mann-Whitney U over mid-ranks); NaN
+    without positives or without negatives."""
+    s, y = _scored_labels(scores, labels)
+    n_pos, n_neg = int(y.sum()), int((~y).sum())
+    if n_pos == 0 or n_neg == 0:
+        return math.nan
+    _, inverse, counts = np.unique(s, return_inverse=True, return_counts=True)
+    mid_rank = np.cumsum(counts) - (counts - 1) / 2.0  # 1-based mid-rank of each distinct score
+    ranks = mid_rank[inverse.reshape(-1)]
+    return float((ranks[y].sum() - n_pos * (n_pos + 1) / 2.0) / (n_pos * n_neg))
+
+
+def ranking_ap(scores: object, labels: object) -> float:
+    """Average precision of ranking by ``scores`` (positives ``labels``): the sum over distinct
+    score thresholds, high to low, of the recall gained times the precision there (tied scores
+    are one threshold, no interpolation); NaN without positives."""
+    s, y = _scored_labels(scores, labels)
+    n_pos = int(y.sum())
+    if n_pos == 0:
+        return math.nan
+    order = np.argsort(-s, kind="stable")
+    s, y = s[order], y[order]
+    last = np.flatnonzero(np.concatenate([s[1:] != s[:-1], [True]]))  # end of each tie group
+    tp = np.cumsum(y)[last]
+    precision = tp / (last + 1)
+    recall_gain = np.diff(np.concatenate([[0], tp])) / n_pos
+    return float((recall_gain * precision).sum())
+
+
+@dataclass(frozen=True)
+class CalibrationBin:
+    """Scores in ``[lo, hi)`` (the last bin includes 1): ``count`` of them, ``positives`` that
+    were right (a matched box, an accident image), their ``mean_score`` (NaN when empty)."""
+
+    lo: float
+    hi: float
+    count: int
+    positives: int
+    mean_score: float
+
+    @property
+    def rate(self) -> float:
+        """Observed share right in the bin (the reliability), NaN when empty."""
+        return self.positives / self.count if self.count else math.nan
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        return {
+            "lo": self.lo,
+            "hi": self.hi,
+            "count": self.count,
+            "positives": self.positives,
+            "mean_score": None if math.isnan(self.mean_score) else self.mean_score,
+            "rate": None if math.isnan(self.rate) else self.rate,
+        }
+
+
+def calibration_table(
+    scores: object, outcomes: object, bins: int = CALIBRATION_BINS
+) -> list[CalibrationBin]:
+    """Reliability per score bin: ``bins`` equal bins over 0..1; scores outside 0..1 clipped."""
+    s, y = _scored_labels(scores, outcomes)
+    k = np.clip((np.clip(s, 0.0, 1.0) * bins).astype(np.int64), 0, bins - 1)
+    count = np.bincount(k, minlength=bins)
+    pos = np.bincount(k, weights=y, minlength=bins)
+    total = np.bincount(k, weights=s, minlength=bins)
+    return [
+        CalibrationBin(
+            lo=b / bins,
+            hi=(b + 1) / bins,
+            count=int(count[b]),
+            positives=int(pos[b]),
+            mean_score=float(total[b] / count[b]) if count[b] else math.nan,
+        )
+        for b in range(bins)
+    ]
+
+
+def expected_calibration_error(table: list[CalibrationBin]) -> float:
+    """Count-weighted mean of ``|mean_score - rate|`` over the bins; NaN when all are empty."""
+    n = sum(b.count for b in table)
+    if n == 0:
+        return math.nan
+    return float(sum(b.count * abs(b.mean_score - b.rate) for b in table if b.count) / n)

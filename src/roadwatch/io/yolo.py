@@ -6,7 +6,10 @@ index into ``names``); every box label must be one of ``names`` (case-insensitiv
 
 Sequences (what the split keeps whole), from the image's name: its folder when it has one, a
 TUMTraf name ``<sec>_<nsec>_<sensor>.jpg`` by sensor and :data:`SEQUENCE_CHUNK_S` of time, else
-the stem without its trailing frame number (``cam3_000123.jpg`` -> ``cam3``).
+the stem without its trailing frame number (``cam3_000123.jpg`` -> ``cam3``). A Roboflow export
+renames ``clip_17.jpg`` to ``clip_17_jpg.rf.<32 hex>.jpg``: that suffix is dropped first, and the
+split folders of an export (``train/``, ``valid/``, ``test/``, ``images/``) are no sequence, so
+frames of one clip that the export put in different splits are one sequence again.
 """
 
 from __future__ import annotations
@@ -33,15 +36,22 @@ IMAGE_SUFFIXES: tuple[str, ...] = (".jpg", ".jpeg", ".png", ".bmp")
 #: TUMTraf timestamped frames are grouped into sequences of this length per sensor, s.
 SEQUENCE_CHUNK_S = 60.0
 _TUMTRAF_NAME = re.compile(r"^(\d{9,11})_(\d{1,9})_(.+)$")
-_TRAILING_NUMBER = re.compile(r"[_\-. ]*\d+$")
+_TRAILING_NUMBER = re.compile(r"[_\-. ]*\d+[_\-. ]*$")
+#: Roboflow's export suffix: the original extension and ``.rf.`` + a 32-digit hex hash.
+_ROBOFLOW_SUFFIX = re.compile(r"_(?:jpe?g|png|bmp)\.rf\.[0-9a-f]{32}$", re.IGNORECASE)
+#: Folder names of exported splits (ultralytics / Roboflow / CVAT), never a sequence.
+EXPORT_FOLDERS: frozenset[str] = frozenset(
+    {*SPLITS, "valid", "validation", "images", "labels", "obj_train_data"}
+)
 
 
 def sequence_of(name: str) -> str:
     """The sequence an image belongs to, from its (relative) name; see the module docstring."""
     p = PurePosixPath(name.replace("\\", "/"))
-    if len(p.parts) > 1:
-        return str(p.parent)
-    stem = p.stem
+    folders = [part for part in p.parent.parts if part.lower() not in EXPORT_FOLDERS]
+    if folders:
+        return "/".join(folders)
+    stem = _ROBOFLOW_SUFFIX.sub("", p.stem)
     m = _TUMTRAF_NAME.match(stem)
     if m:
         chunk = int(int(m.group(1)) // SEQUENCE_CHUNK_S)
@@ -194,6 +204,7 @@ def read_yolo(path: str | Path, *, names: Sequence[str] = ACCIDENT_NAMES) -> lis
         files = entries
     else:
         files = {p.relative_to(path).as_posix(): p for p in sorted(path.rglob("*")) if p.is_file()}
+        files.update(_parallel_labels(path, files))
         entries = {
             k: p.read_bytes()
             for k, p in files.items()
@@ -259,13 +270,8 @@ def read_yolo(path: str | Path, *, names: Sequence[str] = ACCIDENT_NAMES) -> lis
                         (cy + h / 2) * height,
                     ]
                 )
-        rel = key
-        for prefix in ("obj_train_data/", "images/"):
-            if rel.startswith(prefix):
-                rel = rel[len(prefix) :]
-        rel_parts = PurePosixPath(rel).parts
-        if rel_parts and rel_parts[0] in SPLITS:
-            rel = str(PurePosixPath(*rel_parts[1:]))
+        rel_parts = [q for q in p.parts[:-1] if q.lower() not in EXPORT_FOLDERS]
+        rel = str(PurePosixPath(*rel_parts, p.name))
         out.append(
             LabelledImage(
                 name=_unique_stem(rel),
@@ -279,6 +285,48 @@ def read_yolo(path: str | Path, *, names: Sequence[str] = ACCIDENT_NAMES) -> lis
             )
         )
     return out
+
+
+def _parallel_labels(folder: Path, files: dict[str, Path]) -> dict[str, Path]:
+    """Label files of an image folder inside an ``images/`` tree (``X/images/test/`` or
+    ``X/test/images/``) from the parallel ``labels/`` tree, keyed as if they lay beside the images."""
+    parts = folder.resolve().parts
+    if "images" not in parts:
+        return {}
+    k = len(parts) - 1 - parts[::-1].index("images")
+    labels = Path(*parts[:k], "labels", *parts[k + 1 :])
+    if not labels.is_dir():
+        return {}
+    found = {p.relative_to(labels).as_posix(): p for p in sorted(labels.rglob("*.txt"))}
+    return {key: p for key, p in found.items() if key not in files}
+
+
+def read_data_yaml_split(path: str | Path, split: str) -> Path:
+    """The image folder of ``split`` (``train`` / ``val`` / ``test``) of a YOLO ``data.yaml``:
+    relative to its ``path:`` (default: the file's folder); a ``../x`` entry that does not exist
+    there is also tried as ``x`` (Roboflow's exports, as ultralytics does)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"cannot read the dataset description ({err})", source=path) from None
+    keys: dict[str, str] = {}
+    for line in text.splitlines():
+        m = re.match(r"^(path|train|val|test)\s*:\s*(.+?)\s*$", line)
+        if m:
+            keys[m.group(1)] = m.group(2).strip("'\"")
+    if split not in keys:
+        raise InputError(f"no {split!r} split in the dataset description", source=path, field=split)
+    root = Path(keys.get("path", "."))
+    root = root if root.is_absolute() else path.parent / root
+    folder = (root / keys[split]).resolve()
+    if not folder.is_dir() and keys[split].startswith("../"):
+        folder = (root / keys[split][3:]).resolve()
+    if not folder.is_dir():
+        raise InputError(
+            f"the {split} image folder {folder} does not exist", source=path, field=split
+        )
+    return folder
 
 
 # ------------------------------------------------------------------------------ OpenLABEL 2D boxes

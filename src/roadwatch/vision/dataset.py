@@ -101,11 +101,14 @@ def split_by_sequence(
 
 @dataclass(frozen=True)
 class CompositionRow:
-    """One row of the composition table: frame counts and the share with an accident (0..1)."""
+    """One row of the composition table: frame counts, the share with an accident (0..1), the
+    accident boxes and the sequences (clips) in the split."""
 
     split: str
     accident: int
     no_accident: int
+    boxes: int = 0
+    sequences: int = 0
 
     @property
     def total(self) -> int:
@@ -116,13 +119,25 @@ class CompositionRow:
         return self.accident / self.total if self.total else 0.0
 
 
-def composition(splits: np.ndarray, has_accident: np.ndarray) -> list[CompositionRow]:
-    """The paper's table: accident / non-accident frames per split, then a ``total`` row."""
+def composition(
+    splits: np.ndarray,
+    has_accident: np.ndarray,
+    boxes: np.ndarray | None = None,
+    sequences: Sequence[str] | np.ndarray | None = None,
+) -> list[CompositionRow]:
+    """The paper's table: accident / non-accident frames per split, then a ``total`` row; with
+    ``boxes`` (boxes per frame) and ``sequences`` (sequence per frame) also their counts."""
     splits = np.asarray(splits)
     acc = np.asarray(has_accident, dtype=bool)
-    rows = []
-    for k, name in enumerate(SPLITS):
-        m = splits == k
-        rows.append(CompositionRow(name, int((m & acc).sum()), int((m & ~acc).sum())))
-    rows.append(CompositionRow("total", int(acc.sum()), int((~acc).sum())))
+    n_box = np.zeros(len(acc), dtype=np.int64) if boxes is None else np.asarray(boxes)
+    seqs = np.asarray(sequences).astype(str) if sequences is not None else None
+
+    def row(name: str, m: np.ndarray) -> CompositionRow:
+        n_seq = len(np.unique(seqs[m])) if seqs is not None else 0
+        return CompositionRow(
+            name, int((m & acc).sum()), int((m & ~acc).sum()), int(n_box[m].sum()), n_seq
+        )
+
+    rows = [row(name, splits == k) for k, name in enumerate(SPLITS)]
+    rows.append(row("total", np.ones(len(acc), dtype=bool)))
     return rows

@@ -230,3 +230,61 @@ def predict_ms(weights: str | Path, images: list, *, imgsz: int, repeats: int = 
         for im in images:
             yolo.predict(im, imgsz=imgsz, device="cpu", verbose=False)
     return (time.perf_counter() - t0) / (repeats * len(images)) * 1000.0
+
+
+def weights_from_onnx(onnx_path: str | Path, model_yaml: str | Path, out_pt: str | Path) -> Path:
+    """Start weights (.pt) for :func:`train` from an ONNX export of the same architecture.
+
+    An ultralytics export fuses each convolution with its batch norm and keeps the layer names
+    (``model.4.m.0.cv1.conv.weight`` / ``.bias``). The fused weight goes back into the
+    convolution and the fused bias into a batch norm that is otherwise the identity (scale 1,
+    running mean 0, running variance ``1 - eps``), so the rebuilt model computes what the export
+    does; plain convolutions (the head's last layers) take weight and bias as they are. Every
+    tensor of the model except the fixed DFL kernel must be found with its shape, else
+    :class:`InputError`. Used to fine-tune from the shipped demo model, whose ``.pt`` was not kept.
+    """
+    import onnx
+    import torch
+    from onnx import numpy_helper
+
+    offline_environment()
+    _ultralytics()
+    from ultralytics import YOLO
+
+    onnx_path = Path(onnx_path)
+    try:
+        graph = onnx.load(str(onnx_path)).graph
+    except Exception as err:  # onnx raises its own decode errors
+        raise InputError(f"not a loadable ONNX model ({err})", source=onnx_path) from None
+    tensors = {t.name: torch.from_numpy(numpy_helper.to_array(t).copy()) for t in graph.initializer}
+    yolo = YOLO(str(model_yaml), task="detect")
+    state = yolo.model.state_dict()
+    new = {}
+    for key, value in state.items():
+        if ".bn." in key:
+            conv = key.split(".bn.")[0] + ".conv."
+            eps = float(yolo.model.get_submodule(key.rsplit(".", 1)[0]).eps)
+            fill = {
+                "weight": torch.ones_like(value),
+                "bias": tensors.get(conv + "bias"),
+                "running_mean": torch.zeros_like(value),
+                "running_var": torch.full_like(value, 1.0 - eps),
+            }.get(key.rsplit(".", 1)[1], value)
+        elif "dfl" in key:
+            fill = value
+        else:
+            fill = tensors.get(key)
+        if fill is None or tuple(fill.shape) != tuple(value.shape):
+            got = None if fill is None else tuple(fill.shape)
+            raise InputError(
+                f"{key} {tuple(value.shape)} not in the ONNX model (found {got}): not the same "
+                "architecture",
+                source=onnx_path,
+                field="model",
+            )
+        new[key] = fill.to(value.dtype)
+    yolo.model.load_state_dict(new)
+    out = Path(out_pt)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    yolo.save(str(out))
+    return out

@@ -1,0 +1,194 @@
+"""Train the verifier on REAL accident frames: re-split by clip, pre-train, fine-tune, score.
+
+Data: the Roboflow "Accident detection model" dataset (CC BY 4.0, 1,258 CCTV / dashcam frames,
+``../shared/data/accident-images/roboflow-accident-detection-v1``; see docs/vision.md for the
+credit). Its exported splits mix frames of one clip, so it is re-split by clip here exactly as
+``roadwatch dataset build SOURCE --out DIR --fractions 0.7,0.15,0.15`` does (the clip of a frame
+from its file name, :func:`roadwatch.io.yolo.sequence_of`).
+
+Training set: the real training clips, plus ``--copies`` photometrically degraded copies of each
+(blur, resolution loss, JPEG, colour, night, fog, rain: :mod:`roadwatch.vision.augment`), plus
+``--synthetic`` rendered motorway frames (:mod:`roadwatch.vision.synth`, seeds from 1000: the
+gantry geometry the real set lacks, and they keep the synthetic skill the hybrid needs).
+Ultralytics adds geometry and HSV (``scale`` 0.6, mosaic, flips). Validation (the checkpoint
+choice) and test are real clips only. Start: ``--init`` weights (.pt), else the reduced YOLOv8
+definition from scratch (no pretrained weights: none with a licence that allows shipping are
+obtainable offline here; the shipped demo model's .pt was not kept). Then the ONNX export is
+scored with ``roadwatch dataset eval``'s code on the real val and test clips.
+
+The run of this session (one torch thread, ``nice -n 19``, a 2-core machine shared by 6 jobs):
+
+    YOLO_OFFLINE=1 nohup nice -n 19 env OMP_NUM_THREADS=1 .venv-train/bin/python \
+        scripts/train_real_model.py --imgsz 320 --copies 1 --synthetic 600 --hours 1.2 \
+        --threads 1 --work runs/real_model > runs/real_model.log 2>&1 &
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from roadwatch.io.yolo import read_yolo, write_yolo_dataset
+from roadwatch.vision.augment import degrade
+from roadwatch.vision.dataset import (
+    DEFAULT_FRACTIONS,
+    SPLITS,
+    LabelledImage,
+    composition,
+    split_by_sequence,
+)
+from roadwatch.vision.onnx_detector import OnnxDetector
+from roadwatch.vision.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
+from roadwatch.vision.train import REDUCED_MAX_CHANNELS, REDUCED_WIDTH, reduced_model_yaml, train
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from train_demo_model import render_items
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCE = ROOT.parent / "shared" / "data" / "accident-images" / "roboflow-accident-detection-v1"
+#: Shares of the clip split: more validation and test frames than the paper's 80/10/10, since
+#: ~35 clips at 10 % would leave 3-4 clips to calibrate and to test on.
+FRACTIONS = DEFAULT_FRACTIONS
+#: Confidences at which the real-clip figures are printed (the default preset's and the paper's).
+REPORT_CONFIDENCES = (0.4, 0.8)
+
+
+def real_split(source: Path, seed: int) -> tuple[list[LabelledImage], np.ndarray]:
+    items = read_yolo(source)
+    acc = np.array([it.has_accident for it in items])
+    split = split_by_sequence([it.sequence for it in items], acc, fractions=FRACTIONS, seed=seed)
+    rows = composition(split, acc, [len(it.classes) for it in items], [it.sequence for it in items])
+    for r in rows:
+        print(
+            f"  {r.split:>6}: {r.sequences:3d} clips {r.total:5d} frames {r.accident:4d} accident "
+            f"({100 * r.accident_share:.1f} %) {r.boxes:4d} boxes"
+        )
+    return items, split
+
+
+def degraded_copies(items: list[LabelledImage], copies: int, seed: int) -> list[LabelledImage]:
+    import io
+
+    from PIL import Image
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for it in items:
+        with Image.open(it.path) as im:
+            base = im.convert("RGB")
+        for c in range(copies):
+            img, _ = degrade(base, rng)
+            buf = io.BytesIO()
+            img.save(buf, format="JPEG", quality=95)
+            out.append(
+                LabelledImage(
+                    name=f"{it.name}__aug{c}",
+                    sequence=it.sequence,
+                    width=it.width,
+                    height=it.height,
+                    boxes=it.boxes,
+                    classes=it.classes,
+                    data=buf.getvalue(),
+                )
+            )
+    return out
+
+
+def report(model: Path, items: list[LabelledImage], split: np.ndarray, imgsz: int) -> None:
+    det = OnnxDetector(model, imgsz=imgsz, score_threshold=EVAL_DECODE_SCORE)
+    for k in (1, 2):
+        part = [it for it, s in zip(items, split, strict=True) if s == k]
+        pred = predict_dataset(det, part)
+        for conf in REPORT_CONFIDENCES:
+            sc = score_predictions(part, pred, confidence=conf)
+            print(
+                f"{model.name} real {SPLITS[k]} ({sc.images} frames): box AP50 {sc.box_ap50:.3f} "
+                f"AP50-95 {sc.box_ap50_95:.3f} image AUC {sc.image_auc:.3f} AP {sc.image_ap:.3f}"
+                f" | at {conf}: box P {sc.box_precision:.3f} R {sc.box_recall:.3f}, accident "
+                f"images flagged {sc.image_recall:.3f}, normal {sc.normal_flagged:.3f}"
+                f" | {sc.ms_per_image:.1f} ms/image"
+            )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--source", type=Path, default=SOURCE)
+    ap.add_argument("--work", type=Path, default=ROOT / "runs" / "real_model")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the clip split and the copies")
+    ap.add_argument("--copies", type=int, default=1, help="degraded copies per real train frame")
+    ap.add_argument("--synthetic", type=int, default=400, help="rendered frames added to train")
+    ap.add_argument("--imgsz", type=int, default=320)
+    ap.add_argument("--epochs", type=int, default=60)
+    ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    ap.add_argument("--eval-only", type=Path, default=None, help="only score this ONNX model")
+    a = ap.parse_args()
+    if a.threads:
+        os.environ["OMP_NUM_THREADS"] = str(a.threads)
+    print("real frames, split by clip:")
+    items, split = real_split(a.source, a.seed)
+    if a.eval_only:
+        report(a.eval_only, items, split, a.imgsz)
+        return 0
+    t0 = time.perf_counter()
+    train_items = [it for it, s in zip(items, split, strict=True) if s == 0]
+    extra = degraded_copies(train_items, a.copies, a.seed) + render_items(a.synthetic, 1000)
+    all_items = items + extra
+    all_split = np.concatenate([split, np.zeros(len(extra), dtype=np.int8)])
+    data_yaml = write_yolo_dataset(all_items, all_split, a.work / "dataset", overwrite=True)
+    print(
+        f"training set: {len(train_items)} real + {len(extra)} copies / synthetic frames "
+        f"({time.perf_counter() - t0:.0f} s)"
+    )
+    model = a.init or reduced_model_yaml(
+        a.work / "yolov8n-accident-real.yaml",
+        nc=1,
+        width=REDUCED_WIDTH,
+        max_channels=REDUCED_MAX_CHANNELS,
+    )
+    if a.threads:
+        import torch
+        import ultralytics.utils.torch_utils as tu
+
+        torch.set_num_threads(a.threads)
+        tu.NUM_THREADS = a.threads  # ultralytics resets the torch threads to this on the CPU
+    t0 = time.perf_counter()
+    result = train(
+        data_yaml,
+        a.work,
+        model=model,
+        imgsz=a.imgsz,
+        epochs=a.epochs,
+        batch=a.batch,
+        seed=a.seed,
+        extra={
+            "close_mosaic": 3,
+            "cache": "ram",
+            "warmup_epochs": 1 if a.init else 2,
+            "scale": 0.6,
+            "degrees": 3.0,
+            "hsv_h": 0.02,
+            "hsv_s": 0.7,
+            "hsv_v": 0.5,
+            "mixup": 0.05,
+            **({"time": a.hours} if a.hours else {}),
+        },
+    )
+    print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
+    out = a.work / "accident_real.onnx"
+    shutil.copyfile(result.onnx, out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+    report(out, items, split, a.imgsz)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
