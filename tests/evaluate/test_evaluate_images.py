@@ -256,3 +256,22 @@ def test_ap_over_iou_range_by_hand():
     gt = np.array([[0.0, 0.0, 32.0, 24.0]])
     pred = np.array([[0.0, 0.0, 32.0, 32.0]])
     assert image_ap_range(pred, [0.9], [0], gt, [0]) == pytest.approx(0.6)
+
+
+def test_threshold_at_false_positive_rate_by_hand():
+    from roadwatch.evaluate.images import threshold_at_false_positive_rate
+
+    # 20 negatives 0.01 ... 0.20 and positives 0.15, 0.19, 0.5, 0.9: at most 5 % = 1 negative
+    # may be flagged: t = 0.20 (0.19 would flag two negatives)
+    neg = [round(0.01 * k, 2) for k in range(1, 21)]
+    pos = [0.15, 0.19, 0.5, 0.9]
+    scores = neg + pos
+    labels = [0] * 20 + [1] * 4
+    t, recall, fpr = threshold_at_false_positive_rate(scores, labels, 0.05)
+    assert t == pytest.approx(0.2) and recall == pytest.approx(0.5) and fpr == pytest.approx(0.05)
+    # with 10 % two negatives may be flagged: t = 0.19, the positive at 0.19 counts too
+    t, recall, fpr = threshold_at_false_positive_rate(scores, labels, 0.10)
+    assert t == pytest.approx(0.19) and recall == pytest.approx(0.75) and fpr == pytest.approx(0.1)
+    # no negative may be flagged: the lowest score above the best negative
+    t, recall, _ = threshold_at_false_positive_rate(scores, labels, 0.0)
+    assert t == pytest.approx(0.5) and recall == pytest.approx(0.5)

@@ -74,6 +74,9 @@ def test_scores_by_hand(folder: Path, model: Path) -> None:
     assert sc.image_ap == pytest.approx(0.5 + 0.5 * 2 / 3)
     assert (sc.box_precision, sc.box_recall) == pytest.approx((1 / 3, 1 / 2))
     assert (sc.image_recall, sc.normal_flagged) == pytest.approx((1.0, 0.5))
+    # 5 % of 2 normal images: none may be flagged -> above d's 0.702: a's 0.902, 1 of 2 accidents
+    assert sc.fpr5_confidence == pytest.approx(230 / 255, abs=1e-5)
+    assert sc.fpr5_image_recall == pytest.approx(0.5)
     # detections per 0.1 bin: 0.302, 0.502, 0.612, 0.702 false, 0.902 right
     assert [b.count for b in sc.box_calibration] == [0, 0, 0, 1, 0, 1, 1, 1, 0, 1]
     assert [b.positives for b in sc.box_calibration] == [0] * 9 + [1]

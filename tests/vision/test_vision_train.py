@@ -58,3 +58,26 @@ def test_bare_pt_name_is_refused(tmp_path: Path) -> None:
     (tmp_path / "data.yaml").write_text("path: .\n")
     with pytest.raises(InputError, match="would be downloaded"):
         train(tmp_path / "data.yaml", tmp_path / "run", model="yolov8n.pt")
+
+
+def test_weights_from_onnx_rebuild_the_exported_model(tmp_path: Path, monkeypatch) -> None:
+    """The shipped demo model's ONNX -> .pt -> ONNX again: the same detections (half-precision
+    weights in the .pt: scores within 1e-3, boxes within 0.05 px), and a definition of another
+    size is refused."""
+    from roadwatch.errors import InputError
+    from roadwatch.vision import demo_model_path
+    from roadwatch.vision.train import export_onnx, weights_from_onnx
+
+    monkeypatch.setenv("YOLO_CONFIG_DIR", str(tmp_path / "cfg"))
+    model = reduced_model_yaml(tmp_path / "yolov8n-demo.yaml", nc=1)
+    pt = weights_from_onnx(demo_model_path(), model, tmp_path / "init.pt")
+    again = OnnxDetector(export_onnx(pt, imgsz=416), score_threshold=0.05)
+    demo = OnnxDetector(demo_model_path(), score_threshold=0.05)
+    image = np.asarray(random_frame(500_000)[0].image)
+    a, b = demo.detect([image])[0], again.detect([image])[0]
+    assert len(a) > 0 and len(a) == len(b)
+    np.testing.assert_allclose(b.scores, a.scores, atol=1e-3)
+    np.testing.assert_allclose(b.boxes, a.boxes, atol=0.05)
+    wider = reduced_model_yaml(tmp_path / "yolov8n-wide.yaml", nc=1, width=0.5)
+    with pytest.raises(InputError, match="not the same architecture"):
+        weights_from_onnx(demo_model_path(), wider, tmp_path / "x.pt")

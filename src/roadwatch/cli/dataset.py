@@ -196,6 +196,10 @@ def _print_score(score, *, title: str) -> None:
             f"accident / normal images flagged at {s.confidence:g}",
             f"{_fmt(s.image_recall)} / {_fmt(s.normal_flagged)}",
         ),
+        (
+            "confidence flagging <= 5 % of normal images / accident images flagged",
+            f"{_fmt(s.fpr5_confidence)} / {_fmt(s.fpr5_image_recall)}",
+        ),
         ("calibration error (boxes / images)", f"{_fmt(s.box_ece)} / {_fmt(s.image_ece)}"),
         (
             "ms per image (median / mean)",

@@ -294,3 +294,26 @@ def expected_calibration_error(table: list[CalibrationBin]) -> float:
     if n == 0:
         return math.nan
     return float(sum(b.count * abs(b.mean_score - b.rate) for b in table if b.count) / n)
+
+
+#: Largest share of normal images a verifier threshold may flag (the issue's target: 5 %).
+MAX_NORMAL_FLAGGED = 0.05
+
+
+def threshold_at_false_positive_rate(
+    scores: object, labels: object, max_fpr: float = MAX_NORMAL_FLAGGED
+) -> tuple[float, float, float]:
+    """The lowest score threshold ``t`` (one of the scores, or just above the best) at which the
+    share of negatives with ``score >= t`` is at most ``max_fpr``; returns ``(t, recall, fpr)``
+    there (recall of the positives, NaN without positives)."""
+    s, y = _scored_labels(scores, labels)
+    if not 0.0 <= max_fpr <= 1.0:
+        raise InputError(f"max_fpr must be within 0..1, got {max_fpr}", field="max_fpr")
+    neg = np.sort(s[~y])[::-1]
+    k = math.floor(max_fpr * len(neg) + 1e-9)  # negatives that may be flagged
+    candidates = np.unique(s)
+    ok = [t for t in candidates if np.count_nonzero(neg >= t) <= k]
+    t = float(min(ok)) if ok else float(np.nextafter(s.max(), np.inf))
+    recall = float(np.mean(s[y] >= t)) if y.any() else math.nan
+    fpr = float(np.mean(neg >= t)) if len(neg) else 0.0
+    return t, recall, fpr

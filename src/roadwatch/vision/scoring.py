@@ -28,6 +28,7 @@ from roadwatch.evaluate.images import (
     precision_recall_at,
     ranking_ap,
     roc_auc,
+    threshold_at_false_positive_rate,
 )
 from roadwatch.io.yolo import load_image
 from roadwatch.vision.dataset import LabelledImage
@@ -48,7 +49,9 @@ class DatasetScore:
     image-level share of accident images flagged (``image_recall``) and of normal images
     flagged (``normal_flagged``); calibration tables per 0.1 score bin (boxes: share of the
     detections that match a true box; images: share of the images that hold an accident) and
-    their expected calibration error; time per image, ms (median and mean)."""
+    their expected calibration error; ``fpr5_confidence``: the lowest image score threshold that
+    flags at most 5 % of the normal images, and ``fpr5_image_recall`` the share of accident
+    images it flags; time per image, ms (median and mean)."""
 
     images: int
     accident_images: int
@@ -67,6 +70,8 @@ class DatasetScore:
     image_calibration: tuple[CalibrationBin, ...]
     box_ece: float
     image_ece: float
+    fpr5_confidence: float
+    fpr5_image_recall: float
     ms_per_image: float
     ms_per_image_mean: float
 
@@ -141,6 +146,7 @@ def score_predictions(
     flagged = pred.best >= confidence
     box_cal = tuple(calibration_table(pred.scores, hit))
     image_cal = tuple(calibration_table(pred.best, has_acc))
+    t5, r5, _ = threshold_at_false_positive_rate(pred.best, has_acc)
     return DatasetScore(
         images=len(items),
         accident_images=int(has_acc.sum()),
@@ -159,6 +165,8 @@ def score_predictions(
         image_calibration=image_cal,
         box_ece=expected_calibration_error(list(box_cal)),
         image_ece=expected_calibration_error(list(image_cal)),
+        fpr5_confidence=t5,
+        fpr5_image_recall=r5,
         ms_per_image=float(np.median(pred.ms)) if len(pred.ms) else math.nan,
         ms_per_image_mean=float(pred.ms.mean()) if len(pred.ms) else math.nan,
     )
