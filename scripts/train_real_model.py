@@ -11,16 +11,26 @@ Training set: the real training clips, plus ``--copies`` photometrically degrade
 ``--synthetic`` rendered motorway frames (:mod:`roadwatch.vision.synth`, seeds from 1000: the
 gantry geometry the real set lacks, and they keep the synthetic skill the hybrid needs).
 Ultralytics adds geometry and HSV (``scale`` 0.6, mosaic, flips). Validation (the checkpoint
-choice) and test are real clips only. Start: ``--init`` weights (.pt), else the reduced YOLOv8
-definition from scratch (no pretrained weights: none with a licence that allows shipping are
-obtainable offline here; the shipped demo model's .pt was not kept). Then the ONNX export is
-scored with ``roadwatch dataset eval``'s code on the real val and test clips.
+choice) and test are real clips only.
 
-The run of this session (one torch thread, ``nice -n 19``, a 2-core machine shared by 6 jobs):
+Start (synthetic pre-training): ``--init-onnx`` rebuilds the shipped demo model's weights (its
+``.pt`` was not kept; :func:`roadwatch.vision.train.weights_from_onnx` puts the ONNX export's
+fused weights back into the reduced YOLOv8 definition, exactly: same detections), so the ~3 h of
+CPU the demo model took on synthetic renders is the pre-training. ``--init`` takes a ``.pt``
+instead; with neither, the reduced definition from scratch. No other pretrained weights: none
+with a licence that allows shipping the result are obtainable offline here. Then the ONNX export
+is scored with ``roadwatch dataset eval``'s code on the real val and test clips.
 
-    YOLO_OFFLINE=1 nohup nice -n 19 env OMP_NUM_THREADS=1 .venv-train/bin/python \
-        scripts/train_real_model.py --imgsz 320 --copies 1 --synthetic 600 --hours 1.2 \
-        --threads 1 --work runs/real_model > runs/real_model.log 2>&1 &
+The run of this session (one torch thread, ``nice -n 19``, on a 2-core machine shared by six
+jobs: the process got about 30 % of one core; ``--hours`` is wall time). Its start weights
+``runs/real_model/demo_init.pt`` had been written by ``weights_from_onnx`` from the demo model
+beforehand, which is what ``--init-onnx src/roadwatch/models/accident_demo.onnx`` does:
+
+    nohup nice -n 19 env OMP_NUM_THREADS=1 .venv-train/bin/python scripts/train_real_model.py \
+        --init runs/real_model/demo_init.pt --imgsz 320 --copies 1 \
+        --synthetic 50 --hours 0.95 --threads 1 --work runs/real_model > runs/real_model.log 2>&1 &
+
+Rendering a synthetic frame took ~5 s of wall time on that machine, hence only 50 of them.
 """
 
 from __future__ import annotations
@@ -45,7 +55,13 @@ from roadwatch.vision.dataset import (
 )
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
-from roadwatch.vision.train import REDUCED_MAX_CHANNELS, REDUCED_WIDTH, reduced_model_yaml, train
+from roadwatch.vision.train import (
+    REDUCED_MAX_CHANNELS,
+    REDUCED_WIDTH,
+    reduced_model_yaml,
+    train,
+    weights_from_onnx,
+)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from train_demo_model import render_items
@@ -128,6 +144,7 @@ def main() -> int:
     ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
+    ap.add_argument("--init-onnx", type=Path, default=None, help="start from this ONNX export")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--eval-only", type=Path, default=None, help="only score this ONNX model")
     a = ap.parse_args()
@@ -154,6 +171,8 @@ def main() -> int:
         width=REDUCED_WIDTH,
         max_channels=REDUCED_MAX_CHANNELS,
     )
+    if a.init_onnx:
+        model = weights_from_onnx(a.init_onnx, model, a.work / "init_from_onnx.pt")
     if a.threads:
         import torch
         import ultralytics.utils.torch_utils as tu
@@ -172,7 +191,7 @@ def main() -> int:
         extra={
             "close_mosaic": 3,
             "cache": "ram",
-            "warmup_epochs": 1 if a.init else 2,
+            "warmup_epochs": 1 if a.init or a.init_onnx else 2,
             "scale": 0.6,
             "degrees": 3.0,
             "hsv_h": 0.02,
