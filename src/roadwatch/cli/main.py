@@ -40,6 +40,9 @@ COMMANDS: dict[str, CommandSpec] = {
     "evaluate": CommandSpec(
         "roadwatch.cli.evaluate", "evaluate", "Score events against ground truth."
     ),
+    "report": CommandSpec(
+        "roadwatch.cli.report", "report", "HTML report with figures (extra 'report')."
+    ),
     "batch": CommandSpec("roadwatch.cli.batch", "batch", "Detect in many recordings (field run)."),
     "simulate": CommandSpec("roadwatch.cli.simulate", "simulate", "Simulate a scenario with SUMO."),
     "suite": CommandSpec("roadwatch.cli.suite", "suite", "Run the accuracy suite."),

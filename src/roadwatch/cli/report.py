@@ -1,0 +1,116 @@
+"""``roadwatch report``: a self-contained HTML report with figures (extra ``report``: matplotlib).
+
+What INPUT is decides the report:
+
+- an events file (JSON Lines) with ``--recording``: the detect run's report (contract section 4);
+- an events file with ``--truth``: the evaluation report (precision-recall per type, delays,
+  confusion of types) of those predictions against that truth;
+- a ``roadwatch batch`` output folder (holding ``summary.json``): the field-run report;
+- a ``roadwatch suite --json`` or ``roadwatch evaluate --json`` file: the evaluation figures
+  beside the paper's Table 2.
+
+Figures are also written as PNG and SVG in ``REPORT_files/`` beside ``--out``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from roadwatch.cli.common import console
+from roadwatch.errors import InputError
+
+#: Files of a scenario folder given as ``--recording``, and the lane map looked for beside it.
+SCENARIO_TRACKS = "tracks.parquet"
+SIBLING_LANES = "lanes.geojson"
+
+
+def _need_matplotlib() -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise InputError(
+            "needs matplotlib: pip install 'roadwatch[report]'", source="roadwatch report"
+        ) from None
+
+
+def report(
+    input: Path = typer.Argument(
+        ...,
+        help="Events (JSON Lines), a batch output folder, or a suite/evaluate JSON file.",
+    ),
+    out: Path = typer.Option(..., "--out", help="The HTML file to write."),
+    recording: Path | None = typer.Option(
+        None, "--recording", help="The recording the events came from (detect-run report)."
+    ),
+    lanes: Path | None = typer.Option(
+        None, "--lanes", help="GeoJSON lane map (default: lanes.geojson beside the recording)."
+    ),
+    truth: Path | None = typer.Option(
+        None, "--truth", help="True events: make the evaluation report of INPUT against them."
+    ),
+    preset: str = typer.Option("default", "--preset", help="Detector preset the figures show."),
+    config: Path | None = typer.Option(None, "--config", help="Detector config TOML."),
+) -> None:
+    """Write one self-contained HTML report (figures embedded) and its figures beside it."""
+    _need_matplotlib()
+    from roadwatch.config import load_config
+
+    if not input.exists():
+        raise InputError("no such file or folder", source=input)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise InputError("expected a file name ending in .html", source=out, field="--out")
+    cfg = load_config(str(config) if config is not None else preset)
+    if input.is_dir():
+        from roadwatch.report.field_report import write_field_report
+
+        written = write_field_report(out, input)
+    elif recording is not None:
+        written = _event_report(input, recording, lanes, out, cfg)
+    elif truth is not None:
+        from roadwatch.io.events import read_events
+        from roadwatch.report.eval_report import write_match_report
+
+        written = write_match_report(out, read_events(input), read_events(truth), source=input)
+    elif input.suffix.lower() == ".json":
+        from roadwatch.report.eval_report import write_json_report
+
+        written = write_json_report(out, input)
+    else:
+        raise InputError(
+            "an events file needs --recording (detect-run report) or --truth (evaluation report)",
+            source=input,
+        )
+    figures = len(written) - 1
+    console.print(f"wrote {written[0]} and {figures} figure files beside it", highlight=False)
+
+
+def _event_report(
+    events_path: Path, recording: Path, lanes: Path | None, out: Path, cfg: object
+) -> list[Path]:
+    from roadwatch.io.events import read_events
+    from roadwatch.io.inputs import read_recording
+    from roadwatch.io.lanes import read_lanes
+    from roadwatch.report.event_report import write_event_report
+
+    if not recording.exists():
+        raise InputError("no such file or folder", source=recording, field="--recording")
+    folder = recording if recording.is_dir() else recording.parent
+    rec_path = (
+        folder / SCENARIO_TRACKS
+        if (folder / SCENARIO_TRACKS).is_file() and recording.is_dir()
+        else recording
+    )
+    if lanes is None and (folder / SIBLING_LANES).is_file():
+        lanes = folder / SIBLING_LANES
+    if lanes is None:
+        raise InputError(
+            f"no lane map: pass --lanes MAP.geojson (none found beside it as {SIBLING_LANES})",
+            source=recording,
+            field="--lanes",
+        )
+    events = read_events(events_path)
+    lane_map = read_lanes(lanes)
+    rec = read_recording(rec_path)
+    return write_event_report(out, rec, lane_map, events, cfg, events_source=str(events_path))
