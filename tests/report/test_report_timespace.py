@@ -35,8 +35,9 @@ def test_grid_holds_the_known_speeds(queue_rec, site, cfg):
 
 
 def test_diagram_colours_the_queue_red_and_empty_road_grey(queue_rec, site, cfg):
-    ev = Event("standing_vehicle", ("q4",), 0.0, 59.9, QUEUE_X[-1], 0.0, detected_time=20.0,
-               lane_id="1")  # fmt: skip
+    ev = Event(
+        "standing_vehicle", ("q4",), 0.0, 59.9, QUEUE_X[-1], 0.0, detected_time=20.0, lane_id="1"
+    )
     fig = time_space_diagram(queue_rec, site, [ev], cfg)
     ax1, ax2 = fig.axes[:2]
     assert ax1.get_xlim() == pytest.approx((0.0, DURATION_S))

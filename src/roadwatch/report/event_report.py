@@ -38,7 +38,7 @@ EVIDENCE_KEYS: tuple[str, ...] = (
 
 
 def _num(v: float | None, unit: str = "", digits: int = 2) -> str:
-    return "—" if v is None else f"{v:.{digits}f}{unit}"
+    return "-" if v is None else f"{v:.{digits}f}{unit}"
 
 
 def _flat(details: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
@@ -84,13 +84,13 @@ def verifier_rows(event: Event) -> list[tuple[str, ...]]:
                 rows.append(
                     (
                         str(cam),
-                        str(v.get("verdict", v.get("supported", "—"))),
-                        str(v.get("frames", v.get("consecutive", "—"))),
+                        str(v.get("verdict", v.get("supported", "-"))),
+                        str(v.get("frames", v.get("consecutive", "-"))),
                         _num(v.get("score", v.get("confidence"))),
                     )
                 )
     if not rows and "verdict" in vision:
-        rows.append(("all", str(vision["verdict"]), "—", _num(vision.get("confidence"))))
+        rows.append(("all", str(vision["verdict"]), "-", _num(vision.get("confidence"))))
     return rows
 
 
@@ -104,7 +104,7 @@ def event_card(
         ("start", _num(event.start_time, " s")),
         ("detected", _num(event.detected_time, " s")),
         ("end", _num(event.end_time, " s")),
-        ("lane", event.lane_id or "—"),
+        ("lane", event.lane_id or "-"),
         ("place", f"x {event.x:.1f} m, y {event.y:.1f} m"),
         ("confidence", _num(event.confidence)),
         ("sources", ", ".join(event.sources) or "rules"),
@@ -143,7 +143,7 @@ def events_table(events: Sequence[Event]) -> Table:
             _num(e.detected_time),
             _num(e.end_time),
             ", ".join(e.track_ids[:4]) + (" …" if len(e.track_ids) > 4 else ""),
-            e.lane_id or "—",
+            e.lane_id or "-",
             f"{e.x:.1f}, {e.y:.1f}",
         )
         for e in events
@@ -172,7 +172,7 @@ def write_event_report(
         "recording",
         (
             ("recording", rec.source),
-            ("events file", events_source or "—"),
+            ("events file", events_source or "-"),
             ("duration", f"{rec.duration_s:.1f} s"),
             ("frames", f"{rec.n_frames:,} at {rate.rate_hz:.1f} Hz"),
             ("detections", f"{rec.n_rows:,}"),

@@ -78,8 +78,9 @@ def event_traces(
             level = -RULE_ROW_KMH * (k + 1) - RULE_TRACK_KMH * n
             ax_v.plot(held, np.full(held.shape, level), "|", color=colour, ms=5)
             if n == 0:
-                ax_v.annotate(name, (t1, -RULE_ROW_KMH * (k + 1)), fontsize=6, va="center",
-                              ha="right")  # fmt: skip
+                ax_v.annotate(
+                    name, (t1, -RULE_ROW_KMH * (k + 1)), fontsize=6, va="center", ha="right"
+                )
     acc = cfg.accident
     ax_v.axhline(acc.min_speed_kmh, ls="--", color="grey", lw=0.8)
     ax_v.annotate(f"rule 1: {acc.min_speed_kmh:g} km/h", (t0, acc.min_speed_kmh), fontsize=7)
@@ -91,8 +92,9 @@ def event_traces(
     ax_ttc.axhline(cfg.near_miss.ttc_s, ls=":", color="grey", lw=0.8)
     ax_ttc.annotate(f"near miss: {cfg.near_miss.ttc_s:g} s", (t0, cfg.near_miss.ttc_s), fontsize=7)
     ax_dec.axhline(acc.hard_decel_mps2, ls="--", color="grey", lw=0.8)
-    ax_dec.annotate(f"hard braking: {acc.hard_decel_mps2:g} m/s²", (t0, acc.hard_decel_mps2),
-                    fontsize=7)  # fmt: skip
+    ax_dec.annotate(
+        f"hard braking: {acc.hard_decel_mps2:g} m/s²", (t0, acc.hard_decel_mps2), fontsize=7
+    )
     colour = event_colour(event.type)
     for ax in axes:
         ax.axvline(event.start_time, color=colour, lw=1.0)
