@@ -142,7 +142,9 @@ def write_report(
                     raise ValueError(f"figure name {name!r} used twice in one report")
                 seen.add(name)
                 png = b""
-                for fmt in FIGURE_FORMATS:
+                for k, fmt in enumerate(FIGURE_FORMATS):
+                    if k == 1:  # the layout of the first rendering holds: keep it, don't redo it
+                        item.figure.set_layout_engine("none")
                     data = render_figure(item.figure, fmt)
                     target = files_dir / f"{name}.{fmt}"
                     with atomic_path(target) as tmp:

@@ -38,6 +38,8 @@ LANE_COLOURS: dict[str, str] = {"driving": "#d9d9d9", "shoulder": "#bfbfbf", "ra
 #: Inches: figure width of every report figure; height per lane row of the time-space diagram.
 FIGURE_WIDTH_IN = 10.0
 TIMESPACE_ROW_IN = 1.9
+#: Figure fractions of the fixed layout.
+FIXED_MARGINS: dict[str, float] = {"left": 0.08, "right": 0.98, "bottom": 0.08, "top": 0.95}
 #: Dots per inch of the PNG files (and of the images embedded in the HTML).
 PNG_DPI = 100
 
@@ -56,6 +58,13 @@ def event_colour(event_type: str) -> str:
     return EVENT_COLOURS.get(event_type, OTHER_EVENT_COLOUR)
 
 
-def new_figure(height_in: float, width_in: float = FIGURE_WIDTH_IN) -> Figure:
-    """A figure on the Agg canvas with constrained layout (no pyplot, no global state)."""
+def new_figure(
+    height_in: float, width_in: float = FIGURE_WIDTH_IN, *, fixed: bool = False
+) -> Figure:
+    """A figure (no pyplot, no global state) with constrained layout, or with ``fixed``
+    margins (:data:`FIXED_MARGINS`: no layout pass per rendering, for the per-event figures)."""
+    if fixed:
+        fig = Figure(figsize=(width_in, height_in))
+        fig.subplots_adjust(**FIXED_MARGINS)
+        return fig
     return Figure(figsize=(width_in, height_in), layout="constrained")

@@ -57,7 +57,7 @@ def event_traces(
     t0 = event.start_time - before_s
     t1 = min(event.end_time, event_time(event)) + after_s
     wf = window_features(rec, lanes, cfg, t0, t1)
-    fig = new_figure(HEIGHT_IN)
+    fig = new_figure(HEIGHT_IN, fixed=True)
     axes = fig.subplots(4, 1, sharex=True)
     ax_v, ax_gap, ax_ttc, ax_dec = axes
     masks = rule_masks(wf.feat, cfg) if wf is not None else {}
