@@ -1,0 +1,232 @@
+// The roadwatch operator dashboard: login, live site map, live incident list, incident page,
+// site health. Talks only to the service's JSON API (docs/dashboard.md).
+
+import { ApiError, api, openStream, token } from "./api.js";
+import { IncidentBook, state } from "./incidents.js";
+import { IncidentPage } from "./incident.js";
+import { SiteMap } from "./map.js";
+
+const HEALTH_POLL_MS = 2000;
+const LIVE_RATE_HZ = 10;
+const BANNER_MS = 8000;
+const AGE_TICK_MS = 1000;
+const $ = (sel) => document.querySelector(sel);
+
+const ui = {
+  sites: {}, // id -> /api/v1/sites entry
+  site: null,
+  liveStream: null,
+  eventStream: null,
+  timers: [],
+  audio: null,
+  book: new IncidentBook(),
+  map: null,
+  page: null,
+  clock: {}, // site -> latest data-clock time seen (s)
+};
+
+function beep() {
+  if (!ui.audio) return;
+  const osc = ui.audio.createOscillator();
+  const gain = ui.audio.createGain();
+  osc.frequency.value = 880;
+  gain.gain.value = 0.15;
+  osc.connect(gain).connect(ui.audio.destination);
+  osc.start();
+  osc.stop(ui.audio.currentTime + 0.4);
+}
+
+function showBanner(text) {
+  const b = $("#banner");
+  b.textContent = text;
+  b.hidden = false;
+  clearTimeout(showBanner.timer);
+  showBanner.timer = setTimeout(() => { b.hidden = true; }, BANNER_MS);
+}
+
+function renderList() {
+  const tbody = $("#incidents tbody");
+  ui.book.render(tbody, (site) => ui.clock[site] ?? NaN, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; });
+  $("#no-incidents").hidden = ui.book.events.size > 0;
+  const open = [...ui.book.events.values()].filter(
+    (e) => e.site === ui.site && !["withdrawn", "closed", "false_alarm"].includes(state(e)),
+  );
+  ui.map.setIncidents(open);
+}
+
+function onEvent(msg) {
+  let ev;
+  try {
+    ev = JSON.parse(msg.data);
+  } catch {
+    return;
+  }
+  const change = ui.book.put(ev, { live: true });
+  if (change === "new" && ev.type === "accident" && ev.status !== "withdrawn") {
+    showBanner(`New accident at ${ev.site}, lane ${ev.lane_id ?? "-"}, x ${ev.x.toFixed(0)} m`);
+    beep();
+  }
+  if (change) {
+    renderList();
+    if (ui.page && ui.page.ev && ui.page.ev.id === ev.id) {
+      ui.page.update(ev);
+      ui.page.loadHistory().catch(() => {});
+    }
+  }
+}
+
+function setStreamState(s) {
+  const pill = $("#stream-state");
+  pill.textContent = s === "open" ? "live" : s;
+  pill.className = `pill ${s === "open" ? "ok" : "bad"}`;
+  if (s === "unauthorized") logout("the token was refused");
+}
+
+function renderHealth() {
+  const rows = Object.entries(ui.sites).map(([id, s]) => {
+    const tr = document.createElement("tr");
+    tr.dataset.site = id;
+    const last = s.last_frame_at ? new Date(s.last_frame_at).toLocaleTimeString() : "-";
+    for (const text of [id, s.fps === null || s.fps === undefined ? "-" : s.fps.toFixed(1),
+      s.lag_s === null || s.lag_s === undefined ? "-" : `${s.lag_s.toFixed(1)} s`, last, String(s.frames)]) {
+      const td = document.createElement("td");
+      td.textContent = text;
+      tr.appendChild(td);
+    }
+    return tr;
+  });
+  $("#health tbody").replaceChildren(...rows);
+}
+
+async function pollSites() {
+  try {
+    const doc = await api("/api/v1/sites");
+    const first = !Object.keys(ui.sites).length;
+    ui.sites = doc.sites;
+    for (const [id, s] of Object.entries(ui.sites)) {
+      if (s.last_timestamp !== null && s.last_timestamp !== undefined) {
+        ui.clock[id] = Math.max(ui.clock[id] ?? -Infinity, s.last_timestamp);
+      }
+    }
+    renderHealth();
+    if (first) {
+      const sel = $("#site");
+      sel.replaceChildren(...Object.keys(ui.sites).map((id) => new Option(id, id)));
+      if (sel.options.length) selectSite(sel.value);
+    }
+  } catch (e) {
+    if (e instanceof ApiError && (e.status === 401 || e.status === 403)) logout("the token was refused");
+  }
+}
+
+function selectSite(id) {
+  ui.site = id;
+  ui.map.perf = { draw: [], gap: [] };
+  ui.map.lastDraw = null;
+  if (ui.liveStream) ui.liveStream.close();
+  ui.map.prev = ui.map.cur = null;
+  ui.map.userMoved = false;
+  ui.map.setLanes(ui.sites[id].lanes);
+  ui.liveStream = openStream(`/api/v1/sites/${encodeURIComponent(id)}/live?rate=${LIVE_RATE_HZ}`, {
+    onMessage: (msg) => {
+      if (msg.event !== "frame") return;
+      const frame = JSON.parse(msg.data);
+      ui.clock[frame.site] = frame.timestamp;
+      ui.map.pushFrame(frame);
+    },
+  });
+  renderList();
+}
+
+function loop() {
+  if (!$("#live-view").hidden) ui.map.draw();
+  requestAnimationFrame(loop);
+}
+
+async function start() {
+  $("#login").hidden = true;
+  $("#app").hidden = false;
+  ui.map = new SiteMap($("#map"), {
+    onView: (m) => { $("#map-info").textContent = `${m.cur ? m.cur.frame.objects.length : 0} vehicles · ${(1 / m.scale).toFixed(2)} m/px`; },
+  });
+  ui.page = new IncidentPage($("#incident-view"), { lanesOf: (site) => (ui.sites[site] || {}).lanes });
+  $("#fit").addEventListener("click", () => { ui.map.userMoved = false; ui.map.fit(); });
+  $("#site").addEventListener("change", (e) => selectSite(e.target.value));
+  await pollSites();
+  // the stream first, then the book: nothing that changes in between is missed
+  ui.eventStream = openStream("/api/v1/events/stream", { onMessage: onEvent, onState: setStreamState, resume: true });
+  const doc = await api("/api/v1/events");
+  for (const ev of doc.events) ui.book.put(ev);
+  renderList();
+  ui.timers.push(setInterval(pollSites, HEALTH_POLL_MS), setInterval(renderList, AGE_TICK_MS));
+  window.addEventListener("hashchange", route);
+  await route();
+  requestAnimationFrame(loop);
+}
+
+async function route() {
+  const m = location.hash.match(/^#\/incident\/(.+)$/);
+  $("#live-view").hidden = !!m;
+  $("#incident-view").hidden = !m;
+  if (m) {
+    try {
+      await ui.page.open(decodeURIComponent(m[1]));
+    } catch (e) {
+      $("#action-error").textContent = e.message;
+    }
+  } else {
+    ui.map.dirty = true;
+  }
+}
+
+function logout(reason = "") {
+  token.clear();
+  if (reason) sessionStorage.setItem("roadwatch.loginMessage", reason);
+  location.hash = "";
+  location.reload();
+}
+
+async function login(event) {
+  event.preventDefault();
+  const t = $("#token").value.trim();
+  $("#login-error").textContent = "";
+  if (!t) {
+    $("#login-error").textContent = "enter the operator token";
+    return;
+  }
+  token.set(t);
+  try {
+    await api("/api/v1/sites");
+  } catch (e) {
+    token.clear();
+    $("#login-error").textContent = e.status === 401 || e.status === 403 ? "token refused" : e.message;
+    return;
+  }
+  await start();
+}
+
+window.roadwatchDashboard = {
+  /** For tests and benchmarks: what the page shows now. */
+  stats: () => ({
+    vehicles: ui.map && ui.map.cur ? ui.map.cur.frame.objects.length : 0,
+    timestamp: ui.map && ui.map.cur ? ui.map.cur.frame.timestamp : null,
+    perf: ui.map ? ui.map.stats() : null,
+  }),
+  firstSeen: (id) => ui.book.firstSeen.get(id) ?? null,
+  positions: () => (ui.map ? ui.map.vehicles().map((o) => [o.track_id, o.x, o.y]) : []),
+};
+
+// the sound cue needs an audio context made in a user gesture (the login click, or any click
+// after a reload)
+document.addEventListener("click", () => {
+  if (ui.audio || typeof AudioContext === "undefined") return;
+  ui.audio = new AudioContext();
+}, { capture: true });
+$("#login-form").addEventListener("submit", login);
+$("#logout").addEventListener("click", () => logout());
+const msg = sessionStorage.getItem("roadwatch.loginMessage");
+if (msg) {
+  $("#login-error").textContent = msg;
+  sessionStorage.removeItem("roadwatch.loginMessage");
+}
+if (token.get()) start().catch((e) => { token.clear(); $("#login-error").textContent = e.message; });

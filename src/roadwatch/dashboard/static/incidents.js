@@ -1,0 +1,73 @@
+// The incident book as the page knows it: every event by id at its highest version, from the
+// initial GET /api/v1/events and then the live event stream; rendered newest first.
+
+const ROW_NEW_MS = 8000;
+
+export function state(e) {
+  return (e.operator && e.operator.state) || e.status || "confirmed";
+}
+
+export function when(e) {
+  return e.detected_time ?? e.start_time;
+}
+
+export function age(seconds) {
+  if (!Number.isFinite(seconds)) return "-";
+  const s = Math.max(0, seconds);
+  if (s < 90) return `${s.toFixed(0)} s`;
+  if (s < 5400) return `${(s / 60).toFixed(0)} min`;
+  return `${(s / 3600).toFixed(1)} h`;
+}
+
+export class IncidentBook {
+  constructor() {
+    this.events = new Map();
+    this.firstSeen = new Map(); // id -> wall ms when its row was first shown
+    this.fresh = new Map(); // id -> wall ms until which the row is marked new
+  }
+
+  /** Merge one event version; returns "new", "changed" or null (an older version). */
+  put(e, { live = false } = {}) {
+    const old = this.events.get(e.id);
+    if (old && (old.version || 0) >= (e.version || 0)) return null;
+    this.events.set(e.id, e);
+    if (!old && live) this.fresh.set(e.id, Date.now() + ROW_NEW_MS);
+    return old ? "changed" : "new";
+  }
+
+  sorted() {
+    return [...this.events.values()].sort((a, b) => when(b) - when(a) || (a.id < b.id ? 1 : -1));
+  }
+
+  /** Rebuild the table body; clock(site) gives a site's data-clock time for the age. */
+  render(tbody, clock, onOpen) {
+    const rows = [];
+    const now = Date.now();
+    for (const e of this.sorted()) {
+      const tr = document.createElement("tr");
+      tr.dataset.id = e.id;
+      tr.dataset.type = e.type;
+      tr.dataset.status = state(e);
+      if ((this.fresh.get(e.id) || 0) > now) tr.classList.add("new");
+      const cells = [
+        state(e),
+        e.type.replaceAll("_", " "),
+        e.lane_id ?? "-",
+        `${e.site} · ${e.x.toFixed(0)}, ${e.y.toFixed(1)}`,
+        age(clock(e.site) - e.start_time),
+      ];
+      cells.forEach((text, i) => {
+        const td = document.createElement("td");
+        td.textContent = text;
+        if (i === 0) td.className = "status";
+        tr.appendChild(td);
+      });
+      tr.addEventListener("click", () => onOpen(e.id));
+      rows.push(tr);
+    }
+    tbody.replaceChildren(...rows);
+    for (const e of this.events.values()) {
+      if (!this.firstSeen.has(e.id)) this.firstSeen.set(e.id, now);
+    }
+  }
+}
