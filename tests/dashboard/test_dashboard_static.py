@@ -64,3 +64,32 @@ def test_speed_colours_match_the_report_scale(page, static_server):
         want = [round(c * 255) for c in mpl.colormaps["RdYlGn"](f)[:3]]
         got = [int(v) for v in re.findall(r"\d+", css)]
         assert max(abs(a - b) for a, b in zip(got, want, strict=True)) <= 3, (f, got, want)
+
+
+def test_report_in_the_browser(page, screenshots, cli, tmp_path):
+    """A detect-run report of the bundled example opens with every figure decoded and no
+    request leaving the file (screenshot for CI)."""
+    pytest.importorskip("matplotlib")
+    from pathlib import Path
+
+    from roadwatch.config import load_config
+    from roadwatch.io.events import write_events
+    from roadwatch.io.inputs import read_recording
+    from roadwatch.io.lanes import read_lanes
+    from roadwatch.pipeline.detect import detect
+
+    example = Path(__file__).resolve().parents[2] / "src" / "roadwatch" / "examples" / "demo"
+    rec = read_recording(example / "tracks.parquet")
+    events = detect(rec, read_lanes(example / "lanes.geojson"), load_config("default"))
+    ev = write_events(tmp_path / "events.jsonl", events)
+    out = tmp_path / "report.html"
+    assert cli("report", ev, "--recording", example / "tracks.parquet", "--out", out).exit_code == 0
+    requests: list[str] = []
+    page.on("request", lambda r: requests.append(r.url))
+    page.goto(out.as_uri())
+    sizes = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth])")
+    assert len(sizes) == 1 + 2 * sum(e.counts for e in events)
+    assert all(done and w > 0 for done, w in sizes)
+    assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
+    page.screenshot(path=str(screenshots / "report.png"), full_page=False)
+    assert page.console_log.errors == []

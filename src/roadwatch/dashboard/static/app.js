@@ -2,7 +2,7 @@
 // site health. Talks only to the service's JSON API (docs/dashboard.md).
 
 import { ApiError, api, openStream, token } from "./api.js";
-import { IncidentBook, state } from "./incidents.js";
+import { IncidentBook, isAlarm, state } from "./incidents.js";
 import { IncidentPage } from "./incident.js";
 import { SiteMap } from "./map.js";
 
@@ -10,6 +10,7 @@ const HEALTH_POLL_MS = 2000;
 const LIVE_RATE_HZ = 10;
 const BANNER_MS = 8000;
 const AGE_TICK_MS = 1000;
+const REPLAY_LAG_S = 86400;
 const $ = (sel) => document.querySelector(sel);
 
 const ui = {
@@ -47,7 +48,9 @@ function showBanner(text) {
 function renderList() {
   const tbody = $("#incidents tbody");
   ui.book.render(tbody, (site) => ui.clock[site] ?? NaN, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; });
-  $("#no-incidents").hidden = ui.book.events.size > 0;
+  const hidden = ui.book.withdrawn;
+  $("#no-incidents").textContent =
+    (tbody.children.length ? "" : "No incidents.") + (hidden ? ` ${hidden} withdrawn claim(s) not listed.` : "");
   const open = [...ui.book.events.values()].filter(
     (e) => e.site === ui.site && !["withdrawn", "closed", "false_alarm"].includes(state(e)),
   );
@@ -62,7 +65,7 @@ function onEvent(msg) {
     return;
   }
   const change = ui.book.put(ev, { live: true });
-  if (change === "new" && ev.type === "accident" && ev.status !== "withdrawn") {
+  if (change && isAlarm(ev) && !(change.old && isAlarm(change.old))) {
     showBanner(`New accident at ${ev.site}, lane ${ev.lane_id ?? "-"}, x ${ev.x.toFixed(0)} m`);
     beep();
   }
@@ -82,13 +85,19 @@ function setStreamState(s) {
   if (s === "unauthorized") logout("the token was refused");
 }
 
+/** The lag, or "replay" where the data clock is not wall time (a replayed recording). */
+function lagText(lag) {
+  if (lag === null || lag === undefined) return "-";
+  return Math.abs(lag) > REPLAY_LAG_S ? "replay clock" : `${lag.toFixed(1)} s`;
+}
+
 function renderHealth() {
   const rows = Object.entries(ui.sites).map(([id, s]) => {
     const tr = document.createElement("tr");
     tr.dataset.site = id;
     const last = s.last_frame_at ? new Date(s.last_frame_at).toLocaleTimeString() : "-";
     for (const text of [id, s.fps === null || s.fps === undefined ? "-" : s.fps.toFixed(1),
-      s.lag_s === null || s.lag_s === undefined ? "-" : `${s.lag_s.toFixed(1)} s`, last, String(s.frames)]) {
+      lagText(s.lag_s), last, String(s.frames)]) {
       const td = document.createElement("td");
       td.textContent = text;
       tr.appendChild(td);

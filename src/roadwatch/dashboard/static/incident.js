@@ -12,6 +12,7 @@ const AFTER_S = 6;
 const SPAN_MAX_S = 120;
 const VIEW_HALF_M = 60;
 const KMH = 3.6;
+const SPEED_SPAN_S = 0.5;
 
 function fmt(v, unit = "", digits = 2) {
   return v === null || v === undefined ? "-" : `${Number(v).toFixed(digits)}${unit}`;
@@ -29,18 +30,24 @@ function fillTable(tbody, rows) {
   }));
 }
 
-/** Speeds (m/s) per track over the frames: given vx/vy, else from the previous position. */
+/**
+ * Speeds (km/h) per track over the frames: from the given vx/vy, else the distance travelled
+ * over the last SPEED_SPAN_S (a one-frame difference is mostly position noise).
+ */
 export function speedSeries(frames, ids) {
   const out = new Map(ids.map((id) => [id, []]));
-  const last = new Map();
+  const past = new Map(ids.map((id) => [id, []]));
   for (const f of frames) {
     for (const o of f.objects) {
       if (!out.has(o.track_id)) continue;
+      const hist = past.get(o.track_id);
+      hist.push({ t: f.timestamp, x: o.x, y: o.y });
+      while (hist.length > 2 && f.timestamp - hist[1].t >= SPEED_SPAN_S) hist.shift();
       let v = null;
       if (Number.isFinite(o.vx) && Number.isFinite(o.vy)) v = Math.hypot(o.vx, o.vy);
-      const p = last.get(o.track_id);
-      if (v === null && p && f.timestamp > p.t) v = Math.hypot(o.x - p.x, o.y - p.y) / (f.timestamp - p.t);
-      last.set(o.track_id, { t: f.timestamp, x: o.x, y: o.y });
+      else if (hist.length > 1 && f.timestamp > hist[0].t) {
+        v = Math.hypot(o.x - hist[0].x, o.y - hist[0].y) / (f.timestamp - hist[0].t);
+      }
       if (v !== null) out.get(o.track_id).push([f.timestamp, v * KMH]);
     }
   }
@@ -193,11 +200,16 @@ export class IncidentPage {
     drawTraces(this.root.querySelector("#traces"), this.series || new Map(), this.ev, f ? f.timestamp : null);
   }
 
+  /** Speed (m/s) of an object in frame k: given, else over the last SPEED_SPAN_S of its track. */
   _speed(o, k) {
     if (Number.isFinite(o.vx) && Number.isFinite(o.vy)) return Math.hypot(o.vx, o.vy);
-    const p = k > 0 && this.frames[k - 1].objects.find((q) => q.track_id === o.track_id);
-    const dt = p ? this.frames[k].timestamp - this.frames[k - 1].timestamp : 0;
-    return p && dt > 0 ? Math.hypot(o.x - p.x, o.y - p.y) / dt : null;
+    const t = this.frames[k].timestamp;
+    for (let j = k - 1; j >= 0 && t - this.frames[j].timestamp <= 2 * SPEED_SPAN_S; j--) {
+      if (t - this.frames[j].timestamp < SPEED_SPAN_S) continue;
+      const p = this.frames[j].objects.find((q) => q.track_id === o.track_id);
+      if (p) return Math.hypot(o.x - p.x, o.y - p.y) / (t - this.frames[j].timestamp);
+    }
+    return null;
   }
 
   toggle() {

@@ -7,6 +7,11 @@ export function state(e) {
   return (e.operator && e.operator.state) || e.status || "confirmed";
 }
 
+/** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn. */
+export function isAlarm(e) {
+  return e.type === "accident" && e.status !== "withdrawn";
+}
+
 export function when(e) {
   return e.detected_time ?? e.start_time;
 }
@@ -26,17 +31,27 @@ export class IncidentBook {
     this.fresh = new Map(); // id -> wall ms until which the row is marked new
   }
 
-  /** Merge one event version; returns "new", "changed" or null (an older version). */
+  /**
+   * Merge one event version. Returns null for a version already known, else {old} (the
+   * version it replaces, null for a new incident).
+   */
   put(e, { live = false } = {}) {
-    const old = this.events.get(e.id);
+    const old = this.events.get(e.id) || null;
     if (old && (old.version || 0) >= (e.version || 0)) return null;
     this.events.set(e.id, e);
-    if (!old && live) this.fresh.set(e.id, Date.now() + ROW_NEW_MS);
-    return old ? "changed" : "new";
+    if (live && isAlarm(e) && (!old || !isAlarm(old))) this.fresh.set(e.id, Date.now() + ROW_NEW_MS);
+    return { old };
   }
 
+  /** The incidents listed: newest first, withdrawn ones (dismissed claims) left out. */
   sorted() {
-    return [...this.events.values()].sort((a, b) => when(b) - when(a) || (a.id < b.id ? 1 : -1));
+    return [...this.events.values()]
+      .filter((e) => e.status !== "withdrawn")
+      .sort((a, b) => when(b) - when(a) || (a.id < b.id ? 1 : -1));
+  }
+
+  get withdrawn() {
+    return [...this.events.values()].filter((e) => e.status === "withdrawn").length;
   }
 
   /** Rebuild the table body; clock(site) gives a site's data-clock time for the age. */
@@ -66,7 +81,7 @@ export class IncidentBook {
       rows.push(tr);
     }
     tbody.replaceChildren(...rows);
-    for (const e of this.events.values()) {
+    for (const e of this.sorted()) {
       if (!this.firstSeen.has(e.id)) this.firstSeen.set(e.id, now);
     }
   }

@@ -1,0 +1,231 @@
+"""The dashboard against a real ``roadwatch serve`` process on a free loopback port, in Debian's
+chromium: log in, see the replayed scenario's vehicles move, see its accident in the list within
+1 s of the frame that raised it, open its page, acknowledge, reload: still acknowledged; no
+console errors; screenshots in ``.ci/out/``. Also prints the page's median frame time at 40
+vehicles and 10 updates per second (a measurement, not an assertion)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from roadwatch.io.lanes import write_lanes
+from roadwatch.pipeline.synthetic import free_flow
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import straight_road
+
+if importlib.util.find_spec("roadwatch.service") is None:
+    pytest.skip("roadwatch serve is not installed", allow_module_level=True)
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "src" / "roadwatch" / "examples" / "demo"
+INGEST, OPERATOR = "ingest-secret", "operator-secret"
+START_TIMEOUT_S = 90.0
+#: s of the example posted in one go before the live part, and the live part (at its own pace).
+BULK = (0.0, 72.0)
+LIVE = (72.0, 82.0)
+#: the benchmark: free flow with this many vehicles at this rate, for this long.
+BENCH_VEHICLES, BENCH_HZ, BENCH_S = 40, 10.0, 6.0
+APPEAR_WITHIN_S = 1.0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def frames_of(rec: Recording) -> list[dict]:
+    """The recording as ingest frames (contract section 5), in time order."""
+    cols = {c: rec.column(c) for c in ("x", "y", "yaw", "length", "width")}
+    ids, classes = rec.track_id, rec.class_name
+    out = []
+    for _, t, rows in rec.iter_frames():
+        objs = []
+        for r in rows.tolist():
+            o = {"track_id": str(ids[r]), "class": str(classes[r])}
+            for c, v in cols.items():
+                if math.isfinite(v[r]):
+                    o[c] = float(v[r])
+            objs.append(o)
+        out.append({"timestamp": round(float(t), 6), "objects": objs})
+    return out
+
+
+class Service:
+    def __init__(self, tmp: Path, sites: dict[str, Path]) -> None:
+        self.url = f"http://127.0.0.1:{_free_port()}"
+        env = {**os.environ, "ROADWATCH_INGEST_TOKEN": INGEST, "ROADWATCH_OPERATOR_TOKEN": OPERATOR}
+        cmd = [sys.executable, "-m", "roadwatch", "serve", "--data", str(tmp / "data")]
+        cmd += ["--port", self.url.rsplit(":", 1)[1]]
+        for sid, lanes in sites.items():
+            cmd += ["--site", f"{sid}={lanes}"]
+        self.log = tmp / "serve.log"
+        with self.log.open("wb") as log:
+            self.proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log)
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while time.monotonic() < deadline:
+            assert self.proc.poll() is None, self.log.read_text()
+            try:
+                with urllib.request.urlopen(self.url + "/api/v1/health", timeout=1) as r:
+                    if r.status == 200:
+                        return
+            except OSError:
+                time.sleep(0.1)
+        raise AssertionError(f"no health: {self.log.read_text()}")
+
+    def request(
+        self,
+        method: str,
+        path: str,
+        body: bytes | None = None,
+        token: str = OPERATOR,
+        ctype: str = "application/json",
+    ):
+        req = urllib.request.Request(self.url + path, data=body, method=method)
+        req.add_header("Authorization", f"Bearer {token}")
+        if body is not None:
+            req.add_header("Content-Type", ctype)
+        with urllib.request.urlopen(req, timeout=30) as r:
+            return json.loads(r.read() or b"null")
+
+    def post(self, site: str, frames: list[dict]) -> None:
+        body = b"\n".join(json.dumps(f).encode() for f in frames)
+        while True:
+            try:
+                self.request(
+                    "POST", f"/api/v1/sites/{site}/frames", body, INGEST, "application/x-ndjson"
+                )
+                return
+            except urllib.error.HTTPError as err:
+                if err.code != 503:
+                    raise AssertionError(err.read().decode()) from None
+                time.sleep(0.05)
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(10)
+
+
+def play(svc: Service, site: str, frames: list[dict], hz: float, posted: dict[float, float]):
+    """Post frames one by one at ``hz`` in a thread; ``posted[timestamp]`` = wall ms before."""
+
+    def run() -> None:
+        t0 = time.monotonic()
+        for k, f in enumerate(frames):
+            wait = t0 + k / hz - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            posted[f["timestamp"]] = time.time() * 1000.0
+            svc.post(site, [f])
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    return th
+
+
+@pytest.fixture
+def service(tmp_path):
+    bench_lanes = tmp_path / "bench.geojson"
+    write_lanes(straight_road(), bench_lanes)
+    svc = Service(tmp_path, {"demo": EXAMPLE / "lanes.geojson", "bench": bench_lanes})
+    yield svc
+    svc.stop()
+
+
+def test_live_dashboard_end_to_end(service, page, screenshots):
+    from roadwatch.io.inputs import read_recording
+
+    rec = read_recording(EXAMPLE / "tracks.parquet")
+    frames = frames_of(rec)
+    bulk = [f for f in frames if BULK[0] <= f["timestamp"] < BULK[1]]
+    live = [f for f in frames if LIVE[0] <= f["timestamp"] < LIVE[1]]
+    for k in range(0, len(bulk), 100):
+        service.post("demo", bulk[k : k + 100])
+
+    page.goto(service.url + "/")
+    assert "operator-secret" not in page.url
+    page.fill("#token", OPERATOR)
+    page.click("#login-button")
+    page.wait_for_selector("#app:not([hidden])")
+    assert "operator-secret" not in page.url
+    # the service has processed the bulk: its live view shows the last bulk frame
+    page.wait_for_function(
+        f"window.roadwatchDashboard.stats().timestamp >= {bulk[-1]['timestamp']}", timeout=60_000
+    )
+
+    posted: dict[float, float] = {}
+    player = play(service, "demo", live, 10.0, posted)
+    # vehicles move: a track's drawn position changes between two looks half a second apart
+    page.wait_for_function(f"window.roadwatchDashboard.stats().timestamp >= {LIVE[0]}")
+    before = dict((t, (x, y)) for t, x, y in page.evaluate("window.roadwatchDashboard.positions()"))
+    page.wait_for_timeout(500)
+    after = dict((t, (x, y)) for t, x, y in page.evaluate("window.roadwatchDashboard.positions()"))
+    moved = [t for t in before.keys() & after.keys() if abs(after[t][0] - before[t][0]) > 1.0]
+    assert len(moved) >= 3, (before, after)
+
+    assert not page.query_selector("#incidents tr[data-type=accident]")  # not before the crash
+    row = page.wait_for_selector("#incidents tr[data-type=accident]", timeout=20_000)
+    assert row.get_attribute("data-status") in ("candidate", "confirmed")
+    eid = row.get_attribute("data-id")
+    seen_ms = page.evaluate(f"window.roadwatchDashboard.firstSeen({json.dumps(eid)})")
+    first = service.request("GET", f"/api/v1/events/{eid}/history")["history"][0]
+    # the data time of the frame that raised the first version (a candidate, or confirmed)
+    raised = first["candidate_time"] if first["status"] == "candidate" else first["detected_time"]
+    stamp = min(t for t in posted if t >= raised - 1e-6)
+    delay_s = (seen_ms - posted[stamp]) / 1000.0
+    print(
+        f"\naccident raised at data time {raised:.2f} s; shown {delay_s:.3f} s after its frame was posted"
+    )
+    assert delay_s <= APPEAR_WITHIN_S
+    player.join()
+    assert page.is_visible("#banner")
+    page.screenshot(path=str(screenshots / "dashboard.png"))
+
+    page.click(f"#incidents tr[data-id={json.dumps(eid)}]")
+    page.wait_for_selector("#inc-title[data-status]")
+    assert page.text_content("#inc-title").startswith("accident")
+    page.wait_for_function("document.querySelector('#replay-time').textContent.includes('/')")
+    n_replay = int(page.text_content("#replay-time").split("/")[-1].rstrip(")"))
+    assert n_replay > 50  # 8 s before the start at 10 Hz, and more
+    page.fill("#note", "crew informed")
+    page.click("button[data-action=acknowledge]")
+    page.wait_for_selector("#inc-title[data-status=acknowledged]")
+    page.screenshot(path=str(screenshots / "incident.png"), full_page=True)
+    page.reload()
+    page.wait_for_selector("#inc-title[data-status=acknowledged]", timeout=15_000)
+    assert "crew informed" in page.text_content("#inc-facts")
+    changes = page.eval_on_selector_all(
+        "#inc-history tbody tr td:nth-child(2)", "els => els.map(e => e.textContent)"
+    )
+    assert changes[-1] == "acknowledged"
+    assert service.request("GET", f"/api/v1/events/{eid}")["operator"]["state"] == "acknowledged"
+
+    # the frame-time measurement: 40 vehicles at 10 updates per second on the second site
+    page.goto(service.url + "/#/")
+    page.wait_for_selector("#app:not([hidden])")
+    page.select_option("#site", "bench")
+    bench = frames_of(free_flow(BENCH_S, BENCH_HZ, BENCH_VEHICLES, noise_m=0.15, seed=3))
+    play(service, "bench", bench, BENCH_HZ, {}).join()
+    perf = page.evaluate("window.roadwatchDashboard.stats().perf")
+    print(
+        f"dashboard at {BENCH_VEHICLES} vehicles, {BENCH_HZ:g} updates/s: median draw "
+        f"{perf['drawMs']:.2f} ms per frame, median interval between frames {perf['gapMs']:.1f} ms "
+        f"({perf['samples']} frames; target median frame time <= 16 ms)"
+    )
+    assert page.console_log.errors == []
