@@ -2,7 +2,8 @@
 
 What INPUT is decides the report:
 
-- an events file (JSON Lines) with ``--recording``: the detect run's report (contract section 4);
+- an events file (JSON Lines) with ``--recording``: the detect run's report (contract section 4;
+  with ``--images DIR`` also the camera views, verifier detections drawn);
 - an events file with ``--truth``: the evaluation report (precision-recall per type, delays,
   confusion of types) of those predictions against that truth;
 - a ``roadwatch batch`` output folder (holding ``summary.json``): the field-run report;
@@ -50,6 +51,14 @@ def report(
     truth: Path | None = typer.Option(
         None, "--truth", help="True events: make the evaluation report of INPUT against them."
     ),
+    images: Path | None = typer.Option(
+        None,
+        "--images",
+        help="Camera images + cameras.json (as for detect): camera views of each event.",
+    ),
+    model: Path | None = typer.Option(
+        None, "--model", help="Verifier ONNX model for the camera views (default: the demo one)."
+    ),
     preset: str = typer.Option("default", "--preset", help="Detector preset the figures show."),
     config: Path | None = typer.Option(None, "--config", help="Detector config TOML."),
 ) -> None:
@@ -67,7 +76,7 @@ def report(
 
         written = write_field_report(out, input)
     elif recording is not None:
-        written = _event_report(input, recording, lanes, out, cfg)
+        written = _event_report(input, recording, lanes, out, cfg, images, model)
     elif truth is not None:
         from roadwatch.io.events import read_events
         from roadwatch.report.eval_report import write_match_report
@@ -87,7 +96,13 @@ def report(
 
 
 def _event_report(
-    events_path: Path, recording: Path, lanes: Path | None, out: Path, cfg: object
+    events_path: Path,
+    recording: Path,
+    lanes: Path | None,
+    out: Path,
+    cfg: object,
+    images: Path | None,
+    model: Path | None,
 ) -> list[Path]:
     from roadwatch.io.events import read_events
     from roadwatch.io.inputs import read_recording
@@ -113,4 +128,39 @@ def _event_report(
     events = read_events(events_path)
     lane_map = read_lanes(lanes)
     rec = read_recording(rec_path)
-    return write_event_report(out, rec, lane_map, events, cfg, events_source=str(events_path))
+    source = detector = None
+    if images is not None:
+        from roadwatch.io.images import FolderImages
+
+        source = FolderImages.from_folder(images, rec.frame_ids, rec.frame_times)
+        detector = _detector(model, cfg)
+    elif model is not None:
+        raise InputError("--model needs --images DIR", source="--model")
+    return write_event_report(
+        out,
+        rec,
+        lane_map,
+        events,
+        cfg,
+        events_source=str(events_path),
+        images=source,
+        detector=detector,
+    )
+
+
+def _detector(model: Path | None, cfg: object):
+    """The verifier's detector (``images -> [Detections]``); ``None`` without onnxruntime."""
+    try:
+        from roadwatch.vision.onnx_detector import OnnxDetector
+    except ImportError:
+        return None
+    from roadwatch.vision import demo_model_path
+
+    v = cfg.vision  # type: ignore[attr-defined]
+    det = OnnxDetector(
+        model or demo_model_path(),
+        imgsz=v.imgsz or None,
+        score_threshold=v.decode_confidence,
+        iou_threshold=v.nms_iou,
+    )
+    return det.detect

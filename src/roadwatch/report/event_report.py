@@ -1,5 +1,6 @@
 """The report of one detect run: the recording's overview with the time-space diagram, then one
-card per event (figures, evidence, the rules that fired, the verifier's verdicts per camera).
+card per event (figures, evidence, the rules that fired, the verifier's verdicts per camera,
+and the camera views where images and calibration are given).
 
 Withdrawn events get no card (they are listed in the overview's table, kept for audit). At most
 :data:`MAX_EVENT_CARDS` cards get figures; the rest are listed only, so a long field recording
@@ -16,7 +17,8 @@ from typing import Any
 from roadwatch.config import Config
 from roadwatch.events import Event
 from roadwatch.recording import Recording
-from roadwatch.report.birdseye import birdseye_snapshot
+from roadwatch.report.birdseye import birdseye_snapshot, snapshot_frame
+from roadwatch.report.camera import camera_view
 from roadwatch.report.data import event_time, lane_positions
 from roadwatch.report.html import Card, FigureItem, Section, Table, write_report
 from roadwatch.report.timespace import time_space_diagram
@@ -25,6 +27,8 @@ from roadwatch.road.lanes import LaneMap
 
 #: Events that get a card with figures, at most (in order of detection time).
 MAX_EVENT_CARDS = 40
+#: Camera views per event, at most.
+MAX_CAMERAS = 4
 #: Detail keys shown as evidence when present (others are kept in the details table).
 EVIDENCE_KEYS: tuple[str, ...] = (
     "speed_kmh",
@@ -72,32 +76,71 @@ def rules_fired(event: Event) -> list[str]:
 
 
 def verifier_rows(event: Event) -> list[tuple[str, ...]]:
-    """The verifier's verdict per camera (``details.vision``): camera, verdict, frames, score."""
+    """The verifier's verdict per camera (``details.vision``, as
+    :meth:`roadwatch.vision.verify.Verification.to_details` writes it): camera, verdict,
+    frames checked, longest run of supported frames, confirming frame."""
     vision = event.details.get("vision")
     if not isinstance(vision, dict):
         return []
-    cams = vision.get("cameras")
     rows: list[tuple[str, ...]] = []
-    if isinstance(cams, dict):
-        for cam, v in cams.items():
-            if isinstance(v, dict):
-                rows.append(
-                    (
-                        str(cam),
-                        str(v.get("verdict", v.get("supported", "-"))),
-                        str(v.get("frames", v.get("consecutive", "-"))),
-                        _num(v.get("score", v.get("confidence"))),
-                    )
+    for cam, v in (vision.get("cameras") or {}).items():
+        if isinstance(v, dict):
+            confirmed = v.get("confirmed_frame") is not None
+            rows.append(
+                (
+                    str(cam),
+                    "confirmed" if confirmed else "not confirmed",
+                    str(v.get("frames", "-")),
+                    str(v.get("best_run", "-")),
+                    str(v.get("confirmed_frame", "-")),
                 )
-    if not rows and "verdict" in vision:
-        rows.append(("all", str(vision["verdict"]), "-", _num(vision.get("confidence"))))
+            )
+    for cam in vision.get("not_seeing") or {}:
+        rows.append((str(cam), "cannot see the place", "-", "-", "-"))
+    verdict = (
+        "confirmed"
+        if vision.get("confirmed")
+        else ("seen, not confirmed" if vision.get("seen") else "not seen")
+    )
+    rows.append(("all cameras", verdict, "-", "-", f"confidence {_num(vision.get('confidence'))}"))
     return rows
 
 
+def camera_figures(
+    rec: Recording, event: Event, stem: str, images: Any, detector: Any
+) -> tuple[FigureItem, ...]:
+    """Camera views of the event's detection frame, for each camera with an image of it (at most
+    :data:`MAX_CAMERAS`); ``detector(images) -> [Detections]`` draws the verifier's boxes."""
+    if images is None:
+        return ()
+    k = snapshot_frame(rec, event_time(event))
+    out = []
+    for cam, camera in images.cameras.items():
+        if len(out) >= MAX_CAMERAS or k not in set(images.frames(cam).tolist()):
+            continue
+        img = images.load(cam, k)
+        dets = detector([img])[0] if detector is not None else None
+        out.append(
+            FigureItem(
+                f"{stem}-camera-{cam}",
+                camera_view(img, camera, rec, event, k, detections=dets),
+                f"camera {cam}" + ("" if detector is not None else " (no detector: boxes only)"),
+            )
+        )
+    return tuple(out)
+
+
 def event_card(
-    rec: Recording, lanes: LaneMap, event: Event, cfg: Config, index: int, pos: Any
+    rec: Recording,
+    lanes: LaneMap,
+    event: Event,
+    cfg: Config,
+    index: int,
+    pos: Any,
+    images: Any = None,
+    detector: Any = None,
 ) -> Card:
-    """One event's card with its bird's-eye snapshot and traces."""
+    """One event's card with its bird's-eye snapshot, traces and camera views."""
     facts = (
         ("status", event.status),
         ("tracks", ", ".join(event.track_ids)),
@@ -116,7 +159,11 @@ def event_card(
         tables.append(Table(("evidence", "value"), tuple(evidence)))
     vr = verifier_rows(event)
     if vr:
-        tables.append(Table(("camera", "verdict", "frames", "score"), tuple(vr), "verifier"))
+        tables.append(
+            Table(
+                ("camera", "verdict", "frames", "best run", "confirmed at"), tuple(vr), "verifier"
+            )
+        )
     stem = f"event{index:03d}-{event.type}"
     figs = (
         FigureItem(
@@ -129,6 +176,7 @@ def event_card(
             event_traces(rec, lanes, event, cfg),
             "speed, gap, TTC and deceleration of the vehicles involved, with rule thresholds",
         ),
+        *camera_figures(rec, event, stem, images, detector),
     )
     title = f"#{index} {event.type.replace('_', ' ')} at {event_time(event):.1f} s"
     return Card(title, facts, tuple(tables), figs)
@@ -161,9 +209,12 @@ def write_event_report(
     cfg: Config,
     *,
     events_source: str = "",
+    images: Any = None,
+    detector: Any = None,
 ) -> list[Path]:
     """Write the detect-run report to ``out`` (HTML) with its figures beside it; returns the
-    paths written."""
+    paths written. ``images``: an :class:`~roadwatch.vision.verify.ImageSource` (camera views
+    of each event), ``detector``: the verifier's image detector (``images -> [Detections]``)."""
     ordered = sorted(events, key=lambda e: (event_time(e), e.type))
     pos = lane_positions(rec, lanes, cfg)
     rate = rec.frame_rate()
@@ -198,7 +249,8 @@ def write_event_report(
     )
     shown = [e for e in ordered if e.counts]
     cards = tuple(
-        event_card(rec, lanes, e, cfg, i + 1, pos) for i, e in enumerate(shown[:MAX_EVENT_CARDS])
+        event_card(rec, lanes, e, cfg, i + 1, pos, images, detector)
+        for i, e in enumerate(shown[:MAX_EVENT_CARDS])
     )
     intro = f"{len(shown)} events (withdrawn ones listed above only)" + (
         f"; cards for the first {MAX_EVENT_CARDS}" if len(shown) > MAX_EVENT_CARDS else ""
