@@ -51,3 +51,10 @@ def test_diagram_colours_the_queue_red_and_empty_road_grey(queue_rec, site, cfg)
     marks = [(tuple(ln.get_xdata()), tuple(ln.get_ydata())) for ln in ax1.lines]
     assert ((0.0,), (QUEUE_X[-1],)) in marks and ((20.0,), (QUEUE_X[-1],)) in marks
     assert not ax2.lines
+
+
+def test_diagram_shows_only_the_stretch_with_detections(queue_rec, site, cfg):
+    queue_only = queue_rec.take(np.flatnonzero(queue_rec.track_id != "mover"))
+    ax = time_space_diagram(queue_only, site, [], cfg).axes[0]
+    span = QUEUE_X[-1] - QUEUE_X[0]  # centres 500..532 m, padded by 5 % of that
+    assert ax.get_ylim() == pytest.approx((QUEUE_X[0] - 0.05 * span, QUEUE_X[-1] + 0.05 * span))

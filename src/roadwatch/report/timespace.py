@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -43,6 +44,8 @@ MAX_TIME_BINS = 600
 #: and their least height (m).
 MAX_SPACE_BINS = 120
 MIN_SPACE_BIN_M = 2.0
+#: Share of the covered stretch added above and below it.
+Y_PAD = 0.05
 #: Inches of figure height besides the lane rows (colour bar, titles).
 EXTRA_HEIGHT_IN = 1.0
 
@@ -99,6 +102,18 @@ def speed_grids(
     return out
 
 
+def _covered(pos: LanePositions, lanes: LaneMap) -> tuple[float, float]:
+    """The stretch along the lanes (m) that holds detections, padded by :data:`Y_PAD`; the
+    whole lanes when none is on a lane (a sensor sees only part of a long map)."""
+    top = float(np.max(lanes.lengths))
+    s = pos.s[pos.lane >= 0]
+    if not s.size:
+        return 0.0, top
+    lo, hi = float(s.min()), float(s.max())
+    pad = Y_PAD * max(hi - lo, MIN_SPACE_BIN_M)
+    return max(0.0, lo - pad), min(top, hi + pad)
+
+
 def time_space_diagram(
     rec: Recording,
     lanes: LaneMap,
@@ -151,9 +166,13 @@ def time_space_diagram(
                 textcoords="offset points",
                 fontsize=8,
                 color=colour,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.8, "lw": 0},
             )
+    lo, hi = _covered(pos, lanes)
+    for ax in axes:
+        ax.set_ylim(lo, hi)
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"time-space diagram: {rec.source}", fontsize=10)
+    axes[0].set_title(f"time-space diagram: {Path(rec.source).name}", fontsize=10)
     if image is not None:
         fig.colorbar(image, ax=list(axes), label="speed (km/h)", shrink=0.9)
     return fig
