@@ -159,6 +159,11 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
         service.post("demo", bulk[k : k + 100])
 
     page.goto(service.url + "/")
+    fcp = page.evaluate(
+        "new Promise(r => new PerformanceObserver((l, o) => { o.disconnect(); "
+        "r(l.getEntries()[0].startTime); }).observe({type: 'paint', buffered: true}))"
+    )
+    print(f"\nfirst paint of the dashboard {fcp:.0f} ms after navigation (target <= 1000 ms)")
     assert "operator-secret" not in page.url
     page.fill("#token", OPERATOR)
     page.click("#login-button")
