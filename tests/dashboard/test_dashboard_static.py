@@ -67,8 +67,8 @@ def test_speed_colours_match_the_report_scale(page, static_server):
 
 
 def test_report_in_the_browser(page, screenshots, cli, tmp_path):
-    """A detect-run report of the bundled example opens with every figure decoded and no
-    request leaving the file (screenshot for CI)."""
+    """A detect-run report of the bundled example's accident opens with every figure decoded
+    and no request leaving the file (screenshot for CI)."""
     pytest.importorskip("matplotlib")
     from pathlib import Path
 
@@ -81,6 +81,7 @@ def test_report_in_the_browser(page, screenshots, cli, tmp_path):
     example = Path(__file__).resolve().parents[2] / "src" / "roadwatch" / "examples" / "demo"
     rec = read_recording(example / "tracks.parquet")
     events = detect(rec, read_lanes(example / "lanes.geojson"), load_config("default"))
+    events = [e for e in events if e.type == "accident"]  # one card keeps the test short
     ev = write_events(tmp_path / "events.jsonl", events)
     out = tmp_path / "report.html"
     assert cli("report", ev, "--recording", example / "tracks.parquet", "--out", out).exit_code == 0

@@ -1,4 +1,4 @@
-"""Small recordings with known speeds for the report tests, and reading figure pixels."""
+"""Fixtures of the report tests: a small site and a recording with known speeds."""
 
 from __future__ import annotations
 
@@ -7,21 +7,10 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from report_helpers import DURATION_S, HZ, LANE_Y, LENGTH_M, LIMIT_KMH, MOVER_SPEED, QUEUE_X
 
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import Lane, LaneMap
-
-#: The test site: two 1000 m lanes along +x, 100 km/h.
-LANE_Y = {"1": 0.0, "2": 3.75}
-LENGTH_M = 1000.0
-LIMIT_KMH = 100.0
-HZ = 10.0
-DURATION_S = 60.0
-#: Standing queue in lane 1: five cars at these x (m) for the whole recording.
-QUEUE_X = (500.0, 508.0, 516.0, 524.0, 532.0)
-#: One car in lane 2 at constant speed (m/s) from x = 0.
-MOVER_SPEED = 20.0
 
 
 @pytest.fixture
@@ -54,19 +43,3 @@ def queue_rec() -> Recording:
         yaw=np.zeros(sum(map(len, ts))),
         source="queue.parquet",
     )
-
-
-def pixel(fig, ax, x: float, y: float) -> np.ndarray:
-    """RGB (0..255) of the rendered figure at data point ``(x, y)`` of ``ax``."""
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    img = np.asarray(canvas.buffer_rgba())
-    px, py = ax.transData.transform((x, y))
-    h = img.shape[0]
-    return img[round(h - py), round(px), :3].astype(int)
-
-
-def rgb(colour) -> np.ndarray:
-    from matplotlib.colors import to_rgb
-
-    return np.round(np.array(to_rgb(colour)) * 255).astype(int)

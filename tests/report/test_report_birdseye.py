@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import QUEUE_X, pixel
+from report_helpers import QUEUE_X, pixel
 
 from roadwatch.config import load_config
 from roadwatch.events import Event

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import QUEUE_X, pixel, rgb
+from report_helpers import QUEUE_X, pixel, rgb
 
 from roadwatch.events import Event
 from roadwatch.report.camera import DETECTION_COLOUR, camera_view

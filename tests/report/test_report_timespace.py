@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import DURATION_S, LENGTH_M, LIMIT_KMH, MOVER_SPEED, QUEUE_X, pixel, rgb
+from report_helpers import DURATION_S, LENGTH_M, LIMIT_KMH, MOVER_SPEED, QUEUE_X, pixel, rgb
 
 from roadwatch.config import load_config
 from roadwatch.events import Event
