@@ -32,6 +32,7 @@ MAX_CAMERAS = 4
 #: Detail keys shown as evidence when present (others are kept in the details table).
 EVIDENCE_KEYS: tuple[str, ...] = (
     "speed_kmh",
+    "lane_limit_kmh",
     "other_speed_kmh",
     "gap_m",
     "ttc_s",
@@ -63,16 +64,12 @@ def _flat(details: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
 
 
 def rules_fired(event: Event) -> list[str]:
-    """The rules behind an event, as its details name them (``hits`` kinds, ``rule``/``kind``)."""
-    found: list[str] = []
-    d = event.details
-    for key in ("rule", "kind", "trigger"):
-        if isinstance(d.get(key), str):
-            found.append(d[key])
-    for h in d.get("hits", []) or []:
-        if isinstance(h, dict) and isinstance(h.get("kind"), str) and h["kind"] not in found:
-            found.append(h["kind"])
-    return found or [event.type]
+    """The rules behind an event: the hit kinds of an accident or near miss (``details.kinds``,
+    e.g. ``rear_contact``, ``six_rules``), else the per-track rule of its type."""
+    kinds = event.details.get("kinds")
+    if isinstance(kinds, list) and kinds:
+        return [str(k) for k in kinds]
+    return [event.type]
 
 
 def verifier_rows(event: Event) -> list[tuple[str, ...]]:
@@ -92,7 +89,7 @@ def verifier_rows(event: Event) -> list[tuple[str, ...]]:
                     "confirmed" if confirmed else "not confirmed",
                     str(v.get("frames", "-")),
                     str(v.get("best_run", "-")),
-                    str(v.get("confirmed_frame", "-")),
+                    "-" if v.get("confirmed_frame") is None else str(v["confirmed_frame"]),
                 )
             )
     for cam in vision.get("not_seeing") or {}:
