@@ -165,6 +165,11 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     )
     print(f"\nfirst paint of the dashboard {fcp:.0f} ms after navigation (target <= 1000 ms)")
     assert "operator-secret" not in page.url
+    page.fill("#token", INGEST)  # a token of the wrong role is refused, the page says so
+    page.click("#login-button")
+    page.wait_for_selector("#login-error:text('token refused')")
+    refused = list(page.console_log.errors)  # the browser logs the 403 response itself
+    assert all("403" in e for e in refused)
     page.fill("#token", OPERATOR)
     page.click("#login-button")
     page.wait_for_selector("#app:not([hidden])")
@@ -233,4 +238,4 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
         f"{perf['drawMs']:.2f} ms per frame, median interval between frames {perf['gapMs']:.1f} ms "
         f"({perf['samples']} frames; target median frame time <= 16 ms)"
     )
-    assert page.console_log.errors == []
+    assert page.console_log.errors[len(refused) :] == []

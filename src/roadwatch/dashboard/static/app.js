@@ -45,9 +45,11 @@ function showBanner(text) {
   showBanner.timer = setTimeout(() => { b.hidden = true; }, BANNER_MS);
 }
 
+const clockOf = (site) => ui.clock[site] ?? NaN;
+
 function renderList() {
   const tbody = $("#incidents tbody");
-  ui.book.render(tbody, (site) => ui.clock[site] ?? NaN, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; });
+  ui.book.render(tbody, clockOf, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; });
   const hidden = ui.book.withdrawn;
   $("#no-incidents").textContent =
     (tbody.children.length ? "" : "No incidents.") + (hidden ? ` ${hidden} withdrawn claim(s) not listed.` : "");
@@ -167,7 +169,10 @@ async function start() {
   const doc = await api("/api/v1/events");
   for (const ev of doc.events) ui.book.put(ev);
   renderList();
-  ui.timers.push(setInterval(pollSites, HEALTH_POLL_MS), setInterval(renderList, AGE_TICK_MS));
+  ui.timers.push(
+    setInterval(pollSites, HEALTH_POLL_MS),
+    setInterval(() => ui.book.tick($("#incidents tbody"), clockOf), AGE_TICK_MS),
+  );
   window.addEventListener("hashchange", route);
   await route();
   requestAnimationFrame(loop);

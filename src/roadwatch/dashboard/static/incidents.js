@@ -54,6 +54,15 @@ export class IncidentBook {
     return [...this.events.values()].filter((e) => e.status === "withdrawn").length;
   }
 
+  /** Refresh the age cells of the rows shown (no rebuild: a click in progress is kept). */
+  tick(tbody, clock) {
+    for (const tr of tbody.children) {
+      const e = this.events.get(tr.dataset.id);
+      if (e) tr.lastElementChild.textContent = age(clock(e.site) - e.start_time);
+      if ((this.fresh.get(tr.dataset.id) || 0) <= Date.now()) tr.classList.remove("new");
+    }
+  }
+
   /** Rebuild the table body; clock(site) gives a site's data-clock time for the age. */
   render(tbody, clock, onOpen) {
     const rows = [];
