@@ -80,6 +80,18 @@ def test_hotspots_count_events_per_bin(batch_out):
     assert bars == [(500.0, 3.0)]  # all three standing cars at x = 500 m
 
 
+def test_events_per_day_and_hour(batch_out):
+    from roadwatch.io.events_dataset import read_events_dataset
+    from roadwatch.report.field_report import counts_figure
+
+    ax_d, ax_h = counts_figure(read_events_dataset(batch_out / "events.parquet")).axes[:2]
+    # by hand: T0 is 2023-11-14 22:13 UTC; recordings at T0, T0 + 1 h and T0 + 1 day
+    assert [p.get_height() for p in ax_d.patches] == [2, 1]
+    assert [t.get_text() for t in ax_d.get_xticklabels()] == ["2023-11-14", "2023-11-15"]
+    hours = {round(p.get_x() + p.get_width() / 2): p.get_height() for p in ax_h.patches}
+    assert {h: n for h, n in hours.items() if n} == {22: 2, 23: 1}
+
+
 def test_field_report_bad_folder(cli, tmp_path):
     res = cli("report", tmp_path, "--out", tmp_path / "r.html")
     assert res.exit_code == 2 and "not a batch output folder" in res.output

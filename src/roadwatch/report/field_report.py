@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from roadwatch.errors import InputError
 from roadwatch.io.events_dataset import UNIX_TIME_MIN_S, read_events_dataset
@@ -119,6 +120,8 @@ def counts_figure(table: pa.Table) -> Figure | None:
         ax_h.bar(np.arange(24), per_hour, bottom=bottom_h, color=event_colour(typ))
         bottom_d += per_day
         bottom_h += per_hour
+    for ax in (ax_d, ax_h):
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax_d.set_title("events per day (UTC)", fontsize=9)
     ax_d.tick_params(axis="x", labelrotation=45, labelsize=7)
     ax_h.set_title("events per hour of day (UTC)", fontsize=9)

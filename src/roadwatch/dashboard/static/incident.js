@@ -168,9 +168,10 @@ export class IncidentPage {
     ]);
     fillTable(this.root.querySelector("#inc-history tbody"),
       h.history.map((v) => [String(v.version), v.change, state(v), v.updated_at]));
-    fillTable(this.root.querySelector("#inc-deliveries tbody"),
-      d.deliveries.map((x) => [x.sink, String(x.version), x.status, String(x.attempts),
-        x.delivered_at || "-", x.last_error || "-"]));
+    fillTable(this.root.querySelector("#inc-deliveries tbody"), d.deliveries.length
+      ? d.deliveries.map((x) => [x.sink, String(x.version), x.status, String(x.attempts),
+        x.delivered_at || "-", x.last_error || "-"])
+      : [["none (no alert sink is configured, or none has been asked yet)"]]);
   }
 
   async loadReplay() {
