@@ -4,7 +4,11 @@ A ``FeatureCollection`` of ``LineString`` features, one per lane, in the metric 
 properties ``lane_id`` (required, string or integer; kept as a string), ``width`` (required, m),
 ``kind`` (``driving`` default, ``shoulder``, ``ramp``), ``road`` (default
 :data:`~roadwatch.road.lanes.DEFAULT_ROAD`) and ``speed_limit`` (km/h, optional). Other
-properties are kept in ``Lane.extras`` and written back. Errors are :class:`InputError` naming the
+properties are kept in ``Lane.extras`` and written back. Optional topology: ``successors`` (list of
+lane ids), ``left`` / ``right`` (the adjacent lane id running the same way). The collection may
+carry its georeference (a ``georeference`` member or a named projected ``crs`` member, see
+:class:`~roadwatch.road.georef.Georeference`); a ``crs`` naming a geographic (degree) CRS is an
+error. Errors are :class:`InputError` naming the
 file, the property and the 0-based feature index (as ``row``; the message says ``features[i]``).
 """
 
@@ -18,10 +22,20 @@ import orjson
 from roadwatch.errors import InputError
 from roadwatch.io.atomic import atomic_path
 from roadwatch.io.jsonfile import load_json
+from roadwatch.road.georef import Georeference
 from roadwatch.road.lanes import DEFAULT_KIND, DEFAULT_ROAD, Lane, LaneMap
 
 #: Properties that map to :class:`Lane` fields; everything else goes to ``Lane.extras``.
-LANE_PROPERTIES: tuple[str, ...] = ("lane_id", "width", "kind", "road", "speed_limit")
+LANE_PROPERTIES: tuple[str, ...] = (
+    "lane_id",
+    "width",
+    "kind",
+    "road",
+    "speed_limit",
+    "successors",
+    "left",
+    "right",
+)
 
 
 def read_lanes(path: str | Path) -> LaneMap:
@@ -43,9 +57,10 @@ def lanes_from_geojson(doc: Any, *, source: str = "<memory>") -> LaneMap:
         raise InputError("'features' must be a list", source=source, field="features")
     if not features:
         raise InputError("lane map has no features (no lanes)", source=source, field="features")
+    georef = Georeference.from_geojson(doc, source=source)
     lanes = [_lane_from_feature(f, i, source) for i, f in enumerate(features)]
     try:
-        return LaneMap(lanes)
+        return LaneMap(lanes, georef=georef)
     except InputError as err:
         raise _located(err, source, err.row) from None
 
@@ -88,6 +103,9 @@ def _lane_from_feature(feature: Any, i: int, source: str) -> Lane:
         raise fail("width missing", "width")
     kind = props.get("kind")
     road = props.get("road")
+    successors = props.get("successors", [])
+    if not isinstance(successors, list):
+        raise fail("successors must be a list of lane ids", "successors")
     try:
         return Lane(
             lane_id=props["lane_id"],
@@ -96,6 +114,9 @@ def _lane_from_feature(feature: Any, i: int, source: str) -> Lane:
             road=DEFAULT_ROAD if road is None else road,
             speed_limit=props.get("speed_limit"),
             xy=[p[:2] for p in coords],
+            successors=tuple(successors),
+            left=props.get("left"),
+            right=props.get("right"),
             extras={k: v for k, v in props.items() if k not in LANE_PROPERTIES},
         )
     except InputError as err:
@@ -103,7 +124,8 @@ def _lane_from_feature(feature: Any, i: int, source: str) -> Lane:
 
 
 def lanes_to_geojson(lane_map: LaneMap) -> dict[str, Any]:
-    """The GeoJSON ``FeatureCollection`` of a lane map (``speed_limit`` omitted where none)."""
+    """The GeoJSON ``FeatureCollection`` of a lane map (``speed_limit``, topology and the
+    georeference omitted where none)."""
     features = []
     for lane in lane_map:
         props: dict[str, Any] = {
@@ -114,6 +136,11 @@ def lanes_to_geojson(lane_map: LaneMap) -> dict[str, Any]:
         }
         if lane.speed_limit is not None:
             props["speed_limit"] = lane.speed_limit
+        if lane.successors:
+            props["successors"] = list(lane.successors)
+        for side in ("left", "right"):
+            if getattr(lane, side) is not None:
+                props[side] = getattr(lane, side)
         props.update((k, v) for k, v in lane.extras.items() if k not in LANE_PROPERTIES)
         features.append(
             {
@@ -122,7 +149,11 @@ def lanes_to_geojson(lane_map: LaneMap) -> dict[str, Any]:
                 "geometry": {"type": "LineString", "coordinates": lane.xy.tolist()},
             }
         )
-    return {"type": "FeatureCollection", "features": features}
+    doc: dict[str, Any] = {"type": "FeatureCollection"}
+    if lane_map.georef is not None:
+        doc.update(lane_map.georef.to_geojson())
+    doc["features"] = features
+    return doc
 
 
 def write_lanes(lane_map: LaneMap, path: str | Path) -> Path:

@@ -8,6 +8,11 @@ A site's metric frame is a projected CRS shifted by a false origin: ``easting = 
 * ``origin_lat`` / ``origin_lon`` (degrees): a local tangent plane, x east and y north in metres
   from that point (a transverse Mercator centred on it, exact to millimetres over a site).
 
+:meth:`Georeference.utm` is the UTM zone of a point with that point as the false origin (the
+Lanelet2 ``UtmProjector`` convention). In a GeoJSON lane map the georeference is the top-level
+``georeference`` member (either form above) or a named ``crs`` member (the 2008 GeoJSON form,
+coordinates directly in that CRS): :meth:`Georeference.from_geojson`, :meth:`to_geojson`.
+
 Transforms use pyproj (extra ``geo``); it is imported on first use only.
 """
 
@@ -24,6 +29,8 @@ import numpy as np
 from roadwatch.errors import InputError
 
 WGS84 = "EPSG:4326"
+#: The top-level member of a GeoJSON lane map that holds the georeference.
+GEOJSON_MEMBER = "georeference"
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,49 @@ class Georeference:
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise InputError(f"origin {lat}, {lon} is not a latitude/longitude in degrees")
         return cls(f"+proj=tmerc +lat_0={lat!r} +lon_0={lon!r} +k=1 +x_0=0 +y_0=0 +ellps=WGS84")
+
+    @classmethod
+    def utm(cls, lat: float, lon: float) -> Georeference:
+        """The UTM zone (WGS84) holding ``lat``, ``lon`` (degrees), false origin at that point."""
+        if not (-80.0 <= lat <= 84.0 and -180.0 <= lon <= 180.0):
+            raise InputError(f"origin {lat}, {lon} is outside the UTM latitudes (-80..84 degrees)")
+        zone = min(int((lon + 180.0) // 6.0) + 1, 60)
+        ref = cls(f"EPSG:{32600 + zone if lat >= 0 else 32700 + zone}")
+        x, y = ref.from_wgs84(lat, lon)
+        return cls(ref.crs, float(x), float(y))
+
+    @classmethod
+    def from_geojson(
+        cls, doc: Mapping[str, Any], *, source: str = "<memory>"
+    ) -> Georeference | None:
+        """The georeference of a GeoJSON document, or ``None`` when it names none.
+
+        The ``georeference`` member wins over a ``crs`` member; a ``crs`` member must name a
+        projected CRS (``{"type": "name", "properties": {"name": "EPSG:25832"}}``).
+        """
+        member = doc.get(GEOJSON_MEMBER)
+        if member is not None:
+            if not isinstance(member, Mapping):
+                raise InputError("'georeference' must be an object", source=source, field="crs")
+            return cls.from_mapping(member, source=source)
+        crs = doc.get("crs")
+        if crs is None:
+            return None
+        props = crs.get("properties") if isinstance(crs, Mapping) else None
+        name = props.get("name") if isinstance(props, Mapping) else None
+        if not isinstance(name, str) or not name.strip():
+            raise InputError(
+                "'crs' must be a named CRS {'type': 'name', 'properties': {'name': ...}}",
+                source=source,
+                field="crs",
+            )
+        ref = cls(name.strip())
+        ref.check(source=source)
+        return ref
+
+    def to_geojson(self) -> dict[str, Any]:
+        """Top-level GeoJSON members for this georeference (inverse of :meth:`from_geojson`)."""
+        return {GEOJSON_MEMBER: self.to_mapping()}
 
     @classmethod
     def from_mapping(cls, doc: Mapping[str, Any], *, source: str = "<memory>") -> Georeference:

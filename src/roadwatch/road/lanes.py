@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from roadwatch.errors import InputError
+from roadwatch.road.georef import Georeference
 
 #: Lane kinds in code order: ``LaneMap.kind_codes`` are indices into this tuple.
 KIND_NAMES: tuple[str, ...] = ("driving", "shoulder", "ramp")
@@ -56,6 +57,13 @@ GRID_CELL_PER_WIDTH = 1.0
 GRID_CELL_MIN_M = 0.5
 
 
+def _ref(value: Any, name: str) -> str:
+    """A lane id referenced by ``name`` (a string or an integer, kept as a string)."""
+    if isinstance(value, bool) or not isinstance(value, (str, int, np.integer)) or not str(value):
+        raise InputError(f"{name} must hold lane ids, got {value!r}", field=name)
+    return str(value)
+
+
 def _as_xy(xy: Any) -> np.ndarray:
     arr = np.array(xy, dtype=np.float64, copy=True)
     if arr.ndim != 2 or arr.shape[1] != 2:
@@ -71,9 +79,12 @@ class Lane:
 
     ``width`` m (> 0), ``kind`` one of :data:`KIND_NAMES`, ``road`` the carriageway id (lanes of
     one driving direction share it), ``speed_limit`` km/h or ``None``, ``extras`` any further
-    GeoJSON properties (kept for writing back). Construction validates and raises
-    :class:`~roadwatch.errors.InputError` naming the field (``lane_id``, ``width``, ``kind``,
-    ``road``, ``speed_limit``, ``geometry``). Consecutive repeated vertices are allowed (they
+    GeoJSON properties (kept for writing back). Topology, kept as data where the source map has
+    it: ``successors`` the ids of the lanes this one runs into at its last vertex, ``left`` /
+    ``right`` the id of the adjacent lane on that side running the same way (or ``None``).
+    Construction validates and raises :class:`~roadwatch.errors.InputError` naming the field
+    (``lane_id``, ``width``, ``kind``, ``road``, ``speed_limit``, ``geometry``, ``successors``,
+    ``left``, ``right``). Consecutive repeated vertices are allowed (they
     are skipped in the geometry); at least two distinct vertices are required.
     """
 
@@ -84,6 +95,9 @@ class Lane:
     speed_limit: float | None = None
     xy: np.ndarray = None  # type: ignore[assignment]  # required; validated below
     extras: Mapping[str, Any] = field(default_factory=dict)
+    successors: tuple[str, ...] = ()
+    left: str | None = None
+    right: str | None = None
     _pts: np.ndarray = field(init=False, repr=False)
     _cum: np.ndarray = field(init=False, repr=False)
     _dirs: np.ndarray = field(init=False, repr=False)
@@ -146,6 +160,9 @@ class Lane:
                 field="geometry",
             )
         xy.flags.writeable = False
+        successors = tuple(_ref(v, "successors") for v in self.successors)
+        left = None if self.left is None else _ref(self.left, "left")
+        right = None if self.right is None else _ref(self.right, "right")
         pts = np.ascontiguousarray(pts)
         pts.flags.writeable = False
         seg = np.diff(pts, axis=0)
@@ -162,6 +179,9 @@ class Lane:
             ("speed_limit", limit),
             ("xy", xy),
             ("extras", dict(self.extras)),
+            ("successors", successors),
+            ("left", left),
+            ("right", right),
             ("_pts", pts),
             ("_cum", cum),
             ("_dirs", dirs),
@@ -218,6 +238,9 @@ class Lane:
             "speed_limit": self.speed_limit,
             "xy": self.xy,
             "extras": self.extras,
+            "successors": self.successors,
+            "left": self.left,
+            "right": self.right,
         }
         values.update(changes)
         return Lane(**values)
@@ -466,10 +489,12 @@ class LaneMap:
     ``kinds`` (tuple of str), ``kind_codes`` (int8 into :data:`KIND_NAMES`), ``is_driving``,
     ``is_shoulder``, ``is_ramp`` (bool arrays), ``roads`` (tuple of str, the road of each lane),
     ``road_index`` (int32 into ``road_names``, the distinct roads in order of first appearance),
-    ``widths`` (m), ``speed_limits`` (km/h, NaN where none), ``lengths`` (m).
+    ``widths`` (m), ``speed_limits`` (km/h, NaN where none), ``lengths`` (m). ``georef`` (a
+    :class:`~roadwatch.road.georef.Georeference` or ``None``) says where the metric frame is on
+    Earth. Successor and adjacency references must name lanes of the map.
     """
 
-    def __init__(self, lanes: Iterable[Lane]) -> None:
+    def __init__(self, lanes: Iterable[Lane], georef: Georeference | None = None) -> None:
         lanes = tuple(lanes)
         if not lanes:
             raise InputError("lane map has no lanes", field="features")
@@ -484,6 +509,12 @@ class LaneMap:
                     row=i,
                 )
             seen[lane.lane_id] = i
+        for i, lane in enumerate(lanes):
+            refs = [("successors", r) for r in lane.successors]
+            for name, ref in (*refs, ("left", lane.left), ("right", lane.right)):
+                if ref is not None and ref not in seen:
+                    raise InputError(f"{name}: no lane {ref!r}", field=name, row=i)
+        self.georef = georef
         self._lanes = lanes
         self._index = seen
         self.lane_ids: tuple[str, ...] = tuple(lane.lane_id for lane in lanes)
@@ -559,6 +590,20 @@ class LaneMap:
     def lanes_of_road(self, road: str) -> np.ndarray:
         """Indices of the lanes of one road (carriageway)."""
         return np.flatnonzero(np.asarray(self.roads, dtype=object) == road)
+
+    @cached_property
+    def successor_index(self) -> tuple[tuple[int, ...], ...]:
+        """Per lane the indices of its successor lanes (from ``Lane.successors``)."""
+        return tuple(tuple(self._index[r] for r in lane.successors) for lane in self._lanes)
+
+    @cached_property
+    def predecessor_index(self) -> tuple[tuple[int, ...], ...]:
+        """Per lane the indices of the lanes that have it as a successor."""
+        preds: list[list[int]] = [[] for _ in self._lanes]
+        for i, succ in enumerate(self.successor_index):
+            for j in succ:
+                preds[j].append(i)
+        return tuple(tuple(p) for p in preds)
 
     # -- location --------------------------------------------------------------------------
 
