@@ -16,7 +16,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from roadwatch.cli.common import console
+from roadwatch.cli.common import console, err_console
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 
@@ -93,6 +93,10 @@ def detect(
     rec_path, lanes_path = _inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
     rec = read_recording(rec_path)
+    from roadwatch.road.checks import check_map
+
+    for line in check_map(lane_map, rec, cfg).warnings:
+        err_console.print(f"warning: {lanes_path}: {line}")
     show = rec.n_rows > PROGRESS_MIN_ROWS and console.is_terminal
     progress = Progress(
         TextColumn("[bold]detect[/]"),

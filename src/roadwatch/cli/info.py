@@ -40,9 +40,17 @@ def info(
         ),
     )
     if lanes is not None:
+        from roadwatch.config import load_config
         from roadwatch.io.lanes import read_lanes
+        from roadwatch.road.checks import check_map
 
-        where = read_lanes(lanes).locate(rec.x, rec.y)
-        on = where.on_lane
-        table.add_row("on lanes", f"{on.mean():.1%} of detections ({int(on.sum()):,})")
+        check = check_map(read_lanes(lanes), rec, load_config())
+        table.add_row("on lanes", f"{check.share_on_lane:.1%} of detections ({check.on_lane:,})")
+        table.add_row(
+            "against lanes",
+            ", ".join(f"{c.lane_id} {c.against}/{c.vehicles}" for c in check.lanes)
+            + " moving vehicles",
+        )
     console.print(table)
+    for line in () if lanes is None else check.warnings:
+        console.print(f"[yellow]warning:[/] {line}")

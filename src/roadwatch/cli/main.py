@@ -37,6 +37,7 @@ COMMANDS: dict[str, CommandSpec] = {
     "convert": CommandSpec(
         "roadwatch.cli.convert", "convert", "Convert between recording formats."
     ),
+    "map": CommandSpec("roadwatch.cli.map", "map_command", "Convert an HD map to a lane map."),
     "evaluate": CommandSpec(
         "roadwatch.cli.evaluate", "evaluate", "Score events against ground truth."
     ),

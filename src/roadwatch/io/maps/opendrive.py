@@ -1,0 +1,206 @@
+"""OpenDRIVE ``.xodr`` maps through SUMO's ``netconvert`` (extra ``sim``).
+
+``netconvert --opendrive-files MAP.xodr`` turns the road geometry (lines, arcs, spirals, cubic
+polynomials, lane offsets and widths) into lane centrelines in the map's own coordinates
+(``--offset.disable-normalization``; curves sampled every :data:`CURVE_RESOLUTION_M`). The SUMO
+net is then read with the standard library's XML parser:
+
+* every SUMO lane (including the short lanes inside junctions, which bridge the gaps between
+  OpenDRIVE roads) is a lane piece, chained into lanes along one-to-one connections
+  (:mod:`roadwatch.io.maps.pieces`); a lane is named by the ``ROAD_LANE`` id of its first
+  OpenDRIVE piece (``53_-3``: road 53, lane -3) and lists them all as ``opendrive``;
+* the OpenDRIVE lane type gives the kind (:data:`KIND_BY_TYPE`): ``driving`` -> driving,
+  ``entry`` / ``exit`` / ``onRamp`` / ``offRamp`` / ``connectingRamp`` -> ramp, ``shoulder`` /
+  ``stop`` (the hard shoulder) / ``restricted`` -> shoulder; other lanes (``border``,
+  ``sidewalk``, ``biking``, ``parking``, ``median``, ``none``, …) are dropped. Lanes inside a
+  junction take the kind of the lane that leads into them;
+* the width is SUMO's lane width (one value per lane section: a lane whose width varies within a
+  section keeps netconvert's value); the speed limit is the lane's ``<speed max>`` in km/h, and
+  none where the file has no ``<speed>`` record (netconvert would otherwise fill in a default);
+* the header's ``<geoReference>`` (a PROJ string of a projected CRS) and ``<offset x y>`` (no
+  heading) become the georeference: projected = x, y + offset.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from roadwatch.errors import InputError
+from roadwatch.io.maps.pieces import Piece, lanes_from_pieces
+from roadwatch.road.georef import Georeference
+from roadwatch.road.lanes import LaneMap
+
+#: OpenDRIVE lane type (lower case) -> roadwatch lane kind; other types are dropped.
+KIND_BY_TYPE: dict[str, str] = {
+    "driving": "driving",
+    "entry": "ramp",
+    "exit": "ramp",
+    "onramp": "ramp",
+    "offramp": "ramp",
+    "connectingramp": "ramp",
+    "shoulder": "shoulder",
+    "stop": "shoulder",
+    "restricted": "shoulder",
+}
+#: m: netconvert samples curved geometry at this spacing.
+CURVE_RESOLUTION_M = 1.0
+#: Decimals netconvert writes coordinates with (0.1 mm).
+NET_PRECISION = 4
+#: s: wall-clock limit of one netconvert run.
+NETCONVERT_TIMEOUT_S = 300.0
+#: m/s -> km/h, rounded to 0.1 km/h (the net stores m/s to 0.01).
+MS_TO_KMH = 3.6
+SPEED_DECIMALS = 1
+_SPEED_RECORD = re.compile(rb"<speed\b")
+
+
+def read_opendrive(path: str | Path) -> LaneMap:
+    """Read an OpenDRIVE map as a :class:`LaneMap` (module docstring)."""
+    path = Path(path)
+    source = str(path)
+    georef = _georef(path)
+    has_speed = _SPEED_RECORD.search(path.read_bytes()) is not None
+    with tempfile.TemporaryDirectory(prefix="roadwatch-xodr-") as tmp:
+        net = Path(tmp) / "net.net.xml"
+        _netconvert(path, net)
+        pieces = _pieces(net, source, has_speed)
+    return lanes_from_pieces(
+        pieces,
+        source=source,
+        lane_id=lambda chain: str(chain[0].ref),
+        pieces_key="opendrive",
+        georef=georef,
+    )
+
+
+def _netconvert(xodr: Path, net: Path) -> None:
+    from roadwatch.sim.run import SumoUnavailable, sumo_home
+
+    try:
+        binary = sumo_home() / "bin" / "netconvert"
+    except SumoUnavailable as err:
+        raise InputError(f"OpenDRIVE maps need SUMO's netconvert: {err}", source=xodr) from None
+    cmd = [
+        str(binary),
+        "--opendrive-files", str(xodr),
+        "--output-file", str(net),
+        "--opendrive.import-all-lanes", "true",
+        "--opendrive.internal-shapes", "true",
+        "--opendrive.curve-resolution", str(CURVE_RESOLUTION_M),
+        "--output.original-names", "true",
+        "--offset.disable-normalization", "true",
+        "--precision", str(NET_PRECISION),
+        "--no-turnarounds", "true",
+        "--no-warnings", "true",
+        "--xml-validation", "never",
+    ]  # fmt: skip
+    done = subprocess.run(
+        cmd, capture_output=True, text=True, check=False, timeout=NETCONVERT_TIMEOUT_S
+    )
+    if done.returncode != 0 or not net.is_file():
+        lines = [ln for ln in done.stderr.splitlines() if ln.startswith("Error")] or [
+            done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "no output"
+        ]
+        raise InputError(f"netconvert cannot read this OpenDRIVE map: {lines[0]}", source=xodr)
+
+
+def _pieces(net: Path, source: str, has_speed: bool) -> list[Piece]:
+    lanes: dict[str, dict] = {}
+    edge_lanes: dict[str, list[str]] = {}
+    links: dict[str, list[str]] = {}
+    for _, elem in ET.iterparse(net, events=("end",)):
+        if elem.tag == "edge":
+            ids = []
+            for lane in elem.findall("lane"):
+                origin = lane.find("param[@key='origId']")
+                lanes[lane.get("id")] = {
+                    "shape": lane.get("shape"),
+                    "width": float(lane.get("width", "3.2")),
+                    "speed": float(lane.get("speed")),
+                    "type": lane.get("type"),
+                    "ref": lane.get("id") if origin is None else origin.get("value"),
+                }
+                ids.append(lane.get("id"))
+            edge_lanes[elem.get("id")] = ids
+            elem.clear()
+        elif elem.tag == "connection":
+            src = f"{elem.get('from')}_{elem.get('fromLane')}"
+            dst = elem.get("via") or f"{elem.get('to')}_{elem.get('toLane')}"
+            links.setdefault(src, []).append(dst)
+    kinds = _kinds(lanes, links)
+    pieces = []
+    for ids in edge_lanes.values():
+        for k, lid in enumerate(ids):
+            kind = kinds.get(lid)
+            if kind is None:
+                continue
+            lane = lanes[lid]
+            xy = np.array([[float(v) for v in p.split(",")[:2]] for p in lane["shape"].split()])
+            limit = round(lane["speed"] * MS_TO_KMH, SPEED_DECIMALS) if has_speed else None
+            pieces.append(
+                Piece(
+                    piece_id=lid,
+                    ref=lane["ref"],
+                    xy=xy,
+                    widths=np.full(len(xy), lane["width"]),
+                    kind=kind,
+                    speed_limit=limit,
+                    successors=tuple(links.get(lid, ())),
+                    left=ids[k + 1] if k + 1 < len(ids) else None,
+                    right=ids[k - 1] if k > 0 else None,
+                )
+            )
+    if not pieces:
+        raise InputError("OpenDRIVE map has no driving, ramp or shoulder lanes", source=source)
+    return pieces
+
+
+def _kinds(lanes: dict[str, dict], links: dict[str, list[str]]) -> dict[str, str]:
+    """Kind of every kept lane; lanes inside junctions (no type) inherit their feeder's kind."""
+    kinds = {
+        lid: KIND_BY_TYPE[t.lower()]
+        for lid, lane in lanes.items()
+        if (t := lane["type"]) and t.lower() in KIND_BY_TYPE
+    }
+    frontier = list(kinds)
+    while frontier:
+        nxt = []
+        for lid in frontier:
+            for dst in links.get(lid, ()):
+                if dst in lanes and dst not in kinds and not lanes[dst]["type"]:
+                    kinds[dst] = kinds[lid]
+                    nxt.append(dst)
+        frontier = nxt
+    return kinds
+
+
+def _georef(path: Path) -> Georeference | None:
+    proj, offset = None, None
+    try:
+        for _, elem in ET.iterparse(path, events=("end",)):
+            if elem.tag == "geoReference":
+                proj = (elem.text or "").strip() or None
+            elif elem.tag == "offset":
+                offset = elem
+            elif elem.tag == "header":
+                break
+    except ET.ParseError as err:
+        raise InputError(f"not well-formed OpenDRIVE XML ({err})", source=path) from None
+    if proj is None:
+        return None
+    ox = oy = 0.0
+    if offset is not None:
+        if float(offset.get("hdg", 0.0)) != 0.0:
+            raise InputError(
+                "header offset with a heading is not supported", source=path, field="offset"
+            )
+        ox, oy = float(offset.get("x", 0.0)), float(offset.get("y", 0.0))
+    ref = Georeference(proj, ox, oy)
+    ref.check(source=path)
+    return ref
