@@ -13,17 +13,16 @@ net is then read with the standard library's XML parser:
   ``entry`` / ``exit`` / ``onRamp`` / ``offRamp`` / ``connectingRamp`` -> ramp, ``shoulder`` /
   ``stop`` (the hard shoulder) / ``restricted`` -> shoulder; other lanes (``border``,
   ``sidewalk``, ``biking``, ``parking``, ``median``, ``none``, …) are dropped. Lanes inside a
-  junction take the kind of the lane that leads into them;
+  junction take the kind and speed limit of the lane that leads into them;
 * the width is SUMO's lane width (one value per lane section: a lane whose width varies within a
-  section keeps netconvert's value); the speed limit is the lane's ``<speed max>`` in km/h, and
-  none where the file has no ``<speed>`` record (netconvert would otherwise fill in a default);
+  section keeps netconvert's value); the speed limit (km/h) is the lane's ``<speed max>``, or
+  the road type's, and none for a lane without either (netconvert would fill in a default);
 * the header's ``<geoReference>`` (a PROJ string of a projected CRS) and ``<offset x y>`` (no
   heading) become the georeference: projected = x, y + offset.
 """
 
 from __future__ import annotations
 
-import re
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
@@ -57,19 +56,17 @@ NETCONVERT_TIMEOUT_S = 300.0
 #: m/s -> km/h, rounded to 0.1 km/h (the net stores m/s to 0.01).
 MS_TO_KMH = 3.6
 SPEED_DECIMALS = 1
-_SPEED_RECORD = re.compile(rb"<speed\b")
 
 
 def read_opendrive(path: str | Path) -> LaneMap:
     """Read an OpenDRIVE map as a :class:`LaneMap` (module docstring)."""
     path = Path(path)
     source = str(path)
-    georef = _georef(path)
-    has_speed = _SPEED_RECORD.search(path.read_bytes()) is not None
+    georef, with_speed = _header_and_speeds(path)
     with tempfile.TemporaryDirectory(prefix="roadwatch-xodr-") as tmp:
         net = Path(tmp) / "net.net.xml"
         _netconvert(path, net)
-        pieces = _pieces(net, source, has_speed)
+        pieces = _pieces(net, source, with_speed)
     return lanes_from_pieces(
         pieces,
         source=source,
@@ -104,13 +101,13 @@ def _netconvert(xodr: Path, net: Path) -> None:
         cmd, capture_output=True, text=True, check=False, timeout=NETCONVERT_TIMEOUT_S
     )
     if done.returncode != 0 or not net.is_file():
-        lines = [ln for ln in done.stderr.splitlines() if ln.startswith("Error")] or [
+        lines = [ln[6:].strip() for ln in done.stderr.splitlines() if ln.startswith("Error")] or [
             done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "no output"
         ]
         raise InputError(f"netconvert cannot read this OpenDRIVE map: {lines[0]}", source=xodr)
 
 
-def _pieces(net: Path, source: str, has_speed: bool) -> list[Piece]:
+def _pieces(net: Path, source: str, with_speed: set[str]) -> list[Piece]:
     lanes: dict[str, dict] = {}
     edge_lanes: dict[str, list[str]] = {}
     links: dict[str, list[str]] = {}
@@ -133,16 +130,15 @@ def _pieces(net: Path, source: str, has_speed: bool) -> list[Piece]:
             src = f"{elem.get('from')}_{elem.get('fromLane')}"
             dst = elem.get("via") or f"{elem.get('to')}_{elem.get('toLane')}"
             links.setdefault(src, []).append(dst)
-    kinds = _kinds(lanes, links)
+    kept = _kind_and_speed(lanes, links, with_speed)
     pieces = []
     for ids in edge_lanes.values():
         for k, lid in enumerate(ids):
-            kind = kinds.get(lid)
-            if kind is None:
+            if lid not in kept:
                 continue
+            kind, limit = kept[lid]
             lane = lanes[lid]
             xy = np.array([[float(v) for v in p.split(",")[:2]] for p in lane["shape"].split()])
-            limit = round(lane["speed"] * MS_TO_KMH, SPEED_DECIMALS) if has_speed else None
             pieces.append(
                 Piece(
                     piece_id=lid,
@@ -161,37 +157,51 @@ def _pieces(net: Path, source: str, has_speed: bool) -> list[Piece]:
     return pieces
 
 
-def _kinds(lanes: dict[str, dict], links: dict[str, list[str]]) -> dict[str, str]:
-    """Kind of every kept lane; lanes inside junctions (no type) inherit their feeder's kind."""
-    kinds = {
-        lid: KIND_BY_TYPE[t.lower()]
-        for lid, lane in lanes.items()
-        if (t := lane["type"]) and t.lower() in KIND_BY_TYPE
-    }
-    frontier = list(kinds)
+def _kind_and_speed(
+    lanes: dict[str, dict], links: dict[str, list[str]], with_speed: set[str]
+) -> dict[str, tuple[str, float | None]]:
+    """(kind, km/h or None) of every kept lane; lanes inside junctions (SUMO ids ``:…``, no type)
+    take their feeder's."""
+    kept: dict[str, tuple[str, float | None]] = {}
+    for lid, lane in lanes.items():
+        kind = KIND_BY_TYPE.get((lane["type"] or "").lower())
+        if kind is not None:
+            given = lane["ref"] in with_speed
+            kept[lid] = (kind, round(lane["speed"] * MS_TO_KMH, SPEED_DECIMALS) if given else None)
+    frontier = list(kept)
     while frontier:
         nxt = []
         for lid in frontier:
             for dst in links.get(lid, ()):
-                if dst in lanes and dst not in kinds and not lanes[dst]["type"]:
-                    kinds[dst] = kinds[lid]
+                if dst.startswith(":") and dst in lanes and dst not in kept:
+                    kept[dst] = kept[lid]
                     nxt.append(dst)
         frontier = nxt
-    return kinds
+    return kept
 
 
-def _georef(path: Path) -> Georeference | None:
+def _header_and_speeds(path: Path) -> tuple[Georeference | None, set[str]]:
+    """The georeference of the header, and the ``ROAD_LANE`` ids that have a speed limit."""
     proj, offset = None, None
+    with_speed: set[str] = set()
     try:
         for _, elem in ET.iterparse(path, events=("end",)):
-            if elem.tag == "geoReference":
-                proj = (elem.text or "").strip() or None
+            if elem.tag == "geoReference" and elem.text:
+                proj = elem.text.strip() or None
             elif elem.tag == "offset":
-                offset = elem
-            elif elem.tag == "header":
-                break
+                offset = dict(elem.attrib)
+            elif elem.tag == "road":
+                road_speed = elem.find("type/speed") is not None
+                for lane in elem.iterfind("lanes/laneSection/*/lane"):
+                    if road_speed or lane.find("speed") is not None:
+                        with_speed.add(f"{elem.get('id')}_{lane.get('id')}")
+                elem.clear()
     except ET.ParseError as err:
         raise InputError(f"not well-formed OpenDRIVE XML ({err})", source=path) from None
+    return _georef(path, proj, offset), with_speed
+
+
+def _georef(path: Path, proj: str | None, offset: dict[str, str] | None) -> Georeference | None:
     if proj is None:
         return None
     ox = oy = 0.0
