@@ -189,3 +189,43 @@ def test_extras_cannot_override_lane_fields(tmp_path):
     back = read_lanes(write_lanes(LaneMap([lane]), tmp_path / "m.geojson"))
     assert back.widths.tolist() == [3.0]
     assert back.lane(0).extras == {"tag": 1}
+
+
+def test_topology_and_georeference_round_trip(tmp_path):
+    from roadwatch.road.georef import Georeference
+
+    lanes = [
+        Lane(lane_id="a", width=3.5, xy=[[0, 0], [10, 0]], successors=("b", "c"), left="d"),
+        Lane(lane_id="b", width=3.5, xy=[[10, 0], [20, 0]]),
+        Lane(lane_id="c", width=3.5, xy=[[10, 0], [20, -3]]),
+        Lane(lane_id="d", width=3.5, xy=[[0, 3.5], [10, 3.5]], right="a"),
+    ]
+    ref = Georeference("EPSG:25832", 690000.0, 5336000.0)
+    path = write_lanes(LaneMap(lanes, georef=ref), tmp_path / "m.geojson")
+    doc = json.loads(path.read_text())
+    assert doc["georeference"] == {"crs": "EPSG:25832", "origin": [690000.0, 5336000.0]}
+    assert doc["features"][0]["properties"]["successors"] == ["b", "c"]
+    assert "successors" not in doc["features"][1]["properties"]
+    m = read_lanes(path)
+    assert m.georef == ref
+    assert m.lane(0).successors == ("b", "c") and m.lane(0).left == "d"
+    assert m.lane(3).right == "a" and m.lane(3).left is None
+    assert m.successor_index == ((1, 2), (), (), ())
+    assert m.predecessor_index == ((), (0,), (0,), ())
+
+
+@pytest.mark.parametrize(
+    ("props", "field"),
+    [
+        ({"successors": ["zz"]}, "successors"),
+        ({"successors": "b"}, "successors"),
+        ({"left": "zz"}, "left"),
+        ({"right": 3.5}, "right"),
+    ],
+)
+def test_bad_topology(tmp_path, props, field):
+    path = tmp_path / "m.geojson"
+    path.write_text(json.dumps(collection(feature({**GOOD, **props}))))
+    with pytest.raises(InputError) as err:
+        read_lanes(path)
+    assert err.value.field == field and err.value.row == 0
