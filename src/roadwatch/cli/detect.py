@@ -127,7 +127,7 @@ def detect(
     events = apply_vision(
         rec, rec_path, lane_map, cfg, events, images=images, model=model, mode=mode
     )
-    out_path = write_events(out / "events.jsonl", events)
+    out_path = write_events(out / "events.jsonl", events, georef=lane_map.georef)
     if openlabel:
         from roadwatch.io.openlabel import write_openlabel
 
