@@ -21,7 +21,6 @@ is named by its lanelet ids joined with ``-`` and lists them as ``lanelets``.
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -44,21 +43,13 @@ MS_TO_KMH = 3.6
 def read_commonroad(path: str | Path) -> LaneMap:
     """Read the lanelet network of a CommonRoad scenario as a :class:`LaneMap`."""
     source = str(path)
-    pieces: list[Piece] = []
-    georef = None
     try:
-        for _, elem in ET.iterparse(path, events=("end",)):
-            if elem.tag == "lanelet":
-                piece = _piece(elem, source)
-                if piece is not None:
-                    pieces.append(piece)
-                elem.clear()
-            elif elem.tag in ("dynamicObstacle", "staticObstacle", "planningProblem"):
-                elem.clear()
-            elif elem.tag == "geoTransformation":
-                georef = _georef(elem, source)
+        root = ET.parse(path).getroot()
     except ET.ParseError as err:
         raise InputError(f"not well-formed CommonRoad XML ({err})", source=source) from None
+    pieces = [p for elem in root.iter("lanelet") if (p := _piece(elem, source)) is not None]
+    geo = root.find("location/geoTransformation")
+    georef = None if geo is None else _georef(geo, source)
     return lanes_from_pieces(
         pieces,
         source=source,
@@ -83,7 +74,7 @@ def _piece(elem: ET.Element, source: str) -> Piece | None:
                 field=name,
             )
         bounds.append(
-            np.array([[_num(p, "x", lid, source), _num(p, "y", lid, source)] for p in points])
+            np.column_stack([_numbers(bound, tag, len(points), lid, source) for tag in "xy"])
         )
     types = {(t.text or "").strip() for t in elem.findall("laneletType")}
     if types and types <= DROPPED_TYPES:
@@ -111,17 +102,18 @@ def _adjacent(elem: ET.Element, tag: str) -> str | None:
     return adj.get("ref")
 
 
-def _num(point: ET.Element, tag: str, lid: str, source: str) -> float:
-    node = point.find(tag)
+def _numbers(bound: ET.Element, tag: str, n: int, lid: str, source: str) -> np.ndarray:
+    """The ``tag`` coordinate (m) of the ``n`` points of a bound."""
+    texts = [c.text for point in bound.iter("point") for c in point if c.tag == tag]
     try:
-        value = float(node.text)  # type: ignore[union-attr, arg-type]
-    except (AttributeError, TypeError, ValueError):
-        value = math.nan
-    if not math.isfinite(value):
+        values = np.array(texts, dtype=np.float64)
+    except (TypeError, ValueError):
+        values = np.full(n, np.nan)
+    if len(values) != n or not np.isfinite(values).all():
         raise InputError(
             f"lanelet {lid}: a bound point has no numeric {tag}", source=source, field=tag
         )
-    return value
+    return values
 
 
 def _georef(elem: ET.Element, source: str) -> Georeference | None:

@@ -44,30 +44,20 @@ _NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?")
 def read_lanelet2(path: str | Path, *, origin: tuple[float, float] | None = None) -> LaneMap:
     """Read a Lanelet2 OSM map (module docstring); ``origin`` (lat, lon) picks the UTM projector."""
     source = str(path)
-    nodes: dict[str, dict[str, str]] = {}
-    ways: dict[str, list[str]] = {}
-    relations: list[tuple[str, dict[str, str], dict[str, str]]] = []
     try:
-        for _, elem in ET.iterparse(path, events=("end",)):
-            if elem.tag == "node":
-                attrs = dict(elem.attrib)
-                attrs.update((t.get("k"), t.get("v")) for t in elem.findall("tag"))
-                nodes[elem.get("id")] = attrs
-                elem.clear()
-            elif elem.tag == "way":
-                ways[elem.get("id")] = [nd.get("ref") for nd in elem.findall("nd")]
-                elem.clear()
-            elif elem.tag == "relation":
-                tags = {t.get("k"): t.get("v") for t in elem.findall("tag")}
-                if tags.get("type") == "lanelet":
-                    roles = {m.get("role"): m.get("ref") for m in elem.findall("member")}
-                    relations.append((elem.get("id"), roles, tags))
-                elem.clear()
+        root = ET.parse(path).getroot()
     except ET.ParseError as err:
         raise InputError(f"not well-formed Lanelet2 OSM XML ({err})", source=source) from None
+    ways = {w.get("id"): [nd.get("ref") for nd in w.iter("nd")] for w in root.iter("way")}
+    relations = []
+    for rel in root.iter("relation"):
+        tags = {t.get("k"): t.get("v") for t in rel.iter("tag")}
+        if tags.get("type") == "lanelet":
+            roles = {m.get("role"): m.get("ref") for m in rel.iter("member")}
+            relations.append((rel.get("id"), roles, tags))
     if not relations:
         raise InputError("Lanelet2 map has no lanelets", source=source, field="relation")
-    georef, position = _projector(nodes, origin, source)
+    georef, position = _projector(root, origin, source)
     bounds = {}
     for rid, roles, tags in relations:
         if _dropped(tags):
@@ -97,44 +87,59 @@ def _dropped(tags: dict[str, str]) -> bool:
     return tags.get("subtype") in DROPPED_SUBTYPES or tags.get("participant:vehicle") == "no"
 
 
-def _projector(nodes: dict[str, dict[str, str]], origin: tuple[float, float] | None, source: str):
-    if origin is not None:
-        georef = Georeference.utm(*origin)
-
-        def position(ids: list[str]) -> np.ndarray:
-            lat = [_coord(nodes, i, "lat", source) for i in ids]
-            lon = [_coord(nodes, i, "lon", source) for i in ids]
-            x, y = georef.from_wgs84(lat, lon)
-            return np.stack([x, y], axis=1)
-
-        return georef, position
-    if not nodes or not all("local_x" in n and "local_y" in n for n in nodes.values()):
+def _projector(root: ET.Element, origin: tuple[float, float] | None, source: str):
+    """The georeference (or None) and a function: node ids -> (n, 2) positions in m."""
+    keys = ("lat", "lon") if origin is not None else ("local_x", "local_y")
+    ids, first, second = [], [], []
+    for node in root.iter("node"):
+        values = node.attrib if origin is not None else {t.get("k"): t.get("v") for t in node}
+        ids.append(node.get("id"))
+        first.append(values.get(keys[0]))
+        second.append(values.get(keys[1]))
+    if origin is None and (not ids or None in first or None in second):
         raise InputError(
             "Lanelet2 map needs a projector: give the UTM origin (--origin LAT,LON) or a map "
             "whose nodes carry local_x / local_y tags",
             source=source,
             field="origin",
         )
+    coords = np.array(
+        [_numbers(v, ids, k, source) for v, k in zip((first, second), keys, strict=True)]
+    )
+    georef = None
+    if origin is not None:
+        georef = Georeference.utm(*origin)
+        coords = np.array(georef.from_wgs84(coords[0], coords[1]))
+    xy = coords.T
+    index = {nid: k for k, nid in enumerate(ids)}
 
-    def local(ids: list[str]) -> np.ndarray:
-        return np.array(
-            [[_coord(nodes, i, k, source) for k in ("local_x", "local_y")] for i in ids]
-        )
+    def position(node_ids: list[str]) -> np.ndarray:
+        try:
+            return xy[[index[n] for n in node_ids]]
+        except KeyError as err:
+            raise InputError(
+                f"way refers to missing node {err.args[0]}", source=source, field="nd"
+            ) from None
 
-    return None, local
+    return georef, position
 
 
-def _coord(nodes: dict[str, dict[str, str]], node_id: str, key: str, source: str) -> float:
-    node = nodes.get(node_id)
-    if node is None:
-        raise InputError(f"way refers to missing node {node_id}", source=source, field="nd")
+def _numbers(texts: list[str | None], ids: list[str], key: str, source: str) -> np.ndarray:
+    """Node coordinates as floats; the first that is not a number is an error naming its node."""
     try:
-        value = float(node.get(key, "nan"))
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise InputError(f"node {node_id}: {key} is not a number", source=source, field=key)
-    return value
+        out = np.array(texts, dtype=np.float64)
+        if np.isfinite(out).all():
+            return out
+    except (TypeError, ValueError):
+        out = np.empty(len(texts))
+    for k, text in enumerate(texts):
+        try:
+            out[k] = float(text)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            out[k] = math.nan
+        if not math.isfinite(out[k]):
+            raise InputError(f"node {ids[k]}: {key} is not a number", source=source, field=key)
+    return out
 
 
 def _oriented(sides, position, rid: str, source: str):

@@ -47,6 +47,8 @@ KIND_BY_TYPE: dict[str, str] = {
     "stop": "shoulder",
     "restricted": "shoulder",
 }
+#: m: SUMO's lane width where the net gives none.
+SUMO_DEFAULT_WIDTH_M = 3.2
 #: m: netconvert samples curved geometry at this spacing.
 CURVE_RESOLUTION_M = 1.0
 #: Decimals netconvert writes coordinates with (0.1 mm).
@@ -111,25 +113,25 @@ def _pieces(net: Path, source: str, with_speed: set[str]) -> list[Piece]:
     lanes: dict[str, dict] = {}
     edge_lanes: dict[str, list[str]] = {}
     links: dict[str, list[str]] = {}
-    for _, elem in ET.iterparse(net, events=("end",)):
-        if elem.tag == "edge":
-            ids = []
-            for lane in elem.findall("lane"):
-                origin = lane.find("param[@key='origId']")
-                lanes[lane.get("id")] = {
-                    "shape": lane.get("shape"),
-                    "width": float(lane.get("width", "3.2")),
-                    "speed": float(lane.get("speed")),
-                    "type": lane.get("type"),
-                    "ref": lane.get("id") if origin is None else origin.get("value"),
-                }
-                ids.append(lane.get("id"))
-            edge_lanes[elem.get("id")] = ids
-            elem.clear()
-        elif elem.tag == "connection":
-            src = f"{elem.get('from')}_{elem.get('fromLane')}"
-            dst = elem.get("via") or f"{elem.get('to')}_{elem.get('toLane')}"
-            links.setdefault(src, []).append(dst)
+    root = ET.parse(net).getroot()
+    for edge in root.iter("edge"):
+        ids = []
+        for lane in edge.iter("lane"):
+            origin = lane.find("param[@key='origId']")
+            lanes[lane.get("id")] = {
+                "shape": lane.get("shape"),
+                "width": float(lane.get("width", SUMO_DEFAULT_WIDTH_M)),
+                "speed": float(lane.get("speed")),
+                "type": lane.get("type"),
+                "ref": lane.get("id") if origin is None else origin.get("value"),
+            }
+            ids.append(lane.get("id"))
+        edge_lanes[edge.get("id")] = ids
+    for conn in root.iter("connection"):
+        src = f"{conn.get('from')}_{conn.get('fromLane')}"
+        links.setdefault(src, []).append(
+            conn.get("via") or f"{conn.get('to')}_{conn.get('toLane')}"
+        )
     kept = _kind_and_speed(lanes, links, with_speed)
     pieces = []
     for ids in edge_lanes.values():
