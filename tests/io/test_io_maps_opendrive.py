@@ -229,3 +229,28 @@ def test_bad_opendrive_is_one_line(tmp_path: Path, text: str, message: str) -> N
     with pytest.raises(InputError, match=message) as err:
         read_map(path)
     assert "\n" not in str(err.value)
+
+
+def test_real_motorway_from_esmini() -> None:
+    """e6mini.xodr (esmini, MPL 2.0): a curved 1.46 km motorway drawn with paramPoly3 curves."""
+    path = Path(__file__).resolve().parents[1] / "data" / "maps" / "e6mini.xodr"
+    lane_map = read_map(path)
+    # right lanes -2..-4 driving, -5 the hard shoulder ("stop"); the same on the left; borders
+    # (-1, -6, -7, 1, 6, 7) dropped
+    assert lane_map.lane_ids == ("0_-5", "0_-4", "0_-3", "0_-2", "0_5", "0_4", "0_3", "0_2")
+    assert lane_map.kinds == ("shoulder", "driving", "driving", "driving") * 2
+    assert [lane.width for lane in lane_map] == [2.85, 3.9, 3.5, 3.65] * 2
+    assert lane_map.roads == ("R1",) * 4 + ("R2",) * 4
+    assert np.isnan(lane_map.speed_limits).all()  # the file has no <speed>
+    # lane centres: 2.6 m border, then the lanes: 4.425, 8.0, 11.7, 15.075 m right of the
+    # reference line, which starts at (0, 0) heading north
+    starts = [lane_map.lane(i).xy[0, 0] for i in range(4)]
+    assert starts == pytest.approx([15.075, 11.7, 8.0, 4.425], abs=0.06)
+    # the road turns right by 1.5674 - 1.3750 = 0.1924 rad over its 1464.43 m: a lane d metres
+    # right of the reference line is d * 0.1924 m shorter, one left of it that much longer
+    offsets = np.array([15.075, 11.7, 8.0, 4.425])
+    want = np.concatenate([1464.434 - 0.1924 * offsets, 1464.434 + 0.1924 * offsets])
+    np.testing.assert_allclose(lane_map.lengths, want, atol=0.02)
+    # neighbours: the carriageway's lanes side by side, the two directions apart
+    assert lane_map.lane(3).left is None and lane_map.lane(3).right == "0_-3"
+    assert lane_map.lane(7).left is None and lane_map.lane(7).right == "0_3"
