@@ -130,3 +130,29 @@ def test_map_without_lanelets_is_refused(tmp_path: Path) -> None:
     path.write_text("<osm version='0.6'><node id='1' lat='0' lon='0'/></osm>")
     with pytest.raises(InputError, match="no lanelets"):
         read_map(path)
+
+
+def test_real_map_agrees_with_lanelet2() -> None:
+    """Lanelet2's own example map, read by the lanelet2 library as the reference: every road
+    lanelet's centre lies on a converted lane that runs the same way as lanelet2's centreline."""
+    lanelet2 = pytest.importorskip("lanelet2")
+    from lanelet2.io import Origin
+    from lanelet2.projection import UtmProjector
+
+    path = Path(__file__).resolve().parents[1] / "data" / "maps" / "mapping_example.osm"
+    reference, errors = lanelet2.io.loadRobust(str(path), UtmProjector(Origin(49.0, 8.4)))
+    assert errors == []
+    lane_map = read_map(path, origin=(49.0, 8.4))
+    assert lane_map.georef == Georeference.utm(49.0, 8.4)
+    kept = {ref for lane in lane_map for ref in lane.extras["lanelets"]}
+    roads = [ll for ll in reference.laneletLayer if ll.attributes["subtype"] in ("road", "highway")]
+    others = [ll for ll in reference.laneletLayer if ll not in roads]
+    assert {ll.id for ll in roads} == kept  # 345 road lanelets kept
+    assert not kept & {ll.id for ll in others}  # bicycle lanes, crosswalks, walkways, rails
+    for ll in roads:
+        c = np.array([[p.x, p.y] for p in ll.centerline])
+        k = min(len(c) // 2, len(c) - 2)
+        mid, step = (c[k] + c[k + 1]) / 2.0, c[k + 1] - c[k]
+        where = lane_map.locate([mid[0]], [mid[1]], margin=0.05)
+        assert where.lane[0] >= 0, ll.id
+        assert np.cos(np.arctan2(step[1], step[0]) - where.heading[0]) > 0.0, ll.id

@@ -15,7 +15,7 @@ Per lanelet relation (``type=lanelet``) with a ``left`` and a ``right`` way:
   lies on the left** (the way order is not the direction: ways are shared and drawn either way);
 * centreline and widths from the bounds (:func:`~roadwatch.io.maps.pieces.centreline`);
 * kind from ``subtype`` and the participants: ``emergency_lane`` -> shoulder; ``walkway``,
-  ``shared_walkway``, ``crosswalk``, ``stairs``, ``bicycle_lane`` and lanelets closed to
+  ``shared_walkway``, ``crosswalk``, ``stairs``, ``bicycle_lane``, ``rail`` and lanelets closed to
   vehicles (``participant:vehicle=no``) are dropped; everything else is a driving lane (Lanelet2
   has no ramp subtype); a ``speed_limit`` tag (km/h) is kept;
 * successors: lanelets whose oriented bounds start at the nodes where this one's end;
@@ -32,12 +32,14 @@ from pathlib import Path
 import numpy as np
 
 from roadwatch.errors import InputError
-from roadwatch.io.maps.pieces import Piece, centreline, lanes_from_pieces
+from roadwatch.io.maps.pieces import Piece, centreline, lanes_from_pieces, paired
 from roadwatch.road.georef import Georeference
 from roadwatch.road.lanes import LaneMap
 
 SHOULDER_SUBTYPES = frozenset({"emergency_lane"})
-DROPPED_SUBTYPES = frozenset({"walkway", "shared_walkway", "crosswalk", "stairs", "bicycle_lane"})
+DROPPED_SUBTYPES = frozenset(
+    {"walkway", "shared_walkway", "crosswalk", "stairs", "bicycle_lane", "rail"}
+)
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?")
 
 
@@ -150,10 +152,10 @@ def _oriented(sides, position, rid: str, source: str):
     crossed = np.hypot(*(left[0] - right[-1])) + np.hypot(*(left[-1] - right[0]))
     if crossed < same:
         rn, right = rn[::-1], right[::-1]
-    mid, _ = centreline(left, right)
-    heading = mid[-1] - mid[0]
-    offset = left.mean(axis=0) - right.mean(axis=0)
-    if heading[0] * offset[1] - heading[1] * offset[0] < 0.0:  # left bound on the right: reverse
+    pl, pr = paired(left, right)
+    step = np.diff((pl + pr) / 2.0, axis=0)  # along the centreline
+    across = (pl[1:] + pl[:-1] - pr[1:] - pr[:-1]) / 2.0  # from the right bound to the left
+    if np.sum(step[:, 0] * across[:, 1] - step[:, 1] * across[:, 0]) < 0.0:  # left is on the right
         ln, left, rn, right = ln[::-1], left[::-1], rn[::-1], right[::-1]
     if not np.isfinite(left).all() or not np.isfinite(right).all():
         raise InputError(f"lanelet {rid}: a bound has no position", source=source)

@@ -61,12 +61,18 @@ def centreline(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndar
     Bounds with equally many vertices are paired vertex by vertex (CommonRoad's rule); otherwise
     both are sampled at the union of their relative arc-length positions and paired there.
     """
+    left, right = paired(left, right)
+    return (left + right) / 2.0, np.hypot(*(left - right).T)
+
+
+def paired(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two bounds with equally many vertices, paired as :func:`centreline` pairs them."""
     left = np.asarray(left, dtype=np.float64)
     right = np.asarray(right, dtype=np.float64)
     if len(left) != len(right):
         params = np.union1d(_relative_arc(left), _relative_arc(right))
         left, right = _sample(left, params), _sample(right, params)
-    return (left + right) / 2.0, np.hypot(*(left - right).T)
+    return left, right
 
 
 def _relative_arc(xy: np.ndarray) -> np.ndarray:
