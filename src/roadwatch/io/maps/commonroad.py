@@ -50,13 +50,7 @@ def read_commonroad(path: str | Path) -> LaneMap:
     pieces = [p for elem in root.iter("lanelet") if (p := _piece(elem, source)) is not None]
     geo = root.find("location/geoTransformation")
     georef = None if geo is None else _georef(geo, source)
-    return lanes_from_pieces(
-        pieces,
-        source=source,
-        lane_id=lambda chain: "-".join(p.piece_id for p in chain),
-        pieces_key="lanelets",
-        georef=georef,
-    )
+    return lanes_from_pieces(pieces, source=source, georef=georef)
 
 
 def _piece(elem: ET.Element, source: str) -> Piece | None:

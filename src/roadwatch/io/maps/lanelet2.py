@@ -76,13 +76,7 @@ def read_lanelet2(path: str | Path, *, origin: tuple[float, float] | None = None
             sides.append((roles[role], way))
         bounds[rid] = _oriented(sides, position, rid, source)
     pieces = _pieces(bounds, {rid: tags for rid, _, tags in relations})
-    return lanes_from_pieces(
-        pieces,
-        source=source,
-        lane_id=lambda chain: "-".join(p.piece_id for p in chain),
-        pieces_key="lanelets",
-        georef=georef,
-    )
+    return lanes_from_pieces(pieces, source=source, georef=georef)
 
 
 def _dropped(tags: dict[str, str]) -> bool:

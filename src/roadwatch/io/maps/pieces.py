@@ -89,14 +89,15 @@ def lanes_from_pieces(
     pieces: Sequence[Piece],
     *,
     source: str,
-    lane_id: Callable[[list[Piece]], str],
-    pieces_key: str,
+    lane_id: Callable[[list[Piece]], str] | None = None,
+    pieces_key: str = "lanelets",
     georef: Georeference | None = None,
 ) -> LaneMap:
     """Chain ``pieces`` into lanes (module docstring) and build the :class:`LaneMap`.
 
-    ``lane_id`` names a lane from its chain of pieces; ``pieces_key`` is the extra property that
-    lists the pieces' ``ref``. Raises :class:`InputError` for a map without pieces.
+    ``lane_id`` names a lane from its chain of pieces (default: the piece ids joined with
+    ``-``); ``pieces_key`` is the extra property that lists the pieces' ``ref``. Raises
+    :class:`InputError` for a map without pieces.
     """
     if not pieces:
         raise InputError("map has no lanes of a kind roadwatch keeps", source=source)
@@ -125,7 +126,7 @@ def lanes_from_pieces(
             chain.append(by_id[pid])
             pid = nxt.get(pid)
         chains.append(chain)
-    ids = [lane_id(c) for c in chains]
+    ids = ["-".join(p.piece_id for p in c) if lane_id is None else lane_id(c) for c in chains]
     lane_of = {p.piece_id: i for i, c in enumerate(chains) for p in c}
     roads = _roads(chains, lane_of, succ)
     lanes = []
