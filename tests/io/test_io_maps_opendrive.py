@@ -254,3 +254,8 @@ def test_real_motorway_from_esmini() -> None:
     # neighbours: the carriageway's lanes side by side, the two directions apart
     assert lane_map.lane(3).left is None and lane_map.lane(3).right == "0_-3"
     assert lane_map.lane(7).left is None and lane_map.lane(7).right == "0_3"
+    # its geoReference is UTM 32 with a geoid grid that is not installed: the grid (vertical
+    # only) is dropped, the horizontal CRS kept
+    assert "+zone=32" in lane_map.georef.crs and "geoidgrids" not in lane_map.georef.crs
+    lat, lon = lane_map.georef.to_wgs84(500_000.0, 6_400_000.0)  # UTM 32's central meridian, 9 E
+    assert float(lon) == pytest.approx(9.0, abs=1e-9) and 57.0 < float(lat) < 58.0

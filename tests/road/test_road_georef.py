@@ -57,6 +57,10 @@ def test_no_member_is_no_georeference() -> None:
         ({"georeference": "EPSG:25832"}, "must be an object"),
         ({"georeference": {"crs": "EPSG:25832", "origin": [1.0]}}, "origin"),
         ({"georeference": {"origin_lat": 95.0, "origin_lon": 0.0}}, "latitude/longitude"),
+        (
+            {"georeference": {"crs": "+proj=utm +zone=32 +datum=WGS84 +geoidgrids=absent.gtx"}},
+            "cannot be transformed to WGS84",
+        ),
     ],
 )
 def test_bad_georeference(doc: dict, message: str) -> None:

@@ -123,9 +123,10 @@ class Georeference:
         return {"crs": self.crs, "origin": [self.origin_x, self.origin_y]}
 
     def check(self, *, source: str = "<memory>") -> None:
-        """Raise :class:`InputError` unless ``crs`` is a known, projected (metric) CRS."""
+        """Raise :class:`InputError` unless ``crs`` is a known, projected (metric) CRS that
+        transforms to WGS84 here (a PROJ string needing a grid file that is absent does not)."""
         from pyproj import CRS
-        from pyproj.exceptions import CRSError
+        from pyproj.exceptions import CRSError, ProjError
 
         try:
             crs = CRS.from_user_input(self.crs)
@@ -137,6 +138,14 @@ class Georeference:
                 source=source,
                 field="crs",
             )
+        try:
+            self._forward  # noqa: B018 - builds (and caches) the transformer
+        except ProjError as err:
+            raise InputError(
+                f"CRS {self.crs!r} cannot be transformed to WGS84 ({err})",
+                source=source,
+                field="crs",
+            ) from None
 
     @cached_property
     def _forward(self) -> Any:

@@ -17,8 +17,9 @@ net is then read with the standard library's XML parser:
 * the width is SUMO's lane width (one value per lane section: a lane whose width varies within a
   section keeps netconvert's value); the speed limit (km/h) is the lane's ``<speed max>``, or
   the road type's, and none for a lane without either (netconvert would fill in a default);
-* the header's ``<geoReference>`` (a PROJ string of a projected CRS) and ``<offset x y>`` (no
-  heading) become the georeference: projected = x, y + offset.
+* the header's ``<geoReference>`` (a PROJ string of a projected CRS; its vertical parameters
+  ``+geoidgrids`` / ``+vunits`` dropped) and ``<offset x y>`` (no heading) become the
+  georeference: projected = x, y + offset.
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ KIND_BY_TYPE: dict[str, str] = {
     "stop": "shoulder",
     "restricted": "shoulder",
 }
+#: PROJ parameters of the vertical datum, dropped from a header's geoReference.
+VERTICAL_PROJ_PARAMS = ("+geoidgrids=", "+vunits=")
 #: m: SUMO's lane width where the net gives none.
 SUMO_DEFAULT_WIDTH_M = 3.2
 #: m: netconvert samples curved geometry at this spacing.
@@ -189,7 +192,7 @@ def _header_and_speeds(path: Path) -> tuple[Georeference | None, set[str]]:
     try:
         for _, elem in ET.iterparse(path, events=("end",)):
             if elem.tag == "geoReference" and elem.text:
-                proj = elem.text.strip() or None
+                proj = _horizontal(elem.text)
             elif elem.tag == "offset":
                 offset = dict(elem.attrib)
             elif elem.tag == "road":
@@ -201,6 +204,13 @@ def _header_and_speeds(path: Path) -> tuple[Georeference | None, set[str]]:
     except ET.ParseError as err:
         raise InputError(f"not well-formed OpenDRIVE XML ({err})", source=path) from None
     return _georef(path, proj, offset), with_speed
+
+
+def _horizontal(proj: str) -> str | None:
+    """The PROJ string without its vertical parameters (the lane map is 2D): a geoid grid
+    named there need not be installed."""
+    kept = [t for t in proj.split() if not t.startswith(VERTICAL_PROJ_PARAMS)]
+    return " ".join(kept) or None
 
 
 def _georef(path: Path, proj: str | None, offset: dict[str, str] | None) -> Georeference | None:
