@@ -7,6 +7,12 @@ import pytest
 from roadwatch.errors import InputError
 from roadwatch.road.georef import Georeference
 
+#: The geoReference of esmini's e6mini.xodr: UTM 32 with a geoid grid that is not installed.
+E6MINI_PROJ = (
+    "+proj=utm +lat_0=37.35429341239328 +lon_0=-122.0859797650754 +k_0=1 +x_0=0 +y_0=0 "
+    "+datum=WGS84 +geoidgrids=egm96_15.gtx +vunits=m +zone=32 +ellps=GRS80 +units=m +no_defs"
+)
+
 
 @pytest.mark.parametrize(
     ("lat", "lon", "crs"),
@@ -58,7 +64,7 @@ def test_no_member_is_no_georeference() -> None:
         ({"georeference": {"crs": "EPSG:25832", "origin": [1.0]}}, "origin"),
         ({"georeference": {"origin_lat": 95.0, "origin_lon": 0.0}}, "latitude/longitude"),
         (
-            {"georeference": {"crs": "+proj=utm +zone=32 +datum=WGS84 +geoidgrids=absent.gtx"}},
+            {"georeference": {"crs": E6MINI_PROJ}},
             "cannot be transformed to WGS84",
         ),
     ],
