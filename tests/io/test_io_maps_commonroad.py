@@ -118,19 +118,26 @@ def test_chains_one_to_one_successors_and_keeps_splits(tmp_path: Path) -> None:
             7, -7.0, 0, 100, extra="<laneletType>shoulder</laneletType><speedLimit>25</speedLimit>"
         )
         + _lanelet(8, -20.0, 0, 100, extra="<laneletType>sidewalk</laneletType>")
+        + _lanelet(9, 40.0, 0, 100, extra='<trafficSignRef ref="70"/><trafficSignRef ref="71"/>')
+        + '<trafficSign id="70"><trafficSignElement><trafficSignID>274</trafficSignID>'
+        "<additionalValue>33.3333</additionalValue></trafficSignElement></trafficSign>"
+        '<trafficSign id="71"><trafficSignElement><trafficSignID>274</trafficSignID>'
+        "<additionalValue>27.7778</additionalValue></trafficSignElement></trafficSign>"
     )
     lane_map = read_map(_scenario(tmp_path, body))
-    assert lane_map.lane_ids == ("1-2-3", "4", "5", "6", "7")
+    assert lane_map.lane_ids == ("1-2-3", "4", "5", "6", "7", "9")
+    # two speed signs (120 and 100 km/h in m/s) on lanelet 9: the lower holds
+    assert lane_map.lane(5).speed_limit == 100.0
     main = lane_map.lane(0)
     assert main.extras["lanelets"] == [1, 2, 3]
     assert main.xy[0].tolist() == [0.0, 1.75] and main.xy[-1].tolist() == [300.0, 1.75]
     assert main.length == 300.0 and main.width == 3.5
     assert main.successors == ("5", "6") and main.left == "4"
     assert lane_map.lane(1).right == "1-2-3" and lane_map.lane(1).width == 3.0
-    assert lane_map.kinds == ("driving", "driving", "driving", "ramp", "shoulder")
+    assert lane_map.kinds == ("driving", "driving", "driving", "ramp", "shoulder", "driving")
     assert lane_map.lane(4).speed_limit == 90.0  # 25 m/s
-    # 1-2-3, 4, 5, 6 are linked; the shoulder 7 has no link: its own road
-    assert lane_map.roads == ("R1", "R1", "R1", "R1", "R2")
+    # 1-2-3, 4, 5, 6 are linked; the shoulder 7 and lanelet 9 have no link: roads of their own
+    assert lane_map.roads == ("R1", "R1", "R1", "R1", "R2", "R3")
     assert lane_map.successor_index[0] == (2, 3) and lane_map.predecessor_index[3] == (0,)
 
 
@@ -147,6 +154,7 @@ def test_chains_one_to_one_successors_and_keeps_splits(tmp_path: Path) -> None:
             "lanelet 3: a bound point has no numeric x",
         ),
         ("<lanelet", "not well-formed"),
+        (_lanelet(5, 0, 0, 10, extra="<speedLimit>fast</speedLimit>"), "lanelet 5: speed 'fast'"),
     ],
 )
 def test_bad_input_is_one_line(tmp_path: Path, body: str, message: str) -> None:

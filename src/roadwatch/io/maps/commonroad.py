@@ -9,8 +9,9 @@ Read with the standard library's XML parser (only the lanelets, the location and
   lanelets that are only ``sidewalk``, ``crosswalk``, ``bicycleLane`` or ``parking`` are dropped,
   everything else is a driving lane;
 * ``successor`` links, and ``adjacentLeft`` / ``adjacentRight`` with ``drivingDir="same"``;
-* ``speedLimit`` (CommonRoad 2018, m/s) becomes ``speed_limit`` in km/h; the speed signs of
-  later versions are not read;
+* the speed limit (km/h) is the lowest of the lanelet's ``speedLimit`` (CommonRoad 2018) and
+  the maximum-speed signs it references (``trafficSignRef`` to a ``trafficSign`` whose element
+  has a :data:`MAX_SPEED_SIGNS` id; its ``additionalValue``), all in m/s;
 * ``location/geoTransformation`` with a ``geoReferenceSurface`` (PROJ string) and x/y
   translation (no rotation, scaling 1) becomes the georeference: projected = scenario x, y +
   translation.
@@ -21,6 +22,7 @@ is named by its lanelet ids joined with ``-`` and lists them as ``lanelets``.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -38,6 +40,9 @@ RAMP_TYPES = frozenset({"accessRamp", "exitRamp"})
 DROPPED_TYPES = frozenset({"sidewalk", "crosswalk", "bicycleLane", "parking"})
 #: m/s -> km/h.
 MS_TO_KMH = 3.6
+SPEED_DECIMALS = 1
+#: Traffic sign ids of a maximum speed (Germany and the ZAM scenarios 274, USA R2-1).
+MAX_SPEED_SIGNS = frozenset({"274", "R2-1"})
 
 
 def read_commonroad(path: str | Path) -> LaneMap:
@@ -47,13 +52,37 @@ def read_commonroad(path: str | Path) -> LaneMap:
         root = ET.parse(path).getroot()
     except ET.ParseError as err:
         raise InputError(f"not well-formed CommonRoad XML ({err})", source=source) from None
-    pieces = [p for elem in root.iter("lanelet") if (p := _piece(elem, source)) is not None]
+    signs = _speed_signs(root, source)
+    pieces = [p for elem in root.iter("lanelet") if (p := _piece(elem, signs, source)) is not None]
     geo = root.find("location/geoTransformation")
     georef = None if geo is None else _georef(geo, source)
     return lanes_from_pieces(pieces, source=source, georef=georef)
 
 
-def _piece(elem: ET.Element, source: str) -> Piece | None:
+def _speed_signs(root: ET.Element, source: str) -> dict[str, float]:
+    """Traffic sign id -> the maximum speed it shows (m/s)."""
+    out: dict[str, float] = {}
+    for sign in root.iter("trafficSign"):
+        for element in sign.iter("trafficSignElement"):
+            if (element.findtext("trafficSignID") or "").strip() in MAX_SPEED_SIGNS:
+                value = _speed(
+                    element.findtext("additionalValue"), f"trafficSign {sign.get('id')}", source
+                )
+                out[sign.get("id")] = min(value, out.get(sign.get("id"), value))
+    return out
+
+
+def _speed(text: str | None, where: str, source: str) -> float:
+    try:
+        value = float(text)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise InputError(f"{where}: speed {text!r} is not a positive number (m/s)", source=source)
+    return value
+
+
+def _piece(elem: ET.Element, signs: dict[str, float], source: str) -> Piece | None:
     lid = elem.get("id")
     if not lid:
         raise InputError("a lanelet has no id", source=source, field="lanelet")
@@ -75,14 +104,16 @@ def _piece(elem: ET.Element, source: str) -> Piece | None:
         return None
     kind = "shoulder" if types & SHOULDER_TYPES else "ramp" if types & RAMP_TYPES else "driving"
     xy, widths = centreline(*bounds)
-    limit = elem.find("speedLimit")
+    limits = [signs[r.get("ref")] for r in elem.iter("trafficSignRef") if r.get("ref") in signs]
+    if elem.find("speedLimit") is not None:
+        limits.append(_speed(elem.findtext("speedLimit"), f"lanelet {lid}", source))
     return Piece(
         piece_id=lid,
         ref=int(lid) if lid.isdigit() else lid,
         xy=xy,
         widths=widths,
         kind=kind,
-        speed_limit=None if limit is None else round(float(limit.text) * MS_TO_KMH, 3),
+        speed_limit=round(min(limits) * MS_TO_KMH, SPEED_DECIMALS) if limits else None,
         successors=tuple(s.get("ref") for s in elem.findall("successor") if s.get("ref")),
         left=_adjacent(elem, "adjacentLeft"),
         right=_adjacent(elem, "adjacentRight"),
