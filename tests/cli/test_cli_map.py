@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from roadwatch.io.lanes import read_lanes
@@ -121,3 +122,28 @@ def test_non_metric_lane_map_in_detect_exits_2(cli, shared_data: Path, tmp_path:
     assert res.exit_code == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "is not projected (metric)" in lines[0]
+
+
+def test_wgs84_geojson_to_utm_lane_map(cli, tmp_path: Path) -> None:
+    from roadwatch.io.lanes import lanes_to_geojson
+    from roadwatch.road.georef import Georeference
+    from roadwatch.road.lanes import straight_road
+
+    doc = lanes_to_geojson(straight_road(n_lanes=2, length=500.0))
+    site = Georeference.local(48.25, 11.65)
+    for f in doc["features"]:
+        xy = f["geometry"]["coordinates"]
+        lat, lon = site.to_wgs84([p[0] for p in xy], [p[1] for p in xy])
+        f["geometry"]["coordinates"] = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
+    src = tmp_path / "wgs84.geojson"
+    src.write_text(json.dumps(doc))
+    out = tmp_path / "utm.geojson"
+    res = cli("map", src, "--out", out, "--crs", "EPSG:25832", "--origin", "48.25,11.65")
+    assert res.exit_code == 0, res.output
+    written = json.loads(out.read_text())
+    assert written["georeference"]["crs"] == "EPSG:25832"
+    lane_map = read_lanes(out)
+    # 500 m long, lanes 3.75 m apart (the UTM scale factor near 11.65 E is within 1e-3 of 1)
+    assert lane_map.lane(0).length == pytest.approx(500.0, rel=1e-3)
+    gap = np.hypot(*(lane_map.lane(1).xy[0] - lane_map.lane(0).xy[0]))
+    assert gap == pytest.approx(3.75, rel=1e-3)
