@@ -207,6 +207,22 @@ def test_lane_types_speeds_directions_and_georeference(tmp_path: Path) -> None:
     assert 48.0 < lat < 48.3 and 11.5 < lon < 11.6
 
 
+def test_lane_sections_with_other_speeds_are_lanes_of_their_own(tmp_path: Path) -> None:
+    """A second lane section from s = 100 m at 80 km/h: the driving lane -1 is two lanes (the
+    speed changes), named 7_-1 and 7_-1.2, the first running into the second."""
+    section = XODR[XODR.index("<laneSection") : XODR.index("</laneSection>") + 14]
+    second = section.replace('s="0"', 's="100"').replace('max="33.33"', 'max="22.22"')
+    path = tmp_path / "two.xodr"
+    path.write_text(XODR.replace(section, section + second))
+    lane_map = read_map(path)
+    first = lane_map.lane(lane_map.index_of("7_-1"))
+    later = lane_map.lane(lane_map.index_of("7_-1.2"))
+    assert (first.speed_limit, later.speed_limit) == (120.0, 80.0)  # 22.22 m/s = 80 km/h
+    assert first.successors == ("7_-1.2",)
+    assert first.length + later.length == pytest.approx(200.0, abs=0.5)
+    assert first.xy[-1] == pytest.approx(later.xy[0], abs=0.5)
+
+
 def _only_sidewalks(text: str) -> str:
     for kind in ("driving", "stop", "onRamp"):
         text = text.replace(f'type="{kind}"', 'type="sidewalk"')

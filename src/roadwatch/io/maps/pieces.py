@@ -9,6 +9,8 @@ successor exactly that predecessor) and kind and speed limit agree; each chain i
 * centreline: the pieces' centrelines concatenated (a repeated joint vertex is skipped);
 * ``width``: the mean of the vertex widths (m), with ``width_min`` / ``width_max`` kept as extra
   properties, and the pieces' source ids as the extra property named by ``pieces_key``;
+* the lane id from the chain (a repeated one gets ``.2``, ``.3``, …: an OpenDRIVE lane whose lane
+  sections are not chained, e.g. where the speed limit changes);
 * ``successors``: the lanes that begin with a successor piece of the last piece;
   ``left`` / ``right``: the lane holding most of the pieces' left (right) neighbours;
 * ``road``: lanes connected through successor or same-direction adjacency links form one
@@ -126,7 +128,9 @@ def lanes_from_pieces(
             chain.append(by_id[pid])
             pid = nxt.get(pid)
         chains.append(chain)
-    ids = ["-".join(p.piece_id for p in c) if lane_id is None else lane_id(c) for c in chains]
+    ids = _unique(
+        ["-".join(p.piece_id for p in c) if lane_id is None else lane_id(c) for c in chains]
+    )
     lane_of = {p.piece_id: i for i, c in enumerate(chains) for p in c}
     roads = _roads(chains, lane_of, succ)
     lanes = []
@@ -164,6 +168,16 @@ def lanes_from_pieces(
                 f"lane {ids[i]}: {err.reason}", source=source, field=err.field
             ) from None
     return LaneMap(lanes, georef=georef)
+
+
+def _unique(ids: list[str]) -> list[str]:
+    """Ids made unique: a repeated id gets ``.2``, ``.3``, … in map order."""
+    seen: Counter[str] = Counter()
+    out = []
+    for lane_id in ids:
+        seen[lane_id] += 1
+        out.append(lane_id if seen[lane_id] == 1 else f"{lane_id}.{seen[lane_id]}")
+    return out
 
 
 def _side(chain: list[Piece], lane_of: dict[str, int], own: int, side: str) -> int | None:
