@@ -16,6 +16,7 @@ from roadwatch.io.inputs import read_recording
 from roadwatch.io.maps import read_map
 from roadwatch.pipeline.detect import detect
 from roadwatch.recording import Recording
+from roadwatch.road.checks import check_map
 from roadwatch.road.lanes import Lane, LaneMap
 from roadwatch.sim.network import RoadSpec, write_network
 from roadwatch.sim.run import sumo_available, sumo_home
@@ -86,6 +87,8 @@ def test_simulated_scenario_gives_the_same_events_with_the_opendrive_map(tmp_pat
     want = _counted(detect(rec, hand, cfg), hand, hand)
     assert {e[0] for e in want} >= {"accident", "breakdown", "standing_shoulder"}
     assert _counted(detect(rec, lane_map, cfg), lane_map, hand) == want
+    check = check_map(lane_map, rec, cfg)
+    assert check.share_on_lane >= 0.99 and check.share_with >= 0.99 and check.warnings == ()
 
 
 def _bend(s: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,6 +158,8 @@ def test_curved_motorway_from_opendrive_gives_the_same_events(tmp_path: Path) ->
     want = _counted(detect(bent, hand, cfg), hand, hand)
     assert {e[0] for e in want} >= {"accident", "breakdown", "standing_shoulder"}
     assert _counted(detect(bent, converted, cfg), converted, hand) == want
+    check = check_map(converted, bent, cfg)
+    assert check.share_on_lane >= 0.99 and check.share_with >= 0.99 and check.warnings == ()
 
 
 XODR = """<?xml version="1.0" standalone="yes"?>
