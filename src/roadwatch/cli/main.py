@@ -50,6 +50,9 @@ COMMANDS: dict[str, CommandSpec] = {
     "train": CommandSpec(
         "roadwatch.cli.train", "train", "Train the image verifier (extra 'train')."
     ),
+    "serve": CommandSpec(
+        "roadwatch.cli.serve", "serve", "Run the live incident service (extra 'serve')."
+    ),
 }
 
 

@@ -1,0 +1,374 @@
+"""The HTTP layer: the routes of contract section 5, the dashboard's endpoints
+(``DASHBOARD_API.md``, docs/service.md) and the dashboard's static files at ``/``.
+
+Handlers are thin: they check the token's role, parse and validate, and call the
+:class:`~roadwatch.service.runtime.Service`; blocking work (the store, accepting frames) runs in
+worker threads. Errors are ``{"error": "one line naming the field"}``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import datetime as dt
+import logging
+import math
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+import orjson
+from starlette.applications import Starlette
+from starlette.concurrency import run_in_threadpool
+from starlette.exceptions import HTTPException
+from starlette.requests import Request
+from starlette.responses import Response, StreamingResponse
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+
+from roadwatch.dashboard import static_dir
+from roadwatch.errors import InputError
+from roadwatch.events import EVENT_TYPES, STATUSES
+from roadwatch.service.frames import parse_body
+from roadwatch.service.runtime import Service
+from roadwatch.service.site import Refused, SiteRunner
+
+log = logging.getLogger("roadwatch.service")
+
+#: Versions an SSE stream reads from the store per query.
+SSE_CHUNK = 500
+#: Seconds between SSE keep-alive comments.
+SSE_KEEPALIVE_S = 15.0
+#: Largest span (s) of ``GET /sites/{site}/frames``.
+FRAMES_SPAN_MAX_S = 120.0
+#: Highest rate (Hz) of a live frame stream.
+LIVE_RATE_MAX_HZ = 25.0
+OPERATOR_ACTIONS = {"acknowledge": "acknowledged", "close": "closed", "false-alarm": "false_alarm"}
+
+
+def json_response(obj: Any, status: int = 200) -> Response:
+    return Response(orjson.dumps(obj), status_code=status, media_type="application/json")
+
+
+def error(status: int, message: str) -> Response:
+    return json_response({"error": message}, status)
+
+
+class Api:
+    """The handlers over one :class:`Service`."""
+
+    def __init__(self, service: Service) -> None:
+        self.svc = service
+
+    # ------------------------------------------------------------------ helpers
+    def _auth(self, request: Request, role: str) -> Response | None:
+        status = self.svc.tokens.check(request.headers.get("authorization"), role)
+        if status == 401:
+            return error(401, "missing or unknown token (Authorization: Bearer <token>)")
+        if status == 403:
+            return error(403, f"this token may not act as {role}")
+        return None
+
+    def _site(self, request: Request) -> SiteRunner | Response:
+        name = request.path_params["site"]
+        site = self.svc.sites.get(name)
+        return site if site is not None else error(404, f"unknown site {name!r}")
+
+    async def _body(self, request: Request) -> bytes | Response:
+        limit = self.svc.settings.max_body_bytes
+        length = request.headers.get("content-length")
+        if length is not None and length.isdigit() and int(length) > limit:
+            return error(413, f"body of {length} bytes is over the limit of {limit}")
+        chunks, size = [], 0
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size > limit:
+                return error(413, f"body is over the limit of {limit} bytes")
+            chunks.append(chunk)
+        return b"".join(chunks)
+
+    # ------------------------------------------------------------------ contract section 5
+    async def health(self, request: Request) -> Response:
+        sites = {
+            sid: {"last_timestamp": s.last_accepted, "frames": s.frames}
+            for sid, s in self.svc.sites.items()
+        }
+        down = [sid for sid, s in self.svc.sites.items() if s.error is not None]
+        if down:
+            return json_response({"status": "error", "sites": sites, "failed": down}, 503)
+        return json_response({"status": "ok", "sites": sites})
+
+    async def post_frames(self, request: Request) -> Response:
+        if (bad := self._auth(request, "ingest")) is not None:
+            return bad
+        site = self._site(request)
+        if isinstance(site, Response):
+            return site
+        body = await self._body(request)
+        if isinstance(body, Response):
+            self.svc.metrics.frames_refused.labels(site.id, "413").inc()
+            return body
+        try:
+            frames = parse_body(body, request.headers.get("content-type"))
+            n = await run_in_threadpool(site.accept, frames)
+        except InputError as err:
+            self.svc.metrics.frames_refused.labels(site.id, "400").inc()
+            return error(400, str(err))
+        except Refused as err:
+            self.svc.metrics.frames_refused.labels(site.id, str(err.status)).inc()
+            return error(err.status, err.message)
+        self.svc.metrics.frames_in.labels(site.id).inc(n)
+        return json_response({"accepted": n}, 202)
+
+    async def end_stream(self, request: Request) -> Response:
+        if (bad := self._auth(request, "ingest")) is not None:
+            return bad
+        site = self._site(request)
+        if isinstance(site, Response):
+            return site
+        n = await run_in_threadpool(site.end_stream)
+        return json_response({"ended": True, "changes": n})
+
+    async def events(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        q = request.query_params
+        site, typ, status = q.get("site"), q.get("type"), q.get("status")
+        if site is not None and site not in self.svc.sites:
+            return error(404, f"unknown site {site!r}")
+        if typ is not None and typ not in EVENT_TYPES:
+            return error(400, f"field 'type': unknown event type {typ!r}")
+        if status is not None and status not in STATUSES:
+            return error(400, f"field 'status': expected one of {', '.join(STATUSES)}")
+        since = q.get("since")
+        if since is not None:
+            try:
+                when = dt.datetime.fromisoformat(since.replace("Z", "+00:00"))
+            except ValueError:
+                return error(400, f"field 'since': not an ISO 8601 time: {since!r}")
+            if when.tzinfo is None:
+                when = when.replace(tzinfo=dt.UTC)
+            since = when.astimezone(dt.UTC).isoformat(timespec="milliseconds")
+            since = since.replace("+00:00", "Z")
+        active = q.get("active")
+        if active is not None and active not in ("true", "false"):
+            return error(400, "field 'active': expected true or false")
+        rows = await run_in_threadpool(
+            lambda: self.svc.store.events(
+                site=site,
+                type=typ,
+                status=status,
+                since=since,
+                active=None if active is None else active == "true",
+            )
+        )
+        return json_response({"events": rows})
+
+    async def event(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        eid = request.path_params["id"]
+        row = await run_in_threadpool(self.svc.store.incident, eid)
+        if row is None:
+            return error(404, f"unknown event {eid!r}")
+        return json_response(row["event"])
+
+    async def stream(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        store, notifier = self.svc.store, self.svc.notifier
+        last = request.headers.get("last-event-id")
+        cursor = None
+        if last:
+            eid, _, ver = last.strip().rpartition(":")
+            seq = await run_in_threadpool(store.seq_of, eid, int(ver)) if ver.isdigit() else None
+            cursor = seq if seq is not None else 0  # unknown id: everything (at least once)
+        if cursor is None:
+            cursor = await run_in_threadpool(store.last_seq)
+
+        async def gen() -> AsyncIterator[bytes]:
+            nonlocal cursor
+            yield b": roadwatch events\n\n"
+            while not self.svc.stopping.is_set():
+                gen_before = notifier.generation
+                rows = await run_in_threadpool(store.versions_after, cursor, SSE_CHUNK)
+                for seq, eid, ver, text in rows:
+                    cursor = seq
+                    yield f"id: {eid}:{ver}\ndata: {text}\n\n".encode()
+                if rows:
+                    continue
+                if notifier.generation == gen_before and not await notifier.wait(SSE_KEEPALIVE_S):
+                    yield b": keep-alive\n\n"
+
+        return StreamingResponse(
+            gen(),
+            media_type="text/event-stream",
+            headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+        )
+
+    # ------------------------------------------------------------------ dashboard endpoints
+    async def history(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        eid = request.path_params["id"]
+        rows = await run_in_threadpool(self.svc.store.history, eid)
+        if not rows:
+            return error(404, f"unknown event {eid!r}")
+        return json_response({"history": rows})
+
+    async def deliveries(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        eid = request.path_params["id"]
+        if await run_in_threadpool(self.svc.store.incident, eid) is None:
+            return error(404, f"unknown event {eid!r}")
+        rows = await run_in_threadpool(self.svc.store.deliveries, eid)
+        return json_response({"deliveries": rows})
+
+    async def operator(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        eid, action = request.path_params["id"], request.path_params["action"]
+        if action not in OPERATOR_ACTIONS:
+            return error(404, f"unknown action {action!r}")
+        body = await self._body(request)
+        if isinstance(body, Response):
+            return body
+        note = None
+        if body.strip():
+            try:
+                doc = orjson.loads(body)
+            except orjson.JSONDecodeError:
+                return error(400, "field 'body': not valid JSON")
+            if not isinstance(doc, dict):
+                return error(400, "field 'body': expected a JSON object")
+            note = doc.get("note")
+            if note is not None and not isinstance(note, str):
+                return error(400, "field 'note': expected a string")
+        row = await run_in_threadpool(self.svc.store.incident, eid)
+        if row is None or row["site"] not in self.svc.sites:
+            return error(404, f"unknown event {eid!r}")
+        site = self.svc.sites[row["site"]]
+        try:
+            ev = await run_in_threadpool(site.operator_action, eid, OPERATOR_ACTIONS[action], note)
+        except InputError as err:
+            return error(409, str(err))
+        return json_response(ev)
+
+    async def sites(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        out = {}
+        for sid, s in self.svc.sites.items():
+            lanes = orjson.loads(s.spec.lanes_path.read_bytes())
+            at = s.last_frame_at
+            out[sid] = {
+                "lanes": lanes,
+                "georef": None if s.spec.georef is None else s.spec.georef.to_mapping(),
+                "last_timestamp": s.last_accepted,
+                "frames": s.frames,
+                "fps": s.fps(),
+                "lag_s": s.lag_s,
+                "last_frame_at": None
+                if at is None
+                else dt.datetime.fromtimestamp(at, dt.UTC).isoformat().replace("+00:00", "Z"),
+            }
+        return json_response({"sites": out})
+
+    async def frames(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        site = self._site(request)
+        if isinstance(site, Response):
+            return site
+        try:
+            start, end = (float(request.query_params[k]) for k in ("start", "end"))
+        except (KeyError, ValueError):
+            return error(400, "fields 'start', 'end': numbers (s, the site's data clock) needed")
+        if not (math.isfinite(start) and math.isfinite(end)) or end < start:
+            return error(400, "field 'end': must be a finite time at or after 'start'")
+        if end - start > FRAMES_SPAN_MAX_S:
+            return error(400, f"field 'end': span over {FRAMES_SPAN_MAX_S:g} s")
+        rows = await run_in_threadpool(self.svc.store.frames_between, site.id, start, end)
+        return json_response({"frames": rows})
+
+    async def live(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        site = self._site(request)
+        if isinstance(site, Response):
+            return site
+        try:
+            rate = float(request.query_params.get("rate", self.svc.settings.sse_rate_hz))
+        except ValueError:
+            return error(400, "field 'rate': a number (Hz) needed")
+        if not 0 < rate <= LIVE_RATE_MAX_HZ:
+            return error(400, f"field 'rate': must be within 0..{LIVE_RATE_MAX_HZ:g} Hz")
+        from roadwatch.service.live import live_frame
+
+        async def gen() -> AsyncIterator[bytes]:
+            sent, prev = None, None
+            while not self.svc.stopping.is_set():
+                cur = site.latest
+                if cur is not None and cur is not sent:
+                    obj = live_frame(site.id, site.spec.lanes, cur, prev)
+                    prev, sent = cur, cur
+                    yield b"event: frame\ndata: " + orjson.dumps(obj) + b"\n\n"
+                await asyncio.sleep(1.0 / rate)
+
+        return StreamingResponse(gen(), media_type="text/event-stream")
+
+    async def datex2(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        from roadwatch.alerts.datex2 import situation_publication
+
+        rows = await run_in_threadpool(lambda: self.svc.store.events(active=True))
+        xml = situation_publication(rows)
+        return Response(xml, media_type="application/xml")
+
+    async def metrics(self, request: Request) -> Response:
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        lags = {sid: s.lag_s for sid, s in self.svc.sites.items()}
+        body = await run_in_threadpool(self.svc.metrics.render, self.svc.backlog, lags)
+        return Response(body, media_type="text/plain; version=0.0.4")
+
+
+async def _http_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, HTTPException)
+    return error(exc.status_code, exc.detail or "error")
+
+
+def create_app(service: Service) -> Starlette:
+    """The ASGI application; starting it (lifespan) starts the service, stopping stops it."""
+    api = Api(service)
+
+    @asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        service.start(asyncio.get_running_loop())
+        try:
+            yield
+        finally:
+            await run_in_threadpool(service.stop)
+
+    v1 = "/api/v1"
+    routes = [
+        Route(f"{v1}/health", api.health),
+        Route(f"{v1}/sites", api.sites),
+        Route(f"{v1}/sites/{{site}}/frames", api.post_frames, methods=["POST"]),
+        Route(f"{v1}/sites/{{site}}/frames", api.frames, methods=["GET"]),
+        Route(f"{v1}/sites/{{site}}/end", api.end_stream, methods=["POST"]),
+        Route(f"{v1}/sites/{{site}}/live", api.live),
+        Route(f"{v1}/events", api.events),
+        Route(f"{v1}/events/stream", api.stream),
+        Route(f"{v1}/events/{{id}}", api.event),
+        Route(f"{v1}/events/{{id}}/history", api.history),
+        Route(f"{v1}/events/{{id}}/deliveries", api.deliveries),
+        Route(f"{v1}/events/{{id}}/{{action}}", api.operator, methods=["POST"]),
+        Route(f"{v1}/datex2", api.datex2),
+        Route("/metrics", api.metrics),
+        Mount("/", StaticFiles(directory=static_dir(), html=True), name="dashboard"),
+    ]
+    return Starlette(
+        routes=routes, lifespan=lifespan, exception_handlers={HTTPException: _http_error}
+    )

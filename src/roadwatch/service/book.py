@@ -1,0 +1,289 @@
+"""Detector updates -> stable incidents: one event per incident for its whole life, a version
+per change.
+
+:meth:`StreamDetector.push` returns, per frame, the events raised, confirmed, withdrawn or ended
+— new :class:`~roadwatch.events.Event` values without an identity. The :class:`EventBook` of a
+site recognises each update as a *part* of an incident it knows (same type, same time raised —
+``candidate_time``, else ``detected_time`` — and a shared track: a run event keeps its tracks,
+an incident's tracks only grow), as the continuation of a stop the detector joins at the end
+(:func:`~roadwatch.pipeline.stitch.merge_continued`: a stop carried on under a new track id is
+the same incident), or as a new incident. An incident's content is the merge of its parts, so at
+the end of a stream it equals the event ``roadwatch detect --stream`` writes. A part has ended
+when the detector reports it a second time with the same status (a run event's end, an
+incident's end) or withdraws it; an incident is *active* while one of its parts is not ended.
+
+Operator actions (acknowledge, close, false alarm) are versions of the incident too; the book is
+pure state (no I/O): the site worker persists its :class:`Change` values in the store.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import uuid
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from roadwatch.errors import InputError
+from roadwatch.events import Event
+from roadwatch.pipeline.stitch import merge_continued
+
+#: Operator states and the states each may follow (None: no operator action yet).
+OPERATOR_NEXT: dict[str | None, tuple[str, ...]] = {
+    None: ("acknowledged", "closed", "false_alarm"),
+    "acknowledged": ("closed", "false_alarm"),
+    "closed": (),
+    "false_alarm": (),
+}
+#: The keys the service adds to a contract event (section 5).
+SERVICE_KEYS = ("id", "site", "version", "updated_at", "active", "operator", "position")
+
+
+def now_iso() -> str:
+    """The wall clock as ISO 8601 UTC with milliseconds."""
+    return dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def raised_time(ev: Event) -> float:
+    """When the detector first raised ``ev`` (s, data clock)."""
+    if ev.candidate_time is not None:
+        return ev.candidate_time
+    return ev.detected_time if ev.detected_time is not None else ev.start_time
+
+
+@dataclass
+class Part:
+    """One detector event of an incident in its latest reported form."""
+
+    event: Event
+    ended: bool = False
+
+
+@dataclass
+class Incident:
+    """One incident of a site: its parts, current version and operator state."""
+
+    id: str
+    site: str
+    type: str
+    parts: list[Part]
+    version: int = 0
+    active: bool = True
+    operator: dict[str, Any] | None = None
+    last_t: float = 0.0  # data time of the latest detector change (s)
+    event: dict[str, Any] = field(default_factory=dict)  # the API event of ``version``
+
+    def content(self) -> Event:
+        """The merge of the parts (the event ``detect --stream`` gives at the end)."""
+        parts = sorted((p.event for p in self.parts), key=raised_time)
+        merged = merge_continued(parts)
+        return merged[0]
+
+    def parts_json(self) -> list[list[Any]]:
+        return [[p.event.to_dict(), p.ended] for p in self.parts]
+
+    @classmethod
+    def restore(cls, row: dict[str, Any]) -> Incident:
+        """From a store row (``id, site, type, version, active, parts, event``)."""
+        parts = [Part(Event.from_dict(d), bool(e)) for d, e in row["parts"]]
+        ev = row["event"]
+        return cls(
+            id=row["id"],
+            site=row["site"],
+            type=row["type"],
+            parts=parts,
+            version=int(row["version"]),
+            active=bool(row["active"]),
+            operator=ev.get("operator"),
+            last_t=float(row["last_t"]),
+            event=ev,
+        )
+
+
+@dataclass(frozen=True)
+class Change:
+    """One new version of an incident: ``change`` is ``candidate``, ``confirmed``, ``updated``,
+    ``withdrawn``, ``ended``, ``acknowledged``, ``closed`` or ``false_alarm``."""
+
+    incident: Incident
+    version: int
+    change: str
+    event: dict[str, Any]
+
+
+class EventBook:
+    """The incidents of one site (see the module docstring). ``decorate(event_dict)`` may add
+    keys to each API event (e.g. the WGS84 position); ``keep_s``: ended incidents are kept in
+    memory this long (data clock) so that a stop continued under a new id still joins them."""
+
+    def __init__(
+        self,
+        site: str,
+        keep_s: float,
+        decorate: Callable[[dict[str, Any]], None] | None = None,
+        incidents: Iterable[Incident] = (),
+    ) -> None:
+        self.site = site
+        self.keep_s = keep_s
+        self.decorate = decorate
+        self.incidents: dict[str, Incident] = {inc.id: inc for inc in incidents}
+
+    # ------------------------------------------------------------------ detector updates
+    def _match_part(self, ev: Event) -> tuple[Incident, int] | None:
+        r, tracks = raised_time(ev), set(ev.track_ids)
+        for inc in self.incidents.values():
+            if inc.type != ev.type:
+                continue
+            for k, p in enumerate(inc.parts):
+                if raised_time(p.event) == r and (
+                    tracks & set(p.event.track_ids) or not (tracks or p.event.track_ids)
+                ):
+                    return inc, k
+        return None
+
+    def _joins(self, ev: Event) -> Incident | None:
+        keys = set(ev.track_ids)
+        cont = ev.details.get("continues")
+        if cont is not None:
+            keys.add(str(cont))
+        for inc in sorted(self.incidents.values(), key=lambda i: -i.last_t):
+            if inc.type != ev.type or not keys & set(inc.content().track_ids):
+                continue
+            parts = sorted([*(p.event for p in inc.parts), ev], key=raised_time)
+            if len(merge_continued(parts)) == 1:
+                return inc
+        return None
+
+    def apply(self, updates: Iterable[Event], t: float) -> list[Change]:
+        """The changes that the updates of the frame at ``t`` (s) make."""
+        touched: dict[str, tuple[Incident, Event | None, bool]] = {}
+        for ev in updates:
+            hit = self._match_part(ev)
+            if hit is not None:
+                inc, k = hit
+                prev = inc.parts[k]
+                if inc.id not in touched:
+                    touched[inc.id] = (inc, inc.content(), inc.active)
+                ended = ev.status == "withdrawn" or (
+                    ev.status == prev.event.status and ev.status != "candidate"
+                )
+                inc.parts[k] = Part(ev, prev.ended or ended)
+                continue
+            inc = self._joins(ev)
+            if inc is not None:
+                if inc.id not in touched:
+                    touched[inc.id] = (inc, inc.content(), inc.active)
+                inc.parts.append(Part(ev, ev.status == "withdrawn"))
+                continue
+            inc = Incident(
+                id=uuid.uuid4().hex[:16],
+                site=self.site,
+                type=ev.type,
+                parts=[Part(ev, ev.status == "withdrawn")],
+            )
+            self.incidents[inc.id] = inc
+            touched[inc.id] = (inc, None, False)
+        out = []
+        for inc, before, was_active in touched.values():
+            inc.active = not all(p.ended for p in inc.parts)
+            inc.last_t = t
+            ch = self._version(inc, before, was_active)
+            if ch is not None:
+                out.append(ch)
+        self._forget(t)
+        return out
+
+    def finish(self, final: Iterable[Event], t: float) -> list[Change]:
+        """The end of a site's stream: ``final`` is :meth:`StreamDetector.finish` (every event
+        in its last form); each becomes its incident's content, and no incident stays active."""
+        out = []
+        for ev in final:
+            r, tracks = raised_time(ev), set(ev.track_ids)
+            inc = next(
+                (
+                    i
+                    for i in self.incidents.values()
+                    if i.type == ev.type
+                    and raised_time(i.content()) == r
+                    and (tracks & set(i.content().track_ids) or not tracks)
+                ),
+                None,
+            )
+            if inc is None:
+                inc = Incident(uuid.uuid4().hex[:16], self.site, ev.type, [])
+                self.incidents[inc.id] = inc
+                before, was_active = None, False
+            else:
+                before, was_active = inc.content(), inc.active
+            inc.parts = [Part(ev, True)]
+            inc.active = False
+            inc.last_t = t
+            ch = self._version(inc, before, was_active)
+            if ch is not None:
+                out.append(ch)
+        for inc in self.incidents.values():  # (none expected) incidents the end did not name
+            if inc.active:
+                before = inc.content()
+                inc.parts = [Part(p.event, True) for p in inc.parts]
+                inc.active = False
+                ch = self._version(inc, before, True)
+                if ch is not None:
+                    out.append(ch)
+        return out
+
+    def _version(self, inc: Incident, before: Event | None, was_active: bool) -> Change | None:
+        now = inc.content()
+        if before is not None and now.to_dict() == before.to_dict() and was_active == inc.active:
+            return None
+        if before is None:
+            change = {"candidate": "candidate", "withdrawn": "withdrawn"}.get(
+                now.status, "confirmed"
+            )
+        elif now.status == "withdrawn" and before.status != "withdrawn":
+            change = "withdrawn"
+        elif now.status == "confirmed" and before.status == "candidate":
+            change = "confirmed"
+        elif was_active and not inc.active:
+            change = "ended"
+        else:
+            change = "updated"
+        return self._new_version(inc, change)
+
+    def _new_version(self, inc: Incident, change: str) -> Change:
+        inc.version += 1
+        ev = inc.content().to_dict()
+        ev.update(
+            id=inc.id, site=self.site, version=inc.version, updated_at=now_iso(), active=inc.active
+        )
+        if inc.operator is not None:
+            ev["operator"] = inc.operator
+        if self.decorate is not None:
+            self.decorate(ev)
+        inc.event = ev
+        return Change(inc, inc.version, change, ev)
+
+    def _forget(self, t: float) -> None:
+        old = [
+            k
+            for k, inc in self.incidents.items()
+            if not inc.active and t - inc.last_t > self.keep_s
+        ]
+        for k in old:
+            del self.incidents[k]
+
+    # ------------------------------------------------------------------ operator
+    def operator_action(self, inc: Incident, state: str, note: str | None) -> Change:
+        """A new version with the operator's ``state``; 409-worthy :class:`InputError`
+        (``field='state'``) for a transition :data:`OPERATOR_NEXT` does not allow."""
+        cur = None if inc.operator is None else inc.operator["state"]
+        if state not in OPERATOR_NEXT.get(cur, ()):
+            raise InputError(
+                f"cannot mark an event {state} after {cur or 'no operator action'}", field="state"
+            )
+        inc.operator = {"state": state, "at": now_iso(), "note": note}
+        return self._new_version(inc, state)
+
+
+def contract_event(ev: dict[str, Any]) -> dict[str, Any]:
+    """An API event without the service's keys: the event of contract section 3."""
+    return {k: v for k, v in ev.items() if k not in SERVICE_KEYS}

@@ -1,0 +1,170 @@
+"""Frames as the service receives them: parse and validate one JSON object or JSON Lines.
+
+A frame is ``{"timestamp": s, "objects": [{"track_id", "x", "y", optional "class", "yaw",
+"length", "width", "height", "vx", "vy", "score"}]}`` (contract section 5, columns of section 1).
+Validation names the frame (1-based line of the body) and the field of every error; a body is
+accepted or refused whole. Parsed frames keep the columns :meth:`StreamDetector.push` takes,
+filled the way :class:`~roadwatch.recording.Recording` fills a table (class sizes where a size
+is missing), so the service's events equal ``roadwatch detect --stream`` on the same frames.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import orjson
+
+from roadwatch.classes import CLASS_CODE, DEFAULT_SIZE_TABLE, normalize_class
+from roadwatch.errors import InputError
+
+#: Optional numeric object fields (contract section 1) and their lower bounds (None: any).
+NUMERIC_FIELDS: dict[str, float | None] = {
+    "yaw": None,
+    "length": 0.0,
+    "width": 0.0,
+    "height": 0.0,
+    "vx": None,
+    "vy": None,
+    "score": 0.0,
+    "z": None,
+}
+NDJSON_TYPES = ("application/x-ndjson", "application/jsonl", "application/json-lines")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One validated frame: ``timestamp`` (s, data clock), ``body`` (the normalised JSON object,
+    as kept in the frame log) and the detector's columns (``n`` objects)."""
+
+    timestamp: float
+    body: dict[str, Any]
+
+    @property
+    def n(self) -> int:
+        return len(self.body["objects"])
+
+    def columns(self) -> dict[str, Any]:
+        """Keyword arguments of :meth:`StreamDetector.push` (besides ``frame_time``)."""
+        objs = self.body["objects"]
+        n = len(objs)
+        codes = np.array([CLASS_CODE[o.get("class", "CAR")] for o in objs], dtype=np.int8)
+        cols: dict[str, Any] = {
+            "track_id": [o["track_id"] for o in objs],
+            "x": np.array([o["x"] for o in objs], dtype=np.float64),
+            "y": np.array([o["y"] for o in objs], dtype=np.float64),
+            "cls": codes,
+            "timestamp": np.full(n, self.timestamp),
+        }
+        for dim, key in enumerate(("length", "width")):
+            cols[key] = np.array(
+                [o.get(key, DEFAULT_SIZE_TABLE[c, dim]) for o, c in zip(objs, codes, strict=True)],
+                dtype=np.float64,
+            )
+        for key in ("yaw", "vx", "vy", "score"):
+            if any(key in o for o in objs):
+                cols[key] = np.array([o.get(key, math.nan) for o in objs], dtype=np.float64)
+        return cols
+
+
+def _loads(line: bytes, row: int) -> Any:
+    try:
+        return orjson.loads(line)
+    except orjson.JSONDecodeError:
+        pass
+    try:  # the standard parser reads NaN / Infinity: the error can then name the field
+        return json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(f"not valid JSON ({err})", field="body", row=row) from None
+
+
+def _number(obj: dict, key: str, where: str, row: int, low: float | None = None) -> float:
+    v = obj[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise InputError(f"expected a number, got {v!r}", field=f"{where}{key}", row=row)
+    v = float(v)
+    if not math.isfinite(v):
+        raise InputError(f"expected a finite number, got {v!r}", field=f"{where}{key}", row=row)
+    if low is not None and v < low:
+        raise InputError(f"must be >= {low:g}, got {v!r}", field=f"{where}{key}", row=row)
+    return v
+
+
+def parse_frame(doc: Any, row: int = 1) -> Frame:
+    """Validate one parsed frame object; ``row`` is its 1-based line in the body."""
+    if not isinstance(doc, dict):
+        raise InputError(f"a frame is a JSON object, got {type(doc).__name__}", row=row)
+    if "timestamp" not in doc:
+        raise InputError("missing required key", field="timestamp", row=row)
+    t = _number(doc, "timestamp", "", row)
+    objs = doc.get("objects", None)
+    if not isinstance(objs, list):
+        raise InputError(f"expected a list, got {objs!r}", field="objects", row=row)
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for i, obj in enumerate(objs):
+        where = f"objects[{i}]."
+        if not isinstance(obj, dict):
+            raise InputError(f"expected an object, got {obj!r}", field=where[:-1], row=row)
+        tid = obj.get("track_id")
+        if isinstance(tid, bool) or not isinstance(tid, str | int) or str(tid) == "":
+            raise InputError(
+                f"expected a non-empty string, got {tid!r}", field=f"{where}track_id", row=row
+            )
+        tid = str(tid)
+        if tid in seen:
+            raise InputError(
+                f"track id {tid!r} twice in one frame", field=f"{where}track_id", row=row
+            )
+        seen.add(tid)
+        clean: dict[str, Any] = {"track_id": tid}
+        for key in ("x", "y"):
+            if key not in obj:
+                raise InputError("missing required key", field=f"{where}{key}", row=row)
+            clean[key] = _number(obj, key, where, row)
+        cls = obj.get("class")
+        if cls is not None:
+            if not isinstance(cls, str):
+                raise InputError(f"expected a string, got {cls!r}", field=f"{where}class", row=row)
+            try:
+                clean["class"] = normalize_class(cls)
+            except ValueError as err:
+                raise InputError(str(err), field=f"{where}class", row=row) from None
+        for key, low in NUMERIC_FIELDS.items():
+            if obj.get(key) is not None:
+                clean[key] = _number(obj, key, where, row, low)
+        if clean.get("score", 0.0) > 1.0:
+            raise InputError(
+                f"must be within 0..1, got {clean['score']!r}", field=f"{where}score", row=row
+            )
+        out.append(clean)
+    return Frame(t, {"timestamp": t, "objects": out})
+
+
+def parse_body(body: bytes, content_type: str | None) -> list[Frame]:
+    """All frames of a request body: one JSON object, or JSON Lines for an NDJSON content type
+    (blank lines skipped). Raises :class:`InputError` for the first bad frame or field, and for
+    the order of timestamps, which :func:`first_disorder` checks."""
+    ctype = (content_type or "").split(";")[0].strip().lower()
+    if ctype in NDJSON_TYPES:
+        lines = [(k + 1, ln) for k, ln in enumerate(body.split(b"\n")) if ln.strip()]
+    else:
+        lines = [(1, body)] if body.strip() else []
+    if not lines:
+        raise InputError("empty body: expected a frame (JSON object) or JSON Lines", field="body")
+    return [parse_frame(_loads(ln, row), row) for row, ln in lines]
+
+
+def first_disorder(frames: list[Frame], after: float | None) -> int | None:
+    """Index of the first frame whose timestamp is not after its predecessor's (the first
+    frame's predecessor is ``after``, the site's last accepted time, or None); None if all are
+    in order."""
+    last = -math.inf if after is None else after
+    for k, fr in enumerate(frames):
+        if not fr.timestamp > last:
+            return k
+        last = fr.timestamp
+    return None

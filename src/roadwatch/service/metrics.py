@@ -1,0 +1,72 @@
+"""Prometheus metrics of one service instance (its own registry; ``GET /metrics``).
+
+Per site: frames accepted and refused (by HTTP status), detector lag (wall minus data clock at
+the last processed frame, s), per-frame detector time and frame-in -> events-stored time
+(histograms, s). Per sink: delivery latency (event stored -> delivered, s) and backlog. Events
+by type and change. Backlogs are read from the store at scrape time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
+
+#: Histogram buckets (s) for per-frame and delivery times.
+BUCKETS_S = (0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 10.0)
+
+
+class Metrics:
+    """The instruments; :meth:`observe` is the one entry the pipeline calls."""
+
+    def __init__(self) -> None:
+        self.registry = reg = CollectorRegistry()
+        self.frames_in = Counter(
+            "roadwatch_frames_accepted", "Frames accepted", ["site"], registry=reg
+        )
+        self.frames_refused = Counter(
+            "roadwatch_frames_refused", "Requests refused", ["site", "status"], registry=reg
+        )
+        self.lag = Gauge(
+            "roadwatch_detector_lag_seconds", "Wall minus data clock at the last frame", ["site"],
+            registry=reg,
+        )  # fmt: skip
+        self.detect_s = Histogram(
+            "roadwatch_detect_seconds", "Detector time per frame", ["site"], buckets=BUCKETS_S,
+            registry=reg,
+        )  # fmt: skip
+        self.stored_s = Histogram(
+            "roadwatch_frame_to_stored_seconds", "Frame accepted -> its events stored", ["site"],
+            buckets=BUCKETS_S, registry=reg,
+        )  # fmt: skip
+        self.delivery_s = Histogram(
+            "roadwatch_delivery_seconds", "Event version stored -> delivered", ["sink"],
+            buckets=BUCKETS_S, registry=reg,
+        )  # fmt: skip
+        self.backlog = Gauge(
+            "roadwatch_outbox_backlog", "Versions not yet delivered", ["sink"], registry=reg
+        )
+        self.events = Counter(
+            "roadwatch_event_changes", "Event versions written", ["type", "change"], registry=reg
+        )
+
+    def observe(self, name: str, key: str, value: float) -> None:
+        """``name``: ``detect_seconds``, ``frame_to_stored_seconds`` (key: site),
+        ``delivery_seconds`` (key: sink) or ``event`` (key ``type|change``)."""
+        if name == "detect_seconds":
+            self.detect_s.labels(key).observe(value)
+        elif name == "frame_to_stored_seconds":
+            self.stored_s.labels(key).observe(value)
+        elif name == "delivery_seconds":
+            self.delivery_s.labels(key).observe(value)
+        elif name == "event":
+            typ, change = key.split("|")
+            self.events.labels(typ, change).inc(value)
+
+    def render(self, backlog: Callable[[], dict[str, int]], lags: dict[str, float | None]) -> bytes:
+        for sink, n in backlog().items():
+            self.backlog.labels(sink).set(n)
+        for site, lag in lags.items():
+            if lag is not None:
+                self.lag.labels(site).set(lag)
+        return generate_latest(self.registry)

@@ -1,0 +1,294 @@
+"""One site's live pipeline: accept frames durably, run its detector in a worker thread, keep
+its events, checkpoint the detector, and continue exactly where it was after a restart.
+
+Accepting (:meth:`SiteRunner.accept`) checks the order against the last accepted frame (409),
+the room in the bounded queue (503), writes the frames to the store's frame log and only then
+queues them. The worker pushes each frame into the
+:class:`~roadwatch.pipeline.stream.StreamDetector`, turns the updates into versions
+(:class:`~roadwatch.service.book.EventBook`) and commits them with the site's last processed
+frame time in one transaction. Every ``checkpoint_every_s`` of data time the detector's state is
+pickled into the same transaction. On start the runner loads the checkpoint and replays the
+logged frames after it; the updates of frames that were processed before (up to the stored last
+processed time) are already in the store and are dropped, so no change is recorded twice and an
+incident in progress keeps its id.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import pickle
+import queue
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import cloudpickle
+
+from roadwatch.pipeline.detect import StreamDetector
+from roadwatch.service.book import Change, EventBook, Incident
+from roadwatch.service.frames import Frame, first_disorder
+from roadwatch.service.settings import ServiceSettings, SiteSpec
+from roadwatch.service.store import DuplicateFrames, Store
+
+log = logging.getLogger("roadwatch.service")
+
+#: Frames the worker takes from its queue per transaction at most.
+BATCH_FRAMES = 256
+#: Frames read from the log per query while catching up.
+REPLAY_CHUNK = 2000
+#: Wall time (s) over which the ingest rate is measured.
+RATE_WINDOW_S = 10.0
+
+
+class Refused(Exception):
+    """Frames not accepted: ``status`` 409 (order) or 503 (queue full), ``message`` one line."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+@dataclass
+class _End:
+    """Queue item: close the site's stream (the detector's finish), then signal ``done``."""
+
+    done: threading.Event
+    changes: int = 0
+
+
+class SiteRunner:
+    """The pipeline of one site (see the module docstring).
+
+    ``sinks``: the outbox sinks every version is written for; ``notify()`` is called after each
+    commit (wakes SSE streams and dispatchers); ``observe(name, value)`` feeds metrics."""
+
+    def __init__(
+        self,
+        spec: SiteSpec,
+        store: Store,
+        settings: ServiceSettings,
+        sinks: list[str],
+        notify: Callable[[], None],
+        observe: Callable[[str, str, float], None] | None = None,
+    ) -> None:
+        self.spec = spec
+        self.id = spec.id
+        self.store = store
+        self.settings = settings
+        self.sinks = sinks
+        self.notify = notify
+        self.observe = observe or (lambda *_: None)
+        self.queue: queue.Queue = queue.Queue()
+        self.accept_lock = threading.Lock()
+        self.write_lock = threading.Lock()
+        st = store.site_state(self.id)
+        self.last_accepted: float | None = st.last_accepted_t
+        self.frames = st.frames
+        self.last_frame_at: float | None = None  # wall clock (Unix s) of the last accepted frame
+        self.lag_s: float | None = None
+        self.latest: dict[str, Any] | None = None  # the last processed frame (for live views)
+        self._arrivals: deque[tuple[float, int]] = deque()
+        self._stop = threading.Event()
+        self._detector, self._checkpoint_t = self._load_detector(st.checkpoint, st.checkpoint_t)
+        self._pushed_t = -math.inf if st.checkpoint_t is None else st.checkpoint_t
+        self._recorded_t = -math.inf if st.last_processed_t is None else st.last_processed_t
+        since = self._recorded_t - settings.keep_ended_s
+        incidents = [Incident.restore(r) for r in store.incidents_of(self.id, since)]
+        self.book = EventBook(self.id, settings.keep_ended_s, self._decorate, incidents)
+        self.error: str | None = None
+        self._thread = threading.Thread(target=self._run, name=f"site-{self.id}", daemon=True)
+
+    # ------------------------------------------------------------------ set-up
+    def _new_detector(self) -> StreamDetector:
+        return StreamDetector(self.spec.lanes, self.spec.config)
+
+    def _load_detector(
+        self, blob: bytes | None, t: float | None
+    ) -> tuple[StreamDetector, float | None]:
+        if blob is None:
+            return self._new_detector(), t
+        try:
+            det = pickle.loads(blob)
+        except Exception as err:  # a checkpoint of another roadwatch version
+            log.warning(
+                "site %s: checkpoint unreadable (%s); detector restarts empty", self.id, err
+            )
+            return self._new_detector(), t
+        return det, t
+
+    def _decorate(self, ev: dict[str, Any]) -> None:
+        ref = self.spec.georef
+        if ref is not None:
+            lat, lon = ref.to_wgs84(ev["x"], ev["y"])
+            ev["position"] = {"lat": round(float(lat), 7), "lon": round(float(lon), 7)}
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 30.0) -> None:
+        """Process what is queued, checkpoint, and end the worker."""
+        self._stop.set()
+        self._thread.join(timeout)
+
+    # ------------------------------------------------------------------ ingest
+    def accept(self, frames: list[Frame]) -> int:
+        """Accept a whole body of frames durably or refuse it (:class:`Refused`)."""
+        with self.accept_lock:
+            k = first_disorder(frames, self.last_accepted)
+            if k is not None:
+                prev = self.last_accepted if k == 0 else frames[k - 1].timestamp
+                raise Refused(
+                    409,
+                    f"frame {k + 1}: field 'timestamp': {frames[k].timestamp!r} is not after "
+                    f"{'the last accepted' if k == 0 else 'the previous'} {prev!r}",
+                )
+            if self.queue.qsize() + len(frames) > self.settings.queue_frames:
+                raise Refused(503, f"site {self.id} is overloaded: its queue is full, retry later")
+            try:
+                self.store.accept(self.id, frames)
+            except DuplicateFrames:
+                raise Refused(409, "field 'timestamp': the frame log holds it already") from None
+            now = time.time()
+            self.last_accepted = frames[-1].timestamp
+            self.frames += len(frames)
+            self.last_frame_at = now
+            self._arrivals.append((now, len(frames)))
+            t_in = time.perf_counter()
+            for fr in frames:
+                self.queue.put((fr, t_in))
+        return len(frames)
+
+    def fps(self) -> float:
+        """Frames accepted per second over the last :data:`RATE_WINDOW_S` of wall time."""
+        now = time.time()
+        while self._arrivals and now - self._arrivals[0][0] > RATE_WINDOW_S:
+            self._arrivals.popleft()
+        return sum(n for _, n in self._arrivals) / RATE_WINDOW_S
+
+    def end_stream(self, timeout: float = 60.0) -> int:
+        """Close the site's stream as ``detect`` does at the end of a recording (every open
+        event ends); returns the number of changes. The next frames start a fresh detector."""
+        item = _End(threading.Event())
+        self.queue.put((item, time.perf_counter()))
+        if not item.done.wait(timeout):
+            raise TimeoutError(f"site {self.id}: the stream did not end within {timeout} s")
+        return item.changes
+
+    # ------------------------------------------------------------------ worker
+    def _run(self) -> None:
+        try:
+            self._catch_up()
+            while True:
+                try:
+                    first = self.queue.get(timeout=0.1)
+                except queue.Empty:
+                    if self._stop.is_set():
+                        break
+                    continue
+                items = [first]
+                while len(items) < BATCH_FRAMES:
+                    try:
+                        items.append(self.queue.get_nowait())
+                    except queue.Empty:
+                        break
+                self._process(items)
+            self._commit([], force_checkpoint=True)
+        except Exception as err:  # the worker must say why it stopped, once
+            self.error = f"{type(err).__name__}: {err}"
+            log.exception("site %s: worker stopped", self.id)
+
+    def _catch_up(self) -> None:
+        """Replay the logged frames after the checkpoint (see the module docstring)."""
+        n = 0
+        while True:
+            rows = self.store.frames_after(self.id, self._pushed_t, REPLAY_CHUNK)
+            if not rows:
+                break
+            self._process([(Frame(t, body), None) for t, body in rows])
+            n += len(rows)
+        if n:
+            log.info("site %s: replayed %d logged frames after the checkpoint", self.id, n)
+
+    def _process(self, items: list[tuple[Any, float | None]]) -> None:
+        changes: list[Change] = []
+        done: list[tuple[float, Frame]] = []
+        with self.write_lock:
+            for item, t_in in items:
+                if isinstance(item, _End):
+                    changes += self._finish()
+                    self._commit(changes, force_checkpoint=True)
+                    item.changes, changes = len(changes), []
+                    item.done.set()
+                    continue
+                t = item.timestamp
+                if t <= self._pushed_t:
+                    continue  # replayed from the log already
+                cols = item.columns()
+                ids = cols.pop("track_id")
+                t0 = time.perf_counter()
+                updates = self._detector.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
+                self.observe("detect_seconds", self.id, time.perf_counter() - t0)
+                self._pushed_t = t
+                self.latest = item.body
+                if t_in is not None:
+                    done.append((t_in, item))
+                if t > self._recorded_t:
+                    changes += self.book.apply(updates, t)
+            if self._pushed_t > self._recorded_t or changes:
+                self._commit(changes)
+        now = time.perf_counter()
+        for t_in, _ in done:
+            self.observe("frame_to_stored_seconds", self.id, now - t_in)
+        if self.latest is not None and self.last_frame_at is not None:
+            self.lag_s = time.time() - float(self.latest["timestamp"])
+
+    def _finish(self) -> list[Change]:
+        final = self._detector.finish()
+        changes = self.book.finish(final, self._pushed_t)
+        self._detector = self._new_detector()
+        return changes
+
+    def _commit(self, changes: list[Change], force_checkpoint: bool = False) -> None:
+        t = self._pushed_t
+        if not math.isfinite(t):
+            return
+        blob = None
+        every = self.settings.checkpoint_every_s
+        if force_checkpoint or self._checkpoint_t is None or t - self._checkpoint_t >= every:
+            blob = cloudpickle.dumps(self._detector)
+        self.store.commit_processed(self.id, t, changes, self.sinks, blob)
+        self._recorded_t = max(self._recorded_t, t)
+        if blob is not None:
+            old = self._checkpoint_t
+            self._checkpoint_t = t
+            keep = t - self.settings.frame_log_keep_s
+            if old is not None and keep > -math.inf:
+                self.store.prune_frames(self.id, min(keep, t))
+        for ch in changes:
+            self.observe("event", f"{ch.event['type']}|{ch.change}", 1.0)
+        if changes:
+            self.notify()
+
+    # ------------------------------------------------------------------ operator
+    def operator_action(self, incident_id: str, state: str, note: str | None) -> dict[str, Any]:
+        """A new version with the operator's state (see :meth:`EventBook.operator_action`)."""
+        with self.write_lock:
+            inc = self.book.incidents.get(incident_id)
+            if inc is None:
+                row = self.store.incident(incident_id)
+                if row is None:
+                    raise KeyError(incident_id)
+                inc = Incident.restore(row)
+            ch = self.book.operator_action(inc, state, note)
+            self.store.commit_changes([ch], self.sinks)
+        self.notify()
+        return ch.event
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()

@@ -1,0 +1,414 @@
+"""The durable store: SQLite (WAL, the default, under ``--data``) or PostgreSQL (``--store
+postgresql://…``), one schema (:mod:`.schema`) and one set of queries for both.
+
+Every method is one transaction. Accepted frames are written before ``202`` is answered; the
+versions of a frame's event changes, their outbox rows and the site's last processed frame time
+(plus, now and then, the detector checkpoint) are written in one transaction, so after a crash
+the service knows exactly which frames it still has to process. Connections are per thread.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sqlite3
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import orjson
+
+from roadwatch.errors import InputError
+from roadwatch.service.book import Change
+from roadwatch.service.frames import Frame
+from roadwatch.service.schema import MIGRATIONS, statements
+
+SQLITE_FILE = "roadwatch.sqlite3"
+#: How long a writer waits for another one's lock (ms).
+BUSY_TIMEOUT_MS = 10_000
+
+
+@dataclass(frozen=True)
+class SiteState:
+    """What the store knows of a site: times in s on its data clock."""
+
+    last_accepted_t: float | None
+    last_processed_t: float | None
+    frames: int
+    checkpoint_t: float | None
+    checkpoint: bytes | None
+
+
+class DuplicateFrames(Exception):
+    """A frame time the log already holds (another writer got there first)."""
+
+
+def _dumps(obj: Any) -> str:
+    return orjson.dumps(obj).decode()
+
+
+class Store:
+    """Queries over a DB-API connection factory; ``dialect`` ``sqlite`` or ``postgresql``."""
+
+    def __init__(self, connect: Callable[[], Any], dialect: str, where: str) -> None:
+        self._connect = connect
+        self.dialect = dialect
+        self.where = where  # for messages: the file or the server (no password)
+        self._local = threading.local()
+        self._all: list[Any] = []
+        self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------ plumbing
+    def _conn(self) -> Any:
+        conn = getattr(self._local, "conn", None)
+        if conn is None:
+            conn = self._connect()
+            self._local.conn = conn
+            with self._lock:
+                self._all.append(conn)
+        return conn
+
+    def _sql(self, sql: str) -> str:
+        return sql if self.dialect == "sqlite" else sql.replace("?", "%s")
+
+    @contextmanager
+    def tx(self) -> Iterator[Callable[..., Any]]:
+        """A transaction; yields ``run(sql, params=()) -> cursor``."""
+        conn = self._conn()
+        if self.dialect == "sqlite":
+            conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield lambda sql, params=(): conn.execute(sql, params)
+            except BaseException:
+                conn.execute("ROLLBACK")
+                raise
+            conn.execute("COMMIT")
+        else:
+            with conn.transaction(), conn.cursor() as cur:
+
+                def run(sql: str, params: Sequence[Any] = ()) -> Any:
+                    cur.execute(self._sql(sql), params)
+                    return cur
+
+                yield run
+
+    def _query(self, sql: str, params: Sequence[Any] = ()) -> list[tuple]:
+        with self.tx() as run:
+            return list(run(sql, params).fetchall())
+
+    def close(self) -> None:
+        """Close every connection opened by any thread."""
+        with self._lock:
+            for conn in self._all:
+                with contextlib.suppress(Exception):  # at shutdown: nothing to do with an error
+                    conn.close()
+            self._all.clear()
+        self._local = threading.local()
+
+    def migrate(self) -> int:
+        """Apply the missing migrations in order; returns the schema version."""
+        with self.tx() as run:
+            run("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+            rows = run("SELECT version FROM schema_version").fetchall()
+            if not rows:
+                run("INSERT INTO schema_version (version) VALUES (0)")
+        current = int(rows[0][0]) if rows else 0
+        if current > len(MIGRATIONS):
+            raise InputError(
+                f"store schema version {current} is newer than this roadwatch's "
+                f"({len(MIGRATIONS)}); upgrade roadwatch",
+                source=self.where,
+            )
+        for v in range(current + 1, len(MIGRATIONS) + 1):
+            with self.tx() as run:
+                for stmt in statements(v, self.dialect):
+                    run(stmt)
+                run("UPDATE schema_version SET version = ?", (v,))
+        return len(MIGRATIONS)
+
+    # ------------------------------------------------------------------ sites and frames
+    def site_state(self, site: str) -> SiteState:
+        with self.tx() as run:
+            run(
+                "INSERT INTO sites (site, frames) VALUES (?, 0) ON CONFLICT (site) DO NOTHING",
+                (site,),
+            )
+            row = run(
+                "SELECT last_accepted_t, last_processed_t, frames, checkpoint_t, checkpoint "
+                "FROM sites WHERE site = ?",
+                (site,),
+            ).fetchone()
+        blob = None if row[4] is None else bytes(row[4])
+        return SiteState(row[0], row[1], int(row[2]), row[3], blob)
+
+    def accept(self, site: str, frames: Sequence[Frame]) -> None:
+        """Write accepted frames to the log (raises :class:`DuplicateFrames` for a time it
+        holds already)."""
+        rows = [(site, f.timestamp, _dumps(f.body)) for f in frames]
+        try:
+            with self.tx() as run:
+                last = run("SELECT last_accepted_t FROM sites WHERE site = ?", (site,)).fetchone()
+                if last is not None and last[0] is not None and rows[0][1] <= last[0]:
+                    raise DuplicateFrames(site)
+                for row in rows:
+                    run("INSERT INTO frames (site, t, body) VALUES (?, ?, ?)", row)
+                run(
+                    "UPDATE sites SET last_accepted_t = ?, frames = frames + ? WHERE site = ?",
+                    (rows[-1][1], len(rows), site),
+                )
+        except DuplicateFrames:
+            raise
+        except Exception as err:
+            if "unique" in str(err).lower() or "primary key" in str(err).lower():
+                raise DuplicateFrames(site) from None
+            raise
+
+    def frames_after(self, site: str, t: float | None, limit: int) -> list[tuple[float, dict]]:
+        """Up to ``limit`` logged frames after ``t`` (all when None), in time order."""
+        lo = -1e300 if t is None else t
+        rows = self._query(
+            "SELECT t, body FROM frames WHERE site = ? AND t > ? ORDER BY t LIMIT ?",
+            (site, lo, limit),
+        )
+        return [(float(r[0]), orjson.loads(r[1])) for r in rows]
+
+    def frames_between(self, site: str, start: float, end: float) -> list[dict]:
+        rows = self._query(
+            "SELECT body FROM frames WHERE site = ? AND t >= ? AND t <= ? ORDER BY t",
+            (site, start, end),
+        )
+        return [orjson.loads(r[0]) for r in rows]
+
+    def prune_frames(self, site: str, before: float) -> None:
+        """Drop logged frames before ``before`` (s; never at or after the checkpoint)."""
+        with self.tx() as run:
+            run("DELETE FROM frames WHERE site = ? AND t < ?", (site, before))
+
+    # ------------------------------------------------------------------ event changes
+    def _write_changes(
+        self, run: Callable, changes: Sequence[Change], sinks: Sequence[str]
+    ) -> None:
+        now = time.time()
+        for ch in changes:
+            inc = ch.incident
+            ev = _dumps(ch.event)
+            run(
+                "INSERT INTO versions (id, version, change, updated_at, event) VALUES (?, ?, ?, ?, ?)",
+                (inc.id, ch.version, ch.change, ch.event["updated_at"], ev),
+            )
+            run(
+                "INSERT INTO incidents (id, site, type, status, version, active, updated_at, "
+                "last_t, parts, event) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
+                "ON CONFLICT (id) DO UPDATE SET status = excluded.status, "
+                "version = excluded.version, active = excluded.active, "
+                "updated_at = excluded.updated_at, last_t = excluded.last_t, "
+                "parts = excluded.parts, event = excluded.event",
+                (
+                    inc.id,
+                    inc.site,
+                    inc.type,
+                    ch.event["status"],
+                    ch.version,
+                    int(ch.event["active"]),
+                    ch.event["updated_at"],
+                    inc.last_t,
+                    _dumps(inc.parts_json()),
+                    ev,
+                ),
+            )
+            for sink in sinks:
+                run(
+                    "INSERT INTO outbox (id, version, sink, next_at, created_at) "
+                    "VALUES (?, ?, ?, ?, ?)",
+                    (inc.id, ch.version, sink, now, now),
+                )
+
+    def commit_processed(
+        self,
+        site: str,
+        t: float,
+        changes: Sequence[Change],
+        sinks: Sequence[str],
+        checkpoint: bytes | None = None,
+    ) -> None:
+        """The frames up to ``t`` (s) are processed: their changes, outbox rows, and the
+        detector checkpoint taken after the frame at ``t`` (if given), in one transaction."""
+        with self.tx() as run:
+            self._write_changes(run, changes, sinks)
+            if checkpoint is None:
+                run("UPDATE sites SET last_processed_t = ? WHERE site = ?", (t, site))
+            else:
+                run(
+                    "UPDATE sites SET last_processed_t = ?, checkpoint_t = ?, checkpoint = ? "
+                    "WHERE site = ?",
+                    (t, t, checkpoint, site),
+                )
+
+    def commit_changes(self, changes: Sequence[Change], sinks: Sequence[str]) -> None:
+        """Changes that no frame made (operator actions)."""
+        with self.tx() as run:
+            self._write_changes(run, changes, sinks)
+
+    # ------------------------------------------------------------------ reading events
+    _INC = "SELECT id, site, type, version, active, last_t, parts, event FROM incidents"
+
+    @staticmethod
+    def _incident_row(r: tuple) -> dict[str, Any]:
+        return {
+            "id": r[0],
+            "site": r[1],
+            "type": r[2],
+            "version": r[3],
+            "active": r[4],
+            "last_t": r[5],
+            "parts": orjson.loads(r[6]),
+            "event": orjson.loads(r[7]),
+        }
+
+    def incidents_of(self, site: str, since_t: float) -> list[dict[str, Any]]:
+        """The site's active incidents and those changed at or after ``since_t`` (data clock)."""
+        rows = self._query(
+            self._INC + " WHERE site = ? AND (active = 1 OR last_t >= ?)", (site, since_t)
+        )
+        return [self._incident_row(r) for r in rows]
+
+    def incident(self, id: str) -> dict[str, Any] | None:
+        rows = self._query(self._INC + " WHERE id = ?", (id,))
+        return self._incident_row(rows[0]) if rows else None
+
+    def events(
+        self,
+        *,
+        site: str | None = None,
+        type: str | None = None,
+        status: str | None = None,
+        since: str | None = None,
+        active: bool | None = None,
+        limit: int = 10_000,
+    ) -> list[dict[str, Any]]:
+        """Current versions, oldest change first; ``since`` an ISO 8601 UTC time (updated at or
+        after it)."""
+        where, params = [], []
+        for col, val in (("site", site), ("type", type), ("status", status)):
+            if val is not None:
+                where.append(f"{col} = ?")
+                params.append(val)
+        if since is not None:
+            where.append("updated_at >= ?")
+            params.append(since)
+        if active is not None:
+            where.append("active = ?")
+            params.append(int(active))
+        sql = "SELECT event FROM incidents" + (" WHERE " + " AND ".join(where) if where else "")
+        rows = self._query(sql + " ORDER BY updated_at, id LIMIT ?", (*params, limit))
+        return [orjson.loads(r[0]) for r in rows]
+
+    def history(self, id: str) -> list[dict[str, Any]]:
+        rows = self._query(
+            "SELECT change, event FROM versions WHERE id = ? ORDER BY version", (id,)
+        )
+        return [{**orjson.loads(ev), "change": ch} for ch, ev in rows]
+
+    def deliveries(self, id: str) -> list[dict[str, Any]]:
+        rows = self._query(
+            "SELECT sink, version, status, attempts, delivered_at, last_error FROM outbox "
+            "WHERE id = ? ORDER BY version, sink",
+            (id,),
+        )
+        keys = ("sink", "version", "status", "attempts", "delivered_at", "last_error")
+        return [dict(zip(keys, r, strict=True)) for r in rows]
+
+    def versions_after(self, seq: int, limit: int) -> list[tuple[int, str, int, str]]:
+        """``(seq, id, version, event JSON)`` of the versions after ``seq``, in order."""
+        return self._query(
+            "SELECT seq, id, version, event FROM versions WHERE seq > ? ORDER BY seq LIMIT ?",
+            (seq, limit),
+        )
+
+    def seq_of(self, id: str, version: int) -> int | None:
+        rows = self._query("SELECT seq FROM versions WHERE id = ? AND version = ?", (id, version))
+        return int(rows[0][0]) if rows else None
+
+    def last_seq(self) -> int:
+        rows = self._query("SELECT MAX(seq) FROM versions")
+        return int(rows[0][0] or 0)
+
+    # ------------------------------------------------------------------ outbox
+    def outbox_due(self, sink: str, now: float, limit: int) -> list[tuple[int, str, int, str, int]]:
+        """Pending rows of ``sink`` due at ``now`` (Unix s): ``(seq, id, version, event JSON,
+        attempts)`` in order."""
+        return self._query(
+            "SELECT o.seq, o.id, o.version, v.event, o.attempts FROM outbox o "
+            "JOIN versions v ON v.id = o.id AND v.version = o.version "
+            "WHERE o.sink = ? AND o.status <> 'delivered' AND o.next_at <= ? "
+            "ORDER BY o.seq LIMIT ?",
+            (sink, now, limit),
+        )
+
+    def outbox_delivered(self, seq: int, at: str) -> float:
+        """Mark delivered; returns the row's age (s since it was written)."""
+        with self.tx() as run:
+            run(
+                "UPDATE outbox SET status = 'delivered', attempts = attempts + 1, "
+                "delivered_at = ?, last_error = NULL WHERE seq = ?",
+                (at, seq),
+            )
+            row = run("SELECT created_at FROM outbox WHERE seq = ?", (seq,)).fetchone()
+        return time.time() - float(row[0])
+
+    def outbox_failed(self, seq: int, error: str, next_at: float, give_up: bool) -> None:
+        with self.tx() as run:
+            run(
+                "UPDATE outbox SET status = ?, attempts = attempts + 1, last_error = ?, "
+                "next_at = ? WHERE seq = ?",
+                ("failed" if give_up else "pending", error[:500], next_at, seq),
+            )
+
+    def outbox_backlog(self) -> dict[str, int]:
+        rows = self._query(
+            "SELECT sink, COUNT(*) FROM outbox WHERE status <> 'delivered' GROUP BY sink"
+        )
+        return {r[0]: int(r[1]) for r in rows}
+
+
+def _sqlite(path: Path) -> Callable[[], sqlite3.Connection]:
+    def connect() -> sqlite3.Connection:
+        conn = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=10)
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=NORMAL")
+        conn.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+        return conn
+
+    return connect
+
+
+def open_store(url: str | None, data_dir: Path) -> Store:
+    """The store at ``url`` (``postgresql://…``, ``sqlite:///PATH``) or, when None, SQLite in
+    ``data_dir``; migrated to the current schema."""
+    if url is None or url.startswith("sqlite:"):
+        path = data_dir / SQLITE_FILE if url is None else Path(url.removeprefix("sqlite://"))
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise InputError(f"cannot create the data folder ({err})", source=path.parent) from None
+        store = Store(_sqlite(path), "sqlite", str(path))
+    elif url.startswith(("postgresql://", "postgres://")):
+        import psycopg
+
+        def connect() -> Any:
+            return psycopg.connect(url, autocommit=True)
+
+        where = url.split("@")[-1] if "@" in url else url
+        store = Store(connect, "postgresql", where)
+    else:
+        raise InputError("expected postgresql://… or sqlite:///PATH", field="--store")
+    try:
+        store.migrate()
+    except InputError:
+        raise
+    except Exception as err:
+        raise InputError(f"cannot open the store ({err})", source=store.where) from None
+    return store
