@@ -4,9 +4,11 @@ written) and the optional replay source."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from types import FrameType
 
@@ -48,11 +50,19 @@ def setup_logging(level: str) -> None:
 
 
 class _Server(uvicorn.Server):
-    """Sets the service's stop flag first, so that event streams end and the shutdown is quick."""
+    """Sets the service's stop flag first, so that event streams end and the shutdown is quick;
+    exits 0 after a graceful stop."""
 
     def __init__(self, config: uvicorn.Config, service: Service) -> None:
         super().__init__(config)
         self.service = service
+
+    @contextlib.contextmanager
+    def capture_signals(self) -> Iterator[None]:
+        """As uvicorn's, but a graceful stop ends with exit code 0 (not the signal re-raised)."""
+        with super().capture_signals():
+            yield
+            self._captured_signals.clear()
 
     def handle_exit(self, sig: int, frame: FrameType | None) -> None:
         self.service.stopping.set()
