@@ -36,7 +36,9 @@ OPERATOR_NEXT: dict[str | None, tuple[str, ...]] = {
     "false_alarm": (),
 }
 #: The keys the service adds to a contract event (section 5).
-SERVICE_KEYS = ("id", "site", "version", "updated_at", "active", "operator", "position")
+SERVICE_KEYS = (
+    "id", "site", "version", "created_at", "updated_at", "active", "operator", "position"
+)  # fmt: skip
 
 
 def now_iso() -> str:
@@ -252,8 +254,15 @@ class EventBook:
     def _new_version(self, inc: Incident, change: str) -> Change:
         inc.version += 1
         ev = inc.content().to_dict()
+        at = now_iso()
+        created = inc.event.get("created_at", at)
         ev.update(
-            id=inc.id, site=self.site, version=inc.version, updated_at=now_iso(), active=inc.active
+            id=inc.id,
+            site=self.site,
+            version=inc.version,
+            created_at=created,
+            updated_at=at,
+            active=inc.active,
         )
         if inc.operator is not None:
             ev["operator"] = inc.operator

@@ -90,9 +90,7 @@ class Dispatcher:
                 self.send(event_id, version, body, orjson.loads(body))
             except Exception as err:
                 back = min(self.settings.retry_base_s * 2**attempts, self.settings.retry_max_s)
-                self.store.outbox_failed(
-                    seq, f"{type(err).__name__}: {err}", time.time() + back, False
-                )
+                self.store.outbox_failed(seq, f"{type(err).__name__}: {err}", time.time() + back)
                 log.warning(
                     "sink %s: %s:%s not delivered (attempt %d, retry in %.1f s): %s",
                     self.sink, event_id, version, attempts + 1, back, err,

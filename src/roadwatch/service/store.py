@@ -359,12 +359,13 @@ class Store:
             row = run("SELECT created_at FROM outbox WHERE seq = ?", (seq,)).fetchone()
         return time.time() - float(row[0])
 
-    def outbox_failed(self, seq: int, error: str, next_at: float, give_up: bool) -> None:
+    def outbox_failed(self, seq: int, error: str, next_at: float) -> None:
+        """The last attempt failed (``status`` failed); retried at ``next_at`` (Unix s)."""
         with self.tx() as run:
             run(
-                "UPDATE outbox SET status = ?, attempts = attempts + 1, last_error = ?, "
+                "UPDATE outbox SET status = 'failed', attempts = attempts + 1, last_error = ?, "
                 "next_at = ? WHERE seq = ?",
-                ("failed" if give_up else "pending", error[:500], next_at, seq),
+                (error[:500], next_at, seq),
             )
 
     def outbox_backlog(self) -> dict[str, int]:
