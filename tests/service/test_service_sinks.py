@@ -95,7 +95,14 @@ def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
     srv = server_factory(["--config", str(toml), "--webhook", hook.url], env=env)
     c = srv.client()
     post_all(c, "s", frames_of(folder)[:320])  # to 32 s: the wrong-way driver and its trail
+    # DATEX II: the vehicle standing on the shoulder is an open situation, with its position
+    wait_for(lambda: c.get("/api/v1/events", params={"active": "true"}).json()["events"])
+    xml = c.get("/api/v1/datex2")
+    assert xml.status_code == 200 and xml.headers["content-type"].startswith("application/xml")
+    assert b'xsi:type="sit:VehicleObstruction"' in xml.content
+    assert b"<loc:latitude>48.2" in xml.content
     assert c.post("/api/v1/sites/s/end").status_code == 200
+    assert b"situationRecord" not in c.get("/api/v1/datex2").content  # all ended
     events = c.get("/api/v1/events").json()["events"]
     versions = {f"{e['id']}:{v}" for e in events for v in range(1, e["version"] + 1)}
     assert len(versions) > 10

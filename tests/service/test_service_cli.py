@@ -1,0 +1,46 @@
+"""``roadwatch serve`` on the command line: bad options exit 2 with one line, and ``--replay``
+feeds a recording through the ingest path with ``detect --stream``'s events at its end."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+from service_helpers import detect_stream, wait_for
+
+from roadwatch.service.book import contract_event
+
+
+@pytest.mark.parametrize(
+    ("args", "env", "message"),
+    [
+        (["--site", "nolanes"], {}, "ID=LANES.geojson"),
+        (["--site", "a=/nonexistent.geojson"], {}, "nonexistent"),
+        (["--site", "bad id=x.geojson"], {}, "site id"),
+        (["--host", "0.0.0.0"], {}, "refusing to bind"),
+        (["--store", "mysql://x"], {}, "--store"),
+        (["--speed", "-1"], {}, "--speed"),
+    ],
+)
+def test_bad_options_exit_2(cli, scenarios, monkeypatch, args, env, message):
+    for key in ("ROADWATCH_INGEST_TOKEN", "ROADWATCH_OPERATOR_TOKEN"):
+        monkeypatch.delenv(key, raising=False)
+    if "--site" not in args:
+        args = ["--site", f"a={scenarios['synth'] / 'lanes.geojson'}", *args]
+    res = cli("serve", *args)
+    assert res.exit_code == 2
+    assert message in res.output
+    assert "Traceback" not in res.output
+
+
+def test_replay_through_ingest(server_factory, scenarios, cli, tmp_path):
+    folder = scenarios["synth"]
+    srv = server_factory(["--replay", str(folder), "--speed", "0"])
+    c = srv.client()
+    wait_for(
+        lambda: httpx.get(srv.url + "/api/v1/health").json()["sites"]["replay"]["frames"] == 500
+    )
+    wait_for(lambda: "stream ended" in srv.log.read_text())
+    want = detect_stream(cli, folder, tmp_path / "out")
+    got = [contract_event(e) for e in c.get("/api/v1/events").json()["events"]]
+    key = lambda e: (e["detected_time"], e["type"], e["start_time"], e["track_ids"])  # noqa: E731
+    assert sorted(got, key=key) == sorted(want, key=key)
