@@ -246,3 +246,26 @@ def test_sites_frames_and_metrics(srv):
 def test_dashboard_static_files(srv):
     r = httpx.get(srv.url + "/")
     assert r.status_code == 200 and "<html" in r.text.lower()
+
+
+def test_websocket_ingest(srv):
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    url = srv.url.replace("http://", "ws://") + "/api/v1/sites/b/ws"
+    with connect(url, additional_headers={"Authorization": f"Bearer {INGEST}"}) as ws:
+        ws.send(ndjson([frame(30.0), frame(30.1)]).decode())
+        assert orjson.loads(ws.recv(10)) == {"accepted": 2}
+        ws.send(orjson.dumps(frame(30.1)).decode())
+        reply = orjson.loads(ws.recv(10))
+        assert reply["status"] == 409 and "timestamp" in reply["error"]
+        ws.send(orjson.dumps(frame(31.0, y="north")).decode())
+        reply = orjson.loads(ws.recv(10))
+        assert reply["status"] == 400 and "objects[0].y" in reply["error"]
+        ws.send(orjson.dumps(frame(31.0)).decode())
+        assert orjson.loads(ws.recv(10)) == {"accepted": 1}
+    assert httpx.get(srv.url + "/api/v1/health").json()["sites"]["b"]["last_timestamp"] == 31.0
+    for token in (None, OPERATOR):
+        headers = {} if token is None else {"Authorization": f"Bearer {token}"}
+        with pytest.raises(InvalidStatus), connect(url, additional_headers=headers):
+            pass

@@ -22,8 +22,9 @@ from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import Response, StreamingResponse
-from starlette.routing import Mount, Route
+from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from roadwatch.dashboard import static_dir
 from roadwatch.errors import InputError
@@ -107,17 +108,47 @@ class Api:
         if isinstance(body, Response):
             self.svc.metrics.frames_refused.labels(site.id, "413").inc()
             return body
+        reply = await self._accept(site, body, request.headers.get("content-type"))
+        if "status" in reply:
+            return error(reply["status"], reply["error"])
+        return json_response(reply, 202)
+
+    async def ingest_ws(self, ws: WebSocket) -> None:
+        """Streaming ingest: each text message is a body as ``POST …/frames`` takes it (one
+        frame, or JSON Lines); each gets one reply, ``{"accepted": n}`` or ``{"status": 4xx |
+        503, "error": …}``, in order. The token goes in the handshake's Authorization header."""
+        status = self.svc.tokens.check(ws.headers.get("authorization"), "ingest")
+        site = self.svc.sites.get(ws.path_params["site"])
+        if status is not None or site is None:
+            await ws.close(code=1008 if site is not None else 1003)
+            return
+        await ws.accept()
+        limit = self.svc.settings.max_body_bytes
         try:
-            frames = parse_body(body, request.headers.get("content-type"))
+            while not self.svc.stopping.is_set():
+                text = await ws.receive_text()
+                data = text.encode()
+                if len(data) > limit:
+                    reply: dict[str, Any] = {"status": 413, "error": f"over {limit} bytes"}
+                else:
+                    reply = await self._accept(site, data, "application/x-ndjson")
+                await ws.send_bytes(orjson.dumps(reply))
+        except WebSocketDisconnect:
+            return
+
+    async def _accept(self, site: SiteRunner, body: bytes, ctype: str | None) -> dict[str, Any]:
+        """Parse and accept one body: ``{"accepted": n}`` or ``{"status", "error"}``."""
+        try:
+            frames = parse_body(body, ctype)
             n = await run_in_threadpool(site.accept, frames)
         except InputError as err:
             self.svc.metrics.frames_refused.labels(site.id, "400").inc()
-            return error(400, str(err))
+            return {"status": 400, "error": str(err)}
         except Refused as err:
             self.svc.metrics.frames_refused.labels(site.id, str(err.status)).inc()
-            return error(err.status, err.message)
+            return {"status": err.status, "error": err.message}
         self.svc.metrics.frames_in.labels(site.id).inc(n)
-        return json_response({"accepted": n}, 202)
+        return {"accepted": n}
 
     async def end_stream(self, request: Request) -> Response:
         if (bad := self._auth(request, "ingest")) is not None:
@@ -359,6 +390,7 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/sites/{{site}}/frames", api.frames, methods=["GET"]),
         Route(f"{v1}/sites/{{site}}/end", api.end_stream, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/live", api.live),
+        WebSocketRoute(f"{v1}/sites/{{site}}/ws", api.ingest_ws),
         Route(f"{v1}/events", api.events),
         Route(f"{v1}/events/stream", api.stream),
         Route(f"{v1}/events/{{id}}", api.event),
