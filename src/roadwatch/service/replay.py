@@ -14,6 +14,8 @@ from importlib.resources import files
 from pathlib import Path
 
 from roadwatch.classes import CLASS_NAMES
+from roadwatch.pipeline.detect import iter_frames
+from roadwatch.recording import Recording
 from roadwatch.service.frames import parse_frame
 from roadwatch.service.runtime import Service
 from roadwatch.service.site import Refused
@@ -26,14 +28,16 @@ RETRY_S = 0.05
 
 
 def recording_frames(path: Path) -> list[dict]:
-    """The frames of a recording as ingest bodies (objects in the recording's track order)."""
+    """The frames of a recording file or scenario folder as ingest bodies."""
     from roadwatch.io.inputs import read_recording
-    from roadwatch.pipeline.detect import iter_frames
 
-    rec_path = (
-        path / "tracks.parquet" if path.is_dir() and (path / "tracks.parquet").is_file() else path
-    )
-    rec = read_recording(rec_path)
+    scenario = path / "tracks.parquet"
+    return frame_bodies(read_recording(scenario if scenario.is_file() else path))
+
+
+def frame_bodies(rec: Recording) -> list[dict]:
+    """The frames of a recording as ingest bodies (objects in the recording's track order,
+    NaN optional columns left out)."""
     out = []
     for t, cols in iter_frames(rec):
         keys = [k for k in ("yaw", "vx", "vy", "score") if k in cols]

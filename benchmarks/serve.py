@@ -1,0 +1,218 @@
+"""The live service under load: many sites at 25 Hz with 40 vehicles each, fed over loopback
+HTTP (one frame per request, paced in real time) to a real ``roadwatch serve`` process with a
+webhook receiver, an SSE client and (when Mosquitto runs on 127.0.0.1:1883) MQTT.
+
+Prints: frames/s accepted against frames/s offered; refused (503) requests; per site the lag
+at the end (wall minus data clock: growing lag = not real time); p50/p99 of frame-in -> events
+stored (the server's histogram, interpolated in its buckets) and of event stored -> delivered
+per sink (SSE and webhook measured at the receiver from ``updated_at``; MQTT from the server's
+histogram); server memory (RSS) at the start and the end of the feed and their ratio.
+
+    .venv/bin/python benchmarks/serve.py [--sites 8] [--seconds 60] [--vehicles 40] [--hz 25]
+
+Bounded in time: the feed runs ``--seconds`` (plus the start of the server).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import ClassVar
+
+import httpx
+import numpy as np
+import orjson
+from _traffic import traffic
+
+from roadwatch.io.lanes import write_lanes
+from roadwatch.road.lanes import straight_road
+from roadwatch.service.replay import frame_bodies
+
+SAMPLE_EVERY_S = 1.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def iso_s(iso: str) -> float:
+    return dt.datetime.fromisoformat(iso.replace("Z", "+00:00")).timestamp()
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def hist_quantiles(text: str, name: str, label: str | None, qs: tuple[float, ...]) -> list[float]:
+    """Quantiles (s) from a Prometheus histogram's cumulative buckets (summed over labels,
+    optionally only those containing ``label``), linearly interpolated within a bucket."""
+    buckets: dict[float, float] = {}
+    for line in text.splitlines():
+        if not line.startswith(name + "_bucket{") or (label and label not in line):
+            continue
+        le = line.split('le="')[1].split('"')[0]
+        bound = float("inf") if le == "+Inf" else float(le)
+        buckets[bound] = buckets.get(bound, 0.0) + float(line.rsplit(" ", 1)[1])
+    if not buckets:
+        return [float("nan")] * len(qs)
+    bounds = sorted(buckets)
+    total = buckets[bounds[-1]]
+    out = []
+    for q in qs:
+        want, lo, below = q * total, 0.0, 0.0
+        for b in bounds:
+            if buckets[b] >= want:
+                hi = b if np.isfinite(b) else lo
+                frac = 0.0 if buckets[b] == below else (want - below) / (buckets[b] - below)
+                out.append(lo + frac * (hi - lo))
+                break
+            lo, below = b, buckets[b]
+    return out
+
+
+class Hook(BaseHTTPRequestHandler):
+    latencies: ClassVar[list[float]] = []
+
+    def do_POST(self) -> None:
+        body = self.rfile.read(int(self.headers["Content-Length"]))
+        Hook.latencies.append(time.time() - iso_s(orjson.loads(body)["updated_at"]))
+        self.send_response(204)
+        self.end_headers()
+
+    def log_message(self, *args) -> None:
+        pass
+
+
+def sse_reader(url: str, out: list[float], stop: threading.Event) -> None:
+    with httpx.Client(timeout=None) as c, c.stream("GET", url + "/api/v1/events/stream") as r:
+        for line in r.iter_lines():
+            if line.startswith("data: "):
+                out.append(time.time() - iso_s(orjson.loads(line[6:])["updated_at"]))
+            if stop.is_set():
+                return
+
+
+def feeder(url: str, site: str, bodies: list[bytes], t0: float, hz: float, stats: dict) -> None:
+    with httpx.Client(base_url=url, timeout=30) as c:
+        for k, body in enumerate(bodies):
+            delay = t0 + k / hz - time.time()
+            if delay > 0:
+                time.sleep(delay)
+            while True:
+                r = c.post(f"/api/v1/sites/{site}/frames", content=body)
+                if r.status_code != 503:
+                    break
+                stats["refused"] += 1
+                time.sleep(0.02)
+            stats["accepted" if r.status_code == 202 else "errors"] += 1
+
+
+def pct(xs: list[float], q: float) -> float:
+    return float(np.percentile(xs, q)) if xs else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sites", type=int, default=8)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--vehicles", type=int, default=40)
+    ap.add_argument("--hz", type=float, default=25.0)
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="rw-bench-"))
+    lanes = tmp / "lanes.geojson"
+    write_lanes(straight_road(), lanes)
+    hook = ThreadingHTTPServer(("127.0.0.1", free_port()), Hook)
+    threading.Thread(target=hook.serve_forever, daemon=True).start()
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    cmd = [sys.executable, "-m", "roadwatch", "serve", "--data", str(tmp / "data"), "--port",
+           str(port), "--webhook", f"http://127.0.0.1:{hook.server_address[1]}/hook"]  # fmt: skip
+    try:
+        socket.create_connection(("127.0.0.1", 1883), timeout=1).close()
+        cmd += ["--mqtt", "127.0.0.1:1883"]
+        mqtt = True
+    except OSError:
+        mqtt = False
+    for i in range(args.sites):
+        cmd += ["--site", f"s{i}={lanes}"]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROADWATCH_")}
+    with open(tmp / "server.log", "wb") as log:
+        proc = subprocess.Popen(cmd, env=env, stderr=log)
+    while True:
+        try:
+            if httpx.get(url + "/api/v1/health", timeout=1).status_code == 200:
+                break
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    start = time.time() + 2.0
+    minutes = args.seconds / 60
+    bodies = {}
+    for i in range(args.sites):
+        rec = traffic(minutes=minutes, rate_hz=args.hz, n_objects=args.vehicles, t0=start)
+        bodies[f"s{i}"] = [orjson.dumps(b) for b in frame_bodies(rec)]
+    n_frames = sum(len(b) for b in bodies.values())
+    sse: list[float] = []
+    stop = threading.Event()
+    threading.Thread(target=sse_reader, args=(url, sse, stop), daemon=True).start()
+    stats = {site: {"accepted": 0, "refused": 0, "errors": 0} for site in bodies}
+    feeds = [
+        threading.Thread(target=feeder, args=(url, s, b, start, args.hz, stats[s]))
+        for s, b in bodies.items()
+    ]
+    for th in feeds:
+        th.start()
+    time.sleep(max(0.0, start - time.time()) + 1.0)
+    mem = [rss_mb(proc.pid)]
+    while any(th.is_alive() for th in feeds):
+        time.sleep(SAMPLE_EVERY_S)
+        mem.append(rss_mb(proc.pid))
+    wall = time.time() - start
+    time.sleep(2.0)  # deliveries in flight
+    sites = httpx.get(url + "/api/v1/sites", timeout=30).json()["sites"]
+    metrics = httpx.get(url + "/metrics", timeout=30).text
+    stop.set()
+    proc.terminate()
+    proc.wait(60)
+    hook.shutdown()
+    accepted = sum(s["accepted"] for s in stats.values())
+    refused = sum(s["refused"] for s in stats.values())
+    offered = args.sites * args.hz
+    print(
+        f"sites {args.sites} x {args.hz:g} Hz x {args.vehicles} vehicles, {args.seconds:g} s feed"
+    )
+    print(f"frames accepted {accepted}/{n_frames} in {wall:.1f} s: {accepted / wall:.0f} frames/s "
+          f"(offered {offered:.0f}/s, ratio {accepted / wall / offered:.2f}); 503s {refused}")  # fmt: skip
+    lags = [s["lag_s"] for s in sites.values() if s["lag_s"] is not None]
+    print(f"lag at the end (wall - data clock): max {max(lags):.2f} s, mean {np.mean(lags):.2f} s")
+    p = hist_quantiles(metrics, "roadwatch_frame_to_stored_seconds", None, (0.5, 0.99))
+    print(
+        f"frame-in -> events stored: p50 {p[0] * 1e3:.1f} ms, p99 {p[1] * 1e3:.1f} ms (histogram)"
+    )
+    print(f"event -> SSE:     p50 {pct(sse, 50) * 1e3:.1f} ms, p99 {pct(sse, 99) * 1e3:.1f} ms "
+          f"({len(sse)} versions)")  # fmt: skip
+    web = Hook.latencies
+    print(f"event -> webhook: p50 {pct(web, 50) * 1e3:.1f} ms, p99 {pct(web, 99) * 1e3:.1f} ms "
+          f"({len(web)} versions)")  # fmt: skip
+    if mqtt:
+        q = hist_quantiles(metrics, "roadwatch_delivery_seconds", 'sink="mqtt"', (0.5, 0.99))
+        print(f"event -> MQTT:    p50 {q[0] * 1e3:.1f} ms, p99 {q[1] * 1e3:.1f} ms (histogram)")
+    print(f"server RSS: {mem[0]:.0f} MB after 1 s, {mem[-1]:.0f} MB at the end "
+          f"(ratio {mem[-1] / mem[0]:.2f}, max {max(mem):.0f} MB)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
