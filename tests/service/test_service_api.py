@@ -269,3 +269,21 @@ def test_websocket_ingest(srv):
         headers = {} if token is None else {"Authorization": f"Bearer {token}"}
         with pytest.raises(InvalidStatus), connect(url, additional_headers=headers):
             pass
+
+
+def test_live_frames(srv):
+    c = srv.client(INGEST)
+    body = {
+        "timestamp": 40.0,
+        "objects": [{"track_id": "7", "x": 100.0, "y": 5.375, "vx": 3.0, "vy": 4.0}],
+    }
+    assert c.post("/api/v1/sites/b/frames", content=orjson.dumps(body)).status_code == 202
+    op = srv.client(OPERATOR)
+    assert op.get("/api/v1/sites/b/live", params={"rate": 99}).status_code == 400
+    with op.stream("GET", "/api/v1/sites/b/live", params={"rate": 5}) as r:
+        lines = r.iter_lines()
+        assert next(lines) == "event: frame"
+        data = orjson.loads(next(lines)[6:])
+    assert data["site"] == "b" and data["timestamp"] == 40.0
+    (obj,) = data["objects"]
+    assert obj["speed"] == 5.0 and obj["lane_id"] == "1" and obj["class"] == "CAR"
