@@ -40,6 +40,8 @@ log = logging.getLogger("roadwatch.service")
 BATCH_FRAMES = 256
 #: Frames read from the log per query while catching up.
 REPLAY_CHUNK = 2000
+#: Frames pushed into a throwaway detector at start (loads the compiled kernels).
+WARM_UP_FRAMES = 3
 #: Wall time (s) over which the ingest rate is measured.
 RATE_WINDOW_S = 10.0
 
@@ -180,8 +182,18 @@ class SiteRunner:
         return item.changes
 
     # ------------------------------------------------------------------ worker
+    def _warm_up(self) -> None:
+        """Load the detector's compiled kernels on a throwaway detector (the first frames of a
+        process would otherwise wait for them)."""
+        det = self._new_detector()
+        lane = self.spec.lanes.lanes[0]
+        x0, y0 = (float(v) for v in lane.xy[0])
+        for k in range(WARM_UP_FRAMES):
+            det.push(k * 0.1, ["a", "b"], [x0, x0 + 30.0], [y0, y0])
+
     def _run(self) -> None:
         try:
+            self._warm_up()
             self._catch_up()
             while True:
                 try:
