@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import httpx
 import pytest
-from service_helpers import detect_stream, wait_for
+from service_helpers import detect_stream, synthetic_scenario, wait_for
 
 from roadwatch.service.book import contract_event
 
@@ -32,15 +32,16 @@ def test_bad_options_exit_2(cli, scenarios, monkeypatch, args, env, message):
     assert "Traceback" not in res.output
 
 
-def test_replay_through_ingest(server_factory, scenarios, cli, tmp_path):
-    folder = scenarios["synth"]
+def test_replay_through_ingest(server_factory, cli, tmp_path):
+    folder = synthetic_scenario(tmp_path / "short", duration_s=15.0)
     srv = server_factory(["--replay", str(folder), "--speed", "0"])
     c = srv.client()
     wait_for(
-        lambda: httpx.get(srv.url + "/api/v1/health").json()["sites"]["replay"]["frames"] == 500
+        lambda: httpx.get(srv.url + "/api/v1/health").json()["sites"]["replay"]["frames"] == 150
     )
     wait_for(lambda: "stream ended" in srv.log.read_text())
     want = detect_stream(cli, folder, tmp_path / "out")
+    assert {e["type"] for e in want} >= {"wrong_way", "standing_shoulder"}
     got = [contract_event(e) for e in c.get("/api/v1/events").json()["events"]]
     key = lambda e: (e["detected_time"], e["type"], e["start_time"], e["track_ids"])  # noqa: E731
     assert sorted(got, key=key) == sorted(want, key=key)

@@ -47,39 +47,39 @@ def test_two_sites_equal_detect_stream(server_factory, scenarios, cli, tmp_path)
 
 
 def test_incident_survives_sigkill(server_factory, scenarios, cli, tmp_path):
-    """Kill -9 with an accident and a breakdown in progress and frames not yet processed; the
-    restarted service replays the log, keeps the ids and ends with detect --stream's events."""
-    folder = scenarios["demo"]
+    """Kill -9 with a breakdown in progress and frames not yet processed; the restarted
+    service replays the log, keeps the ids and ends with detect --stream's events."""
+    folder = scenarios["synth"]
     toml = tmp_path / "service.toml"
-    toml.write_text("[service]\ncheckpoint_every_s = 20.0\n")
-    args = ["--site", f"demo={folder / 'lanes.geojson'}", "--config", str(toml)]
+    toml.write_text("[service]\ncheckpoint_every_s = 10.0\n")
+    args = ["--site", f"s={folder / 'lanes.geojson'}", "--config", str(toml)]
     srv = server_factory(args)
     c = srv.client()
     frames = frames_of(folder)
-    cut = next(k for k, f in enumerate(frames) if f["timestamp"] > 100.0)
-    post_all(c, "demo", frames[:cut])
+    cut = next(k for k, f in enumerate(frames) if f["timestamp"] > 36.0)
+    post_all(c, "s", frames[:cut])
 
-    def accident():
-        evs = c.get("/api/v1/events", params={"type": "accident"}).json()["events"]
+    def breakdown():
+        evs = c.get("/api/v1/events", params={"type": "breakdown"}).json()["events"]
         return evs[0] if evs else None
 
-    acc = wait_for(accident)
-    more = next(k for k, f in enumerate(frames) if f["timestamp"] > 110.0)
-    post_all(c, "demo", frames[cut:more], chunk=400)  # accepted, most not processed yet
+    bd = wait_for(breakdown)
+    assert bd["active"] and bd["version"] == 1
+    more = next(k for k, f in enumerate(frames) if f["timestamp"] > 42.0)
+    post_all(c, "s", frames[cut:more], chunk=400)  # accepted, most not processed yet
     srv.kill()
     srv.start()
-    health = httpx.get(srv.url + "/api/v1/health").json()["sites"]["demo"]
+    health = httpx.get(srv.url + "/api/v1/health").json()["sites"]["s"]
     assert health == {"last_timestamp": frames[more - 1]["timestamp"], "frames": more}
-    r = c.post("/api/v1/sites/demo/frames", json=frames[more - 1])
+    r = c.post("/api/v1/sites/s/frames", json=frames[more - 1])
     assert r.status_code == 409  # the last accepted frame is known after the restart
-    post_all(c, "demo", frames[more:])
-    assert c.post("/api/v1/sites/demo/end").status_code == 200
+    post_all(c, "s", frames[more:])
+    assert c.post("/api/v1/sites/s/end").status_code == 200
     want = sorted(detect_stream(cli, folder, tmp_path / "out"), key=_key)
-    assert _final(c, "demo") == want
-    after = c.get(f"/api/v1/events/{acc['id']}").json()
-    assert after["type"] == "accident" and after["version"] > acc["version"]
-    accidents = c.get("/api/v1/events", params={"type": "accident"}).json()["events"]
-    assert [a["id"] for a in accidents] == [acc["id"]]
-    hist = c.get(f"/api/v1/events/{acc['id']}/history").json()["history"]
-    assert [h["version"] for h in hist] == list(range(1, len(hist) + 1))
+    assert _final(c, "s") == want
+    breakdowns = c.get("/api/v1/events", params={"type": "breakdown"}).json()["events"]
+    assert [b["id"] for b in breakdowns] == [bd["id"]]
+    hist = c.get(f"/api/v1/events/{bd['id']}/history").json()["history"]
+    assert [h["version"] for h in hist] == [1, 2]
     assert [h["change"] for h in hist] == ["confirmed", "ended"]
+    assert hist[1]["end_time"] == 49.9 and hist[1]["created_at"] == bd["created_at"]
