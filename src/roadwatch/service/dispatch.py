@@ -81,7 +81,8 @@ class Dispatcher:
 
     def _round(self) -> float:
         """Deliver what is due; returns how long to sleep."""
-        rows = self.store.outbox_due(self.sink, time.time(), BATCH_ROWS)
+        sites = [site.id for site in self.settings.sites]
+        rows = self.store.outbox_due(self.sink, sites, time.time(), BATCH_ROWS)
         for seq, event_id, version, text, attempts in rows:
             if self._stop.is_set():
                 return 0.0

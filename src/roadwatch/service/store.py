@@ -337,15 +337,20 @@ class Store:
         return int(rows[0][0] or 0)
 
     # ------------------------------------------------------------------ outbox
-    def outbox_due(self, sink: str, now: float, limit: int) -> list[tuple[int, str, int, str, int]]:
-        """Pending rows of ``sink`` due at ``now`` (Unix s): ``(seq, id, version, event JSON,
-        attempts)`` in order."""
+    def outbox_due(
+        self, sink: str, sites: Sequence[str], now: float, limit: int
+    ) -> list[tuple[int, str, int, str, int]]:
+        """Pending rows of ``sink`` for events of ``sites`` due at ``now`` (Unix s): ``(seq, id,
+        version, event JSON, attempts)`` in order. (Instances sharing a store each deliver the
+        events of their own sites.)"""
+        marks = ", ".join("?" for _ in sites)
         return self._query(
             "SELECT o.seq, o.id, o.version, v.event, o.attempts FROM outbox o "
             "JOIN versions v ON v.id = o.id AND v.version = o.version "
-            "WHERE o.sink = ? AND o.status <> 'delivered' AND o.next_at <= ? "
+            "JOIN incidents i ON i.id = o.id "
+            f"WHERE o.sink = ? AND o.status <> 'delivered' AND o.next_at <= ? AND i.site IN ({marks}) "
             "ORDER BY o.seq LIMIT ?",
-            (sink, now, limit),
+            (sink, now, *sites, limit),
         )
 
     def outbox_delivered(self, seq: int, at: str) -> float:
