@@ -69,7 +69,10 @@ class Api:
             return error(403, f"this token may not act as {role}")
         return None
 
-    def _site(self, request: Request) -> SiteRunner | Response:
+    def _site(self, request: Request, role: str) -> SiteRunner | Response:
+        """The request's site if its token may act in ``role``, else the error response."""
+        if (bad := self._auth(request, role)) is not None:
+            return bad
         name = request.path_params["site"]
         site = self.svc.sites.get(name)
         return site if site is not None else error(404, f"unknown site {name!r}")
@@ -99,9 +102,7 @@ class Api:
         return json_response({"status": "ok", "sites": sites})
 
     async def post_frames(self, request: Request) -> Response:
-        if (bad := self._auth(request, "ingest")) is not None:
-            return bad
-        site = self._site(request)
+        site = self._site(request, "ingest")
         if isinstance(site, Response):
             return site
         body = await self._body(request)
@@ -151,9 +152,7 @@ class Api:
         return {"accepted": n}
 
     async def end_stream(self, request: Request) -> Response:
-        if (bad := self._auth(request, "ingest")) is not None:
-            return bad
-        site = self._site(request)
+        site = self._site(request, "ingest")
         if isinstance(site, Response):
             return site
         n = await run_in_threadpool(site.end_stream)
@@ -306,9 +305,7 @@ class Api:
         return json_response({"sites": out})
 
     async def frames(self, request: Request) -> Response:
-        if (bad := self._auth(request, "operator")) is not None:
-            return bad
-        site = self._site(request)
+        site = self._site(request, "operator")
         if isinstance(site, Response):
             return site
         try:
@@ -323,9 +320,7 @@ class Api:
         return json_response({"frames": rows})
 
     async def live(self, request: Request) -> Response:
-        if (bad := self._auth(request, "operator")) is not None:
-            return bad
-        site = self._site(request)
+        site = self._site(request, "operator")
         if isinstance(site, Response):
             return site
         try:
