@@ -121,6 +121,16 @@ def test_invalid_json_and_empty_body(srv):
     assert r.status_code == 400 and "empty" in r.json()["error"]
 
 
+def test_bodies_as_array_and_untyped_json_lines(srv):
+    c = srv.client(INGEST)
+    r = c.post("/api/v1/sites/a/frames", content=orjson.dumps([frame(50.0), frame(50.1)]))
+    assert r.status_code == 202 and r.json() == {"accepted": 2}
+    r = c.post("/api/v1/sites/a/frames", content=ndjson([frame(50.2), frame(50.3)]))
+    assert r.status_code == 202 and r.json() == {"accepted": 2}
+    r = c.post("/api/v1/sites/a/frames", content=ndjson([frame(50.4), frame(50.5, x=[])]))
+    assert r.status_code == 400 and "field 'objects[0].x', row 2" in r.json()["error"]
+
+
 def test_duplicate_track_in_frame(srv):
     body = {"timestamp": 3.0, "objects": [frame(3)["objects"][0], frame(3)["objects"][0]]}
     r = srv.client(INGEST).post("/api/v1/sites/a/frames", content=orjson.dumps(body))

@@ -145,16 +145,21 @@ def parse_frame(doc: Any, row: int = 1) -> Frame:
 
 
 def parse_body(body: bytes, content_type: str | None) -> list[Frame]:
-    """All frames of a request body: one JSON object, or JSON Lines for an NDJSON content type
-    (blank lines skipped). Raises :class:`InputError` for the first bad frame or field, and for
+    """All frames of a request body: one JSON object, a JSON array of them, or JSON Lines
+    (blank lines skipped; also when sent without an NDJSON content type). Raises :class:`InputError` for the first bad frame or field, and for
     the order of timestamps, which :func:`first_disorder` checks."""
     ctype = (content_type or "").split(";")[0].strip().lower()
-    if ctype in NDJSON_TYPES:
-        lines = [(k + 1, ln) for k, ln in enumerate(body.split(b"\n")) if ln.strip()]
-    else:
-        lines = [(1, body)] if body.strip() else []
-    if not lines:
+    if not body.strip():
         raise InputError("empty body: expected a frame (JSON object) or JSON Lines", field="body")
+    if ctype not in NDJSON_TYPES:
+        try:
+            doc = orjson.loads(body)
+        except orjson.JSONDecodeError:
+            doc = None  # JSON Lines sent as JSON, or an error the line parser names
+        else:
+            docs = doc if isinstance(doc, list) else [doc]  # an array of frames is a body too
+            return [parse_frame(d, row) for row, d in enumerate(docs, 1)]
+    lines = [(k + 1, ln) for k, ln in enumerate(body.split(b"\n")) if ln.strip()]
     return [parse_frame(_loads(ln, row), row) for row, ln in lines]
 
 
