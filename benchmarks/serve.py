@@ -198,6 +198,16 @@ def main() -> None:
           f"(offered {offered:.0f}/s, ratio {accepted / wall / offered:.2f}); 503s {refused}")  # fmt: skip
     lags = [s["lag_s"] for s in sites.values() if s["lag_s"] is not None]
     print(f"lag at the end (wall - data clock): max {max(lags):.2f} s, mean {np.mean(lags):.2f} s")
+
+    def total(prefix: str) -> float:
+        return sum(
+            float(ln.rsplit(" ", 1)[1]) for ln in metrics.splitlines() if ln.startswith(prefix)
+        )
+
+    det_sum = total("roadwatch_detect_seconds_sum")
+    det_n = total("roadwatch_detect_seconds_count")
+    print(f"detector: {det_sum / det_n * 1e3:.2f} ms per frame (mean): at most "
+          f"{det_n / det_sum:.0f} frames/s per core for the detector alone")  # fmt: skip
     p = hist_quantiles(metrics, "roadwatch_frame_to_stored_seconds", None, (0.5, 0.99))
     print(
         f"frame-in -> events stored: p50 {p[0] * 1e3:.1f} ms, p99 {p[1] * 1e3:.1f} ms (histogram)"
