@@ -12,7 +12,6 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import orjson
-import pytest
 from service_helpers import frames_of, free_port, post_all, wait_for
 
 SECRET = "webhook-secret-for-tests"
@@ -78,19 +77,24 @@ def _subscribe(prefix: str):
     return cl, got
 
 
-@pytest.mark.skipif(not _broker_up(), reason="no MQTT broker on 127.0.0.1:1883 (Mosquitto)")
 def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
+    """Without a broker on 127.0.0.1:1883 the MQTT half is left out (the webhook half runs)."""
+    broker = _broker_up()
     folder = scenarios["synth"]
     prefix = f"rwtest{int(time.time() * 1000)}"
     toml = tmp_path / "service.toml"
     toml.write_text(
-        f'[service]\nretry_base_s = 0.1\nretry_max_s = 0.5\nmqtt = "127.0.0.1:1883"\n'
-        f'mqtt_topic_prefix = "{prefix}"\ndenm = true\n'
-        f'[sites.s]\nlanes = "{folder / "lanes.geojson"}"\n'
+        "[service]\nretry_base_s = 0.1\nretry_max_s = 0.5\n"
+        + (
+            f'mqtt = "127.0.0.1:1883"\nmqtt_topic_prefix = "{prefix}"\ndenm = true\n'
+            if broker
+            else ""
+        )
+        + f'[sites.s]\nlanes = "{folder / "lanes.geojson"}"\n'
         "georef = { origin_lat = 48.2, origin_lon = 11.6 }\n"
     )
     hook = Receiver()
-    sub, got = _subscribe(prefix)
+    sub, got = _subscribe(prefix) if broker else (None, [])
     env = {"ROADWATCH_WEBHOOK_SECRET": SECRET}
     srv = server_factory(["--config", str(toml), "--webhook", hook.url], env=env)
     c = srv.client()
@@ -107,11 +111,14 @@ def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
     versions = {f"{e['id']}:{v}" for e in events for v in range(1, e["version"] + 1)}
     assert len(versions) > 10
     # MQTT is not held back by the webhook being down
-    wait_for(lambda: len([t for t, _ in got if "/events/" in t]) >= len(versions))
-    assert hook.refused > 0 and not hook.got
+    if broker:
+        wait_for(lambda: len([t for t, _ in got if "/events/" in t]) >= len(versions))
+    wait_for(lambda: hook.refused > 0)
+    assert not hook.got
     dels = [d for e in events for d in _deliveries(c, e["id"])]
-    assert {d["sink"] for d in dels} == {"webhook", "mqtt"}
-    assert len(dels) == 2 * len(versions)
+    sinks = {"webhook", "mqtt"} if broker else {"webhook"}
+    assert {d["sink"] for d in dels} == sinks
+    assert len(dels) == len(sinks) * len(versions)
     web = [d for d in dels if d["sink"] == "webhook"]
     assert not any(d["status"] == "delivered" for d in web)
     failed = [d for d in web if d["status"] == "failed"]
@@ -137,6 +144,9 @@ def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
     c = srv.client()
     dels = [d for e in events for d in _deliveries(c, e["id"])]
     assert all(d["status"] == "delivered" and d["delivered_at"] for d in dels)
+    hook.http.shutdown()
+    if not broker:
+        return
     # MQTT: the event JSON per version on <prefix>/<site>/events/<type>, DENMs for confirmed
     for topic, ev in got:
         if "/events/" in topic:
@@ -154,4 +164,3 @@ def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
     )  # fmt: skip  (the accidents were all withdrawn candidates)
     sub.loop_stop()
     sub.disconnect()
-    hook.http.shutdown()
