@@ -272,7 +272,13 @@ class SiteRunner:
         blob = None
         every = self.settings.checkpoint_every_s
         if force_checkpoint or self._checkpoint_t is None or t - self._checkpoint_t >= every:
-            blob = cloudpickle.dumps(self._detector)
+            try:
+                blob = cloudpickle.dumps(self._detector)
+            except Exception as err:  # state the pickler cannot take: the log is then kept whole
+                log.warning(
+                    "site %s: no checkpoint (%s); a restart replays the frame log", self.id, err
+                )
+                self._checkpoint_t = t  # tried again after checkpoint_every_s
         self.store.commit_processed(self.id, t, changes, self.sinks, blob)
         self._recorded_t = max(self._recorded_t, t)
         if blob is not None:
