@@ -36,7 +36,7 @@ def convert(
 ) -> None:
     """Convert a recording to a trajectory table, OpenLABEL or a bag."""
     from roadwatch.io.bags import BAG_FORMATS
-    from roadwatch.io.inputs import sniff_format
+    from roadwatch.io.sniff import sniff_format
 
     suffix = output.suffix.lower()
     if bag_format is None and suffix in BAG_SUFFIXES:

@@ -20,6 +20,7 @@ from pathlib import Path
 import typer
 
 from roadwatch.cli.common import console
+from roadwatch.cli.output import print_event_summary
 from roadwatch.evaluate.matching import match_events
 from roadwatch.evaluate.metrics import EvaluationReport, evaluate
 from roadwatch.events import Event
@@ -117,7 +118,6 @@ def demo(
     The example is synthetic: a breakdown on the shoulder and a rear-end crash in ordinary
     traffic. Writes OUT/events.jsonl.
     """
-    from roadwatch.cli.detect import _summary
     from roadwatch.config import load_config
     from roadwatch.io.events import read_events, write_events
     from roadwatch.io.inputs import read_recording
@@ -140,7 +140,7 @@ def demo(
     )
     events = run_stream(rec, lane_map, cfg) if stream else run_detect(rec, lane_map, cfg)
     out_path = write_events(out / "events.jsonl", events)
-    _summary(
+    print_event_summary(
         events, Path(*EXAMPLE_PARTS) / "tracks.parquet", cfg.name, "stream" if stream else "batch"
     )
     console.print(f"wrote {out_path}", highlight=False, soft_wrap=True)

@@ -9,21 +9,17 @@ Writes ``OUT/events.jsonl`` (atomically) and, with ``--openlabel``, ``OUT/events
 
 from __future__ import annotations
 
-from collections import Counter
 from pathlib import Path
 
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from roadwatch.cli.common import console
+from roadwatch.cli.output import print_event_summary
 from roadwatch.errors import InputError
-from roadwatch.events import Event
 
 #: Inputs with more detections than this get a progress bar.
 PROGRESS_MIN_ROWS = 200_000
-#: Events listed in the summary table at most.
-TABLE_MAX_ROWS = 40
 SCENARIO_TRACKS = "tracks.parquet"
 SCENARIO_LANES = "lanes.geojson"
 
@@ -133,47 +129,7 @@ def detect(
             per_frame=False,
             events=[e for e in events if e.counts],
         )
-    _summary(events, rec_path, cfg.name, "stream" if stream else "batch")
+    print_event_summary(events, rec_path, cfg.name, "stream" if stream else "batch")
     console.print(
         f"wrote {out_path}" + (f" and {out / 'events.openlabel.json'}" if openlabel else "")
     )
-
-
-def _summary(events: list[Event], source: Path, preset: str, driver: str) -> None:
-    by_type: dict[str, Counter] = {}
-    for e in events:
-        by_type.setdefault(e.type, Counter())[e.status] += 1
-    head = Table(title=f"events in {source} (config {preset}, {driver})")
-    head.add_column("type")
-    for col in ("confirmed", "candidate", "withdrawn"):
-        head.add_column(col, justify="right")
-    for typ in sorted(by_type):
-        c = by_type[typ]
-        head.add_row(typ, str(c["confirmed"]), str(c["candidate"]), str(c["withdrawn"]))
-    if not events:
-        console.print(f"no events in {source}")
-        return
-    console.print(head)
-    shown = [e for e in events if e.counts][:TABLE_MAX_ROWS]
-    if not shown:
-        return
-    tab = Table(title=f"events (first {len(shown)})" if len(shown) == TABLE_MAX_ROWS else "events")
-    for col in ("type", "status", "start s", "detected s", "end s", "tracks", "lane", "x m", "y m"):
-        numeric = col.endswith((" s", " m"))
-        tab.add_column(col, justify="right" if numeric else "left", no_wrap=col != "tracks")
-    for e in shown:
-        tracks = ",".join(e.track_ids[:3]) + (
-            f" +{len(e.track_ids) - 3}" if len(e.track_ids) > 3 else ""
-        )
-        tab.add_row(
-            e.type,
-            e.status,
-            f"{e.start_time:.2f}",
-            f"{e.detected_time:.2f}" if e.detected_time is not None else "",
-            f"{e.end_time:.2f}",
-            tracks,
-            e.lane_id or "",
-            f"{e.x:.1f}",
-            f"{e.y:.1f}",
-        )
-    console.print(tab)

@@ -38,8 +38,8 @@ from roadwatch.io.bag_mapping import (
     load_mapping,
     parse_path,
 )
-from roadwatch.io.inputs import sniff_format
 from roadwatch.io.rosdecode import ChunkDecoder, CorruptMessage, DecodedChunk, UnsupportedType
+from roadwatch.io.sniff import sniff_format
 from roadwatch.recording import Recording
 
 #: Default topic the writer uses.
