@@ -85,3 +85,38 @@ def test_convert_unknown_bag_format(cli, tmp_path):
     res = cli("convert", src, tmp_path / "out", "--bag-format", "ros3")
     assert res.exit_code == 2
     assert "unknown bag format" in res.output
+
+
+@pytest.mark.parametrize(
+    ("stamps", "clock", "note"),
+    [
+        ([0.0, 0.04, 0.08], "message stamps (t)", False),
+        ([0.0, 0.0, 0.0], "the bag's receive time (t is zero in every message)", True),
+    ],
+)
+def test_info_says_which_clock(cli, tmp_path, custom_bag, stamps, clock, note):
+    frames = [(t, [{"id": "c", "x": float(k), "y": 0.0}]) for k, t in enumerate(stamps)]
+    bag = custom_bag.write(tmp_path / "b", frames)
+    mapping = custom_bag.mapping_toml(tmp_path / "m.toml")
+    res = cli("info", bag, "--mapping", mapping)
+    assert res.exit_code == 0, res.output
+    assert clock in res.stdout
+    assert "/sim/frames (sim_msgs/msg/Frame" in res.stdout
+    assert ("note:" in res.stderr) is note
+    # the duration follows the clock: 0.08 s of stamps or 2 ms of receive times
+    assert ("0.08 s" if not note else "0.00 s") in res.stdout
+
+
+def test_info_on_table_says_its_clock(cli, shared_data):
+    res = cli("info", shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv")
+    assert "the table's timestamp column" in res.stdout
+
+
+def test_bag_options_on_a_table_are_bad_input(cli, shared_data):
+    path = shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv"
+    res = cli("info", path, "--topic", "/x")
+    assert res.exit_code == 2
+    assert (
+        res.stderr.strip()
+        == f"error: {path}: field '--topic': --topic and --mapping apply to bags; this input is table"
+    )

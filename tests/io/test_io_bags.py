@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from roadwatch.errors import InputError
 from roadwatch.io import bags
 from roadwatch.io.bag_mapping import FUSED_MAPPING, BagMapping, load_mapping
-from roadwatch.io.bags import list_topics, read_bag, write_bag
+from roadwatch.io.bags import list_topics, read_bag, read_bag_full, write_bag
 from roadwatch.io.inputs import read_recording
 from roadwatch.io.rosdecode import ChunkDecoder
 from roadwatch.io.table import read_table, write_table
@@ -385,11 +385,60 @@ def test_zero_stamps_fall_back_to_receive_time(tmp_path: Path) -> None:
     path = _write_raw(
         tmp_path / "z", "ros2-mcap", {"/o": ("roadwatch_msgs/msg/TrackedObjectArray", msgs, store)}
     )
-    rec = read_bag(path)
+    got = read_bag_full(path)
+    assert got.clock == "receive"
+    assert got.clock_text() == "the bag's receive time (header.stamp is zero in every message)"
+    rec = got.recording
     # receive times 1000 + k ns
     assert rec.timestamp.tolist() == [(1_000 + k) / 1e9 for k in range(5)]
     # sizes <= 0 are "not given": class defaults (CAR 4.5 x 1.8), the given height stays
     assert rec.length[0] == 4.5 and rec.width[0] == 1.8 and rec.height[0] == 1.5
+
+
+def _one_car_per_frame(stamps: list[float]) -> list[tuple[float, list[dict]]]:
+    return [(t, [{"id": "c", "x": float(k), "y": 0.0}]) for k, t in enumerate(stamps)]
+
+
+@pytest.mark.parametrize(
+    ("stamps", "clock", "want"),
+    [
+        # a relative clock from exactly 0.0 s: the message stamps, not the receive clock
+        ([0.0, 0.04, 0.08, 0.12], "stamp", [0.0, 0.04, 0.08, 0.12]),
+        # a zero in the middle is a time like any other
+        ([-0.04, 0.0, 0.04], "stamp", [-0.04, 0.0, 0.04]),
+        # never set (all zero): the receive times, UNIX_NS + k ms
+        ([0.0, 0.0, 0.0], "receive", [1_700_000_000.0, 1_700_000_000.001, 1_700_000_000.002]),
+    ],
+)
+def test_float_stamps_from_zero_stay_on_the_message_clock(
+    tmp_path: Path, custom_bag, stamps: list[float], clock: str, want: list[float]
+) -> None:
+    path = custom_bag.write(tmp_path / "b", _one_car_per_frame(stamps))
+    got = read_bag_full(path, mapping=custom_bag.mapping)
+    assert got.clock == clock
+    assert got.recording.timestamp.tolist() == want
+    assert got.recording.x.tolist() == [float(k) for k in range(len(stamps))]
+    text = got.clock_text()
+    assert text == (
+        "message stamps (t)"
+        if clock == "stamp"
+        else "the bag's receive time (t is zero in every message)"
+    )
+
+
+def test_nan_float_stamp_is_bad_input(tmp_path: Path, custom_bag) -> None:
+    path = custom_bag.write(tmp_path / "b", _one_car_per_frame([0.0, float("nan"), 0.08]))
+    with pytest.raises(InputError, match=r"field 't', row 2: stamp on /sim/frames is not a finite"):
+        read_bag(path, mapping=custom_bag.mapping)
+
+
+def test_time_stamp_from_zero_stays_on_the_message_clock(tmp_path: Path) -> None:
+    """A header stamp of 0 s 0 ns on the first frame only (a simulator's clock) is kept."""
+    rec = _recording(t0=0.0)
+    back = read_bag_full(write_bag(rec, tmp_path / "r.bag"))
+    assert back.clock == "stamp" and back.stamp_field == "header.stamp"
+    assert back.recording.timestamp.min() == 0.0
+    assert np.array_equal(np.unique(back.recording.timestamp), np.arange(12) / 25)
 
 
 def test_receive_time_by_mapping(tmp_path: Path) -> None:
@@ -399,7 +448,10 @@ def test_receive_time_by_mapping(tmp_path: Path) -> None:
     m = BagMapping(
         fields=dict(ROADWATCH_MAPPING.fields), stamp="receive", msgtype=ROADWATCH_MAPPING.msgtype
     )
-    rec = read_bag(out, mapping=m)
+    got = read_bag_full(out, mapping=m)
+    assert got.clock == "receive" and got.stamp_field is None
+    assert got.clock_text() == "the bag's receive time (the mapping reads no message stamp)"
+    rec = got.recording
     assert rec.timestamp[0] == 1_700_000_000.0  # the writer uses the stamp as receive time
     assert load_mapping("fused") is FUSED_MAPPING
 

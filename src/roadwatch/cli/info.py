@@ -10,17 +10,28 @@ from rich.table import Table
 
 from roadwatch.classes import CLASS_NAMES
 from roadwatch.cli.common import console
-from roadwatch.io.inputs import read_recording
+from roadwatch.cli.reading import mapping_option, read_input, topic_option
 
 
 def info(
     input: Path = typer.Argument(..., help="Recording: table, OpenLABEL file or folder, or bag."),
     lanes: Path | None = typer.Option(None, "--lanes", help="GeoJSON lane map."),
+    topic: str | None = topic_option(),
+    mapping: str | None = mapping_option(),
 ) -> None:
-    """Frames, duration, measured frame rate and jitter, tracks, classes, share on lanes."""
-    rec = read_recording(input)
+    """Frames, duration, measured frame rate and jitter, tracks, classes, share on lanes.
+
+    Also the clock the frame times are on (a bag's message stamps or its receive time) and, for
+    a bag, the topic, message type and mapping read.
+    """
+    opened = read_input(input, topic, mapping)
+    rec = opened.recording
     rate = rec.frame_rate()
     table = Table(title=str(input), show_header=False)
+    if opened.bag is not None:
+        bag = opened.bag
+        table.add_row("topic", f"{bag.topic} ({bag.msgtype}, mapping {bag.mapping})")
+    table.add_row("clock", opened.clock)
     table.add_row("detections", f"{rec.n_rows:,}")
     table.add_row("frames", f"{rec.n_frames:,}")
     table.add_row("duration", f"{rec.duration_s:.2f} s")

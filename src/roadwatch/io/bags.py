@@ -8,8 +8,10 @@ columns of the recording). Types are decoded with the definitions stored in the 
 :class:`~roadwatch.io.bag_mapping.BagMapping` (built in for roadwatch's and the fused layout).
 
 Time: each message's ``header.stamp`` (or the mapping's ``stamp`` field), so the frame rate is
-measured; the bag's receive time where the message has no stamp or a stamp is zero. Each
-distinct message time is one frame, numbered from 0 in time order.
+measured. A stamp of zero is a legitimate time (relative clocks start at 0); only a stamp field
+that is zero in every message (never set) falls back to the bag's receive time, and
+:class:`BagRead` says which clock was used. Each distinct message time is one frame, numbered from
+0 in time order.
 """
 
 from __future__ import annotations
@@ -204,6 +206,36 @@ def _misfit(bag: _Bag, topic: BagTopic, mapping: BagMapping) -> InputError | Non
 
 
 # ---------------------------------------------------------------------------- reading
+#: The clock a bag's frame times are on: the messages' stamps or the bag's receive times.
+Clock = Literal["stamp", "receive"]
+
+
+@dataclass(frozen=True, eq=False)
+class BagRead:
+    """A bag's object topic read as a recording, with what was read and on which clock.
+
+    ``stamp_field``: the mapping's stamp path (``None`` when the mapping reads the receive time
+    or the type has no such field). ``clock``: ``stamp`` when the frame times are the messages'
+    stamps, ``receive`` when they are the bag's receive times (no stamp field, or one that is
+    zero in every message).
+    """
+
+    recording: Recording
+    topic: str
+    msgtype: str
+    mapping: str
+    stamp_field: str | None
+    clock: Clock
+
+    def clock_text(self) -> str:
+        """One line for people: which clock the times are on and why."""
+        if self.clock == "stamp":
+            return f"message stamps ({self.stamp_field})"
+        if self.stamp_field is None:
+            return "the bag's receive time (the mapping reads no message stamp)"
+        return f"the bag's receive time ({self.stamp_field} is zero in every message)"
+
+
 def read_bag(
     path: str | Path,
     topic: str | None = None,
@@ -211,7 +243,18 @@ def read_bag(
     *,
     chunk_messages: int = CHUNK_MESSAGES,
 ) -> Recording:
-    """Read the object topic of a bag into a :class:`Recording`.
+    """Read the object topic of a bag into a :class:`Recording` (see :func:`read_bag_full`)."""
+    return read_bag_full(path, topic, mapping, chunk_messages=chunk_messages).recording
+
+
+def read_bag_full(
+    path: str | Path,
+    topic: str | None = None,
+    mapping: BagMapping | str | Path | None = None,
+    *,
+    chunk_messages: int = CHUNK_MESSAGES,
+) -> BagRead:
+    """Read the object topic of a bag: the recording, the topic, mapping and clock used.
 
     ``topic``: which topic (default: the one topic whose type has a built-in mapping or matches
     ``mapping``; several candidates are an error listing them). ``mapping``: a
@@ -248,7 +291,7 @@ def read_bag(
                 f"{chosen.name}: {_reason(err)})",
                 source=path,
             ) from None
-        return acc.recording()
+        return acc.result(chosen.msgtype)
 
 
 def _decoder(bag: _Bag, conns: list[Connection], msgtype: str, mp: BagMapping) -> Any:
@@ -463,31 +506,38 @@ class _Accumulator:
             codes[i] = CLASS_CODE[name]
         return codes[idx.reshape(-1)] if len(codes) else np.zeros(0, np.int8)
 
-    def _message_times(self) -> np.ndarray:
+    def _message_times(self) -> tuple[np.ndarray, Clock]:
+        """Per-message times, s, and the clock they are on (see the module docstring)."""
         recv = np.concatenate(self.recv)
         kind = self.kinds.get("stamp")
         if kind is None:
-            return _ns_to_s(recv)
+            return _ns_to_s(recv), "receive"
         if kind == "time":
             sec = np.concatenate(self.stamp["stamp.sec"]).astype(np.int64)
             nsec = np.concatenate(self.stamp["stamp.nanosec"]).astype(np.int64)
-            ns = sec * _NS + nsec
+            stamps = _ns_to_s(sec * _NS + nsec)
         elif kind == "int":
-            ns = np.concatenate(self.stamp["stamp"]).astype(np.int64)
+            stamps = _ns_to_s(np.concatenate(self.stamp["stamp"]).astype(np.int64))
         else:
-            t = np.concatenate(self.stamp["stamp"]).astype(np.float64)
-            if np.all(np.isfinite(t)) and np.all(t != 0):
-                return t
-            return _ns_to_s(recv)
-        if np.any(ns == 0):
-            return _ns_to_s(recv)
-        return _ns_to_s(ns)
+            stamps = np.concatenate(self.stamp["stamp"]).astype(np.float64)
+            bad = np.flatnonzero(~np.isfinite(stamps))
+            if len(bad):
+                raise InputError(
+                    f"stamp on {self.topic} is not a finite number ({stamps[bad[0]]})",
+                    source=self.path,
+                    field=self.mapping.stamp,
+                    row=int(bad[0]) + 1,
+                )
+        if not np.any(stamps):
+            return _ns_to_s(recv), "receive"
+        return stamps, "stamp"
 
-    def recording(self) -> Recording:
+    def result(self, msgtype: str) -> BagRead:
+        """The recording of every chunk added, with the topic, mapping and clock it was read on."""
         if not self.n_messages:
             raise InputError(f"no messages on topic {self.topic}", source=self.path)
         counts = np.concatenate(self.counts)
-        t_msg = self._message_times()
+        t_msg, clock = self._message_times()
         frame_msg = np.unique(t_msg, return_inverse=True)[1].reshape(-1)
         cols = {k: np.concatenate(v) for k, v in self.cols.items()}
         if not counts.sum():
@@ -503,7 +553,7 @@ class _Accumulator:
                 cols[s] = np.where(cols[s] > 0, cols[s], np.nan)
         classes = cols.pop("class", None)
         track = cols.pop("track_id")
-        return Recording.from_columns(
+        recording = Recording.from_columns(
             np.repeat(t_msg, counts),
             names[track],
             cols.pop("x"),
@@ -513,6 +563,8 @@ class _Accumulator:
             source=str(self.path),
             **cols,
         )
+        stamp = None if self.kinds.get("stamp") is None else self.mapping.stamp
+        return BagRead(recording, self.topic, msgtype, self.mapping.name, stamp, clock)
 
 
 def _ns_to_s(ns: np.ndarray) -> np.ndarray:

@@ -1,0 +1,79 @@
+"""How the commands read a recording: the ``--topic`` / ``--mapping`` options and the clock note.
+
+Every command that reads a recording takes both options (a bag of the user's own message type
+needs them); they apply to bags only, and a command that reads one file says so when they are
+given for another format. When a bag's frame times fall back to its receive clock (a stamp field
+that is zero in every message), a one-line note on stderr says so.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from roadwatch.cli.common import err_console
+from roadwatch.errors import InputError
+from roadwatch.io.inputs import OpenedRecording, open_recording
+from roadwatch.io.sniff import sniff_format
+
+#: Formats the bag options apply to.
+BAG_KINDS = frozenset({"ros1", "ros2", "mcap"})
+
+
+def topic_option() -> str | None:
+    """``--topic``: the bag topic holding the objects."""
+    return typer.Option(
+        None,
+        "--topic",
+        help="Bag input: the topic with the objects (default: the one topic of a known type "
+        "or that fits --mapping).",
+    )
+
+
+def mapping_option() -> str | None:
+    """``--mapping``: a bag field mapping, TOML file or layout name."""
+    return typer.Option(
+        None,
+        "--mapping",
+        help="Bag input: field mapping for a message type roadwatch does not know: a TOML file "
+        "(docs/bags.md) or a layout name (roadwatch, fused).",
+    )
+
+
+def bag_options(topic: str | None, mapping: str | None) -> dict[str, str]:
+    """The reader options of ``--topic`` / ``--mapping`` (a mapping file by its absolute path)."""
+    options = {}
+    if topic is not None:
+        options["topic"] = topic
+    if mapping is not None:
+        path = Path(mapping)
+        options["mapping"] = str(path.resolve()) if path.suffix.lower() == ".toml" else mapping
+    return options
+
+
+def read_input(
+    path: Path,
+    topic: str | None,
+    mapping: str | None,
+    *,
+    frame_rate_hz: float | None = None,
+    z_is_bottom: bool = False,
+) -> OpenedRecording:
+    """Read one recording for a command; bag options on another format are an error."""
+    kind = sniff_format(path)
+    if kind not in BAG_KINDS and (topic is not None or mapping is not None):
+        raise InputError(
+            f"--topic and --mapping apply to bags; this input is {kind}",
+            source=path,
+            field="--topic" if topic is not None else "--mapping",
+        )
+    opened = open_recording(
+        path,
+        frame_rate_hz=frame_rate_hz,
+        z_is_bottom=z_is_bottom,
+        **bag_options(topic, mapping),
+    )
+    if opened.bag is not None and opened.bag.clock == "receive":
+        err_console.print(f"note: {path}: times are {opened.clock}", markup=False)
+    return opened
