@@ -97,3 +97,46 @@ def test_bad_config_key_exits_2_naming_it(cli, scenario, tmp_path):
     res = cli("detect", scenario, "--config", cfg, "--out", tmp_path / "o")
     assert res.exit_code == 2
     assert "accident.ttc_seconds" in res.output and "bad.toml" in res.output
+
+
+DEMO = Path(__file__).resolve().parents[2] / "src" / "roadwatch" / "examples" / "demo"
+
+
+def test_custom_bag_through_a_mapping_gives_the_table_s_events(cli, custom_bag, tmp_path):
+    """The bundled example as a bag of a type roadwatch has never seen, read through a mapping."""
+    from roadwatch.io.table import read_table
+
+    rec = read_table(DEMO / "tracks.parquet")
+    bag = custom_bag.from_recording(rec, tmp_path / "custom")
+    mapping = custom_bag.mapping_toml(tmp_path / "sim.toml")
+    lanes = DEMO / "lanes.geojson"
+    table_res = cli("detect", DEMO / "tracks.parquet", "--lanes", lanes, "--out", tmp_path / "t")
+    bag_res = cli("detect", bag, "--lanes", lanes, "--mapping", mapping, "--out", tmp_path / "b")
+    assert table_res.exit_code == 0, table_res.output
+    assert bag_res.exit_code == 0, bag_res.output
+    from_table = read_events(tmp_path / "t" / "events.jsonl")
+    from_bag = read_events(tmp_path / "b" / "events.jsonl")
+    # the example holds a breakdown and a rear-end crash (its truth.jsonl)
+    assert {"accident", "breakdown"} <= {e.type for e in from_table if e.counts}
+    assert from_bag == from_table
+    # without the mapping the type is unknown: one line, exit 2
+    res = cli("detect", bag, "--lanes", lanes, "--out", tmp_path / "x")
+    assert res.exit_code == 2
+    assert "no topic with a known object message type" in res.stderr
+    assert "/sim/frames (sim_msgs/msg/Frame, 1700 messages)" in res.stderr
+
+
+def test_convert_custom_bag_through_a_mapping(cli, custom_bag, tmp_path):
+    from roadwatch.io.table import read_table
+
+    rec = read_table(DEMO / "tracks.parquet")
+    bag = custom_bag.from_recording(rec, tmp_path / "custom")
+    mapping = custom_bag.mapping_toml(tmp_path / "sim.toml")
+    res = cli(
+        "convert", bag, tmp_path / "back.parquet", "--mapping", mapping, "--topic", "/sim/frames"
+    )
+    assert res.exit_code == 0, res.output
+    back = read_table(tmp_path / "back.parquet")
+    for col in ("timestamp", "x", "y", "yaw", "vx", "vy", "length", "score"):
+        np.testing.assert_array_equal(back.column(col), rec.column(col), err_msg=col)
+    assert back.track_id.tolist() == rec.track_id.tolist()

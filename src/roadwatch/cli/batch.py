@@ -19,6 +19,7 @@ from rich.progress import (
 from rich.table import Table
 
 from roadwatch.cli.common import console, err_console
+from roadwatch.cli.reading import bag_options, mapping_option, topic_option
 from roadwatch.pipeline.batch_runner import BatchSummary, Outcome, Task, run_batch
 
 #: Exit code when some recordings failed (the others' outputs are written).
@@ -49,23 +50,14 @@ def batch(
     scheduler: str | None = typer.Option(
         None, "--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786 (runs there)."
     ),
-    topic: str | None = typer.Option(None, "--topic", help="Bag topic with the objects."),
-    mapping: Path | None = typer.Option(
-        None,
-        "--mapping",
-        help="Bag field mapping (TOML) for message types roadwatch does not know.",
-    ),
+    topic: str | None = topic_option(),
+    mapping: str | None = mapping_option(),
 ) -> None:
     """Run the detector over many recordings; skip the ones already done; merge the events.
 
     Writes OUT/recordings/<name>/events.jsonl per recording, OUT/events.parquet (all events,
     partitioned by type) and OUT/summary.json. Exit code 1 if some recordings failed.
     """
-    options: dict[str, object] = {}
-    if topic is not None:
-        options["topic"] = topic
-    if mapping is not None:
-        options["mapping"] = str(mapping.resolve())
     progress = _BatchProgress()
     try:
         with progress:
@@ -76,7 +68,7 @@ def batch(
                 config=str(config) if config is not None else preset,
                 workers=workers,
                 scheduler=scheduler,
-                read_options=options,
+                read_options=bag_options(topic, mapping),
                 on_plan=progress.plan,
                 on_result=progress.result,
             )

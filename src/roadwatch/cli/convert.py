@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from roadwatch.cli.common import console
-from roadwatch.io.inputs import read_recording
+from roadwatch.cli.reading import mapping_option, read_input, topic_option
 
 #: Bag format written for an output suffix when ``--bag-format`` is not given.
 BAG_SUFFIXES: dict[str, str] = {".bag": "ros1", ".mcap": "mcap"}
@@ -21,7 +21,8 @@ def convert(
         ".bag (ROS1) or .mcap bag, or a folder (one OpenLABEL file per frame, or a ROS2 bag "
         "with --bag-format).",
     ),
-    topic: str | None = typer.Option(None, "--topic", help="Bag input: the objects topic."),
+    topic: str | None = topic_option(),
+    mapping: str | None = mapping_option(),
     bag_format: str | None = typer.Option(
         None,
         "--bag-format",
@@ -36,7 +37,6 @@ def convert(
 ) -> None:
     """Convert a recording to a trajectory table, OpenLABEL or a bag."""
     from roadwatch.io.bags import BAG_FORMATS
-    from roadwatch.io.sniff import sniff_format
 
     suffix = output.suffix.lower()
     if bag_format is None and suffix in BAG_SUFFIXES:
@@ -46,15 +46,8 @@ def convert(
             f"unknown bag format {bag_format!r} (expected {', '.join(BAG_FORMATS)})",
             param_hint="--bag-format",
         )
-    data = None
-    kind = sniff_format(input)
-    if kind == "openlabel":
-        from roadwatch.io.openlabel import read_openlabel
-
-        data = read_openlabel(input, frame_rate_hz=frame_rate, z_is_bottom=z_is_bottom)
-        rec = data.recording
-    else:
-        rec = read_recording(input, **({"topic": topic} if topic and kind != "table" else {}))
+    opened = read_input(input, topic, mapping, frame_rate_hz=frame_rate, z_is_bottom=z_is_bottom)
+    rec, data = opened.recording, opened.openlabel
     if bag_format is not None:
         from roadwatch.io.bags import write_bag
 

@@ -16,6 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from roadwatch.cli.common import console
 from roadwatch.cli.output import print_event_summary
+from roadwatch.cli.reading import mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
 
 #: Inputs with more detections than this get a progress bar.
@@ -69,6 +70,8 @@ def detect(
     mode: str | None = typer.Option(
         None, "--mode", help="rules, hybrid (default with --images) or vision (images only)."
     ),
+    topic: str | None = topic_option(),
+    mapping: str | None = mapping_option(),
 ) -> None:
     """Detect accidents and incidents in one recording; write OUT/events.jsonl.
 
@@ -77,7 +80,6 @@ def detect(
     """
     from roadwatch.config import load_config
     from roadwatch.io.events import write_events
-    from roadwatch.io.inputs import read_recording
     from roadwatch.io.lanes import read_lanes
     from roadwatch.pipeline.detect import detect as run_detect
     from roadwatch.pipeline.detect import iter_frames
@@ -88,7 +90,7 @@ def detect(
     cfg = load_config(str(config) if config is not None else (preset or "default"))
     rec_path, lanes_path = _inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
-    rec = read_recording(rec_path)
+    rec = read_input(rec_path, topic, mapping).recording
     show = rec.n_rows > PROGRESS_MIN_ROWS and console.is_terminal
     progress = Progress(
         TextColumn("[bold]detect[/]"),
