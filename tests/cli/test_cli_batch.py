@@ -157,3 +157,12 @@ def test_ctrl_c_stops_the_pool_and_the_rerun_resumes(cli, tmp_path: Path) -> Non
     summary = json.loads((out / "summary.json").read_text())
     assert (summary["skipped"], summary["processed"]) == (done, n - done)
     assert summary["events_by_type"] == {"standing_vehicle": n}
+
+
+def test_batch_json_summary(cli, scenes: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = cli("batch", scenes, "--out", out, "--workers", "1", "--json")
+    assert res.exit_code == 0, res.output
+    printed = json.loads(res.stdout)
+    assert printed == json.loads((out / "summary.json").read_text())
+    assert printed["events_by_type"] == {"standing_vehicle": 3} and printed["recordings"] == 3

@@ -99,3 +99,16 @@ def test_demo_runs_from_a_zipped_package(cli, tmp_path, monkeypatch):
     res = cli("demo", "--out", tmp_path / "z")
     assert res.exit_code == 0, res.output
     assert found(read_events(tmp_path / "z" / "events.jsonl"), truth_of("accident"))
+
+
+def test_tables_in_a_pipe_are_not_cut(cli, tmp_path, monkeypatch):
+    """Without a terminal (the test runner's stdout) tables take the width of their content."""
+    monkeypatch.delenv("COLUMNS", raising=False)
+    res = cli("demo", "--out", tmp_path)
+    assert res.exit_code == 0, res.output
+    assert "…" not in res.stdout
+    header = next(line for line in res.stdout.splitlines() if "detected s" in line)
+    for col in ("type", "status", "start s", "detected s", "end s", "tracks", "lane", "x m", "y m"):
+        assert f" {col} " in header
+    # the evaluation lines keep their alignment: one line per scored type
+    assert sum(line.startswith("  accident ") for line in res.stdout.splitlines()) == 1

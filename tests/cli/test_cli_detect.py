@@ -140,3 +140,21 @@ def test_convert_custom_bag_through_a_mapping(cli, custom_bag, tmp_path):
     for col in ("timestamp", "x", "y", "yaw", "vx", "vy", "length", "score"):
         np.testing.assert_array_equal(back.column(col), rec.column(col), err_msg=col)
     assert back.track_id.tolist() == rec.track_id.tolist()
+
+
+def test_detect_json(cli, scenario, tmp_path):
+    import json
+
+    out = tmp_path / "out"
+    res = cli("detect", scenario, "--out", out, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    events = read_events(out / "events.jsonl")
+    assert [e.to_dict() for e in events] == doc["events"]
+    # the fixture: one car standing in lane 1 -> one confirmed standing vehicle
+    assert doc["events_by_type"] == {
+        "standing_vehicle": {"confirmed": 1, "candidate": 0, "withdrawn": 0}
+    }
+    assert doc["config"] == "default" and doc["driver"] == "batch"
+    assert doc["written"] == [str(out / "events.jsonl")]
+    assert doc["input"] == str(scenario / "tracks.parquet")

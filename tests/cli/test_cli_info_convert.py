@@ -120,3 +120,34 @@ def test_bag_options_on_a_table_are_bad_input(cli, shared_data):
         res.stderr.strip()
         == f"error: {path}: field '--topic': --topic and --mapping apply to bags; this input is table"
     )
+
+
+def test_info_json(cli, tmp_path):
+    import json
+
+    from roadwatch.io.table import write_table
+    from roadwatch.recording import Recording
+
+    # by hand: 2 cars and a truck at 10 Hz for 2 s, frame 0.5 s missing (one dropped frame)
+    t = np.array([k / 10 for k in range(21) if k != 5])
+    n = len(t)
+    rec = Recording.from_columns(
+        np.concatenate([t, t, t]),
+        np.array(["a"] * n + ["b"] * n + ["c"] * n),
+        np.concatenate([t * 30, t * 30 + 50, t * 20]),
+        np.concatenate([np.zeros(n), np.full(n, 3.5), np.full(n, 7.0)]),
+        classes=np.array(["CAR"] * (2 * n) + ["TRUCK"] * n),
+    )
+    path = write_table(rec, tmp_path / "t.parquet")
+    res = cli("info", path, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["format"] == "table" and doc["clock"] == "the table's timestamp column"
+    assert doc["detections"] == 60 and doc["frames"] == 20 and doc["tracks"] == 3
+    assert doc["duration_s"] == pytest.approx(2.0)
+    assert doc["frame_rate"]["rate_hz"] == pytest.approx(10.0)
+    assert doc["frame_rate"]["dropped"] == 1
+    assert doc["classes"] == {
+        "CAR": {"tracks": 2, "detections": 40},
+        "TRUCK": {"tracks": 1, "detections": 20},
+    }

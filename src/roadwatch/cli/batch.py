@@ -19,6 +19,7 @@ from rich.progress import (
 from rich.table import Table
 
 from roadwatch.cli.common import console, err_console
+from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import bag_options, mapping_option, topic_option
 from roadwatch.pipeline.batch_runner import BatchSummary, Outcome, Task, run_batch
 
@@ -52,6 +53,9 @@ def batch(
     ),
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
+    json: bool = typer.Option(
+        False, "--json", help="Print the summary as one JSON document (as in summary.json)."
+    ),
 ) -> None:
     """Run the detector over many recordings; skip the ones already done; merge the events.
 
@@ -79,7 +83,10 @@ def batch(
             markup=False,
         )
         raise typer.Exit(EXIT_INTERRUPTED) from None
-    _print_summary(summary)
+    if json:
+        print_json(summary.to_dict())
+    else:
+        _print_summary(summary)
     if summary.failed:
         raise typer.Exit(EXIT_SOME_FAILED)
 

@@ -15,7 +15,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from roadwatch.cli.common import console
-from roadwatch.cli.output import print_event_summary
+from roadwatch.cli.output import event_counts, print_event_summary, print_json
 from roadwatch.cli.reading import mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
 
@@ -72,6 +72,9 @@ def detect(
     ),
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
+    json: bool = typer.Option(
+        False, "--json", help="Print the summary and the events as one JSON document instead."
+    ),
 ) -> None:
     """Detect accidents and incidents in one recording; write OUT/events.jsonl.
 
@@ -131,7 +134,19 @@ def detect(
             per_frame=False,
             events=[e for e in events if e.counts],
         )
-    print_event_summary(events, rec_path, cfg.name, "stream" if stream else "batch")
-    console.print(
-        f"wrote {out_path}" + (f" and {out / 'events.openlabel.json'}" if openlabel else "")
-    )
+    driver = "stream" if stream else "batch"
+    written = [out_path, *([out / "events.openlabel.json"] if openlabel else [])]
+    if json:
+        print_json(
+            {
+                "input": str(rec_path),
+                "config": cfg.name,
+                "driver": driver,
+                "events_by_type": event_counts(events),
+                "written": [str(p) for p in written],
+                "events": [e.to_dict() for e in events],
+            }
+        )
+        return
+    print_event_summary(events, rec_path, cfg.name, driver)
+    console.print("wrote " + " and ".join(map(str, written)))

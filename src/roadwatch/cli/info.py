@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import typer
@@ -10,7 +11,9 @@ from rich.table import Table
 
 from roadwatch.classes import CLASS_NAMES
 from roadwatch.cli.common import console
+from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import mapping_option, read_input, topic_option
+from roadwatch.io.inputs import OpenedRecording
 
 
 def info(
@@ -18,42 +21,75 @@ def info(
     lanes: Path | None = typer.Option(None, "--lanes", help="GeoJSON lane map."),
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
+    json: bool = typer.Option(False, "--json", help="Print the facts as one JSON document."),
 ) -> None:
     """Frames, duration, measured frame rate and jitter, tracks, classes, share on lanes.
 
     Also the clock the frame times are on (a bag's message stamps or its receive time) and, for
     a bag, the topic, message type and mapping read.
     """
-    opened = read_input(input, topic, mapping)
-    rec = opened.recording
-    rate = rec.frame_rate()
+    facts = recording_facts(read_input(input, topic, mapping), lanes)
+    if json:
+        print_json(facts)
+        return
     table = Table(title=str(input), show_header=False)
-    if opened.bag is not None:
-        bag = opened.bag
-        table.add_row("topic", f"{bag.topic} ({bag.msgtype}, mapping {bag.mapping})")
-    table.add_row("clock", opened.clock)
-    table.add_row("detections", f"{rec.n_rows:,}")
-    table.add_row("frames", f"{rec.n_frames:,}")
-    table.add_row("duration", f"{rec.duration_s:.2f} s")
+    if "topic" in facts:
+        table.add_row("topic", f"{facts['topic']} ({facts['msgtype']}, mapping {facts['mapping']})")
+    table.add_row("clock", facts["clock"])
+    table.add_row("detections", f"{facts['detections']:,}")
+    table.add_row("frames", f"{facts['frames']:,}")
+    table.add_row("duration", f"{facts['duration_s']:.2f} s")
+    rate = facts["frame_rate"]
     table.add_row(
         "frame rate",
-        f"{rate.rate_hz:.3f} Hz (median interval {rate.median_dt_s * 1e3:.2f} ms, "
-        f"jitter {rate.jitter_s * 1e3:.2f} ms, {rate.dropped} dropped)",
+        f"{rate['rate_hz']:.3f} Hz (median interval {rate['median_dt_s'] * 1e3:.2f} ms, "
+        f"jitter {rate['jitter_s'] * 1e3:.2f} ms, {rate['dropped']} dropped)",
     )
-    table.add_row("tracks", f"{rec.n_tracks:,}")
-    counts = np.bincount(rec.cls, minlength=len(CLASS_NAMES))
-    per_track = np.bincount(rec.cls[rec.track_offsets[:-1]], minlength=len(CLASS_NAMES))
+    table.add_row("tracks", f"{facts['tracks']:,}")
     table.add_row(
         "classes",
         ", ".join(
-            f"{CLASS_NAMES[i]} {per_track[i]} tracks / {counts[i]} det."
-            for i in np.flatnonzero(counts)
+            f"{name} {c['tracks']} tracks / {c['detections']} det."
+            for name, c in facts["classes"].items()
         ),
     )
+    if "on_lanes" in facts:
+        on = facts["on_lanes"]
+        table.add_row("on lanes", f"{on['share']:.1%} of detections ({on['detections']:,})")
+    console.print(table)
+
+
+def recording_facts(opened: OpenedRecording, lanes: Path | None) -> dict[str, Any]:
+    """What ``info`` shows, as plain values (``duration_s`` s, ``rate_hz`` Hz, intervals s)."""
+    rec = opened.recording
+    rate = rec.frame_rate()
+    facts: dict[str, Any] = {"input": rec.source, "format": opened.format}
+    if opened.bag is not None:
+        bag = opened.bag
+        facts.update(topic=bag.topic, msgtype=bag.msgtype, mapping=bag.mapping)
+        facts["time_source"] = bag.clock
+    facts["clock"] = opened.clock
+    facts.update(
+        detections=rec.n_rows,
+        frames=rec.n_frames,
+        duration_s=rec.duration_s,
+        frame_rate={
+            "rate_hz": rate.rate_hz,
+            "median_dt_s": rate.median_dt_s,
+            "jitter_s": rate.jitter_s,
+            "dropped": rate.dropped,
+        },
+        tracks=rec.n_tracks,
+    )
+    counts = np.bincount(rec.cls, minlength=len(CLASS_NAMES))
+    per_track = np.bincount(rec.cls[rec.track_offsets[:-1]], minlength=len(CLASS_NAMES))
+    facts["classes"] = {
+        CLASS_NAMES[i]: {"tracks": int(per_track[i]), "detections": int(counts[i])}
+        for i in np.flatnonzero(counts)
+    }
     if lanes is not None:
         from roadwatch.io.lanes import read_lanes
 
-        where = read_lanes(lanes).locate(rec.x, rec.y)
-        on = where.on_lane
-        table.add_row("on lanes", f"{on.mean():.1%} of detections ({int(on.sum()):,})")
-    console.print(table)
+        on = read_lanes(lanes).locate(rec.x, rec.y).on_lane
+        facts["on_lanes"] = {"share": float(on.mean()), "detections": int(on.sum())}
+    return facts

@@ -1,31 +1,46 @@
-"""What the commands print: the event summary shared by ``detect`` and ``demo``."""
+"""What the commands print: the event summary shared by ``detect`` and ``demo``, JSON for scripts."""
 
 from __future__ import annotations
 
+import sys
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
+import orjson
 from rich.table import Table
 
 from roadwatch.cli.common import console
-from roadwatch.events import Event
+from roadwatch.events import STATUSES, Event
 
 #: Events listed in the summary table at most.
 TABLE_MAX_ROWS = 40
 
 
-def print_event_summary(events: list[Event], source: Path, preset: str, driver: str) -> None:
-    """Counts of ``events`` by type and status, then a table of the first counted events."""
+def print_json(document: Any) -> None:
+    """One JSON document on stdout (indented, keys in the order given): ``--json`` output."""
+    sys.stdout.write(
+        orjson.dumps(document, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY).decode()
+        + "\n"
+    )
+
+
+def event_counts(events: list[Event]) -> dict[str, dict[str, int]]:
+    """Events by type (sorted) and status: ``{type: {confirmed, candidate, withdrawn}}``."""
     by_type: dict[str, Counter] = {}
     for e in events:
         by_type.setdefault(e.type, Counter())[e.status] += 1
+    return {t: {s: by_type[t][s] for s in STATUSES} for t in sorted(by_type)}
+
+
+def print_event_summary(events: list[Event], source: Path, preset: str, driver: str) -> None:
+    """Counts of ``events`` by type and status, then a table of the first counted events."""
     head = Table(title=f"events in {source} (config {preset}, {driver})")
     head.add_column("type")
-    for col in ("confirmed", "candidate", "withdrawn"):
+    for col in STATUSES:
         head.add_column(col, justify="right")
-    for typ in sorted(by_type):
-        c = by_type[typ]
-        head.add_row(typ, str(c["confirmed"]), str(c["candidate"]), str(c["withdrawn"]))
+    for typ, c in event_counts(events).items():
+        head.add_row(typ, *(str(c[s]) for s in STATUSES))
     if not events:
         console.print(f"no events in {source}")
         return
