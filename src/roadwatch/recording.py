@@ -119,19 +119,19 @@ class Recording:
                         f"has {len(col)} values, expected {n}", source=source, field=name
                     )
                 values[name] = _float_column(col, name, source, required=name in REQUIRED_COLUMNS)
-        tid = np.asarray(track_id).astype(str)
-        empty = np.flatnonzero(np.char.str_len(tid) == 0) if tid.size else np.array([], int)
-        if len(tid) != n:
+        if len(track_id) != n:
             raise InputError(
-                f"has {len(tid)} values, expected {n}", source=source, field="track_id"
+                f"has {len(track_id)} values, expected {n}", source=source, field="track_id"
             )
-        if empty.size:
+        names, track = _factorize(track_id)
+        if len(names) and names[0] == "":  # sorted: the empty name comes first
             raise InputError(
-                "empty track id", source=source, field="track_id", row=int(empty[0]) + 1
+                "empty track id",
+                source=source,
+                field="track_id",
+                row=int(np.flatnonzero(track == 0)[0]) + 1,
             )
-        codes = (
-            np.zeros(n, dtype=np.int8) if classes is None else class_codes(classes, source=source)
-        )
+        codes = np.zeros(n, dtype=np.int8) if classes is None else _class_codes(classes, source)
         if frame is not None:
             fr = np.asarray(frame)
             if fr.dtype.kind not in "iu":
@@ -146,7 +146,6 @@ class Recording:
         else:
             fr = np.unique(ts, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
-        names, track = _factorize(tid)
         order = np.lexsort((ts, track))
         ts_s, tr_s = ts[order], track[order]
         dup = np.flatnonzero((tr_s[1:] == tr_s[:-1]) & (ts_s[1:] == ts_s[:-1]))
@@ -351,14 +350,14 @@ class Recording:
             cl = table.column("class")
             if cl.null_count:
                 cl = pa.compute.fill_null(cl.cast(pa.string()), "CAR")
-            classes = cl.to_numpy(zero_copy_only=False)
+            classes = cl
         tid = table.column("track_id")
         if tid.null_count:
             row = int(np.flatnonzero(tid.is_null().to_numpy(zero_copy_only=False))[0]) + 1
             raise InputError("missing track id", source=source, field="track_id", row=row)
         return cls.from_columns(
             _arrow_float(table, "timestamp", source),
-            tid.cast(pa.string()).to_numpy(zero_copy_only=False),
+            tid.cast(pa.string()),
             floats.pop("x"),
             floats.pop("y"),
             classes=classes,
@@ -369,14 +368,43 @@ class Recording:
         )
 
 
-def _factorize(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _strings(values: np.ndarray | pa.Array | pa.ChunkedArray) -> pa.Array:
+    """Values as one Arrow string array; non-strings by ``str()`` (numpy's ``astype(str)``)."""
+    if isinstance(values, pa.ChunkedArray):
+        values = values.combine_chunks()
+    if isinstance(values, pa.Array):
+        return values if pa.types.is_string(values.type) else values.cast(pa.string())
+    arr = np.asarray(values)
+    if arr.dtype.kind in "OU":
+        try:
+            out = pa.array(arr, pa.string())
+        except (pa.ArrowTypeError, pa.ArrowInvalid):
+            out = None
+        if out is not None and not out.null_count:
+            return out
+    return pa.array(arr.astype(str), pa.string())
+
+
+def _factorize(
+    values: np.ndarray | pa.Array | pa.ChunkedArray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Distinct strings in sorted order and the int32 code of every value (hashing, O(n))."""
-    enc = pa.array(values, pa.string()).dictionary_encode()
+    enc = _strings(values).dictionary_encode()
     names = enc.dictionary.to_numpy(zero_copy_only=False).astype(str)
     order = np.argsort(names, kind="stable")
     rank = np.empty(len(order), dtype=np.int32)
     rank[order] = np.arange(len(order), dtype=np.int32)
     return names[order], rank[enc.indices.to_numpy(zero_copy_only=False)]
+
+
+def _class_codes(classes: np.ndarray | pa.ChunkedArray, source: str) -> np.ndarray:
+    """:func:`~roadwatch.classes.class_codes` of the distinct names only; errors name the row."""
+    names, idx = _factorize(classes)
+    try:
+        return class_codes(names, source=source)[idx]
+    except InputError as err:
+        row = int(np.flatnonzero(idx == (err.row or 1) - 1)[0]) + 1
+        raise InputError(err.reason, source=source, field="class", row=row) from None
 
 
 def _arrow_float(table: pa.Table, name: str, source: str) -> np.ndarray:

@@ -26,6 +26,3 @@ class _Console(Console):
 
 console = _Console()
 err_console = _Console(stderr=True, highlight=False, soft_wrap=True)
-
-#: Exit code for bad usage or bad input (contract section 4).
-EXIT_BAD_INPUT = 2

@@ -10,13 +10,18 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import click
 import typer
 from typer.core import TyperGroup
 
-from roadwatch.cli.common import EXIT_BAD_INPUT, err_console
+if TYPE_CHECKING:  # typer's own click (typer._click); the click package is not imported
+    from typer._click import Command, Context, HelpFormatter
+
 from roadwatch.errors import InputError
+
+#: Exit code for bad usage or bad input (contract section 4).
+EXIT_BAD_INPUT = 2
 
 
 @dataclass(frozen=True)
@@ -53,7 +58,7 @@ COMMANDS: dict[str, CommandSpec] = {
 }
 
 
-def _load(name: str, spec: CommandSpec) -> click.Command:
+def _load(name: str, spec: CommandSpec) -> Command:
     obj = getattr(importlib.import_module(spec.module), spec.attr)
     if isinstance(obj, typer.Typer):
         group = typer.main.get_group(obj)
@@ -67,22 +72,22 @@ def _load(name: str, spec: CommandSpec) -> click.Command:
 class _Commands(TyperGroup):
     """Loads commands on demand; bad input becomes one line on stderr and exit 2, no traceback."""
 
-    def list_commands(self, ctx: click.Context) -> list[str]:
+    def list_commands(self, ctx: Context) -> list[str]:
         return list(COMMANDS)
 
-    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+    def get_command(self, ctx: Context, cmd_name: str) -> Command | None:
         spec = COMMANDS.get(cmd_name)
         return None if spec is None else _load(cmd_name, spec)
 
-    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+    def format_commands(self, ctx: Context, formatter: HelpFormatter) -> None:
         with formatter.section("Commands"):
             formatter.write_dl([(name, spec.help) for name, spec in COMMANDS.items()])
 
-    def invoke(self, ctx: click.Context) -> object:
+    def invoke(self, ctx: Context) -> object:
         try:
             return super().invoke(ctx)
         except InputError as err:
-            err_console.print(f"error: {err}", markup=False)
+            typer.echo(f"error: {err}", err=True)
             raise typer.Exit(EXIT_BAD_INPUT) from None
 
 

@@ -31,8 +31,10 @@ def read_table(path: str | Path) -> Recording:
 
 
 def _read_parquet(path: Path) -> pa.Table:
+    # ParquetFile reads one file without pyarrow.dataset (whose import alone costs ~0.1-0.4 s)
     try:
-        return pq.read_table(path)
+        with pq.ParquetFile(path) as pf:
+            return pf.read()
     except (pa.ArrowException, OSError) as err:
         raise InputError(f"not a readable Parquet file ({_first_line(err)})", source=path) from None
 
