@@ -27,8 +27,8 @@ from _traffic import traffic
 
 from roadwatch.io.bags import write_bag
 from roadwatch.io.lanes import write_lanes
-from roadwatch.pipeline.batch_runner import run_batch
 from roadwatch.road.lanes import straight_road
+from roadwatch.runners.batch import run_batch
 
 PAPER_RECORDINGS = 12_290
 PAPER_RECORDING_H = 0.25
@@ -76,7 +76,7 @@ def main() -> None:
             import dask
             from dask.distributed import LocalCluster
 
-            from roadwatch.pipeline.batch_runner import DASK_CONFIG
+            from roadwatch.runners.batch import DASK_CONFIG
 
             for n in (1, 2):
                 with (

@@ -49,7 +49,7 @@ from roadwatch.evaluate.suite import ScenarioKey
 from roadwatch.events import Event
 from roadwatch.pipeline.detect import detect
 from roadwatch.pipeline.hybrid import run_hybrid
-from roadwatch.pipeline.suite_runner import default_cache_dir, load_or_generate
+from roadwatch.runners.suite import default_cache_dir, load_or_generate
 from roadwatch.vision import demo_model_path
 from roadwatch.vision.camera import Camera
 from roadwatch.vision.onnx_detector import OnnxDetector

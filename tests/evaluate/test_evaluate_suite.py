@@ -26,7 +26,7 @@ from roadwatch.evaluate.suite import (
 )
 from roadwatch.events import Event
 from roadwatch.io.scenario_dir import SCENARIO_FILES, read_scenario_dir
-from roadwatch.pipeline.suite_runner import (
+from roadwatch.runners.suite import (
     cache_digest,
     cache_entry,
     default_cache_dir,

@@ -21,7 +21,7 @@ from rich.table import Table
 from roadwatch.cli.common import console, err_console
 from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import bag_options, mapping_option, topic_option
-from roadwatch.pipeline.batch_runner import BatchSummary, Outcome, Task, run_batch
+from roadwatch.runners.batch import BatchSummary, Outcome, Task, run_batch
 
 #: Exit code when some recordings failed (the others' outputs are written).
 EXIT_SOME_FAILED = 1

@@ -31,7 +31,7 @@ from roadwatch.evaluate.suite import (
     get_spec,
 )
 from roadwatch.io.atomic import atomic_path
-from roadwatch.pipeline.suite_runner import ScenarioRun, SuiteRun, default_cache_dir, run_suite
+from roadwatch.runners.suite import ScenarioRun, SuiteRun, default_cache_dir, run_suite
 
 #: Quiet-kind alarms listed one by one per preset (the rest are counted only).
 QUIET_DETAIL_LIMIT = 12

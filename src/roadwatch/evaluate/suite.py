@@ -2,7 +2,7 @@
 
 A :class:`SuiteSpec` names the grid — scenario kinds x seeds x noise levels x frame rates, one
 recording length — and enumerates it as :class:`ScenarioKey` s. The runner
-(:mod:`roadwatch.pipeline.suite_runner`) generates (or loads from its cache) each scenario, runs
+(:mod:`roadwatch.runners.suite`) generates (or loads from its cache) each scenario, runs
 the detector on it and hands back one :class:`ScenarioOutcome` per scenario and configuration;
 :func:`summarize` turns those into a :class:`SuiteReport`: every scenario pooled with
 :func:`~roadwatch.evaluate.evaluate_many`, the same broken down by noise level, frame rate and

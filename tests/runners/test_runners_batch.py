@@ -18,9 +18,9 @@ from roadwatch.io.events_dataset import read_events_dataset
 from roadwatch.io.inputs import read_recording
 from roadwatch.io.lanes import write_lanes
 from roadwatch.io.table import write_table
-from roadwatch.pipeline import batch_runner as br
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import straight_road
+from roadwatch.runners import batch as br
 
 T0 = 1_700_000_000.0  # 2023-11-14 22:13:20 UTC
 

@@ -61,7 +61,7 @@ _KEY_MAX_CHARS = 80
 _S_PER_HOUR = 3600.0
 #: Modules imported once by the forkserver, so pool workers start with them loaded.
 FORKSERVER_PRELOAD: list[str] = [
-    "roadwatch.pipeline.batch_runner",
+    "roadwatch.runners.batch",
     "roadwatch.io.inputs",
     "roadwatch.io.bags",
     "roadwatch.io.table",
