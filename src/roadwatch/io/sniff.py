@@ -29,13 +29,7 @@ def sniff_format(path: str | Path) -> Format:
         raise InputError(
             "folder holds no OpenLABEL .json files and no ROS2 bag metadata.yaml", source=path
         )
-    try:
-        with path.open("rb") as fh:
-            head = fh.read(16)
-    except OSError as err:
-        raise InputError(f"cannot read input ({err.strerror})", source=path) from None
-    if not head:
-        raise InputError("empty file", source=path)
+    head = read_head(path, 16, "input")
     if head.startswith(ROS1_MAGIC):
         return "ros1"
     if head.startswith(MCAP_MAGIC):
@@ -47,3 +41,18 @@ def sniff_format(path: str | Path) -> Format:
     if path.suffix.lower() == ".mcap":
         raise InputError("not an MCAP file (bad magic: truncated or corrupt)", source=path)
     return "table"
+
+
+def read_head(path: Path, n: int, what: str = "file") -> bytes:
+    """The first ``n`` bytes of a file; unreadable or empty is an :class:`InputError`.
+
+    ``what`` names the file in the error (``cannot read input (...)``).
+    """
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(n)
+    except OSError as err:
+        raise InputError(f"cannot read {what} ({err.strerror})", source=path) from None
+    if not head:
+        raise InputError("empty file", source=path)
+    return head

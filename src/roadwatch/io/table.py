@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 
 from roadwatch.errors import InputError
 from roadwatch.io.atomic import atomic_path
+from roadwatch.io.sniff import read_head
 from roadwatch.recording import Recording
 
 PARQUET_MAGIC = b"PAR1"
@@ -19,13 +20,7 @@ _TEXT_COLUMNS = {"track_id": pa.string(), "class": pa.string()}
 def read_table(path: str | Path) -> Recording:
     """Read a CSV or Parquet trajectory table (chosen by content: Parquet starts with ``PAR1``)."""
     path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            head = fh.read(4)
-    except OSError as err:
-        raise InputError(f"cannot read file ({err.strerror})", source=path) from None
-    if not head:
-        raise InputError("empty file", source=path)
+    head = read_head(path, len(PARQUET_MAGIC))
     table = _read_parquet(path) if head == PARQUET_MAGIC else _read_csv(path)
     return Recording.from_arrow(table, source=str(path))
 
