@@ -357,7 +357,7 @@ class Recording:
             raise InputError("missing track id", source=source, field="track_id", row=row)
         return cls.from_columns(
             _arrow_float(table, "timestamp", source),
-            tid.cast(pa.string()),
+            tid,
             floats.pop("x"),
             floats.pop("y"),
             classes=classes,
