@@ -21,10 +21,21 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
+from roadwatch.config import load_config
+from roadwatch.io.lanes import read_lanes, write_lanes
+from roadwatch.io.table import read_table, write_table
+from roadwatch.pipeline.detect import detect
+from roadwatch.pipeline.synthetic import free_flow
+from roadwatch.road.lanes import straight_road
+
 #: Targets, s (issue 14).
 HELP_TARGET_S = 0.3
 DETECT_TARGET_S = 1.6
 NOISE_M = 0.15
+#: Rows of the slice that loads numba's kernels before the in-process timing.
+WARM_ROWS = 20_000
 BIN = Path(sys.executable).with_name("roadwatch")
 
 
@@ -57,13 +68,6 @@ def main() -> None:
     ap.add_argument("--vehicles", type=int, default=28)
     args = ap.parse_args()
 
-    from roadwatch.config import load_config
-    from roadwatch.io.lanes import read_lanes, write_lanes
-    from roadwatch.io.table import read_table, write_table
-    from roadwatch.pipeline.detect import detect
-    from roadwatch.pipeline.synthetic import free_flow
-    from roadwatch.road.lanes import straight_road
-
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; {args.runs} runs each")
     report("roadwatch --help", *timed([str(BIN), "--help"], args.runs), HELP_TARGET_S)
     imp = [sys.executable, "-c", "import roadwatch.cli.main"]
@@ -85,15 +89,18 @@ def main() -> None:
         print(f"recording: {rec.n_rows:,} detections, {rec.n_frames:,} frames")
         report("roadwatch detect (whole process)", wall, cpu, DETECT_TARGET_S)
         lanes, cfg = read_lanes(lanes_path), load_config("default")
-        got = read_table(rec_path)
-        detect(got, lanes, cfg)  # numba's compiled kernels loaded: the next call is warm
+        # numba's cached kernels loaded on a slice, then a fresh recording as the command has it
+        detect(read_table(rec_path).take(np.arange(WARM_ROWS)), lanes, cfg)
         t0, c0 = time.perf_counter(), time.process_time()
+        got = read_table(rec_path)
+        t1, c1 = time.perf_counter(), time.process_time()
         detect(got, lanes, cfg)
-        det_wall, det_cpu = time.perf_counter() - t0, time.process_time() - c0
-        report("detection alone (in process, warm)", det_wall, det_cpu, None)
+        t2, c2 = time.perf_counter(), time.process_time()
+        report("reading the table (in process)", t1 - t0, c1 - c0, None)
+        report("detection alone (in process, kernels loaded)", t2 - t1, c2 - c1, None)
         print(
-            f"start-up and reading beyond detection: wall {wall - det_wall:.2f} s, "
-            f"CPU {cpu - det_cpu:.2f} s"
+            f"start-up beyond reading and detection: wall {wall - (t2 - t0):.2f} s, "
+            f"CPU {cpu - (c2 - c0):.2f} s"
         )
 
 
