@@ -2,11 +2,14 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from roadwatch.io.table import read_table
+
+DEMO_LANES = Path(__file__).resolve().parents[2] / "src/roadwatch/examples/demo/lanes.geojson"
 
 
 def test_info_on_real_table(cli, shared_data):
@@ -151,3 +154,19 @@ def test_info_json(cli, tmp_path):
         "CAR": {"tracks": 2, "detections": 40},
         "TRUCK": {"tracks": 1, "detections": 20},
     }
+
+
+@pytest.mark.parametrize("command", ["info", "detect", "convert"])
+def test_missing_mapping_file_is_bad_input(cli, tmp_path, custom_bag, command):
+    bag = custom_bag.write(tmp_path / "b", [(0.0, [{"id": "c", "x": 0.0, "y": 0.0}])])
+    missing = tmp_path / "nope.toml"
+    extra = {
+        "info": [],
+        "detect": ["--lanes", DEMO_LANES],
+        "convert": [tmp_path / "o.csv"],
+    }
+    res = cli(command, bag, *extra[command], "--mapping", missing)
+    assert res.exit_code == 2
+    assert (
+        res.stderr.strip() == f"error: {missing}: cannot read mapping (No such file or directory)"
+    )

@@ -9,6 +9,7 @@ that is zero in every message), a one-line note on stderr says so.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -21,7 +22,7 @@ from roadwatch.io.sniff import sniff_format
 BAG_KINDS = frozenset({"ros1", "ros2", "mcap"})
 
 
-def topic_option() -> str | None:
+def topic_option() -> Any:
     """``--topic``: the bag topic holding the objects."""
     return typer.Option(
         None,
@@ -31,7 +32,7 @@ def topic_option() -> str | None:
     )
 
 
-def mapping_option() -> str | None:
+def mapping_option() -> Any:
     """``--mapping``: a bag field mapping, TOML file or layout name."""
     return typer.Option(
         None,
@@ -42,13 +43,14 @@ def mapping_option() -> str | None:
 
 
 def bag_options(topic: str | None, mapping: str | None) -> dict[str, str]:
-    """The reader options of ``--topic`` / ``--mapping`` (a mapping file by its absolute path)."""
+    """The reader options of ``--topic`` / ``--mapping``: an existing mapping file by its absolute
+    path (batch workers may run elsewhere), anything else (a layout name) as given."""
     options = {}
     if topic is not None:
         options["topic"] = topic
     if mapping is not None:
         path = Path(mapping)
-        options["mapping"] = str(path.resolve()) if path.suffix.lower() == ".toml" else mapping
+        options["mapping"] = str(path.resolve()) if path.exists() else mapping
     return options
 
 
