@@ -72,16 +72,7 @@ class Rules:
                     detected_time=float(rec.timestamp[s][0]),
                 )
             )
-        first = rec.track_offsets[:-1]
-        return br.RecordingResult(
-            events=tuple(events),
-            duration_s=rec.duration_s,
-            start_time=float(rec.timestamp.min()),
-            n_frames=rec.n_frames,
-            n_detections=rec.n_rows,
-            n_tracks=rec.n_tracks,
-            n_vehicles=int((rec.cls[first] != 6).sum()),
-        )
+        return br.RecordingResult.of(rec, events)
 
 
 def _calls(folder: Path) -> list[str]:

@@ -42,6 +42,7 @@ from roadwatch.io.events_dataset import (
     utc_date,
     write_events_dataset,
 )
+from roadwatch.recording import Recording
 
 #: File suffixes that are recordings by themselves.
 RECORDING_SUFFIXES: tuple[str, ...] = (".csv", ".parquet", ".pq", ".bag", ".mcap")
@@ -224,6 +225,20 @@ class RecordingResult:
     n_tracks: int
     n_vehicles: int
 
+    @classmethod
+    def of(cls, rec: Recording, events: Sequence[Event]) -> RecordingResult:
+        """The events of ``rec`` and its counts."""
+        first = rec.track_offsets[:-1][np.diff(rec.track_offsets) > 0]
+        return cls(
+            events=tuple(events),
+            duration_s=rec.duration_s,
+            start_time=float(rec.timestamp.min()),
+            n_frames=rec.n_frames,
+            n_detections=rec.n_rows,
+            n_tracks=rec.n_tracks,
+            n_vehicles=int(np.isin(rec.cls[first], VEHICLE_CODES).sum()),
+        )
+
 
 @lru_cache(maxsize=4)
 def _config(config: str) -> Any:
@@ -256,17 +271,7 @@ def process_recording(
     rec = read_recording(path, **dict(read_options or {}))
     lp = Path(lanes_path)
     lanes = _lanes(str(lp), lp.stat().st_mtime_ns if lp.exists() else 0)
-    events = detect(rec, lanes, _config(str(config_name)))
-    first = rec.track_offsets[:-1][np.diff(rec.track_offsets) > 0]
-    return RecordingResult(
-        events=tuple(events),
-        duration_s=rec.duration_s,
-        start_time=float(rec.timestamp.min()),
-        n_frames=rec.n_frames,
-        n_detections=rec.n_rows,
-        n_tracks=rec.n_tracks,
-        n_vehicles=int(np.isin(rec.cls[first], VEHICLE_CODES).sum()),
-    )
+    return RecordingResult.of(rec, detect(rec, lanes, _config(str(config_name))))
 
 
 Process = Callable[[str, "str | None", str, Mapping[str, Any]], RecordingResult]
