@@ -14,7 +14,7 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from roadwatch.cli.common import console
+from roadwatch.cli.common import console, err_console
 from roadwatch.cli.output import event_counts, print_event_summary, print_json
 from roadwatch.cli.reading import mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
@@ -122,7 +122,15 @@ def detect(
     from roadwatch.cli.vision_stage import apply_vision
 
     events = apply_vision(
-        rec, rec_path, lane_map, cfg, events, images=images, model=model, mode=mode
+        rec,
+        rec_path,
+        lane_map,
+        cfg,
+        events,
+        images=images,
+        model=model,
+        mode=mode,
+        report_to=err_console if json else console,
     )
     out_path = write_events(out / "events.jsonl", events)
     if openlabel:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rich.console import Console
+
 from roadwatch.cli.common import console, err_console
 from roadwatch.config import Config
 from roadwatch.errors import InputError
@@ -30,9 +32,10 @@ def apply_vision(
     images: Path | None,
     model: Path | None,
     mode: str | None,
+    report_to: Console = console,
 ) -> list[Event]:
     """The events after the image stage of ``mode`` (default: ``hybrid`` with ``--images``,
-    else ``rules``); prints what the stage cost."""
+    else ``rules``); prints what the stage cost on ``report_to`` (stderr under ``--json``)."""
     mode = mode or ("hybrid" if images is not None else "rules")
     if mode not in MODES:
         raise InputError(f"unknown mode {mode!r} (expected {', '.join(MODES)})", source="--mode")
@@ -64,7 +67,7 @@ def apply_vision(
     res = run_hybrid(
         rec, lane_map, cfg, detector=det.detect, images=source, mode=mode, rule_events=rule_events
     )
-    console.print(
+    report_to.print(
         f"image stage ({mode}): {res.candidates} candidates, detector on {res.frames_verified} of "
         f"{res.frames_total} frames ({res.verified_share:.1%}), {res.images_run} images, "
         f"{len(source.cameras)} cameras"
