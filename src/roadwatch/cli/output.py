@@ -35,7 +35,7 @@ def event_counts(events: list[Event]) -> dict[str, dict[str, int]]:
 
 def print_event_summary(events: list[Event], source: Path, preset: str, driver: str) -> None:
     """Counts of ``events`` by type and status, then a table of the first counted events."""
-    head = Table(title=f"events in {source} (config {preset}, {driver})")
+    head = Table()
     head.add_column("type")
     for col in STATUSES:
         head.add_column(col, justify="right")
@@ -44,6 +44,8 @@ def print_event_summary(events: list[Event], source: Path, preset: str, driver: 
     if not events:
         console.print(f"no events in {source}")
         return
+    # the title as its own line: a table title longer than the table would wrap
+    console.print(f"events in {source} (config {preset}, {driver})", highlight=False)
     console.print(head)
     shown = [e for e in events if e.counts][:TABLE_MAX_ROWS]
     if not shown:
