@@ -94,6 +94,10 @@ def detect(
     rec_path, lanes_path = _inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
     rec = read_input(rec_path, topic, mapping).recording
+    from roadwatch.road.checks import check_map
+
+    for line in check_map(lane_map, rec, cfg).warnings:
+        err_console.print(f"warning: {lanes_path}: {line}")
     show = rec.n_rows > PROGRESS_MIN_ROWS and console.is_terminal
     progress = Progress(
         TextColumn("[bold]detect[/]"),
@@ -132,7 +136,7 @@ def detect(
         mode=mode,
         report_to=err_console if json else console,
     )
-    out_path = write_events(out / "events.jsonl", events)
+    out_path = write_events(out / "events.jsonl", events, georef=lane_map.georef)
     if openlabel:
         from roadwatch.io.openlabel import write_openlabel
 

@@ -56,7 +56,16 @@ def info(
     if "on_lanes" in facts:
         on = facts["on_lanes"]
         table.add_row("on lanes", f"{on['share']:.1%} of detections ({on['detections']:,})")
+        table.add_row(
+            "against lanes",
+            ", ".join(
+                f"{c['lane_id']} {c['against']}/{c['vehicles']}" for c in facts["against_lanes"]
+            )
+            + " moving vehicles",
+        )
     console.print(table)
+    for line in facts.get("warnings", ()):
+        console.print(f"[yellow]warning:[/] {line}")
 
 
 def recording_facts(opened: OpenedRecording, lanes: Path | None) -> dict[str, Any]:
@@ -88,8 +97,15 @@ def recording_facts(opened: OpenedRecording, lanes: Path | None) -> dict[str, An
         for i in np.flatnonzero(counts)
     }
     if lanes is not None:
+        from roadwatch.config import load_config
         from roadwatch.io.lanes import read_lanes
+        from roadwatch.road.checks import check_map
 
-        on = read_lanes(lanes).locate(rec.x, rec.y).on_lane
-        facts["on_lanes"] = {"share": float(on.mean()), "detections": int(on.sum())}
+        check = check_map(read_lanes(lanes), rec, load_config())
+        facts["on_lanes"] = {"share": check.share_on_lane, "detections": check.on_lane}
+        facts["against_lanes"] = [
+            {"lane_id": c.lane_id, "against": c.against, "vehicles": c.vehicles}
+            for c in check.lanes
+        ]
+        facts["warnings"] = list(check.warnings)
     return facts
