@@ -18,9 +18,9 @@ from roadwatch.io.events_dataset import read_events_dataset
 from roadwatch.io.inputs import read_recording
 from roadwatch.io.lanes import write_lanes
 from roadwatch.io.table import write_table
-from roadwatch.pipeline import batch_runner as br
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import straight_road
+from roadwatch.runners import batch as br
 
 T0 = 1_700_000_000.0  # 2023-11-14 22:13:20 UTC
 
@@ -72,16 +72,7 @@ class Rules:
                     detected_time=float(rec.timestamp[s][0]),
                 )
             )
-        first = rec.track_offsets[:-1]
-        return br.RecordingResult(
-            events=tuple(events),
-            duration_s=rec.duration_s,
-            start_time=float(rec.timestamp.min()),
-            n_frames=rec.n_frames,
-            n_detections=rec.n_rows,
-            n_tracks=rec.n_tracks,
-            n_vehicles=int((rec.cls[first] != 6).sum()),
-        )
+        return br.RecordingResult.of(rec, events)
 
 
 def _calls(folder: Path) -> list[str]:
