@@ -81,3 +81,33 @@ def test_bad_input_exits_2_with_one_line(cli, demo_events, tmp_path, case, expec
     assert len(lines) == 1 and lines[0].startswith("error:") and expect in lines[0], res.output
     assert "Traceback" not in res.output
     assert not out.exists()
+
+
+def test_report_of_a_custom_bag_through_a_mapping(cli, demo_events, custom_bag, tmp_path):
+    """A bag of a type roadwatch does not know is read through ``--mapping``, as by detect."""
+    from roadwatch.io.table import read_table
+
+    bag = custom_bag.from_recording(read_table(EXAMPLE / "tracks.parquet"), tmp_path / "custom")
+    mapping = custom_bag.mapping_toml(tmp_path / "sim.toml")
+    lanes = EXAMPLE / "lanes.geojson"
+    common = ("report", demo_events, "--recording", bag, "--lanes", lanes)
+    from_bag = cli(*common, "--mapping", mapping, "--out", tmp_path / "b" / "r.html")
+    assert from_bag.exit_code == 0, from_bag.output
+    from_table = cli(
+        "report",
+        demo_events,
+        "--recording",
+        EXAMPLE / "tracks.parquet",
+        "--out",
+        tmp_path / "t.html",
+    )
+    # the same recording, so the same cards (the figures' pixels are not compared)
+    cards = "<div class='card'>"
+    text_bag, text_table = (
+        (tmp_path / "b" / "r.html").read_text(),
+        (tmp_path / "t.html").read_text(),
+    )
+    assert from_table.exit_code == 0 and text_bag.count(cards) == text_table.count(cards) > 1
+    # without the mapping the type is unknown: one line, exit 2
+    res = cli(*common, "--out", tmp_path / "x.html")
+    assert res.exit_code == 2 and "no topic with a known object message type" in res.stderr

@@ -20,6 +20,7 @@ from pathlib import Path
 import typer
 
 from roadwatch.cli.common import console
+from roadwatch.cli.reading import mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
 
 #: Files of a scenario folder given as ``--recording``, and the lane map looked for beside it.
@@ -61,6 +62,8 @@ def report(
     ),
     preset: str = typer.Option("default", "--preset", help="Detector preset the figures show."),
     config: Path | None = typer.Option(None, "--config", help="Detector config TOML."),
+    topic: str | None = topic_option(),
+    mapping: str | None = mapping_option(),
 ) -> None:
     """Write one self-contained HTML report (figures embedded) and its figures beside it."""
     _need_matplotlib()
@@ -76,7 +79,7 @@ def report(
 
         written = write_field_report(out, input)
     elif recording is not None:
-        written = _event_report(input, recording, lanes, out, cfg, images, model)
+        written = _event_report(input, recording, lanes, out, cfg, images, model, (topic, mapping))
     elif truth is not None:
         from roadwatch.io.events import read_events
         from roadwatch.report.eval_report import write_match_report
@@ -103,9 +106,9 @@ def _event_report(
     cfg: object,
     images: Path | None,
     model: Path | None,
+    bag: tuple[str | None, str | None],
 ) -> list[Path]:
     from roadwatch.io.events import read_events
-    from roadwatch.io.inputs import read_recording
     from roadwatch.io.lanes import read_lanes
     from roadwatch.report.event_report import write_event_report
 
@@ -127,7 +130,7 @@ def _event_report(
         )
     events = read_events(events_path)
     lane_map = read_lanes(lanes)
-    rec = read_recording(rec_path)
+    rec = read_input(rec_path, *bag).recording
     source = detector = None
     if images is not None:
         from roadwatch.io.images import FolderImages
