@@ -55,6 +55,7 @@ from roadwatch.vision.synth import random_frame
 from roadwatch.vision.train import (
     REDUCED_MAX_CHANNELS,
     REDUCED_WIDTH,
+    limit_torch_threads,
     reduced_model_yaml,
     train,
 )
@@ -213,11 +214,7 @@ def main() -> int:
         a.work / "yolov8n-accident-demo.yaml", nc=1, width=a.width, max_channels=a.max_channels
     )
     if a.threads:
-        import torch
-        import ultralytics.utils.torch_utils as tu
-
-        torch.set_num_threads(a.threads)
-        tu.NUM_THREADS = a.threads  # ultralytics resets the torch threads to this on the CPU
+        limit_torch_threads(a.threads)
     t0 = time.perf_counter()
     result = train(
         dataset / "data.yaml",

@@ -58,6 +58,7 @@ from roadwatch.vision.scoring import EVAL_DECODE_SCORE, predict_dataset, score_p
 from roadwatch.vision.train import (
     REDUCED_MAX_CHANNELS,
     REDUCED_WIDTH,
+    limit_torch_threads,
     reduced_model_yaml,
     train,
     weights_from_onnx,
@@ -174,11 +175,7 @@ def main() -> int:
     if a.init_onnx:
         model = weights_from_onnx(a.init_onnx, model, a.work / "init_from_onnx.pt")
     if a.threads:
-        import torch
-        import ultralytics.utils.torch_utils as tu
-
-        torch.set_num_threads(a.threads)
-        tu.NUM_THREADS = a.threads  # ultralytics resets the torch threads to this on the CPU
+        limit_torch_threads(a.threads)
     t0 = time.perf_counter()
     result = train(
         data_yaml,

@@ -288,3 +288,14 @@ def weights_from_onnx(onnx_path: str | Path, model_yaml: str | Path, out_pt: str
     out.parent.mkdir(parents=True, exist_ok=True)
     yolo.save(str(out))
     return out
+
+
+def limit_torch_threads(threads: int) -> None:
+    """Train with ``threads`` CPU threads: torch's, and ultralytics' ``NUM_THREADS``, to which it
+    resets torch's threads on the CPU."""
+    _ultralytics()
+    import torch
+    import ultralytics.utils.torch_utils as tu
+
+    torch.set_num_threads(int(threads))
+    tu.NUM_THREADS = int(threads)
