@@ -139,10 +139,13 @@ class AccidentConfig:
 class StandingConfig:
     """Standing vehicles: speed below ``speed_mps`` held for ``min_s`` (gaps in the condition up
     to ``tolerance_s`` do not break it). Driving/ramp lane → ``standing_vehicle``, shoulder →
-    ``standing_shoulder``. A vehicle queued behind a standing leader at most ``queue_gap_m``
-    ahead (bumper to bumper) is part of a queue, not a standing vehicle (``queue_gap_m`` 0: no
-    such exclusion); nor is a vehicle at the scene of an accident in progress; nor, in a driving
-    lane, one on a carriageway whose mean speed is below ``breakdown.jam_speed_kmh`` (a jam).
+    ``standing_shoulder``. A stop is explained by what is ahead when the next vehicle ahead in
+    the lane is at most ``queue_gap_m`` ahead (bumper to bumper) and slower than
+    ``queue_speed_kmh`` (``queue_gap_m`` 0: nothing explains a stop); a stop explained within
+    the last ``queue_hold_s`` is queued, not a standing vehicle
+    (:mod:`roadwatch.rules.standing`); nor is a vehicle at the scene of an accident in progress
+    (its own vehicles are: wrecks stand in their lanes); nor, in a driving lane, one in a jam
+    (see :class:`BreakdownConfig`).
     A new id that starts standing within ``stitch_radius_m`` of a standing vehicle lost at most
     ``stitch_gap_s`` before continues its stop, and a stop survives a gap of up to
     ``stitch_gap_s`` in its own track (:mod:`roadwatch.pipeline.stitch`; radius 0: neither)."""
@@ -150,6 +153,8 @@ class StandingConfig:
     enabled: bool
     speed_mps: float
     queue_gap_m: float
+    queue_speed_kmh: float
+    queue_hold_s: float
     min_s: float
     tolerance_s: float
     confidence: float
@@ -159,15 +164,17 @@ class StandingConfig:
 
 @dataclass(frozen=True)
 class BreakdownConfig:
-    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane unless a jam
-    explains it: at least :data:`roadwatch.rules.standing.JAM_MIN_VEHICLES` vehicles around it (within about
-    ``local_window_m`` along the road, centred on it) with a mean speed below
-    ``jam_speed_kmh``."""
+    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane with nothing
+    ahead explaining the stop for ``min_s`` (see :class:`StandingConfig`) and no jam around
+    it: at least :data:`roadwatch.rules.standing.JAM_MIN_VEHICLES` vehicles around it (within
+    about ``local_window_m`` along the road, centred on it; with ``jam_other_lanes`` only those
+    of the other lanes) with a mean speed below ``jam_speed_kmh``."""
 
     enabled: bool
     min_s: float
     jam_speed_kmh: float
     local_window_m: float
+    jam_other_lanes: bool
     confidence: float
 
 
@@ -201,11 +208,17 @@ class SpeedingConfig:
 @dataclass(frozen=True)
 class WrongWayConfig:
     """Wrong-way drivers: faster than ``min_speed_kmh`` with the velocity more than
-    ``min_angle_deg`` away from the lane's direction of travel, for ``min_s``."""
+    ``min_angle_deg`` away from the lane's direction of travel, the box centre at least
+    ``edge_margin_m`` inside a lane edge that borders unmapped space and ``end_margin_m`` along
+    the lane from an end that opens onto unmapped space, for ``min_s`` and ``min_distance_m``
+    (straight-line distance since the condition began)."""
 
     enabled: bool
     min_speed_kmh: float
     min_angle_deg: float
+    edge_margin_m: float
+    end_margin_m: float
+    min_distance_m: float
     min_s: float
     tolerance_s: float
     confidence: float

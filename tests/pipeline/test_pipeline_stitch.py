@@ -171,8 +171,11 @@ def test_wrecks_under_new_ids_stay_the_accident(radius: float) -> None:
     (acc,) = of_type(ev, "accident")
     assert acc.track_ids == ("A", "B") and acc.start_time == pytest.approx(t_imp)
     after = [e for e in ev if e.type in ("standing_vehicle", "breakdown") and "A2" in e.track_ids]
-    if radius:  # A2 continues A, which was at the accident's scene: no stop events of its own
-        assert after == []
+    if radius:  # A2 continues A, one of the accident's vehicles: no breakdown, and A's stop in
+        # its lane (standing from 0.1 s, a standing vehicle before it was hit) goes on as one
+        # standing_vehicle to the end under both ids
+        assert [(e.type, e.track_ids) for e in after] == [("standing_vehicle", ("A", "A2"))]
+        assert (after[0].start_time, after[0].end_time) == pytest.approx((0.1, 49.9))
     else:  # A2 stands from 12.2 s (speed known) and is taken for a breakdown 30 s later
         (bd,) = of_type(after, "breakdown")
         assert (bd.start_time, bd.detected_time) == pytest.approx((12.2, 42.2))

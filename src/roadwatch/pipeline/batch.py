@@ -121,22 +121,27 @@ def detect_batch(
     # -- accidents and near misses first: their vehicles do not raise standing / breakdown
     pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg)
     events += pair_events
-    in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
+    participant, in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
     tick(0.6)
     # -- per-track run rules
     stand = st_rules.standing(feat, cfg.standing)
     rn_stand = runs(key, t, stand, stop_gap_s(cfg), cfg.standing.tolerance_s)
-    stand_start, link, in_accident = stitch_batch(
-        rec, fi, fr.x, fr.y, fr.speed, stand, rn_stand, in_accident, cfg.standing
-    )
-    cond = engine.standing_conditions(feat, cfg, stand, stand_start)
-    sv = cond[0]  # not latched: a queue forming behind the first to stop ends its "standing"
+    explained = st_rules.explained(stand, feat, cfg.standing)
+    last_expl = st_rules.last_true_time(explained, t, rn_stand.new)
+    stand_start, link, in_accident, participant, last_expl = stitch_batch(
+        rec, fi, fr.x, fr.y, fr.speed, stand, rn_stand, in_accident, participant, last_expl,
+        cfg.standing,
+    )  # fmt: skip
+    cond = engine.standing_conditions(feat, cfg, stand, stand_start, last_expl)
+    sv = cond[0]  # not latched: a vehicle that stops behind it later makes it queued
     bd = st_rules.latch(cond[1], rn_stand.run)
-    preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident)
+    preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident, participant & stand)
     if "wrong_way" in preds:
         raw = preds["wrong_way"]
         rn = runs(key, t, raw, gap_s, cfg.wrong_way.tolerance_s)
-        held = raw & (t - rn.start >= cfg.wrong_way.min_s)
+        first = np.maximum(np.maximum.accumulate(np.where(rn.new, np.arange(len(t)), -1)), 0)
+        far = tr_rules.far_enough(fr.x, fr.y, fr.x[first], fr.y[first], cfg.wrong_way)
+        held = raw & (t - rn.start >= cfg.wrong_way.min_s) & far
         segment = np.cumsum(feat.frames.segment_start) - 1
         preds["wrong_way"] = engine.wrong_way_latched(feat, raw, st_rules.latch(held, segment))
     for tr in engine.track_rules(cfg):
@@ -358,13 +363,14 @@ def _in_accident(
     feat: Features,
     log: list[tuple[float, frozenset[str], tuple]],
     radius_m: float,
-) -> np.ndarray:
-    """Per row: its vehicle was in an accident in progress, or within ``radius_m`` of one, at
-    its frame (after that frame's accident step), from the assembler's log of (frame time,
-    active tracks, active places)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: its vehicle was one of an accident in progress at its frame (after that frame's
+    accident step), and: it was, or within ``radius_m`` of one (see :func:`scene_mask`); from
+    the assembler's log of (frame time, active tracks, active places)."""
+    member = np.zeros(rec.n_rows, dtype=bool)
     out = np.zeros(rec.n_rows, dtype=bool)
     if not log:
-        return out
+        return member, out
     frame_of = {float(tk): k for k, tk in enumerate(rec.frame_times.tolist())}
     names = rec.track_names.astype(str)
     order = np.argsort(fi, kind="stable")
@@ -373,8 +379,10 @@ def _in_accident(
     for tk, tracks, places in log:
         k = frame_of[tk]
         rows = order[offsets[k] : offsets[k + 1]]
-        out[rows] = scene_mask(names[rec.track[rows]], x[rows], y[rows], tracks, places, radius_m)
-    return out
+        m, sc = scene_mask(names[rec.track[rows]], x[rows], y[rows], tracks, places, radius_m)
+        member[rows] = m
+        out[rows] = sc
+    return member, out
 
 
 def scene_mask(
@@ -384,12 +392,14 @@ def scene_mask(
     tracks: frozenset[str],
     places: tuple[tuple[float, float], ...],
     radius_m: float,
-) -> np.ndarray:
-    """Rows of one frame that are vehicles of an active accident or within ``radius_m`` of one."""
-    out = np.array([n in tracks for n in names.tolist()], dtype=bool)
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of one frame that are vehicles of an active accident, and those that are or lie
+    within ``radius_m`` of one."""
+    member = np.array([n in tracks for n in names.tolist()], dtype=bool)
+    out = member.copy()
     r2 = radius_m * radius_m
     for px, py in places:
         dx = x - px
         dy = y - py
         out |= dx * dx + dy * dy <= r2
-    return out
+    return member, out

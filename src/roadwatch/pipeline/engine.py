@@ -101,10 +101,6 @@ def near_miss_rules(cfg: Config) -> AssemblerRules:
     )
 
 
-#: Per-track rules a vehicle of an accident in progress does not raise (the accident explains it).
-EXPLAINED_BY_ACCIDENT = ("standing_vehicle", "standing_shoulder", "breakdown")
-
-
 def track_predicates(
     feat: Features,
     cfg: Config,
@@ -112,15 +108,18 @@ def track_predicates(
     standing_lane: np.ndarray,
     breakdown: np.ndarray,
     in_accident: np.ndarray,
+    participant: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """Per-row predicates of the per-track rules (``stand``: standing; ``standing_lane``: the
     standing-vehicle condition and ``breakdown`` the latched breakdown condition, see
-    :func:`standing_conditions`;
-    ``in_accident``: the row's vehicle is at the scene of an accident in progress)."""
+    :func:`standing_conditions`; ``in_accident``: the row's vehicle is at the scene of an
+    accident in progress; ``participant``: it is one of that accident's vehicles — a wreck
+    standing in a driving lane is a standing vehicle whatever stands around it)."""
     out: dict[str, np.ndarray] = {}
     free = ~in_accident
     if cfg.standing.enabled:
-        out["standing_vehicle"] = standing_lane & feat.on_road_lane & free
+        wreck = stand & feat.on_road_lane & participant
+        out["standing_vehicle"] = (standing_lane & feat.on_road_lane & free) | wreck
         out["standing_shoulder"] = st_rules.standing_on_shoulder(stand, feat) & free
     if cfg.breakdown.enabled:
         out["breakdown"] = breakdown & free
@@ -134,14 +133,23 @@ def track_predicates(
 
 
 def standing_conditions(
-    feat: Features, cfg: Config, stand: np.ndarray, stand_start: np.ndarray
+    feat: Features,
+    cfg: Config,
+    stand: np.ndarray,
+    stand_start: np.ndarray,
+    last_explained: np.ndarray,
 ) -> np.ndarray:
     """(2, n): the per-row conditions of ``standing_vehicle`` (standing in a lane, not queued,
-    no jam around) and ``breakdown``. The breakdown condition is latched over the vehicle's
-    standing run by the drivers (once met, it holds until the vehicle moves), so a flickering
-    queue or traffic state does not split one breakdown into several events."""
-    sv = st_rules.standing_in_lane(stand, feat, cfg.standing, cfg.breakdown)
-    bd = st_rules.breakdown_qualifies(stand, stand_start, feat, cfg.breakdown, cfg.standing)
+    no jam around) and ``breakdown`` (``stand_start``: the stop's start, ``last_explained``
+    its last explained sample, s; see :mod:`roadwatch.rules.standing`). The breakdown
+    condition is latched over the vehicle's standing run by the drivers (once met, it holds
+    until the vehicle moves), so a flickering queue or traffic state does not split one
+    breakdown into several events."""
+    t = feat.frames.t
+    queued = st_rules.queued_now(t, last_explained, cfg.standing)
+    sv = st_rules.standing_in_lane(stand, queued, feat, cfg.breakdown)
+    unexplained = st_rules.unexplained_s(t, stand_start, last_explained)
+    bd = st_rules.breakdown_qualifies(stand, stand_start, unexplained, feat, cfg.breakdown)
     return np.array([sv, bd])
 
 

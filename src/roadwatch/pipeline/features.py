@@ -30,6 +30,20 @@ _IS_VEHICLE[VEHICLE_CODES.astype(np.int64)] = True
 
 
 @lru_cache(maxsize=8)
+def _open_sides(lanes: LaneMap) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per lane, with one more entry for off-lane points (all False): whether its left / right
+    edge borders unmapped space (no lane of its road running its way beside it) and whether its
+    start / end opens onto unmapped space."""
+    nb = lanes.neighbour_table
+    ends = lanes.open_ends
+
+    def col(v: np.ndarray) -> np.ndarray:
+        return np.append(v, False)
+
+    return col(nb[:, 0] < 0), col(nb[:, 1] < 0), col(ends[:, 0]), col(ends[:, 1])
+
+
+@lru_cache(maxsize=8)
 def _lane_tables(lanes: LaneMap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per lane: kind code, road index and speed limit (km/h), each with one more entry for
     off-lane points (lane index -1): -1, -1 and NaN."""
@@ -72,7 +86,11 @@ class Features:
     ``ux, uy`` unit box heading; ``v_along`` m/s; ``road_count`` vehicles on the carriageway's
     driving/ramp lanes in this frame and ``road_speed`` their mean speed (m/s, NaN off-road);
     ``local_speed`` and ``local_count`` the same within about ``breakdown.local_window_m`` along
-    the road.
+    the road; ``other_speed`` and ``other_count`` the same without the vehicles of the row's own
+    lane (the lanes beside it).
+    ``edge_clear_m``: how far (m) the box centre lies inside the nearer lane edge that borders
+    unmapped space (+inf when neither does, NaN off-lane); ``end_clear_m``: how far along the
+    lane it is from an end that opens onto unmapped space (+inf when neither does).
     ``pair_i, pair_j``: nearby pairs (row indices, i < j); ``pair_lateral``: their boxes overlap by
     the lateral threshold; ``pair_contact``: touching within the evidence margin;
     ``pair_neighbour``: touching within the missed-impact margin; ``pair_deep``: interpenetrating
@@ -100,6 +118,10 @@ class Features:
     road_speed: np.ndarray
     local_speed: np.ndarray
     local_count: np.ndarray
+    other_speed: np.ndarray
+    other_count: np.ndarray
+    edge_clear_m: np.ndarray
+    end_clear_m: np.ndarray
     pair_i: np.ndarray
     pair_j: np.ndarray
     pair_lateral: np.ndarray
@@ -137,6 +159,17 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     ux = np.where(use_yaw, cy, np.where(moving, fr.vx / sp, hx))
     uy = np.where(use_yaw, sy, np.where(moving, fr.vy / sp, hy))
     limit = limit_of[lane]
+    left_open, right_open, start_open, end_open = _open_sides(lanes)
+    half_w = 0.5 * lanes.widths[li]
+    inf = np.inf
+    edge_clear = np.minimum(
+        np.where(left_open[lane], half_w - loc.d, inf),
+        np.where(right_open[lane], half_w + loc.d, inf),
+    )
+    end_clear = np.minimum(
+        np.where(start_open[lane], loc.s, inf),
+        np.where(end_open[lane], lanes.lengths[li] - loc.s, inf),
+    )
 
     eligible = on_lane & is_vehicle
     group = fr.fkey * len(lanes) + li
@@ -176,9 +209,14 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         road_count = np.where(hit, cnt[pos_c], 0)
         road_speed = np.where(hit, tot[pos_c] / np.maximum(cnt[pos_c], 1), np.nan)
 
-    local_speed, local_count = _local_speed(
-        fr, loc.s, road, counted, n_roads, cfg.breakdown.local_window_m
-    )
+    window = cfg.breakdown.local_window_m
+    local_speed, local_count = _local_speed(fr, loc.s, road, counted, n_roads, window)
+    lane_speed, lane_count = _local_speed(fr, loc.s, lane, counted, len(lanes), window)
+    other_count = local_count - lane_count
+    other_speed = np.full(n, np.nan)
+    has_other = other_count > 0
+    tot_other = local_speed * local_count - np.where(lane_count > 0, lane_speed * lane_count, 0.0)
+    other_speed[has_other] = tot_other[has_other] / other_count[has_other]
 
     # nearby pairs and contact tests
     acc = cfg.accident
@@ -222,6 +260,10 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         road_speed=road_speed,
         local_speed=local_speed,
         local_count=local_count,
+        other_speed=other_speed,
+        other_count=other_count,
+        edge_clear_m=edge_clear,
+        end_clear_m=end_clear,
         pair_i=pi,
         pair_j=pj,
         pair_lateral=lateral,
@@ -240,7 +282,7 @@ def _local_speed(
     window_m: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per row on a road lane: mean speed (m/s) and number of the counted vehicles of its frame
-    and road in its bin of ``window_m / 3`` along ``s`` and the two bins beside (NaN, 0 where
+    and road (or lane: any grouping with -1 for none) in its bin of ``window_m / 3`` along ``s`` and the two bins beside (NaN, 0 where
     none)."""
     n = len(s)
     out = np.full(n, np.nan)

@@ -17,7 +17,9 @@ A new standing run of track ``b`` that starts at time ``t`` **continues** the st
 Several such pairs in one frame are taken greedily by distance (then by the names of ``b`` and
 ``a``), one successor per lost stop. ``b``'s standing run then starts when ``a``'s did, so a
 breakdown counts the whole stop; if ``a`` was at the scene of an accident, so is ``b`` in that
-run (a wreck under a new id raises no breakdown); ``b``'s stop events (:data:`STOP_TYPES`) in
+run (a wreck under a new id raises no breakdown), and if ``a`` was one of its vehicles, so is
+``b``; ``b``'s stop keeps ``a``'s last explained sample (a queued vehicle under a new id stays
+queued, :mod:`roadwatch.rules.standing`); ``b``'s stop events (:data:`STOP_TYPES`) in
 that run name both tracks and carry ``details["continues"]`` (``a``) and
 ``details["stop_start_s"]``; and :func:`merge_continued` joins each with ``a``'s event of the
 same type in the same stop, so a stop under two ids is one event.
@@ -91,22 +93,30 @@ def stitch_batch(
     stand: np.ndarray,
     rn: Runs,
     in_accident: np.ndarray,
+    participant: np.ndarray,
+    last_explained: np.ndarray,
     cfg: StandingConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The batch driver's stitches over a whole recording (rows sorted by track, time; ``fi``
     frame index per row, ``x, y`` m the filtered positions, ``speed`` m/s (NaN: not known yet),
-    ``stand`` and its runs ``rn``, ``in_accident`` the rows at an accident's scene).
+    ``stand`` and its runs ``rn``, ``in_accident`` the rows at an accident's scene,
+    ``participant`` the rows of an accident's vehicles, ``last_explained`` the time of the
+    stop's last explained sample so far, s).
     Returns per row: the standing-run start
     with continued stops starting where their predecessor's did (s, NaN outside runs); the
-    predecessor's track code in a continued run (-1 elsewhere); and ``in_accident`` extended to
-    the continued runs of vehicles that were at an accident's scene (a wreck under a new id is
-    still the accident's, not a breakdown). Loops over the frames where a standing run starts."""
+    predecessor's track code in a continued run (-1 elsewhere); ``in_accident`` and
+    ``participant`` extended to the continued runs of vehicles that were at an accident's scene
+    / one of its vehicles (a wreck under a new id is still the accident's, not a breakdown);
+    and ``last_explained`` carried over to the continued runs. Loops over the frames where a
+    standing run starts."""
     start = rn.start.copy()
     link = np.full(len(start), -1, dtype=np.int64)
     wreck = in_accident.copy()
+    part = participant.copy()
+    expl = last_explained.copy()
     new_rows = np.flatnonzero(rn.new)
     if cfg.stitch_radius_m <= 0 or not len(new_rows):
-        return start, link, wreck
+        return start, link, wreck, part, expl
     ft, order, off = rec.frame_times, rec.frame_order, rec.frame_offsets
     key, names = rec.track, rec.track_names
     t = ft[fi]
@@ -145,7 +155,9 @@ def stitch_batch(
             start[rows] = start[a]
             link[rows] = key[a]
             wreck[rows] |= wreck[a]
-    return start, link, wreck
+            part[rows] |= part[a]
+            expl[rows] = np.maximum(expl[rows], expl[a])
+    return start, link, wreck, part, expl
 
 
 def stop_event_ids(
@@ -162,11 +174,12 @@ def stop_event_ids(
 
 #: The stream's per-slot stitching state: the slot's last sample with a known speed (time ``t``
 #: s, ``stand``ing, position ``x, y`` m, standing-run ``start`` s, at an accident's scene
-#: ``acc``, ``claimed`` by a successor already) and whether its current standing run continues
-#: an accident's ``wreck``.
+#: ``acc``, one of its vehicles ``part``, the stop's last explained sample ``expl`` s,
+#: ``claimed`` by a successor already) and whether its current standing run continues a stop at
+#: an accident's scene (``wreck``) or of one of its vehicles (``part_run``).
 STOP_STATE = np.dtype(
     [("t", "f8"), ("stand", "?"), ("x", "f8"), ("y", "f8"), ("start", "f8"), ("acc", "?"),
-     ("claimed", "?"), ("wreck", "?")]
+     ("part", "?"), ("expl", "f8"), ("claimed", "?"), ("wreck", "?"), ("part_run", "?")]
 )  # fmt: skip
 
 
@@ -175,6 +188,7 @@ def stop_state(n: int) -> np.ndarray:
     out = np.zeros(n, dtype=STOP_STATE)
     out["t"] = -np.inf
     out["x"] = out["y"] = out["start"] = np.nan
+    out["expl"] = -np.inf
     return out
 
 

@@ -88,6 +88,7 @@ class StreamDetector:
         self._stop = stop_state(cap)
         self._link: list[str | None] = [None] * cap
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
+        self._ww_from = np.full((cap, 2), np.nan)  # where its wrong-way run began (m)
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
         self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
@@ -117,6 +118,7 @@ class StreamDetector:
         self._stop = np.concatenate([self._stop, stop_state(extra)])
         self._link.extend([None] * extra)
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
+        self._ww_from = np.vstack([self._ww_from, np.full((extra, 2), np.nan)])
         self._kin.grow(cap)
         self._stand_ww.grow(cap)
         self._runs.grow(cap)
@@ -151,6 +153,7 @@ class StreamDetector:
         self._last_fast_v[slots] = np.nan
         self._latch[slots] = False
         self._ww_latch[slots] = False
+        self._ww_from[slots] = np.nan
         self._stop[slots] = stop_state(1)
         for s in slots.tolist():
             self._link[s] = None
@@ -271,7 +274,7 @@ class StreamDetector:
         updates += self._step_pairs(t, feat, slots, name_of)
         active = self._acc.active_tracks()
         if active:
-            in_acc = scene_mask(
+            member, in_acc = scene_mask(
                 names,
                 feat.frames.x,
                 feat.frames.y,
@@ -280,8 +283,8 @@ class StreamDetector:
                 self.cfg.accident.scene_radius_m,
             )
         else:
-            in_acc = np.zeros(n, dtype=bool)
-        updates += self._step_tracks(t, slots, feat, name_of, in_acc)
+            member = in_acc = np.zeros(n, dtype=bool)
+        updates += self._step_tracks(t, slots, feat, name_of, in_acc, member)
         updates += self._step_jam(t, feat, name_of)
         return updates
 
@@ -293,33 +296,46 @@ class StreamDetector:
         feat: Features,
         name_of: Callable,
         in_accident: np.ndarray,
+        member: np.ndarray,
     ) -> list[Event]:
         cfg = self.cfg
         stand = st_rules.standing(feat, cfg.standing)
         raw_ww = tr_rules.wrong_way(feat, cfg.wrong_way)
         sw_start, sw_new = self._stand_ww.update(slots, t, np.array([stand, raw_ww]).T)
         stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]
-        if stand_new.any():
-            self._stitch(t, slots, feat, stand_new, stand_start, name_of)
         stop = self._stop
+        if stand_new.any():
+            stop["expl"][slots[stand_new]] = -np.inf  # a new stop: nothing explained it yet
+            self._stitch(t, slots, feat, stand_new, stand_start, name_of)
         in_accident = in_accident | (stop["wreck"][slots] & stand)
+        participant = member | (stop["part_run"][slots] & stand)
+        explained = st_rules.explained(stand, feat, cfg.standing)
+        stop["expl"][slots[explained]] = t
+        last_expl = stop["expl"][slots]
         fr = feat.frames
         known = np.isfinite(fr.speed)  # samples that tell standing from moving
         ks = slots[known]
         stop["t"][ks], stop["stand"][ks], stop["start"][ks] = t, stand[known], stand_start[known]
         stop["x"][ks], stop["y"][ks], stop["acc"][ks] = fr.x[known], fr.y[known], in_accident[known]
+        stop["part"][ks] = participant[known]
         stop["claimed"][ks] = False
         if not self._rules:
             return []
-        cond = engine.standing_conditions(feat, cfg, stand, stand_start)
+        cond = engine.standing_conditions(feat, cfg, stand, stand_start, last_expl)
         # the breakdown condition met in this standing run, kept through its tolerated gaps
         met = (self._latch[slots] & ~stand_new) | cond[1]
         self._latch[slots] = met
         latch = stand & met
-        preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
+        preds = engine.track_predicates(
+            feat, cfg, stand, cond[0], latch, in_accident, participant & stand
+        )
         if "wrong_way" in preds:
             raw = preds["wrong_way"]
-            held = raw & (t - sw_start[:, 1] >= cfg.wrong_way.min_s)
+            ww_new = sw_new[:, 1]
+            self._ww_from[slots[ww_new]] = np.column_stack([fr.x[ww_new], fr.y[ww_new]])
+            x0, y0 = self._ww_from[slots, 0], self._ww_from[slots, 1]
+            far = tr_rules.far_enough(fr.x, fr.y, x0, y0, cfg.wrong_way)
+            held = raw & (t - sw_start[:, 1] >= cfg.wrong_way.min_s) & far
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
             preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)
@@ -367,6 +383,7 @@ class StreamDetector:
             self._link[s] = None
         stop = self._stop
         stop["wreck"][slots[q]] = False
+        stop["part_run"][slots[q]] = False
         cfg = self.cfg.standing
         if cfg.stitch_radius_m <= 0:
             return
@@ -390,6 +407,8 @@ class StreamDetector:
             self._stand_ww.state[b, RunState.START, 0] = stop["start"][a]
             self._link[b] = self._names[a]
             stop["wreck"][b] = stop["acc"][a]
+            stop["part_run"][b] = stop["part"][a]
+            stop["expl"][b] = stop["expl"][a]
 
     def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
         if self._jam_tracker is None:

@@ -640,6 +640,18 @@ class LaneMap:
         table.flags.writeable = False
         return table
 
+    @cached_property
+    def open_ends(self) -> np.ndarray:
+        """(n_lanes, 2) bool: the lane's start / end opens onto unmapped space — no lane of the
+        map lies :data:`NEIGHBOUR_PROBE_M` beyond it on its centreline (a lane continued by
+        another, e.g. at a segment joint, has no open end there)."""
+        out = np.zeros((len(self), 2), dtype=bool)
+        for i, lane in enumerate(self._lanes):
+            px, py = lane.point_at(np.array([-NEIGHBOUR_PROBE_M, lane.length + NEIGHBOUR_PROBE_M]))
+            out[i] = self.locate(px, py).lane < 0
+        out.flags.writeable = False
+        return out
+
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr.flags.writeable = False

@@ -33,12 +33,26 @@ def speeding(feat: Features, cfg: SpeedingConfig) -> np.ndarray:
 
 def wrong_way(feat: Features, cfg: WrongWayConfig) -> np.ndarray:
     """A vehicle on a lane, faster than ``min_speed_kmh``, whose velocity is more than
-    ``min_angle_deg`` away from the lane's direction of travel."""
+    ``min_angle_deg`` away from the lane's direction of travel, in the lane beyond doubt: at
+    least ``edge_margin_m`` inside an edge that borders unmapped space (a road the map leaves
+    out may run beside it) and ``end_margin_m`` from an open end of the lane (traffic turning
+    off or onto the map). The distance it must cover is the drivers' (see :func:`far_enough`)."""
     sp = feat.frames.speed
     cos_limit = math.cos(math.radians(cfg.min_angle_deg))
     moving = sp * KMH >= cfg.min_speed_kmh
     against = feat.v_along < cos_limit * sp
-    return feat.is_vehicle & feat.on_lane & moving & against
+    inside = (feat.edge_clear_m >= cfg.edge_margin_m) & (feat.end_clear_m >= cfg.end_margin_m)
+    return feat.is_vehicle & feat.on_lane & moving & against & inside
+
+
+def far_enough(
+    x: np.ndarray, y: np.ndarray, x0: np.ndarray, y0: np.ndarray, cfg: WrongWayConfig
+) -> np.ndarray:
+    """The wrong-way driver is at least ``min_distance_m`` (straight line, m) from where its
+    wrong-way run began (``x0, y0``)."""
+    dx = x - x0
+    dy = y - y0
+    return dx * dx + dy * dy >= cfg.min_distance_m * cfg.min_distance_m
 
 
 def pedestrian_on_road(feat: Features, cfg: PedestrianConfig) -> np.ndarray:
