@@ -138,7 +138,8 @@ class AccidentConfig:
 @dataclass(frozen=True)
 class StandingConfig:
     """Standing vehicles: speed below ``speed_mps`` held for ``min_s`` (gaps in the condition up
-    to ``tolerance_s`` do not break it). Driving/ramp lane → ``standing_vehicle``, shoulder →
+    to ``tolerance_s`` do not break it); once stopped, a vehicle stays stopped until it reaches
+    ``leave_speed_mps`` (hysteresis against noisy speeds; at most ``speed_mps``: none). Driving/ramp lane → ``standing_vehicle``, shoulder →
     ``standing_shoulder``. A stop is explained by what is ahead when the next vehicle ahead in
     the lane is at most ``queue_gap_m`` ahead (bumper to bumper) and slower than
     ``queue_speed_kmh`` (``queue_gap_m`` 0: nothing explains a stop); a stop explained within
@@ -152,6 +153,7 @@ class StandingConfig:
 
     enabled: bool
     speed_mps: float
+    leave_speed_mps: float
     queue_gap_m: float
     queue_speed_kmh: float
     queue_hold_s: float

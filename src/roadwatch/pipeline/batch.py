@@ -124,8 +124,10 @@ def detect_batch(
     participant, in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
     tick(0.6)
     # -- per-track run rules
-    stand = st_rules.standing(feat, cfg.standing)
-    rn_stand = runs(key, t, stand, stop_gap_s(cfg), cfg.standing.tolerance_s)
+    stop_gap = stop_gap_s(cfg)
+    stopped = st_rules.stopped_state(key, t, fr.speed, cfg.standing, stop_gap)
+    stand = st_rules.standing(feat, stopped)
+    rn_stand = runs(key, t, stand, stop_gap, cfg.standing.tolerance_s)
     explained = st_rules.explained(stand, feat, cfg.standing)
     last_expl = st_rules.last_true_time(explained, t, rn_stand.new)
     stand_start, link, in_accident, participant, last_expl = stitch_batch(

@@ -83,6 +83,8 @@ class StreamDetector:
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
+        self._stopped = np.zeros(cap, dtype=bool)  # in the stopped state (hysteresis) ...
+        self._stopped_t = np.full(cap, -np.inf)  # ... as of this sample time (s)
         # stitching (pipeline.stitch): each slot's last sample with a known speed, and the track
         # whose stop the slot's current standing run continues
         self._stop = stop_state(cap)
@@ -115,6 +117,8 @@ class StreamDetector:
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
+        self._stopped = np.concatenate([self._stopped, np.zeros(extra, dtype=bool)])
+        self._stopped_t = np.concatenate([self._stopped_t, np.full(extra, -np.inf)])
         self._stop = np.concatenate([self._stop, stop_state(extra)])
         self._link.extend([None] * extra)
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
@@ -152,6 +156,8 @@ class StreamDetector:
         self._last_fast[slots] = -np.inf
         self._last_fast_v[slots] = np.nan
         self._latch[slots] = False
+        self._stopped[slots] = False
+        self._stopped_t[slots] = -np.inf
         self._ww_latch[slots] = False
         self._ww_from[slots] = np.nan
         self._stop[slots] = stop_state(1)
@@ -299,7 +305,13 @@ class StreamDetector:
         member: np.ndarray,
     ) -> list[Event]:
         cfg = self.cfg
-        stand = st_rules.standing(feat, cfg.standing)
+        # the stopped state with hysteresis (as st_rules.stopped_state), forgotten over a gap
+        lo, hi = st_rules.speed_bands(feat.frames.speed, cfg.standing)
+        kept = self._stopped[slots] & (t - self._stopped_t[slots] <= stop_gap_s(cfg))
+        stopped = lo | (kept & ~hi)
+        self._stopped[slots] = stopped
+        self._stopped_t[slots] = t
+        stand = st_rules.standing(feat, stopped)
         raw_ww = tr_rules.wrong_way(feat, cfg.wrong_way)
         sw_start, sw_new = self._stand_ww.update(slots, t, np.array([stand, raw_ww]).T)
         stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]

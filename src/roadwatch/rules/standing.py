@@ -26,25 +26,65 @@ from roadwatch.pipeline.features import Features
 KMH = 3.6  # km/h per m/s
 
 
-def standing(feat: Features, cfg: StandingConfig) -> np.ndarray:
-    """A vehicle on any lane with a known speed below ``speed_mps``."""
-    sp = feat.frames.speed
-    slow = sp < cfg.speed_mps
-    return feat.is_vehicle & feat.on_lane & slow & np.isfinite(sp)
+def standing(feat: Features, stopped: np.ndarray) -> np.ndarray:
+    """A vehicle on any lane with a known speed, in the stopped state (``stopped``, see
+    :func:`stopped_state`)."""
+    return feat.is_vehicle & feat.on_lane & np.isfinite(feat.frames.speed) & stopped
+
+
+def speed_bands(speed: np.ndarray, cfg: StandingConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: slow enough to enter the stopped state (below ``speed_mps``), fast enough to
+    leave it (``leave_speed_mps`` or more); neither for an unknown (NaN) speed."""
+    return speed < cfg.speed_mps, speed >= max(cfg.leave_speed_mps, cfg.speed_mps)
+
+
+def stopped_state(
+    key: np.ndarray, t: np.ndarray, speed: np.ndarray, cfg: StandingConfig, gap_s: float
+) -> np.ndarray:
+    """Batch: the stopped state with hysteresis, per row (sorted by key, t): entered at a speed
+    below ``speed_mps``, left at ``leave_speed_mps`` or more, kept in between (measurement noise
+    on a standing vehicle's speed does not end its stop), forgotten at a gap of more than
+    ``gap_s`` s without samples. The stream keeps the same state per track."""
+    n = len(t)
+    idx = np.arange(n)
+    broken = np.ones(n, dtype=bool)
+    broken[1:] = (key[1:] != key[:-1]) | ~(t[1:] - t[:-1] <= gap_s)
+    stretch_start = np.maximum.accumulate(np.where(broken, idx, 0))
+    lo, hi = speed_bands(speed, cfg)
+    last_lo = np.maximum.accumulate(np.where(lo, idx, -1))
+    last_hi = np.maximum.accumulate(np.where(hi, idx, -1))
+    return (last_lo >= stretch_start) & (last_lo > last_hi)
 
 
 def explained(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.ndarray:
-    """Standing in a driving/ramp lane behind a slow vehicle: the next vehicle ahead in the lane
-    (laterally offset or not) is at most ``queue_gap_m`` ahead, bumper to bumper, with a known
-    speed below ``queue_speed_kmh`` (``queue_gap_m`` 0: nothing explains a stop)."""
+    """Standing in a driving/ramp lane behind a slow vehicle (known speed below
+    ``queue_speed_kmh``): the next vehicle ahead in the lane (laterally offset or not) at most
+    ``queue_gap_m`` ahead, bumper to bumper; or a vehicle in another lane close beside it
+    (a near pair whose boxes could touch) whose centre is ahead of its own along its lane and
+    that is itself queued that way in its own lane — one it lets in from a blocked lane.
+    ``queue_gap_m`` 0: nothing explains a stop."""
     if cfg.queue_gap_m <= 0:
         return np.zeros(len(stand), dtype=bool)
+    sp = feat.frames.speed
+    slow = sp * KMH < cfg.queue_speed_kmh  # NaN (not known yet): no explanation
     ahead = feat.ctx.ahead
-    has = ahead >= 0
-    v_ahead = feat.frames.speed[np.maximum(ahead, 0)]
-    slow = v_ahead * KMH < cfg.queue_speed_kmh  # NaN (not known yet): no explanation
-    near = feat.ctx.ahead_gap_m <= cfg.queue_gap_m
-    return stand & feat.on_road_lane & has & slow & near
+    a = np.maximum(ahead, 0)
+    in_queue = (ahead >= 0) & slow[a] & (feat.ctx.ahead_gap_m <= cfg.queue_gap_m)
+    out = in_queue.copy()
+    i, j = feat.pair_i, feat.pair_j
+    if len(i):
+        fr = feat.frames
+        other_lane = (feat.lane[i] != feat.lane[j]) & (feat.lane[j] >= 0) & (feat.lane[i] >= 0)
+        hx, hy = np.cos(feat.heading), np.sin(feat.heading)
+        dx, dy = fr.x[j] - fr.x[i], fr.y[j] - fr.y[i]
+        j_ahead = dx * hx[i] + dy * hy[i] > 0  # j ahead of i along i's lane
+        i_ahead = -(dx * hx[j] + dy * hy[j]) > 0
+        veh = feat.is_vehicle[i] & feat.is_vehicle[j] & other_lane
+        by_j = i[veh & j_ahead & slow[j] & in_queue[j]]
+        by_i = j[veh & i_ahead & slow[i] & in_queue[i]]
+        out[by_j] = True
+        out[by_i] = True
+    return stand & feat.on_road_lane & out
 
 
 def queued_now(t: np.ndarray, last_explained: np.ndarray, cfg: StandingConfig) -> np.ndarray:
