@@ -98,10 +98,16 @@ class AccidentConfig:
     ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, having lost that speed at
     ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
-    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; a confirmed accident
-    lasts while one of its vehicles stands, and ends when none did and no hit or evidence was
-    seen for ``merge_gap_s``. While an accident is in progress, vehicles within
+    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it (one joining a
+    confirmed accident by place alone adds no vehicle: the vehicles queued at a scene are no
+    participants); hits that close to a confirmed accident that ended at most ``scene_hold_s``
+    before are its aftermath (no new accident); a track at most ``successor_s`` old touching
+    one of its vehicles joins it (a crashed vehicle's new id); a confirmed accident lasts while
+    one of its vehicles stands, and ends when none did and no hit or evidence was seen for
+    ``merge_gap_s``. While an accident is in progress, the other vehicles within
     ``scene_radius_m`` of it raise no standing / breakdown events (the accident explains them).
+    An accident raised less than ``evidence_horizon_s`` before the input ends is written as a
+    ``candidate``.
     """
 
     enabled: bool
@@ -132,6 +138,8 @@ class AccidentConfig:
     merge_radius_m: float
     merge_gap_s: float
     scene_radius_m: float
+    scene_hold_s: float
+    successor_s: float
     confidence: float
 
 

@@ -104,6 +104,7 @@ def detect_batch(
         if progress is not None:
             progress(f)
 
+    end_time = float(rec.frame_times[-1]) if len(rec.frame_times) else -np.inf
     rec = usable_rows(rec, cfg)
     feat, fi = recording_features(rec, lanes, cfg)
     tick(0.4)
@@ -119,7 +120,7 @@ def detect_batch(
 
     events: list[Event] = []
     # -- accidents and near misses first: their vehicles do not raise standing / breakdown
-    pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg)
+    pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg, end_time)
     events += pair_events
     participant, in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
     tick(0.6)
@@ -138,6 +139,7 @@ def detect_batch(
     sv = cond[0]  # not latched: a vehicle that stops behind it later makes it queued
     bd = st_rules.latch(cond[1], rn_stand.run)
     preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident, participant & stand)
+    origins = {"breakdown": stand_start}  # per rule, where its event starts (else: its run)
     if "wrong_way" in preds:
         raw = preds["wrong_way"]
         rn = runs(key, t, raw, gap_s, cfg.wrong_way.tolerance_s)
@@ -145,11 +147,12 @@ def detect_batch(
         far = tr_rules.far_enough(fr.x, fr.y, fr.x[first], fr.y[first], cfg.wrong_way)
         held = raw & (t - rn.start >= cfg.wrong_way.min_s) & far
         segment = np.cumsum(feat.frames.segment_start) - 1
-        preds["wrong_way"] = engine.wrong_way_latched(feat, raw, st_rules.latch(held, segment))
+        preds["wrong_way"] = engine.wrong_way_latched(feat, held, st_rules.latch(held, segment))
+        origins["wrong_way"] = rn.start  # where its wrong-way run began
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
         rn = runs(key, t, pred, tr.gap_s, tr.tolerance_s)
-        origin = stand_start if tr.rule.type == "breakdown" else t
+        origin = origins.get(tr.rule.type, t)
         make = _track_maker(tr.rule, feat, name_of, lane_ids, link, stand_start, names)
         events += batch_run_events(tr.rule, t, pred, rn, origin, make)
     tick(0.8)
@@ -293,6 +296,7 @@ def _pair_events(
     name_of: Callable[[np.ndarray], np.ndarray],
     lanes: LaneMap,
     cfg: Config,
+    end_time: float,
 ) -> tuple[list[Event], list[tuple[float, frozenset[str]]]]:
     t = feat.frames.t
     a = cfg.accident
@@ -300,7 +304,9 @@ def _pair_events(
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
     acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg)
     nm_hits = engine.near_miss_hits(feat, cfg)
-    evr = engine.evidence_rows(feat, cfg)
+    idx = np.arange(len(t))
+    seg_t = t[np.maximum.accumulate(np.where(feat.frames.segment_start, idx, 0))]
+    evr = engine.evidence_rows(feat, cfg, t - seg_t)
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
 
@@ -317,6 +323,7 @@ def _pair_events(
         (evr.impacts, feat.pair_i[evr.impacts]),
         (evr.stopped, evr.stopped),
         (evr.braking, evr.braking),
+        (evr.young, evr.young),
     ):
         order, off = by_frame(fi[rows])
         groups.append((sel[order], off))
@@ -354,8 +361,8 @@ def _pair_events(
             if nxt >= len(hit_frames):
                 break
             k = int(hit_frames[nxt])
-    acc.finish()
-    nm.finish()
+    acc.finish(end_time)
+    nm.finish(end_time)
     return acc.events() + nm.events(), acc.active_log or []
 
 

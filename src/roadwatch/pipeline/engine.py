@@ -61,7 +61,8 @@ def track_rules(cfg: Config) -> list[TrackRule]:
         out.append(TrackRule(RunRule("speeding", sp.min_s, sp.confidence), sp.tolerance_s, gap))
     ww = cfg.wrong_way
     if ww.enabled:
-        out.append(TrackRule(RunRule("wrong_way", ww.min_s, ww.confidence), ww.tolerance_s, gap))
+        # held by the drivers (min_s and min_distance_m, see wrong_way_latched): no hold here
+        out.append(TrackRule(RunRule("wrong_way", 0.0, ww.confidence), ww.tolerance_s, gap))
     pd = cfg.pedestrian
     if pd.enabled:
         out.append(
@@ -85,6 +86,7 @@ def accident_rules(cfg: Config) -> AssemblerRules:
         merge_radius_m=a.merge_radius_m,
         merge_gap_s=a.merge_gap_s,
         confidence=a.confidence,
+        scene_hold_s=a.scene_hold_s,
     )
 
 
@@ -153,11 +155,12 @@ def standing_conditions(
     return np.array([sv, bd])
 
 
-def wrong_way_latched(feat: Features, raw: np.ndarray, latched: np.ndarray) -> np.ndarray:
-    """The wrong-way condition once a vehicle was caught: a wrong-way driver stays one (while on
-    a lane) for the rest of its track segment, even standing or turning, so one event covers it.
-    ``raw``: the per-frame condition; ``latched``: it was held for ``min_s`` in this segment."""
-    return raw | (latched & feat.on_lane & feat.is_vehicle)
+def wrong_way_latched(feat: Features, held: np.ndarray, latched: np.ndarray) -> np.ndarray:
+    """The wrong-way condition of the events: ``held`` (the per-frame condition held for
+    ``min_s`` and ``min_distance_m`` since its run began), and once a vehicle was caught
+    (``latched``: held earlier in this track segment) for the rest of its segment while on a
+    lane, even standing or turning, so one event covers it."""
+    return held | (latched & feat.on_lane & feat.is_vehicle)
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,16 +242,19 @@ def near_miss_hits(feat: Features, cfg: Config) -> PairHits:
 @dataclass(frozen=True, eq=False)
 class EvidenceRows:
     """Crash evidence of the rows as indices: near pairs ``touching`` and ``impacts``, rows
-    ``stopped`` and ``braking``."""
+    ``stopped``, ``braking`` and ``young`` (track segment at most ``accident.successor_s``
+    old: possibly a crashed vehicle's new id)."""
 
     touching: np.ndarray
     impacts: np.ndarray
     stopped: np.ndarray
     braking: np.ndarray
+    young: np.ndarray
 
 
-def evidence_rows(feat: Features, cfg: Config) -> EvidenceRows:
-    """Crash evidence of all rows (one or many frames)."""
+def evidence_rows(feat: Features, cfg: Config, segment_age_s: np.ndarray) -> EvidenceRows:
+    """Crash evidence of all rows (one or many frames); ``segment_age_s`` per row: s since its
+    track segment began."""
     a = cfg.accident
     if not len(feat.pair_i):
         e = np.empty(0, dtype=np.int64)
@@ -261,6 +267,7 @@ def evidence_rows(feat: Features, cfg: Config) -> EvidenceRows:
         imp,
         np.flatnonzero(acc_rules.stopped(feat, a)),
         np.flatnonzero(acc_rules.braking(feat, a)),
+        np.flatnonzero(segment_age_s <= a.successor_s),
     )
 
 
@@ -322,6 +329,7 @@ def frame_evidence(
     impacts: np.ndarray,
     stopped: np.ndarray,
     braking: np.ndarray,
+    young: np.ndarray,
     name_of: Callable[[np.ndarray], np.ndarray],
 ) -> Evidence:
     """One frame's :class:`Evidence` from pair indices and row indices."""
@@ -338,4 +346,4 @@ def frame_evidence(
     def names(rows: np.ndarray) -> frozenset[str]:
         return frozenset(str(v) for v in name_of(rows))
 
-    return Evidence(pairs(touching), pairs(impacts), names(stopped), names(braking))
+    return Evidence(pairs(touching), pairs(impacts), names(stopped), names(braking), names(young))

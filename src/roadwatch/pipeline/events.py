@@ -198,12 +198,14 @@ class Hit:
 @dataclass(frozen=True)
 class Evidence:
     """One frame's crash evidence: pairs (sorted names) stopped and touching, pairs in impact
-    contact, and the vehicles stopped and braking hard."""
+    contact, the vehicles stopped and braking hard, and the tracks that are young enough to be
+    a crashed vehicle's new id (see :class:`AssemblerRules`)."""
 
     touching: tuple[tuple[str, str], ...]
     impacts: tuple[tuple[str, str], ...]
     stopped: frozenset[str]
     braking: frozenset[str]
+    young: frozenset[str] = frozenset()
 
 
 @dataclass
@@ -236,8 +238,14 @@ class AssemblerRules:
     else withdrawn; with ``require_evidence`` False every hit confirms at once) or ``"timeout"``
     (near misses: confirmed ``horizon_s`` after being raised unless one of its tracks is in an
     accident meanwhile, then withdrawn). ``merge_radius_m``: hits this close to an open incident
-    join it (as do hits sharing a track); ``merge_gap_s``: an incident ends after this long
-    without hit or evidence.
+    join it (as do hits sharing a track); a hit that joins a confirmed incident by place alone
+    adds no vehicle to it (contacts among the vehicles queued at a scene are not participants),
+    and hits this close to a confirmed incident that ended at most ``scene_hold_s`` before are
+    absorbed by it (the scene stays: no second event from its aftermath); ``merge_gap_s``: an
+    incident ends after this long without hit or evidence. An evidence pair of a confirmed
+    incident's vehicle and a young track (:attr:`Evidence.young`) adds that track (a crashed
+    vehicle's new id). At the end of the input a confirmed incident raised less than
+    ``horizon_s`` before it is only a candidate (its evidence horizon has not passed).
     """
 
     type: str
@@ -247,6 +255,7 @@ class AssemblerRules:
     merge_radius_m: float
     merge_gap_s: float
     confidence: float
+    scene_hold_s: float = 0.0
 
 
 class PairAssembler:
@@ -256,6 +265,8 @@ class PairAssembler:
         self.rules = rules
         self.open: list[Incident] = []
         self.done: list[Incident] = []
+        #: places (m) and end times (s) of the confirmed incidents that have ended
+        self.sites: list[tuple[float, float, float]] = []
         #: with ``record_active``: per stepped frame time, the :meth:`active_tracks` and
         #: :meth:`active_places` after it
         self.active_log: list[tuple[float, frozenset[str], tuple]] | None = (
@@ -279,16 +290,26 @@ class PairAssembler:
         """Locations (m) of open incidents that are not withdrawn."""
         return tuple((inc.x, inc.y) for inc in self.open if inc.status != "withdrawn")
 
-    def _find(self, hit: Hit) -> Incident | None:
+    def _find(self, hit: Hit) -> tuple[Incident | None, bool]:
+        """The open incident the hit joins and whether it shares a vehicle with it."""
         r2 = self.rules.merge_radius_m**2
         for inc in self.open:
             if inc.status == "withdrawn":
                 continue
             if hit.a in inc.tracks or hit.b in inc.tracks:
-                return inc
+                return inc, True
             if (hit.x - inc.x) ** 2 + (hit.y - inc.y) ** 2 <= r2:
-                return inc
-        return None
+                return inc, False
+        return None, False
+
+    def _at_site(self, hit: Hit, t: float) -> bool:
+        """The hit lies at the scene of a confirmed incident that ended recently."""
+        r2 = self.rules.merge_radius_m**2
+        hold = self.rules.scene_hold_s
+        return any(
+            t - end <= hold and (hit.x - x) ** 2 + (hit.y - y) ** 2 <= r2
+            for x, y, end in self.sites
+        )
 
     def step(
         self,
@@ -315,7 +336,11 @@ class PairAssembler:
                 and (hit.a in blocked_tracks or hit.b in blocked_tracks)
             ):
                 continue  # a near miss of vehicles in an accident is no near miss
-            inc = self._find(hit)
+            inc, shared = self._find(hit)
+            if inc is None and self._at_site(hit, t):
+                continue  # the aftermath of an incident that has ended here
+            if inc is not None and inc.status == "confirmed" and not shared:
+                continue  # a contact at the scene, not among its vehicles: not a participant
             if inc is None:
                 inc = Incident(
                     tracks={hit.a, hit.b},
@@ -364,8 +389,10 @@ class PairAssembler:
                             if not is_touch:
                                 inc.side_only = False
                         elif (ina or inb) and inc.status == "confirmed":
-                            inc.tracks.add(b if ina else a)  # e.g. a crashed vehicle's new id
-                            seen = True
+                            other = b if ina else a
+                            if other in ev.young:  # a crashed vehicle's new id
+                                inc.tracks.add(other)
+                                seen = True
                 inc.braking |= inc.tracks & ev.braking
                 # a side contact needs both vehicles braking, a rear impact one of them
                 need = 2 if inc.side_only else 1
@@ -392,6 +419,8 @@ class PairAssembler:
             ):
                 inc.closed = True
                 self.done.append(inc)
+                if inc.status == "confirmed" and rules.scene_hold_s > 0:
+                    self.sites.append((inc.x, inc.y, t))
                 if inc not in updates:
                     updates.append(inc)
             else:
@@ -409,10 +438,18 @@ class PairAssembler:
                 out.append(self.to_event(inc))
         return out
 
-    def finish(self) -> None:
-        """End of input: open incidents are final as they stand (candidates stay candidates)."""
+    def finish(self, end_time: float) -> None:
+        """End of input at ``end_time`` (s, the last frame's time): open incidents are final as
+        they stand (candidates stay candidates), except that in ``evidence`` mode one raised
+        less than ``horizon_s`` before the end is only a candidate."""
         for inc in self.open:
             inc.closed = True
+            if (
+                self.rules.mode == "evidence"
+                and inc.status == "confirmed"
+                and end_time - inc.candidate_time < self.rules.horizon_s
+            ):
+                inc.status = "candidate"
             self.done.append(inc)
         self.open = []
 

@@ -76,12 +76,14 @@ class StreamDetector:
         self._rules = engine.track_rules(cfg)
         self._kinds = [tr.rule.type for tr in self._rules]
         self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[None, :]
+        self._is_wrong_way = np.array([k == "wrong_way" for k in self._kinds])[None, :]
         tol = np.array([tr.tolerance_s for tr in self._rules], dtype=np.float64)
         gaps = np.array([tr.gap_s for tr in self._rules], dtype=np.float64)
         self._runs = RunState(cap, gaps, tol, n_rules=len(self._rules))
         self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
+        self._seg_t = np.full(cap, -np.inf)  # when the track's kinematic segment began (s)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
         self._stopped = np.zeros(cap, dtype=bool)  # in the stopped state (hysteresis) ...
         self._stopped_t = np.full(cap, -np.inf)  # ... as of this sample time (s)
@@ -116,6 +118,7 @@ class StreamDetector:
         self._last_seen = np.concatenate([self._last_seen, np.full(extra, -np.inf)])
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
+        self._seg_t = np.concatenate([self._seg_t, np.full(extra, -np.inf)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
         self._stopped = np.concatenate([self._stopped, np.zeros(extra, dtype=bool)])
         self._stopped_t = np.concatenate([self._stopped_t, np.full(extra, -np.inf)])
@@ -155,6 +158,7 @@ class StreamDetector:
         self._runs.reset(slots)
         self._last_fast[slots] = -np.inf
         self._last_fast_v[slots] = np.nan
+        self._seg_t[slots] = -np.inf
         self._latch[slots] = False
         self._stopped[slots] = False
         self._stopped_t[slots] = -np.inf
@@ -350,10 +354,11 @@ class StreamDetector:
             held = raw & (t - sw_start[:, 1] >= cfg.wrong_way.min_s) & far
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
-            preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)
+            preds["wrong_way"] = engine.wrong_way_latched(feat, held, ww)
         pred = np.array([preds[k] for k in self._kinds]).T  # (rows, rules)
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[:, None], t)
+        origin = np.where(self._is_wrong_way, sw_start[:, 1:2], origin)
         lane_ids = self.lanes.lane_ids
         rules = self._tracker.rules
 
@@ -480,10 +485,13 @@ class StreamDetector:
             nh = engine.near_miss_hits(feat, cfg)
             nm_hits = engine.make_hits(nh, (engine.NEAR_MISS_KIND,), (False,), feat, name_of, lanes)
 
+            self._seg_t[slots[fr.segment_start]] = t
+            age = t - self._seg_t[slots]
+
             def evidence() -> Evidence:
-                e = engine.evidence_rows(feat, cfg)
+                e = engine.evidence_rows(feat, cfg, age)
                 return engine.frame_evidence(
-                    feat, e.touching, e.impacts, e.stopped, e.braking, name_of
+                    feat, e.touching, e.impacts, e.stopped, e.braking, e.young, name_of
                 )
 
         out: list[Event] = []
@@ -501,8 +509,8 @@ class StreamDetector:
             for tracker in (self._tracker, self._jam_tracker):
                 if tracker is not None:
                     self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=1)))
-            self._acc.finish()
-            self._nm.finish()
+            self._acc.finish(self._last_t)
+            self._nm.finish(self._last_t)
         return sort_events(merge_continued(self._closed + self._acc.events() + self._nm.events()))
 
 
