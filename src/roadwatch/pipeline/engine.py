@@ -147,11 +147,14 @@ def standing_conditions(
     condition is latched over the vehicle's standing run by the drivers (once met, it holds
     until the vehicle moves), so a flickering queue or traffic state does not split one
     breakdown into several events."""
+    if not stand.any():  # most live frames: nothing stands
+        return np.zeros((2, len(stand)), dtype=bool)
     t = feat.frames.t
+    flows = st_rules.traffic_flows(feat, cfg.breakdown)
     queued = st_rules.queued_now(t, last_explained, cfg.standing)
-    sv = st_rules.standing_in_lane(stand, queued, feat, cfg.breakdown)
+    sv = st_rules.standing_in_lane(stand, queued, flows, feat)
     unexplained = st_rules.unexplained_s(t, stand_start, last_explained)
-    bd = st_rules.breakdown_qualifies(stand, stand_start, unexplained, feat, cfg.breakdown)
+    bd = st_rules.breakdown_qualifies(stand, stand_start, unexplained, flows, feat, cfg.breakdown)
     return np.array([sv, bd])
 
 

@@ -85,12 +85,9 @@ class Features:
     ``on_road_lane`` (on a driving or ramp lane), ``on_shoulder``, ``is_vehicle``;
     ``ux, uy`` unit box heading; ``v_along`` m/s; ``road_count`` vehicles on the carriageway's
     driving/ramp lanes in this frame and ``road_speed`` their mean speed (m/s, NaN off-road);
-    ``local_speed`` and ``local_count`` the same within about ``breakdown.local_window_m`` along
-    the road; ``other_speed`` and ``other_count`` the same without the vehicles of the row's own
-    lane (the lanes beside it).
-    ``edge_clear_m``: how far (m) the box centre lies inside the nearer lane edge that borders
-    unmapped space (+inf when neither does, NaN off-lane); ``end_clear_m``: how far along the
-    lane it is from an end that opens onto unmapped space (+inf when neither does).
+    :meth:`local_traffic` the same within about ``breakdown.local_window_m`` along the road
+    (computed on demand: only stops need it).
+    ``lanes``: the map; ``window_m``: ``breakdown.local_window_m``.
     ``pair_i, pair_j``: nearby pairs (row indices, i < j); ``pair_lateral``: their boxes overlap by
     the lateral threshold; ``pair_contact``: touching within the evidence margin;
     ``pair_neighbour``: touching within the missed-impact margin; ``pair_deep``: interpenetrating
@@ -116,12 +113,8 @@ class Features:
     ctx: LaneContext
     road_count: np.ndarray
     road_speed: np.ndarray
-    local_speed: np.ndarray
-    local_count: np.ndarray
-    other_speed: np.ndarray
-    other_count: np.ndarray
-    edge_clear_m: np.ndarray
-    end_clear_m: np.ndarray
+    lanes: LaneMap
+    window_m: float
     pair_i: np.ndarray
     pair_j: np.ndarray
     pair_lateral: np.ndarray
@@ -159,18 +152,6 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     ux = np.where(use_yaw, cy, np.where(moving, fr.vx / sp, hx))
     uy = np.where(use_yaw, sy, np.where(moving, fr.vy / sp, hy))
     limit = limit_of[lane]
-    left_open, right_open, start_open, end_open = _open_sides(lanes)
-    half_w = 0.5 * lanes.widths[li]
-    inf = np.inf
-    edge_clear = np.minimum(
-        np.where(left_open[lane], half_w - loc.d, inf),
-        np.where(right_open[lane], half_w + loc.d, inf),
-    )
-    end_clear = np.minimum(
-        np.where(start_open[lane], loc.s, inf),
-        np.where(end_open[lane], lanes.lengths[li] - loc.s, inf),
-    )
-
     eligible = on_lane & is_vehicle
     group = fr.fkey * len(lanes) + li
     ctx = lane_context(
@@ -208,15 +189,6 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
             hit = on_road_lane & (uk[pos_c] == rkey)
         road_count = np.where(hit, cnt[pos_c], 0)
         road_speed = np.where(hit, tot[pos_c] / np.maximum(cnt[pos_c], 1), np.nan)
-
-    window = cfg.breakdown.local_window_m
-    local_speed, local_count = _local_speed(fr, loc.s, road, counted, n_roads, window)
-    lane_speed, lane_count = _local_speed(fr, loc.s, lane, counted, len(lanes), window)
-    other_count = local_count - lane_count
-    other_speed = np.full(n, np.nan)
-    has_other = other_count > 0
-    tot_other = local_speed * local_count - np.where(lane_count > 0, lane_speed * lane_count, 0.0)
-    other_speed[has_other] = tot_other[has_other] / other_count[has_other]
 
     # nearby pairs and contact tests
     acc = cfg.accident
@@ -258,12 +230,8 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         ctx=ctx,
         road_count=road_count,
         road_speed=road_speed,
-        local_speed=local_speed,
-        local_count=local_count,
-        other_speed=other_speed,
-        other_count=other_count,
-        edge_clear_m=edge_clear,
-        end_clear_m=end_clear,
+        lanes=lanes,
+        window_m=cfg.breakdown.local_window_m,
         pair_i=pi,
         pair_j=pj,
         pair_lateral=lateral,
@@ -271,6 +239,45 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
         pair_neighbour=neighbour,
         pair_deep=deep,
     )
+
+
+def clearance(feat: Features, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of ``rows`` (on a lane): how far (m) its centre lies inside the nearer lane edge
+    that borders unmapped space, and how far along the lane it is from an end that opens onto
+    unmapped space (+inf where no edge / end does)."""
+    left_open, right_open, start_open, end_open = _open_sides(feat.lanes)
+    lane = feat.lane[rows]
+    li = np.maximum(lane, 0)
+    d, s = feat.d[rows], feat.s[rows]
+    half_w = 0.5 * feat.lanes.widths[li]
+    inf = np.inf
+    edge = np.minimum(
+        np.where(left_open[lane], half_w - d, inf), np.where(right_open[lane], half_w + d, inf)
+    )
+    end = np.minimum(
+        np.where(start_open[lane], s, inf),
+        np.where(end_open[lane], feat.lanes.lengths[li] - s, inf),
+    )
+    return edge, end
+
+
+def local_traffic(feat: Features, other_lanes: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per row on a road lane: mean speed (m/s) and number of the vehicles on the driving/ramp
+    lanes of its frame and carriageway within about ``window_m`` along the road (NaN, 0 where
+    none); with ``other_lanes`` without those of the row's own lane (the lanes beside it)."""
+    fr = feat.frames
+    counted = feat.is_vehicle & feat.on_road_lane & np.isfinite(fr.speed)
+    w = feat.window_m
+    speed, count = _local_speed(fr, feat.s, feat.road, counted, len(feat.lanes.road_names), w)
+    if not other_lanes:
+        return speed, count
+    lane_speed, lane_count = _local_speed(fr, feat.s, feat.lane, counted, len(feat.lanes), w)
+    other_count = count - lane_count
+    other_speed = np.full(len(count), np.nan)
+    has = other_count > 0
+    tot = speed * count - np.where(lane_count > 0, lane_speed * lane_count, 0.0)
+    other_speed[has] = tot[has] / other_count[has]
+    return other_speed, other_count
 
 
 def _local_speed(

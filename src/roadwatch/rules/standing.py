@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from roadwatch.config import BreakdownConfig, StandingConfig
-from roadwatch.pipeline.features import Features
+from roadwatch.pipeline.features import Features, local_traffic
 
 KMH = 3.6  # km/h per m/s
 
@@ -63,7 +63,7 @@ def explained(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.ndar
     (a near pair whose boxes could touch) whose centre is ahead of its own along its lane and
     that is itself queued that way in its own lane — one it lets in from a blocked lane.
     ``queue_gap_m`` 0: nothing explains a stop."""
-    if cfg.queue_gap_m <= 0:
+    if cfg.queue_gap_m <= 0 or not stand.any():
         return np.zeros(len(stand), dtype=bool)
     sp = feat.frames.speed
     slow = sp * KMH < cfg.queue_speed_kmh  # NaN (not known yet): no explanation
@@ -107,19 +107,17 @@ def traffic_flows(feat: Features, cfg: BreakdownConfig) -> np.ndarray:
     their mean speed is at least ``jam_speed_kmh``. With ``jam_other_lanes`` only the vehicles
     of the carriageway's other lanes count (a queue in the stop's own lane is no jam while the
     lanes beside it flow; the queue is told by :func:`explained`)."""
-    if cfg.jam_other_lanes:
-        count, speed = feat.other_count, feat.other_speed
-    else:
-        count, speed = feat.local_count, feat.local_speed
+    speed, count = local_traffic(feat, cfg.jam_other_lanes)
     jammed = (count >= JAM_MIN_VEHICLES) & (speed * KMH < cfg.jam_speed_kmh)
     return feat.on_lane & ~jammed
 
 
 def standing_in_lane(
-    stand: np.ndarray, queued: np.ndarray, feat: Features, bd: BreakdownConfig
+    stand: np.ndarray, queued: np.ndarray, flows: np.ndarray, feat: Features
 ) -> np.ndarray:
-    """Standing on a driving or ramp lane, not queued, not in a jam (``standing_vehicle``)."""
-    return stand & feat.on_road_lane & ~queued & traffic_flows(feat, bd)
+    """Standing on a driving or ramp lane, not queued, not in a jam (``flows``, see
+    :func:`traffic_flows`): ``standing_vehicle``."""
+    return stand & feat.on_road_lane & ~queued & flows
 
 
 def standing_on_shoulder(stand: np.ndarray, feat: Features) -> np.ndarray:
@@ -131,16 +129,18 @@ def breakdown_qualifies(
     stand: np.ndarray,
     stand_start: np.ndarray,
     unexplained: np.ndarray,
+    flows: np.ndarray,
     feat: Features,
     cfg: BreakdownConfig,
 ) -> np.ndarray:
     """Standing for at least ``min_s`` (``stand_start``: start of the stop, s) on the shoulder,
     or in a driving lane with nothing ahead explaining the stop for ``min_s``
     (``unexplained`` s, see :func:`unexplained_s`) and no jam around it. Once this held in a
-    stop, the rest of the stop is the breakdown (see :func:`latch`)."""
+    stop, the rest of the stop is the breakdown (see :func:`latch`); ``flows``: see
+    :func:`traffic_flows`."""
     t = feat.frames.t
     long_enough = stand & (t - stand_start >= cfg.min_s)
-    in_lane = feat.on_road_lane & traffic_flows(feat, cfg) & (unexplained >= cfg.min_s)
+    in_lane = feat.on_road_lane & flows & (unexplained >= cfg.min_s)
     return long_enough & (feat.on_shoulder | in_lane)
 
 

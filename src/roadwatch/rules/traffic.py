@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from roadwatch.config import PedestrianConfig, SpeedingConfig, TrafficJamConfig, WrongWayConfig
-from roadwatch.pipeline.features import Features
+from roadwatch.pipeline.features import Features, clearance
 
 KMH = 3.6  # km/h per m/s
 
@@ -41,8 +41,12 @@ def wrong_way(feat: Features, cfg: WrongWayConfig) -> np.ndarray:
     cos_limit = math.cos(math.radians(cfg.min_angle_deg))
     moving = sp * KMH >= cfg.min_speed_kmh
     against = feat.v_along < cos_limit * sp
-    inside = (feat.edge_clear_m >= cfg.edge_margin_m) & (feat.end_clear_m >= cfg.end_margin_m)
-    return feat.is_vehicle & feat.on_lane & moving & against & inside
+    out = feat.is_vehicle & feat.on_lane & moving & against
+    rows = np.flatnonzero(out)
+    if len(rows):  # rare: only where a vehicle moves against its lane
+        edge, end = clearance(feat, rows)
+        out[rows] = (edge >= cfg.edge_margin_m) & (end >= cfg.end_margin_m)
+    return out
 
 
 def far_enough(
