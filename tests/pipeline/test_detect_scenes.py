@@ -39,10 +39,14 @@ def test_a_creeping_queue_behind_a_breakdown_is_queued_not_broken_down():
     ev = run_both(scene(tracks, duration=60.0))
     # only B stands for no reason: one standing vehicle (from 0.1 s, held 2 s) and one
     # breakdown 30 s after its stop began
-    assert [e.track_ids for e in of_type(ev, "standing_vehicle")] == [("B",)]
+    (sv,) = of_type(ev, "standing_vehicle")
     (bd,) = of_type(ev, "breakdown")
-    assert bd.track_ids == ("B",)
+    assert sv.track_ids == bd.track_ids == ("B",)
     assert (bd.start_time, bd.detected_time) == pytest.approx((0.1, 30.1))
+    # the standing vehicle is the broken-down one, linked to its breakdown
+    assert sv.details["cause"] == "breakdown"
+    assert sv.details["cause_event"] == {"type": "breakdown", "start_time": bd.start_time,
+                                         "track_ids": ["B"]}  # fmt: skip
     assert not of_type(ev, "accident")
 
 
@@ -99,6 +103,21 @@ def test_wrecks_are_standing_vehicles():
     # the velocity window (0.8 s) holds only the standing samples: 7.8 + 0.8 s
     assert sv[("B",)].start_time == pytest.approx(7.8 + DEFAULT.kinematics.window_s)
     assert not of_type(ev, "breakdown")  # the accident explains both stops
+    link = {"type": "accident", "start_time": acc.start_time, "track_ids": ["A", "B"]}
+    assert [(e.details["cause"], e.details["cause_event"]) for e in sv.values()] == [
+        ("accident", link),
+        ("accident", link),
+    ]
+
+
+def test_a_short_stop_has_an_unknown_cause():
+    # S stands 10 s in lane 1 (no breakdown yet: that needs 30 s), then drives off
+    def s(t):
+        return 500.0 + np.where(t > 10.0, 20.0 * (t - 10.0), 0.0), np.full(t.shape, LANE1)
+
+    ev = run_both(scene({**FLOW, "S": (s, "CAR", 0, 99)}, duration=15.0))
+    (sv,) = of_type(ev, "standing_vehicle")
+    assert sv.details["cause"] == "unknown" and "cause_event" not in sv.details
 
 
 @pytest.mark.parametrize(

@@ -18,6 +18,7 @@ from roadwatch.config import Config
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
+from roadwatch.pipeline.causes import link_causes
 from roadwatch.pipeline.events import (
     PairAssembler,
     RunRule,
@@ -161,7 +162,7 @@ def detect_batch(
     if jr is not None:
         events += _jam_events(jr, feat, fi, name_of, cfg)
     tick(1.0)
-    return sort_events(merge_continued(events))
+    return sort_events(link_causes(merge_continued(events)))
 
 
 def _track_maker(

@@ -22,6 +22,7 @@ from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
 from roadwatch.pipeline.batch import jam_details, scene_mask, track_details
+from roadwatch.pipeline.causes import link_causes
 from roadwatch.pipeline.events import (
     Evidence,
     PairAssembler,
@@ -511,7 +512,8 @@ class StreamDetector:
                     self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=1)))
             self._acc.finish(self._last_t)
             self._nm.finish(self._last_t)
-        return sort_events(merge_continued(self._closed + self._acc.events() + self._nm.events()))
+        final = merge_continued(self._closed + self._acc.events() + self._nm.events())
+        return sort_events(link_causes(final))
 
 
 def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]:

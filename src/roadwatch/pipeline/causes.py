@@ -1,0 +1,65 @@
+"""Why a vehicle stands: the cause of each ``standing_vehicle`` event, from the other events of the
+same detection run.
+
+A standing vehicle that is one of an accident's vehicles (a shared track id, the accident not
+withdrawn) stands because of that ``accident``; one whose stop became a breakdown (a
+``breakdown`` event of a shared track whose time overlaps it) is a ``breakdown``; any other is
+``unknown`` (it has stood ``standing.min_s``, nothing ahead explains it, and it has not yet stood
+long enough to be a breakdown, or it moved on before). :func:`link_causes` writes
+``details["cause"]`` and, for a known cause, ``details["cause_event"]`` = the linked event's
+``type``, ``start_time`` and ``track_ids`` (the key that identifies an event in the output).
+
+Both drivers apply it to their final events, so batch and stream agree; the stream's live
+updates raise a standing vehicle before its cause may be known and carry no cause.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+from roadwatch.events import Event
+
+#: The causes of a standing vehicle, in order of precedence.
+CAUSES = ("accident", "breakdown", "unknown")
+
+
+def event_key(ev: Event) -> dict[str, Any]:
+    """The reference to an event written into another's details."""
+    return {"type": ev.type, "start_time": ev.start_time, "track_ids": list(ev.track_ids)}
+
+
+def _overlaps(a: Event, b: Event) -> bool:
+    return a.start_time <= b.end_time and b.start_time <= a.end_time
+
+
+def link_causes(events: Sequence[Event]) -> list[Event]:
+    """``events`` with the cause written into each ``standing_vehicle`` (order kept)."""
+    by_track: dict[tuple[str, str], list[Event]] = {}
+    for ev in events:
+        if ev.type in ("accident", "breakdown") and ev.status != "withdrawn":
+            for tr in ev.track_ids:
+                by_track.setdefault((ev.type, tr), []).append(ev)
+    out = []
+    for ev in events:
+        if ev.type != "standing_vehicle":
+            out.append(ev)
+            continue
+        cause, linked = "unknown", None
+        for kind in CAUSES[:2]:
+            cands = [
+                c
+                for tr in ev.track_ids
+                for c in by_track.get((kind, tr), [])
+                if kind == "accident" or _overlaps(c, ev)
+            ]
+            if cands:
+                cause = kind
+                linked = min(cands, key=lambda c: (c.start_time, c.track_ids))
+                break
+        details = {**ev.details, "cause": cause}
+        if linked is not None:
+            details["cause_event"] = event_key(linked)
+        out.append(replace(ev, details=details))
+    return out
