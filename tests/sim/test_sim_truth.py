@@ -153,8 +153,7 @@ def test_collisions_sharing_vehicles_form_one_accident():
         "incident": {},
     }
     truth = build_truth(plan, make_tracks(standing), log)
-    (acc,) = truth.events
-    assert acc.type == "accident"
+    (acc,) = [e for e in truth.events if e.type == "accident"]
     assert acc.track_ids == ("a", "b", "c")
     assert acc.start_time == 12.0 and acc.end_time == 30.0
     assert [c["time"] for c in acc.details["collisions"]] == [12.0, 13.5]
@@ -163,6 +162,15 @@ def test_collisions_sharing_vehicles_form_one_accident():
     assert acc.lane_id == "2"
     assert truth.counts["events_outside_fov"] == 1 and truth.counts["collisions"] == 3
     assert "accident" not in truth.absent_types
+    # the wrecks stand in lane 2 (all stand from the start): standing vehicles from their first
+    # collision (a, b at 12 s, c at 13.5 s) to the last frame (30 s)
+    wrecks = {e.track_ids: e for e in truth.events if e.type == "standing_vehicle"}
+    assert {k: (e.start_time, e.end_time, e.lane_id) for k, e in wrecks.items()} == {
+        ("a",): (12.0, 30.0, "2"),
+        ("b",): (12.0, 30.0, "2"),
+        ("c",): (13.5, 30.0, "2"),
+    }
+    assert all(e.details["cause"] == "accident" for e in wrecks.values())
 
 
 def test_absent_types_follow_the_traffic():

@@ -86,6 +86,7 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
             dropped += 1
         else:
             events.append(ev)
+            events += _wrecks(plan, tracks, ev)
     inc = log.get("incident", {})
     kind = plan.kind
     if kind in ("breakdown_shoulder", "breakdown_lane"):
@@ -166,6 +167,41 @@ def _accidents(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> lis
                         for c in sorted(group, key=lambda c: (c["time"], c["collider"]))
                     ],
                 },
+            )
+        )
+    return out
+
+
+def _wrecks(plan: ScenarioPlan, tr: SimTracks, acc: Event) -> list[Event]:
+    """A ``standing_vehicle`` (``details.cause`` ``accident``) for each vehicle of ``acc`` that
+    stands in a driving lane in the field of view after its first collision: from then to the
+    last time it is seen."""
+    out = []
+    for vid in acc.track_ids:
+        t_hit = min(
+            c["time"] for c in acc.details["collisions"] if vid in (c["collider"], c["victim"])
+        )
+        rows = tr.rows_of(vid)
+        rows = rows[
+            (tr.t[rows] >= t_hit)
+            & (tr.speed[rows] < STAND_SPEED_MPS)
+            & tr.in_fov[rows]
+            & (tr.lane[rows] >= 1)
+        ]
+        if rows.size == 0:
+            continue
+        r = int(rows[0])
+        t0 = float(tr.t[r])
+        out.append(
+            Event(
+                type="standing_vehicle",
+                track_ids=(vid,),
+                start_time=t0,
+                end_time=_last_seen(tr, [vid], t0),
+                x=float(tr.x[r]),
+                y=float(tr.y[r]),
+                lane_id=plan.road.lane_id(int(tr.lane[r])),
+                details={"scenario": plan.kind, "cause": "accident"},
             )
         )
     return out
