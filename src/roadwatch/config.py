@@ -191,11 +191,16 @@ class BreakdownConfig:
 @dataclass(frozen=True)
 class TrafficJamConfig:
     """Traffic jams per carriageway: at least ``min_vehicles`` on its driving lanes with a mean
-    speed below ``speed_kmh``, held for ``min_s`` (tolerating gaps of ``tolerance_s``)."""
+    speed below ``speed_kmh``, or (``queues``) at least ``min_vehicles`` of them queued
+    (:mod:`roadwatch.rules.standing`: a queue behind a blocked lane while the others flow), held
+    for ``min_s`` (tolerating gaps of ``tolerance_s``). A jam whose queue's head is at most
+    ``cause_radius_m`` from an accident or breakdown is linked to it."""
 
     enabled: bool
     speed_kmh: float
     min_vehicles: int
+    queues: bool
+    cause_radius_m: float
     min_s: float
     tolerance_s: float
     confidence: float

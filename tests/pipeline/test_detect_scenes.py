@@ -186,3 +186,25 @@ def test_an_accident_the_input_ends_on_is_a_candidate():
     asm.step(10.0, [_hit("A", "B", 500.0, 10.0)], lambda: _ev(braking=("A",)))
     asm.finish(12.5)
     assert asm.events()[0].status == "confirmed"
+
+
+def test_the_queue_behind_a_breakdown_is_one_jam_linked_to_it():
+    # B broken down in lane 1 at 600 m; six cars queue behind it at 3 m bumper gaps (centres
+    # 7.6 m apart) for 45 s while lanes 2 and 3 flow at 30 m/s (no jam by the mean speed)
+    queue = {f"q{k}": (still(600 - 7.6 * k, LANE1), "CAR", 0, 99) for k in range(1, 7)}
+    ev = run_both(scene({**FLOW, "B": (still(600, LANE1), "CAR", 0, 99), **queue}, 45.0))
+    (bd,) = of_type(ev, "breakdown")
+    assert bd.track_ids == ("B",)
+    (jam,) = of_type(ev, "traffic_jam")
+    # queued from 0.1 s (speeds known) by the standing car ahead; held 30 s
+    assert jam.detected_time == pytest.approx(30.1)
+    d = jam.details
+    assert d["vehicles_waiting"] == 6
+    assert d["queue_length_m"] == pytest.approx(5 * 7.6)
+    assert (d["tail_x"], d["tail_y"]) == pytest.approx((600 - 6 * 7.6, LANE1))
+    assert (d["head_x"], d["head_y"]) == pytest.approx((600 - 7.6, LANE1))
+    assert d["cause"] == "breakdown"
+    assert d["cause_event"] == {"type": "breakdown", "start_time": bd.start_time,
+                                "track_ids": ["B"]}  # fmt: skip
+    # none of the queued cars is a standing vehicle or a breakdown
+    assert [e.track_ids for e in of_type(ev, "standing_vehicle")] == [("B",)]

@@ -160,9 +160,9 @@ def detect_batch(
     # -- traffic jams per carriageway
     jr = engine.jam_rule(cfg)
     if jr is not None:
-        events += _jam_events(jr, feat, fi, name_of, cfg)
+        events += _jam_events(jr, feat, fi, name_of, cfg, cond[2])
     tick(1.0)
-    return sort_events(link_causes(merge_continued(events)))
+    return sort_events(link_causes(merge_continued(events), cfg.traffic_jam.cause_radius_m))
 
 
 def _track_maker(
@@ -245,12 +245,14 @@ def _jam_events(
     fi: np.ndarray,
     name_of: Callable[[np.ndarray], np.ndarray],
     cfg: Config,
+    queued: np.ndarray,
 ) -> list[Event]:
     road, _, cnt, mean_v, mx, my, grow, rows, inv = jam_groups(feat, fi)
     if not len(road):
         return []
     t = feat.frames.t[grow]
-    pred = tr_rules.traffic_jam(cnt, mean_v, cfg.traffic_jam)
+    n_queued = np.bincount(inv, weights=queued[rows], minlength=len(road))
+    pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, cfg.traffic_jam)
     rn = runs(road, t, pred, cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s)
 
     def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
@@ -264,14 +266,34 @@ def _jam_events(
             float(mx[det]),
             float(my[det]),
             None,
-            jam_details(cnt[det], mean_v[det], feat.road[grow[det]]),
+            jam_details(feat, members, queued, mean_v[det], feat.road[grow[det]]),
         )
 
     return batch_run_events(rule, t, pred, rn, t, make)
 
 
-def jam_details(count: int, mean_speed: float, road: int) -> dict:
-    return {"vehicles": int(count), "mean_speed_kmh": _r(mean_speed * KMH), "road_index": int(road)}
+def jam_details(
+    feat: Features, members: np.ndarray, queued: np.ndarray, mean_speed: float, road: int
+) -> dict:
+    """Details of a jam at its detection: the vehicles counted on the carriageway (``members``,
+    rows of one frame) and their mean speed (m/s); of those queued (``queued`` per row), how many
+    wait and, where any do, the queue's length (m, along the lane from its tail to its head) and
+    the positions (m) of its tail (the dangerous end of the queue) and head."""
+    out = {
+        "vehicles": len(members),
+        "mean_speed_kmh": _r(mean_speed * KMH),
+        "road_index": int(road),
+    }
+    q = members[queued[members]]
+    out["vehicles_waiting"] = len(q)
+    if len(q):
+        fr = feat.frames
+        s = feat.s[q]
+        tail, head = int(q[np.argmin(s)]), int(q[np.argmax(s)])
+        out["queue_length_m"] = _r(feat.s[head] - feat.s[tail])
+        out["tail_x"], out["tail_y"] = _r(fr.x[tail]), _r(fr.y[tail])
+        out["head_x"], out["head_y"] = _r(fr.x[head]), _r(fr.y[head])
+    return out
 
 
 def last_fast(

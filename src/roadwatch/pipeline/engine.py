@@ -141,21 +141,21 @@ def standing_conditions(
     stand_start: np.ndarray,
     last_explained: np.ndarray,
 ) -> np.ndarray:
-    """(2, n): the per-row conditions of ``standing_vehicle`` (standing in a lane, not queued,
-    no jam around) and ``breakdown`` (``stand_start``: the stop's start, ``last_explained``
+    """(3, n): the per-row conditions of ``standing_vehicle`` (standing in a lane, not queued,
+    no jam around), ``breakdown`` and of being queued in a driving lane (``stand_start``: the stop's start, ``last_explained``
     its last explained sample, s; see :mod:`roadwatch.rules.standing`). The breakdown
     condition is latched over the vehicle's standing run by the drivers (once met, it holds
     until the vehicle moves), so a flickering queue or traffic state does not split one
     breakdown into several events."""
     if not stand.any():  # most live frames: nothing stands
-        return np.zeros((2, len(stand)), dtype=bool)
+        return np.zeros((3, len(stand)), dtype=bool)
     t = feat.frames.t
     flows = st_rules.traffic_flows(feat, cfg.breakdown)
     queued = st_rules.queued_now(t, last_explained, cfg.standing)
     sv = st_rules.standing_in_lane(stand, queued, flows, feat)
     unexplained = st_rules.unexplained_s(t, stand_start, last_explained)
     bd = st_rules.breakdown_qualifies(stand, stand_start, unexplained, flows, feat, cfg.breakdown)
-    return np.array([sv, bd])
+    return np.array([sv, bd, stand & feat.on_road_lane & queued])
 
 
 def wrong_way_latched(feat: Features, held: np.ndarray, latched: np.ndarray) -> np.ndarray:

@@ -295,8 +295,9 @@ class StreamDetector:
             )
         else:
             member = in_acc = np.zeros(n, dtype=bool)
-        updates += self._step_tracks(t, slots, feat, name_of, in_acc, member)
-        updates += self._step_jam(t, feat, name_of)
+        track_updates, queued = self._step_tracks(t, slots, feat, name_of, in_acc, member)
+        updates += track_updates
+        updates += self._step_jam(t, feat, name_of, queued)
         return updates
 
     # -------------------------------------------------------------------- stages
@@ -308,7 +309,8 @@ class StreamDetector:
         name_of: Callable,
         in_accident: np.ndarray,
         member: np.ndarray,
-    ) -> list[Event]:
+    ) -> tuple[list[Event], np.ndarray]:
+        """This frame's per-track updates and which rows are queued."""
         cfg = self.cfg
         # the stopped state with hysteresis (as st_rules.stopped_state), forgotten over a gap
         lo, hi = st_rules.speed_bands(feat.frames.speed, cfg.standing)
@@ -336,9 +338,9 @@ class StreamDetector:
         stop["x"][ks], stop["y"][ks], stop["acc"][ks] = fr.x[known], fr.y[known], in_accident[known]
         stop["part"][ks] = participant[known]
         stop["claimed"][ks] = False
-        if not self._rules:
-            return []
         cond = engine.standing_conditions(feat, cfg, stand, stand_start, last_expl)
+        if not self._rules:
+            return [], cond[2]
         # the breakdown condition met in this standing run, kept through its tolerated gaps
         met = (self._latch[slots] & ~stand_new) | cond[1]
         self._latch[slots] = met
@@ -383,7 +385,7 @@ class StreamDetector:
 
         closed, opened = self._tracker.update(slots, t, pred, start, new, origin, opener)
         self._closed += closed
-        return closed + opened
+        return closed + opened, cond[2]
 
     def _stitch(
         self,
@@ -428,7 +430,9 @@ class StreamDetector:
             stop["part_run"][b] = stop["part"][a]
             stop["expl"][b] = stop["expl"][a]
 
-    def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
+    def _step_jam(
+        self, t: float, feat: Features, name_of: Callable, queued: np.ndarray
+    ) -> list[Event]:
         if self._jam_tracker is None:
             return []
         fr = feat.frames
@@ -444,7 +448,8 @@ class StreamDetector:
         first_all[road[::-1]] = np.arange(len(road) - 1, -1, -1)  # first row of each road
         cnt = cnt_all[uroad]
         mean_v = feat.road_speed[rows[first_all[uroad]]]
-        pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)
+        n_queued = np.bincount(road, weights=queued[rows], minlength=n_roads)[uroad]
+        pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, self.cfg.traffic_jam)
         slots = uroad.astype(np.int64)
         start, new = self._jam_run.update(slots, t, pred[:, None])
         rule = self._jam_rule
@@ -455,7 +460,7 @@ class StreamDetector:
             mx = float(np.bincount(one, weights=fr.x[members])[0] / cnt[g])
             my = float(np.bincount(one, weights=fr.y[members])[0] / cnt[g])
             names = [str(v) for v in name_of(members)]
-            rest = (mx, my, None, jam_details(cnt[g], mean_v[g], uroad[g]))
+            rest = (mx, my, None, jam_details(feat, members, queued, mean_v[g], uroad[g]))
             return (
                 run_event(rule, names, st, det, det, *rest),
                 lambda end: run_event(rule, names, st, det, end, *rest),
@@ -513,7 +518,7 @@ class StreamDetector:
             self._acc.finish(self._last_t)
             self._nm.finish(self._last_t)
         final = merge_continued(self._closed + self._acc.events() + self._nm.events())
-        return sort_events(link_causes(final))
+        return sort_events(link_causes(final, self.cfg.traffic_jam.cause_radius_m))
 
 
 def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]:

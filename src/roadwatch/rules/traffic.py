@@ -65,7 +65,11 @@ def pedestrian_on_road(feat: Features, cfg: PedestrianConfig) -> np.ndarray:
     return feat.is_pedestrian & where
 
 
-def traffic_jam(count: np.ndarray, mean_speed_mps: np.ndarray, cfg: TrafficJamConfig) -> np.ndarray:
+def traffic_jam(
+    count: np.ndarray, mean_speed_mps: np.ndarray, queued: np.ndarray, cfg: TrafficJamConfig
+) -> np.ndarray:
     """Per (frame, carriageway): at least ``min_vehicles`` vehicles with a mean speed below
-    ``speed_kmh``."""
-    return (count >= cfg.min_vehicles) & (mean_speed_mps * KMH < cfg.speed_kmh)
+    ``speed_kmh``, or (``queues``) at least ``min_vehicles`` of them queued (``queued``: how
+    many)."""
+    slow = (count >= cfg.min_vehicles) & (mean_speed_mps * KMH < cfg.speed_kmh)
+    return slow | (cfg.queues & (queued >= cfg.min_vehicles))
