@@ -39,6 +39,9 @@ ABSENT_STANDING_SPEED_MPS = 2.0
 ABSENT_JAM_VEHICLES = 3
 #: ... this speed (30 km/h).
 ABSENT_JAM_SPEED_MPS = 30.0 / 3.6
+#: Kinds whose queues in the field of view are ``traffic_jam`` truth: the signal's queue and the
+#: queues behind a blocked lane (wrecks, a broken-down vehicle).
+QUEUE_KINDS = ("jam", "rear_end", "pileup", "side_swipe", "breakdown_lane")
 #: Event types the simulator never produces (no pedestrians on the motorway).
 NEVER_SIMULATED: tuple[str, ...] = ("pedestrian_on_road",)
 #: Per kind: the types that may be claimed absent (each still checked against the traffic).
@@ -91,9 +94,9 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
     kind = plan.kind
     if kind in ("breakdown_shoulder", "breakdown_lane"):
         events += _breakdown(plan, tracks, inc)
-    elif kind == "jam":
+    if kind in QUEUE_KINDS:  # the signal's queue, or the queue behind a blocked lane
         events += _jam(plan, tracks)
-    elif kind == "near_miss":
+    if kind == "near_miss":
         events += _near_miss(plan, tracks, inc, collisions)
     elif kind == "wrong_way":
         events += _wrong_way(plan, tracks, inc, float(plan.incident["speed"]))
