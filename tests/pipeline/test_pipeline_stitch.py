@@ -88,13 +88,13 @@ def test_an_id_switch_keeps_one_stop_and_its_breakdown() -> None:
     assert bd.details["continues"] == "L" and bd.details["stop_start_s"] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize(("back_at", "stitched"), [(21.5, True), (23.0, False)])
+@pytest.mark.parametrize(("back_at", "stitched"), [(21.5, True), (24.0, False)])
 def test_a_gap_in_a_standing_track(back_at: float, stitched: bool) -> None:
     # L stands at 600 m, is not seen after 20.0 s, and is back at the same place at 21.5 s
-    # (or 23.0 s). The gap restarts its kinematics (> max_gap_s, 1 s): the speed is unknown at
+    # (or 24.0 s). The gap restarts its kinematics (> max_gap_s, 1 s): the speed is unknown at
     # the first sample back, so L is not standing there, and stands again 0.1 s later (within
-    # the 0.5 s tolerance). A gap of 1.5 s (<= stitch_gap_s, 2 s) does not end the stop;
-    # one of 3 s does.
+    # the 0.5 s tolerance). A gap of 1.5 s (<= stitch_gap_s, 3.5 s) does not end the stop;
+    # one of 4 s does.
     track = lambda t: (np.full(t.shape, 600.0), np.full(t.shape, LANE1))  # noqa: E731
     tracks = {**FLOW, "L1": (track, "CAR", 0, 20.0), "L2": (track, "CAR", back_at, 99)}
     rec = scene(tracks, 40.0)
@@ -130,7 +130,7 @@ def test_a_chain_of_switches() -> None:
 @pytest.mark.parametrize(
     "parts",
     [
-        [("L", 600, 0, 20.0), ("L2", 600, 23.0, 99)],  # 3.2 s after L's last sample (> 2 s)
+        [("L", 600, 0, 20.0), ("L2", 600, 24.0, 99)],  # 4.2 s after L's last one (> 3.5 s)
         [("L", 600, 0, 20.0), ("L2", 605, 20.1, 99)],  # 5 m away (> 2.5 m): another vehicle
         [("L", 600, 0, 99), ("L2", 606, 20.1, 99)],  # L is still there: a second vehicle
     ],
