@@ -319,3 +319,12 @@ def test_tiny_suite_end_to_end_with_cache(tmp_path) -> None:
     assert rep1.accident().n_truth == truth_acc
     assert rep1.quiet_scenarios == 1
     assert rep1.overall.duration_s == pytest.approx(60.0)
+
+
+def test_the_scenes_suite_is_long_recordings_of_the_blocking_kinds():
+    from roadwatch.evaluate.suite import SCENES_SPEC, get_spec
+
+    assert get_spec("scenes") is SCENES_SPEC
+    # 7 kinds x 2 seeds x 3 noise levels x 2 rates, 5 min each
+    assert len(SCENES_SPEC) == 84 and SCENES_SPEC.recorded_s == 84 * 300.0
+    assert {"breakdown_lane", "rear_end", "pileup"} <= set(SCENES_SPEC.kinds)

@@ -327,7 +327,7 @@ def run_and_report(
 
 
 def suite(
-    spec: str = typer.Option("quick", "--spec", help="Suite: quick or default."),
+    spec: str = typer.Option("quick", "--spec", help="Suite: quick, default or scenes."),
     preset: list[str] | None = typer.Option(
         None,
         "--preset",

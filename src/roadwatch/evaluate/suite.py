@@ -175,12 +175,25 @@ QUICK_SPEC = SuiteSpec(
     rates_hz=(10,),
     duration_s=60.0,
 )
+#: Incident scenes as an operator sees them (issue 11): 5-minute recordings of the kinds whose
+#: wrecks or broken-down vehicle block a lane for minutes (long creeping queues behind them),
+#: with the jams, normal traffic and wrong-way drivers that must raise no false alarm; every
+#: noise level, 10 and 25 Hz (84 scenarios, 7 h of recording: a benchmark run, not CI).
+SCENES_SPEC = SuiteSpec(
+    name="scenes",
+    kinds=("normal", "rear_end", "pileup", "side_swipe", "breakdown_lane", "jam", "wrong_way"),
+    seeds=SUITE_SEEDS[:2],
+    noises=SIM_NOISE_LEVELS,
+    rates_hz=SIM_RATES_HZ,
+    duration_s=300.0,
+)
 #: The named suites.
-SPECS: dict[str, SuiteSpec] = {s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC)}
+SPECS: dict[str, SuiteSpec] = {s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC, SCENES_SPEC)}
 
 
 def get_spec(name: str) -> SuiteSpec:
-    """The named suite (``default``, ``quick``); an unknown name is an :class:`InputError`."""
+    """The named suite (``default``, ``quick``, ``scenes``); an unknown name is an
+    :class:`InputError`."""
     try:
         return SPECS[name]
     except KeyError:
