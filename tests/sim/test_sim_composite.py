@@ -86,7 +86,13 @@ def rows_of(rec, track_id: str) -> np.ndarray:
 @needs_sumo
 def test_truth_is_both_incidents():
     sc = scenario()
-    assert sorted(e.type for e in sc.events) == ["accident", "breakdown", "standing_shoulder"]
+    incidents = [e for e in sc.events if e.type != "standing_vehicle"]
+    assert sorted(e.type for e in incidents) == ["accident", "breakdown", "standing_shoulder"]
+    # the other truth events are the crash's wrecks standing in their lanes
+    wrecks = [e for e in sc.events if e.type == "standing_vehicle"]
+    acc_ids = set(only(sc.events, "accident").track_ids)
+    assert wrecks and all(e.details["cause"] == "accident" for e in wrecks)
+    assert all(set(e.track_ids) <= acc_ids for e in wrecks)
     assert sc.meta.kind == KIND
     assert "wrong_way" in sc.meta.absent_types and "accident" not in sc.meta.absent_types
     acc, bd = only(sc.events, "accident"), only(sc.events, "breakdown")

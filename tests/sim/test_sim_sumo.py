@@ -230,7 +230,11 @@ def test_25_hz_steps():
     t = np.unique(sc.recording.timestamp)
     np.testing.assert_allclose(np.diff(t), 0.04, atol=1e-9)
     assert sc.meta.rate_hz == 25.0
-    assert [e.type for e in sc.events] == ["accident"]
+    # the accident, and its wrecks standing in their lanes
+    assert [e.type for e in sc.events if e.type != "standing_vehicle"] == ["accident"]
+    (acc,) = [e for e in sc.events if e.type == "accident"]
+    wrecks = [e for e in sc.events if e.type == "standing_vehicle"]
+    assert wrecks and all(set(e.track_ids) <= set(acc.track_ids) for e in wrecks)
 
 
 def test_truth_ids_are_the_ids_in_the_noisy_tracks():
