@@ -178,13 +178,16 @@ class BreakdownConfig:
     ahead explaining the stop for ``min_s`` (see :class:`StandingConfig`) and no jam around
     it: at least :data:`roadwatch.rules.standing.JAM_MIN_VEHICLES` vehicles around it (within
     about ``local_window_m`` along the road, centred on it; with ``jam_other_lanes`` only those
-    of the other lanes) with a mean speed below ``jam_speed_kmh``."""
+    of the other lanes) with a mean speed below ``jam_speed_kmh``. A breakdown that starts at
+    most ``rejoin_s`` after another ended at its place (``standing.stitch_radius_m``) is that
+    breakdown (0: never)."""
 
     enabled: bool
     min_s: float
     jam_speed_kmh: float
     local_window_m: float
     jam_other_lanes: bool
+    rejoin_s: float
     confidence: float
 
 

@@ -192,3 +192,24 @@ def test_merge_joins_breakdowns_of_one_stop() -> None:
         (5.0, 7.0, 60.0),
         (70.0, 72.0, 90.0),
     ]
+
+
+@pytest.mark.parametrize(
+    ("start", "x", "joined"),
+    [
+        (43.8, 0.5, True),  # 3.8 s after the first ended, 0.5 m away: the same vehicle
+        (75.0, 0.5, False),  # 35 s after (> rejoin_s 30 s): another breakdown
+        (43.8, 5.0, False),  # 5 m away (> 2.5 m): another vehicle
+    ],
+)
+def test_merge_rejoins_a_breakdown_at_its_place(start: float, x: float, joined: bool) -> None:
+    first = _stop(("a",), 5.0, 40.0, typ="breakdown")
+    later = replace(_stop(("b",), start, start + 30.0, typ="breakdown"), x=x)
+    out = merge_continued([first, later], rejoin_s=30.0, radius_m=2.5)
+    if joined:
+        assert [(e.track_ids, e.start_time, e.end_time) for e in out] == [
+            (("a", "b"), 5.0, start + 30.0)
+        ]
+    else:
+        assert out == [first, later]
+    assert merge_continued([first, later]) == [first, later]  # rejoining off by default

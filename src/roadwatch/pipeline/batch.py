@@ -162,7 +162,8 @@ def detect_batch(
     if jr is not None:
         events += _jam_events(jr, feat, fi, name_of, cfg, cond[2])
     tick(1.0)
-    return sort_events(link_causes(merge_continued(events), cfg.traffic_jam.cause_radius_m))
+    joined = merge_continued(events, cfg.breakdown.rejoin_s, cfg.standing.stitch_radius_m)
+    return sort_events(link_causes(joined, cfg.traffic_jam.cause_radius_m))
 
 
 def _track_maker(

@@ -192,15 +192,19 @@ def stop_state(n: int) -> np.ndarray:
     return out
 
 
-def merge_continued(events: Sequence[Event]) -> list[Event]:
+def merge_continued(
+    events: Sequence[Event], rejoin_s: float = 0.0, radius_m: float = 0.0
+) -> list[Event]:
     """One event per stop. Joins every stop event that continues another track's stop
     (``details["continues"]``) with that track's event of the same type in the same stop (it
-    ended at or after the stop's start), so chains of id switches become one event; and joins a
+    ended at or after the stop's start), so chains of id switches become one event; joins a
     breakdown with an earlier one of a shared track that has the same start (the same stop: a
     breakdown starts when its stop did, and its condition may lapse and hold again within the
-    stop). The joined event keeps the first one's place, lane and details, spans both in time
-    and names all tracks. Other events pass unchanged; the order of the input is kept (joined
-    events at the place of the first)."""
+    stop); and joins a breakdown that starts at most ``rejoin_s`` after an earlier breakdown
+    ended, within ``radius_m`` of its place (the same broken-down vehicle, lost for longer than
+    a stitch bridges: a live consumer sees it raised again). The joined event keeps the first
+    one's place, lane and details, spans both in time and names all tracks. Other events pass
+    unchanged; the order of the input is kept (joined events at the place of the first)."""
     out: list[Event | None] = list(events)
     # the stop events of each (type, track) in ``out``, in the order they were raised
     by_track: dict[tuple[str, str], list[int]] = {}
@@ -209,7 +213,7 @@ def merge_continued(events: Sequence[Event]) -> list[Event]:
         ev = out[i]
         if ev.type not in STOP_TYPES:
             continue
-        target = _stop_of(ev, out, by_track)
+        target = _stop_of(ev, out, by_track, rejoin_s, radius_m)
         if target is None:
             target = i
         else:
@@ -221,7 +225,11 @@ def merge_continued(events: Sequence[Event]) -> list[Event]:
 
 
 def _stop_of(
-    ev: Event, out: list[Event | None], by_track: dict[tuple[str, str], list[int]]
+    ev: Event,
+    out: list[Event | None],
+    by_track: dict[tuple[str, str], list[int]],
+    rejoin_s: float,
+    radius_m: float,
 ) -> int | None:
     """Index in ``out`` of the earlier event of ``ev``'s stop (see :func:`merge_continued`)."""
     pred = ev.details.get("continues")
@@ -237,6 +245,17 @@ def _stop_of(
                 prev = out[j]
                 if prev is not None and prev.start_time == ev.start_time:
                     return j
+        if rejoin_s > 0 and radius_m > 0:
+            for (typ, _), js in by_track.items():
+                for j in js:
+                    prev = out[j]
+                    if (
+                        typ == "breakdown"
+                        and prev is not None
+                        and 0.0 <= ev.start_time - prev.end_time <= rejoin_s
+                        and (prev.x - ev.x) ** 2 + (prev.y - ev.y) ** 2 <= radius_m**2
+                    ):
+                        return j
     return None
 
 

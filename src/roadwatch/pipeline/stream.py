@@ -517,7 +517,11 @@ class StreamDetector:
                     self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=1)))
             self._acc.finish(self._last_t)
             self._nm.finish(self._last_t)
-        final = merge_continued(self._closed + self._acc.events() + self._nm.events())
+        final = merge_continued(
+            self._closed + self._acc.events() + self._nm.events(),
+            self.cfg.breakdown.rejoin_s,
+            self.cfg.standing.stitch_radius_m,
+        )
         return sort_events(link_causes(final, self.cfg.traffic_jam.cause_radius_m))
 
 
