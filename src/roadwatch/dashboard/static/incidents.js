@@ -1,0 +1,97 @@
+// The incident book as the page knows it: every event by id at its highest version, from the
+// initial GET /api/v1/events and then the live event stream; rendered newest first.
+
+const ROW_NEW_MS = 8000;
+
+export function state(e) {
+  return (e.operator && e.operator.state) || e.status || "confirmed";
+}
+
+/** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn. */
+export function isAlarm(e) {
+  return e.type === "accident" && e.status !== "withdrawn";
+}
+
+export function when(e) {
+  return e.detected_time ?? e.start_time;
+}
+
+export function age(seconds) {
+  if (!Number.isFinite(seconds)) return "-";
+  const s = Math.max(0, seconds);
+  if (s < 90) return `${s.toFixed(0)} s`;
+  if (s < 5400) return `${(s / 60).toFixed(0)} min`;
+  return `${(s / 3600).toFixed(1)} h`;
+}
+
+export class IncidentBook {
+  constructor() {
+    this.events = new Map();
+    this.firstSeen = new Map(); // id -> wall ms when its row was first shown
+    this.fresh = new Map(); // id -> wall ms until which the row is marked new
+  }
+
+  /**
+   * Merge one event version. Returns null for a version already known, else {old} (the
+   * version it replaces, null for a new incident).
+   */
+  put(e, { live = false } = {}) {
+    const old = this.events.get(e.id) || null;
+    if (old && (old.version || 0) >= (e.version || 0)) return null;
+    this.events.set(e.id, e);
+    if (live && isAlarm(e) && (!old || !isAlarm(old))) this.fresh.set(e.id, Date.now() + ROW_NEW_MS);
+    return { old };
+  }
+
+  /** The incidents listed: newest first, withdrawn ones (dismissed claims) left out. */
+  sorted() {
+    return [...this.events.values()]
+      .filter((e) => e.status !== "withdrawn")
+      .sort((a, b) => when(b) - when(a) || (a.id < b.id ? 1 : -1));
+  }
+
+  get withdrawn() {
+    return [...this.events.values()].filter((e) => e.status === "withdrawn").length;
+  }
+
+  /** Refresh the age cells of the rows shown (no rebuild: a click in progress is kept). */
+  tick(tbody, clock) {
+    for (const tr of tbody.children) {
+      const e = this.events.get(tr.dataset.id);
+      if (e) tr.lastElementChild.textContent = age(clock(e.site) - e.start_time);
+      if ((this.fresh.get(tr.dataset.id) || 0) <= Date.now()) tr.classList.remove("new");
+    }
+  }
+
+  /** Rebuild the table body; clock(site) gives a site's data-clock time for the age. */
+  render(tbody, clock, onOpen) {
+    const rows = [];
+    const now = Date.now();
+    for (const e of this.sorted()) {
+      const tr = document.createElement("tr");
+      tr.dataset.id = e.id;
+      tr.dataset.type = e.type;
+      tr.dataset.status = state(e);
+      if ((this.fresh.get(e.id) || 0) > now) tr.classList.add("new");
+      const cells = [
+        state(e),
+        e.type.replaceAll("_", " "),
+        e.lane_id ?? "-",
+        `${e.site} · ${e.x.toFixed(0)}, ${e.y.toFixed(1)}`,
+        age(clock(e.site) - e.start_time),
+      ];
+      cells.forEach((text, i) => {
+        const td = document.createElement("td");
+        td.textContent = text;
+        if (i === 0) td.className = "status";
+        tr.appendChild(td);
+      });
+      tr.addEventListener("click", () => onOpen(e.id));
+      rows.push(tr);
+    }
+    tbody.replaceChildren(...rows);
+    for (const e of this.sorted()) {
+      if (!this.firstSeen.has(e.id)) this.firstSeen.set(e.id, now);
+    }
+  }
+}
