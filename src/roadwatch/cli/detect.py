@@ -9,21 +9,18 @@ Writes ``OUT/events.jsonl`` (atomically) and, with ``--openlabel``, ``OUT/events
 
 from __future__ import annotations
 
-from collections import Counter
 from pathlib import Path
 
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from roadwatch.cli.common import console, err_console
+from roadwatch.cli.output import event_counts, print_event_summary, print_json
+from roadwatch.cli.reading import mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
-from roadwatch.events import Event
 
 #: Inputs with more detections than this get a progress bar.
 PROGRESS_MIN_ROWS = 200_000
-#: Events listed in the summary table at most.
-TABLE_MAX_ROWS = 40
 SCENARIO_TRACKS = "tracks.parquet"
 SCENARIO_LANES = "lanes.geojson"
 
@@ -73,6 +70,11 @@ def detect(
     mode: str | None = typer.Option(
         None, "--mode", help="rules, hybrid (default with --images) or vision (images only)."
     ),
+    topic: str | None = topic_option(),
+    mapping: str | None = mapping_option(),
+    json: bool = typer.Option(
+        False, "--json", help="Print the summary and the events as one JSON document instead."
+    ),
 ) -> None:
     """Detect accidents and incidents in one recording; write OUT/events.jsonl.
 
@@ -81,7 +83,6 @@ def detect(
     """
     from roadwatch.config import load_config
     from roadwatch.io.events import write_events
-    from roadwatch.io.inputs import read_recording
     from roadwatch.io.lanes import read_lanes
     from roadwatch.pipeline.detect import detect as run_detect
     from roadwatch.pipeline.detect import iter_frames
@@ -92,7 +93,7 @@ def detect(
     cfg = load_config(str(config) if config is not None else (preset or "default"))
     rec_path, lanes_path = _inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
-    rec = read_recording(rec_path)
+    rec = read_input(rec_path, topic, mapping).recording
     from roadwatch.road.checks import check_map
 
     for line in check_map(lane_map, rec, cfg).warnings:
@@ -125,7 +126,15 @@ def detect(
     from roadwatch.cli.vision_stage import apply_vision
 
     events = apply_vision(
-        rec, rec_path, lane_map, cfg, events, images=images, model=model, mode=mode
+        rec,
+        rec_path,
+        lane_map,
+        cfg,
+        events,
+        images=images,
+        model=model,
+        mode=mode,
+        report_to=err_console if json else console,
     )
     out_path = write_events(out / "events.jsonl", events, georef=lane_map.georef)
     if openlabel:
@@ -137,47 +146,19 @@ def detect(
             per_frame=False,
             events=[e for e in events if e.counts],
         )
-    _summary(events, rec_path, cfg.name, "stream" if stream else "batch")
-    console.print(
-        f"wrote {out_path}" + (f" and {out / 'events.openlabel.json'}" if openlabel else "")
-    )
-
-
-def _summary(events: list[Event], source: Path, preset: str, driver: str) -> None:
-    by_type: dict[str, Counter] = {}
-    for e in events:
-        by_type.setdefault(e.type, Counter())[e.status] += 1
-    head = Table(title=f"events in {source} (config {preset}, {driver})")
-    head.add_column("type")
-    for col in ("confirmed", "candidate", "withdrawn"):
-        head.add_column(col, justify="right")
-    for typ in sorted(by_type):
-        c = by_type[typ]
-        head.add_row(typ, str(c["confirmed"]), str(c["candidate"]), str(c["withdrawn"]))
-    if not events:
-        console.print(f"no events in {source}")
-        return
-    console.print(head)
-    shown = [e for e in events if e.counts][:TABLE_MAX_ROWS]
-    if not shown:
-        return
-    tab = Table(title=f"events (first {len(shown)})" if len(shown) == TABLE_MAX_ROWS else "events")
-    for col in ("type", "status", "start s", "detected s", "end s", "tracks", "lane", "x m", "y m"):
-        numeric = col.endswith((" s", " m"))
-        tab.add_column(col, justify="right" if numeric else "left", no_wrap=col != "tracks")
-    for e in shown:
-        tracks = ",".join(e.track_ids[:3]) + (
-            f" +{len(e.track_ids) - 3}" if len(e.track_ids) > 3 else ""
+    driver = "stream" if stream else "batch"
+    written = [out_path, *([out / "events.openlabel.json"] if openlabel else [])]
+    if json:
+        print_json(
+            {
+                "input": str(rec_path),
+                "config": cfg.name,
+                "driver": driver,
+                "events_by_type": event_counts(events),
+                "written": [str(p) for p in written],
+                "events": [e.to_dict() for e in events],
+            }
         )
-        tab.add_row(
-            e.type,
-            e.status,
-            f"{e.start_time:.2f}",
-            f"{e.detected_time:.2f}" if e.detected_time is not None else "",
-            f"{e.end_time:.2f}",
-            tracks,
-            e.lane_id or "",
-            f"{e.x:.1f}",
-            f"{e.y:.1f}",
-        )
-    console.print(tab)
+        return
+    print_event_summary(events, rec_path, cfg.name, driver)
+    console.print("wrote " + " and ".join(map(str, written)))

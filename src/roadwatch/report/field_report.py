@@ -5,7 +5,7 @@ recordings run on Unix time), a map of event places along the road (hot spots) a
 recordings (most accidents and breakdowns, then most events per hour).
 
 It reads ``summary.json``, ``recordings/*/done.json`` and ``events.parquet`` as the batch wrote
-them (:mod:`roadwatch.pipeline.batch_runner`); it runs no detection.
+them (:mod:`roadwatch.runners.batch`); it runs no detection.
 """
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ from matplotlib.ticker import MaxNLocator
 from roadwatch.errors import InputError
 from roadwatch.io.events_dataset import UNIX_TIME_MIN_S, read_events_dataset
 from roadwatch.io.jsonfile import load_json
-from roadwatch.pipeline.batch_runner import (
+from roadwatch.report.html import Card, FigureItem, Section, Table, write_report
+from roadwatch.report.style import event_colour, new_figure
+from roadwatch.runners.batch import (
     DATASET_NAME,
     DONE_NAME,
     RECORDINGS_DIR,
     SUMMARY_NAME,
 )
-from roadwatch.report.html import Card, FigureItem, Section, Table, write_report
-from roadwatch.report.style import event_colour, new_figure
 
 #: The paper's field run (reference-method.md): 128 days, 12,290 fifteen-minute segments.
 PAPER_FIELD_RUN: dict[str, float] = {
