@@ -88,13 +88,13 @@ def test_an_id_switch_keeps_one_stop_and_its_breakdown() -> None:
     assert bd.details["continues"] == "L" and bd.details["stop_start_s"] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize(("back_at", "stitched"), [(21.5, True), (23.0, False)])
+@pytest.mark.parametrize(("back_at", "stitched"), [(21.5, True), (24.0, False)])
 def test_a_gap_in_a_standing_track(back_at: float, stitched: bool) -> None:
     # L stands at 600 m, is not seen after 20.0 s, and is back at the same place at 21.5 s
-    # (or 23.0 s). The gap restarts its kinematics (> max_gap_s, 1 s): the speed is unknown at
+    # (or 24.0 s). The gap restarts its kinematics (> max_gap_s, 1 s): the speed is unknown at
     # the first sample back, so L is not standing there, and stands again 0.1 s later (within
-    # the 0.5 s tolerance). A gap of 1.5 s (<= stitch_gap_s, 2 s) does not end the stop;
-    # one of 3 s does.
+    # the 0.5 s tolerance). A gap of 1.5 s (<= stitch_gap_s, 3.5 s) does not end the stop;
+    # one of 4 s does.
     track = lambda t: (np.full(t.shape, 600.0), np.full(t.shape, LANE1))  # noqa: E731
     tracks = {**FLOW, "L1": (track, "CAR", 0, 20.0), "L2": (track, "CAR", back_at, 99)}
     rec = scene(tracks, 40.0)
@@ -130,7 +130,7 @@ def test_a_chain_of_switches() -> None:
 @pytest.mark.parametrize(
     "parts",
     [
-        [("L", 600, 0, 20.0), ("L2", 600, 23.0, 99)],  # 3.2 s after L's last sample (> 2 s)
+        [("L", 600, 0, 20.0), ("L2", 600, 24.0, 99)],  # 4.2 s after L's last one (> 3.5 s)
         [("L", 600, 0, 20.0), ("L2", 605, 20.1, 99)],  # 5 m away (> 2.5 m): another vehicle
         [("L", 600, 0, 99), ("L2", 606, 20.1, 99)],  # L is still there: a second vehicle
     ],
@@ -171,8 +171,11 @@ def test_wrecks_under_new_ids_stay_the_accident(radius: float) -> None:
     (acc,) = of_type(ev, "accident")
     assert acc.track_ids == ("A", "B") and acc.start_time == pytest.approx(t_imp)
     after = [e for e in ev if e.type in ("standing_vehicle", "breakdown") and "A2" in e.track_ids]
-    if radius:  # A2 continues A, which was at the accident's scene: no stop events of its own
-        assert after == []
+    if radius:  # A2 continues A, one of the accident's vehicles: no breakdown, and A's stop in
+        # its lane (standing from 0.1 s, a standing vehicle before it was hit) goes on as one
+        # standing_vehicle to the end under both ids
+        assert [(e.type, e.track_ids) for e in after] == [("standing_vehicle", ("A", "A2"))]
+        assert (after[0].start_time, after[0].end_time) == pytest.approx((0.1, 49.9))
     else:  # A2 stands from 12.2 s (speed known) and is taken for a breakdown 30 s later
         (bd,) = of_type(after, "breakdown")
         assert (bd.start_time, bd.detected_time) == pytest.approx((12.2, 42.2))
@@ -189,3 +192,24 @@ def test_merge_joins_breakdowns_of_one_stop() -> None:
         (5.0, 7.0, 60.0),
         (70.0, 72.0, 90.0),
     ]
+
+
+@pytest.mark.parametrize(
+    ("start", "x", "joined"),
+    [
+        (43.8, 0.5, True),  # 3.8 s after the first ended, 0.5 m away: the same vehicle
+        (75.0, 0.5, False),  # 35 s after (> rejoin_s 30 s): another breakdown
+        (43.8, 5.0, False),  # 5 m away (> 2.5 m): another vehicle
+    ],
+)
+def test_merge_rejoins_a_breakdown_at_its_place(start: float, x: float, joined: bool) -> None:
+    first = _stop(("a",), 5.0, 40.0, typ="breakdown")
+    later = replace(_stop(("b",), start, start + 30.0, typ="breakdown"), x=x)
+    out = merge_continued([first, later], rejoin_s=30.0, radius_m=2.5)
+    if joined:
+        assert [(e.track_ids, e.start_time, e.end_time) for e in out] == [
+            (("a", "b"), 5.0, start + 30.0)
+        ]
+    else:
+        assert out == [first, later]
+    assert merge_continued([first, later]) == [first, later]  # rejoining off by default

@@ -18,6 +18,7 @@ from roadwatch.config import Config
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
+from roadwatch.pipeline.causes import link_causes
 from roadwatch.pipeline.events import (
     PairAssembler,
     RunRule,
@@ -104,6 +105,7 @@ def detect_batch(
         if progress is not None:
             progress(f)
 
+    end_time = float(rec.frame_times[-1]) if len(rec.frame_times) else -np.inf
     rec = usable_rows(rec, cfg)
     feat, fi = recording_features(rec, lanes, cfg)
     tick(0.4)
@@ -119,39 +121,49 @@ def detect_batch(
 
     events: list[Event] = []
     # -- accidents and near misses first: their vehicles do not raise standing / breakdown
-    pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg)
+    pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg, end_time)
     events += pair_events
-    in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
+    participant, in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
     tick(0.6)
     # -- per-track run rules
-    stand = st_rules.standing(feat, cfg.standing)
-    rn_stand = runs(key, t, stand, stop_gap_s(cfg), cfg.standing.tolerance_s)
-    stand_start, link, in_accident = stitch_batch(
-        rec, fi, fr.x, fr.y, fr.speed, stand, rn_stand, in_accident, cfg.standing
-    )
-    cond = engine.standing_conditions(feat, cfg, stand, stand_start)
-    sv = cond[0]  # not latched: a queue forming behind the first to stop ends its "standing"
+    stop_gap = stop_gap_s(cfg)
+    stopped = st_rules.stopped_state(key, t, fr.speed, cfg.standing, stop_gap)
+    stand = st_rules.standing(feat, stopped)
+    rn_stand = runs(key, t, stand, stop_gap, cfg.standing.tolerance_s)
+    explained = st_rules.explained(stand, feat, cfg.standing)
+    last_expl = st_rules.last_true_time(explained, t, rn_stand.new)
+    stand_start, link, in_accident, participant, last_expl = stitch_batch(
+        rec, fi, fr.x, fr.y, fr.speed, stand, rn_stand, in_accident, participant, last_expl,
+        cfg.standing,
+    )  # fmt: skip
+    cond = engine.standing_conditions(feat, cfg, stand, stand_start, last_expl)
+    sv = cond[0]  # not latched: a vehicle that stops behind it later makes it queued
     bd = st_rules.latch(cond[1], rn_stand.run)
-    preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident)
+    preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident, participant & stand)
+    origins = {"breakdown": stand_start}  # per rule, where its event starts (else: its run)
     if "wrong_way" in preds:
         raw = preds["wrong_way"]
         rn = runs(key, t, raw, gap_s, cfg.wrong_way.tolerance_s)
-        held = raw & (t - rn.start >= cfg.wrong_way.min_s)
+        first = np.maximum(np.maximum.accumulate(np.where(rn.new, np.arange(len(t)), -1)), 0)
+        far = tr_rules.far_enough(fr.x, fr.y, fr.x[first], fr.y[first], cfg.wrong_way)
+        held = raw & (t - rn.start >= cfg.wrong_way.min_s) & far
         segment = np.cumsum(feat.frames.segment_start) - 1
-        preds["wrong_way"] = engine.wrong_way_latched(feat, raw, st_rules.latch(held, segment))
+        preds["wrong_way"] = engine.wrong_way_latched(feat, held, st_rules.latch(held, segment))
+        origins["wrong_way"] = rn.start  # where its wrong-way run began
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
         rn = runs(key, t, pred, tr.gap_s, tr.tolerance_s)
-        origin = stand_start if tr.rule.type == "breakdown" else t
+        origin = origins.get(tr.rule.type, t)
         make = _track_maker(tr.rule, feat, name_of, lane_ids, link, stand_start, names)
         events += batch_run_events(tr.rule, t, pred, rn, origin, make)
     tick(0.8)
     # -- traffic jams per carriageway
     jr = engine.jam_rule(cfg)
     if jr is not None:
-        events += _jam_events(jr, feat, fi, name_of, cfg)
+        events += _jam_events(jr, feat, fi, name_of, cfg, cond[2])
     tick(1.0)
-    return sort_events(merge_continued(events))
+    joined = merge_continued(events, cfg.breakdown.rejoin_s, cfg.standing.stitch_radius_m)
+    return sort_events(link_causes(joined, cfg.traffic_jam.cause_radius_m))
 
 
 def _track_maker(
@@ -234,12 +246,14 @@ def _jam_events(
     fi: np.ndarray,
     name_of: Callable[[np.ndarray], np.ndarray],
     cfg: Config,
+    queued: np.ndarray,
 ) -> list[Event]:
     road, _, cnt, mean_v, mx, my, grow, rows, inv = jam_groups(feat, fi)
     if not len(road):
         return []
     t = feat.frames.t[grow]
-    pred = tr_rules.traffic_jam(cnt, mean_v, cfg.traffic_jam)
+    n_queued = np.bincount(inv, weights=queued[rows], minlength=len(road))
+    pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, cfg.traffic_jam)
     rn = runs(road, t, pred, cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s)
 
     def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
@@ -253,14 +267,34 @@ def _jam_events(
             float(mx[det]),
             float(my[det]),
             None,
-            jam_details(cnt[det], mean_v[det], feat.road[grow[det]]),
+            jam_details(feat, members, queued, mean_v[det], feat.road[grow[det]]),
         )
 
     return batch_run_events(rule, t, pred, rn, t, make)
 
 
-def jam_details(count: int, mean_speed: float, road: int) -> dict:
-    return {"vehicles": int(count), "mean_speed_kmh": _r(mean_speed * KMH), "road_index": int(road)}
+def jam_details(
+    feat: Features, members: np.ndarray, queued: np.ndarray, mean_speed: float, road: int
+) -> dict:
+    """Details of a jam at its detection: the vehicles counted on the carriageway (``members``,
+    rows of one frame) and their mean speed (m/s); of those queued (``queued`` per row), how many
+    wait and, where any do, the queue's length (m, along the lane from its tail to its head) and
+    the positions (m) of its tail (the dangerous end of the queue) and head."""
+    out = {
+        "vehicles": len(members),
+        "mean_speed_kmh": _r(mean_speed * KMH),
+        "road_index": int(road),
+    }
+    q = members[queued[members]]
+    out["vehicles_waiting"] = len(q)
+    if len(q):
+        fr = feat.frames
+        s = feat.s[q]
+        tail, head = int(q[np.argmin(s)]), int(q[np.argmax(s)])
+        out["queue_length_m"] = _r(feat.s[head] - feat.s[tail])
+        out["tail_x"], out["tail_y"] = _r(fr.x[tail]), _r(fr.y[tail])
+        out["head_x"], out["head_y"] = _r(fr.x[head]), _r(fr.y[head])
+    return out
 
 
 def last_fast(
@@ -286,6 +320,7 @@ def _pair_events(
     name_of: Callable[[np.ndarray], np.ndarray],
     lanes: LaneMap,
     cfg: Config,
+    end_time: float,
 ) -> tuple[list[Event], list[tuple[float, frozenset[str]]]]:
     t = feat.frames.t
     a = cfg.accident
@@ -293,7 +328,9 @@ def _pair_events(
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
     acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg)
     nm_hits = engine.near_miss_hits(feat, cfg)
-    evr = engine.evidence_rows(feat, cfg)
+    idx = np.arange(len(t))
+    seg_t = t[np.maximum.accumulate(np.where(feat.frames.segment_start, idx, 0))]
+    evr = engine.evidence_rows(feat, cfg, t - seg_t)
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
 
@@ -310,6 +347,7 @@ def _pair_events(
         (evr.impacts, feat.pair_i[evr.impacts]),
         (evr.stopped, evr.stopped),
         (evr.braking, evr.braking),
+        (evr.young, evr.young),
     ):
         order, off = by_frame(fi[rows])
         groups.append((sel[order], off))
@@ -347,8 +385,8 @@ def _pair_events(
             if nxt >= len(hit_frames):
                 break
             k = int(hit_frames[nxt])
-    acc.finish()
-    nm.finish()
+    acc.finish(end_time)
+    nm.finish(end_time)
     return acc.events() + nm.events(), acc.active_log or []
 
 
@@ -358,13 +396,14 @@ def _in_accident(
     feat: Features,
     log: list[tuple[float, frozenset[str], tuple]],
     radius_m: float,
-) -> np.ndarray:
-    """Per row: its vehicle was in an accident in progress, or within ``radius_m`` of one, at
-    its frame (after that frame's accident step), from the assembler's log of (frame time,
-    active tracks, active places)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per row: its vehicle was one of an accident in progress at its frame (after that frame's
+    accident step), and: it was, or within ``radius_m`` of one (see :func:`scene_mask`); from
+    the assembler's log of (frame time, active tracks, active places)."""
+    member = np.zeros(rec.n_rows, dtype=bool)
     out = np.zeros(rec.n_rows, dtype=bool)
     if not log:
-        return out
+        return member, out
     frame_of = {float(tk): k for k, tk in enumerate(rec.frame_times.tolist())}
     names = rec.track_names.astype(str)
     order = np.argsort(fi, kind="stable")
@@ -373,8 +412,10 @@ def _in_accident(
     for tk, tracks, places in log:
         k = frame_of[tk]
         rows = order[offsets[k] : offsets[k + 1]]
-        out[rows] = scene_mask(names[rec.track[rows]], x[rows], y[rows], tracks, places, radius_m)
-    return out
+        m, sc = scene_mask(names[rec.track[rows]], x[rows], y[rows], tracks, places, radius_m)
+        member[rows] = m
+        out[rows] = sc
+    return member, out
 
 
 def scene_mask(
@@ -384,12 +425,14 @@ def scene_mask(
     tracks: frozenset[str],
     places: tuple[tuple[float, float], ...],
     radius_m: float,
-) -> np.ndarray:
-    """Rows of one frame that are vehicles of an active accident or within ``radius_m`` of one."""
-    out = np.array([n in tracks for n in names.tolist()], dtype=bool)
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of one frame that are vehicles of an active accident, and those that are or lie
+    within ``radius_m`` of one."""
+    member = np.array([n in tracks for n in names.tolist()], dtype=bool)
+    out = member.copy()
     r2 = radius_m * radius_m
     for px, py in places:
         dx = x - px
         dy = y - py
         out |= dx * dx + dy * dy <= r2
-    return out
+    return member, out

@@ -61,7 +61,8 @@ def track_rules(cfg: Config) -> list[TrackRule]:
         out.append(TrackRule(RunRule("speeding", sp.min_s, sp.confidence), sp.tolerance_s, gap))
     ww = cfg.wrong_way
     if ww.enabled:
-        out.append(TrackRule(RunRule("wrong_way", ww.min_s, ww.confidence), ww.tolerance_s, gap))
+        # held by the drivers (min_s and min_distance_m, see wrong_way_latched): no hold here
+        out.append(TrackRule(RunRule("wrong_way", 0.0, ww.confidence), ww.tolerance_s, gap))
     pd = cfg.pedestrian
     if pd.enabled:
         out.append(
@@ -85,6 +86,7 @@ def accident_rules(cfg: Config) -> AssemblerRules:
         merge_radius_m=a.merge_radius_m,
         merge_gap_s=a.merge_gap_s,
         confidence=a.confidence,
+        scene_hold_s=a.scene_hold_s,
     )
 
 
@@ -101,10 +103,6 @@ def near_miss_rules(cfg: Config) -> AssemblerRules:
     )
 
 
-#: Per-track rules a vehicle of an accident in progress does not raise (the accident explains it).
-EXPLAINED_BY_ACCIDENT = ("standing_vehicle", "standing_shoulder", "breakdown")
-
-
 def track_predicates(
     feat: Features,
     cfg: Config,
@@ -112,15 +110,18 @@ def track_predicates(
     standing_lane: np.ndarray,
     breakdown: np.ndarray,
     in_accident: np.ndarray,
+    participant: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """Per-row predicates of the per-track rules (``stand``: standing; ``standing_lane``: the
     standing-vehicle condition and ``breakdown`` the latched breakdown condition, see
-    :func:`standing_conditions`;
-    ``in_accident``: the row's vehicle is at the scene of an accident in progress)."""
+    :func:`standing_conditions`; ``in_accident``: the row's vehicle is at the scene of an
+    accident in progress; ``participant``: it is one of that accident's vehicles — a wreck
+    standing in a driving lane is a standing vehicle whatever stands around it)."""
     out: dict[str, np.ndarray] = {}
     free = ~in_accident
     if cfg.standing.enabled:
-        out["standing_vehicle"] = standing_lane & feat.on_road_lane & free
+        wreck = stand & feat.on_road_lane & participant
+        out["standing_vehicle"] = (standing_lane & feat.on_road_lane & free) | wreck
         out["standing_shoulder"] = st_rules.standing_on_shoulder(stand, feat) & free
     if cfg.breakdown.enabled:
         out["breakdown"] = breakdown & free
@@ -134,22 +135,35 @@ def track_predicates(
 
 
 def standing_conditions(
-    feat: Features, cfg: Config, stand: np.ndarray, stand_start: np.ndarray
+    feat: Features,
+    cfg: Config,
+    stand: np.ndarray,
+    stand_start: np.ndarray,
+    last_explained: np.ndarray,
 ) -> np.ndarray:
-    """(2, n): the per-row conditions of ``standing_vehicle`` (standing in a lane, not queued,
-    no jam around) and ``breakdown``. The breakdown condition is latched over the vehicle's
-    standing run by the drivers (once met, it holds until the vehicle moves), so a flickering
-    queue or traffic state does not split one breakdown into several events."""
-    sv = st_rules.standing_in_lane(stand, feat, cfg.standing, cfg.breakdown)
-    bd = st_rules.breakdown_qualifies(stand, stand_start, feat, cfg.breakdown, cfg.standing)
-    return np.array([sv, bd])
+    """(3, n): the per-row conditions of ``standing_vehicle`` (standing in a lane, not queued,
+    no jam around), ``breakdown`` and of being queued in a driving lane (``stand_start``: the stop's start, ``last_explained``
+    its last explained sample, s; see :mod:`roadwatch.rules.standing`). The breakdown
+    condition is latched over the vehicle's standing run by the drivers (once met, it holds
+    until the vehicle moves), so a flickering queue or traffic state does not split one
+    breakdown into several events."""
+    if not stand.any():  # most live frames: nothing stands
+        return np.zeros((3, len(stand)), dtype=bool)
+    t = feat.frames.t
+    flows = st_rules.traffic_flows(feat, cfg.breakdown)
+    queued = st_rules.queued_now(t, last_explained, cfg.standing)
+    sv = st_rules.standing_in_lane(stand, queued, flows, feat)
+    unexplained = st_rules.unexplained_s(t, stand_start, last_explained)
+    bd = st_rules.breakdown_qualifies(stand, stand_start, unexplained, flows, feat, cfg.breakdown)
+    return np.array([sv, bd, stand & feat.on_road_lane & queued])
 
 
-def wrong_way_latched(feat: Features, raw: np.ndarray, latched: np.ndarray) -> np.ndarray:
-    """The wrong-way condition once a vehicle was caught: a wrong-way driver stays one (while on
-    a lane) for the rest of its track segment, even standing or turning, so one event covers it.
-    ``raw``: the per-frame condition; ``latched``: it was held for ``min_s`` in this segment."""
-    return raw | (latched & feat.on_lane & feat.is_vehicle)
+def wrong_way_latched(feat: Features, held: np.ndarray, latched: np.ndarray) -> np.ndarray:
+    """The wrong-way condition of the events: ``held`` (the per-frame condition held for
+    ``min_s`` and ``min_distance_m`` since its run began), and once a vehicle was caught
+    (``latched``: held earlier in this track segment) for the rest of its segment while on a
+    lane, even standing or turning, so one event covers it."""
+    return held | (latched & feat.on_lane & feat.is_vehicle)
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,16 +245,19 @@ def near_miss_hits(feat: Features, cfg: Config) -> PairHits:
 @dataclass(frozen=True, eq=False)
 class EvidenceRows:
     """Crash evidence of the rows as indices: near pairs ``touching`` and ``impacts``, rows
-    ``stopped`` and ``braking``."""
+    ``stopped``, ``braking`` and ``young`` (track segment at most ``accident.successor_s``
+    old: possibly a crashed vehicle's new id)."""
 
     touching: np.ndarray
     impacts: np.ndarray
     stopped: np.ndarray
     braking: np.ndarray
+    young: np.ndarray
 
 
-def evidence_rows(feat: Features, cfg: Config) -> EvidenceRows:
-    """Crash evidence of all rows (one or many frames)."""
+def evidence_rows(feat: Features, cfg: Config, segment_age_s: np.ndarray) -> EvidenceRows:
+    """Crash evidence of all rows (one or many frames); ``segment_age_s`` per row: s since its
+    track segment began."""
     a = cfg.accident
     if not len(feat.pair_i):
         e = np.empty(0, dtype=np.int64)
@@ -253,6 +270,7 @@ def evidence_rows(feat: Features, cfg: Config) -> EvidenceRows:
         imp,
         np.flatnonzero(acc_rules.stopped(feat, a)),
         np.flatnonzero(acc_rules.braking(feat, a)),
+        np.flatnonzero(segment_age_s <= a.successor_s),
     )
 
 
@@ -314,6 +332,7 @@ def frame_evidence(
     impacts: np.ndarray,
     stopped: np.ndarray,
     braking: np.ndarray,
+    young: np.ndarray,
     name_of: Callable[[np.ndarray], np.ndarray],
 ) -> Evidence:
     """One frame's :class:`Evidence` from pair indices and row indices."""
@@ -330,4 +349,4 @@ def frame_evidence(
     def names(rows: np.ndarray) -> frozenset[str]:
         return frozenset(str(v) for v in name_of(rows))
 
-    return Evidence(pairs(touching), pairs(impacts), names(stopped), names(braking))
+    return Evidence(pairs(touching), pairs(impacts), names(stopped), names(braking), names(young))
