@@ -14,6 +14,10 @@ from service_helpers import Server, frames_of, ndjson, post_all, wait_for
 INGEST, OPERATOR = "ingest-secret-1", "operator-secret-2"
 NDJSON = {"Content-Type": "application/x-ndjson"}
 
+# The tests share one server and build on each other's frames (site b's clock), so they run in
+# one worker, in file order (`--dist loadgroup`, pyproject.toml).
+pytestmark = pytest.mark.xdist_group("service_api")
+
 
 @pytest.fixture(scope="module")
 def srv(tmp_path_factory, scenarios):
