@@ -10,9 +10,10 @@ is missing), so the service's events equal ``roadwatch detect --stream`` on the 
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,42 +33,115 @@ NUMERIC_FIELDS: dict[str, float | None] = {
     "score": 0.0,
     "z": None,
 }
+_NUMBER_TYPES = {int, float}
+_FRAME_KEYS = {"timestamp", "objects"}
+_OBJECT_KEYS = {"track_id", "x", "y", "class", *NUMERIC_FIELDS}
+_CLASS_SET = set(CLASS_CODE)
+_NUMERIC_ORDER = ["x", "y", *NUMERIC_FIELDS]
+_LOWS = np.array(
+    [-math.inf, -math.inf, *(-math.inf if v is None else v for v in NUMERIC_FIELDS.values())]
+)
+_SIZE_DIM = {"length": 0, "width": 1}  # columns of DEFAULT_SIZE_TABLE
+_NAN_COLUMNS = ("yaw", "vx", "vy", "score")  # detector columns NaN where not given
 NDJSON_TYPES = ("application/x-ndjson", "application/jsonl", "application/json-lines")
 
 
 @dataclass(frozen=True)
 class Frame:
-    """One validated frame: ``timestamp`` (s, data clock), ``body`` (the normalised JSON object,
-    as kept in the frame log) and the detector's columns (``n`` objects)."""
+    """One validated frame: ``timestamp`` (s, data clock), ``body`` (the JSON object as kept
+    in the frame log) and ``cols``, the detector's columns, built once at validation."""
 
     timestamp: float
     body: dict[str, Any]
+    cols: dict[str, Any] = field(compare=False, repr=False)
 
     @property
     def n(self) -> int:
         return len(self.body["objects"])
 
     def columns(self) -> dict[str, Any]:
-        """Keyword arguments of :meth:`StreamDetector.push` (besides ``frame_time``)."""
-        objs = self.body["objects"]
-        n = len(objs)
-        codes = np.array([CLASS_CODE[o.get("class", "CAR")] for o in objs], dtype=np.int8)
-        cols: dict[str, Any] = {
-            "track_id": [o["track_id"] for o in objs],
-            "x": np.array([o["x"] for o in objs], dtype=np.float64),
-            "y": np.array([o["y"] for o in objs], dtype=np.float64),
-            "cls": codes,
-            "timestamp": np.full(n, self.timestamp),
-        }
-        for dim, key in enumerate(("length", "width")):
-            cols[key] = np.array(
-                [o.get(key, DEFAULT_SIZE_TABLE[c, dim]) for o, c in zip(objs, codes, strict=True)],
-                dtype=np.float64,
-            )
-        for key in ("yaw", "vx", "vy", "score"):
-            if any(key in o for o in objs):
-                cols[key] = np.array([o.get(key, math.nan) for o in objs], dtype=np.float64)
-        return cols
+        """Keyword arguments of :meth:`StreamDetector.push` (besides ``frame_time``); a fresh
+        dict (the caller may pop from it), the arrays shared."""
+        return dict(self.cols)
+
+
+def _columns(t: float, objs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The detector's columns of validated, normalised objects (the slow path's)."""
+    n = len(objs)
+    codes = np.array([CLASS_CODE[o.get("class", "CAR")] for o in objs], dtype=np.int8)
+    cols: dict[str, Any] = {
+        "track_id": [o["track_id"] for o in objs],
+        "x": np.array([o["x"] for o in objs], dtype=np.float64),
+        "y": np.array([o["y"] for o in objs], dtype=np.float64),
+        "cls": codes,
+        "timestamp": np.full(n, t),
+    }
+    for key, dim in _SIZE_DIM.items():
+        cols[key] = np.array(
+            [o.get(key, DEFAULT_SIZE_TABLE[c, dim]) for o, c in zip(objs, codes, strict=True)],
+            dtype=np.float64,
+        )
+    for key in _NAN_COLUMNS:
+        if any(key in o for o in objs):
+            cols[key] = np.array([o.get(key, math.nan) for o in objs], dtype=np.float64)
+    return cols
+
+
+def _fast_frame(doc: Any) -> Frame | None:
+    """The frame of ``doc`` validated column-wise over all its objects, when it is already in
+    normal form (string track ids, contract class spellings, numbers, only known keys, no
+    nulls); None otherwise — :func:`parse_frame` then checks it object by object, normalises
+    it, or names what is wrong. Never accepts what that check refuses."""
+    if type(doc) is not dict or not doc.keys() <= _FRAME_KEYS:
+        return None
+    t, objs = doc.get("timestamp"), doc.get("objects")
+    if type(t) not in _NUMBER_TYPES or type(objs) is not list or not math.isfinite(t):
+        return None
+    if objs and set(map(type, objs)) != {dict}:
+        return None
+    keys: set[str] = set().union(*objs)
+    if not keys <= _OBJECT_KEYS:
+        return None
+    n = len(objs)
+    ids = [o.get("track_id") for o in objs]
+    if n and (set(map(type, ids)) != {str} or "" in ids or len(set(ids)) != n):
+        return None
+    names = [o.get("class", "CAR") for o in objs] if "class" in keys else []
+    if not set(names) <= _CLASS_SET:
+        return None
+    codes = (
+        np.array([CLASS_CODE[c] for c in names], dtype=np.int8)
+        if names
+        else np.full(n, CLASS_CODE["CAR"], dtype=np.int8)
+    )
+    num = ["x", "y", *(k for k in NUMERIC_FIELDS if k in keys)]
+    nan = math.nan
+    table = [[o.get(k, nan) for k in num] for o in objs]
+    if not set(map(type, itertools.chain.from_iterable(table))) <= _NUMBER_TYPES:
+        return None
+    try:
+        arr = np.array(table, dtype=np.float64).reshape(n, len(num))
+    except OverflowError:
+        return None
+    # numbers given: every key but the track id and the class
+    given = sum(map(len, objs)) - n - (sum("class" in o for o in objs) if names else 0)
+    missing = np.isnan(arr)
+    if int(missing.sum()) != n * len(num) - given or np.isinf(arr).any():
+        return None  # an explicit NaN / Infinity (the standard parser's), or x / y missing
+    if missing[:, :2].any() or (arr < _LOWS[[_NUMERIC_ORDER.index(k) for k in num]]).any():
+        return None
+    cols: dict[str, Any] = {"track_id": ids, "x": arr[:, 0].copy(), "y": arr[:, 1].copy()}
+    cols["cls"] = codes
+    cols["timestamp"] = np.full(n, float(t))
+    for key, dim in _SIZE_DIM.items():
+        col = arr[:, num.index(key)] if key in keys else np.full(n, nan)
+        cols[key] = np.where(np.isnan(col), DEFAULT_SIZE_TABLE[codes, dim], col)
+    for key in _NAN_COLUMNS:
+        if key in keys:
+            cols[key] = arr[:, num.index(key)].copy()
+    if "score" in keys and (cols["score"] > 1.0).any():
+        return None
+    return Frame(float(t), doc, cols)
 
 
 def _loads(line: bytes, row: int) -> Any:
@@ -95,6 +169,9 @@ def _number(obj: dict, key: str, where: str, row: int, low: float | None = None)
 
 def parse_frame(doc: Any, row: int = 1) -> Frame:
     """Validate one parsed frame object; ``row`` is its 1-based line in the body."""
+    fast = _fast_frame(doc)
+    if fast is not None:
+        return fast
     if not isinstance(doc, dict):
         raise InputError(f"a frame is a JSON object, got {type(doc).__name__}", row=row)
     if "timestamp" not in doc:
@@ -141,7 +218,7 @@ def parse_frame(doc: Any, row: int = 1) -> Frame:
                 f"must be within 0..1, got {clean['score']!r}", field=f"{where}score", row=row
             )
         out.append(clean)
-    return Frame(t, {"timestamp": t, "objects": out})
+    return Frame(t, {"timestamp": t, "objects": out}, _columns(t, out))
 
 
 def parse_body(body: bytes, content_type: str | None) -> list[Frame]:

@@ -30,7 +30,7 @@ import cloudpickle
 
 from roadwatch.pipeline.detect import StreamDetector
 from roadwatch.service.book import Change, EventBook, Incident
-from roadwatch.service.frames import Frame, first_disorder
+from roadwatch.service.frames import Frame, first_disorder, parse_frame
 from roadwatch.service.settings import ServiceSettings, SiteSpec
 from roadwatch.service.store import DuplicateFrames, Store
 
@@ -221,7 +221,7 @@ class SiteRunner:
             rows = self.store.frames_after(self.id, self._pushed_t, REPLAY_CHUNK)
             if not rows:
                 break
-            self._process([(Frame(t, body), None) for t, body in rows])
+            self._process([(parse_frame(body), None) for _, body in rows])
             n += len(rows)
         if n:
             log.info("site %s: replayed %d logged frames after the checkpoint", self.id, n)

@@ -60,6 +60,9 @@ class Store:
         self._local = threading.local()
         self._all: list[Any] = []
         self._lock = threading.Lock()
+        # SQLite has one writer at a time; its busy handler waits by sleeping (1, 2, 5, ... ms),
+        # so the service's threads take turns on this lock instead (handed over at once).
+        self._write_lock = threading.Lock() if dialect == "sqlite" else contextlib.nullcontext()
 
     # ------------------------------------------------------------------ plumbing
     def _conn(self) -> Any:
@@ -79,13 +82,14 @@ class Store:
         """A transaction; yields ``run(sql, params=()) -> cursor``."""
         conn = self._conn()
         if self.dialect == "sqlite":
-            conn.execute("BEGIN IMMEDIATE")
-            try:
-                yield lambda sql, params=(): conn.execute(sql, params)
-            except BaseException:
-                conn.execute("ROLLBACK")
-                raise
-            conn.execute("COMMIT")
+            with self._write_lock:
+                conn.execute("BEGIN IMMEDIATE")
+                try:
+                    yield lambda sql, params=(): conn.execute(sql, params)
+                except BaseException:
+                    conn.execute("ROLLBACK")
+                    raise
+                conn.execute("COMMIT")
         else:
             with conn.transaction(), conn.cursor() as cur:
 
@@ -96,6 +100,10 @@ class Store:
                 yield run
 
     def _query(self, sql: str, params: Sequence[Any] = ()) -> list[tuple]:
+        """A read: in SQLite's WAL a statement of its own sees one snapshot and takes no write
+        lock (readers never wait for the writer)."""
+        if self.dialect == "sqlite":
+            return self._conn().execute(sql, params).fetchall()
         with self.tx() as run:
             return list(run(sql, params).fetchall())
 
