@@ -16,6 +16,7 @@ Bounded in time: the feed runs ``--seconds`` (plus the start of the server).
 from __future__ import annotations
 
 import argparse
+import asyncio
 import datetime as dt
 import os
 import socket
@@ -106,19 +107,46 @@ def sse_reader(url: str, out: list[float], stop: threading.Event) -> None:
                 return
 
 
-def feeder(url: str, site: str, bodies: list[bytes], t0: float, hz: float, stats: dict) -> None:
-    with httpx.Client(base_url=url, timeout=30) as c:
-        for k, body in enumerate(bodies):
-            delay = t0 + k / hz - time.time()
-            if delay > 0:
-                time.sleep(delay)
-            while True:
-                r = c.post(f"/api/v1/sites/{site}/frames", content=body)
-                if r.status_code != 503:
-                    break
-                stats["refused"] += 1
-                time.sleep(0.02)
-            stats["accepted" if r.status_code == 202 else "errors"] += 1
+async def post(reader, writer, head: bytes, body: bytes) -> int:
+    """One HTTP/1.1 keep-alive POST on an open connection; the status code."""
+    writer.write(head + str(len(body)).encode() + b"\r\n\r\n" + body)
+    status = int((await reader.readline()).split()[1])
+    length = 0
+    while (line := await reader.readline()) not in (b"\r\n", b""):
+        if line.lower().startswith(b"content-length:"):
+            length = int(line.split(b":")[1])
+    await reader.readexactly(length)
+    return status
+
+
+async def feeder(port: int, site: str, bodies: list[bytes], t0: float, hz: float, stats: dict):
+    """One site's camera-rate feed over one keep-alive connection (a lean client: the load
+    generator shares the cores with the server)."""
+    reader, writer = await asyncio.open_connection("127.0.0.1", port)
+    head = (f"POST /api/v1/sites/{site}/frames HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            "Content-Type: application/json\r\nContent-Length: ").encode()  # fmt: skip
+    for k, body in enumerate(bodies):
+        delay = t0 + k / hz - time.time()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        while (status := await post(reader, writer, head, body)) == 503:
+            stats["refused"] += 1
+            await asyncio.sleep(0.02)
+        stats["accepted" if status == 202 else "errors"] += 1
+    writer.close()
+
+
+def feed_all(port: int, bodies: dict[str, list[bytes]], t0: float, hz: float, stats: dict):
+    async def run() -> None:
+        await asyncio.gather(*(feeder(port, s, b, t0, hz, stats[s]) for s, b in bodies.items()))
+
+    asyncio.run(run())
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU time (s) of a process so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -169,18 +197,17 @@ def main() -> None:
     stop = threading.Event()
     threading.Thread(target=sse_reader, args=(url, sse, stop), daemon=True).start()
     stats = {site: {"accepted": 0, "refused": 0, "errors": 0} for site in bodies}
-    feeds = [
-        threading.Thread(target=feeder, args=(url, s, b, start, args.hz, stats[s]))
-        for s, b in bodies.items()
-    ]
-    for th in feeds:
-        th.start()
-    time.sleep(max(0.0, start - time.time()) + 1.0)
+    feed = threading.Thread(target=feed_all, args=(port, bodies, start, args.hz, stats))
+    feed.start()
+    time.sleep(max(0.0, start - time.time()))
+    cpu0 = cpu_s(proc.pid)
+    time.sleep(1.0)
     mem = [rss_mb(proc.pid)]
-    while any(th.is_alive() for th in feeds):
+    while feed.is_alive():
         time.sleep(SAMPLE_EVERY_S)
         mem.append(rss_mb(proc.pid))
     wall = time.time() - start
+    cpu = cpu_s(proc.pid) - cpu0
     time.sleep(2.0)  # deliveries in flight
     sites = httpx.get(url + "/api/v1/sites", timeout=30).json()["sites"]
     metrics = httpx.get(url + "/metrics", timeout=30).text
@@ -196,6 +223,8 @@ def main() -> None:
     )
     print(f"frames accepted {accepted}/{n_frames} in {wall:.1f} s: {accepted / wall:.0f} frames/s "
           f"(offered {offered:.0f}/s, ratio {accepted / wall / offered:.2f}); 503s {refused}")  # fmt: skip
+    print(f"server CPU {cpu:.1f} s over the feed ({cpu / wall:.2f} cores): "
+          f"{accepted / cpu:.0f} frames per CPU second (target 1000, ratio {accepted / cpu / 1000:.2f})")  # fmt: skip
     lags = [s["lag_s"] for s in sites.values() if s["lag_s"] is not None]
     print(f"lag at the end (wall - data clock): max {max(lags):.2f} s, mean {np.mean(lags):.2f} s")
 

@@ -167,6 +167,7 @@ def test_order_duplicates_and_whole_body(srv):
     r = c.post("/api/v1/sites/b/frames", content=orjson.dumps({"timestamp": 12.5, "objects": []}))
     assert r.status_code == 202
     assert health() == {"last_timestamp": 12.5, "frames": 3}
+    check_sites_frames_and_metrics(srv)  # on these frames (a test of its own may run elsewhere)
 
 
 def test_oversized_body_is_413(srv):
@@ -236,7 +237,7 @@ def test_events_filters_and_one_event(srv, scenarios):
     assert changes[-2:] == ["acknowledged", "closed"]
 
 
-def test_sites_frames_and_metrics(srv):
+def check_sites_frames_and_metrics(srv):
     op = srv.client(OPERATOR)
     sites = op.get("/api/v1/sites").json()["sites"]
     assert sites["a"]["lanes"]["type"] == "FeatureCollection"

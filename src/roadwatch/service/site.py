@@ -266,12 +266,18 @@ class SiteRunner:
         return changes
 
     def _commit(self, changes: list[Change], force_checkpoint: bool = False) -> None:
+        """Store the changes, the last processed time and (when due) a checkpoint in one
+        transaction. Frames without changes need no transaction of their own until a
+        checkpoint is due: all that a restart relies on is that the changes of every frame up
+        to the stored last processed time are stored, and the frames after it are replayed from
+        the checkpoint (the detector is deterministic, so they make no changes again)."""
         t = self._pushed_t
         if not math.isfinite(t):
             return
         blob = None
         every = self.settings.checkpoint_every_s
-        if force_checkpoint or self._checkpoint_t is None or t - self._checkpoint_t >= every:
+        due = force_checkpoint or self._checkpoint_t is None or t - self._checkpoint_t >= every
+        if due:
             try:
                 blob = cloudpickle.dumps(self._detector)
             except Exception as err:  # state the pickler cannot take: the log is then kept whole
@@ -279,7 +285,8 @@ class SiteRunner:
                     "site %s: no checkpoint (%s); a restart replays the frame log", self.id, err
                 )
                 self._checkpoint_t = t  # tried again after checkpoint_every_s
-        self.store.commit_processed(self.id, t, changes, self.sinks, blob)
+        if changes or due:
+            self.store.commit_processed(self.id, t, changes, self.sinks, blob)
         self._recorded_t = max(self._recorded_t, t)
         if blob is not None:
             old = self._checkpoint_t
