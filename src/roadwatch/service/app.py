@@ -29,6 +29,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from roadwatch.dashboard import static_dir
 from roadwatch.errors import InputError
 from roadwatch.events import EVENT_TYPES, STATUSES
+from roadwatch.service.cameras import check_jpeg
 from roadwatch.service.frames import parse_body
 from roadwatch.service.runtime import Service
 from roadwatch.service.site import Refused, SiteRunner
@@ -150,6 +151,41 @@ class Api:
             return {"status": err.status, "error": err.message}
         self.svc.metrics.frames_in.labels(site.id).inc(n)
         return {"accepted": n}
+
+    async def post_image(self, request: Request) -> Response:
+        """One JPEG of a site's camera; its timestamp (s, the site's data clock) in the query
+        (``?timestamp=S``) or the ``X-Roadwatch-Timestamp`` header. 202 once buffered."""
+        site = self._site(request, "ingest")
+        if isinstance(site, Response):
+            return site
+        camera = request.path_params["camera"]
+        if site.vision is None or camera not in site.vision.rings:
+            return error(404, f"site {site.id} has no camera {camera!r}")
+        raw = request.query_params.get("timestamp") or request.headers.get("x-roadwatch-timestamp")
+        try:
+            t = float(raw) if raw is not None else math.nan
+        except ValueError:
+            t = math.nan
+        if not math.isfinite(t):
+            return error(400, f"field 'timestamp': a finite number (s) needed, got {raw!r}")
+        limit = self.svc.settings.max_image_bytes
+        length = request.headers.get("content-length")
+        if length is not None and length.isdigit() and int(length) > limit:
+            return error(413, f"image of {length} bytes is over the limit of {limit}")
+        chunks, size = [], 0
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size > limit:
+                return error(413, f"image is over the limit of {limit} bytes")
+            chunks.append(chunk)
+        data = b"".join(chunks)
+        try:
+            check_jpeg(data)
+            n = site.add_image(camera, t, data)
+        except InputError as err:
+            return error(409 if err.field == "timestamp" else 400, str(err))
+        self.svc.metrics.images_in.labels(site.id, camera).inc()
+        return json_response({"accepted": 1, "buffered": n}, 202)
 
     async def end_stream(self, request: Request) -> Response:
         site = self._site(request, "ingest")
@@ -384,6 +420,7 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/sites/{{site}}/frames", api.post_frames, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/frames", api.frames, methods=["GET"]),
         Route(f"{v1}/sites/{{site}}/end", api.end_stream, methods=["POST"]),
+        Route(f"{v1}/sites/{{site}}/cameras/{{camera}}/images", api.post_image, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/live", api.live),
         WebSocketRoute(f"{v1}/sites/{{site}}/ws", api.ingest_ws),
         Route(f"{v1}/events", api.events),

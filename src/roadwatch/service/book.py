@@ -74,20 +74,41 @@ class Incident:
     operator: dict[str, Any] | None = None
     last_t: float = 0.0  # data time of the latest detector change (s)
     event: dict[str, Any] = field(default_factory=dict)  # the API event of ``version``
+    #: The image verifier's verdict (live hybrid): ``status`` (or None: the rules' stands),
+    #: ``sources``, ``confidence``, ``details`` laid over the detector's event.
+    verdict: dict[str, Any] | None = None
 
-    def content(self) -> Event:
+    def raw(self) -> Event:
         """The merge of the parts (the event ``detect --stream`` gives at the end)."""
         parts = sorted((p.event for p in self.parts), key=raised_time)
         merged = merge_continued(parts)
         return merged[0]
 
-    def parts_json(self) -> list[list[Any]]:
-        return [[p.event.to_dict(), p.ended] for p in self.parts]
+    def content(self) -> Event:
+        """:meth:`raw` with the verifier's verdict, if any."""
+        ev = self.raw()
+        v = self.verdict
+        if v is None:
+            return ev
+        return ev.with_(
+            status=v["status"] or ev.status,
+            sources=tuple(v["sources"]),
+            confidence=ev.confidence if v["confidence"] is None else v["confidence"],
+            details={**ev.details, **v["details"]},
+        )
+
+    def parts_json(self) -> list[list[Any]] | dict[str, Any]:
+        parts = [[p.event.to_dict(), p.ended] for p in self.parts]
+        return parts if self.verdict is None else {"parts": parts, "verdict": self.verdict}
 
     @classmethod
     def restore(cls, row: dict[str, Any]) -> Incident:
         """From a store row (``id, site, type, version, active, parts, event``)."""
-        parts = [Part(Event.from_dict(d), bool(e)) for d, e in row["parts"]]
+        stored = row["parts"]
+        verdict = None
+        if isinstance(stored, dict):  # parts and the verifier's verdict
+            stored, verdict = stored["parts"], stored["verdict"]
+        parts = [Part(Event.from_dict(d), bool(e)) for d, e in stored]
         ev = row["event"]
         return cls(
             id=row["id"],
@@ -99,6 +120,7 @@ class Incident:
             operator=ev.get("operator"),
             last_t=float(row["last_t"]),
             event=ev,
+            verdict=verdict,
         )
 
 
@@ -149,7 +171,7 @@ class EventBook:
         if cont is not None:
             keys.add(str(cont))
         for inc in sorted(self.incidents.values(), key=lambda i: -i.last_t):
-            if inc.type != ev.type or not keys & set(inc.content().track_ids):
+            if inc.type != ev.type or not keys & set(inc.raw().track_ids):
                 continue
             parts = sorted([*(p.event for p in inc.parts), ev], key=raised_time)
             if len(merge_continued(parts)) == 1:
@@ -206,8 +228,8 @@ class EventBook:
                     i
                     for i in self.incidents.values()
                     if i.type == ev.type
-                    and raised_time(i.content()) == r
-                    and (tracks & set(i.content().track_ids) or not tracks)
+                    and raised_time(i.raw()) == r
+                    and (tracks & set(i.raw().track_ids) or not tracks)
                 ),
                 None,
             )
@@ -279,6 +301,14 @@ class EventBook:
         ]
         for k in old:
             del self.incidents[k]
+
+    def apply_verdict(self, inc: Incident, verdict: dict[str, Any], t: float) -> Change | None:
+        """The verifier's verdict on ``inc`` (see :attr:`Incident.verdict`): a new version
+        when it changes the event."""
+        before = inc.content()
+        inc.verdict = verdict
+        inc.last_t = max(inc.last_t, t)
+        return self._version(inc, before, inc.active)
 
     # ------------------------------------------------------------------ operator
     def operator_action(self, inc: Incident, state: str, note: str | None) -> Change:

@@ -46,17 +46,26 @@ class Metrics:
         self.backlog = Gauge(
             "roadwatch_outbox_backlog", "Versions not yet delivered", ["sink"], registry=reg
         )
+        self.verify_s = Histogram(
+            "roadwatch_verify_seconds", "Image verifier time per candidate", ["site"],
+            buckets=BUCKETS_S, registry=reg,
+        )  # fmt: skip
+        self.images_in = Counter(
+            "roadwatch_images_accepted", "Camera images accepted", ["site", "camera"], registry=reg
+        )
         self.events = Counter(
             "roadwatch_event_changes", "Event versions written", ["type", "change"], registry=reg
         )
 
     def observe(self, name: str, key: str, value: float) -> None:
-        """``name``: ``detect_seconds``, ``frame_to_stored_seconds`` (key: site),
+        """``name``: ``detect_seconds``, ``frame_to_stored_seconds``, ``verify_seconds`` (key: site),
         ``delivery_seconds`` (key: sink) or ``event`` (key ``type|change``)."""
         if name == "detect_seconds":
             self.detect_s.labels(key).observe(value)
         elif name == "frame_to_stored_seconds":
             self.stored_s.labels(key).observe(value)
+        elif name == "verify_seconds":
+            self.verify_s.labels(key).observe(value)
         elif name == "delivery_seconds":
             self.delivery_s.labels(key).observe(value)
         elif name == "event":

@@ -12,6 +12,8 @@ Sites come from ``--site ID=LANES.geojson`` and/or a TOML file (``--config``)::
     lanes = "a9.geojson"           # relative to the TOML file
     preset = "default"             # a preset name or a detector TOML
     georef = { crs = "EPSG:25832", origin = [695000.0, 5347000.0] }
+    cameras = "cameras.json"       # the hybrid, live: calibrations (as for detect --images)
+    model = "model.onnx"           # the verifier's model (default: the shipped demo model)
 
 Secrets never live here: tokens and the webhook secret come from the environment.
 """
@@ -21,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +33,7 @@ from roadwatch.errors import InputError
 from roadwatch.io.lanes import read_lanes
 from roadwatch.road.georef import Georeference
 from roadwatch.road.lanes import LaneMap
+from roadwatch.vision.camera import Camera
 
 SITE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 DEFAULT_PORT = 8470
@@ -39,13 +43,16 @@ DEFAULT_DATA = Path("roadwatch-data")
 @dataclass(frozen=True)
 class SiteSpec:
     """One site: ``id``, its lane map (and the GeoJSON it came from), detector config and
-    optional georeference (metric frame -> WGS84)."""
+    optional georeference (metric frame -> WGS84); ``cameras`` (name -> calibration) and the
+    verifier's ONNX ``model`` for the live hybrid (no cameras: rules only)."""
 
     id: str
     lanes_path: Path
     lanes: LaneMap
     config: Config
     georef: Georeference | None = None
+    cameras: Mapping[str, Camera] = field(default_factory=dict)
+    model: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -58,6 +65,8 @@ class ServiceSettings:
     time an ended incident stays joinable in memory. ``frame_log_keep_s``: data time of frames
     the log keeps before the checkpoint. ``retry_base_s``/``retry_max_s``: back-off of the
     dispatchers (doubling). ``sse_rate_hz``: default rate of a site's live frame stream.
+    ``image_buffer_bytes``: JPEG bytes each camera's ring keeps (the oldest dropped);
+    ``max_image_bytes``: largest image body (more: 413).
     """
 
     host: str = "127.0.0.1"
@@ -77,6 +86,8 @@ class ServiceSettings:
     denm: bool = False
     station_id: int = 1
     sse_rate_hz: float = 10.0
+    image_buffer_bytes: int = 64 * 1024 * 1024
+    max_image_bytes: int = 4 * 1024 * 1024
     sites: tuple[SiteSpec, ...] = field(default_factory=tuple)
 
     def with_(self, **changes: Any) -> ServiceSettings:
@@ -94,6 +105,8 @@ def make_site(
     preset: str | Path | None = None,
     georef: dict[str, Any] | None = None,
     *,
+    cameras: str | Path | None = None,
+    model: str | Path | None = None,
     source: str = "--site",
 ) -> SiteSpec:
     """A :class:`SiteSpec`; bad ids, maps, presets or georeferences are :class:`InputError`."""
@@ -103,7 +116,20 @@ def make_site(
         )
     path = Path(lanes)
     ref = None if georef is None else Georeference.from_mapping(georef, source=source)
-    return SiteSpec(site_id, path, read_lanes(path), load_config(str(preset or "default")), ref)
+    cams: dict[str, Camera] = {}
+    onnx = None
+    if cameras is not None:
+        from roadwatch.io.images import read_cameras_json
+        from roadwatch.vision import demo_model_path
+
+        cams = read_cameras_json(cameras)
+        onnx = Path(model) if model is not None else demo_model_path()
+        if not onnx.is_file():
+            raise InputError("no such model file", source=source, field="model")
+    elif model is not None:
+        raise InputError("a model needs cameras (cameras.json)", source=source, field="model")
+    cfg = load_config(str(preset or "default"))
+    return SiteSpec(site_id, path, read_lanes(path), cfg, ref, cams, onnx)
 
 
 def parse_site_option(text: str, preset: str | None) -> SiteSpec:
@@ -145,12 +171,15 @@ def load_service_toml(path: Path, preset: str | None) -> tuple[dict[str, Any], l
             raise InputError(
                 "a site needs 'lanes' (a GeoJSON lane map)", source=where, field="lanes"
             )
-        extra = set(body) - {"lanes", "preset", "georef"}
+        extra = set(body) - {"lanes", "preset", "georef", "cameras", "model"}
         if extra:
             raise InputError("unknown key", source=where, field=min(extra))
         lanes = (path.parent / body["lanes"]).resolve()
         site_preset = body.get("preset", preset)
         if isinstance(site_preset, str) and site_preset.endswith(".toml"):
             site_preset = str((path.parent / site_preset).resolve())
-        sites.append(make_site(site_id, lanes, site_preset, body.get("georef"), source=where))
+        files = {k: (path.parent / body[k]).resolve() for k in ("cameras", "model") if k in body}
+        sites.append(
+            make_site(site_id, lanes, site_preset, body.get("georef"), **files, source=where)
+        )
     return dict(svc), sites

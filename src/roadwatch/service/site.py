@@ -29,7 +29,8 @@ from typing import Any
 import cloudpickle
 
 from roadwatch.pipeline.detect import StreamDetector
-from roadwatch.service.book import Change, EventBook, Incident
+from roadwatch.service.book import Change, EventBook, Incident, raised_time
+from roadwatch.service.cameras import SiteVision, verdict_of
 from roadwatch.service.frames import Frame, first_disorder, parse_frame
 from roadwatch.service.settings import ServiceSettings, SiteSpec
 from roadwatch.service.store import DuplicateFrames, Store
@@ -102,6 +103,14 @@ class SiteRunner:
         since = self._recorded_t - settings.keep_ended_s
         incidents = [Incident.restore(r) for r in store.incidents_of(self.id, since)]
         self.book = EventBook(self.id, settings.keep_ended_s, self._decorate, incidents)
+        self.vision = (
+            SiteVision(spec.cameras, spec.model, spec.config.vision, settings.image_buffer_bytes)
+            if spec.cameras and spec.model is not None
+            else None
+        )
+        #: Incidents waiting for the verifier: id -> data time (s) their window is complete.
+        self._pending: dict[str, float] = {}
+        self._watch(incidents)
         self.error: str | None = None
         self._thread = threading.Thread(target=self._run, name=f"site-{self.id}", daemon=True)
 
@@ -250,7 +259,9 @@ class SiteRunner:
                 if t_in is not None:
                     done.append((t_in, item))
                 if t > self._recorded_t:
-                    changes += self.book.apply(updates, t)
+                    new = self.book.apply(updates, t)
+                    self._watch([ch.incident for ch in new])
+                    changes += new + self._verify_due()
             if self._pushed_t > self._recorded_t or changes:
                 self._commit(changes)
         now = time.perf_counter()
@@ -258,6 +269,52 @@ class SiteRunner:
             self.observe("frame_to_stored_seconds", self.id, now - t_in)
         if self.latest is not None and self.last_frame_at is not None:
             self.lag_s = time.time() - float(self.latest["timestamp"])
+
+    # ------------------------------------------------------------------ live hybrid
+    def _watch(self, incidents: list[Incident]) -> None:
+        """Queue the incidents the verifier checks (a candidate type, counting or an accident
+        to re-check, no verdict yet) until their window is complete."""
+        if self.vision is None:
+            return
+        cfg = self.vision.config
+        for inc in incidents:
+            if inc.verdict is not None or inc.id in self._pending:
+                continue
+            ev = inc.raw()
+            recheck = ev.type == "accident" and cfg.check_withdrawn
+            if ev.type in self.vision.types and (ev.counts or recheck):
+                self._pending[inc.id] = raised_time(ev) + cfg.window_after_s
+
+    def _verify_due(self) -> list[Change]:
+        """Verify the queued incidents whose window the data clock has passed."""
+        vis = self.vision
+        if vis is None or not self._pending:
+            return []
+        out = []
+        for iid, due in list(self._pending.items()):
+            if self._pushed_t < due:
+                continue
+            del self._pending[iid]
+            inc = self.book.incidents.get(iid)
+            if inc is None:
+                continue
+            raw = inc.raw()
+            t0 = time.perf_counter()
+            bodies = self.store.frames_between(self.id, *vis.window(raised_time(raw)))
+            events, n_images = vis.verify(raw, bodies)
+            self.observe("verify_seconds", self.id, time.perf_counter() - t0)
+            ch = self.book.apply_verdict(inc, verdict_of(events, n_images), self._pushed_t)
+            if ch is not None:
+                out.append(ch)
+        return out
+
+    def add_image(self, camera: str, t: float, data: bytes) -> int:
+        """Buffer a camera image (see :mod:`.cameras`); returns the camera's buffered count."""
+        if self.vision is None or camera not in self.vision.rings:
+            raise KeyError(camera)
+        ring = self.vision.rings[camera]
+        ring.add(t, data)
+        return len(ring)
 
     def _finish(self) -> list[Change]:
         final = self._detector.finish()
