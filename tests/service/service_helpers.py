@@ -152,3 +152,12 @@ def wait_for(pred, timeout: float = 60.0, every: float = 0.1):
             return got
         time.sleep(every)
     raise AssertionError("condition not met in time")
+
+
+def detect_stream_images(cli, folder: Path, images: Path, out: Path) -> list[dict]:
+    """The events of ``roadwatch detect FOLDER --stream --images IMAGES`` (the hybrid)."""
+    import orjson
+
+    res = cli("detect", folder, "--stream", "--images", images, "--out", out)
+    assert res.exit_code == 0, res.output
+    return [orjson.loads(ln) for ln in (out / "events.jsonl").read_bytes().splitlines() if ln]

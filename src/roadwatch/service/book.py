@@ -19,6 +19,7 @@ pure state (no I/O): the site worker persists its :class:`Change` values in the 
 from __future__ import annotations
 
 import datetime as dt
+import math
 import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -75,7 +76,7 @@ class Incident:
     last_t: float = 0.0  # data time of the latest detector change (s)
     event: dict[str, Any] = field(default_factory=dict)  # the API event of ``version``
     #: The image verifier's verdict (live hybrid): ``status`` (or None: the rules' stands),
-    #: ``sources``, ``confidence``, ``details`` laid over the detector's event.
+    #: ``sources``, ``confidence``, ``detected_time``, ``details`` laid over the detector's event.
     verdict: dict[str, Any] | None = None
 
     def raw(self) -> Event:
@@ -90,8 +91,13 @@ class Incident:
         v = self.verdict
         if v is None:
             return ev
+        detected = ev.detected_time
+        if v.get("detected_time") is not None:  # confirmed by the images: not before they did
+            detected = max(v["detected_time"], detected if detected is not None else -math.inf)
         return ev.with_(
             status=v["status"] or ev.status,
+            detected_time=detected,
+            end_time=ev.end_time if detected is None else max(ev.end_time, detected),
             sources=tuple(v["sources"]),
             confidence=ev.confidence if v["confidence"] is None else v["confidence"],
             details={**ev.details, **v["details"]},

@@ -249,5 +249,6 @@ def verdict_of(events: Sequence[Event], n_images: int) -> dict[str, Any]:
         "status": changed,
         "sources": list(ev.sources),
         "confidence": ev.confidence if "vision" in ev.sources else None,
+        "detected_time": ev.detected_time if vision.get("confirmed") else None,
         "details": details,
     }
