@@ -9,6 +9,12 @@ per sink (SSE and webhook measured at the receiver from ``updated_at``; MQTT fro
 histogram); server memory (RSS) at the start and the end of the feed and their ratio.
 
     .venv/bin/python benchmarks/serve.py [--sites 8] [--seconds 60] [--vehicles 40] [--hz 25]
+    .venv/bin/python benchmarks/serve.py --hybrid [--seconds 10]
+
+``--hybrid``: the live hybrid instead — one site (the bundled example) with one gantry camera
+at its accident; JPEGs rendered from the example (960 x 600) posted as fast as one keep-alive
+connection takes them for ``--seconds`` (images/s, server CPU per image), then the example's
+frames: the verifier's wall time per candidate (the server's histogram) and its verdict.
 
 Bounded in time: the feed runs ``--seconds`` (plus the start of the server).
 """
@@ -153,13 +159,101 @@ def pct(xs: list[float], q: float) -> float:
     return float(np.percentile(xs, q)) if xs else float("nan")
 
 
+def start_server(args: list[str], tmp: Path) -> tuple[subprocess.Popen, int]:
+    port = free_port()
+    cmd = [sys.executable, "-m", "roadwatch", "serve", "--data", str(tmp / "data"), "--port",
+           str(port), *args]  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROADWATCH_")}
+    with open(tmp / "server.log", "wb") as log:
+        proc = subprocess.Popen(cmd, env=env, stderr=log)
+    while True:
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/api/v1/health", timeout=1).status_code == 200:
+                return proc, port
+        except httpx.HTTPError:
+            time.sleep(0.2)
+
+
+def bench_hybrid(seconds: float) -> None:
+    import io
+
+    from roadwatch.io.events import read_events
+    from roadwatch.io.images import write_cameras_json
+    from roadwatch.io.inputs import read_recording
+    from roadwatch.io.lanes import read_lanes
+    from roadwatch.service.replay import DEMO_DIR, recording_frames
+    from roadwatch.vision.synth import SimulatedImages, gantry_cameras, wrecks_from_events
+
+    acc_t, acc_x, acc_y = 75.6, 1090.5, 12.87  # the example's accident as the rules raise it
+    tmp = Path(tempfile.mkdtemp(prefix="rw-bench-hybrid-"))
+    rec = read_recording(DEMO_DIR / "tracks.parquet")
+    cams = gantry_cameras([acc_x - 50.0], acc_y, scale=0.5)
+    src = SimulatedImages(rec, read_lanes(DEMO_DIR / "lanes.geojson"), cams,
+                          wrecks_from_events(read_events(DEMO_DIR / "truth.jsonl")))  # fmt: skip
+    write_cameras_json(cams, tmp / "cameras.json")
+    times = rec.frame_times
+    window = np.flatnonzero((times >= acc_t - 0.5) & (times <= acc_t + 4.0))
+    jpegs = []
+    for k in window:
+        buf = io.BytesIO()
+        src.render("gantry0", int(k)).image.save(buf, "JPEG", quality=90)
+        jpegs.append((float(times[k]), buf.getvalue()))
+    (tmp / "service.toml").write_text(
+        f'[sites.demo]\nlanes = "{DEMO_DIR / "lanes.geojson"}"\ncameras = "{tmp / "cameras.json"}"\n'
+    )
+    proc, port = start_server(["--config", str(tmp / "service.toml")], tmp)
+    url = f"http://127.0.0.1:{port}"
+    path = "/api/v1/sites/demo/cameras/gantry0/images"
+    with httpx.Client(base_url=url, timeout=30) as c:
+        # the ingest rate: the same pictures again and again on later timestamps (before the
+        # example's clock), as fast as one connection takes them
+        n, t_img, cpu0, t0 = 0, -1e6, cpu_s(proc.pid), time.time()
+        while time.time() - t0 < seconds:
+            t_img += 0.04
+            r = c.post(path, params={"timestamp": t_img}, content=jpegs[n % len(jpegs)][1])
+            assert r.status_code == 202, r.text
+            n += 1
+        wall, cpu = time.time() - t0, cpu_s(proc.pid) - cpu0
+        mb = sum(len(j) for _, j in jpegs) / len(jpegs) / 1e6
+        print(f"image ingest: {n} JPEGs of {mb:.3f} MB in {wall:.1f} s: {n / wall:.0f} images/s "
+              f"({n / wall * mb:.1f} MB/s) over one connection; server CPU {cpu / n * 1e3:.2f} ms "
+              f"per image ({n / cpu:.0f} images per CPU s); ring holds {r.json()['buffered']}")  # fmt: skip
+        for t, data in jpegs:  # the window's images, then the example's frames
+            assert c.post(path, params={"timestamp": t}, content=data).status_code == 202
+        frames = recording_frames(DEMO_DIR)
+        for k in range(0, len(frames), 100):
+            body = b"\n".join(orjson.dumps(f) for f in frames[k : k + 100])
+            while c.post("/api/v1/sites/demo/frames", content=body).status_code == 503:
+                time.sleep(0.05)
+        c.post("/api/v1/sites/demo/end")
+        text = c.get("/metrics").text
+        events = c.get("/api/v1/events", params={"type": "accident"}).json()["events"]
+    proc.terminate()
+    proc.wait(60)
+
+    def total(prefix: str) -> float:
+        return sum(float(ln.rsplit(" ", 1)[1]) for ln in text.splitlines() if ln.startswith(prefix))
+
+    n_c, s_c = total("roadwatch_verify_seconds_count"), total("roadwatch_verify_seconds_sum")
+    print(f"verifier: {n_c:.0f} candidates, {s_c / max(n_c, 1) * 1e3:.0f} ms wall per candidate "
+          f"(frame log read, {len(jpegs)} images in the window, JPEG decode, ONNX on CPU)")  # fmt: skip
+    for ev in events:
+        v = ev["details"].get("vision", {})
+        print(f"accident {ev['id']}: {ev['status']}, sources {ev['sources']}, cameras "
+              f"{ev['details'].get('cameras')}, images run {sum(c['frames'] for c in v.get('cameras', {}).values())}")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sites", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--vehicles", type=int, default=40)
     ap.add_argument("--hz", type=float, default=25.0)
+    ap.add_argument("--hybrid", action="store_true", help="the live hybrid's figures instead")
     args = ap.parse_args()
+    if args.hybrid:
+        bench_hybrid(args.seconds)
+        return
     tmp = Path(tempfile.mkdtemp(prefix="rw-bench-"))
     lanes = tmp / "lanes.geojson"
     write_lanes(straight_road(), lanes)

@@ -198,6 +198,14 @@ class SiteVision:
                 )
             return self._detector
 
+    def warm_up(self) -> None:
+        """Load the model and run it once on a blank image of each camera's size (the first
+        inference of a session is slow)."""
+        det = self.detector()
+        det.detect(
+            [np.zeros((c.height_px, c.width_px, 3), np.uint8) for c in self.cameras.values()]
+        )
+
     def window(self, raised_t: float) -> tuple[float, float]:
         """The data-time span (s) of frames a candidate raised at ``raised_t`` needs."""
         c = self.config

@@ -199,6 +199,8 @@ class SiteRunner:
         x0, y0 = (float(v) for v in lane.xy[0])
         for k in range(WARM_UP_FRAMES):
             det.push(k * 0.1, ["a", "b"], [x0, x0 + 30.0], [y0, y0])
+        if self.vision is not None:  # the verifier's model, before the first candidate
+            self.vision.warm_up()
 
     def _run(self) -> None:
         try:
