@@ -98,10 +98,16 @@ class AccidentConfig:
     ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, having lost that speed at
     ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
-    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it; a confirmed accident
-    lasts while one of its vehicles stands, and ends when none did and no hit or evidence was
-    seen for ``merge_gap_s``. While an accident is in progress, vehicles within
+    ``merge_radius_m`` of an open accident, or sharing a vehicle, join it (one joining a
+    confirmed accident by place alone adds no vehicle: the vehicles queued at a scene are no
+    participants); hits that close to a confirmed accident that ended at most ``scene_hold_s``
+    before are its aftermath (no new accident); a track at most ``successor_s`` old touching
+    one of its vehicles joins it (a crashed vehicle's new id); a confirmed accident lasts while
+    one of its vehicles stands, and ends when none did and no hit or evidence was seen for
+    ``merge_gap_s``. While an accident is in progress, the other vehicles within
     ``scene_radius_m`` of it raise no standing / breakdown events (the accident explains them).
+    An accident raised less than ``evidence_horizon_s`` before the input ends is written as a
+    ``candidate``.
     """
 
     enabled: bool
@@ -132,24 +138,33 @@ class AccidentConfig:
     merge_radius_m: float
     merge_gap_s: float
     scene_radius_m: float
+    scene_hold_s: float
+    successor_s: float
     confidence: float
 
 
 @dataclass(frozen=True)
 class StandingConfig:
     """Standing vehicles: speed below ``speed_mps`` held for ``min_s`` (gaps in the condition up
-    to ``tolerance_s`` do not break it). Driving/ramp lane → ``standing_vehicle``, shoulder →
-    ``standing_shoulder``. A vehicle queued behind a standing leader at most ``queue_gap_m``
-    ahead (bumper to bumper) is part of a queue, not a standing vehicle (``queue_gap_m`` 0: no
-    such exclusion); nor is a vehicle at the scene of an accident in progress; nor, in a driving
-    lane, one on a carriageway whose mean speed is below ``breakdown.jam_speed_kmh`` (a jam).
+    to ``tolerance_s`` do not break it); once stopped, a vehicle stays stopped until it reaches
+    ``leave_speed_mps`` (hysteresis against noisy speeds; at most ``speed_mps``: none). Driving/ramp lane → ``standing_vehicle``, shoulder →
+    ``standing_shoulder``. A stop is explained by what is ahead when the next vehicle ahead in
+    the lane is at most ``queue_gap_m`` ahead (bumper to bumper) and slower than
+    ``queue_speed_kmh`` (``queue_gap_m`` 0: nothing explains a stop); a stop explained within
+    the last ``queue_hold_s`` is queued, not a standing vehicle
+    (:mod:`roadwatch.rules.standing`); nor is a vehicle at the scene of an accident in progress
+    (its own vehicles are: wrecks stand in their lanes); nor, in a driving lane, one in a jam
+    (see :class:`BreakdownConfig`).
     A new id that starts standing within ``stitch_radius_m`` of a standing vehicle lost at most
     ``stitch_gap_s`` before continues its stop, and a stop survives a gap of up to
     ``stitch_gap_s`` in its own track (:mod:`roadwatch.pipeline.stitch`; radius 0: neither)."""
 
     enabled: bool
     speed_mps: float
+    leave_speed_mps: float
     queue_gap_m: float
+    queue_speed_kmh: float
+    queue_hold_s: float
     min_s: float
     tolerance_s: float
     confidence: float
@@ -159,26 +174,36 @@ class StandingConfig:
 
 @dataclass(frozen=True)
 class BreakdownConfig:
-    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane unless a jam
-    explains it: at least :data:`roadwatch.rules.standing.JAM_MIN_VEHICLES` vehicles around it (within about
-    ``local_window_m`` along the road, centred on it) with a mean speed below
-    ``jam_speed_kmh``."""
+    """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane with nothing
+    ahead explaining the stop for ``min_s`` (see :class:`StandingConfig`) and no jam around
+    it: at least :data:`roadwatch.rules.standing.JAM_MIN_VEHICLES` vehicles around it (within
+    about ``local_window_m`` along the road, centred on it; with ``jam_other_lanes`` only those
+    of the other lanes) with a mean speed below ``jam_speed_kmh``. A breakdown that starts at
+    most ``rejoin_s`` after another ended at its place (``standing.stitch_radius_m``) is that
+    breakdown (0: never)."""
 
     enabled: bool
     min_s: float
     jam_speed_kmh: float
     local_window_m: float
+    jam_other_lanes: bool
+    rejoin_s: float
     confidence: float
 
 
 @dataclass(frozen=True)
 class TrafficJamConfig:
     """Traffic jams per carriageway: at least ``min_vehicles`` on its driving lanes with a mean
-    speed below ``speed_kmh``, held for ``min_s`` (tolerating gaps of ``tolerance_s``)."""
+    speed below ``speed_kmh``, or (``queues``) at least ``min_vehicles`` of them queued
+    (:mod:`roadwatch.rules.standing`: a queue behind a blocked lane while the others flow), held
+    for ``min_s`` (tolerating gaps of ``tolerance_s``). A jam whose queue's head is at most
+    ``cause_radius_m`` from an accident or breakdown is linked to it."""
 
     enabled: bool
     speed_kmh: float
     min_vehicles: int
+    queues: bool
+    cause_radius_m: float
     min_s: float
     tolerance_s: float
     confidence: float
@@ -201,11 +226,17 @@ class SpeedingConfig:
 @dataclass(frozen=True)
 class WrongWayConfig:
     """Wrong-way drivers: faster than ``min_speed_kmh`` with the velocity more than
-    ``min_angle_deg`` away from the lane's direction of travel, for ``min_s``."""
+    ``min_angle_deg`` away from the lane's direction of travel, the box centre at least
+    ``edge_margin_m`` inside a lane edge that borders unmapped space and ``end_margin_m`` along
+    the lane from an end that opens onto unmapped space, for ``min_s`` and ``min_distance_m``
+    (straight-line distance since the condition began)."""
 
     enabled: bool
     min_speed_kmh: float
     min_angle_deg: float
+    edge_margin_m: float
+    end_margin_m: float
+    min_distance_m: float
     min_s: float
     tolerance_s: float
     confidence: float

@@ -2,11 +2,14 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from roadwatch.io.table import read_table
+
+DEMO_LANES = Path(__file__).resolve().parents[2] / "src/roadwatch/examples/demo/lanes.geojson"
 
 
 def test_info_on_real_table(cli, shared_data):
@@ -85,3 +88,85 @@ def test_convert_unknown_bag_format(cli, tmp_path):
     res = cli("convert", src, tmp_path / "out", "--bag-format", "ros3")
     assert res.exit_code == 2
     assert "unknown bag format" in res.output
+
+
+@pytest.mark.parametrize(
+    ("stamps", "clock", "note"),
+    [
+        ([0.0, 0.04, 0.08], "message stamps (t)", False),
+        ([0.0, 0.0, 0.0], "the bag's receive time (t is zero in every message)", True),
+    ],
+)
+def test_info_says_which_clock(cli, tmp_path, custom_bag, stamps, clock, note):
+    frames = [(t, [{"id": "c", "x": float(k), "y": 0.0}]) for k, t in enumerate(stamps)]
+    bag = custom_bag.write(tmp_path / "b", frames)
+    mapping = custom_bag.mapping_toml(tmp_path / "m.toml")
+    res = cli("info", bag, "--mapping", mapping)
+    assert res.exit_code == 0, res.output
+    assert clock in res.stdout
+    assert "/sim/frames (sim_msgs/msg/Frame" in res.stdout
+    assert ("note:" in res.stderr) is note
+    # the duration follows the clock: 0.08 s of stamps or 2 ms of receive times
+    assert ("0.08 s" if not note else "0.00 s") in res.stdout
+
+
+def test_info_on_table_says_its_clock(cli, shared_data):
+    res = cli("info", shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv")
+    assert "the table's timestamp column" in res.stdout
+
+
+def test_bag_options_on_a_table_are_bad_input(cli, shared_data):
+    path = shared_data / "ngsim" / "USA_US101-6_1_T-1" / "tracks.csv"
+    res = cli("info", path, "--topic", "/x")
+    assert res.exit_code == 2
+    assert (
+        res.stderr.strip()
+        == f"error: {path}: field '--topic': --topic and --mapping apply to bags; this input is table"
+    )
+
+
+def test_info_json(cli, tmp_path):
+    import json
+
+    from roadwatch.io.table import write_table
+    from roadwatch.recording import Recording
+
+    # by hand: 2 cars and a truck at 10 Hz for 2 s, frame 0.5 s missing (one dropped frame)
+    t = np.array([k / 10 for k in range(21) if k != 5])
+    n = len(t)
+    rec = Recording.from_columns(
+        np.concatenate([t, t, t]),
+        np.array(["a"] * n + ["b"] * n + ["c"] * n),
+        np.concatenate([t * 30, t * 30 + 50, t * 20]),
+        np.concatenate([np.zeros(n), np.full(n, 3.5), np.full(n, 7.0)]),
+        classes=np.array(["CAR"] * (2 * n) + ["TRUCK"] * n),
+    )
+    path = write_table(rec, tmp_path / "t.parquet")
+    res = cli("info", path, "--json")
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["format"] == "table" and doc["clock"] == "the table's timestamp column"
+    assert doc["detections"] == 60 and doc["frames"] == 20 and doc["tracks"] == 3
+    assert doc["duration_s"] == pytest.approx(2.0)
+    assert doc["frame_rate"]["rate_hz"] == pytest.approx(10.0)
+    assert doc["frame_rate"]["dropped"] == 1
+    assert doc["classes"] == {
+        "CAR": {"tracks": 2, "detections": 40},
+        "TRUCK": {"tracks": 1, "detections": 20},
+    }
+
+
+@pytest.mark.parametrize("command", ["info", "detect", "convert"])
+def test_missing_mapping_file_is_bad_input(cli, tmp_path, custom_bag, command):
+    bag = custom_bag.write(tmp_path / "b", [(0.0, [{"id": "c", "x": 0.0, "y": 0.0}])])
+    missing = tmp_path / "nope.toml"
+    extra = {
+        "info": [],
+        "detect": ["--lanes", DEMO_LANES],
+        "convert": [tmp_path / "o.csv"],
+    }
+    res = cli(command, bag, *extra[command], "--mapping", missing)
+    assert res.exit_code == 2
+    assert (
+        res.stderr.strip() == f"error: {missing}: cannot read mapping (No such file or directory)"
+    )

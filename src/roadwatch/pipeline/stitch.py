@@ -17,7 +17,9 @@ A new standing run of track ``b`` that starts at time ``t`` **continues** the st
 Several such pairs in one frame are taken greedily by distance (then by the names of ``b`` and
 ``a``), one successor per lost stop. ``b``'s standing run then starts when ``a``'s did, so a
 breakdown counts the whole stop; if ``a`` was at the scene of an accident, so is ``b`` in that
-run (a wreck under a new id raises no breakdown); ``b``'s stop events (:data:`STOP_TYPES`) in
+run (a wreck under a new id raises no breakdown), and if ``a`` was one of its vehicles, so is
+``b``; ``b``'s stop keeps ``a``'s last explained sample (a queued vehicle under a new id stays
+queued, :mod:`roadwatch.rules.standing`); ``b``'s stop events (:data:`STOP_TYPES`) in
 that run name both tracks and carry ``details["continues"]`` (``a``) and
 ``details["stop_start_s"]``; and :func:`merge_continued` joins each with ``a``'s event of the
 same type in the same stop, so a stop under two ids is one event.
@@ -91,22 +93,30 @@ def stitch_batch(
     stand: np.ndarray,
     rn: Runs,
     in_accident: np.ndarray,
+    participant: np.ndarray,
+    last_explained: np.ndarray,
     cfg: StandingConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The batch driver's stitches over a whole recording (rows sorted by track, time; ``fi``
     frame index per row, ``x, y`` m the filtered positions, ``speed`` m/s (NaN: not known yet),
-    ``stand`` and its runs ``rn``, ``in_accident`` the rows at an accident's scene).
+    ``stand`` and its runs ``rn``, ``in_accident`` the rows at an accident's scene,
+    ``participant`` the rows of an accident's vehicles, ``last_explained`` the time of the
+    stop's last explained sample so far, s).
     Returns per row: the standing-run start
     with continued stops starting where their predecessor's did (s, NaN outside runs); the
-    predecessor's track code in a continued run (-1 elsewhere); and ``in_accident`` extended to
-    the continued runs of vehicles that were at an accident's scene (a wreck under a new id is
-    still the accident's, not a breakdown). Loops over the frames where a standing run starts."""
+    predecessor's track code in a continued run (-1 elsewhere); ``in_accident`` and
+    ``participant`` extended to the continued runs of vehicles that were at an accident's scene
+    / one of its vehicles (a wreck under a new id is still the accident's, not a breakdown);
+    and ``last_explained`` carried over to the continued runs. Loops over the frames where a
+    standing run starts."""
     start = rn.start.copy()
     link = np.full(len(start), -1, dtype=np.int64)
     wreck = in_accident.copy()
+    part = participant.copy()
+    expl = last_explained.copy()
     new_rows = np.flatnonzero(rn.new)
     if cfg.stitch_radius_m <= 0 or not len(new_rows):
-        return start, link, wreck
+        return start, link, wreck, part, expl
     ft, order, off = rec.frame_times, rec.frame_order, rec.frame_offsets
     key, names = rec.track, rec.track_names
     t = ft[fi]
@@ -145,7 +155,9 @@ def stitch_batch(
             start[rows] = start[a]
             link[rows] = key[a]
             wreck[rows] |= wreck[a]
-    return start, link, wreck
+            part[rows] |= part[a]
+            expl[rows] = np.maximum(expl[rows], expl[a])
+    return start, link, wreck, part, expl
 
 
 def stop_event_ids(
@@ -162,11 +174,12 @@ def stop_event_ids(
 
 #: The stream's per-slot stitching state: the slot's last sample with a known speed (time ``t``
 #: s, ``stand``ing, position ``x, y`` m, standing-run ``start`` s, at an accident's scene
-#: ``acc``, ``claimed`` by a successor already) and whether its current standing run continues
-#: an accident's ``wreck``.
+#: ``acc``, one of its vehicles ``part``, the stop's last explained sample ``expl`` s,
+#: ``claimed`` by a successor already) and whether its current standing run continues a stop at
+#: an accident's scene (``wreck``) or of one of its vehicles (``part_run``).
 STOP_STATE = np.dtype(
     [("t", "f8"), ("stand", "?"), ("x", "f8"), ("y", "f8"), ("start", "f8"), ("acc", "?"),
-     ("claimed", "?"), ("wreck", "?")]
+     ("part", "?"), ("expl", "f8"), ("claimed", "?"), ("wreck", "?"), ("part_run", "?")]
 )  # fmt: skip
 
 
@@ -175,18 +188,23 @@ def stop_state(n: int) -> np.ndarray:
     out = np.zeros(n, dtype=STOP_STATE)
     out["t"] = -np.inf
     out["x"] = out["y"] = out["start"] = np.nan
+    out["expl"] = -np.inf
     return out
 
 
-def merge_continued(events: Sequence[Event]) -> list[Event]:
+def merge_continued(
+    events: Sequence[Event], rejoin_s: float = 0.0, radius_m: float = 0.0
+) -> list[Event]:
     """One event per stop. Joins every stop event that continues another track's stop
     (``details["continues"]``) with that track's event of the same type in the same stop (it
-    ended at or after the stop's start), so chains of id switches become one event; and joins a
+    ended at or after the stop's start), so chains of id switches become one event; joins a
     breakdown with an earlier one of a shared track that has the same start (the same stop: a
     breakdown starts when its stop did, and its condition may lapse and hold again within the
-    stop). The joined event keeps the first one's place, lane and details, spans both in time
-    and names all tracks. Other events pass unchanged; the order of the input is kept (joined
-    events at the place of the first)."""
+    stop); and joins a breakdown that starts at most ``rejoin_s`` after an earlier breakdown
+    ended, within ``radius_m`` of its place (the same broken-down vehicle, lost for longer than
+    a stitch bridges: a live consumer sees it raised again). The joined event keeps the first
+    one's place, lane and details, spans both in time and names all tracks. Other events pass
+    unchanged; the order of the input is kept (joined events at the place of the first)."""
     out: list[Event | None] = list(events)
     # the stop events of each (type, track) in ``out``, in the order they were raised
     by_track: dict[tuple[str, str], list[int]] = {}
@@ -195,7 +213,7 @@ def merge_continued(events: Sequence[Event]) -> list[Event]:
         ev = out[i]
         if ev.type not in STOP_TYPES:
             continue
-        target = _stop_of(ev, out, by_track)
+        target = _stop_of(ev, out, by_track, rejoin_s, radius_m)
         if target is None:
             target = i
         else:
@@ -207,7 +225,11 @@ def merge_continued(events: Sequence[Event]) -> list[Event]:
 
 
 def _stop_of(
-    ev: Event, out: list[Event | None], by_track: dict[tuple[str, str], list[int]]
+    ev: Event,
+    out: list[Event | None],
+    by_track: dict[tuple[str, str], list[int]],
+    rejoin_s: float,
+    radius_m: float,
 ) -> int | None:
     """Index in ``out`` of the earlier event of ``ev``'s stop (see :func:`merge_continued`)."""
     pred = ev.details.get("continues")
@@ -223,6 +245,17 @@ def _stop_of(
                 prev = out[j]
                 if prev is not None and prev.start_time == ev.start_time:
                     return j
+        if rejoin_s > 0 and radius_m > 0:
+            for (typ, _), js in by_track.items():
+                for j in js:
+                    prev = out[j]
+                    if (
+                        typ == "breakdown"
+                        and prev is not None
+                        and 0.0 <= ev.start_time - prev.end_time <= rejoin_s
+                        and (prev.x - ev.x) ** 2 + (prev.y - ev.y) ** 2 <= radius_m**2
+                    ):
+                        return j
     return None
 
 

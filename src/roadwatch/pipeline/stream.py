@@ -22,6 +22,7 @@ from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
 from roadwatch.pipeline.batch import jam_details, scene_mask, track_details
+from roadwatch.pipeline.causes import link_causes
 from roadwatch.pipeline.events import (
     Evidence,
     PairAssembler,
@@ -76,18 +77,23 @@ class StreamDetector:
         self._rules = engine.track_rules(cfg)
         self._kinds = [tr.rule.type for tr in self._rules]
         self._is_breakdown = np.array([k == "breakdown" for k in self._kinds])[None, :]
+        self._is_wrong_way = np.array([k == "wrong_way" for k in self._kinds])[None, :]
         tol = np.array([tr.tolerance_s for tr in self._rules], dtype=np.float64)
         gaps = np.array([tr.gap_s for tr in self._rules], dtype=np.float64)
         self._runs = RunState(cap, gaps, tol, n_rules=len(self._rules))
         self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
+        self._seg_t = np.full(cap, -np.inf)  # when the track's kinematic segment began (s)
         self._latch = np.zeros(cap, dtype=bool)  # breakdown condition met in this stop
+        self._stopped = np.zeros(cap, dtype=bool)  # in the stopped state (hysteresis) ...
+        self._stopped_t = np.full(cap, -np.inf)  # ... as of this sample time (s)
         # stitching (pipeline.stitch): each slot's last sample with a known speed, and the track
         # whose stop the slot's current standing run continues
         self._stop = stop_state(cap)
         self._link: list[str | None] = [None] * cap
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
+        self._ww_from = np.full((cap, 2), np.nan)  # where its wrong-way run began (m)
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
         self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
@@ -113,10 +119,14 @@ class StreamDetector:
         self._last_seen = np.concatenate([self._last_seen, np.full(extra, -np.inf)])
         self._last_fast = np.concatenate([self._last_fast, np.full(extra, -np.inf)])
         self._last_fast_v = np.concatenate([self._last_fast_v, np.full(extra, np.nan)])
+        self._seg_t = np.concatenate([self._seg_t, np.full(extra, -np.inf)])
         self._latch = np.concatenate([self._latch, np.zeros(extra, dtype=bool)])
+        self._stopped = np.concatenate([self._stopped, np.zeros(extra, dtype=bool)])
+        self._stopped_t = np.concatenate([self._stopped_t, np.full(extra, -np.inf)])
         self._stop = np.concatenate([self._stop, stop_state(extra)])
         self._link.extend([None] * extra)
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
+        self._ww_from = np.vstack([self._ww_from, np.full((extra, 2), np.nan)])
         self._kin.grow(cap)
         self._stand_ww.grow(cap)
         self._runs.grow(cap)
@@ -149,8 +159,12 @@ class StreamDetector:
         self._runs.reset(slots)
         self._last_fast[slots] = -np.inf
         self._last_fast_v[slots] = np.nan
+        self._seg_t[slots] = -np.inf
         self._latch[slots] = False
+        self._stopped[slots] = False
+        self._stopped_t[slots] = -np.inf
         self._ww_latch[slots] = False
+        self._ww_from[slots] = np.nan
         self._stop[slots] = stop_state(1)
         for s in slots.tolist():
             self._link[s] = None
@@ -271,7 +285,7 @@ class StreamDetector:
         updates += self._step_pairs(t, feat, slots, name_of)
         active = self._acc.active_tracks()
         if active:
-            in_acc = scene_mask(
+            member, in_acc = scene_mask(
                 names,
                 feat.frames.x,
                 feat.frames.y,
@@ -280,9 +294,10 @@ class StreamDetector:
                 self.cfg.accident.scene_radius_m,
             )
         else:
-            in_acc = np.zeros(n, dtype=bool)
-        updates += self._step_tracks(t, slots, feat, name_of, in_acc)
-        updates += self._step_jam(t, feat, name_of)
+            member = in_acc = np.zeros(n, dtype=bool)
+        track_updates, queued = self._step_tracks(t, slots, feat, name_of, in_acc, member)
+        updates += track_updates
+        updates += self._step_jam(t, feat, name_of, queued)
         return updates
 
     # -------------------------------------------------------------------- stages
@@ -293,39 +308,60 @@ class StreamDetector:
         feat: Features,
         name_of: Callable,
         in_accident: np.ndarray,
-    ) -> list[Event]:
+        member: np.ndarray,
+    ) -> tuple[list[Event], np.ndarray]:
+        """This frame's per-track updates and which rows are queued."""
         cfg = self.cfg
-        stand = st_rules.standing(feat, cfg.standing)
+        # the stopped state with hysteresis (as st_rules.stopped_state), forgotten over a gap
+        lo, hi = st_rules.speed_bands(feat.frames.speed, cfg.standing)
+        kept = self._stopped[slots] & (t - self._stopped_t[slots] <= stop_gap_s(cfg))
+        stopped = lo | (kept & ~hi)
+        self._stopped[slots] = stopped
+        self._stopped_t[slots] = t
+        stand = st_rules.standing(feat, stopped)
         raw_ww = tr_rules.wrong_way(feat, cfg.wrong_way)
         sw_start, sw_new = self._stand_ww.update(slots, t, np.array([stand, raw_ww]).T)
         stand_start, stand_new = sw_start[:, 0], sw_new[:, 0]
-        if stand_new.any():
-            self._stitch(t, slots, feat, stand_new, stand_start, name_of)
         stop = self._stop
+        if stand_new.any():
+            stop["expl"][slots[stand_new]] = -np.inf  # a new stop: nothing explained it yet
+            self._stitch(t, slots, feat, stand_new, stand_start, name_of)
         in_accident = in_accident | (stop["wreck"][slots] & stand)
+        participant = member | (stop["part_run"][slots] & stand)
+        explained = st_rules.explained(stand, feat, cfg.standing)
+        stop["expl"][slots[explained]] = t
+        last_expl = stop["expl"][slots]
         fr = feat.frames
         known = np.isfinite(fr.speed)  # samples that tell standing from moving
         ks = slots[known]
         stop["t"][ks], stop["stand"][ks], stop["start"][ks] = t, stand[known], stand_start[known]
         stop["x"][ks], stop["y"][ks], stop["acc"][ks] = fr.x[known], fr.y[known], in_accident[known]
+        stop["part"][ks] = participant[known]
         stop["claimed"][ks] = False
+        cond = engine.standing_conditions(feat, cfg, stand, stand_start, last_expl)
         if not self._rules:
-            return []
-        cond = engine.standing_conditions(feat, cfg, stand, stand_start)
+            return [], cond[2]
         # the breakdown condition met in this standing run, kept through its tolerated gaps
         met = (self._latch[slots] & ~stand_new) | cond[1]
         self._latch[slots] = met
         latch = stand & met
-        preds = engine.track_predicates(feat, cfg, stand, cond[0], latch, in_accident)
+        preds = engine.track_predicates(
+            feat, cfg, stand, cond[0], latch, in_accident, participant & stand
+        )
         if "wrong_way" in preds:
             raw = preds["wrong_way"]
-            held = raw & (t - sw_start[:, 1] >= cfg.wrong_way.min_s)
+            ww_new = sw_new[:, 1]
+            self._ww_from[slots[ww_new]] = np.column_stack([fr.x[ww_new], fr.y[ww_new]])
+            x0, y0 = self._ww_from[slots, 0], self._ww_from[slots, 1]
+            far = tr_rules.far_enough(fr.x, fr.y, x0, y0, cfg.wrong_way)
+            held = raw & (t - sw_start[:, 1] >= cfg.wrong_way.min_s) & far
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
-            preds["wrong_way"] = engine.wrong_way_latched(feat, raw, ww)
+            preds["wrong_way"] = engine.wrong_way_latched(feat, held, ww)
         pred = np.array([preds[k] for k in self._kinds]).T  # (rows, rules)
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[:, None], t)
+        origin = np.where(self._is_wrong_way, sw_start[:, 1:2], origin)
         lane_ids = self.lanes.lane_ids
         rules = self._tracker.rules
 
@@ -349,7 +385,7 @@ class StreamDetector:
 
         closed, opened = self._tracker.update(slots, t, pred, start, new, origin, opener)
         self._closed += closed
-        return closed + opened
+        return closed + opened, cond[2]
 
     def _stitch(
         self,
@@ -367,6 +403,7 @@ class StreamDetector:
             self._link[s] = None
         stop = self._stop
         stop["wreck"][slots[q]] = False
+        stop["part_run"][slots[q]] = False
         cfg = self.cfg.standing
         if cfg.stitch_radius_m <= 0:
             return
@@ -390,8 +427,12 @@ class StreamDetector:
             self._stand_ww.state[b, RunState.START, 0] = stop["start"][a]
             self._link[b] = self._names[a]
             stop["wreck"][b] = stop["acc"][a]
+            stop["part_run"][b] = stop["part"][a]
+            stop["expl"][b] = stop["expl"][a]
 
-    def _step_jam(self, t: float, feat: Features, name_of: Callable) -> list[Event]:
+    def _step_jam(
+        self, t: float, feat: Features, name_of: Callable, queued: np.ndarray
+    ) -> list[Event]:
         if self._jam_tracker is None:
             return []
         fr = feat.frames
@@ -407,7 +448,8 @@ class StreamDetector:
         first_all[road[::-1]] = np.arange(len(road) - 1, -1, -1)  # first row of each road
         cnt = cnt_all[uroad]
         mean_v = feat.road_speed[rows[first_all[uroad]]]
-        pred = tr_rules.traffic_jam(cnt, mean_v, self.cfg.traffic_jam)
+        n_queued = np.bincount(road, weights=queued[rows], minlength=n_roads)[uroad]
+        pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, self.cfg.traffic_jam)
         slots = uroad.astype(np.int64)
         start, new = self._jam_run.update(slots, t, pred[:, None])
         rule = self._jam_rule
@@ -418,7 +460,7 @@ class StreamDetector:
             mx = float(np.bincount(one, weights=fr.x[members])[0] / cnt[g])
             my = float(np.bincount(one, weights=fr.y[members])[0] / cnt[g])
             names = [str(v) for v in name_of(members)]
-            rest = (mx, my, None, jam_details(cnt[g], mean_v[g], uroad[g]))
+            rest = (mx, my, None, jam_details(feat, members, queued, mean_v[g], uroad[g]))
             return (
                 run_event(rule, names, st, det, det, *rest),
                 lambda end: run_event(rule, names, st, det, end, *rest),
@@ -449,10 +491,13 @@ class StreamDetector:
             nh = engine.near_miss_hits(feat, cfg)
             nm_hits = engine.make_hits(nh, (engine.NEAR_MISS_KIND,), (False,), feat, name_of, lanes)
 
+            self._seg_t[slots[fr.segment_start]] = t
+            age = t - self._seg_t[slots]
+
             def evidence() -> Evidence:
-                e = engine.evidence_rows(feat, cfg)
+                e = engine.evidence_rows(feat, cfg, age)
                 return engine.frame_evidence(
-                    feat, e.touching, e.impacts, e.stopped, e.braking, name_of
+                    feat, e.touching, e.impacts, e.stopped, e.braking, e.young, name_of
                 )
 
         out: list[Event] = []
@@ -470,9 +515,14 @@ class StreamDetector:
             for tracker in (self._tracker, self._jam_tracker):
                 if tracker is not None:
                     self._closed += tracker.close(np.flatnonzero(tracker.open.any(axis=1)))
-            self._acc.finish()
-            self._nm.finish()
-        return sort_events(merge_continued(self._closed + self._acc.events() + self._nm.events()))
+            self._acc.finish(self._last_t)
+            self._nm.finish(self._last_t)
+        final = merge_continued(
+            self._closed + self._acc.events() + self._nm.events(),
+            self.cfg.breakdown.rejoin_s,
+            self.cfg.standing.stitch_radius_m,
+        )
+        return sort_events(link_causes(final, self.cfg.traffic_jam.cause_radius_m))
 
 
 def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]:
