@@ -78,8 +78,9 @@ class Api:
         site = self.svc.sites.get(name)
         return site if site is not None else error(404, f"unknown site {name!r}")
 
-    async def _body(self, request: Request) -> bytes | Response:
-        limit = self.svc.settings.max_body_bytes
+    async def _body(self, request: Request, limit: int | None = None) -> bytes | Response:
+        """The request body, or 413 over ``limit`` bytes (default ``max_body_bytes``)."""
+        limit = self.svc.settings.max_body_bytes if limit is None else limit
         length = request.headers.get("content-length")
         if length is not None and length.isdigit() and int(length) > limit:
             return error(413, f"body of {length} bytes is over the limit of {limit}")
@@ -168,17 +169,9 @@ class Api:
             t = math.nan
         if not math.isfinite(t):
             return error(400, f"field 'timestamp': a finite number (s) needed, got {raw!r}")
-        limit = self.svc.settings.max_image_bytes
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > limit:
-            return error(413, f"image of {length} bytes is over the limit of {limit}")
-        chunks, size = [], 0
-        async for chunk in request.stream():
-            size += len(chunk)
-            if size > limit:
-                return error(413, f"image is over the limit of {limit} bytes")
-            chunks.append(chunk)
-        data = b"".join(chunks)
+        data = await self._body(request, self.svc.settings.max_image_bytes)
+        if isinstance(data, Response):
+            return data
         try:
             check_jpeg(data)
             n = site.add_image(camera, t, data)
