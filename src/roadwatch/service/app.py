@@ -29,6 +29,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from roadwatch.dashboard import static_dir
 from roadwatch.errors import InputError
 from roadwatch.events import EVENT_TYPES, STATUSES
+from roadwatch.service.cameras import check_jpeg
 from roadwatch.service.frames import parse_body
 from roadwatch.service.runtime import Service
 from roadwatch.service.site import Refused, SiteRunner
@@ -77,8 +78,9 @@ class Api:
         site = self.svc.sites.get(name)
         return site if site is not None else error(404, f"unknown site {name!r}")
 
-    async def _body(self, request: Request) -> bytes | Response:
-        limit = self.svc.settings.max_body_bytes
+    async def _body(self, request: Request, limit: int | None = None) -> bytes | Response:
+        """The request body, or 413 over ``limit`` bytes (default ``max_body_bytes``)."""
+        limit = self.svc.settings.max_body_bytes if limit is None else limit
         length = request.headers.get("content-length")
         if length is not None and length.isdigit() and int(length) > limit:
             return error(413, f"body of {length} bytes is over the limit of {limit}")
@@ -150,6 +152,33 @@ class Api:
             return {"status": err.status, "error": err.message}
         self.svc.metrics.frames_in.labels(site.id).inc(n)
         return {"accepted": n}
+
+    async def post_image(self, request: Request) -> Response:
+        """One JPEG of a site's camera; its timestamp (s, the site's data clock) in the query
+        (``?timestamp=S``) or the ``X-Roadwatch-Timestamp`` header. 202 once buffered."""
+        site = self._site(request, "ingest")
+        if isinstance(site, Response):
+            return site
+        camera = request.path_params["camera"]
+        if site.vision is None or camera not in site.vision.rings:
+            return error(404, f"site {site.id} has no camera {camera!r}")
+        raw = request.query_params.get("timestamp") or request.headers.get("x-roadwatch-timestamp")
+        try:
+            t = float(raw) if raw is not None else math.nan
+        except ValueError:
+            t = math.nan
+        if not math.isfinite(t):
+            return error(400, f"field 'timestamp': a finite number (s) needed, got {raw!r}")
+        data = await self._body(request, self.svc.settings.max_image_bytes)
+        if isinstance(data, Response):
+            return data
+        try:
+            check_jpeg(data)
+            n = site.add_image(camera, t, data)
+        except InputError as err:
+            return error(409 if err.field == "timestamp" else 400, str(err))
+        self.svc.metrics.images_in.labels(site.id, camera).inc()
+        return json_response({"accepted": 1, "buffered": n}, 202)
 
     async def end_stream(self, request: Request) -> Response:
         site = self._site(request, "ingest")
@@ -384,6 +413,7 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/sites/{{site}}/frames", api.post_frames, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/frames", api.frames, methods=["GET"]),
         Route(f"{v1}/sites/{{site}}/end", api.end_stream, methods=["POST"]),
+        Route(f"{v1}/sites/{{site}}/cameras/{{camera}}/images", api.post_image, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/live", api.live),
         WebSocketRoute(f"{v1}/sites/{{site}}/ws", api.ingest_ws),
         Route(f"{v1}/events", api.events),
