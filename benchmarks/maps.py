@@ -25,7 +25,7 @@ import numpy as np
 from roadwatch.io.lanes import write_lanes
 from roadwatch.io.maps import read_map
 from roadwatch.road.georef import Georeference
-from roadwatch.sim.run import sumo_home
+from roadwatch.sumo import sumo_home
 
 LENGTH_M = 10_000.0
 EDGE_M = 1000.0

@@ -19,7 +19,8 @@ from roadwatch.recording import Recording
 from roadwatch.road.checks import check_map
 from roadwatch.road.lanes import Lane, LaneMap
 from roadwatch.sim.network import RoadSpec, write_network
-from roadwatch.sim.run import sumo_available, sumo_home
+from roadwatch.sim.run import sumo_available
+from roadwatch.sumo import sumo_home
 
 pytestmark = [
     pytest.mark.sim,

@@ -49,7 +49,7 @@ def simulate(
             )
     except InputError as err:
         raise InputError(err.reason, source=f"--{err.field}") from None
-    from roadwatch.sim.run import SumoUnavailable
+    from roadwatch.sumo import SumoUnavailable
 
     started = time.perf_counter()
     try:

@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 
 from roadwatch.sim.network import EDGE_IDS, JAM_TLS, write_network
 from roadwatch.sim.scenarios import LANE_CHANGE_S, ScenarioPlan, routes_xml
+from roadwatch.sumo import SumoUnavailable, sumo_home
 
 #: m: SUMO's lateral resolution (sublane model: vehicles can share and straddle lanes).
 LATERAL_RESOLUTION_M = 0.8
@@ -30,10 +31,6 @@ MAX_DEPART_DELAY_S = 60.0
 #: s: wall-clock limit of one SUMO run.
 SUMO_TIMEOUT_S = 900.0
 WORKER = Path(__file__).with_name("_sumo_worker.py")
-
-
-class SumoUnavailable(RuntimeError):
-    """The optional SUMO packages are not installed."""
 
 
 @dataclass(frozen=True)
@@ -48,21 +45,6 @@ class SumoOutput:
 
     fcd: pa.Table
     log: dict[str, Any]
-
-
-def sumo_home() -> Path:
-    """The SUMO installation of the ``eclipse-sumo`` wheel (or ``$SUMO_HOME``)."""
-    try:
-        import sumo  # the eclipse-sumo wheel
-
-        return Path(sumo.SUMO_HOME)
-    except ImportError:
-        env = os.environ.get("SUMO_HOME")
-        if env and (Path(env) / "bin").is_dir():
-            return Path(env)
-    raise SumoUnavailable(
-        "SUMO is not installed: pip install 'roadwatch[sim]' (eclipse-sumo, libsumo 1.28)"
-    )
 
 
 def sumo_available() -> bool:

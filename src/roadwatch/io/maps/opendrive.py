@@ -82,7 +82,7 @@ def read_opendrive(path: str | Path) -> LaneMap:
 
 
 def _netconvert(xodr: Path, net: Path) -> None:
-    from roadwatch.sim.run import SumoUnavailable, sumo_home
+    from roadwatch.sumo import SumoUnavailable, sumo_home
 
     try:
         binary = sumo_home() / "bin" / "netconvert"
