@@ -42,7 +42,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path, default=None, help="also write the report as JSON")
     ap.add_argument("--quiet", action="store_true", help="no per-scenario progress lines")
+    for flag, help_ in (
+        ("--kinds", "replace the spec's kinds (a,b,...)"),
+        ("--seeds", "replace the seeds (tuning: 2..7, not the held-out 11..13)"),
+        ("--noises", "replace the noise levels"),
+        ("--rates", "replace the frame rates, Hz"),
+        ("--duration", "replace the recording length, s"),
+    ):
+        ap.add_argument(flag, default=None, help=help_)
     args = ap.parse_args(argv)
+    grid = {
+        "kinds": args.kinds,
+        "seeds": args.seeds,
+        "noises": args.noises,
+        "rates_hz": args.rates,
+        "duration_s": args.duration,
+    }
     try:
         run_and_report(
             args.spec,
@@ -53,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             args.json,
             args.quiet,
             Console(width=WIDTH),
+            grid,
         )
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -328,3 +328,41 @@ def test_the_scenes_suite_is_long_recordings_of_the_blocking_kinds():
     # 7 kinds x 2 seeds x 3 noise levels x 2 rates, 5 min each
     assert len(SCENES_SPEC) == 84 and SCENES_SPEC.recorded_s == 84 * 300.0
     assert {"breakdown_lane", "rear_end", "pileup"} <= set(SCENES_SPEC.kinds)
+
+
+def test_override_spec_replaces_grid_fields_and_validates() -> None:
+    from roadwatch.evaluate.suite import DEFAULT_SPEC, override_spec
+
+    spec = override_spec(
+        DEFAULT_SPEC,
+        {
+            "kinds": "rear_end, jam",
+            "seeds": "2,3",
+            "noises": "heavy",
+            "rates_hz": None,
+            "duration_s": "120",
+        },
+    )
+    assert spec.name == "default+custom"
+    assert (spec.kinds, spec.seeds, spec.noises) == (("rear_end", "jam"), (2, 3), ("heavy",))
+    assert spec.rates_hz == DEFAULT_SPEC.rates_hz and spec.duration_s == 120.0
+    assert len(spec) == 2 * 2 * 1 * 2
+    assert override_spec(DEFAULT_SPEC, {"seeds": None}) is DEFAULT_SPEC
+
+
+@pytest.mark.parametrize(
+    ("overrides", "field"),
+    [
+        ({"seeds": "2,x"}, "seeds"),
+        ({"kinds": "crash"}, "kinds"),
+        ({"duration_s": "10,20"}, "duration_s"),
+        ({"rates_hz": "30"}, "rates_hz"),
+        ({"colour": "red"}, "colour"),
+    ],
+)
+def test_override_spec_bad_values_name_the_field(overrides: dict, field: str) -> None:
+    from roadwatch.evaluate.suite import DEFAULT_SPEC, override_spec
+
+    with pytest.raises(InputError) as err:
+        override_spec(DEFAULT_SPEC, overrides)
+    assert err.value.field == field

@@ -9,6 +9,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from roadwatch.evaluate.suite import (
     SuiteReport,
     check_targets,
     get_spec,
+    override_spec,
 )
 from roadwatch.io.atomic import atomic_path
 from roadwatch.runners.suite import ScenarioRun, SuiteRun, default_cache_dir, run_suite
@@ -287,10 +289,12 @@ def run_and_report(
     json_out: Path | None,
     quiet: bool,
     console: Console,
+    overrides: Mapping[str, str | None] | None = None,
 ) -> SuiteRun:
     """Run the named suite and print it (progress lines on stderr unless ``quiet``); ``json_out``
-    gets the JSON report (atomically). Bad input raises :class:`InputError`."""
-    spec = get_spec(spec_name)
+    gets the JSON report (atomically); ``overrides`` replace grid fields
+    (:func:`~roadwatch.evaluate.suite.override_spec`). Bad input raises :class:`InputError`."""
+    spec = override_spec(get_spec(spec_name), overrides or {})
     if workers < 1:
         raise InputError(f"expected at least 1 worker, got {workers}", source="--workers")
     if json_out is not None and json_out.is_dir():
@@ -340,10 +344,24 @@ def suite(
     workers: int = typer.Option(2, "--workers", help="Processes."),
     json: Path | None = typer.Option(None, "--json", help="Also write the report as JSON here."),
     quiet: bool = typer.Option(False, "--quiet", help="No per-scenario progress lines."),
+    kinds: str | None = typer.Option(None, "--kinds", help="Replace the spec's kinds (a,b,...)."),
+    seeds: str | None = typer.Option(
+        None, "--seeds", help="Replace the spec's seeds (tuning: 2..7, not the held-out 11..13)."
+    ),
+    noises: str | None = typer.Option(None, "--noises", help="Replace the noise levels."),
+    rates: str | None = typer.Option(None, "--rates", help="Replace the frame rates, Hz."),
+    duration: str | None = typer.Option(None, "--duration", help="Replace the length, s."),
 ) -> None:
     """Accuracy suite: simulate (or load cached) scenarios, detect, score, print beside the paper."""
+    grid = {
+        "kinds": kinds,
+        "seeds": seeds,
+        "noises": noises,
+        "rates_hz": rates,
+        "duration_s": duration,
+    }
     try:
-        run_and_report(spec, preset, cache, no_cache, workers, json, quiet, default_console)
+        run_and_report(spec, preset, cache, no_cache, workers, json, quiet, default_console, grid)
     except KeyboardInterrupt:
         err_console.print(INTERRUPTED, markup=False)
         raise typer.Exit(EXIT_INTERRUPTED) from None

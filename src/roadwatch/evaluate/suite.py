@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from itertools import product
 from typing import Any
 
@@ -200,6 +200,39 @@ def get_spec(name: str) -> SuiteSpec:
         raise InputError(
             f"unknown suite {name!r} (expected one of {', '.join(SPECS)})", field="spec"
         ) from None
+
+
+#: The grid fields :func:`override_spec` may replace, and how one comma-separated value is parsed.
+SPEC_OVERRIDES: dict[str, type] = {"kinds": str, "seeds": int, "noises": str, "rates_hz": int}
+
+
+def override_spec(spec: SuiteSpec, overrides: Mapping[str, str | None]) -> SuiteSpec:
+    """``spec`` with some grid fields replaced by comma-separated values (``{"seeds": "2,3",
+    "noises": "heavy", "duration_s": "120"}``; ``None`` keeps a field). The result is named
+    ``<spec>+custom`` and validated like any spec; an unparsable value is an :class:`InputError`
+    naming the field. For tuning runs on seeds other than the held-out :data:`SUITE_SEEDS`."""
+    changes: dict[str, Any] = {}
+    for name, text in overrides.items():
+        if text is None:
+            continue
+        if name == "duration_s":
+            parse: type = float
+        elif name in SPEC_OVERRIDES:
+            parse = SPEC_OVERRIDES[name]
+        else:
+            raise InputError(f"unknown suite field {name!r}", field=name)
+        try:
+            values = [parse(v.strip()) for v in text.split(",") if v.strip()]
+        except ValueError:
+            raise InputError(
+                f"cannot parse {text!r} as {parse.__name__} values", field=name
+            ) from None
+        changes[name] = values[0] if name == "duration_s" and values else tuple(values)
+        if name == "duration_s" and len(values) != 1:
+            raise InputError(f"expected one duration in s, got {text!r}", field=name)
+    if not changes:
+        return spec
+    return replace(spec, name=f"{spec.name}+custom", **changes)
 
 
 @dataclass(frozen=True)
