@@ -190,6 +190,8 @@ def test_types_restrict_scoring():
         "withdrawn_truth": 0,
         "other_type_pred": 1,
         "other_type_truth": 1,
+        "dont_care_pred": 0,
+        "dont_care_truth": 0,
     }
 
 
@@ -214,6 +216,7 @@ def test_report_to_dict_is_json_with_the_documented_schema():
         "match",
         "absent_types",
         "ignored",
+        "jam",
         "types",
         "all",
     }
@@ -222,6 +225,7 @@ def test_report_to_dict_is_json_with_the_documented_schema():
     row_keys = {
         "type", "tp", "fp", "fn", "n_pred", "n_truth", "precision", "recall", "f1", "ap",
         "mean_delay_s", "max_delay_s", "false_alarms_per_hour", "absent",
+        "dont_care_pred", "dont_care_truth",
     }  # fmt: skip
     assert set(d["all"]) == row_keys and d["all"]["type"] == ALL_TYPES
     assert [set(r) for r in d["types"]] == [row_keys]

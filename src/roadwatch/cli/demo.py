@@ -87,6 +87,8 @@ def verdict(events: list[Event], truth: list[Event], report: EvaluationReport) -
     match = match_events(events, truth, report.config)
     parts: list[str] = []
     for j, t in enumerate(truth):
+        if match.truth_dont_care[j]:
+            continue
         i = int(match.truth_match[j])
         what = TYPE_WORDS.get(t.type, t.type.replace("_", " "))
         if i < 0:

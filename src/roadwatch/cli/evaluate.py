@@ -115,7 +115,14 @@ def _table(report: EvaluationReport, pred: Path, truth: Path) -> Table:
         f"slack {report.config.slack_s:g} s",
         f"radius {report.config.radius_m:g} m",
         f"{ignored} withdrawn predictions ignored",
+        f"{report.ignored.get('dont_care_pred', 0)} predictions on "
+        f"{report.ignored.get('dont_care_truth', 0)} don't-care truths ignored",
     ]
+    jam = report.jam
+    if jam.with_cause:
+        notes.append(f"jam cause links {jam.cause_linked}/{jam.with_cause}")
+    if jam.tail_errors_m:
+        notes.append(f"jam tail error mean {jam.to_dict()['tail_error_mean_m']:.1f} m")
     if any(m.absent for m in report.per_type):
         notes.insert(0, "*: declared absent")
     table = Table(

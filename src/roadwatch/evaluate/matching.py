@@ -18,6 +18,15 @@ nearest, then the earliest in input order. Each true event is matched at most on
 prediction of an already matched event is a false positive.
 
 ``withdrawn`` events (predicted or true) are ignored: they neither match nor count.
+
+**Don't-care truth** (``details["dont_care"]`` true, :func:`is_dont_care`): a true event that may
+be reported or not — a vehicle standing in a queue is a ``standing_vehicle`` a detector may name,
+but its stop is explained by what is ahead, so no detector has to. Matching takes two passes per
+type: first every prediction against the other (cared-for) true events, one-to-one as above; then
+the predictions left unmatched against the don't-care truths, by the same rules but not
+one-to-one (several predictions may fall on one don't-care truth, as a stop split by an ID switch
+does). A prediction matched to a don't-care truth is neither a true nor a false positive; a
+don't-care truth is never a false negative.
 """
 
 from __future__ import annotations
@@ -97,13 +106,28 @@ class MatchResult:
 
     ``pred_match[i]``: index of the true event prediction ``i`` matched, or -1;
     ``truth_match[j]``: index of the prediction that matched true event ``j``, or -1;
-    ``pred_counted`` / ``truth_counted``: False for ignored (withdrawn) events.
+    ``pred_counted`` / ``truth_counted``: False for ignored (withdrawn) events;
+    ``truth_dont_care``: True for don't-care truths (a prediction matched to one is
+    ``pred_dont_care``: neither TP nor FP; ``truth_match`` of a don't-care truth is the first
+    prediction that fell on it). ``pred_match >= 0`` is a hit on a cared-for truth only.
     """
 
     pred_match: np.ndarray
     truth_match: np.ndarray
     pred_counted: np.ndarray
     truth_counted: np.ndarray
+    pred_dont_care: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    truth_dont_care: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    #: For each prediction on a don't-care truth: that truth's index (else -1).
+    pred_dont_care_match: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __post_init__(self) -> None:
+        n_p, n_t = len(self.pred_match), len(self.truth_match)
+        if len(self.pred_dont_care) != n_p:
+            object.__setattr__(self, "pred_dont_care", np.zeros(n_p, dtype=bool))
+            object.__setattr__(self, "pred_dont_care_match", np.full(n_p, -1, dtype=np.int64))
+        if len(self.truth_dont_care) != n_t:
+            object.__setattr__(self, "truth_dont_care", np.zeros(n_t, dtype=bool))
 
     @property
     def tp(self) -> int:
@@ -111,15 +135,24 @@ class MatchResult:
 
     @property
     def fp(self) -> int:
-        return int(np.count_nonzero(self.pred_counted & (self.pred_match < 0)))
+        return int(
+            np.count_nonzero(self.pred_counted & (self.pred_match < 0) & ~self.pred_dont_care)
+        )
 
     @property
     def fn(self) -> int:
-        return int(np.count_nonzero(self.truth_counted & (self.truth_match < 0)))
+        return int(
+            np.count_nonzero(self.truth_counted & ~self.truth_dont_care & (self.truth_match < 0))
+        )
+
+    @property
+    def scored(self) -> np.ndarray:
+        """Per prediction: counted and not on a don't-care truth (a TP or a FP)."""
+        return self.pred_counted & ~self.pred_dont_care
 
     @property
     def pairs(self) -> list[tuple[int, int]]:
-        """Matched ``(pred index, truth index)`` pairs, in prediction order."""
+        """Matched ``(pred index, truth index)`` pairs of cared-for truths, in prediction order."""
         idx = np.flatnonzero(self.pred_match >= 0)
         return [(int(i), int(self.pred_match[i])) for i in idx]
 
@@ -211,10 +244,22 @@ def _time_candidates(
     return pair_p, pair_t
 
 
+def is_dont_care(event: Event) -> bool:
+    """Whether a true event is don't-care (``details["dont_care"]`` true)."""
+    return bool(event.details.get("dont_care", False))
+
+
 def _match_one_type(
-    p: _Columns, pi: np.ndarray, t: _Columns, ti: np.ndarray, tol: Tolerance
+    p: _Columns,
+    pi: np.ndarray,
+    t: _Columns,
+    ti: np.ndarray,
+    tol: Tolerance,
+    *,
+    one_to_one: bool = True,
 ) -> list[tuple[int, int]]:
-    """Greedy one-to-one matching of predictions ``pi`` to truths ``ti`` (indices into p, t)."""
+    """Greedy matching of predictions ``pi`` to truths ``ti`` (indices into p, t): one-to-one,
+    or (``one_to_one`` False) each prediction to its best candidate, taken or not."""
     if len(pi) == 0 or len(ti) == 0:
         return []
     ps, pe, ts, te = p.start[pi], p.end[pi], t.start[ti], t.end[ti]
@@ -241,7 +286,7 @@ def _match_one_type(
     pairs = []
     for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
         cand = ct[s:e]
-        avail = free[cand]
+        avail = free[cand] if one_to_one else np.ones(len(cand), dtype=bool)
         if avail.any():
             j = cand[int(avail.argmax())]
             free[j] = False
@@ -252,16 +297,27 @@ def _match_one_type(
 def match_events(
     pred: Sequence[Event], truth: Sequence[Event], config: MatchConfig | None = None
 ) -> MatchResult:
-    """Match predicted to true events one-to-one (rules in the module docstring)."""
+    """Match predicted to true events one-to-one, then the rest to the don't-care truths (rules
+    in the module docstring)."""
     config = config or MatchConfig()
     p, t = _Columns.of(pred), _Columns.of(truth)
+    dont_care = np.fromiter((is_dont_care(e) for e in truth), dtype=bool, count=len(truth))
     pred_match = np.full(len(pred), -1, dtype=np.int64)
     truth_match = np.full(len(truth), -1, dtype=np.int64)
+    on_dc = np.full(len(pred), -1, dtype=np.int64)
     types = sorted(set(p.type[p.counted]) & set(t.type[t.counted]))
     for name in types:
+        tol = config.tolerance(name)
         pi = np.flatnonzero(p.counted & (p.type == name))
-        ti = np.flatnonzero(t.counted & (t.type == name))
-        for i, j in _match_one_type(p, pi, t, ti, config.tolerance(name)):
+        ti = np.flatnonzero(t.counted & (t.type == name) & ~dont_care)
+        for i, j in _match_one_type(p, pi, t, ti, tol):
             pred_match[i] = j
             truth_match[j] = i
-    return MatchResult(pred_match, truth_match, p.counted, t.counted)
+        ti = np.flatnonzero(t.counted & (t.type == name) & dont_care)
+        if ti.size:
+            rest = pi[pred_match[pi] < 0]
+            for i, j in _match_one_type(p, rest, t, ti, tol, one_to_one=False):
+                on_dc[i] = j
+                if truth_match[j] < 0:
+                    truth_match[j] = i
+    return MatchResult(pred_match, truth_match, p.counted, t.counted, on_dc >= 0, dont_care, on_dc)

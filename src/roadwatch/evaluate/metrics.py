@@ -26,6 +26,20 @@ contain events of a type it declares absent is an ``InputError``.
 
 The ``all`` row is the micro average: counts summed over types, AP over all predictions of all
 types ranked together, delays over all matched pairs.
+
+**Don't-care truth** (``details.dont_care``, see :mod:`roadwatch.evaluate.matching`): a
+prediction that falls on one is dropped from the scoring (not in ``n_pred``, TP, FP, AP, delays,
+false alarms) and a don't-care truth is not in ``n_truth`` and never a FN. Both are counted, per
+type (``dont_care_pred``, ``dont_care_truth``) and in the report's ``ignored``.
+
+**Queues and their causes** (``jam``, :class:`JamScores`): a true ``traffic_jam`` behind an
+incident names its cause in ``details.cause_event`` (``type``, ``start_time``, ``track_ids`` of
+the true accident or breakdown); a predicted jam names the predicted event it waits for the same
+way. A matched predicted jam is *cause-linked* when its cause is the prediction matched to the
+true jam's cause. Where the true jam carries its queue over time (``details.queue``: per
+second ``t``, ``tail_x``, ``tail_y``) and the prediction the tail at detection
+(``details.tail_x``, ``tail_y``), the tail error is their distance (m) at the prediction's
+``detected_time`` (the nearest sample of the truth's queue).
 """
 
 from __future__ import annotations
@@ -37,13 +51,17 @@ from typing import Any
 import numpy as np
 
 from roadwatch.errors import InputError
-from roadwatch.evaluate.matching import DEFAULT_CONFIDENCE, MatchConfig, match_events
+from roadwatch.evaluate.matching import DEFAULT_CONFIDENCE, MatchConfig, MatchResult, match_events
 from roadwatch.events import EVENT_TYPES, Event
 from roadwatch.scenario import ScenarioMeta
 
 #: Name of the micro-averaged row over all types.
 ALL_TYPES = "all"
 SECONDS_PER_HOUR = 3600.0
+#: The queue's event type, and the event types a queue may wait for.
+JAM = "traffic_jam"
+#: s: the truth's queue sample nearest the detection must be at most this far from it.
+TAIL_SAMPLE_MAX_S = 2.0
 
 
 def average_precision(is_tp_ranked: np.ndarray, n_truth: int) -> float | None:
@@ -86,6 +104,8 @@ class TypeMetrics:
     max_delay_s: float | None
     false_alarms_per_hour: float | None
     absent: bool = False
+    dont_care_pred: int = 0
+    dont_care_truth: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -103,6 +123,56 @@ class TypeMetrics:
             "max_delay_s": self.max_delay_s,
             "false_alarms_per_hour": self.false_alarms_per_hour,
             "absent": self.absent,
+            "dont_care_pred": self.dont_care_pred,
+            "dont_care_truth": self.dont_care_truth,
+        }
+
+
+@dataclass(frozen=True)
+class JamScores:
+    """How the matched predicted jams name their cause and place their tail (module docstring).
+
+    ``matched``: predicted jams matched to a true jam; ``with_cause``: of those, the ones whose
+    true jam has a cause; ``cause_linked``: of those, linked to the prediction matched to that
+    cause; ``cause_wrong``: linked to another event; ``cause_unlinked``: naming no (known)
+    prediction. ``tail_errors_m``: the tail errors (m) where both sides give a tail.
+    """
+
+    matched: int = 0
+    with_cause: int = 0
+    cause_linked: int = 0
+    cause_wrong: int = 0
+    cause_unlinked: int = 0
+    tail_errors_m: tuple[float, ...] = ()
+
+    @property
+    def cause_link_rate(self) -> float | None:
+        """``cause_linked / with_cause`` (``None`` without such jams)."""
+        return self.cause_linked / self.with_cause if self.with_cause else None
+
+    def __add__(self, other: JamScores) -> JamScores:
+        return JamScores(
+            self.matched + other.matched,
+            self.with_cause + other.with_cause,
+            self.cause_linked + other.cause_linked,
+            self.cause_wrong + other.cause_wrong,
+            self.cause_unlinked + other.cause_unlinked,
+            self.tail_errors_m + other.tail_errors_m,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        tail = np.asarray(self.tail_errors_m, dtype=np.float64)
+        return {
+            "matched": self.matched,
+            "with_cause": self.with_cause,
+            "cause_linked": self.cause_linked,
+            "cause_wrong": self.cause_wrong,
+            "cause_unlinked": self.cause_unlinked,
+            "cause_link_rate": self.cause_link_rate,
+            "tail_n": int(tail.size),
+            "tail_error_mean_m": float(tail.mean()) if tail.size else None,
+            "tail_error_median_m": float(np.median(tail)) if tail.size else None,
+            "tail_error_max_m": float(tail.max()) if tail.size else None,
         }
 
 
@@ -111,8 +181,10 @@ class EvaluationReport:
     """Metrics per type (ordered as ``EVENT_TYPES``, other types after, by name) and overall.
 
     ``duration_s``: total recording time scored (``None`` if any scenario's was unknown);
-    ``ignored``: events not scored — ``withdrawn_pred``, ``withdrawn_truth``, and
-    ``other_type_pred`` / ``other_type_truth`` (outside the ``types`` asked for).
+    ``ignored``: events not scored — ``withdrawn_pred``, ``withdrawn_truth``,
+    ``other_type_pred`` / ``other_type_truth`` (outside the ``types`` asked for), and
+    ``dont_care_pred`` / ``dont_care_truth`` (predictions on don't-care truths, those truths);
+    ``jam``: the queues' cause links and tail errors (:class:`JamScores`).
     """
 
     per_type: tuple[TypeMetrics, ...]
@@ -122,6 +194,7 @@ class EvaluationReport:
     config: MatchConfig
     absent_types: tuple[str, ...] = ()
     ignored: dict[str, int] = field(default_factory=dict, compare=False, hash=False)
+    jam: JamScores = field(default_factory=JamScores, compare=False, hash=False)
 
     def row(self, event_type: str) -> TypeMetrics:
         """The row of ``event_type`` (or ``"all"``); ``KeyError`` if it was not scored."""
@@ -145,6 +218,7 @@ class EvaluationReport:
             "match": self.config.to_dict(),
             "absent_types": list(self.absent_types),
             "ignored": dict(self.ignored),
+            "jam": self.jam.to_dict(),
             "types": [m.to_dict() for m in self.per_type],
             "all": self.overall.to_dict(),
         }
@@ -204,6 +278,9 @@ class _Pool:
     hit: list[np.ndarray] = field(default_factory=list)
     delay: list[np.ndarray] = field(default_factory=list)
     truth_type: list[np.ndarray] = field(default_factory=list)
+    dc_pred_type: list[np.ndarray] = field(default_factory=list)
+    dc_truth_type: list[np.ndarray] = field(default_factory=list)
+    jam: JamScores = field(default_factory=JamScores)
 
     def arrays(self) -> dict[str, np.ndarray]:
         def cat(parts: list[np.ndarray], dtype: Any) -> np.ndarray:
@@ -218,6 +295,8 @@ class _Pool:
             "hit": cat(self.hit, bool),
             "delay": cat(self.delay, np.float64),
             "truth_type": cat(self.truth_type, object),
+            "dc_pred_type": cat(self.dc_pred_type, object),
+            "dc_truth_type": cat(self.dc_truth_type, object),
         }
 
 
@@ -237,7 +316,15 @@ def evaluate_many(
     scope = None if types is None else set(types)
     pool = _Pool()
     ignored = dict.fromkeys(
-        ("withdrawn_pred", "withdrawn_truth", "other_type_pred", "other_type_truth"), 0
+        (
+            "withdrawn_pred",
+            "withdrawn_truth",
+            "other_type_pred",
+            "other_type_truth",
+            "dont_care_pred",
+            "dont_care_truth",
+        ),
+        0,
     )
     absent_count: dict[str, int] = {}
     total_s: float | None = 0.0
@@ -252,7 +339,13 @@ def evaluate_many(
         _score_case(k, case, absent, scope, config, pool, ignored)
     cols = pool.arrays()
     all_absent = {a for a, n in absent_count.items() if n == n_cases}
-    names = set(cols["type"]) | set(cols["truth_type"]) | set(absent_count)
+    names = (
+        set(cols["type"])
+        | set(cols["truth_type"])
+        | set(cols["dc_pred_type"])
+        | set(cols["dc_truth_type"])
+        | set(absent_count)
+    )
     ordered = sorted(
         names, key=lambda t: (EVENT_TYPES.index(t) if t in EVENT_TYPES else len(EVENT_TYPES), t)
     )
@@ -279,6 +372,7 @@ def evaluate_many(
         config=config,
         absent_types=tuple(sorted(all_absent)),
         ignored=ignored,
+        jam=pool.jam,
     )
 
 
@@ -332,14 +426,77 @@ def _score_case(
     hit = result.pred_match >= 0
     delay = np.full(n, np.nan)
     delay[hit] = report_time[hit] - truth_start[result.pred_match[hit]]
-    pool.type.append(p_type[p_live])
-    pool.conf.append(conf)
-    pool.time.append(report_time)
-    pool.scenario.append(np.full(n, k, dtype=np.int64))
-    pool.index.append(np.flatnonzero(p_live))
-    pool.hit.append(hit)
-    pool.delay.append(delay)
-    pool.truth_type.append(t_type[t_live])
+    keep = ~result.pred_dont_care
+    t_dc = result.truth_dont_care
+    ignored["dont_care_pred"] += int(np.count_nonzero(~keep))
+    ignored["dont_care_truth"] += int(np.count_nonzero(t_dc))
+    pool.type.append(p_type[p_live][keep])
+    pool.conf.append(conf[keep])
+    pool.time.append(report_time[keep])
+    pool.scenario.append(np.full(int(np.count_nonzero(keep)), k, dtype=np.int64))
+    pool.index.append(np.flatnonzero(p_live)[keep])
+    pool.hit.append(hit[keep])
+    pool.delay.append(delay[keep])
+    pool.truth_type.append(t_type[t_live][~t_dc])
+    pool.dc_pred_type.append(p_type[p_live][~keep])
+    pool.dc_truth_type.append(t_type[t_live][t_dc])
+    pool.jam = pool.jam + jam_scores(live_pred, live_truth, result)
+
+
+def _find_event(events: Sequence[Event], key: Any) -> int:
+    """Index of the event a ``cause_event`` reference names (``type``, ``start_time``, and
+    ``track_ids`` where given), or -1."""
+    if not isinstance(key, dict) or "type" not in key or "start_time" not in key:
+        return -1
+    want_ids = key.get("track_ids")
+    fallback = -1
+    for i, e in enumerate(events):
+        if e.type != key["type"] or not np.isclose(e.start_time, float(key["start_time"])):
+            continue
+        if want_ids is None or list(e.track_ids) == [str(t) for t in want_ids]:
+            return i
+        fallback = i if fallback < 0 else fallback
+    return fallback
+
+
+def _tail_error(pred: Event, truth: Event) -> float | None:
+    """Distance (m) of the predicted tail at detection from the true tail then (or ``None``)."""
+    queue = truth.details.get("queue")
+    px, py = pred.details.get("tail_x"), pred.details.get("tail_y")
+    if not isinstance(queue, dict) or px is None or py is None or not queue.get("t"):
+        return None
+    when = pred.start_time if pred.detected_time is None else pred.detected_time
+    t = np.asarray(queue["t"], dtype=np.float64)
+    j = int(np.argmin(np.abs(t - when)))
+    if abs(t[j] - when) > TAIL_SAMPLE_MAX_S:
+        return None
+    return float(np.hypot(float(px) - queue["tail_x"][j], float(py) - queue["tail_y"][j]))
+
+
+def jam_scores(pred: Sequence[Event], truth: Sequence[Event], result: MatchResult) -> JamScores:
+    """Cause links and tail errors of one scenario's matched predicted jams (module docstring)."""
+    matched = with_cause = linked = wrong = unlinked = 0
+    tails: list[float] = []
+    for i, j in result.pairs:
+        p, t = pred[i], truth[j]
+        if p.type != JAM:
+            continue
+        matched += 1
+        err = _tail_error(p, t)
+        if err is not None:
+            tails.append(err)
+        c = _find_event(truth, t.details.get("cause_event"))
+        if c < 0:
+            continue
+        with_cause += 1
+        k = _find_event(pred, p.details.get("cause_event"))
+        if k < 0:
+            unlinked += 1
+        elif int(result.pred_match[k]) == c:
+            linked += 1
+        else:
+            wrong += 1
+    return JamScores(matched, with_cause, linked, wrong, unlinked, tuple(tails))
 
 
 def _row(
@@ -360,6 +517,8 @@ def _row(
     )
     delays = cols["delay"][pmask][hit]
     denom = 2 * tp + fp + fn
+    dc_p, dc_t = cols["dc_pred_type"], cols["dc_truth_type"]
+    every = name == ALL_TYPES
     return TypeMetrics(
         type=name,
         tp=tp,
@@ -375,4 +534,6 @@ def _row(
         max_delay_s=float(delays.max()) if delays.size else None,
         false_alarms_per_hour=None if hours is None else fp / hours,
         absent=absent,
+        dont_care_pred=int(dc_p.size if every else np.count_nonzero(dc_p == name)),
+        dont_care_truth=int(dc_t.size if every else np.count_nonzero(dc_t == name)),
     )

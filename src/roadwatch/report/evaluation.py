@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from roadwatch.evaluate.matching import (
     DEFAULT_CONFIDENCE,
     MatchConfig,
+    is_dont_care,
     match_events,
     ranking_order,
 )
@@ -46,16 +47,24 @@ class PRCurve:
 def pr_curve_data(
     pred: Sequence[Event], truth: Sequence[Event], config: MatchConfig | None = None
 ) -> list[PRCurve]:
-    """One curve per type that has true events, in contract type order then by name."""
+    """One curve per type that has (cared-for) true events, in contract type order then by name;
+    predictions on don't-care truths are left out."""
     m = match_events(pred, truth, config)
     types = sorted(
-        {t.type for t in truth if t.counts},
+        {t.type for t in truth if t.counts and not is_dont_care(t)},
         key=lambda t: (EVENT_TYPES.index(t) if t in EVENT_TYPES else len(EVENT_TYPES), t),
     )
     out = []
     for typ in types:
-        idx = np.array([i for i, e in enumerate(pred) if e.counts and e.type == typ], dtype=int)
-        n_truth = sum(1 for t in truth if t.counts and t.type == typ)
+        idx = np.array(
+            [
+                i
+                for i, e in enumerate(pred)
+                if e.counts and e.type == typ and not m.pred_dont_care[i]
+            ],
+            dtype=int,
+        )
+        n_truth = sum(1 for t in truth if t.counts and t.type == typ and not is_dont_care(t))
         if idx.size:
             conf = np.array(
                 [
@@ -146,7 +155,8 @@ def confusion_matrix(
 ) -> tuple[list[str], np.ndarray]:
     """Labels and counts ``C[i, j]``: true type ``i`` matched by a prediction of type ``j``
     when types are ignored in the matching (the last row / column: :data:`NONE_LABEL`, a
-    prediction with no true event / a true event with no prediction)."""
+    prediction with no true event / a true event with no prediction). Don't-care truths, and
+    the predictions that fall on them, are left out."""
     types = sorted(
         {e.type for e in (*pred, *truth) if e.counts},
         key=lambda t: (EVENT_TYPES.index(t) if t in EVENT_TYPES else len(EVENT_TYPES), t),
@@ -158,11 +168,11 @@ def confusion_matrix(
     pos = {t: i for i, t in enumerate(labels)}
     c = np.zeros((len(labels), len(labels)), dtype=np.int64)
     for j, t in enumerate(truth):
-        if t.counts:
+        if t.counts and not is_dont_care(t):
             i = int(m.truth_match[j])
             c[pos[t.type], pos[pred[i].type] if i >= 0 else pos[NONE_LABEL]] += 1
     for i, p in enumerate(pred):
-        if p.counts and m.pred_match[i] < 0:
+        if p.counts and m.pred_match[i] < 0 and not m.pred_dont_care[i]:
             c[pos[NONE_LABEL], pos[p.type]] += 1
     return labels, c
 
