@@ -648,6 +648,51 @@ class WrongWay(Incident):
         return nearest
 
 
+class LaneClosure(Incident):
+    """A lane closed from ``start_x`` to ``end_x`` (a work zone, from the start of the run): a row
+    of stopped barrier vehicles that the traffic merges ahead of (left out of the tracks)."""
+
+    def __init__(self, cfg: dict, wrecks: Wrecks) -> None:
+        super().__init__(cfg, wrecks)
+        fov_start = cfg["road"]["fov_start_m"]
+        lane = int(self.inc["lane"])
+        start, end = float(self.inc["start_x"]), float(self.inc["end_x"])
+        length = float(cfg["barrier_length_m"])
+        step = length + float(cfg["barrier_gap_m"])  # SUMO inserts them minGap apart
+        fronts = []
+        front = start - fov_start + length  # the first barrier begins at start_x
+        while front <= end - fov_start + 1e-6:
+            fronts.append(front)
+            front += step
+        for k, front in enumerate(fronts):
+            vid = f"barrier.{k}"
+            ls.vehicle.add(
+                vid,
+                "closure_route",
+                typeID="barrier",
+                depart="0",
+                departLane=str(lane),
+                departPos=f"{front:.2f}",
+                departSpeed="0",
+            )
+            self.log["vehicles"].append(vid)
+        self.waiting = set(self.log["vehicles"])
+        self.log["lane"] = lane
+        self.log["start_x"] = start
+        self.log["end_x"] = fov_start + (fronts[-1] if fronts else start - fov_start)
+        self.t0 = 0.0
+        self.log["trigger_time"] = 0.0
+
+    def step(self, t: float) -> None:
+        for vid in sorted(self.waiting & self.cfg["_present"]):  # inserted: hold it in place
+            ls.vehicle.setSpeedMode(vid, ALL_CHECKS_OFF)
+            ls.vehicle.setLaneChangeMode(vid, ALL_CHECKS_OFF)
+            ls.vehicle.setSpeed(vid, 0.0)
+            self.waiting.discard(vid)
+        if self.waiting and t > SEEK_TIMEOUT_S and "failed" not in self.log:
+            self.log["failed"] = f"barriers {sorted(self.waiting)} could not be placed"
+
+
 class Composite(Incident):
     """Several incidents in one run (``incident["parts"]``), each one of the classes above with
     its own kind, time and parameters; they share the wrecks. It has started when all have."""
@@ -683,6 +728,7 @@ INCIDENTS = {
     "near_miss": NearMiss,
     "wrong_way": WrongWay,
     "crash_and_breakdown": Composite,
+    "lane_closure": LaneClosure,
 }
 
 

@@ -21,7 +21,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from roadwatch.sim.network import EDGE_IDS, JAM_TLS, write_network
-from roadwatch.sim.scenarios import LANE_CHANGE_S, ScenarioPlan, routes_xml
+from roadwatch.sim.scenarios import (
+    BARRIER_GAP_M,
+    BARRIER_LENGTH_M,
+    LANE_CHANGE_S,
+    ScenarioPlan,
+    routes_xml,
+)
 from roadwatch.sumo import SumoUnavailable, sumo_home
 
 #: m: SUMO's lateral resolution (sublane model: vehicles can share and straddle lanes).
@@ -110,6 +116,8 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "road": plan.to_dict()["road"],
             "edges": {e: (x[i], x[i + 1]) for i, e in enumerate(EDGE_IDS)},
             "jam_tls": JAM_TLS,
+            "barrier_length_m": BARRIER_LENGTH_M,
+            "barrier_gap_m": BARRIER_GAP_M,
             "result": str(result),
         }
         cfg_path = folder / "worker.json"

@@ -30,6 +30,7 @@ KINDS: tuple[str, ...] = (
     "jam",
     "near_miss",
     "wrong_way",
+    "lane_closure",
 )
 #: Composite kinds: several incidents of the kinds above staged in one SUMO run. They are valid
 #: ``--kind`` values but not part of :data:`KINDS` (the accuracy suite's grid).
@@ -74,6 +75,16 @@ COMPOSITE_SEED_STRIDE = 7919
 #: times the run time in queues, so the other kinds use LC2013 with lane changes spread over
 #: :data:`LANE_CHANGE_S`.
 SUBLANE_KINDS: frozenset[str] = frozenset({"side_swipe", "wrong_way"})
+#: ``lane_closure``: the closed stretch begins this fraction along the FOV (uniform) and runs to
+#: :data:`CLOSURE_END_BEFORE_M` before the FOV's end (the lane reopens out of sight). SUMO closes
+#: it with a row of stopped "barrier" vehicles (:data:`BARRIER_TYPE`, each
+#: :data:`BARRIER_LENGTH_M` long), the traffic cones and signs of a work zone: no sensor sees
+#: them (they are left out of the tracks), SUMO's drivers merge ahead of them.
+CLOSURE_START_FRACTION = (0.35, 0.6)
+CLOSURE_END_BEFORE_M = 2.0
+BARRIER_LENGTH_M = 20.0
+#: m: the gap between two barriers (SUMO's minGap of the vType: no car fits into it).
+BARRIER_GAP_M = 2.5
 #: s: duration of a lane change without the sublane model.
 LANE_CHANGE_S = 3.0
 #: SUMO sublane model: lateral speed at most this fraction of the forward speed (a car turns at
@@ -135,6 +146,10 @@ VEHICLE_TYPE: dict[str, VehicleType] = {t.type_id: t for t in VEHICLE_TYPES}
 WRONG_WAY_TYPE = VehicleType(
     "wrongway", "passenger", "CAR", 4.6, 1.85, 1.5, 55.0, 2.6, 4.5, "1", 0.0
 )
+#: Type of the work zone's barriers (``lane_closure``; not a vehicle the sensors see).
+BARRIER_TYPE = VehicleType(
+    "barrier", "custom1", "CAR", BARRIER_LENGTH_M, 2.5, 1.0, 1.0, 1.0, 9.0, "1", 0.0
+)
 
 #: Demand per driving lane, vehicles/h (uniform range), by kind.
 DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
@@ -142,6 +157,7 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "jam": (1500.0, 1800.0),
     "pileup": (1400.0, 1700.0),
     "wrong_way": (500.0, 800.0),
+    "lane_closure": (1300.0, 1600.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
 
@@ -231,6 +247,8 @@ def plan_scenario(
     ``min_gap`` m (the follower's closest approach), ``rel_decel`` m/s² (the follower brakes at the
     last moment: when it must shed its closing speed at this deceleration relative to the leader);
     ``wrong_way``: ``speed`` m/s of the wrong-way driver;
+    ``lane_closure``: ``start_x``/``end_x`` m of the closed stretch of lane ``lane`` (closed from
+    before the recording starts);
     composite kinds (:data:`COMPOSITE_KINDS`): ``parts``, one dict per incident with ``kind``,
     ``incident_time`` and ``incident`` (that kind's keys), and ``incident_time`` is the first.
     """
@@ -280,6 +298,10 @@ def plan_scenario(
         )
     elif kind == "wrong_way":
         inc.update(lane=road.n_lanes, speed=round(float(rng.uniform(15.0, 25.0)), 2))
+    elif kind == "lane_closure":
+        start = road.fov_start_m + float(rng.uniform(*CLOSURE_START_FRACTION)) * fov_len
+        inc.update(start_x=round(start, 1), end_x=round(road.fov_end_m - CLOSURE_END_BEFORE_M, 1))
+        incident_time = WARMUP_S
     if kind == "normal":
         inc = {}
     return ScenarioPlan(
@@ -343,6 +365,9 @@ def routes_xml(plan: ScenarioPlan) -> str:
     if plan.kind == "wrong_way":
         lines.append(WRONG_WAY_TYPE.xml(plan.sublane))
         lines.append('  <route id="ww_route" edges="ww"/>')
+    if plan.kind == "lane_closure":
+        lines.append(BARRIER_TYPE.xml(plan.sublane))
+        lines.append('  <route id="closure_route" edges="fov"/>')
     lines.append(f'  <route id="main" edges="{edges}"/>')
     for t in VEHICLE_TYPES:
         rate = total * t.share  # vehicles/s

@@ -36,6 +36,7 @@ REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "near_miss": frozenset({"near_miss"}),
     "wrong_way": frozenset({"wrong_way"}),
     "crash_and_breakdown": frozenset({"accident", "breakdown", "standing_shoulder"}),
+    "lane_closure": frozenset({"traffic_jam"}),
 }
 #: Vehicles a pile-up involves at least.
 PILEUP_MIN_VEHICLES = 3
@@ -46,7 +47,7 @@ def staging_problem(kind: str, events: tuple[Event, ...]) -> str | None:
 
     Crash kinds need their accident, the others must show their events and no accident at all.
     """
-    types = {e.type for e in events}
+    types = {e.type for e in events if not e.details.get("dont_care")}
     missing = REQUIRED_TYPES[kind] - types
     if missing:
         return f"no {', '.join(sorted(missing))} in the field of view"
@@ -93,6 +94,27 @@ def map_event_ids(event: Event, id_map: IdMap) -> Event:
     return event.with_(track_ids=tuple(ids), details=details)
 
 
+def relink_causes(sumo_events: tuple[Event, ...], events: tuple[Event, ...]) -> tuple[Event, ...]:
+    """``events`` (the output's ids) with each ``details.cause_event`` naming its cause by the
+    output's ids too (``sumo_events``: the same events with SUMO ids, in the same order)."""
+    by_key = {(e.type, e.start_time, tuple(e.track_ids)): k for k, e in enumerate(sumo_events)}
+    out = []
+    for ev in events:
+        key = ev.details.get("cause_event")
+        k = (
+            None
+            if key is None
+            else by_key.get((key["type"], key["start_time"], tuple(key["track_ids"])))
+        )
+        if k is not None:
+            cause = events[k]
+            ref = {"type": cause.type, "start_time": cause.start_time,
+                   "track_ids": list(cause.track_ids)}  # fmt: skip
+            ev = ev.with_(details={**ev.details, "cause_event": ref})
+        out.append(ev)
+    return tuple(out)
+
+
 def simulate(
     kind: str,
     seed: int = 0,
@@ -128,7 +150,9 @@ def simulate(
         )
     clean = tracks.to_recording(source=f"<sim {kind} seed {seed}>")
     noisy = apply_noise(clean, params, seed)
-    events = tuple(map_event_ids(e, noisy.id_map) for e in truth.events)
+    events = relink_causes(
+        truth.events, tuple(map_event_ids(e, noisy.id_map) for e in truth.events)
+    )
     rec = noisy.recording
     counts = {
         "vehicles": len(set(tracks.vid.tolist())),

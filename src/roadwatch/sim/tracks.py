@@ -22,6 +22,7 @@ from roadwatch.classes import CLASS_CODE, CLASS_NAMES
 from roadwatch.recording import Recording
 from roadwatch.sim.network import RoadSpec
 from roadwatch.sim.scenarios import (
+    BARRIER_TYPE,
     LAT_SPEED_FACTOR,
     VEHICLE_TYPE,
     WARMUP_S,
@@ -120,6 +121,9 @@ def sim_tracks(fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict]) -> Sim
     frame = np.round((t_sim - WARMUP_S) * plan.rate_hz).astype(np.int64)
     n_frames = round(plan.duration_s * plan.rate_hz)
     keep = (frame >= 0) & (frame < n_frames)
+    # the work zone's barriers (lane_closure) are no vehicles the sensors see
+    vtype = fcd.column("vehicle_type").to_numpy(zero_copy_only=False).astype(str)
+    keep &= vtype != BARRIER_TYPE.type_id
     idx = np.flatnonzero(keep)
 
     def col(name: str) -> np.ndarray:

@@ -9,6 +9,21 @@ miss). Events are in the recording clock (s), positions are box centres (m) in t
 
 Only what the sensors can see counts: an event whose place lies outside the field of view is
 dropped (and counted as such in the scenario's counts).
+
+Besides the incident, the truth labels two things it knows from the clean states:
+
+- **queued vehicles** (:mod:`roadwatch.sim.queues`): a vehicle slowed in a driving lane by what
+  is ahead of it (a queue leading to a wreck, a broken-down vehicle, the wrong-way driver, the
+  jam's signal or a closed lane) is a *don't-care* ``standing_vehicle`` (``details.dont_care``,
+  ``cause`` ``queue``): a detector may report it or not (docs/evaluation.md). The queue in the
+  field of view is the ``traffic_jam``; behind an incident it names its cause
+  (``details.cause_event``: ``type``, ``start_time``, ``track_ids`` of the true accident or
+  breakdown, the key :mod:`roadwatch.pipeline.causes` writes) and carries the queue per second
+  (``details.queue``: ``t``, ``waiting``, ``length_m``, ``tail_x``, ``tail_y``);
+- **speeding** (:func:`speeding_events`): faster than the map's limit plus
+  :data:`SPEEDING_TOLERANCE_KMH` for at least :data:`SPEEDING_MIN_S` (the default preset's
+  rule), from SUMO's speeds; the stretches within :data:`SPEEDING_BAND_KMH` below that (and the
+  ragged edges around a true one) are don't-care ``speeding``.
 """
 
 from __future__ import annotations
@@ -18,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roadwatch.events import Event
+from roadwatch.sim.queues import PlaceBlocker, queued_mask, stop_intervals
 from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, recording_time
 from roadwatch.sim.tracks import SimTracks
 
@@ -41,7 +57,22 @@ ABSENT_JAM_VEHICLES = 3
 ABSENT_JAM_SPEED_MPS = 30.0 / 3.6
 #: Kinds whose queues in the field of view are ``traffic_jam`` truth: the signal's queue and the
 #: queues behind a blocked lane (wrecks, a broken-down vehicle).
-QUEUE_KINDS = ("jam", "rear_end", "pileup", "side_swipe", "breakdown_lane")
+QUEUE_KINDS = ("jam", "rear_end", "pileup", "side_swipe", "breakdown_lane", "lane_closure")
+#: s: runs of a vehicle's queued rows less than this apart are one don't-care stop ...
+QUEUED_MERGE_S = 5.0
+#: ... and a run shorter than this is no stop.
+QUEUED_MIN_S = 1.0
+#: s: the queue of a jam is sampled this often into its ``details.queue``.
+QUEUE_SAMPLE_S = 1.0
+#: Speeding truth (the default preset's rule, computed from SUMO's speeds): faster than the map's
+#: limit plus this, km/h, ...
+SPEEDING_TOLERANCE_KMH = 10.0
+#: ... for at least this long, s (runs less than SPEEDING_MERGE_S apart are one) ...
+SPEEDING_MIN_S = 2.0
+SPEEDING_MERGE_S = 0.5
+#: ... and within this much below the threshold, km/h, a stretch is don't-care speeding.
+SPEEDING_BAND_KMH = 5.0
+KMH_PER_MPS = 3.6
 #: Event types the simulator never produces (no pedestrians on the motorway).
 NEVER_SIMULATED: tuple[str, ...] = ("pedestrian_on_road",)
 #: Per kind: the types that may be claimed absent (each still checked against the traffic).
@@ -64,6 +95,7 @@ ABSENT_CANDIDATES: dict[str, tuple[str, ...]] = {
     "near_miss": ("accident", "breakdown", "standing_vehicle", "standing_shoulder", "wrong_way"),
     "wrong_way": ("accident", "breakdown", "standing_shoulder", "near_miss"),
     "crash_and_breakdown": ("wrong_way",),
+    "lane_closure": ("accident", "breakdown", "standing_shoulder", "wrong_way"),
 }
 
 
@@ -94,8 +126,11 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
     kind = plan.kind
     if kind in ("breakdown_shoulder", "breakdown_lane"):
         events += _breakdown(plan, tracks, inc)
+    queued = queued_mask(tracks, *_blockers(plan, tracks, events, inc))
+    events += _queued_stops(plan, tracks, queued)
     if kind in QUEUE_KINDS:  # the signal's queue, or the queue behind a blocked lane
-        events += _jam(plan, tracks)
+        events += _jam(plan, tracks, queued, _jam_cause(kind, events))
+    events += speeding_events(plan, tracks)
     if kind == "near_miss":
         events += _near_miss(plan, tracks, inc, collisions)
     elif kind == "wrong_way":
@@ -106,12 +141,17 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
                 events += _breakdown(plan, tracks, part)
     absent = absent_types(plan, tracks, collisions)
     events.sort(key=lambda e: (e.start_time, e.type))
+    dont_care = [e for e in events if e.details.get("dont_care")]
     counts = {
         "collisions": len(collisions),
         "events_outside_fov": dropped,
         **{
-            f"events_{t}": sum(e.type == t for e in events)
-            for t in sorted({e.type for e in events})
+            f"dont_care_{t}": sum(e.type == t for e in dont_care)
+            for t in sorted({e.type for e in dont_care})
+        },
+        **{
+            f"events_{t}": sum(e.type == t for e in events if not e.details.get("dont_care"))
+            for t in sorted({e.type for e in events if not e.details.get("dont_care")})
         },
     }
     return Truth(tuple(events), absent, counts)
@@ -256,8 +296,98 @@ def _breakdown(plan: ScenarioPlan, tr: SimTracks, inc: dict) -> list[Event]:
     ]
 
 
-# --------------------------------------------------------------------------- jam
-def _jam(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
+# --------------------------------------------------------------------------- queues
+def _blockers(
+    plan: ScenarioPlan, tr: SimTracks, events: list[Event], inc: dict
+) -> tuple[np.ndarray, list[PlaceBlocker]]:
+    """The rows in which a vehicle blocks the road, and the blocked places (see
+    :func:`~roadwatch.sim.queues.queued_mask`): every crashed vehicle from its first collision,
+    a broken-down vehicle from its stop, the wrong-way driver; the jam's signal, a closed lane."""
+    rows = np.zeros(len(tr.t), dtype=bool)
+    for ev in events:
+        if ev.type == "accident":
+            for c in ev.details["collisions"]:
+                for vid in (c["collider"], c["victim"]):
+                    r = tr.rows_of(vid)
+                    rows[r[tr.t[r] >= c["time"]]] = True
+    for part in [inc, *inc.get("parts", ())]:  # a breakdown's log has its stop_x
+        if "stop_x" in part and part.get("vehicles") and "trigger_time" in part:
+            r = tr.rows_of(part["vehicles"][0])
+            t_trigger = recording_time(part["trigger_time"], plan.rate_hz)
+            rows[r[(tr.t[r] >= t_trigger) & (tr.speed[r] < STAND_SPEED_MPS)]] = True
+    if plan.kind == "wrong_way" and inc.get("vehicles"):
+        rows[tr.rows_of(inc["vehicles"][0])] = True
+    places = []
+    if plan.kind == "jam":
+        places.append(PlaceBlocker(plan.road.jam_node_x))
+    elif plan.kind == "lane_closure":
+        places.append(PlaceBlocker(float(plan.incident["start_x"]), int(plan.incident["lane"])))
+    return rows, places
+
+
+def _queued_stops(plan: ScenarioPlan, tr: SimTracks, queued: np.ndarray) -> list[Event]:
+    """A don't-care ``standing_vehicle`` per stretch a vehicle is queued in a driving lane in the
+    field of view."""
+    out = []
+    for vid, rows in stop_intervals(tr, queued & tr.in_fov, QUEUED_MERGE_S, QUEUED_MIN_S):
+        r = int(rows[np.argmin(tr.speed[rows])])
+        out.append(
+            Event(
+                type="standing_vehicle",
+                track_ids=(vid,),
+                start_time=float(tr.t[rows[0]]),
+                end_time=float(tr.t[rows[-1]]),
+                x=float(tr.x[r]),
+                y=float(tr.y[r]),
+                lane_id=plan.road.lane_id(int(tr.lane[r])),
+                details={
+                    "scenario": plan.kind,
+                    "cause": "queue",
+                    "dont_care": True,
+                    "min_speed_mps": round(float(tr.speed[r]), 3),
+                },
+            )
+        )
+    return out
+
+
+def event_key(ev: Event) -> dict:
+    """The reference to a true event written into another's details (the detector's key)."""
+    return {"type": ev.type, "start_time": ev.start_time, "track_ids": list(ev.track_ids)}
+
+
+def _jam_cause(kind: str, events: list[Event]) -> Event | str:
+    """What the kind's queue waits for: the first true accident or breakdown, else a word."""
+    for t in ("accident", "breakdown"):
+        cands = [e for e in events if e.type == t]
+        if cands:
+            return min(cands, key=lambda e: e.start_time)
+    return {"jam": "signal", "lane_closure": "lane_closure"}.get(kind, "unknown")
+
+
+def _queue_profile(tr: SimTracks, queued: np.ndarray, t0: float, t1: float, hz: int) -> dict:
+    """The queued vehicles in the FOV per :data:`QUEUE_SAMPLE_S` from ``t0`` to ``t1``: how many
+    wait, the queue's length (m, tail centre to head centre along the road) and its tail."""
+    step = max(1, round(QUEUE_SAMPLE_S * hz))
+    m = queued & tr.in_fov & (tr.t >= t0) & (tr.t <= t1) & (tr.frame % step == 0)
+    rows = np.flatnonzero(m)
+    out: dict[str, list] = {"t": [], "waiting": [], "length_m": [], "tail_x": [], "tail_y": []}
+    if rows.size == 0:
+        return out
+    frames, start = np.unique(tr.frame[rows], return_index=True)
+    ends = np.r_[start[1:], rows.size]
+    for f, a, b in zip(frames, start, ends, strict=True):
+        rr = rows[a:b]
+        tail, head = int(rr[np.argmin(tr.x[rr])]), int(rr[np.argmax(tr.x[rr])])
+        out["t"].append(float(f) / hz)
+        out["waiting"].append(int(rr.size))
+        out["length_m"].append(round(float(tr.x[head] - tr.x[tail]), 2))
+        out["tail_x"].append(round(float(tr.x[tail]), 3))
+        out["tail_y"].append(round(float(tr.y[tail]), 3))
+    return out
+
+
+def _jam(plan: ScenarioPlan, tr: SimTracks, queued: np.ndarray, cause: Event | str) -> list[Event]:
     """The queue in the FOV: frames with at least :data:`JAM_MIN_VEHICLES` queued vehicles."""
     m = tr.in_fov & (tr.lane >= 1) & (tr.speed < JAM_SPEED_MPS)
     frames, counts = np.unique(tr.frame[m], return_counts=True)
@@ -275,6 +405,15 @@ def _jam(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
         stood = sel & (tr.speed < STAND_SPEED_MPS)
         first = sel & (tr.frame == jam_frames[a])
         ids = tuple(sorted(set(tr.vid[stood]))) or tuple(sorted(set(tr.vid[sel])))
+        details = {
+            "scenario": "jam",
+            "queued_max": int(counts[counts >= JAM_MIN_VEHICLES].max()),
+            "speed_below_mps": round(JAM_SPEED_MPS, 4),
+            "cause": cause if isinstance(cause, str) else cause.type,
+            "queue": _queue_profile(tr, queued, t0, t1, plan.rate_hz),
+        }
+        if isinstance(cause, Event):
+            details["cause_event"] = event_key(cause)
         out.append(
             Event(
                 type="traffic_jam",
@@ -283,13 +422,48 @@ def _jam(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
                 end_time=t1,
                 x=float(tr.x[first].mean()),
                 y=float(tr.y[first].mean()),
-                details={
-                    "scenario": "jam",
-                    "queued_max": int(counts[counts >= JAM_MIN_VEHICLES].max()),
-                    "speed_below_mps": round(JAM_SPEED_MPS, 4),
-                },
+                details=details,
             )
         )
+    return out
+
+
+# --------------------------------------------------------------------------- speeding
+def speeding_events(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
+    """``speeding`` truth: per vehicle on the road in the field of view, each stretch faster than
+    the limit plus :data:`SPEEDING_TOLERANCE_KMH` held :data:`SPEEDING_MIN_S`; and, don't-care,
+    each stretch faster than :data:`SPEEDING_BAND_KMH` below that threshold (it holds every true
+    one: the ragged edges of a true stretch, and the near misses of the threshold)."""
+    limit = plan.road.speed_limit_kmh + SPEEDING_TOLERANCE_KMH
+    kmh = tr.speed * KMH_PER_MPS
+    on_road = tr.in_fov & (tr.lane >= 0) & (np.cos(tr.yaw) > 0.0)
+    tol = 0.5 / plan.rate_hz  # a run of n frames lasts (n - 1) / rate s
+    out = []
+    for dont_care, threshold, min_s in (
+        (False, limit, SPEEDING_MIN_S - tol),
+        (True, limit - SPEEDING_BAND_KMH, 0.0),
+    ):
+        for vid, rows in stop_intervals(tr, on_road & (kmh > threshold), SPEEDING_MERGE_S, min_s):
+            r = int(rows[0])
+            details = {
+                "scenario": plan.kind,
+                "limit_kmh": plan.road.speed_limit_kmh,
+                "max_speed_kmh": round(float(kmh[rows].max()), 2),
+            }
+            if dont_care:
+                details["dont_care"] = True
+            out.append(
+                Event(
+                    type="speeding",
+                    track_ids=(vid,),
+                    start_time=float(tr.t[r]),
+                    end_time=float(tr.t[rows[-1]]),
+                    x=float(tr.x[r]),
+                    y=float(tr.y[r]),
+                    lane_id=plan.road.lane_id(int(tr.lane[r])),
+                    details=details,
+                )
+            )
     return out
 
 
@@ -410,7 +584,8 @@ def absent_types(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> t
     driving = fov & (tr.lane >= 1)
     facts = {
         "accident": not collisions and plan.kind not in CRASH_KINDS,
-        "breakdown": plan.kind == "jam" or not (driving & (tr.speed < STAND_SPEED_MPS)).any(),
+        "breakdown": plan.kind in ("jam", "lane_closure")
+        or not (driving & (tr.speed < STAND_SPEED_MPS)).any(),
         "standing_vehicle": not (driving & (tr.speed < ABSENT_STANDING_SPEED_MPS)).any(),
         "standing_shoulder": not (
             fov & (tr.lane == 0) & (tr.speed < ABSENT_STANDING_SPEED_MPS)
