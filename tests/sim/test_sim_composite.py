@@ -72,8 +72,14 @@ def scenario():
     return _cache["sc"]
 
 
+def cared(events):
+    """The truth events a detector must report: not don't-care (queued vehicles, the band
+    around the speeding threshold), and not speeding (every kind's traffic has some)."""
+    return [e for e in events if not e.details.get("dont_care") and e.type != "speeding"]
+
+
 def only(events, type_):
-    found = [e for e in events if e.type == type_]
+    found = [e for e in cared(events) if e.type == type_]
     assert len(found) == 1, [e.type for e in events]
     return found[0]
 
@@ -86,10 +92,10 @@ def rows_of(rec, track_id: str) -> np.ndarray:
 @needs_sumo
 def test_truth_is_both_incidents():
     sc = scenario()
-    incidents = [e for e in sc.events if e.type != "standing_vehicle"]
+    incidents = [e for e in cared(sc.events) if e.type != "standing_vehicle"]
     assert sorted(e.type for e in incidents) == ["accident", "breakdown", "standing_shoulder"]
     # the other truth events are the crash's wrecks standing in their lanes
-    wrecks = [e for e in sc.events if e.type == "standing_vehicle"]
+    wrecks = [e for e in cared(sc.events) if e.type == "standing_vehicle"]
     acc_ids = set(only(sc.events, "accident").track_ids)
     assert wrecks and all(e.details["cause"] == "accident" for e in wrecks)
     assert all(set(e.track_ids) <= acc_ids for e in wrecks)

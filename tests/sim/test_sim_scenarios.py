@@ -35,6 +35,13 @@ def test_incident_falls_inside_the_recording(kind):
     if kind == "jam":
         # the queue head turns red 0..10 % of 60 s in, but at least 6 s after the start
         assert WARMUP_S + 6.0 - 1e-9 <= plan.incident_time <= WARMUP_S + 6.0 + 1e-9
+    elif kind == "lane_closure":
+        # closed before the recording starts, from 35..60 % along the FOV (1140..1240 m) to 2 m
+        # before its end
+        assert plan.incident_time == WARMUP_S
+        assert 1140.0 <= plan.incident["start_x"] <= 1240.0
+        assert plan.incident["end_x"] == 1398.0
+        assert 1 <= plan.incident["lane"] <= 3
     else:
         # 15..30 % of 60 s is 9..18 s after the start, i.e. 89..98 s of simulation time
         assert WARMUP_S + 9.0 - 1e-9 <= plan.incident_time <= WARMUP_S + 18.0 + 1e-9

@@ -45,8 +45,14 @@ def speed(rec, rows) -> np.ndarray:
     return np.hypot(rec.vx[rows], rec.vy[rows])
 
 
+def cared(events):
+    """The truth events a detector must report: not don't-care (queued vehicles, the band
+    around the speeding threshold), and not speeding (every kind's traffic has some)."""
+    return [e for e in events if not e.details.get("dont_care") and e.type != "speeding"]
+
+
 def only(events, type_):
-    found = [e for e in events if e.type == type_]
+    found = [e for e in cared(events) if e.type == type_]
     assert len(found) == 1, [e.type for e in events]
     return found[0]
 
@@ -208,7 +214,12 @@ def test_wrong_way_driver_heads_against_the_lanes():
 
 def test_normal_traffic_has_no_events_and_tracks_cross_the_window():
     sc = scenario("normal")
-    assert sc.events == ()
+    assert cared(sc.events) == []
+    # ... but for the speeding truth: each true one over 140 km/h (limit 130 + 10) for 2 s
+    speeding = [e for e in sc.events if e.type == "speeding" and not e.details.get("dont_care")]
+    assert all(e.details["max_speed_kmh"] > 140.0 for e in speeding)
+    assert all(e.end_time - e.start_time >= 2.0 - 0.05 for e in speeding)
+    assert not [e for e in sc.events if e.type == "standing_vehicle"]  # nobody queues
     absent = set(sc.meta.absent_types)
     assert {"accident", "breakdown", "wrong_way", "traffic_jam", "standing_vehicle"} <= absent
     rec = sc.recording
@@ -231,9 +242,9 @@ def test_25_hz_steps():
     np.testing.assert_allclose(np.diff(t), 0.04, atol=1e-9)
     assert sc.meta.rate_hz == 25.0
     # the accident, and its wrecks standing in their lanes
-    assert [e.type for e in sc.events if e.type != "standing_vehicle"] == ["accident"]
+    assert [e.type for e in cared(sc.events) if e.type != "standing_vehicle"] == ["accident"]
     (acc,) = [e for e in sc.events if e.type == "accident"]
-    wrecks = [e for e in sc.events if e.type == "standing_vehicle"]
+    wrecks = [e for e in cared(sc.events) if e.type == "standing_vehicle"]
     assert wrecks and all(set(e.track_ids) <= set(acc.track_ids) for e in wrecks)
 
 
