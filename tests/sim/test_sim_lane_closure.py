@@ -4,7 +4,6 @@ the accident. Short recordings (60 s, one SUMO run each)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from roadwatch.sim.run import sumo_available
