@@ -56,7 +56,7 @@ def test_spec_enumerates_the_grid_in_order() -> None:
 def test_named_specs() -> None:
     assert get_spec("default") is DEFAULT_SPEC
     assert get_spec("quick") is QUICK_SPEC
-    assert set(DEFAULT_SPEC.kinds) == set(SIM_KINDS)
+    assert set(DEFAULT_SPEC.kinds) == set(SIM_KINDS) - {"lane_closure"}
     assert set(DEFAULT_SPEC.noises) == {"clean", "moderate", "heavy"}
     assert set(DEFAULT_SPEC.rates_hz) == {10, 25}
     assert len(DEFAULT_SPEC) == 9 * len(DEFAULT_SPEC.seeds) * 3 * 2

@@ -136,8 +136,20 @@ def targets_table(run: SuiteRun) -> Table:
 
 
 def per_type_table(label: str, report: EvaluationReport) -> Table:
-    t = Table(title=f"Per event type — '{label}', all scenarios pooled")
-    for col in ("type", "TP", "FP", "FN", "P", "R", "F1", "AP", "delay s", "max s", "FA/h"):
+    jam = report.jam.to_dict()
+    notes = [
+        "ign: predictions on don't-care truth (queued vehicles, the speeding band), ignored",
+        f"jam cause links {jam['cause_linked']}/{jam['with_cause']} "
+        f"({jam['cause_wrong']} wrong, {jam['cause_unlinked']} unlinked)",
+    ]
+    if jam["tail_n"]:
+        notes.append(
+            f"jam tail at detection: median {jam['tail_error_median_m']:.1f} m, "
+            f"max {jam['tail_error_max_m']:.1f} m (n={jam['tail_n']})"
+        )
+    t = Table(title=f"Per event type — '{label}', all scenarios pooled", caption="; ".join(notes))
+    cols = ("type", "TP", "FP", "FN", "P", "R", "F1", "AP", "delay s", "max s", "FA/h", "ign")
+    for col in cols:
         t.add_column(col, justify="left" if col == "type" else "right")
     for m in (*report.per_type, report.overall):
         t.add_row(
@@ -145,6 +157,7 @@ def per_type_table(label: str, report: EvaluationReport) -> Table:
             *prf_cells(m),
             fmt(m.max_delay_s, 2),
             fmt(m.false_alarms_per_hour, 2),
+            str(m.dont_care_pred),
         )
     return t
 

@@ -41,6 +41,9 @@ SIM_KINDS: tuple[str, ...] = (
     "wrong_way",
     "lane_closure",
 )
+#: Kinds of the standard grid: every simulator kind but ``lane_closure`` (added in issue 11; the
+#: lead puts it into the named suites at merge).
+DEFAULT_KINDS: tuple[str, ...] = tuple(k for k in SIM_KINDS if k != "lane_closure")
 #: Noise levels of the simulator (``roadwatch.sim.noise.NOISE_LEVELS``), mildest first.
 SIM_NOISE_LEVELS: tuple[str, ...] = ("clean", "moderate", "heavy")
 #: Frame rates of the simulator, Hz.
@@ -161,7 +164,7 @@ SUITE_SEEDS: tuple[int, ...] = (11, 12, 13)
 #: scenarios, 4.05 h of recording).
 DEFAULT_SPEC = SuiteSpec(
     name="default",
-    kinds=SIM_KINDS,
+    kinds=DEFAULT_KINDS,
     seeds=SUITE_SEEDS,
     noises=SIM_NOISE_LEVELS,
     rates_hz=SIM_RATES_HZ,
