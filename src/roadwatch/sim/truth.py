@@ -139,7 +139,9 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
         for part in inc.get("parts", ()):
             if part.get("lane") == 0:  # the breakdown on the shoulder
                 events += _breakdown(plan, tracks, part)
-    absent = absent_types(plan, tracks, collisions)
+    # a type with true events (don't-care ones included) is never claimed absent
+    present = {e.type for e in events}
+    absent = tuple(a for a in absent_types(plan, tracks, collisions) if a not in present)
     events.sort(key=lambda e: (e.start_time, e.type))
     dont_care = [e for e in events if e.details.get("dont_care")]
     counts = {
