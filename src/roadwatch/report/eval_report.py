@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from roadwatch.errors import InputError
+from roadwatch.evaluate.matching import is_dont_care
 from roadwatch.evaluate.metrics import evaluate
 from roadwatch.evaluate.suite import PAPER_RESULTS
 from roadwatch.events import Event
@@ -91,7 +92,11 @@ def write_match_report(
     labels, counts = confusion_matrix(pred, truth)
     card = Card(
         "evaluation",
-        (("predictions", str(source) or "-"), ("true events", str(sum(t.counts for t in truth)))),
+        (
+            ("predictions", str(source) or "-"),
+            ("true events", str(sum(t.counts and not is_dont_care(t) for t in truth))),
+            ("don't-care true events", str(sum(t.counts and is_dont_care(t) for t in truth))),
+        ),
         (paper_table({"": _accident(rep)}), _types_table(rep, "per event type")),
         (
             FigureItem("pr-curves", pr_curves(pr_curve_data(pred, truth)), "precision-recall"),
