@@ -204,3 +204,33 @@ def test_events_span():
         events_span([ev(10, 20, detected_time=26.0), ev(5, 8), ev(7, 9, detected_time=0.0)]) == 21.0
     )
     assert events_span([ev(3, 3)]) == 0.0
+
+
+def test_dont_care_truth_and_cause_links(cli, tmp_path):
+    crash = ev(10, 200, tracks=("a", "b"))
+    key = {"type": "accident", "start_time": 10.0, "track_ids": ["a", "b"]}
+    truth = [
+        crash,
+        ev(20, 200, 60, 0, type="standing_vehicle", tracks=("q",), details={"dont_care": True}),
+        ev(30, 200, 50, 0, type="traffic_jam", tracks=(), details={"cause_event": key}),
+    ]
+    p_key = {"type": "accident", "start_time": 10.5, "track_ids": ["a"]}
+    pred = [
+        ev(10.5, 200, tracks=("a",)),
+        ev(25, 200, 60, 0, type="standing_vehicle", tracks=("q",)),  # queued: ignored
+        ev(60, 200, 55, 0, type="traffic_jam", tracks=(), details={"cause_event": p_key}),
+    ]
+    p, t = tmp_path / "p.jsonl", tmp_path / "t.jsonl"
+    write_events(p, pred)
+    write_events(t, truth)
+    d = run_json(cli, "--pred", p, "--truth", t, "--duration", 3600)
+    sv = next(r for r in d["types"] if r["type"] == "standing_vehicle")
+    assert (sv["tp"], sv["fp"], sv["fn"], sv["dont_care_pred"], sv["dont_care_truth"]) == (
+        0, 0, 0, 1, 1
+    )  # fmt: skip
+    assert d["ignored"]["dont_care_pred"] == 1 and d["ignored"]["dont_care_truth"] == 1
+    assert d["jam"]["cause_linked"] == 1 and d["jam"]["with_cause"] == 1
+    res = cli("evaluate", "--pred", p, "--truth", t, "--duration", 3600)
+    assert res.exit_code == 0, res.output
+    assert "1 predictions on 1 don't-care truths ignored" in " ".join(res.stdout.split())
+    assert "jam cause links 1/1" in " ".join(res.stdout.split())
