@@ -21,6 +21,8 @@ from roadwatch.sim.simulate import simulate
 from roadwatch.sim.truth import SPEEDING_BAND_KMH, SPEEDING_TOLERANCE_KMH
 
 TYPES = ("speeding", "standing_vehicle")
+#: Types whose missed true events are listed too.
+MISSED_TYPES = ("speeding", "standing_vehicle", "traffic_jam")
 
 
 def source_of(sc, track_id: str) -> str:
@@ -79,6 +81,23 @@ def main() -> None:
                         f"{kind}-s{seed}-{noise}: {e.type} {e.start_time:.1f}-{e.end_time:.1f} s "
                         f"x={e.x:.0f} tracks={list(e.track_ids)}: {cause} {detail}"
                     )
+                for j, t in enumerate(truth):
+                    if t.type in MISSED_TYPES and m.truth_match[j] < 0 and not m.truth_dont_care[j]:
+                        causes[(t.type, "missed")] += 1
+                        print(
+                            f"{kind}-s{seed}-{noise}: MISSED {t.type} "
+                            f"{t.start_time:.1f}-{t.end_time:.1f} s x={t.x:.0f} "
+                            f"source={t.details.get('source_ids')} "
+                            f"{ {k: v for k, v in t.details.items() if k in ('max_speed_kmh', 'cause')} }"
+                        )
+                        near = [
+                            f"{e.type} {e.start_time:.1f}-{e.end_time:.1f} {list(e.track_ids)}"
+                            for e in pred
+                            if e.type == t.type
+                            and e.end_time >= t.start_time - 30
+                            and e.start_time <= t.end_time + 30
+                        ]
+                        print(f"    predictions of that type near in time: {near}")
     print("\nfalse events by cause:")
     for (typ, cause), n in sorted(causes.items(), key=lambda kv: (-kv[1], kv[0])):
         print(f"  {n:4d}  {typ}: {cause}")

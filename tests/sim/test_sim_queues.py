@@ -103,6 +103,7 @@ def test_speeding_truth_by_hand():
         "band": (f30, 1010.0 + 38.0 * f30 / 10.0, 2),  # 136.8 km/h: within 5 km/h below
         "legal": (f30, 1010.0 + 37.0 * f30 / 10.0, 3),  # 133.2 km/h: nothing
         "brief": (f15, 1200.0 + 40.0 * f15 / 10.0, 1),  # 144 km/h for only 1.5 s
+        "hair": (f30, 1200.0 + 39.2 * f30 / 10.0, 2),  # 141.12 km/h: less than 2 km/h over 140
     }
     events = speeding_events(plan, make_tracks(vehicles))
     true = [
@@ -110,7 +111,25 @@ def test_speeding_truth_by_hand():
     ]
     assert true == [("fast", 0.0, 3.0)]
     dc = sorted(e.track_ids[0] for e in events if e.details.get("dont_care"))
-    assert dc == ["band", "brief", "fast"]
+    assert dc == ["band", "brief", "fast", "hair"]
     (fast,) = [e for e in events if e.track_ids == ("fast",) and not e.details.get("dont_care")]
     assert fast.details["max_speed_kmh"] == pytest.approx(144.0)
     assert fast.x == pytest.approx(1010.0 - CAR_LEN / 2) and fast.lane_id == "1"
+
+
+def test_wrong_way_driver_standing_face_to_face_is_dont_care():
+    plan = plan_scenario("wrong_way", 0, 60.0)
+    # the wrong-way car stands in lane 3 from 10 to 30 s; the car it faces stands 6 m away
+    vehicles = {"ww": stand(1200.0, 3), "car": stand(1190.0, 3)}
+    log = {"collisions": [], "incident": {"vehicles": ["ww"], "lane": 3}}
+    truth = build_truth(plan, make_tracks(vehicles), log)
+    by = {(e.type, e.track_ids): e for e in truth.events}
+    assert set(by) == {
+        ("wrong_way", ("ww",)),
+        ("standing_vehicle", ("ww",)),
+        ("standing_vehicle", ("car",)),
+    }
+    ww, car = by[("standing_vehicle", ("ww",))], by[("standing_vehicle", ("car",))]
+    assert ww.details["dont_care"] and ww.details["cause"] == "wrong_way"
+    assert car.details["dont_care"] and car.details["cause"] == "queue"  # it waits for ww
+    assert (ww.start_time, ww.end_time) == (10.0, 30.0)

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roadwatch.events import Event
-from roadwatch.sim.queues import PlaceBlocker, queued_mask, stop_intervals
+from roadwatch.sim.queues import QUEUE_SPEED_MPS, PlaceBlocker, queued_mask, stop_intervals
 from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, recording_time
 from roadwatch.sim.tracks import SimTracks
 
@@ -70,8 +70,11 @@ SPEEDING_TOLERANCE_KMH = 10.0
 #: ... for at least this long, s (runs less than SPEEDING_MERGE_S apart are one) ...
 SPEEDING_MIN_S = 2.0
 SPEEDING_MERGE_S = 0.5
-#: ... and within this much below the threshold, km/h, a stretch is don't-care speeding.
+#: ... and within this much below the threshold, km/h, a stretch is don't-care speeding; so is a
+#: stretch over it whose top speed exceeds it by less than SPEEDING_SURE_KMH (no roadside sensor
+#: tells 140.1 from 139.9 km/h).
 SPEEDING_BAND_KMH = 5.0
+SPEEDING_SURE_KMH = 2.0
 KMH_PER_MPS = 3.6
 #: Event types the simulator never produces (no pedestrians on the motorway).
 NEVER_SIMULATED: tuple[str, ...] = ("pedestrian_on_road",)
@@ -128,6 +131,8 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
         events += _breakdown(plan, tracks, inc)
     queued = queued_mask(tracks, *_blockers(plan, tracks, events, inc))
     events += _queued_stops(plan, tracks, queued)
+    if kind == "wrong_way" and inc.get("vehicles"):  # it stops face to face with the traffic
+        events += _queued_stops(plan, tracks, _slow_rows(tracks, inc["vehicles"][0]), "wrong_way")
     if kind in QUEUE_KINDS:  # the signal's queue, or the queue behind a blocked lane
         events += _jam(plan, tracks, queued, _jam_cause(kind, events))
     events += speeding_events(plan, tracks)
@@ -327,9 +332,21 @@ def _blockers(
     return rows, places
 
 
-def _queued_stops(plan: ScenarioPlan, tr: SimTracks, queued: np.ndarray) -> list[Event]:
-    """A don't-care ``standing_vehicle`` per stretch a vehicle is queued in a driving lane in the
-    field of view."""
+def _slow_rows(tr: SimTracks, vid: str) -> np.ndarray:
+    """Rows in which vehicle ``vid`` drives slower than the queue speed in a driving lane."""
+    m = np.zeros(len(tr.t), dtype=bool)
+    r = tr.rows_of(vid)
+    m[r[(tr.speed[r] < QUEUE_SPEED_MPS) & (tr.lane[r] >= 1)]] = True
+    return m
+
+
+def _queued_stops(
+    plan: ScenarioPlan, tr: SimTracks, queued: np.ndarray, cause: str = "queue"
+) -> list[Event]:
+    """A don't-care ``standing_vehicle`` per stretch a vehicle is queued (``queued`` per row) in
+    a driving lane in the field of view. ``cause`` ``wrong_way``: the wrong-way driver's own
+    stops, face to face with the traffic it waits to move aside (explained by what is ahead of
+    it, like a queue)."""
     out = []
     for vid, rows in stop_intervals(tr, queued & tr.in_fov, QUEUED_MERGE_S, QUEUED_MIN_S):
         r = int(rows[np.argmin(tr.speed[rows])])
@@ -344,7 +361,7 @@ def _queued_stops(plan: ScenarioPlan, tr: SimTracks, queued: np.ndarray) -> list
                 lane_id=plan.road.lane_id(int(tr.lane[r])),
                 details={
                     "scenario": plan.kind,
-                    "cause": "queue",
+                    "cause": cause,
                     "dont_care": True,
                     "min_speed_mps": round(float(tr.speed[r]), 3),
                 },
@@ -435,7 +452,9 @@ def speeding_events(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
     """``speeding`` truth: per vehicle on the road in the field of view, each stretch faster than
     the limit plus :data:`SPEEDING_TOLERANCE_KMH` held :data:`SPEEDING_MIN_S`; and, don't-care,
     each stretch faster than :data:`SPEEDING_BAND_KMH` below that threshold (it holds every true
-    one: the ragged edges of a true stretch, and the near misses of the threshold)."""
+    one: the ragged edges of a true stretch, and the near misses of the threshold). A stretch
+    whose top speed is less than :data:`SPEEDING_SURE_KMH` over the threshold is no true one
+    (its band stretch is don't-care)."""
     limit = plan.road.speed_limit_kmh + SPEEDING_TOLERANCE_KMH
     kmh = tr.speed * KMH_PER_MPS
     on_road = tr.in_fov & (tr.lane >= 0) & (np.cos(tr.yaw) > 0.0)
@@ -446,6 +465,8 @@ def speeding_events(plan: ScenarioPlan, tr: SimTracks) -> list[Event]:
         (True, limit - SPEEDING_BAND_KMH, 0.0),
     ):
         for vid, rows in stop_intervals(tr, on_road & (kmh > threshold), SPEEDING_MERGE_S, min_s):
+            if not dont_care and kmh[rows].max() < limit + SPEEDING_SURE_KMH:
+                continue
             r = int(rows[0])
             details = {
                 "scenario": plan.kind,
