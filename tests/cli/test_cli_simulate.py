@@ -61,9 +61,12 @@ def test_same_seed_gives_byte_identical_files(cli, tmp_path):
     assert sorted(lanes.lane_ids) == ["1", "2", "3", "shoulder"]
     assert lanes.locate(rec.x, rec.y).on_lane.mean() > 0.95
     events = read_events(outs[0] / "truth.jsonl")
-    # the accident, and its wrecks standing in their lanes (standing_vehicle truth)
-    assert [e.type for e in events if e.type != "standing_vehicle"] == ["accident"]
-    assert set(events[0].track_ids) <= set(rec.track_names.tolist())
+    # the accident, and its wrecks standing in their lanes (standing_vehicle truth); besides,
+    # speeding truth and don't-care events (queued vehicles, the speeding band)
+    cared = [e for e in events if not e.details.get("dont_care") and e.type != "speeding"]
+    assert [e.type for e in cared if e.type != "standing_vehicle"] == ["accident"]
+    (acc,) = [e for e in events if e.type == "accident"]
+    assert set(acc.track_ids) <= set(rec.track_names.tolist())
     meta = read_meta(outs[0] / "meta.json")
     assert (meta.kind, meta.seed, meta.rate_hz, meta.noise, meta.duration_s) == (
         "rear_end", 4, 10.0, "moderate", 30.0,
