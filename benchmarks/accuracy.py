@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         ("--noises", "replace the noise levels"),
         ("--rates", "replace the frame rates, Hz"),
         ("--duration", "replace the recording length, s"),
+        ("--roads", "replace the road variants (straight, curved)"),
     ):
         ap.add_argument(flag, default=None, help=help_)
     args = ap.parse_args(argv)
@@ -57,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         "noises": args.noises,
         "rates_hz": args.rates,
         "duration_s": args.duration,
+        "roads": args.roads,
     }
     try:
         run_and_report(

@@ -22,13 +22,29 @@ def simulate(
         ...,
         "--kind",
         help="normal, rear_end, pileup, side_swipe, breakdown_shoulder, breakdown_lane, jam, "
-        "near_miss, wrong_way or crash_and_breakdown (both incidents in one run).",
+        "near_miss, wrong_way, unmapped_beside (traffic on unmapped roads beside the map) or "
+        "crash_and_breakdown (both incidents in one run).",
     ),
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same files)."),
     duration: float = typer.Option(120.0, "--duration", help="Recording length in s (30..3600)."),
     hz: int = typer.Option(10, "--hz", help="Frame rate in Hz (10 or 25); SUMO step = 1/hz."),
     noise: str = typer.Option("clean", "--noise", help="Perception noise: clean, moderate, heavy."),
     lanes: int = typer.Option(3, "--lanes", help="Driving lanes of the carriageway (2..4)."),
+    radius: float = typer.Option(
+        0.0,
+        "--radius",
+        help="Bend radius of the road around the FOV in m (0: straight; > 0 bends left, < 0 "
+        "right; |radius| 200..50000, the FOV at most half a circle).",
+    ),
+    heading: float = typer.Option(
+        0.0, "--heading", help="Direction of travel at the FOV's middle, degrees from +x (ccw)."
+    ),
+    fov_length: float = typer.Option(
+        400.0,
+        "--fov-length",
+        help="Length of the sensors' field of view along the road, m "
+        "(50..1000; the road runs 600 m beyond it).",
+    ),
     openlabel: bool = typer.Option(
         False, "--openlabel", help="Also write the recording as OpenLABEL (openlabel/, per frame)."
     ),
@@ -37,6 +53,7 @@ def simulate(
 
     Writes OUTDIR/tracks.parquet, lanes.geojson, truth.jsonl and meta.json.
     """
+    from roadwatch.sim.network import geometry_problem
     from roadwatch.sim.noise import noise_params
     from roadwatch.sim.scenarios import validate_request
 
@@ -47,6 +64,9 @@ def simulate(
             raise InputError(
                 f"expected {MIN_LANES}..{MAX_LANES} driving lanes, got {lanes}", field="lanes"
             )
+        problem = geometry_problem(radius, heading, fov_length)
+        if problem:
+            raise InputError(problem[1], field=problem[0])
     except InputError as err:
         raise InputError(err.reason, source=f"--{err.field}") from None
     from roadwatch.sumo import SumoUnavailable
@@ -63,7 +83,7 @@ def simulate(
             duration_s=duration,
             rate_hz=hz,
             noise=noise,
-            road=RoadSpec(n_lanes=lanes),
+            road=RoadSpec.with_fov(fov_length, n_lanes=lanes, radius_m=radius, heading_deg=heading),
         )
         write_scenario(scenario, outdir, openlabel=openlabel)
     except (SumoUnavailable, RuntimeError) as err:

@@ -226,7 +226,8 @@ def render_suite(run: SuiteRun, console: Console, commit: str = "") -> None:
     s = run.spec
     console.print(
         f"suite '{s.name}': {len(s)} scenarios = {len(s.kinds)} kinds x seeds {list(s.seeds)} x "
-        f"noise {list(s.noises)} x {list(s.rates_hz)} Hz, {s.duration_s:g} s each "
+        f"noise {list(s.noises)} x {list(s.rates_hz)} Hz x roads {list(s.roads)}, "
+        f"{s.duration_s:g} s each "
         f"({s.recorded_s / 3600:.2f} h recorded); commit {commit or 'unknown'}",
         markup=False,
     )
@@ -351,6 +352,9 @@ def suite(
     noises: str | None = typer.Option(None, "--noises", help="Replace the noise levels."),
     rates: str | None = typer.Option(None, "--rates", help="Replace the frame rates, Hz."),
     duration: str | None = typer.Option(None, "--duration", help="Replace the length, s."),
+    roads: str | None = typer.Option(
+        None, "--roads", help="Replace the road variants (straight, curved)."
+    ),
 ) -> None:
     """Accuracy suite: simulate (or load cached) scenarios, detect, score, print beside the paper."""
     grid = {
@@ -359,6 +363,7 @@ def suite(
         "noises": noises,
         "rates_hz": rates,
         "duration_s": duration,
+        "roads": roads,
     }
     try:
         run_and_report(spec, preset, cache, no_cache, workers, json, quiet, default_console, grid)

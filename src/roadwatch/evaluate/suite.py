@@ -39,7 +39,13 @@ SIM_KINDS: tuple[str, ...] = (
     "jam",
     "near_miss",
     "wrong_way",
+    "unmapped_beside",
 )
+#: Road variants of the simulator (``roadwatch.sim.scenarios.ROAD_VARIANTS``): ``straight`` the
+#: default road along +x; ``curved`` a bend whose radius (400..3000 m, either way), heading (any)
+#: and field-of-view length (400..1000 m) are drawn from the scenario's kind and seed.
+SIM_ROADS: tuple[str, ...] = ("straight", "curved")
+DEFAULT_ROAD = "straight"
 #: Noise levels of the simulator (``roadwatch.sim.noise.NOISE_LEVELS``), mildest first.
 SIM_NOISE_LEVELS: tuple[str, ...] = ("clean", "moderate", "heavy")
 #: Frame rates of the simulator, Hz.
@@ -60,33 +66,43 @@ TARGET_NOISE = "moderate"
 
 @dataclass(frozen=True, order=True)
 class ScenarioKey:
-    """One scenario of the grid: kind, seed, noise level, frame rate (Hz), recording length (s)."""
+    """One scenario of the grid: kind, seed, noise level, frame rate (Hz), recording length (s),
+    road variant (:data:`SIM_ROADS`)."""
 
     kind: str
     seed: int
     noise: str
     rate_hz: int
     duration_s: float
+    road: str = DEFAULT_ROAD
 
     @property
     def name(self) -> str:
-        """A readable, file-name-safe id, e.g. ``rear_end-s1-moderate-10hz-90s``."""
-        return f"{self.kind}-s{self.seed}-{self.noise}-{self.rate_hz}hz-{self.duration_s:g}s"
+        """A readable, file-name-safe id, e.g. ``rear_end-s1-moderate-10hz-90s`` (with
+        ``-curved`` after the duration on a road other than the straight one)."""
+        base = f"{self.kind}-s{self.seed}-{self.noise}-{self.rate_hz}hz-{self.duration_s:g}s"
+        return base if self.road == DEFAULT_ROAD else f"{base}-{self.road}"
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        """The key as a dict (the runner's cache digest hashes it); ``road`` only where it is not
+        the straight road (so the straight scenarios keep their digests)."""
+        out: dict[str, Any] = {
             "kind": self.kind,
             "seed": self.seed,
             "noise": self.noise,
             "rate_hz": self.rate_hz,
             "duration_s": self.duration_s,
         }
+        if self.road != DEFAULT_ROAD:
+            out["road"] = self.road
+        return out
 
 
 @dataclass(frozen=True)
 class SuiteSpec:
-    """A grid of scenarios: every combination of ``kinds`` x ``seeds`` x ``noises`` x ``rates_hz``,
-    each ``duration_s`` s long. Values are validated against what the simulator offers."""
+    """A grid of scenarios: every combination of ``kinds`` x ``seeds`` x ``noises`` x ``rates_hz``
+    x ``roads``, each ``duration_s`` s long. Values are validated against what the simulator
+    offers."""
 
     name: str
     kinds: tuple[str, ...]
@@ -94,9 +110,10 @@ class SuiteSpec:
     noises: tuple[str, ...]
     rates_hz: tuple[int, ...]
     duration_s: float
+    roads: tuple[str, ...] = (DEFAULT_ROAD,)
 
     def __post_init__(self) -> None:
-        for attr in ("kinds", "seeds", "noises", "rates_hz"):
+        for attr in ("kinds", "seeds", "noises", "rates_hz", "roads"):
             values = tuple(getattr(self, attr))
             object.__setattr__(self, attr, values)
             if not values:
@@ -106,6 +123,7 @@ class SuiteSpec:
         _check_members(self.name, "kinds", self.kinds, SIM_KINDS)
         _check_members(self.name, "noises", self.noises, SIM_NOISE_LEVELS)
         _check_members(self.name, "rates_hz", self.rates_hz, SIM_RATES_HZ)
+        _check_members(self.name, "roads", self.roads, SIM_ROADS)
         for s in self.seeds:
             if isinstance(s, bool) or not isinstance(s, int) or s < 0:
                 raise InputError(f"suite {self.name!r}: bad seed {s!r}", field="seeds")
@@ -119,14 +137,22 @@ class SuiteSpec:
         object.__setattr__(self, "duration_s", float(d))
 
     def keys(self) -> tuple[ScenarioKey, ...]:
-        """Every scenario of the grid, ordered by kind, seed, noise, rate (as given)."""
+        """Every scenario of the grid, ordered by kind, seed, noise, rate, road (as given)."""
         return tuple(
-            ScenarioKey(k, s, n, r, self.duration_s)
-            for k, s, n, r in product(self.kinds, self.seeds, self.noises, self.rates_hz)
+            ScenarioKey(k, s, n, r, self.duration_s, road)
+            for k, s, n, r, road in product(
+                self.kinds, self.seeds, self.noises, self.rates_hz, self.roads
+            )
         )
 
     def __len__(self) -> int:
-        return len(self.kinds) * len(self.seeds) * len(self.noises) * len(self.rates_hz)
+        return (
+            len(self.kinds)
+            * len(self.seeds)
+            * len(self.noises)
+            * len(self.rates_hz)
+            * len(self.roads)
+        )
 
     @property
     def recorded_s(self) -> float:
@@ -141,6 +167,7 @@ class SuiteSpec:
             "noises": list(self.noises),
             "rates_hz": list(self.rates_hz),
             "duration_s": self.duration_s,
+            "roads": list(self.roads),
             "n_scenarios": len(self),
         }
 
@@ -175,24 +202,41 @@ QUICK_SPEC = SuiteSpec(
     rates_hz=(10,),
     duration_s=60.0,
 )
-#: Incident scenes as an operator sees them (issue 11): 5-minute recordings of the kinds whose
-#: wrecks or broken-down vehicle block a lane for minutes (long creeping queues behind them),
-#: with the jams, normal traffic and wrong-way drivers that must raise no false alarm; every
-#: noise level, 10 and 25 Hz (84 scenarios, 7 h of recording: a benchmark run, not CI).
+#: Incident scenes as an operator sees them (issue 11): 5-minute recordings on curved roads
+#: (radius 400..3000 m either way, any heading, a field of view of 400..1000 m, drawn per kind
+#: and seed) of the kinds whose wrecks or broken-down vehicle block a lane for minutes (long
+#: creeping queues behind them), with the jams, normal traffic, wrong-way drivers and traffic on
+#: unmapped roads beside the map that must raise no false alarm; every noise level, 10 and 25 Hz
+#: (2 seeds: 96 scenarios, 8 h of recording: a benchmark run, not CI).
+SCENES_KINDS: tuple[str, ...] = (
+    "normal",
+    "rear_end",
+    "pileup",
+    "side_swipe",
+    "breakdown_lane",
+    "jam",
+    "wrong_way",
+    "unmapped_beside",
+)
 SCENES_SPEC = SuiteSpec(
     name="scenes",
-    kinds=("normal", "rear_end", "pileup", "side_swipe", "breakdown_lane", "jam", "wrong_way"),
+    kinds=SCENES_KINDS,
     seeds=SUITE_SEEDS[:2],
     noises=SIM_NOISE_LEVELS,
     rates_hz=SIM_RATES_HZ,
     duration_s=300.0,
+    roads=("curved",),
 )
+#: The same scenes as 15-minute recordings, one seed (48 scenarios, 12 h of recording).
+LONG_SPEC = replace(SCENES_SPEC, name="long", seeds=SUITE_SEEDS[:1], duration_s=900.0)
 #: The named suites.
-SPECS: dict[str, SuiteSpec] = {s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC, SCENES_SPEC)}
+SPECS: dict[str, SuiteSpec] = {
+    s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC, SCENES_SPEC, LONG_SPEC)
+}
 
 
 def get_spec(name: str) -> SuiteSpec:
-    """The named suite (``default``, ``quick``, ``scenes``); an unknown name is an
+    """The named suite (``default``, ``quick``, ``scenes``, ``long``); an unknown name is an
     :class:`InputError`."""
     try:
         return SPECS[name]
@@ -203,7 +247,13 @@ def get_spec(name: str) -> SuiteSpec:
 
 
 #: The grid fields :func:`override_spec` may replace, and how one comma-separated value is parsed.
-SPEC_OVERRIDES: dict[str, type] = {"kinds": str, "seeds": int, "noises": str, "rates_hz": int}
+SPEC_OVERRIDES: dict[str, type] = {
+    "kinds": str,
+    "seeds": int,
+    "noises": str,
+    "rates_hz": int,
+    "roads": str,
+}
 
 
 def override_spec(spec: SuiteSpec, overrides: Mapping[str, str | None]) -> SuiteSpec:

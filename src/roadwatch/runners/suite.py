@@ -112,6 +112,7 @@ def load_or_generate(
     read, or the scenario is simulated and stored. Needs SUMO (the ``sim`` extra) to simulate.
     """
     from roadwatch.sim.export import write_scenario
+    from roadwatch.sim.scenarios import road_for
     from roadwatch.sim.simulate import simulate
 
     entry = None
@@ -119,7 +120,8 @@ def load_or_generate(
         entry = cache_entry(cache_dir, key, fingerprint or sim_fingerprint())
         if is_scenario_dir(entry):
             return read_scenario_dir(entry), True
-    sc = simulate(key.kind, key.seed, key.duration_s, key.rate_hz, key.noise)
+    road = road_for(key.road, key.kind, key.seed)
+    sc = simulate(key.kind, key.seed, key.duration_s, key.rate_hz, key.noise, road=road)
     if entry is not None:
         with atomic_dir(entry) as tmp:
             write_scenario(sc, tmp)

@@ -674,6 +674,7 @@ class Composite(Incident):
 
 INCIDENTS = {
     "normal": Normal,
+    "unmapped_beside": Normal,  # traffic on roads the lane map leaves out: nothing scripted
     "rear_end": RearEnd,
     "pileup": RearEnd,
     "side_swipe": SideSwipe,
@@ -704,7 +705,11 @@ def main(config_path: str) -> int:
         incident.step(t)
         wrecks.step()
     ls.close()
-    if cfg["kind"] != "normal" and incident.t0 is None and "failed" not in incident.log:
+    if (
+        INCIDENTS[cfg["kind"]] is not Normal
+        and incident.t0 is None
+        and "failed" not in incident.log
+    ):
         incident.log["failed"] = "the incident's vehicles were not found before the end"
     result = {"collisions": wrecks.collisions, "incident": incident.log, "steps": n_steps}
     with open(cfg["result"], "w") as fh:

@@ -70,6 +70,7 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             home / "bin" / "netconvert",
             jam_light=plan.kind == "jam",
             wrong_way=plan.kind == "wrong_way",
+            sweeps=plan.incident["sweeps"] if plan.kind == "unmapped_beside" else None,
         )
         routes = folder / "routes.rou.xml"
         routes.write_text(routes_xml(plan))

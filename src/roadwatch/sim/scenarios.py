@@ -11,13 +11,21 @@ Times in the plan are seconds of *simulation* time (the recording starts after
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from roadwatch.errors import InputError
-from roadwatch.sim.network import RoadSpec
+from roadwatch.sim.network import (
+    OPPOSITE_EDGE,
+    OPPOSITE_LANES,
+    SLIP_EDGE,
+    SLIP_OFFSET_M,
+    UNMAPPED_PREFIX,
+    RoadSpec,
+)
 
 #: Scenario kinds (``roadwatch simulate --kind``).
 KINDS: tuple[str, ...] = (
@@ -30,7 +38,16 @@ KINDS: tuple[str, ...] = (
     "jam",
     "near_miss",
     "wrong_way",
+    "unmapped_beside",
 )
+#: Road variants of the accuracy suite (:func:`road_for`).
+ROAD_VARIANTS: tuple[str, ...] = ("straight", "curved")
+#: ``curved``: |radius| log-uniform in this range, m (either way) ...
+CURVED_RADIUS_M = (400.0, 3000.0)
+#: ... a field of view this long, m (uniform), and any heading.
+CURVED_FOV_M = (400.0, 1000.0)
+#: Random stream of the road draws (mixed with the seed and the kind).
+ROAD_STREAM = 0xBE4D
 #: Composite kinds: several incidents of the kinds above staged in one SUMO run. They are valid
 #: ``--kind`` values but not part of :data:`KINDS` (the accuracy suite's grid).
 #: ``crash_and_breakdown``: a breakdown on the hard shoulder early, a rear-end crash later (the
@@ -142,8 +159,20 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "jam": (1500.0, 1800.0),
     "pileup": (1400.0, 1700.0),
     "wrong_way": (500.0, 800.0),
+    "unmapped_beside": (700.0, 1300.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
+#: ``unmapped_beside``: demand of the opposite carriageway per lane and of the slip road,
+#: vehicles/h (uniform ranges).
+OPPOSITE_DEMAND_PER_LANE = (600.0, 1200.0)
+SLIP_DEMAND = (240.0, 400.0)
+#: ``unmapped_beside``: the slip road sweeps across the inner lane's edge twice in the FOV, a
+#: shallow and a deep sweep (depth in m inside the edge; the issue's finding: 0.4 to 1.6 m) that
+#: keep the centreline inside the edge for this many m (15 to 40 m). Each sweep starts this
+#: fraction along the FOV (against the direction of travel, from its far end).
+SWEEP_DEPTHS_M = ((0.4, 1.0), (1.0, 1.6))
+SWEEP_INSIDE_M = (15.0, 40.0)
+SWEEP_AT_FRACTION = ((0.15, 0.3), (0.55, 0.7))
 
 
 @dataclass(frozen=True)
@@ -186,6 +215,26 @@ class ScenarioPlan:
         out = asdict(self)
         out["road"] = asdict(self.road)
         return out
+
+
+def road_for(variant: str, kind: str, seed: int, n_lanes: int = 3) -> RoadSpec:
+    """The road of a suite scenario: ``straight`` the default road, ``curved`` a bend drawn
+    from ``kind`` and ``seed`` (radius :data:`CURVED_RADIUS_M` either way, rounded to 10 m; any
+    heading, to 0.1 degree; FOV length :data:`CURVED_FOV_M`, to 10 m). Unknown variant:
+    :class:`InputError`."""
+    if variant == "straight":
+        return RoadSpec(n_lanes=n_lanes)
+    if variant != "curved":
+        raise InputError(
+            f"unknown road {variant!r} (expected one of {', '.join(ROAD_VARIANTS)})", field="road"
+        )
+    entropy = [int(seed), ROAD_STREAM, zlib.crc32(kind.encode())]
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    lo, hi = np.log(CURVED_RADIUS_M)
+    radius = float(np.round(np.exp(rng.uniform(lo, hi)), -1)) * float(rng.choice([-1.0, 1.0]))
+    heading = float(np.round(rng.uniform(-180.0, 180.0), 1))
+    fov = float(np.round(rng.uniform(*CURVED_FOV_M), -1))
+    return RoadSpec.with_fov(fov, n_lanes=n_lanes, radius_m=radius, heading_deg=heading)
 
 
 def recording_time(sim_time: float, rate_hz: int) -> float:
@@ -231,6 +280,10 @@ def plan_scenario(
     ``min_gap`` m (the follower's closest approach), ``rel_decel`` m/s² (the follower brakes at the
     last moment: when it must shed its closing speed at this deceleration relative to the leader);
     ``wrong_way``: ``speed`` m/s of the wrong-way driver;
+    ``unmapped_beside``: ``opposite_per_lane`` and ``slip`` vehicles/h on the unmapped roads,
+    ``sweeps`` (``x`` m where the slip road's sweep starts, ``depth`` m inside the inner lane's
+    edge at its deepest, ``width`` m its extent along the road, ``inside_m`` how long its
+    centreline stays inside the edge; see :func:`roadwatch.sim.network.slip_shape`);
     composite kinds (:data:`COMPOSITE_KINDS`): ``parts``, one dict per incident with ``kind``,
     ``incident_time`` and ``incident`` (that kind's keys), and ``incident_time`` is the first.
     """
@@ -280,6 +333,8 @@ def plan_scenario(
         )
     elif kind == "wrong_way":
         inc.update(lane=road.n_lanes, speed=round(float(rng.uniform(15.0, 25.0)), 2))
+    elif kind == "unmapped_beside":
+        inc = _plan_beside(rng, road)
     if kind == "normal":
         inc = {}
     return ScenarioPlan(
@@ -293,6 +348,33 @@ def plan_scenario(
         incident_time=incident_time,
         incident=inc,
     )
+
+
+def _plan_beside(rng: np.random.Generator, road: RoadSpec) -> dict[str, Any]:
+    """The unmapped roads' demand and the slip road's sweeps across the inner lane's edge."""
+    sweeps = []
+    for (d_lo, d_hi), (f_lo, f_hi) in zip(SWEEP_DEPTHS_M, SWEEP_AT_FRACTION, strict=True):
+        depth = float(rng.uniform(d_lo, d_hi))
+        inside = float(rng.uniform(*SWEEP_INSIDE_M))
+        # raised cosine from SLIP_OFFSET_M outside to depth inside: the centreline is inside
+        # the edge over the fraction arccos(1 - 2 c) / pi .. of the width, c the crossing level
+        level = SLIP_OFFSET_M / (SLIP_OFFSET_M + depth)
+        frac_inside = 1.0 - np.arccos(1.0 - 2.0 * level) / np.pi
+        width = inside / frac_inside
+        x = road.fov_end_m - float(rng.uniform(f_lo, f_hi)) * road.fov_length_m
+        sweeps.append(
+            {
+                "x": round(x, 1),
+                "depth": round(depth, 3),
+                "width": round(float(width), 2),
+                "inside_m": round(inside, 2),
+            }
+        )
+    return {
+        "opposite_per_lane": float(np.round(rng.uniform(*OPPOSITE_DEMAND_PER_LANE), 1)),
+        "slip": float(np.round(rng.uniform(*SLIP_DEMAND), 1)),
+        "sweeps": sweeps,
+    }
 
 
 def _plan_composite(
@@ -344,12 +426,22 @@ def routes_xml(plan: ScenarioPlan) -> str:
         lines.append(WRONG_WAY_TYPE.xml(plan.sublane))
         lines.append('  <route id="ww_route" edges="ww"/>')
     lines.append(f'  <route id="main" edges="{edges}"/>')
-    for t in VEHICLE_TYPES:
-        rate = total * t.share  # vehicles/s
-        lines.append(
-            f'  <flow id="{t.type_id}" type="{t.type_id}" route="main" begin="0" '
-            f'end="{plan.end_time:.1f}" period="exp({rate:.6f})" departLane="random" '
-            f'departSpeed="max" departPos="base"/>'
-        )
+    flows = [("", "main", total)]
+    if plan.kind == "unmapped_beside":
+        lines.append(f'  <route id="opp_route" edges="{OPPOSITE_EDGE}"/>')
+        lines.append(f'  <route id="slip_route" edges="{SLIP_EDGE}"/>')
+        opp = plan.incident["opposite_per_lane"] * OPPOSITE_LANES / 3600.0
+        flows += [
+            (f"{UNMAPPED_PREFIX}opp_", "opp_route", opp),
+            (f"{UNMAPPED_PREFIX}slip_", "slip_route", plan.incident["slip"] / 3600.0),
+        ]
+    for prefix, route, per_s in flows:
+        for t in VEHICLE_TYPES:
+            rate = per_s * t.share  # vehicles/s
+            lines.append(
+                f'  <flow id="{prefix}{t.type_id}" type="{t.type_id}" route="{route}" begin="0" '
+                f'end="{plan.end_time:.1f}" period="exp({rate:.6f})" departLane="random" '
+                f'departSpeed="max" departPos="base"/>'
+            )
     lines.append("</routes>")
     return "\n".join(lines) + "\n"

@@ -16,7 +16,8 @@ from roadwatch.sim.network import RoadSpec
 from roadwatch.sim.noise import IdMap, NoiseParams, apply_noise, noise_params
 from roadwatch.sim.run import run_plan
 from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, plan_scenario
-from roadwatch.sim.tracks import SimTracks, sim_tracks
+from roadwatch.sim.geometry import Bend
+from roadwatch.sim.tracks import SimTracks, bend_tracks, sim_tracks
 from roadwatch.sim.truth import build_truth
 
 #: s: truth ids are the output ids a vehicle has from this long before the event's start ...
@@ -36,6 +37,7 @@ REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "near_miss": frozenset({"near_miss"}),
     "wrong_way": frozenset({"wrong_way"}),
     "crash_and_breakdown": frozenset({"accident", "breakdown", "standing_shoulder"}),
+    "unmapped_beside": frozenset(),
 }
 #: Vehicles a pile-up involves at least.
 PILEUP_MIN_VEHICLES = 3
@@ -72,7 +74,7 @@ class Scenario:
     lanes: LaneMap
     events: tuple[Event, ...]
     meta: ScenarioMeta
-    tracks: SimTracks = field(repr=False)
+    tracks: SimTracks = field(repr=False)  # on the bent road (lane, in_fov, front_x: SUMO's)
     id_map: IdMap = field(repr=False)
     sumo_log: dict = field(repr=False, default_factory=dict)
 
@@ -91,6 +93,14 @@ def map_event_ids(event: Event, id_map: IdMap) -> Event:
     details = dict(event.details)
     details["source_ids"] = list(event.track_ids)
     return event.with_(track_ids=tuple(ids), details=details)
+
+
+def bend_event(event: Event, bend: Bend | None) -> Event:
+    """The truth event's place on the bent road (``None``: unchanged)."""
+    if bend is None:
+        return event
+    x, y = bend.points(event.x, event.y)
+    return event.with_(x=float(x), y=float(y))
 
 
 def simulate(
@@ -126,9 +136,11 @@ def simulate(
             + "; ".join(problems)
             + ")"
         )
+    bend = plan.road.bend
+    tracks = bend_tracks(tracks, bend)  # the noise is added to the bent tracks
     clean = tracks.to_recording(source=f"<sim {kind} seed {seed}>")
     noisy = apply_noise(clean, params, seed)
-    events = tuple(map_event_ids(e, noisy.id_map) for e in truth.events)
+    events = tuple(map_event_ids(bend_event(e, bend), noisy.id_map) for e in truth.events)
     rec = noisy.recording
     counts = {
         "vehicles": len(set(tracks.vid.tolist())),
@@ -149,6 +161,7 @@ def simulate(
         noise=noise if isinstance(noise, str) else "custom",
         absent_types=truth.absent_types,
         counts=counts,
+        extra={} if plan.road.is_default_geometry else {"road": plan.road.geometry_dict()},
     )
     return Scenario(
         plan=plan,

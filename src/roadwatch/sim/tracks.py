@@ -12,7 +12,7 @@ Units: s, m, rad, m/s.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -20,6 +20,7 @@ import pyarrow as pa
 
 from roadwatch.classes import CLASS_CODE, CLASS_NAMES
 from roadwatch.recording import Recording
+from roadwatch.sim.geometry import Bend
 from roadwatch.sim.network import RoadSpec
 from roadwatch.sim.scenarios import (
     LAT_SPEED_FACTOR,
@@ -100,6 +101,19 @@ class SimTracks:
             vy=self.speed[m] * np.sin(yaw),
             source=source,
         )
+
+
+def bend_tracks(tr: SimTracks, bend: Bend | None) -> SimTracks:
+    """The tracks on the bent road (:mod:`roadwatch.sim.geometry`): box centres mapped, each
+    heading turned with the road and its velocity mapped by the transform's Jacobian (``yaw`` the
+    direction of the mapped heading, ``speed`` scaled by the length factor along it). ``lane``,
+    ``in_fov`` and ``front_x`` stay those of the straight frame (SUMO's). ``None``: unchanged."""
+    if bend is None:
+        return tr
+    x, y = bend.points(tr.x, tr.y)
+    ux, uy = bend.velocities(tr.x, tr.y, np.cos(tr.yaw), np.sin(tr.yaw))
+    yaw = wrap_angle(np.arctan2(uy, ux))
+    return replace(tr, x=x, y=y, yaw=yaw, speed=tr.speed * np.hypot(ux, uy))
 
 
 def lane_index(y: np.ndarray, road: RoadSpec) -> np.ndarray:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roadwatch.events import Event
+from roadwatch.sim.network import UNMAPPED_PREFIX
 from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, recording_time
 from roadwatch.sim.tracks import SimTracks
 
@@ -64,6 +65,15 @@ ABSENT_CANDIDATES: dict[str, tuple[str, ...]] = {
     "near_miss": ("accident", "breakdown", "standing_vehicle", "standing_shoulder", "wrong_way"),
     "wrong_way": ("accident", "breakdown", "standing_shoulder", "near_miss"),
     "crash_and_breakdown": ("wrong_way",),
+    "unmapped_beside": (
+        "accident",
+        "breakdown",
+        "standing_vehicle",
+        "standing_shoulder",
+        "traffic_jam",
+        "wrong_way",
+        "near_miss",
+    ),
 }
 
 
@@ -404,6 +414,11 @@ def min_ttc_same_lane(tr: SimTracks) -> float:
     return float((gap[ok] / closing[ok]).min()) if ok.any() else float("inf")
 
 
+def unmapped_rows(tr: SimTracks) -> np.ndarray:
+    """Rows of vehicles on the roads the lane map leaves out (``unmapped_beside``)."""
+    return np.char.startswith(tr.vid.astype(str), UNMAPPED_PREFIX)
+
+
 def absent_types(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> tuple[str, ...]:
     """The candidate absent types of the kind that the traffic really lacks, plus never-simulated."""
     fov = tr.in_fov
@@ -415,7 +430,9 @@ def absent_types(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> t
         "standing_shoulder": not (
             fov & (tr.lane == 0) & (tr.speed < ABSENT_STANDING_SPEED_MPS)
         ).any(),
-        "wrong_way": not (fov & (np.cos(tr.yaw) < 0)).any(),
+        # vehicles on the roads the lane map leaves out (unmapped_beside) drive the other way
+        # by right, wherever their boxes are
+        "wrong_way": not (fov & (np.cos(tr.yaw) < 0) & ~unmapped_rows(tr)).any(),
         "near_miss": min_ttc_same_lane(tr) >= NEAR_MISS_ABSENT_TTC_S and not collisions,
     }
     slow = driving & (tr.speed < ABSENT_JAM_SPEED_MPS)
