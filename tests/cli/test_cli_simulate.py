@@ -21,6 +21,14 @@ needs_sumo = pytest.mark.skipif(
         (["--kind", "normal", "--hz", "12"], "--hz: rate must be one of 10, 25 Hz"),
         (["--kind", "normal", "--noise", "loud"], "--noise: unknown noise level 'loud'"),
         (["--kind", "normal", "--lanes", "5"], "--lanes: expected 2..4 driving lanes, got 5"),
+        (["--kind", "normal", "--radius", "150"], "--radius: radius must be 0 (straight) or 200"),
+        (["--kind", "normal", "--radius", "nan"], "--radius: radius must be a finite number"),
+        (
+            ["--kind", "normal", "--radius", "-300", "--fov-length", "1000"],
+            "--radius: a FOV of 1000 m is more than half a circle of radius 300 m",
+        ),
+        (["--kind", "normal", "--heading", "400"], "--heading: heading must be -360..360"),
+        (["--kind", "normal", "--fov-length", "1500"], "--fov-length: FOV length must be 50..1000"),
     ],
 )
 def test_bad_requests_exit_2_before_simulating(cli, tmp_path, args, fragment):

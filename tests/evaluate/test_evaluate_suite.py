@@ -59,7 +59,8 @@ def test_named_specs() -> None:
     assert set(DEFAULT_SPEC.kinds) == set(SIM_KINDS)
     assert set(DEFAULT_SPEC.noises) == {"clean", "moderate", "heavy"}
     assert set(DEFAULT_SPEC.rates_hz) == {10, 25}
-    assert len(DEFAULT_SPEC) == 9 * len(DEFAULT_SPEC.seeds) * 3 * 2
+    assert len(DEFAULT_SPEC) == 10 * len(DEFAULT_SPEC.seeds) * 3 * 2
+    assert DEFAULT_SPEC.roads == ("straight",)
     assert len(QUICK_SPEC) < len(DEFAULT_SPEC)
     with pytest.raises(InputError, match="unknown suite"):
         get_spec("huge")
@@ -68,9 +69,17 @@ def test_named_specs() -> None:
 def test_core_constants_match_the_simulator() -> None:
     from roadwatch.sim import export
     from roadwatch.sim.noise import NOISE_LEVELS
-    from roadwatch.sim.scenarios import KINDS, MAX_DURATION_S, MIN_DURATION_S, RATES_HZ
+    from roadwatch.evaluate.suite import SIM_ROADS
+    from roadwatch.sim.scenarios import (
+        KINDS,
+        MAX_DURATION_S,
+        MIN_DURATION_S,
+        RATES_HZ,
+        ROAD_VARIANTS,
+    )
 
     assert SIM_KINDS == KINDS
+    assert SIM_ROADS == ROAD_VARIANTS
     assert tuple(NOISE_LEVELS) == SIM_NOISE_LEVELS
     assert SIM_RATES_HZ == RATES_HZ
     assert (MIN_DURATION_S, MAX_DURATION_S) == (30.0, 3600.0)
@@ -325,9 +334,29 @@ def test_the_scenes_suite_is_long_recordings_of_the_blocking_kinds():
     from roadwatch.evaluate.suite import SCENES_SPEC, get_spec
 
     assert get_spec("scenes") is SCENES_SPEC
-    # 7 kinds x 2 seeds x 3 noise levels x 2 rates, 5 min each
-    assert len(SCENES_SPEC) == 84 and SCENES_SPEC.recorded_s == 84 * 300.0
-    assert {"breakdown_lane", "rear_end", "pileup"} <= set(SCENES_SPEC.kinds)
+    # 8 kinds x 2 seeds x 3 noise levels x 2 rates x 1 road (curved), 5 min each
+    assert len(SCENES_SPEC) == 96 and SCENES_SPEC.recorded_s == 96 * 300.0
+    assert {"breakdown_lane", "rear_end", "pileup", "side_swipe"} <= set(SCENES_SPEC.kinds)
+    assert {"jam", "normal", "wrong_way", "unmapped_beside"} <= set(SCENES_SPEC.kinds)
+    assert SCENES_SPEC.roads == ("curved",) and SCENES_SPEC.rates_hz == (10, 25)
+    assert all(k.road == "curved" for k in SCENES_SPEC.keys())
+    # the long spec: the same scenes, one seed, 15 min each
+    long_spec = get_spec("long")
+    assert len(long_spec) == 48 and long_spec.recorded_s == 48 * 900.0
+
+
+def test_scenario_keys_name_and_digest_the_road() -> None:
+    from roadwatch.evaluate.suite import ScenarioKey
+    from roadwatch.runners.suite import cache_digest
+
+    straight = ScenarioKey("jam", 2, "heavy", 10, 300.0)
+    curved = ScenarioKey("jam", 2, "heavy", 10, 300.0, "curved")
+    assert straight.name == "jam-s2-heavy-10hz-300s"
+    assert curved.name == "jam-s2-heavy-10hz-300s-curved"
+    assert "road" not in straight.to_dict() and curved.to_dict()["road"] == "curved"
+    assert cache_digest(straight, "f") != cache_digest(curved, "f")
+    with pytest.raises(InputError, match="roads"):
+        SuiteSpec("x", ("jam",), (2,), ("clean",), (10,), 60.0, roads=("bent",))
 
 
 def test_override_spec_replaces_grid_fields_and_validates() -> None:

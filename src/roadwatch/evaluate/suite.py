@@ -183,8 +183,8 @@ def _check_members(name: str, attr: str, values: Sequence[Any], allowed: Sequenc
 #: Seeds of the suites: kept apart from the seeds the tests (1) and the tuning sweeps (2..7) use,
 #: so the suite stays a held-out check — do not tune thresholds on these.
 SUITE_SEEDS: tuple[int, ...] = (11, 12, 13)
-#: The standard suite: all kinds, 3 seeds, 3 noise levels, 10 and 25 Hz, 90 s each (162
-#: scenarios, 4.05 h of recording).
+#: The standard suite: all kinds, 3 seeds, 3 noise levels, 10 and 25 Hz, 90 s each, on the
+#: straight road (180 scenarios, 4.5 h of recording).
 DEFAULT_SPEC = SuiteSpec(
     name="default",
     kinds=SIM_KINDS,

@@ -2,7 +2,7 @@
 
 SUMO always simulates the straight carriageway of :mod:`roadwatch.sim.network`. A
 :class:`RoadSpec` with a ``radius_m`` or a ``heading_deg`` maps that frame onto a
-straight–arc–straight carriageway by an exact transform of the plane:
+straight-arc-straight carriageway by an exact transform of the plane:
 
 * the **reference line** is the straight road's line ``y = ref_y`` (the middle of the
   carriageway, shoulder included); a point ``(x, y)`` of the straight frame has arc length
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -110,7 +111,7 @@ class Bend:
         for lane in lanes:
             xy = lane.xy
             pts = []
-            for (x0, y0), (x1, y1) in zip(xy[:-1], xy[1:], strict=True):
+            for (x0, y0), (x1, y1) in pairwise(xy):
                 lo, hi = sorted((x0, x1))
                 top = min(hi, self.s_b) if self.kappa != 0.0 else lo  # straights: no vertices
                 inner = np.arange(math.ceil(max(lo, self.s_a) / step_m) * step_m, top, step_m)

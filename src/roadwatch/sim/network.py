@@ -228,7 +228,7 @@ def slip_shape(spec: RoadSpec, sweeps: list[dict[str, float]]) -> list[tuple[flo
     pts = [(spec.length_m, out_y)]
     for sw in sorted(sweeps, key=lambda s: -s["x"]):
         x0, w, amp = sw["x"], sw["width"], SLIP_OFFSET_M + sw["depth"]
-        n = max(2, int(math.ceil(w / SLIP_STEP_M)))
+        n = max(2, math.ceil(w / SLIP_STEP_M))
         for k in range(n + 1):
             u = k / n
             pts.append((x0 - u * w, out_y - amp * 0.5 * (1.0 - math.cos(2.0 * math.pi * u))))

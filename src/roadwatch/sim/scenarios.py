@@ -159,20 +159,21 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "jam": (1500.0, 1800.0),
     "pileup": (1400.0, 1700.0),
     "wrong_way": (500.0, 800.0),
-    "unmapped_beside": (700.0, 1300.0),
+    "unmapped_beside": (600.0, 1000.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
 #: ``unmapped_beside``: demand of the opposite carriageway per lane and of the slip road,
 #: vehicles/h (uniform ranges).
 OPPOSITE_DEMAND_PER_LANE = (600.0, 1200.0)
-SLIP_DEMAND = (240.0, 400.0)
-#: ``unmapped_beside``: the slip road sweeps across the inner lane's edge twice in the FOV, a
-#: shallow and a deep sweep (depth in m inside the edge; the issue's finding: 0.4 to 1.6 m) that
-#: keep the centreline inside the edge for this many m (15 to 40 m). Each sweep starts this
-#: fraction along the FOV (against the direction of travel, from its far end).
-SWEEP_DEPTHS_M = ((0.4, 1.0), (1.0, 1.6))
+SLIP_DEMAND = (500.0, 800.0)
+#: ``unmapped_beside``: the slip road sweeps across the inner lane's edge once in the FOV, this
+#: deep (m inside the edge at the deepest; the issue's finding: 0.4 to 1.6 m), keeping the
+#: centreline inside the edge for this many m (15 to 40 m); the sweep starts this fraction along
+#: the FOV (against the direction of travel, from its far end). Slip-road vehicles that would
+#: meet a vehicle of the inner lane there are left out (see ``drop_unmapped_conflicts``).
+SWEEP_DEPTH_M = (0.4, 1.6)
 SWEEP_INSIDE_M = (15.0, 40.0)
-SWEEP_AT_FRACTION = ((0.15, 0.3), (0.55, 0.7))
+SWEEP_AT_FRACTION = (0.25, 0.65)
 
 
 @dataclass(frozen=True)
@@ -351,29 +352,24 @@ def plan_scenario(
 
 
 def _plan_beside(rng: np.random.Generator, road: RoadSpec) -> dict[str, Any]:
-    """The unmapped roads' demand and the slip road's sweeps across the inner lane's edge."""
-    sweeps = []
-    for (d_lo, d_hi), (f_lo, f_hi) in zip(SWEEP_DEPTHS_M, SWEEP_AT_FRACTION, strict=True):
-        depth = float(rng.uniform(d_lo, d_hi))
-        inside = float(rng.uniform(*SWEEP_INSIDE_M))
-        # raised cosine from SLIP_OFFSET_M outside to depth inside: the centreline is inside
-        # the edge over the fraction arccos(1 - 2 c) / pi .. of the width, c the crossing level
-        level = SLIP_OFFSET_M / (SLIP_OFFSET_M + depth)
-        frac_inside = 1.0 - np.arccos(1.0 - 2.0 * level) / np.pi
-        width = inside / frac_inside
-        x = road.fov_end_m - float(rng.uniform(f_lo, f_hi)) * road.fov_length_m
-        sweeps.append(
-            {
-                "x": round(x, 1),
-                "depth": round(depth, 3),
-                "width": round(float(width), 2),
-                "inside_m": round(inside, 2),
-            }
-        )
+    """The unmapped roads' demand and the slip road's sweep across the inner lane's edge."""
+    depth = float(rng.uniform(*SWEEP_DEPTH_M))
+    inside = float(rng.uniform(*SWEEP_INSIDE_M))
+    # a raised cosine from SLIP_OFFSET_M outside the edge to depth inside: the centreline is
+    # inside over the fraction 1 - arccos(1 - 2 c) / pi of its width, c = offset / (offset + depth)
+    level = SLIP_OFFSET_M / (SLIP_OFFSET_M + depth)
+    width = inside / (1.0 - float(np.arccos(1.0 - 2.0 * level)) / np.pi)
+    x = road.fov_end_m - float(rng.uniform(*SWEEP_AT_FRACTION)) * road.fov_length_m
+    sweep = {
+        "x": round(x, 1),
+        "depth": round(depth, 3),
+        "width": round(width, 2),
+        "inside_m": round(inside, 2),
+    }
     return {
         "opposite_per_lane": float(np.round(rng.uniform(*OPPOSITE_DEMAND_PER_LANE), 1)),
         "slip": float(np.round(rng.uniform(*SLIP_DEMAND), 1)),
-        "sweeps": sweeps,
+        "sweeps": [sweep],
     }
 
 

@@ -6,25 +6,28 @@ the output's track ids, metadata); :func:`roadwatch.sim.export.write_scenario` w
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.scenario import ScenarioMeta
-from roadwatch.sim.network import RoadSpec
+from roadwatch.sim.geometry import Bend
+from roadwatch.sim.network import UNMAPPED_PREFIX, RoadSpec
 from roadwatch.sim.noise import IdMap, NoiseParams, apply_noise, noise_params
 from roadwatch.sim.run import run_plan
 from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, plan_scenario
-from roadwatch.sim.geometry import Bend
-from roadwatch.sim.tracks import SimTracks, bend_tracks, sim_tracks
-from roadwatch.sim.truth import build_truth
+from roadwatch.sim.tracks import SimTracks, bend_tracks, drop_unmapped_conflicts, sim_tracks
+from roadwatch.sim.truth import Truth, build_truth
 
 #: s: truth ids are the output ids a vehicle has from this long before the event's start ...
 ID_LOOKBACK_S = 2.0
 #: A scenario whose incident could not be staged (no suitable vehicles, the crash happened out of
 #: sight, an unplanned collision) is redrawn from the same seed, at most this many times.
 MAX_ATTEMPTS = 4
+#: m: a vehicle on an unmapped road (``unmapped_beside``) whose box comes this close to one on
+#: the carriageway is left out of the scenario (SUMO lets them pass through each other).
+UNMAPPED_CLEARANCE_M = 0.5
 #: Event types each kind must show (in the field of view).
 REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "normal": frozenset(),
@@ -117,6 +120,31 @@ def simulate(
     10/25 Hz) raise :class:`~roadwatch.errors.InputError`.
     """
     params = noise_params(noise)
+    return with_noise(stage(kind, seed, duration_s, rate_hz, road), noise, params)
+
+
+@dataclass(frozen=True)
+class Staged:
+    """A scenario before the noise: the plan SUMO ran, the tracks on the (bent) road, the truth
+    (SUMO ids, places on the bent road) and SUMO's log. :func:`with_noise` finishes it, so that
+    one SUMO run can serve every noise level."""
+
+    plan: ScenarioPlan
+    tracks: SimTracks
+    truth: Truth
+    log: dict
+
+
+def stage(
+    kind: str,
+    seed: int = 0,
+    duration_s: float = 120.0,
+    rate_hz: int = 10,
+    road: RoadSpec | None = None,
+) -> Staged:
+    """Run SUMO (redrawing up to :data:`MAX_ATTEMPTS` times) and build the truth; the tracks and
+    the truth's places are bent onto the road (:mod:`roadwatch.sim.geometry`) after the truth is
+    built in SUMO's straight frame."""
     problems: list[str] = []
     for attempt in range(MAX_ATTEMPTS):
         plan = plan_scenario(kind, seed, duration_s, rate_hz, road, attempt=attempt)
@@ -125,7 +153,12 @@ def simulate(
         problem = log.get("incident", {}).get("failed")
         if problem is None:
             tracks = sim_tracks(out.fcd, plan, log["collisions"])
+            tracks, dropped = drop_unmapped_conflicts(
+                tracks, UNMAPPED_PREFIX, plan.road.total_width_m, UNMAPPED_CLEARANCE_M
+            )
             truth = build_truth(plan, tracks, log)
+            if dropped:
+                truth = replace(truth, counts={**truth.counts, "unmapped_dropped": dropped})
             problem = staging_problem(kind, truth.events)
         if problem is None:
             break
@@ -137,10 +170,17 @@ def simulate(
             + ")"
         )
     bend = plan.road.bend
-    tracks = bend_tracks(tracks, bend)  # the noise is added to the bent tracks
+    events = tuple(bend_event(e, bend) for e in truth.events)
+    return Staged(plan, bend_tracks(tracks, bend), replace(truth, events=events), log)
+
+
+def with_noise(staged: Staged, noise: str | NoiseParams, params: NoiseParams) -> Scenario:
+    """The staged scenario as the sensors deliver it under ``params`` (named ``noise``)."""
+    plan, tracks, truth, log = staged.plan, staged.tracks, staged.truth, staged.log
+    kind, seed, duration_s, rate_hz = plan.kind, plan.seed, plan.duration_s, plan.rate_hz
     clean = tracks.to_recording(source=f"<sim {kind} seed {seed}>")
     noisy = apply_noise(clean, params, seed)
-    events = tuple(map_event_ids(bend_event(e, bend), noisy.id_map) for e in truth.events)
+    events = tuple(map_event_ids(e, noisy.id_map) for e in truth.events)
     rec = noisy.recording
     counts = {
         "vehicles": len(set(tracks.vid.tolist())),

@@ -103,6 +103,41 @@ class SimTracks:
         )
 
 
+def drop_unmapped_conflicts(
+    tr: SimTracks, prefix: str, edge_y: float, clearance_m: float
+) -> tuple[SimTracks, int]:
+    """Without the vehicles on unmapped roads (SUMO ids starting with ``prefix``) whose box
+    comes within ``clearance_m`` of a vehicle on the carriageway (inner edge at ``edge_y``) (axis-aligned boxes in SUMO's
+    straight frame, at the same frame), and how many were dropped.
+
+    SUMO runs the unmapped roads as separate edges: their vehicles would pass through the
+    mapped traffic where the slip road sweeps across the inner lane's edge. Nobody reacts to
+    them (they only follow each other), so leaving such a vehicle out keeps the rest consistent.
+    """
+    unm = np.char.startswith(tr.vid.astype(str), prefix)
+    if not unm.any():
+        return tr, 0
+    mapped = np.flatnonzero(~unm & (tr.lane >= 1))
+    cand = np.flatnonzero(unm & (tr.lane >= 1))  # the centre is on the carriageway ...
+    reach = unm & (tr.lane < 0) & (tr.y - 0.5 * tr.width - clearance_m < edge_y)
+    cand = np.union1d(cand, np.flatnonzero(reach))  # ... or the box may reach it
+    mf = tr.frame[mapped]  # rows are in frame order
+    lo = np.searchsorted(mf, tr.frame[cand], side="left")
+    hi = np.searchsorted(mf, tr.frame[cand], side="right")
+    n = hi - lo
+    a = np.repeat(cand, n)
+    start = np.repeat(lo - np.concatenate([[0], np.cumsum(n)[:-1]]), n)
+    b = mapped[start + np.arange(int(n.sum()))]
+    hit = (np.abs(tr.x[a] - tr.x[b]) < 0.5 * (tr.length[a] + tr.length[b]) + clearance_m) & (
+        np.abs(tr.y[a] - tr.y[b]) < 0.5 * (tr.width[a] + tr.width[b]) + clearance_m
+    )
+    bad = np.unique(tr.vid[a[hit]].astype(str))
+    if bad.size == 0:
+        return tr, 0
+    keep = ~np.isin(tr.vid.astype(str), bad)
+    return replace(tr, **{f: getattr(tr, f)[keep] for f in tr.__dataclass_fields__}), int(bad.size)
+
+
 def bend_tracks(tr: SimTracks, bend: Bend | None) -> SimTracks:
     """The tracks on the bent road (:mod:`roadwatch.sim.geometry`): box centres mapped, each
     heading turned with the road and its velocity mapped by the transform's Jacobian (``yaw`` the
