@@ -56,7 +56,7 @@ def main() -> None:
                         pred = detect(sc.recording, sc.lanes, cfg)
                         key = (noise, road_name)
                         if kind == "unmapped_beside":
-                            alarms[key]  # noqa: B018  (listed even with no alarm)
+                            alarms[key]
                             for e in pred:
                                 if e.counts and e.type in ALARMS:
                                     alarms[key][e.type] += 1

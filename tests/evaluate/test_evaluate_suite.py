@@ -67,9 +67,9 @@ def test_named_specs() -> None:
 
 
 def test_core_constants_match_the_simulator() -> None:
+    from roadwatch.evaluate.suite import SIM_ROADS
     from roadwatch.sim import export
     from roadwatch.sim.noise import NOISE_LEVELS
-    from roadwatch.evaluate.suite import SIM_ROADS
     from roadwatch.sim.scenarios import (
         KINDS,
         MAX_DURATION_S,
@@ -339,7 +339,7 @@ def test_the_scenes_suite_is_long_recordings_of_the_blocking_kinds():
     assert {"breakdown_lane", "rear_end", "pileup", "side_swipe"} <= set(SCENES_SPEC.kinds)
     assert {"jam", "normal", "wrong_way", "unmapped_beside"} <= set(SCENES_SPEC.kinds)
     assert SCENES_SPEC.roads == ("curved",) and SCENES_SPEC.rates_hz == (10, 25)
-    assert all(k.road == "curved" for k in SCENES_SPEC.keys())
+    assert all(k.road == "curved" for k in SCENES_SPEC.keys())  # noqa: SIM118 (a method, not a dict)
     # the long spec: the same scenes, one seed, 15 min each
     long_spec = get_spec("long")
     assert len(long_spec) == 48 and long_spec.recorded_s == 48 * 900.0
