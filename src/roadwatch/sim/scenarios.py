@@ -159,13 +159,13 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "jam": (1500.0, 1800.0),
     "pileup": (1400.0, 1700.0),
     "wrong_way": (500.0, 800.0),
-    "unmapped_beside": (600.0, 1000.0),
+    "unmapped_beside": (500.0, 800.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
 #: ``unmapped_beside``: demand of the opposite carriageway per lane and of the slip road,
 #: vehicles/h (uniform ranges).
 OPPOSITE_DEMAND_PER_LANE = (600.0, 1200.0)
-SLIP_DEMAND = (500.0, 800.0)
+SLIP_DEMAND = (700.0, 1000.0)
 #: ``unmapped_beside``: the slip road sweeps across the inner lane's edge once in the FOV, this
 #: deep (m inside the edge at the deepest; the issue's finding: 0.4 to 1.6 m), keeping the
 #: centreline inside the edge for this many m (15 to 40 m); the sweep starts this fraction along
