@@ -55,7 +55,7 @@ SIM_MIN_DURATION_S = 30.0
 SIM_MAX_DURATION_S = 3600.0
 
 #: Kinds in which neither an accident nor a breakdown happens: any such alarm there is false.
-QUIET_KINDS: tuple[str, ...] = ("jam", "normal")
+QUIET_KINDS: tuple[str, ...] = ("jam", "normal", "unmapped_beside")
 #: The alarm types that must stay silent in :data:`QUIET_KINDS`.
 QUIET_ALARM_TYPES: tuple[str, ...] = ("accident", "breakdown")
 #: The event type the paper (and the headline table) scores.
