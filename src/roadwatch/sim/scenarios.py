@@ -174,6 +174,8 @@ SLIP_DEMAND = (700.0, 1000.0)
 SWEEP_DEPTH_M = (0.4, 1.6)
 SWEEP_INSIDE_M = (15.0, 40.0)
 SWEEP_AT_FRACTION = (0.25, 0.65)
+#: s: ``unmapped_beside`` runs SUMO this long past the recording (see ``ScenarioPlan.lookahead_s``).
+UNMAPPED_LOOKAHEAD_S = 6.0
 
 
 @dataclass(frozen=True)
@@ -209,8 +211,19 @@ class ScenarioPlan:
 
     @property
     def end_time(self) -> float:
-        """Last simulation time, s."""
+        """Last simulation time of the recording, s."""
         return WARMUP_S + self.duration_s
+
+    @property
+    def lookahead_s(self) -> float:
+        """s SUMO runs past the recording (``unmapped_beside``: :data:`UNMAPPED_LOOKAHEAD_S`,
+        to see the slip-road vehicles that would meet inner-lane traffic just after the end)."""
+        return UNMAPPED_LOOKAHEAD_S if self.kind == "unmapped_beside" else 0.0
+
+    @property
+    def sumo_end_time(self) -> float:
+        """Last simulation time SUMO runs to, s."""
+        return self.end_time + self.lookahead_s
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)

@@ -152,10 +152,12 @@ def stage(
         log = out.log
         problem = log.get("incident", {}).get("failed")
         if problem is None:
-            tracks = sim_tracks(out.fcd, plan, log["collisions"])
+            tracks = sim_tracks(out.fcd, plan, log["collisions"], plan.lookahead_s)
             tracks, dropped = drop_unmapped_conflicts(
                 tracks, UNMAPPED_PREFIX, plan.road.total_width_m, UNMAPPED_CLEARANCE_M
             )
+            if plan.lookahead_s:  # the lookahead only served to find the conflicts
+                tracks = tracks.where(tracks.frame < round(plan.duration_s * plan.rate_hz))
             truth = build_truth(plan, tracks, log)
             if dropped:
                 truth = replace(truth, counts={**truth.counts, "unmapped_dropped": dropped})

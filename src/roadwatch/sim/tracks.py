@@ -77,6 +77,10 @@ class SimTracks:
         cuts = np.searchsorted(inv[order], np.arange(names.size + 1))
         return {str(n): order[cuts[i] : cuts[i + 1]] for i, n in enumerate(names)}
 
+    def where(self, keep: np.ndarray) -> SimTracks:
+        """The rows where ``keep`` (a bool mask) holds."""
+        return replace(self, **{f: getattr(self, f)[keep] for f in self.__dataclass_fields__})
+
     def rows_of(self, vid: str) -> np.ndarray:
         """Row indices of one vehicle, in time order (empty if it never appears)."""
         return self._rows_by_vid.get(vid, np.empty(0, dtype=np.int64))
@@ -128,14 +132,16 @@ def drop_unmapped_conflicts(
     a = np.repeat(cand, n)
     start = np.repeat(lo - np.concatenate([[0], np.cumsum(n)[:-1]]), n)
     b = mapped[start + np.arange(int(n.sum()))]
-    hit = (np.abs(tr.x[a] - tr.x[b]) < 0.5 * (tr.length[a] + tr.length[b]) + clearance_m) & (
-        np.abs(tr.y[a] - tr.y[b]) < 0.5 * (tr.width[a] + tr.width[b]) + clearance_m
+    c, sn = np.abs(np.cos(tr.yaw)), np.abs(np.sin(tr.yaw))
+    ex = 0.5 * (tr.length * c + tr.width * sn)  # half extents of the rotated boxes' bounds
+    ey = 0.5 * (tr.length * sn + tr.width * c)
+    hit = (np.abs(tr.x[a] - tr.x[b]) < ex[a] + ex[b] + clearance_m) & (
+        np.abs(tr.y[a] - tr.y[b]) < ey[a] + ey[b] + clearance_m
     )
     bad = np.unique(tr.vid[a[hit]].astype(str))
     if bad.size == 0:
         return tr, 0
-    keep = ~np.isin(tr.vid.astype(str), bad)
-    return replace(tr, **{f: getattr(tr, f)[keep] for f in tr.__dataclass_fields__}), int(bad.size)
+    return tr.where(~np.isin(tr.vid.astype(str), bad)), int(bad.size)
 
 
 def bend_tracks(tr: SimTracks, bend: Bend | None) -> SimTracks:
@@ -163,11 +169,14 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
-def sim_tracks(fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict]) -> SimTracks:
-    """Convert SUMO's FCD table to :class:`SimTracks` for the recording period of ``plan``."""
+def sim_tracks(
+    fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict], lookahead_s: float = 0.0
+) -> SimTracks:
+    """Convert SUMO's FCD table to :class:`SimTracks` for the recording period of ``plan`` (and
+    ``lookahead_s`` beyond it)."""
     t_sim = fcd.column("timestep_time").to_numpy()
     frame = np.round((t_sim - WARMUP_S) * plan.rate_hz).astype(np.int64)
-    n_frames = round(plan.duration_s * plan.rate_hz)
+    n_frames = round((plan.duration_s + lookahead_s) * plan.rate_hz)
     keep = (frame >= 0) & (frame < n_frames)
     idx = np.flatnonzero(keep)
 
