@@ -50,7 +50,11 @@ def main() -> None:
             for seed in seeds:
                 for hz in rates:
                     road = road_for(road_name, kind, seed)
-                    staged = stage(kind, seed, a.duration, hz, road)
+                    try:
+                        staged = stage(kind, seed, a.duration, hz, road)
+                    except RuntimeError as err:  # the simulator could not stage it
+                        print(f"  skipped {kind} s{seed} {hz} Hz {road_name}: {err}")
+                        continue
                     for noise in NOISE_LEVELS:
                         sc = with_noise(staged, noise, noise_params(noise))
                         pred = detect(sc.recording, sc.lanes, cfg)

@@ -165,3 +165,36 @@ def test_curved_road_variant_is_drawn_from_kind_and_seed():
     assert road_for("straight", "jam", 2) == RoadSpec()
     with pytest.raises(InputError, match="unknown road 'bent'"):
         road_for("bent", "jam", 2)
+
+
+def test_unmapped_vehicles_that_would_meet_mapped_traffic_are_left_out():
+    from roadwatch.sim.tracks import SimTracks, drop_unmapped_conflicts
+
+    # frame 0: slip car "um_a" at x = 100 (its centre 1.125 m right of lane 3's car's), 4 m
+    # along from the lane-3 car "m": bounds overlap (4 < 4.6 + 0.5, 1.125 < 1.85 + 0.5).
+    # "um_b" passes 10 m away (10 > 4.6 + 0.5): kept; so is the mapped car.
+    vid = np.array(["m", "um_a", "um_b", "m", "um_b"], dtype=object)
+    n = vid.size
+    tr = SimTracks(
+        t=np.array([0.0, 0.0, 0.0, 0.1, 0.1]),
+        frame=np.array([0, 0, 0, 1, 1]),
+        vid=vid,
+        cls=np.zeros(n, dtype=np.int8),
+        x=np.array([104.0, 100.0, 114.0, 107.0, 113.0]),
+        y=np.array([12.875, 14.0, 14.0, 12.875, 14.0]),
+        front_x=np.zeros(n),
+        yaw=np.array([0.0, np.pi, np.pi, 0.0, np.pi]),
+        speed=np.full(n, 10.0),
+        length=np.full(n, 4.6),
+        width=np.full(n, 1.85),
+        height=np.full(n, 1.5),
+        lane=np.array([3, 3, 3, 3, 3]),
+        in_fov=np.ones(n, dtype=bool),
+    )
+    out, dropped = drop_unmapped_conflicts(tr, "um_", edge_y=14.75, clearance_m=0.5)
+    assert dropped == 1 and list(out.vid) == ["m", "um_b", "m", "um_b"]
+    # frame 1: um_b is 6 m from the car (6 > 5.1): no conflict; at 5 m it would be one
+    tr2 = SimTracks(
+        **{**{f: getattr(tr, f) for f in tr.__dataclass_fields__}, "x": tr.x - [0, 0, 0, 0, 1.0]}
+    )
+    assert drop_unmapped_conflicts(tr2, "um_", edge_y=14.75, clearance_m=0.5)[1] == 2
