@@ -49,7 +49,7 @@ SLIP_EDGE = "slip"
 #: Prefix of the SUMO ids of the vehicles on the unmapped roads (their flows' ids).
 UNMAPPED_PREFIX = "um_"
 #: m: gap between the inner lane's edge and the opposite carriageway (the slip road runs in it).
-BESIDE_MEDIAN_M = 4.5
+BESIDE_MEDIAN_M = 6.0
 #: m: the slip road's centreline lies this far outside the inner lane's edge (where it does not
 #: sweep across it).
 SLIP_OFFSET_M = 2.25
