@@ -510,7 +510,7 @@ MAX_MEAN_ACCIDENT_DELAY_S = 1.0
 ACCURACY_TARGETS: tuple[Target, ...] = (
     Target("accident precision", ">=", MIN_ACCIDENT_PRECISION),
     Target("accident recall", ">=", MIN_ACCIDENT_RECALL),
-    Target("accident/breakdown alarms in jam+normal", "<=", MAX_QUIET_ALARMS),
+    Target("accident/breakdown alarms in " + "+".join(QUIET_KINDS), "<=", MAX_QUIET_ALARMS),
     Target("mean accident delay (s)", "<=", MAX_MEAN_ACCIDENT_DELAY_S),
 )
 
