@@ -65,16 +65,9 @@ ABSENT_CANDIDATES: dict[str, tuple[str, ...]] = {
     "near_miss": ("accident", "breakdown", "standing_vehicle", "standing_shoulder", "wrong_way"),
     "wrong_way": ("accident", "breakdown", "standing_shoulder", "near_miss"),
     "crash_and_breakdown": ("wrong_way",),
-    "unmapped_beside": (
-        "accident",
-        "breakdown",
-        "standing_vehicle",
-        "standing_shoulder",
-        "traffic_jam",
-        "wrong_way",
-        "near_miss",
-    ),
 }
+#: ``unmapped_beside`` is normal traffic beside roads the map leaves out: the same candidates.
+ABSENT_CANDIDATES["unmapped_beside"] = ABSENT_CANDIDATES["normal"]
 
 
 @dataclass(frozen=True)
