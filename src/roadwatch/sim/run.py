@@ -76,6 +76,7 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             home / "bin" / "netconvert",
             jam_light=plan.kind == "jam",
             wrong_way=plan.kind == "wrong_way",
+            sweeps=plan.incident["sweeps"] if plan.kind == "unmapped_beside" else None,
         )
         routes = folder / "routes.rou.xml"
         routes.write_text(routes_xml(plan))
@@ -87,7 +88,7 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "--route-files", str(routes),
             "--step-length", f"{plan.step_s:.6f}",
             "--begin", "0",
-            "--end", f"{plan.end_time:.6f}",
+            "--end", f"{plan.sumo_end_time:.6f}",
             "--seed", str(plan.sumo_seed),
             "--collision.action", "warn",
             "--collision.mingap-factor", "0",
@@ -110,7 +111,7 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "sumo_cmd": cmd,
             "kind": plan.kind,
             "step_s": plan.step_s,
-            "end_time": plan.end_time,
+            "end_time": plan.sumo_end_time,
             "incident_time": plan.incident_time,
             "incident": plan.incident,
             "road": plan.to_dict()["road"],

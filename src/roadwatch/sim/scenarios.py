@@ -11,13 +11,21 @@ Times in the plan are seconds of *simulation* time (the recording starts after
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from roadwatch.errors import InputError
-from roadwatch.sim.network import RoadSpec
+from roadwatch.sim.network import (
+    OPPOSITE_EDGE,
+    OPPOSITE_LANES,
+    SLIP_EDGE,
+    SLIP_OFFSET_M,
+    UNMAPPED_PREFIX,
+    RoadSpec,
+)
 
 #: Scenario kinds (``roadwatch simulate --kind``).
 KINDS: tuple[str, ...] = (
@@ -31,7 +39,16 @@ KINDS: tuple[str, ...] = (
     "near_miss",
     "wrong_way",
     "lane_closure",
+    "unmapped_beside",
 )
+#: Road variants of the accuracy suite (:func:`road_for`).
+ROAD_VARIANTS: tuple[str, ...] = ("straight", "curved")
+#: ``curved``: |radius| log-uniform in this range, m (either way) ...
+CURVED_RADIUS_M = (400.0, 3000.0)
+#: ... a field of view this long, m (uniform), and any heading.
+CURVED_FOV_M = (400.0, 1000.0)
+#: Random stream of the road draws (mixed with the seed and the kind).
+ROAD_STREAM = 0xBE4D
 #: Composite kinds: several incidents of the kinds above staged in one SUMO run. They are valid
 #: ``--kind`` values but not part of :data:`KINDS` (the accuracy suite's grid).
 #: ``crash_and_breakdown``: a breakdown on the hard shoulder early, a rear-end crash later (the
@@ -158,8 +175,23 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "pileup": (1400.0, 1700.0),
     "wrong_way": (500.0, 800.0),
     "lane_closure": (1300.0, 1600.0),
+    "unmapped_beside": (500.0, 800.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
+#: ``unmapped_beside``: demand of the opposite carriageway per lane and of the slip road,
+#: vehicles/h (uniform ranges).
+OPPOSITE_DEMAND_PER_LANE = (600.0, 1200.0)
+SLIP_DEMAND = (700.0, 1000.0)
+#: ``unmapped_beside``: the slip road sweeps across the inner lane's edge once in the FOV, this
+#: deep (m inside the edge at the deepest; the issue's finding: 0.4 to 1.6 m), keeping the
+#: centreline inside the edge for this many m (15 to 40 m); the sweep starts this fraction along
+#: the FOV (against the direction of travel, from its far end). Slip-road vehicles that would
+#: meet a vehicle of the inner lane there are left out (see ``drop_unmapped_conflicts``).
+SWEEP_DEPTH_M = (0.4, 1.6)
+SWEEP_INSIDE_M = (15.0, 40.0)
+SWEEP_AT_FRACTION = (0.25, 0.65)
+#: s: ``unmapped_beside`` runs SUMO this long past the recording (see ``ScenarioPlan.lookahead_s``).
+UNMAPPED_LOOKAHEAD_S = 6.0
 
 
 @dataclass(frozen=True)
@@ -195,13 +227,44 @@ class ScenarioPlan:
 
     @property
     def end_time(self) -> float:
-        """Last simulation time, s."""
+        """Last simulation time of the recording, s."""
         return WARMUP_S + self.duration_s
+
+    @property
+    def lookahead_s(self) -> float:
+        """s SUMO runs past the recording (``unmapped_beside``: :data:`UNMAPPED_LOOKAHEAD_S`,
+        to see the slip-road vehicles that would meet inner-lane traffic just after the end)."""
+        return UNMAPPED_LOOKAHEAD_S if self.kind == "unmapped_beside" else 0.0
+
+    @property
+    def sumo_end_time(self) -> float:
+        """Last simulation time SUMO runs to, s."""
+        return self.end_time + self.lookahead_s
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
         out["road"] = asdict(self.road)
         return out
+
+
+def road_for(variant: str, kind: str, seed: int, n_lanes: int = 3) -> RoadSpec:
+    """The road of a suite scenario: ``straight`` the default road, ``curved`` a bend drawn
+    from ``kind`` and ``seed`` (radius :data:`CURVED_RADIUS_M` either way, rounded to 10 m; any
+    heading, to 0.1 degree; FOV length :data:`CURVED_FOV_M`, to 10 m). Unknown variant:
+    :class:`InputError`."""
+    if variant == "straight":
+        return RoadSpec(n_lanes=n_lanes)
+    if variant != "curved":
+        raise InputError(
+            f"unknown road {variant!r} (expected one of {', '.join(ROAD_VARIANTS)})", field="road"
+        )
+    entropy = [int(seed), ROAD_STREAM, zlib.crc32(kind.encode())]
+    rng = np.random.default_rng(np.random.SeedSequence(entropy))
+    lo, hi = np.log(CURVED_RADIUS_M)
+    radius = float(np.round(np.exp(rng.uniform(lo, hi)), -1)) * float(rng.choice([-1.0, 1.0]))
+    heading = float(np.round(rng.uniform(-180.0, 180.0), 1))
+    fov = float(np.round(rng.uniform(*CURVED_FOV_M), -1))
+    return RoadSpec.with_fov(fov, n_lanes=n_lanes, radius_m=radius, heading_deg=heading)
 
 
 def recording_time(sim_time: float, rate_hz: int) -> float:
@@ -249,6 +312,10 @@ def plan_scenario(
     ``wrong_way``: ``speed`` m/s of the wrong-way driver;
     ``lane_closure``: ``start_x``/``end_x`` m of the closed stretch of lane ``lane`` (closed from
     before the recording starts);
+    ``unmapped_beside``: ``opposite_per_lane`` and ``slip`` vehicles/h on the unmapped roads,
+    ``sweeps`` (``x`` m where the slip road's sweep starts, ``depth`` m inside the inner lane's
+    edge at its deepest, ``width`` m its extent along the road, ``inside_m`` how long its
+    centreline stays inside the edge; see :func:`roadwatch.sim.network.slip_shape`);
     composite kinds (:data:`COMPOSITE_KINDS`): ``parts``, one dict per incident with ``kind``,
     ``incident_time`` and ``incident`` (that kind's keys), and ``incident_time`` is the first.
     """
@@ -302,6 +369,8 @@ def plan_scenario(
         start = road.fov_start_m + float(rng.uniform(*CLOSURE_START_FRACTION)) * fov_len
         inc.update(start_x=round(start, 1), end_x=round(road.fov_end_m - CLOSURE_END_BEFORE_M, 1))
         incident_time = WARMUP_S
+    elif kind == "unmapped_beside":
+        inc = _plan_beside(rng, road)
     if kind == "normal":
         inc = {}
     return ScenarioPlan(
@@ -315,6 +384,28 @@ def plan_scenario(
         incident_time=incident_time,
         incident=inc,
     )
+
+
+def _plan_beside(rng: np.random.Generator, road: RoadSpec) -> dict[str, Any]:
+    """The unmapped roads' demand and the slip road's sweep across the inner lane's edge."""
+    depth = float(rng.uniform(*SWEEP_DEPTH_M))
+    inside = float(rng.uniform(*SWEEP_INSIDE_M))
+    # a raised cosine from SLIP_OFFSET_M outside the edge to depth inside: the centreline is
+    # inside over the fraction 1 - arccos(1 - 2 c) / pi of its width, c = offset / (offset + depth)
+    level = SLIP_OFFSET_M / (SLIP_OFFSET_M + depth)
+    width = inside / (1.0 - float(np.arccos(1.0 - 2.0 * level)) / np.pi)
+    x = road.fov_end_m - float(rng.uniform(*SWEEP_AT_FRACTION)) * road.fov_length_m
+    sweep = {
+        "x": round(x, 1),
+        "depth": round(depth, 3),
+        "width": round(width, 2),
+        "inside_m": round(inside, 2),
+    }
+    return {
+        "opposite_per_lane": float(np.round(rng.uniform(*OPPOSITE_DEMAND_PER_LANE), 1)),
+        "slip": float(np.round(rng.uniform(*SLIP_DEMAND), 1)),
+        "sweeps": [sweep],
+    }
 
 
 def _plan_composite(
@@ -369,12 +460,22 @@ def routes_xml(plan: ScenarioPlan) -> str:
         lines.append(BARRIER_TYPE.xml(plan.sublane))
         lines.append('  <route id="closure_route" edges="fov"/>')
     lines.append(f'  <route id="main" edges="{edges}"/>')
-    for t in VEHICLE_TYPES:
-        rate = total * t.share  # vehicles/s
-        lines.append(
-            f'  <flow id="{t.type_id}" type="{t.type_id}" route="main" begin="0" '
-            f'end="{plan.end_time:.1f}" period="exp({rate:.6f})" departLane="random" '
-            f'departSpeed="max" departPos="base"/>'
-        )
+    flows = [("", "main", total)]
+    if plan.kind == "unmapped_beside":
+        lines.append(f'  <route id="opp_route" edges="{OPPOSITE_EDGE}"/>')
+        lines.append(f'  <route id="slip_route" edges="{SLIP_EDGE}"/>')
+        opp = plan.incident["opposite_per_lane"] * OPPOSITE_LANES / 3600.0
+        flows += [
+            (f"{UNMAPPED_PREFIX}opp_", "opp_route", opp),
+            (f"{UNMAPPED_PREFIX}slip_", "slip_route", plan.incident["slip"] / 3600.0),
+        ]
+    for prefix, route, per_s in flows:
+        for t in VEHICLE_TYPES:
+            rate = per_s * t.share  # vehicles/s
+            lines.append(
+                f'  <flow id="{prefix}{t.type_id}" type="{t.type_id}" route="{route}" begin="0" '
+                f'end="{plan.end_time:.1f}" period="exp({rate:.6f})" departLane="random" '
+                f'departSpeed="max" departPos="base"/>'
+            )
     lines.append("</routes>")
     return "\n".join(lines) + "\n"

@@ -6,24 +6,30 @@ the output's track ids, metadata); :func:`roadwatch.sim.export.write_scenario` w
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+
+import numpy as np
 
 from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.scenario import ScenarioMeta
-from roadwatch.sim.network import RoadSpec
+from roadwatch.sim.geometry import Bend
+from roadwatch.sim.network import UNMAPPED_PREFIX, RoadSpec
 from roadwatch.sim.noise import IdMap, NoiseParams, apply_noise, noise_params
 from roadwatch.sim.run import run_plan
 from roadwatch.sim.scenarios import CRASH_KINDS, ScenarioPlan, plan_scenario
-from roadwatch.sim.tracks import SimTracks, sim_tracks
-from roadwatch.sim.truth import build_truth
+from roadwatch.sim.tracks import SimTracks, bend_tracks, drop_unmapped_conflicts, sim_tracks
+from roadwatch.sim.truth import Truth, build_truth
 
 #: s: truth ids are the output ids a vehicle has from this long before the event's start ...
 ID_LOOKBACK_S = 2.0
 #: A scenario whose incident could not be staged (no suitable vehicles, the crash happened out of
 #: sight, an unplanned collision) is redrawn from the same seed, at most this many times.
 MAX_ATTEMPTS = 4
+#: m: a vehicle on an unmapped road (``unmapped_beside``) whose box comes this close to one on
+#: the carriageway is left out of the scenario (SUMO lets them pass through each other).
+UNMAPPED_CLEARANCE_M = 0.5
 #: Event types each kind must show (in the field of view).
 REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "normal": frozenset(),
@@ -37,6 +43,7 @@ REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "wrong_way": frozenset({"wrong_way"}),
     "crash_and_breakdown": frozenset({"accident", "breakdown", "standing_shoulder"}),
     "lane_closure": frozenset({"traffic_jam"}),
+    "unmapped_beside": frozenset(),
 }
 #: Vehicles a pile-up involves at least.
 PILEUP_MIN_VEHICLES = 3
@@ -73,7 +80,7 @@ class Scenario:
     lanes: LaneMap
     events: tuple[Event, ...]
     meta: ScenarioMeta
-    tracks: SimTracks = field(repr=False)
+    tracks: SimTracks = field(repr=False)  # on the bent road (lane, in_fov, front_x: SUMO's)
     id_map: IdMap = field(repr=False)
     sumo_log: dict = field(repr=False, default_factory=dict)
 
@@ -115,6 +122,20 @@ def relink_causes(sumo_events: tuple[Event, ...], events: tuple[Event, ...]) -> 
     return tuple(out)
 
 
+def bend_event(event: Event, bend: Bend | None) -> Event:
+    """The truth event's place, and its queue's tails (``details.queue``), on the bent road
+    (``None``: unchanged). Lengths along the road stay as they are."""
+    if bend is None:
+        return event
+    x, y = bend.points(event.x, event.y)
+    queue = event.details.get("queue")
+    if not queue or not queue.get("tail_x"):
+        return event.with_(x=float(x), y=float(y))
+    tx, ty = bend.points(np.asarray(queue["tail_x"]), np.asarray(queue["tail_y"]))
+    bent = {**queue, "tail_x": np.round(tx, 3).tolist(), "tail_y": np.round(ty, 3).tolist()}
+    return event.with_(x=float(x), y=float(y), details={**event.details, "queue": bent})
+
+
 def simulate(
     kind: str,
     seed: int = 0,
@@ -129,6 +150,31 @@ def simulate(
     10/25 Hz) raise :class:`~roadwatch.errors.InputError`.
     """
     params = noise_params(noise)
+    return with_noise(stage(kind, seed, duration_s, rate_hz, road), noise, params)
+
+
+@dataclass(frozen=True)
+class Staged:
+    """A scenario before the noise: the plan SUMO ran, the tracks on the (bent) road, the truth
+    (SUMO ids, places on the bent road) and SUMO's log. :func:`with_noise` finishes it, so that
+    one SUMO run can serve every noise level."""
+
+    plan: ScenarioPlan
+    tracks: SimTracks
+    truth: Truth
+    log: dict
+
+
+def stage(
+    kind: str,
+    seed: int = 0,
+    duration_s: float = 120.0,
+    rate_hz: int = 10,
+    road: RoadSpec | None = None,
+) -> Staged:
+    """Run SUMO (redrawing up to :data:`MAX_ATTEMPTS` times) and build the truth; the tracks and
+    the truth's places are bent onto the road (:mod:`roadwatch.sim.geometry`) after the truth is
+    built in SUMO's straight frame."""
     problems: list[str] = []
     for attempt in range(MAX_ATTEMPTS):
         plan = plan_scenario(kind, seed, duration_s, rate_hz, road, attempt=attempt)
@@ -136,8 +182,15 @@ def simulate(
         log = out.log
         problem = log.get("incident", {}).get("failed")
         if problem is None:
-            tracks = sim_tracks(out.fcd, plan, log["collisions"])
+            tracks = sim_tracks(out.fcd, plan, log["collisions"], plan.lookahead_s)
+            tracks, dropped = drop_unmapped_conflicts(
+                tracks, UNMAPPED_PREFIX, plan.road.total_width_m, UNMAPPED_CLEARANCE_M
+            )
+            if plan.lookahead_s:  # the lookahead only served to find the conflicts
+                tracks = tracks.where(tracks.frame < round(plan.duration_s * plan.rate_hz))
             truth = build_truth(plan, tracks, log)
+            if dropped:
+                truth = replace(truth, counts={**truth.counts, "unmapped_dropped": dropped})
             problem = staging_problem(kind, truth.events)
         if problem is None:
             break
@@ -148,6 +201,15 @@ def simulate(
             + "; ".join(problems)
             + ")"
         )
+    bend = plan.road.bend
+    events = tuple(bend_event(e, bend) for e in truth.events)
+    return Staged(plan, bend_tracks(tracks, bend), replace(truth, events=events), log)
+
+
+def with_noise(staged: Staged, noise: str | NoiseParams, params: NoiseParams) -> Scenario:
+    """The staged scenario as the sensors deliver it under ``params`` (named ``noise``)."""
+    plan, tracks, truth, log = staged.plan, staged.tracks, staged.truth, staged.log
+    kind, seed, duration_s, rate_hz = plan.kind, plan.seed, plan.duration_s, plan.rate_hz
     clean = tracks.to_recording(source=f"<sim {kind} seed {seed}>")
     noisy = apply_noise(clean, params, seed)
     events = relink_causes(
@@ -173,6 +235,7 @@ def simulate(
         noise=noise if isinstance(noise, str) else "custom",
         absent_types=truth.absent_types,
         counts=counts,
+        extra={} if plan.road.is_default_geometry else {"road": plan.road.geometry_dict()},
     )
     return Scenario(
         plan=plan,

@@ -12,7 +12,7 @@ Units: s, m, rad, m/s.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -20,6 +20,7 @@ import pyarrow as pa
 
 from roadwatch.classes import CLASS_CODE, CLASS_NAMES
 from roadwatch.recording import Recording
+from roadwatch.sim.geometry import Bend
 from roadwatch.sim.network import RoadSpec
 from roadwatch.sim.scenarios import (
     BARRIER_TYPE,
@@ -77,6 +78,10 @@ class SimTracks:
         cuts = np.searchsorted(inv[order], np.arange(names.size + 1))
         return {str(n): order[cuts[i] : cuts[i + 1]] for i, n in enumerate(names)}
 
+    def where(self, keep: np.ndarray) -> SimTracks:
+        """The rows where ``keep`` (a bool mask) holds."""
+        return replace(self, **{f: getattr(self, f)[keep] for f in self.__dataclass_fields__})
+
     def rows_of(self, vid: str) -> np.ndarray:
         """Row indices of one vehicle, in time order (empty if it never appears)."""
         return self._rows_by_vid.get(vid, np.empty(0, dtype=np.int64))
@@ -103,6 +108,56 @@ class SimTracks:
         )
 
 
+def drop_unmapped_conflicts(
+    tr: SimTracks, prefix: str, edge_y: float, clearance_m: float
+) -> tuple[SimTracks, int]:
+    """Without the vehicles on unmapped roads (SUMO ids starting with ``prefix``) whose box
+    comes within ``clearance_m`` of a vehicle on the carriageway (inner edge at ``edge_y``) (axis-aligned boxes in SUMO's
+    straight frame, at the same frame), and how many were dropped.
+
+    SUMO runs the unmapped roads as separate edges: their vehicles would pass through the
+    mapped traffic where the slip road sweeps across the inner lane's edge. Nobody reacts to
+    them (they only follow each other), so leaving such a vehicle out keeps the rest consistent.
+    """
+    unm = np.char.startswith(tr.vid.astype(str), prefix)
+    if not unm.any():
+        return tr, 0
+    mapped = np.flatnonzero(~unm & (tr.lane >= 1))
+    cand = np.flatnonzero(unm & (tr.lane >= 1))  # the centre is on the carriageway ...
+    reach = unm & (tr.lane < 0) & (tr.y - 0.5 * tr.width - clearance_m < edge_y)
+    cand = np.union1d(cand, np.flatnonzero(reach))  # ... or the box may reach it
+    mf = tr.frame[mapped]  # rows are in frame order
+    lo = np.searchsorted(mf, tr.frame[cand], side="left")
+    hi = np.searchsorted(mf, tr.frame[cand], side="right")
+    n = hi - lo
+    a = np.repeat(cand, n)
+    start = np.repeat(lo - np.concatenate([[0], np.cumsum(n)[:-1]]), n)
+    b = mapped[start + np.arange(int(n.sum()))]
+    c, sn = np.abs(np.cos(tr.yaw)), np.abs(np.sin(tr.yaw))
+    ex = 0.5 * (tr.length * c + tr.width * sn)  # half extents of the rotated boxes' bounds
+    ey = 0.5 * (tr.length * sn + tr.width * c)
+    hit = (np.abs(tr.x[a] - tr.x[b]) < ex[a] + ex[b] + clearance_m) & (
+        np.abs(tr.y[a] - tr.y[b]) < ey[a] + ey[b] + clearance_m
+    )
+    bad = np.unique(tr.vid[a[hit]].astype(str))
+    if bad.size == 0:
+        return tr, 0
+    return tr.where(~np.isin(tr.vid.astype(str), bad)), int(bad.size)
+
+
+def bend_tracks(tr: SimTracks, bend: Bend | None) -> SimTracks:
+    """The tracks on the bent road (:mod:`roadwatch.sim.geometry`): box centres mapped, each
+    heading turned with the road and its velocity mapped by the transform's Jacobian (``yaw`` the
+    direction of the mapped heading, ``speed`` scaled by the length factor along it). ``lane``,
+    ``in_fov`` and ``front_x`` stay those of the straight frame (SUMO's). ``None``: unchanged."""
+    if bend is None:
+        return tr
+    x, y = bend.points(tr.x, tr.y)
+    ux, uy = bend.velocities(tr.x, tr.y, np.cos(tr.yaw), np.sin(tr.yaw))
+    yaw = wrap_angle(np.arctan2(uy, ux))
+    return replace(tr, x=x, y=y, yaw=yaw, speed=tr.speed * np.hypot(ux, uy))
+
+
 def lane_index(y: np.ndarray, road: RoadSpec) -> np.ndarray:
     """SUMO lane index by lateral position (0 shoulder, 1..n driving, -1 off the carriageway)."""
     k = np.floor((y - road.shoulder_width_m) / road.lane_width_m).astype(np.int64) + 1
@@ -115,11 +170,14 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
-def sim_tracks(fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict]) -> SimTracks:
-    """Convert SUMO's FCD table to :class:`SimTracks` for the recording period of ``plan``."""
+def sim_tracks(
+    fcd: pa.Table, plan: ScenarioPlan, collisions: list[dict], lookahead_s: float = 0.0
+) -> SimTracks:
+    """Convert SUMO's FCD table to :class:`SimTracks` for the recording period of ``plan`` (and
+    ``lookahead_s`` beyond it)."""
     t_sim = fcd.column("timestep_time").to_numpy()
     frame = np.round((t_sim - WARMUP_S) * plan.rate_hz).astype(np.int64)
-    n_frames = round(plan.duration_s * plan.rate_hz)
+    n_frames = round((plan.duration_s + lookahead_s) * plan.rate_hz)
     keep = (frame >= 0) & (frame < n_frames)
     # the work zone's barriers (lane_closure) are no vehicles the sensors see
     vtype = fcd.column("vehicle_type").to_numpy(zero_copy_only=False).astype(str)
