@@ -88,7 +88,11 @@ class AccidentConfig:
     ``stop_speed_mps`` with their boxes (grown by ``contact_margin_m`` on each side) touching, or
     contact (a rear or lateral contact hit, or boxes interpenetrating by ``penetration_m`` while
     their velocities differ by ``contact_closing_mps`` or more) together with a vehicle of the
-    incident braking at ``hard_decel_mps2`` or harder. ``contact_*``: rear contact
+    incident braking at ``hard_decel_mps2`` or harder, counted only where the track segment is at
+    least ``brake_min_span_s`` old (the speed slope of a younger segment spans a few samples:
+    under heavy noise it swings by tens of m/s²). For the box tests a vehicle at
+    ``box_velocity_speed_mps`` or faster is oriented along its velocity, not its yaw (a noisy
+    yaw swings the ends of a long vehicle by metres; 0: the yaw where given). ``contact_*``: rear contact
     (gap <= ``contact_gap_m`` while closing faster than ``contact_closing_mps``) as a candidate.
     ``lateral_*``: boxes of two vehicles both faster than ``lateral_min_speed_kmh`` overlapping by
     at least ``lateral_overlap_m``; with ``lateral_graze_enabled`` also boxes merely touching
@@ -121,6 +125,8 @@ class AccidentConfig:
     contact_margin_m: float
     penetration_m: float
     hard_decel_mps2: float
+    brake_min_span_s: float
+    box_velocity_speed_mps: float
     contact_enabled: bool
     contact_gap_m: float
     contact_closing_mps: float

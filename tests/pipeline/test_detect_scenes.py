@@ -147,6 +147,7 @@ RULES = AssemblerRules(
     merge_gap_s=5.0,
     confidence=0.9,
     scene_hold_s=300.0,
+    successor_s=3.0,
 )
 
 
@@ -164,12 +165,19 @@ def test_contacts_at_a_scene_are_not_participants_and_raise_no_second_accident()
     assert [(e.status, e.track_ids) for e in out] == [("confirmed", ("A", "B"))]
     # 20 m upstream, two queued vehicles touch: absorbed, no participant, no new accident
     asm.step(20.0, [_hit("C", "D", 480.0, 20.0)], lambda: _ev(stopped=("A", "B")))
-    # an old track touching a wreck adds nothing; a young one (a new id) joins
-    asm.step(21.0, [], lambda: _ev([("A", "E"), ("B", "F")], stopped=("A", "B"), young=("F",)))
-    assert asm.open[0].tracks == {"A", "B", "F"}
-    # nothing seen for more than merge_gap_s: it ends at 26.1 s
-    (end,) = asm.step(26.1, [], lambda: _ev())
-    assert end.track_ids == ("A", "B", "F") and end.end_time == 21.0
+    # an old track touching a wreck adds nothing, nor does a young one while both wrecks stand
+    # in view (a queued vehicle's new id) ...
+    touch = [("A", "E"), ("B", "F")]
+    asm.step(21.0, [], lambda: _ev(touch, stopped=("A", "B", "E", "F"), young=("F",)))
+    assert asm.open[0].tracks == {"A", "B"}
+    # ... once wreck A is lost (stood 0.1 s ago, not seen now), a young track touching B is its
+    # new id; one new id per lost wreck: the next young one is a queued vehicle's
+    asm.step(21.1, [], lambda: _ev([("B", "G")], stopped=("B", "G"), young=("G",)))
+    asm.step(21.2, [], lambda: _ev([("B", "G"), ("B", "H")], stopped=("B", "G", "H"), young="GH"))
+    assert asm.open[0].tracks == {"A", "B", "G"}
+    # nothing seen for more than merge_gap_s: it ends at 26.3 s
+    (end,) = asm.step(26.3, [], lambda: _ev())
+    assert end.track_ids == ("A", "B", "G") and end.end_time == 21.2
     # a contact at its place 60 s later is its aftermath; 40 m away is a new candidate
     assert asm.step(86.0, [_hit("G", "H", 510.0, 86.0)], lambda: _ev()) == []
     (new,) = asm.step(87.0, [_hit("G", "H", 540.0, 87.0)], lambda: _ev())

@@ -297,6 +297,12 @@ def jam_details(
     return out
 
 
+def segment_age(t: np.ndarray, segment_start: np.ndarray) -> np.ndarray:
+    """Per row (sorted by track, time): s since its track segment began (frame times ``t``)."""
+    idx = np.arange(len(t))
+    return t - t[np.maximum.accumulate(np.where(segment_start, idx, 0))]
+
+
 def last_fast(
     key: np.ndarray, t: np.ndarray, speed: np.ndarray, fast: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -328,9 +334,7 @@ def _pair_events(
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
     acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg)
     nm_hits = engine.near_miss_hits(feat, cfg)
-    idx = np.arange(len(t))
-    seg_t = t[np.maximum.accumulate(np.where(feat.frames.segment_start, idx, 0))]
-    evr = engine.evidence_rows(feat, cfg, t - seg_t)
+    evr = engine.evidence_rows(feat, cfg, segment_age(t, feat.frames.segment_start))
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
 

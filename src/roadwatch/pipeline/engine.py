@@ -87,6 +87,7 @@ def accident_rules(cfg: Config) -> AssemblerRules:
         merge_gap_s=a.merge_gap_s,
         confidence=a.confidence,
         scene_hold_s=a.scene_hold_s,
+        successor_s=a.successor_s,
     )
 
 
@@ -269,7 +270,7 @@ def evidence_rows(feat: Features, cfg: Config, segment_age_s: np.ndarray) -> Evi
         touch,
         imp,
         np.flatnonzero(acc_rules.stopped(feat, a)),
-        np.flatnonzero(acc_rules.braking(feat, a)),
+        np.flatnonzero(acc_rules.braking(feat, a, segment_age_s)),
         np.flatnonzero(segment_age_s <= a.successor_s),
     )
 

@@ -228,6 +228,11 @@ class Incident:
     contact: bool = False
     side_only: bool = True
     braking: set[str] = field(default_factory=set)
+    #: vehicles of hits that share a vehicle with the confirmed incident: time (s) of the hit;
+    #: they join once they show crash evidence of their own (see :class:`AssemblerRules`)
+    pending: dict[str, float] = field(default_factory=dict)
+    #: per vehicle of the incident: the last time (s) it was seen stopped
+    last_stopped: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -240,11 +245,16 @@ class AssemblerRules:
     accident meanwhile, then withdrawn). ``merge_radius_m``: hits this close to an open incident
     join it (as do hits sharing a track); a hit that joins a confirmed incident by place alone
     adds no vehicle to it (contacts among the vehicles queued at a scene are not participants),
-    and hits this close to a confirmed incident that ended at most ``scene_hold_s`` before are
+    one sharing a vehicle with it adds the other vehicle only once that vehicle shows crash
+    evidence of its own within ``horizon_s`` (touching a vehicle of the incident, both stopped,
+    or in impact contact with one while braking hard: a vehicle that crashes into the wreck; a
+    vehicle closing in on a wreck and passing it or stopping behind it is none), and hits this close to a confirmed incident that ended at most ``scene_hold_s`` before are
     absorbed by it (the scene stays: no second event from its aftermath); ``merge_gap_s``: an
     incident ends after this long without hit or evidence. An evidence pair of a confirmed
-    incident's vehicle and a young track (:attr:`Evidence.young`) adds that track (a crashed
-    vehicle's new id). At the end of the input a confirmed incident raised less than
+    incident's vehicle and a young track (:attr:`Evidence.young`), both stopped and touching,
+    adds that track (a crashed vehicle's new id) when one of the incident's vehicles that stood within the last
+    ``successor_s`` is not seen standing now (it was lost: one new id per lost vehicle; while all
+    wrecks stand in view, a young track touching one is a queued vehicle's new id). At the end of the input a confirmed incident raised less than
     ``horizon_s`` before it is only a candidate (its evidence horizon has not passed).
     """
 
@@ -256,6 +266,7 @@ class AssemblerRules:
     merge_gap_s: float
     confidence: float
     scene_hold_s: float = 0.0
+    successor_s: float = 0.0
 
 
 class PairAssembler:
@@ -311,6 +322,15 @@ class PairAssembler:
             for x, y, end in self.sites
         )
 
+    def _lost(self, inc: Incident, t: float, ev: Evidence) -> bool:
+        """One of the incident's vehicles stood within the last ``successor_s`` and is not
+        seen standing now (it was lost); it is claimed, so it has one new id at most."""
+        for v in sorted(inc.last_stopped):
+            if v not in ev.stopped and t - inc.last_stopped[v] <= self.rules.successor_s:
+                inc.last_stopped[v] = -math.inf
+                return True
+        return False
+
     def step(
         self,
         t: float,
@@ -360,6 +380,12 @@ class PairAssembler:
                 if rules.mode == "evidence" and (hit.confirms or not rules.require_evidence):
                     inc.status, inc.detected_time = "confirmed", t
                 updates.append(inc)
+            elif inc.status == "confirmed" and not {hit.a, hit.b} <= inc.tracks:
+                # a vehicle closing in on a wreck: a participant only with evidence of its own
+                for v in (hit.a, hit.b):
+                    if v not in inc.tracks:
+                        inc.pending.setdefault(v, t)
+                inc.last_time = t
             else:
                 inc.tracks |= {hit.a, hit.b}
                 inc.pairs.add((hit.a, hit.b))
@@ -390,9 +416,19 @@ class PairAssembler:
                                 inc.side_only = False
                         elif (ina or inb) and inc.status == "confirmed":
                             other = b if ina else a
-                            if other in ev.young:  # a crashed vehicle's new id
+                            if other in inc.pending and (is_touch or other in ev.braking):
+                                del inc.pending[other]  # it crashed into the scene
                                 inc.tracks.add(other)
                                 seen = True
+                            elif is_touch and other in ev.young and self._lost(inc, t, ev):
+                                inc.tracks.add(other)  # a crashed vehicle's new id
+                                seen = True
+                for v in inc.tracks & ev.stopped:
+                    inc.last_stopped[v] = t
+                if inc.pending:
+                    inc.pending = {
+                        v: t0 for v, t0 in inc.pending.items() if t - t0 <= rules.horizon_s
+                    }
                 inc.braking |= inc.tracks & ev.braking
                 # a side contact needs both vehicles braking, a rear impact one of them
                 need = 2 if inc.side_only else 1
@@ -440,16 +476,21 @@ class PairAssembler:
 
     def finish(self, end_time: float) -> None:
         """End of input at ``end_time`` (s, the last frame's time): open incidents are final as
-        they stand (candidates stay candidates), except that in ``evidence`` mode one raised
-        less than ``horizon_s`` before the end is only a candidate."""
+        they stand, except in ``evidence`` mode: with ``require_evidence``, a candidate none of
+        whose vehicles braked hard is withdrawn (nothing but the hit was seen — a touch of noisy
+        boxes, a short TTC — and at heavy noise about 6 such hits in 7 are withdrawn within
+        the horizon), one with some evidence stays a candidate; a confirmed one raised less
+        than ``horizon_s`` before the end is only a candidate."""
         for inc in self.open:
             inc.closed = True
-            if (
-                self.rules.mode == "evidence"
-                and inc.status == "confirmed"
-                and end_time - inc.candidate_time < self.rules.horizon_s
-            ):
-                inc.status = "candidate"
+            if self.rules.mode == "evidence":
+                if inc.status == "candidate" and self.rules.require_evidence and not inc.braking:
+                    inc.status = "withdrawn"  # nothing but the hit was seen
+                elif (
+                    inc.status == "confirmed"
+                    and end_time - inc.candidate_time < self.rules.horizon_s
+                ):
+                    inc.status = "candidate"
             self.done.append(inc)
         self.open = []
 

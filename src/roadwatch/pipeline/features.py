@@ -142,13 +142,18 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     hy = np.sin(lane_heading)
     v_along = fr.vx * hx + fr.vy * hy
     # box heading of a moving vehicle: its yaw where given, else its direction of motion; of a
-    # slow one (the yaw of standing objects is unreliable): the lane's, off-lane its yaw
+    # fast one (accident.box_velocity_speed_mps) its direction of motion (a noisy yaw swings a
+    # truck's ends by metres, the velocity's direction at speed by far less); of a slow one
+    # (the yaw of standing objects is unreliable): the lane's, off-lane its yaw
     has_yaw = np.isfinite(fr.yaw)
     yaw0 = np.where(has_yaw, fr.yaw, 0.0)
     moving = fr.speed >= cfg.kinematics.min_heading_speed_mps
     sp = np.where(moving, fr.speed, 1.0)
     cy, sy = np.cos(yaw0), np.sin(yaw0)
+    v_box = cfg.accident.box_velocity_speed_mps
     use_yaw = has_yaw & (moving | ~on_lane)
+    if v_box > 0:
+        use_yaw &= ~(fr.speed >= max(v_box, cfg.kinematics.min_heading_speed_mps))
     ux = np.where(use_yaw, cy, np.where(moving, fr.vx / sp, hx))
     uy = np.where(use_yaw, sy, np.where(moving, fr.vy / sp, hy))
     limit = limit_of[lane]

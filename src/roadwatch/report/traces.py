@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from roadwatch.config import Config
 from roadwatch.events import Event
+from roadwatch.pipeline.batch import segment_age
 from roadwatch.recording import Recording
 from roadwatch.report.data import KMH, event_time, window_features
 from roadwatch.report.style import event_colour, new_figure
@@ -39,7 +40,9 @@ def rule_masks(feat, cfg: Config) -> dict[str, np.ndarray]:
     return {
         "six rules": acc_rules.six_rules(feat, cfg.accident),
         "rear contact": acc_rules.rear_contact(feat, cfg.accident),
-        "hard braking": acc_rules.braking(feat, cfg.accident),
+        "hard braking": acc_rules.braking(
+            feat, cfg.accident, segment_age(feat.frames.t, feat.frames.segment_start)
+        ),
     }
 
 

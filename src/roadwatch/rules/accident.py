@@ -108,9 +108,17 @@ def impact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     return both & feat.pair_deep & (dvx * dvx + dvy * dvy >= lim * lim)
 
 
-def braking(feat: Features, cfg: AccidentConfig) -> np.ndarray:
-    """Per row: a vehicle decelerating at ``hard_decel_mps2`` or harder."""
-    return feat.is_vehicle & (feat.frames.accel <= -cfg.hard_decel_mps2)
+def braking(feat: Features, cfg: AccidentConfig, segment_age_s: np.ndarray) -> np.ndarray:
+    """Per row: a vehicle decelerating at ``hard_decel_mps2`` or harder, its track segment at
+    least ``brake_min_span_s`` old (``segment_age_s`` per row, s). The deceleration is the slope
+    of the speed over the segment's last ``accel_window_s``: right after a segment (re)starts it
+    spans two or three samples, and under heavy noise (speeds ±0.6 m/s at 25 Hz) such a slope
+    swings by ±20 m/s² — no evidence of anything."""
+    return (
+        feat.is_vehicle
+        & (feat.frames.accel <= -cfg.hard_decel_mps2)
+        & (segment_age_s >= cfg.brake_min_span_s)
+    )
 
 
 def abrupt_stop(
