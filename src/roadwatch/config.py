@@ -101,7 +101,9 @@ class AccidentConfig:
     :func:`roadwatch.rules.accident.lateral_contact`). ``missed_enabled``: a vehicle stopped in a driving lane within
     ``abrupt_within_s`` of last moving at ``abrupt_from_kmh`` or more, having lost that speed at
     ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
-    ``neighbour_margin_m``) another stopped vehicle: confirmed at once. Hits within
+    ``neighbour_margin_m``) another stopped vehicle: confirmed at once. ``braking_contact_enabled``:
+    two vehicles at ``min_speed_kmh`` or more touching (``contact_margin_m``) while both brake
+    hard: confirmed at once (wrecks sliding together after an unseen impact). Hits within
     ``merge_radius_m`` of an open accident, or sharing a vehicle, join it (one joining a
     confirmed accident by place alone adds no vehicle: the vehicles queued at a scene are no
     participants); hits that close to a confirmed accident that ended at most ``scene_hold_s``
@@ -137,6 +139,7 @@ class AccidentConfig:
     lateral_graze_min_speed_kmh: float
     lateral_graze_max_dv_kmh: float
     missed_enabled: bool
+    braking_contact_enabled: bool
     abrupt_from_kmh: float
     abrupt_decel_mps2: float
     abrupt_within_s: float

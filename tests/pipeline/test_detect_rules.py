@@ -328,13 +328,20 @@ def test_lateral_graze_side_swipe():
     rec = _graze_scene(25.0, 25.0)
     acc = of_type(run_both(rec), "accident")
     assert len(acc) == 1 and acc[0].track_ids == ("A", "B")
-    assert acc[0].details["kinds"] == ["lateral_contact"]
+    # raised by the graze; once both brake hard, touching, the braking contact holds too
+    assert acc[0].details["kinds"] == ["braking_contact", "lateral_contact"]
     # boxes within 0.2 m once B moved 3.75 - 1.8 - 0.2 = 1.75 m (t = 6.75 s; its box turned
     # atan(1/25) by the drift reaches a little earlier); confirmed once both brake hard
     assert 6.3 <= acc[0].candidate_time <= 6.8
     assert acc[0].detected_time <= 7.0 + DEFAULT.accident.evidence_horizon_s
-    # without the graze the touch is no lateral contact (no 0.2 m overlap): no accident
-    no_graze = replace(DEFAULT, accident=replace(DEFAULT.accident, lateral_graze_enabled=False))
+    # without the graze (and the braking contact) the touch is no lateral contact (no 0.2 m
+    # overlap): no accident
+    no_graze = replace(
+        DEFAULT,
+        accident=replace(
+            DEFAULT.accident, lateral_graze_enabled=False, braking_contact_enabled=False
+        ),
+    )
     assert of_type(run_both(rec, no_graze), "accident") == []
 
 

@@ -332,9 +332,10 @@ def _pair_events(
     a = cfg.accident
     speed = feat.frames.speed
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
-    acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg)
+    age = segment_age(t, feat.frames.segment_start)
+    acc_hits = engine.accident_hits(feat, lf_t, lf_v, cfg, age)
     nm_hits = engine.near_miss_hits(feat, cfg)
-    evr = engine.evidence_rows(feat, cfg, segment_age(t, feat.frames.segment_start))
+    evr = engine.evidence_rows(feat, cfg, age)
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
 

@@ -23,7 +23,13 @@ from roadwatch.rules import traffic as tr_rules
 KMH = 3.6  # km/h per m/s
 
 #: Accident hit kinds, in the order hits of one frame are handled.
-ACCIDENT_KINDS: tuple[str, ...] = ("six_rules", "rear_contact", "lateral_contact", "missed_impact")
+ACCIDENT_KINDS: tuple[str, ...] = (
+    "six_rules",
+    "rear_contact",
+    "lateral_contact",
+    "missed_impact",
+    "braking_contact",
+)
 NEAR_MISS_KIND = "short_ttc"
 
 
@@ -197,12 +203,17 @@ def _cat(parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]) -> PairHit
 
 
 def accident_hits(
-    feat: Features, last_fast_t: np.ndarray, last_fast_v: np.ndarray, cfg: Config
+    feat: Features,
+    last_fast_t: np.ndarray,
+    last_fast_v: np.ndarray,
+    cfg: Config,
+    segment_age_s: np.ndarray,
 ) -> PairHits:
     """All accident hits of the rows (one or many frames).
 
     ``last_fast_t``, ``last_fast_v`` per row: when (s) the vehicle last moved at
-    ``abrupt_from_kmh`` or more, at which speed (m/s); -inf / NaN if never.
+    ``abrupt_from_kmh`` or more, at which speed (m/s); -inf / NaN if never;
+    ``segment_age_s``: s since the row's track segment began.
     """
     a = cfg.accident
     if not a.enabled:
@@ -232,6 +243,10 @@ def accident_hits(
             ai = np.where(first_i, i, j)
             bj = np.where(first_i, j, i)
             parts.append((3, ai, bj, last_fast_t[ai]))
+    if a.braking_contact_enabled and len(feat.pair_i):
+        p = acc_rules.braking_contact(feat, a, segment_age_s).nonzero()[0]
+        if len(p):
+            parts.append((4, feat.pair_i[p], feat.pair_j[p], t[feat.pair_i[p]]))
     return _cat(parts)
 
 
@@ -289,7 +304,7 @@ def make_hits(
     fr = feat.frames
     na = name_of(hits.a)
     nb = name_of(hits.b)
-    contact_kinds = {"rear_contact", "lateral_contact"}
+    contact_kinds = {"rear_contact", "lateral_contact", "braking_contact"}
     out = []
     for k in range(len(hits)):
         i = int(hits.a[k])
@@ -324,7 +339,7 @@ def make_hits(
 
 
 #: Per accident hit kind: is the hit evidence by itself?
-ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True)
+ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True, True)
 
 
 def frame_evidence(

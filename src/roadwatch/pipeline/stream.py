@@ -484,15 +484,16 @@ class StreamDetector:
             fast = fr.speed * KMH >= cfg.accident.abrupt_from_kmh
             self._last_fast[slots[fast]] = t
             self._last_fast_v[slots[fast]] = fr.speed[fast]
-            ah = engine.accident_hits(feat, self._last_fast[slots], self._last_fast_v[slots], cfg)
+            self._seg_t[slots[fr.segment_start]] = t
+            age = t - self._seg_t[slots]
+            ah = engine.accident_hits(
+                feat, self._last_fast[slots], self._last_fast_v[slots], cfg, age
+            )
             acc_hits = engine.make_hits(
                 ah, engine.ACCIDENT_KINDS, engine.ACCIDENT_CONFIRMS, feat, name_of, lanes
             )
             nh = engine.near_miss_hits(feat, cfg)
             nm_hits = engine.make_hits(nh, (engine.NEAR_MISS_KIND,), (False,), feat, name_of, lanes)
-
-            self._seg_t[slots[fr.segment_start]] = t
-            age = t - self._seg_t[slots]
 
             def evidence() -> Evidence:
                 e = engine.evidence_rows(feat, cfg, age)

@@ -121,6 +121,18 @@ def braking(feat: Features, cfg: AccidentConfig, segment_age_s: np.ndarray) -> n
     )
 
 
+def braking_contact(feat: Features, cfg: AccidentConfig, segment_age_s: np.ndarray) -> np.ndarray:
+    """Per near pair: two vehicles at ``min_speed_kmh`` or more, their boxes touching (grown by
+    ``contact_margin_m``) while both brake hard (:func:`braking`): the slide of two wrecks
+    locked together after an impact nobody saw (the collider occluded at the moment, or the
+    impact between two frames), evidence by itself. Vehicles in traffic brake hard apart, not
+    touching: on the heavy-noise tuning scenes no pair but crashed ones did both."""
+    sp = feat.frames.speed
+    i, j = feat.pair_i, feat.pair_j
+    brk = braking(feat, cfg, segment_age_s) & (sp * KMH >= cfg.min_speed_kmh)
+    return feat.pair_contact & brk[i] & brk[j]
+
+
 def abrupt_stop(
     feat: Features, last_fast_t: np.ndarray, last_fast_v: np.ndarray, cfg: AccidentConfig
 ) -> np.ndarray:
