@@ -108,9 +108,29 @@ def impact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     return both & feat.pair_deep & (dvx * dvx + dvy * dvy >= lim * lim)
 
 
-def braking(feat: Features, cfg: AccidentConfig) -> np.ndarray:
-    """Per row: a vehicle decelerating at ``hard_decel_mps2`` or harder."""
-    return feat.is_vehicle & (feat.frames.accel <= -cfg.hard_decel_mps2)
+def braking(feat: Features, cfg: AccidentConfig, segment_age_s: np.ndarray) -> np.ndarray:
+    """Per row: a vehicle decelerating at ``hard_decel_mps2`` or harder, its track segment at
+    least ``brake_min_span_s`` old (``segment_age_s`` per row, s). The deceleration is the slope
+    of the speed over the segment's last ``accel_window_s``: right after a segment (re)starts it
+    spans two or three samples, and under heavy noise (speeds ±0.6 m/s at 25 Hz) such a slope
+    swings by ±20 m/s² — no evidence of anything."""
+    return (
+        feat.is_vehicle
+        & (feat.frames.accel <= -cfg.hard_decel_mps2)
+        & (segment_age_s >= cfg.brake_min_span_s)
+    )
+
+
+def braking_contact(feat: Features, cfg: AccidentConfig, segment_age_s: np.ndarray) -> np.ndarray:
+    """Per near pair: two vehicles at ``min_speed_kmh`` or more, their boxes touching (grown by
+    ``contact_margin_m``) while both brake hard (:func:`braking`): the slide of two wrecks
+    locked together after an impact nobody saw (the collider occluded at the moment, or the
+    impact between two frames), evidence by itself. Vehicles in traffic brake hard apart, not
+    touching: on the heavy-noise tuning scenes no pair but crashed ones did both."""
+    sp = feat.frames.speed
+    i, j = feat.pair_i, feat.pair_j
+    brk = braking(feat, cfg, segment_age_s) & (sp * KMH >= cfg.min_speed_kmh)
+    return feat.pair_contact & brk[i] & brk[j]
 
 
 def abrupt_stop(
