@@ -397,3 +397,30 @@ def test_override_spec_bad_values_name_the_field(overrides: dict, field: str) ->
     with pytest.raises(InputError) as err:
         override_spec(DEFAULT_SPEC, overrides)
     assert err.value.field == field
+
+
+@pytest.mark.sim
+@pytest.mark.skipif(not sumo_available(), reason="SUMO (roadwatch[sim]) is not installed")
+def test_one_sumo_run_caches_every_noise_level_of_the_spec(tmp_path) -> None:
+    from roadwatch.runners.suite import load_or_generate
+    from roadwatch.sim.simulate import simulate
+
+    spec = SuiteSpec("noises", ("normal",), (1,), ("clean", "heavy"), (10,), 30.0)
+    seen: list[bool] = []
+    run = run_suite(
+        spec, ("default",), cache_dir=tmp_path, workers=1,
+        progress=lambda r, done, total: seen.append(r.cached),
+    )  # fmt: skip
+    # the clean run simulated once and stored the heavy entry too: the heavy key was a cache hit
+    assert seen == [False, True] and run.n_generated == 1 and run.n_cached == 1
+    assert len(list(tmp_path.iterdir())) == 2
+    heavy = next(k for k in spec.keys() if k.noise == "heavy")  # noqa: SIM118 (a method)
+    files, cached = load_or_generate(heavy, tmp_path)
+    fresh = simulate("normal", 1, 30.0, 10, "heavy")
+    assert cached
+    assert files.recording.n_rows == fresh.recording.n_rows
+    for col in ("timestamp", "x", "y", "yaw", "vx"):
+        assert getattr(files.recording, col) == pytest.approx(
+            getattr(fresh.recording, col), abs=1e-6
+        )
+    assert files.truth == fresh.events

@@ -104,27 +104,43 @@ def cache_entry(cache_dir: str | Path, key: ScenarioKey, fingerprint: str) -> Pa
 
 
 def load_or_generate(
-    key: ScenarioKey, cache_dir: str | Path | None, fingerprint: str | None = None
+    key: ScenarioKey,
+    cache_dir: str | Path | None,
+    fingerprint: str | None = None,
+    sibling_noises: Sequence[str] = (),
 ) -> tuple[ScenarioFiles, bool]:
     """The scenario of ``key`` and whether it came from the cache.
 
     Without a cache (``cache_dir=None``) it is simulated in memory; otherwise a cached entry is
-    read, or the scenario is simulated and stored. Needs SUMO (the ``sim`` extra) to simulate.
+    read, or the scenario is simulated and stored — together with the entries of the same traffic
+    under each of ``sibling_noises`` that the cache lacks (one SUMO run serves every noise level:
+    the noise is drawn from the seed alone, so each entry is what its own run would store). Needs
+    SUMO (the ``sim`` extra) to simulate.
     """
-    from roadwatch.sim.export import write_scenario
-    from roadwatch.sim.scenarios import road_for
-    from roadwatch.sim.simulate import simulate
+    from dataclasses import replace
 
+    from roadwatch.sim.export import write_scenario
+    from roadwatch.sim.noise import noise_params
+    from roadwatch.sim.scenarios import road_for
+    from roadwatch.sim.simulate import stage, with_noise
+
+    fingerprint = fingerprint or sim_fingerprint()
     entry = None
     if cache_dir is not None:
-        entry = cache_entry(cache_dir, key, fingerprint or sim_fingerprint())
+        entry = cache_entry(cache_dir, key, fingerprint)
         if is_scenario_dir(entry):
             return read_scenario_dir(entry), True
     road = road_for(key.road, key.kind, key.seed)
-    sc = simulate(key.kind, key.seed, key.duration_s, key.rate_hz, key.noise, road=road)
+    staged = stage(key.kind, key.seed, key.duration_s, key.rate_hz, road=road)
+    sc = with_noise(staged, key.noise, noise_params(key.noise))
     if entry is not None:
         with atomic_dir(entry) as tmp:
             write_scenario(sc, tmp)
+        for noise in dict.fromkeys(sibling_noises):
+            sibling = cache_entry(cache_dir, replace(key, noise=noise), fingerprint)
+            if noise != key.noise and not is_scenario_dir(sibling):
+                with atomic_dir(sibling) as tmp:
+                    write_scenario(with_noise(staged, noise, noise_params(noise)), tmp)
     files = ScenarioFiles(recording=sc.recording, lanes=sc.lanes, truth=sc.events, meta=sc.meta)
     return files, False
 
@@ -179,12 +195,14 @@ def process_scenario(
     configs: Sequence[Config],
     cache_dir: str | Path | None,
     fingerprint: str | None,
+    sibling_noises: Sequence[str] = (),
 ) -> ScenarioRun:
-    """Load or generate one scenario and run every configuration's detector on it. A scenario the
+    """Load or generate one scenario (caching its ``sibling_noises`` from the same SUMO run, see
+    :func:`load_or_generate`) and run every configuration's detector on it. A scenario the
     simulator cannot make (``InputError``, ``RuntimeError``) comes back with ``error`` set."""
     t0 = time.perf_counter()
     try:
-        files, cached = load_or_generate(key, cache_dir, fingerprint)
+        files, cached = load_or_generate(key, cache_dir, fingerprint, sibling_noises)
     except (InputError, RuntimeError, OSError) as err:
         return ScenarioRun(
             key, gen_s=time.perf_counter() - t0, error=f"{type(err).__name__}: {err}"
@@ -216,7 +234,11 @@ _in_task = False
 
 
 def _process_safe(
-    key: ScenarioKey, configs: Sequence[Config], cache_dir: str | None, fingerprint: str | None
+    key: ScenarioKey,
+    configs: Sequence[Config],
+    cache_dir: str | None,
+    fingerprint: str | None,
+    sibling_noises: Sequence[str] = (),
 ) -> ScenarioRun:
     """:func:`process_scenario` in a pool worker: an unexpected error comes back as ``error``
     (with its traceback) instead of stopping the suite; SIGTERM ends the worker (after the
@@ -224,7 +246,7 @@ def _process_safe(
     global _in_task
     _in_task = True
     try:
-        return process_scenario(key, configs, cache_dir, fingerprint)
+        return process_scenario(key, configs, cache_dir, fingerprint, sibling_noises)
     except _Terminated as stop:
         os._exit(int(stop.args[0]))
     except Exception:
@@ -291,12 +313,18 @@ def run_suite(
 
     if n_workers == 1:
         for key in keys:
-            done(_process_safe(key, cfg_list, cache, fingerprint))
+            done(_process_safe(key, cfg_list, cache, fingerprint, spec.noises))
     else:
         ctx = multiprocessing.get_context("forkserver")
         pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker)
         try:
-            futures = [pool.submit(_process_safe, k, cfg_list, cache, fingerprint) for k in keys]
+            # noise level outermost: a scenario's first noise level caches the others' entries
+            # (one SUMO run) before their turn comes
+            order = sorted(keys, key=lambda k: spec.noises.index(k.noise))
+            futures = [
+                pool.submit(_process_safe, k, cfg_list, cache, fingerprint, spec.noises)
+                for k in order
+            ]
             for fut in as_completed(futures):
                 done(fut.result())
         except BaseException:
