@@ -2,7 +2,7 @@
 against their ground truth and printed beside the paper's reported results.
 
 Run: ``.venv/bin/python benchmarks/accuracy.py [--spec quick|default] [--preset NAME]...
-[--cache DIR | --no-cache] [--workers N] [--json OUT] [--quiet]`` (needs ``roadwatch[sim]`` for
+[--cache DIR | --no-cache] [--workers N] [--json OUT] [--quiet] [--check-live]`` (needs ``roadwatch[sim]`` for
 scenarios not yet in the cache). Without ``--preset`` both the ``default`` and the ``paper``
 presets run. Scenarios are cached (default ``~/.cache/roadwatch/suite``), so a rerun only runs
 the detector. The same as ``roadwatch suite`` (this script calls the same code).
@@ -21,7 +21,13 @@ from pathlib import Path
 
 from rich.console import Console
 
-from roadwatch.cli.suite import EXIT_INTERRUPTED, INTERRUPTED, run_and_report
+from roadwatch.cli.suite import (
+    EXIT_INTERRUPTED,
+    EXIT_LIVE_MISMATCH,
+    INTERRUPTED,
+    live_mismatches,
+    run_and_report,
+)
 from roadwatch.errors import InputError
 from roadwatch.evaluate.suite import SPECS
 
@@ -50,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
         ("--duration", "replace the recording length, s"),
     ):
         ap.add_argument(flag, default=None, help=help_)
+    ap.add_argument(
+        "--check-live",
+        action="store_true",
+        help="also run the stream driver on every scenario; exit 1 where live != batch",
+    )
     args = ap.parse_args(argv)
     grid = {
         "kinds": args.kinds,
@@ -59,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         "duration_s": args.duration,
     }
     try:
-        run_and_report(
+        run = run_and_report(
             args.spec,
             args.preset,
             args.cache,
@@ -69,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             args.quiet,
             Console(width=WIDTH),
             grid,
+            args.check_live,
         )
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -76,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(INTERRUPTED, file=sys.stderr)
         return EXIT_INTERRUPTED
-    return 0
+    return EXIT_LIVE_MISMATCH if live_mismatches(run) else 0
 
 
 if __name__ == "__main__":

@@ -180,7 +180,9 @@ class BreakdownConfig:
     about ``local_window_m`` along the road, centred on it; with ``jam_other_lanes`` only those
     of the other lanes) with a mean speed below ``jam_speed_kmh``. A breakdown that starts at
     most ``rejoin_s`` after another ended at its place (``standing.stitch_radius_m``) is that
-    breakdown (0: never)."""
+    breakdown (0: never). A stop within ``accident.scene_radius_m`` of a confirmed accident that
+    ended at most ``after_accident_s`` before is that accident's (a wreck under a new id, a
+    vehicle still at the scene), not a breakdown (0: off)."""
 
     enabled: bool
     min_s: float
@@ -188,6 +190,7 @@ class BreakdownConfig:
     local_window_m: float
     jam_other_lanes: bool
     rejoin_s: float
+    after_accident_s: float
     confidence: float
 
 
@@ -197,7 +200,11 @@ class TrafficJamConfig:
     speed below ``speed_kmh``, or (``queues``) at least ``min_vehicles`` of them queued
     (:mod:`roadwatch.rules.standing`: a queue behind a blocked lane while the others flow), held
     for ``min_s`` (tolerating gaps of ``tolerance_s``). A jam whose queue's head is at most
-    ``cause_radius_m`` from an accident or breakdown is linked to it."""
+    ``cause_radius_m`` from an accident or breakdown is linked to it. Its details are kept
+    current while it lasts; live, an update is sent at most every ``update_min_s`` s, when the
+    vehicles waiting changed by ``update_vehicles`` or more, the queue's tail moved
+    ``update_tail_m`` m or more, or ``update_every_s`` s passed and anything changed (each 0:
+    that trigger off; :mod:`roadwatch.pipeline.jams`)."""
 
     enabled: bool
     speed_kmh: float
@@ -207,6 +214,10 @@ class TrafficJamConfig:
     min_s: float
     tolerance_s: float
     confidence: float
+    update_min_s: float
+    update_vehicles: int
+    update_tail_m: float
+    update_every_s: float
 
 
 @dataclass(frozen=True)

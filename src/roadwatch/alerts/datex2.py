@@ -6,7 +6,9 @@ Record types: accident -> ``Accident`` (``accidentType`` accident, multipleVehic
 more than two vehicles; ``totalNumberOfVehiclesInvolved``); breakdown -> ``VehicleObstruction``
 brokenDownVehicle; standing vehicles -> ``VehicleObstruction`` vehicleStuck (damagedVehicle after
 an accident); wrong way -> ``VehicleObstruction`` vehicleOnWrongCarriageway; traffic jam ->
-``AbnormalTraffic`` stationaryTraffic with ``numberOfVehiclesWaiting``. Other types (near miss,
+``AbnormalTraffic`` stationaryTraffic with ``numberOfVehiclesWaiting`` (the queue's
+vehicles waiting, else the vehicles counted) and ``queueLength``, located at the queue's
+current tail (``tail_position``) where it has one. Other types (near miss,
 speeding, pedestrian) are not situations of this publication.
 """
 
@@ -79,6 +81,8 @@ def situation_publication(
     for ev in events:
         kind = record_type(ev)
         pos = ev.get("position")
+        if ev["type"] == "traffic_jam" and ev.get("tail_position") is not None:
+            pos = ev["tail_position"]  # a queue is located at its tail, the dangerous end
         if kind is None or pos is None or not announced(ev):
             continue
         created = ev.get("created_at", ev["updated_at"])
@@ -107,6 +111,11 @@ def situation_publication(
         _sub(rec, kind[1], kind[2])
         if ev["type"] == "accident":
             _sub(rec, "sit:totalNumberOfVehiclesInvolved", str(len(ev["track_ids"])))
-        if ev["type"] == "traffic_jam" and "vehicles" in (ev.get("details") or {}):
-            _sub(rec, "sit:numberOfVehiclesWaiting", str(int(ev["details"]["vehicles"])))
+        det = ev.get("details") or {}
+        if ev["type"] == "traffic_jam":
+            waiting = det.get("vehicles_waiting") or det.get("vehicles")
+            if waiting is not None:
+                _sub(rec, "sit:numberOfVehiclesWaiting", str(int(waiting)))
+            if det.get("queue_length_m") is not None:
+                _sub(rec, "sit:queueLength", str(round(float(det["queue_length_m"]))))
     return ET.tostring(root, encoding="utf-8", xml_declaration=True)

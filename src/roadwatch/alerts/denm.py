@@ -8,7 +8,8 @@
   i.e. Unix ms - 1 072 915 200 000 + :data:`TAI_MINUS_UTC_SINCE_2004_MS` (5 leap seconds since
   2004). ``detection_time`` is when the service first stored the event (``created_at``, the
   same on every update), ``reference_time`` this version (``updated_at``).
-* Cause codes: see :data:`CAUSES`; a station type of 15 (roadside unit); awareness distance
+* Cause codes: see :data:`CAUSES` (a jam with a queue is a dangerous end of queue, 27, at its
+  current tail, ``tail_position``; each update of the jam moves it); a station type of 15 (roadside unit); awareness distance
   1 km, traffic direction upstream (the traffic approaching the incident), validity 600 s.
 * A confirmed event that ended (or that an operator closed or marked false) gives a release-2
   cancellation: the management container with ``termination`` 0 (isCancellation) and no
@@ -49,7 +50,8 @@ def _cause(ev: dict[str, Any]) -> tuple[int, int] | None:
     if typ == "standing_shoulder":
         return 94, 0  # stationaryVehicle
     if typ == "traffic_jam":
-        return 1, 0  # trafficCondition
+        # a queue with a tail (tail_position): dangerousEndOfQueue, announced at the tail
+        return (27, 0) if ev.get("tail_position") is not None else (1, 0)  # else trafficCondition
     if typ == "near_miss":
         return 97, 0  # collisionRisk
     if typ == "pedestrian_on_road":
@@ -87,7 +89,8 @@ def sequence_number(event_id: str) -> int:
 def denm_message(ev: dict[str, Any], *, station_id: int) -> dict[str, Any] | None:
     """The its-client DENM of one event version, or None when this version sends none."""
     cause = _cause(ev)
-    pos = ev.get("position")
+    pos = ev.get("tail_position") if ev["type"] == "traffic_jam" else None
+    pos = pos or ev.get("position")
     if cause is None or pos is None or not (announced(ev) or over(ev)):
         return None
     ref = ev["updated_at"]

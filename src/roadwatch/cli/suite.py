@@ -40,6 +40,8 @@ QUIET_DETAIL_LIMIT = 12
 #: Scenarios with accident errors listed by name per preset.
 ERROR_LIST_LIMIT = 40
 DEFAULT_PRESETS: tuple[str, ...] = ("default", "paper")
+#: Exit code when ``--check-live`` finds a scenario whose live and batch events differ.
+EXIT_LIVE_MISMATCH = 1
 #: Exit code and message after Ctrl-C (the scenarios cached so far are kept).
 EXIT_INTERRUPTED = 130
 INTERRUPTED = "interrupted: the scenarios cached so far are kept; a rerun reuses them"
@@ -244,6 +246,7 @@ def render_suite(run: SuiteRun, console: Console, commit: str = "") -> None:
     for f in run.failures:
         last = (f.error or "").strip().splitlines()[-1:] or ["?"]
         console.print(f"FAILED {f.key.name}: {last[0]}", markup=False)
+    print_live_check(console, run)
     det = ", ".join(f"'{k}' {v.detect_s:.1f} s" for k, v in run.reports.items())
     n_det = next(iter(run.reports.values())).n_detections
     console.print(
@@ -253,6 +256,27 @@ def render_suite(run: SuiteRun, console: Console, commit: str = "") -> None:
         f"preset; cache {run.cache_dir or '-'}",
         markup=False,
     )
+
+
+def live_mismatches(run: SuiteRun) -> dict[str, dict[str, str]]:
+    """Per preset, the scenarios whose live (stream) and batch final events differ (only for a
+    run with the live check)."""
+    return {k: dict(v.live_mismatches) for k, v in run.reports.items() if v.live_mismatches}
+
+
+def print_live_check(console: Console, run: SuiteRun) -> None:
+    """One line per preset with the live check's result, and each scenario that failed it."""
+    for label, rep in run.reports.items():
+        if not rep.live_checked:
+            continue
+        bad = rep.live_mismatches
+        console.print(
+            f"live = batch '{label}': {rep.live_checked - len(bad)} of {rep.live_checked} "
+            f"scenarios identical" + ("" if not bad else f", {len(bad)} DIFFER"),
+            markup=False,
+        )
+        for name, diff in bad.items():
+            console.print(f"  live != batch {name}: {diff}", markup=False)
 
 
 def suite_json(run: SuiteRun, commit: str = "") -> dict[str, Any]:
@@ -290,10 +314,13 @@ def run_and_report(
     quiet: bool,
     console: Console,
     overrides: Mapping[str, str | None] | None = None,
+    check_live: bool = False,
 ) -> SuiteRun:
     """Run the named suite and print it (progress lines on stderr unless ``quiet``); ``json_out``
     gets the JSON report (atomically); ``overrides`` replace grid fields
-    (:func:`~roadwatch.evaluate.suite.override_spec`). Bad input raises :class:`InputError`."""
+    (:func:`~roadwatch.evaluate.suite.override_spec`); ``check_live`` also runs the stream
+    driver on every scenario (see :func:`live_mismatches`). Bad input raises
+    :class:`InputError`."""
     spec = override_spec(get_spec(spec_name), overrides or {})
     if workers < 1:
         raise InputError(f"expected at least 1 worker, got {workers}", source="--workers")
@@ -319,6 +346,7 @@ def run_and_report(
         cache_dir=cache_dir,
         workers=workers,
         progress=progress,
+        check_live=check_live,
     )
     render_suite(run, console, commit)
     if json_out is not None:
@@ -351,6 +379,12 @@ def suite(
     noises: str | None = typer.Option(None, "--noises", help="Replace the noise levels."),
     rates: str | None = typer.Option(None, "--rates", help="Replace the frame rates, Hz."),
     duration: str | None = typer.Option(None, "--duration", help="Replace the length, s."),
+    check_live: bool = typer.Option(
+        False,
+        "--check-live",
+        help="Also run the live (stream) driver on every scenario; exit 1 where its final "
+        "events differ from the batch's.",
+    ),
 ) -> None:
     """Accuracy suite: simulate (or load cached) scenarios, detect, score, print beside the paper."""
     grid = {
@@ -361,8 +395,12 @@ def suite(
         "duration_s": duration,
     }
     try:
-        run_and_report(spec, preset, cache, no_cache, workers, json, quiet, default_console, grid)
+        run = run_and_report(
+            spec, preset, cache, no_cache, workers, json, quiet, default_console, grid, check_live
+        )
     except KeyboardInterrupt:
         err_console.print(INTERRUPTED, markup=False)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     sys.stdout.flush()
+    if live_mismatches(run):
+        raise typer.Exit(EXIT_LIVE_MISMATCH)

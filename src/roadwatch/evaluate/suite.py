@@ -241,7 +241,9 @@ class ScenarioOutcome:
 
     ``pred``: the detector's events (withdrawn ones included; the scoring ignores them);
     ``truth``: the scenario's true events; ``absent_types``: types the scenario declares absent;
-    ``detect_s``: wall-clock s the detector took; ``n_detections``: rows of the recording.
+    ``detect_s``: wall-clock s the detector took; ``n_detections``: rows of the recording;
+    ``live_diff``: with the live check, ``""`` when the stream driver's final events equal
+    ``pred``, else how they first differ (``None``: not checked).
     """
 
     key: ScenarioKey
@@ -250,6 +252,7 @@ class ScenarioOutcome:
     absent_types: tuple[str, ...] = ()
     detect_s: float = 0.0
     n_detections: int = 0
+    live_diff: str | None = None
 
     @property
     def case(self) -> ScenarioCase:
@@ -304,6 +307,10 @@ class SuiteReport:
     n_detections: int
     accident_counts: Mapping[str, tuple[int, int, int]] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
+    #: with the live check: how many scenarios were checked, and scenario name → how its live
+    #: and batch final events differ (the scenarios where they do)
+    live_checked: int = 0
+    live_mismatches: Mapping[str, str] = field(default_factory=dict)
 
     def accident_errors(self) -> dict[str, tuple[int, int, int]]:
         """Scenario name → accident ``(TP, FP, FN)`` for the scenarios with a FP or a FN."""
@@ -335,6 +342,11 @@ class SuiteReport:
             "detect_s": self.detect_s,
             "n_detections": self.n_detections,
             "accident_counts": {k: list(v) for k, v in self.accident_counts.items()},
+            **(
+                {"live_checked": self.live_checked, "live_mismatches": dict(self.live_mismatches)}
+                if self.live_checked
+                else {}
+            ),
             **dict(self.extra),
         }
 
@@ -401,7 +413,24 @@ def summarize(
         detect_s=float(sum(o.detect_s for o in items)),
         n_detections=int(sum(o.n_detections for o in items)),
         accident_counts=acc_counts,
+        live_checked=sum(o.live_diff is not None for o in items),
+        live_mismatches={o.key.name: o.live_diff for o in items if o.live_diff},
     )
+
+
+def events_diff(batch: Sequence[Event], live: Sequence[Event]) -> str:
+    """``""`` when two event lists are identical (every field, details included), else where
+    they first differ, in one line."""
+    a = [e.to_dict() for e in batch]
+    b = [e.to_dict() for e in live]
+    if a == b:
+        return ""
+    head = f"{len(a)} batch events, {len(b)} live" if len(a) != len(b) else f"{len(a)} events"
+    for k, (x, y) in enumerate(zip(a, b, strict=False)):
+        if x != y:
+            keys = sorted(key for key in set(x) | set(y) if x.get(key) != y.get(key))
+            return f"{head}; event {k} ({x['type']} at {x['start_time']:.2f} s) differs in {keys}"
+    return head
 
 
 @dataclass(frozen=True)

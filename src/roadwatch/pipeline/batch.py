@@ -28,6 +28,7 @@ from roadwatch.pipeline.events import (
     sort_events,
 )
 from roadwatch.pipeline.features import Features, Frames, compute_features
+from roadwatch.pipeline.jams import current, jam_details
 from roadwatch.pipeline.stitch import (
     STOP_TYPES,
     merge_continued,
@@ -121,7 +122,7 @@ def detect_batch(
 
     events: list[Event] = []
     # -- accidents and near misses first: their vehicles do not raise standing / breakdown
-    pair_events, active_log = _pair_events(rec, feat, fi, name_of, lanes, cfg, end_time)
+    pair_events, active_log, sites = _pair_events(rec, feat, fi, name_of, lanes, cfg, end_time)
     events += pair_events
     participant, in_accident = _in_accident(rec, fi, feat, active_log, cfg.accident.scene_radius_m)
     tick(0.6)
@@ -132,24 +133,28 @@ def detect_batch(
     rn_stand = runs(key, t, stand, stop_gap, cfg.standing.tolerance_s)
     explained = st_rules.explained(stand, feat, cfg.standing)
     last_expl = st_rules.last_true_time(explained, t, rn_stand.new)
-    stand_start, link, in_accident, participant, last_expl = stitch_batch(
+    ww_pred = ww_latch = None
+    if cfg.wrong_way.enabled:
+        raw = tr_rules.wrong_way(feat, cfg.wrong_way)
+        rn_ww = runs(key, t, raw, gap_s, cfg.wrong_way.tolerance_s)
+        first = np.maximum(np.maximum.accumulate(np.where(rn_ww.new, np.arange(len(t)), -1)), 0)
+        far = tr_rules.far_enough(fr.x, fr.y, fr.x[first], fr.y[first], cfg.wrong_way)
+        held = raw & (t - rn_ww.start >= cfg.wrong_way.min_s) & far
+        ww_latch = st_rules.latch(held, np.cumsum(feat.frames.segment_start) - 1)
+        ww_pred = engine.wrong_way_latched(feat, held, ww_latch)
+    stand_start, link, in_accident, participant, last_expl, ww_stop = stitch_batch(
         rec, fi, fr.x, fr.y, fr.speed, stand, rn_stand, in_accident, participant, last_expl,
-        cfg.standing,
+        cfg.standing, None if ww_latch is None else st_rules.latch(ww_latch & stand, rn_stand.run),
     )  # fmt: skip
     cond = engine.standing_conditions(feat, cfg, stand, stand_start, last_expl)
     sv = cond[0]  # not latched: a vehicle that stops behind it later makes it queued
-    bd = st_rules.latch(cond[1], rn_stand.run)
+    bd = st_rules.latch(cond[1], rn_stand.run) & ~(ww_stop & stand)  # a wrong-way driver's stop
+    bd &= ~after_accident(t, fr.x, fr.y, sites, cfg)  # the scene of an accident that has ended
     preds = engine.track_predicates(feat, cfg, stand, sv, bd, in_accident, participant & stand)
     origins = {"breakdown": stand_start}  # per rule, where its event starts (else: its run)
-    if "wrong_way" in preds:
-        raw = preds["wrong_way"]
-        rn = runs(key, t, raw, gap_s, cfg.wrong_way.tolerance_s)
-        first = np.maximum(np.maximum.accumulate(np.where(rn.new, np.arange(len(t)), -1)), 0)
-        far = tr_rules.far_enough(fr.x, fr.y, fr.x[first], fr.y[first], cfg.wrong_way)
-        held = raw & (t - rn.start >= cfg.wrong_way.min_s) & far
-        segment = np.cumsum(feat.frames.segment_start) - 1
-        preds["wrong_way"] = engine.wrong_way_latched(feat, held, st_rules.latch(held, segment))
-        origins["wrong_way"] = rn.start  # where its wrong-way run began
+    if ww_pred is not None:
+        preds["wrong_way"] = ww_pred
+        origins["wrong_way"] = rn_ww.start  # where its wrong-way run began
     for tr in engine.track_rules(cfg):
         pred = preds[tr.rule.type]
         rn = runs(key, t, pred, tr.gap_s, tr.tolerance_s)
@@ -248,6 +253,8 @@ def _jam_events(
     cfg: Config,
     queued: np.ndarray,
 ) -> list[Event]:
+    """One event per held run of a carriageway's jam samples, placed at its detection, with the
+    details current at its end (:mod:`roadwatch.pipeline.jams`)."""
     road, _, cnt, mean_v, mx, my, grow, rows, inv = jam_groups(feat, fi)
     if not len(road):
         return []
@@ -255,45 +262,43 @@ def _jam_events(
     n_queued = np.bincount(inv, weights=queued[rows], minlength=len(road))
     pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, cfg.traffic_jam)
     rn = runs(road, t, pred, cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s)
+    held = pred & (t - rn.start >= rule.min_s)  # in a run: every true sample from its detection
+    hr = np.flatnonzero(held)
+    if not len(hr):
+        return []
+    n_runs = int(rn.run.max()) + 1
+    last = np.full(n_runs, -1, dtype=np.int64)
+    np.maximum.at(last, rn.run[hr], hr)  # each run's last true sample
+    last_q = np.full(n_runs, -1, dtype=np.int64)
+    hq = hr[n_queued[hr] > 0]
+    np.maximum.at(last_q, rn.run[hq], hq)  # ... and its last one with a vehicle waiting
+    by_group = np.argsort(inv, kind="stable")
+    offsets = np.searchsorted(inv[by_group], np.arange(len(road) + 1))
 
-    def make(first: int, det: int, start: float, detected: float, end: float) -> Event:
-        members = rows[inv == det]
-        return run_event(
-            rule,
-            [str(n) for n in name_of(members)],
-            start,
-            detected,
-            end,
-            float(mx[det]),
-            float(my[det]),
-            None,
-            jam_details(feat, members, queued, mean_v[det], feat.road[grow[det]]),
+    def members(g: int) -> np.ndarray:
+        return rows[by_group[offsets[g] : offsets[g + 1]]]
+
+    def details(g: int) -> dict:
+        return jam_details(feat, members(g), queued, mean_v[g], int(road[g]))
+
+    runs_h, first_pos = np.unique(rn.run[hr], return_index=True)
+    out = []
+    for r, d in zip(runs_h.tolist(), hr[first_pos].tolist(), strict=True):
+        e, q = int(last[r]), int(last_q[r])
+        queue = details(q) if q >= 0 else details(d)
+        out.append(
+            run_event(
+                rule,
+                [str(n) for n in name_of(members(d))],
+                float(rn.start[d]),
+                float(t[d]),
+                float(t[e]),
+                float(mx[d]),
+                float(my[d]),
+                None,
+                current(queue, details(e)),
+            )
         )
-
-    return batch_run_events(rule, t, pred, rn, t, make)
-
-
-def jam_details(
-    feat: Features, members: np.ndarray, queued: np.ndarray, mean_speed: float, road: int
-) -> dict:
-    """Details of a jam at its detection: the vehicles counted on the carriageway (``members``,
-    rows of one frame) and their mean speed (m/s); of those queued (``queued`` per row), how many
-    wait and, where any do, the queue's length (m, along the lane from its tail to its head) and
-    the positions (m) of its tail (the dangerous end of the queue) and head."""
-    out = {
-        "vehicles": len(members),
-        "mean_speed_kmh": _r(mean_speed * KMH),
-        "road_index": int(road),
-    }
-    q = members[queued[members]]
-    out["vehicles_waiting"] = len(q)
-    if len(q):
-        fr = feat.frames
-        s = feat.s[q]
-        tail, head = int(q[np.argmin(s)]), int(q[np.argmax(s)])
-        out["queue_length_m"] = _r(feat.s[head] - feat.s[tail])
-        out["tail_x"], out["tail_y"] = _r(fr.x[tail]), _r(fr.y[tail])
-        out["head_x"], out["head_y"] = _r(fr.x[head]), _r(fr.y[head])
     return out
 
 
@@ -321,7 +326,7 @@ def _pair_events(
     lanes: LaneMap,
     cfg: Config,
     end_time: float,
-) -> tuple[list[Event], list[tuple[float, frozenset[str]]]]:
+) -> tuple[list[Event], list[tuple[float, frozenset[str], tuple]], list]:
     t = feat.frames.t
     a = cfg.accident
     speed = feat.frames.speed
@@ -356,7 +361,7 @@ def _pair_events(
     acc = PairAssembler(engine.accident_rules(cfg), record_active=True)
     nm = PairAssembler(engine.near_miss_rules(cfg))
     if not len(hit_frames):
-        return [], []
+        return [], [], []
     k = int(hit_frames[0])
     while k < n_frames:
         tk = float(frame_times[k])
@@ -387,7 +392,7 @@ def _pair_events(
             k = int(hit_frames[nxt])
     acc.finish(end_time)
     nm.finish(end_time)
-    return acc.events() + nm.events(), acc.active_log or []
+    return acc.events() + nm.events(), acc.active_log or [], acc.sites
 
 
 def _in_accident(
@@ -416,6 +421,27 @@ def _in_accident(
         member[rows] = m
         out[rows] = sc
     return member, out
+
+
+def after_accident(
+    t: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    sites: list[tuple[float, float, float]],
+    cfg: Config,
+) -> np.ndarray:
+    """Per row (time ``t`` s, place ``x, y`` m): within ``accident.scene_radius_m`` of a
+    confirmed accident's place (``sites``: x, y, the time it ended) that ended at most
+    ``breakdown.after_accident_s`` before (at that frame's step or earlier)."""
+    out = np.zeros(len(t), dtype=bool)
+    hold = cfg.breakdown.after_accident_s
+    if hold <= 0:
+        return out
+    r2 = cfg.accident.scene_radius_m**2
+    for sx, sy, end in sites:
+        dt = t - end
+        out |= (dt >= 0) & (dt <= hold) & ((x - sx) ** 2 + (y - sy) ** 2 <= r2)
+    return out
 
 
 def scene_mask(

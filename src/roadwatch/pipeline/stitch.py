@@ -96,7 +96,8 @@ def stitch_batch(
     participant: np.ndarray,
     last_explained: np.ndarray,
     cfg: StandingConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    wrong_way: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The batch driver's stitches over a whole recording (rows sorted by track, time; ``fi``
     frame index per row, ``x, y`` m the filtered positions, ``speed`` m/s (NaN: not known yet),
     ``stand`` and its runs ``rn``, ``in_accident`` the rows at an accident's scene,
@@ -107,16 +108,18 @@ def stitch_batch(
     predecessor's track code in a continued run (-1 elsewhere); ``in_accident`` and
     ``participant`` extended to the continued runs of vehicles that were at an accident's scene
     / one of its vehicles (a wreck under a new id is still the accident's, not a breakdown);
-    and ``last_explained`` carried over to the continued runs. Loops over the frames where a
-    standing run starts."""
+    and ``last_explained`` carried over to the continued runs; and ``wrong_way`` (the rows of a
+    vehicle caught driving the wrong way; none if not given) extended the same way. Loops over
+    the frames where a standing run starts."""
     start = rn.start.copy()
     link = np.full(len(start), -1, dtype=np.int64)
     wreck = in_accident.copy()
     part = participant.copy()
     expl = last_explained.copy()
+    ww = np.zeros(len(start), dtype=bool) if wrong_way is None else wrong_way.copy()
     new_rows = np.flatnonzero(rn.new)
     if cfg.stitch_radius_m <= 0 or not len(new_rows):
-        return start, link, wreck, part, expl
+        return start, link, wreck, part, expl, ww
     ft, order, off = rec.frame_times, rec.frame_order, rec.frame_offsets
     key, names = rec.track, rec.track_names
     t = ft[fi]
@@ -157,7 +160,8 @@ def stitch_batch(
             wreck[rows] |= wreck[a]
             part[rows] |= part[a]
             expl[rows] = np.maximum(expl[rows], expl[a])
-    return start, link, wreck, part, expl
+            ww[rows] |= ww[a]
+    return start, link, wreck, part, expl, ww
 
 
 def stop_event_ids(
@@ -176,10 +180,12 @@ def stop_event_ids(
 #: s, ``stand``ing, position ``x, y`` m, standing-run ``start`` s, at an accident's scene
 #: ``acc``, one of its vehicles ``part``, the stop's last explained sample ``expl`` s,
 #: ``claimed`` by a successor already) and whether its current standing run continues a stop at
-#: an accident's scene (``wreck``) or of one of its vehicles (``part_run``).
+#: an accident's scene (``wreck``) or of one of its vehicles (``part_run``); ``ww``: the sample's
+#: vehicle was caught driving the wrong way, ``ww_run``: the current run continues such a stop.
 STOP_STATE = np.dtype(
     [("t", "f8"), ("stand", "?"), ("x", "f8"), ("y", "f8"), ("start", "f8"), ("acc", "?"),
-     ("part", "?"), ("expl", "f8"), ("claimed", "?"), ("wreck", "?"), ("part_run", "?")]
+     ("part", "?"), ("expl", "f8"), ("claimed", "?"), ("wreck", "?"), ("part_run", "?"),
+     ("ww", "?"), ("ww_run", "?")]
 )  # fmt: skip
 
 

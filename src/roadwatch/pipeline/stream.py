@@ -21,8 +21,8 @@ from roadwatch.config import Config, load_config
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
-from roadwatch.pipeline.batch import jam_details, scene_mask, track_details
-from roadwatch.pipeline.causes import link_causes
+from roadwatch.pipeline.batch import after_accident, scene_mask, track_details
+from roadwatch.pipeline.causes import event_key, link_causes
 from roadwatch.pipeline.events import (
     Evidence,
     PairAssembler,
@@ -31,6 +31,7 @@ from roadwatch.pipeline.events import (
     sort_events,
 )
 from roadwatch.pipeline.features import Features, Frames, compute_features
+from roadwatch.pipeline.jams import UPDATE_KEY, current, jam_details, update_due
 from roadwatch.pipeline.stitch import (
     STOP_TYPES,
     assign_stitches,
@@ -82,6 +83,10 @@ class StreamDetector:
         gaps = np.array([tr.gap_s for tr in self._rules], dtype=np.float64)
         self._runs = RunState(cap, gaps, tol, n_rules=len(self._rules))
         self._tracker = RunEventTracker([tr.rule for tr in self._rules], cap)
+        sv = [k for k, kind in enumerate(self._kinds) if kind == "standing_vehicle"]
+        self._sv_rule = sv[0] if sv else None
+        #: per track, its latest breakdown event and whether it is still open (live causes)
+        self._bd_live: dict[str, tuple[Event, bool]] = {}
         self._last_fast = np.full(cap, -np.inf)
         self._last_fast_v = np.full(cap, np.nan)
         self._seg_t = np.full(cap, -np.inf)  # when the track's kinematic segment began (s)
@@ -100,7 +105,13 @@ class StreamDetector:
         self._jam_tracker = (
             RunEventTracker([self._jam_rule], n_roads) if self._jam_rule is not None else None
         )
+        # per road with an open jam: its details now, the last sent (time s, details), and the
+        # unchanging head and place of its event
+        self._jam_now: dict[int, dict] = {}
+        self._jam_sent: dict[int, tuple[float, dict]] = {}
+        self._jam_head: dict[int, tuple[tuple, tuple]] = {}
         self._acc = PairAssembler(engine.accident_rules(cfg))
+        self._after_s = cfg.breakdown.after_accident_s
         self._nm = PairAssembler(engine.near_miss_rules(cfg))
         self._closed: list[Event] = []
         self._last_t = -np.inf
@@ -182,6 +193,7 @@ class StreamDetector:
             name = self._names[s]
             if name is not None:
                 del self._slot_of[name]
+                self._bd_live.pop(name, None)
                 self._names[s] = None
             self._free.append(s)
         self._last_seen[stale] = -np.inf
@@ -295,7 +307,9 @@ class StreamDetector:
             )
         else:
             member = in_acc = np.zeros(n, dtype=bool)
-        track_updates, queued = self._step_tracks(t, slots, feat, name_of, in_acc, member)
+        sites = [(x, y, end) for x, y, end in self._acc.sites if t - end <= self._after_s]
+        after = after_accident(feat.frames.t, feat.frames.x, feat.frames.y, sites, self.cfg)
+        track_updates, queued = self._step_tracks(t, slots, feat, name_of, in_acc, member, after)
         updates += track_updates
         updates += self._step_jam(t, feat, name_of, queued)
         return updates
@@ -309,8 +323,10 @@ class StreamDetector:
         name_of: Callable,
         in_accident: np.ndarray,
         member: np.ndarray,
+        after: np.ndarray,
     ) -> tuple[list[Event], np.ndarray]:
-        """This frame's per-track updates and which rows are queued."""
+        """This frame's per-track updates and which rows are queued (``after``: the rows at the
+        scene of an accident that has ended, see :func:`~roadwatch.pipeline.batch.after_accident`)."""
         cfg = self.cfg
         # the stopped state with hysteresis (as st_rules.stopped_state), forgotten over a gap
         lo, hi = st_rules.speed_bands(feat.frames.speed, cfg.standing)
@@ -344,7 +360,7 @@ class StreamDetector:
         # the breakdown condition met in this standing run, kept through its tolerated gaps
         met = (self._latch[slots] & ~stand_new) | cond[1]
         self._latch[slots] = met
-        latch = stand & met
+        latch = stand & met & ~after
         preds = engine.track_predicates(
             feat, cfg, stand, cond[0], latch, in_accident, participant & stand
         )
@@ -358,6 +374,12 @@ class StreamDetector:
             ww = (self._ww_latch[slots] & ~feat.frames.segment_start) | held
             self._ww_latch[slots] = ww
             preds["wrong_way"] = engine.wrong_way_latched(feat, held, ww)
+            # a wrong-way driver's stop is its own incident's, not a breakdown (over stitches)
+            ww_stop = stand & (ww | stop["ww_run"][slots])
+            stop["ww_run"][slots] |= ww_stop  # latched over the standing run
+            stop["ww"][ks] = ww_stop[known]
+            if "breakdown" in preds:
+                preds["breakdown"] = preds["breakdown"] & ~ww_stop
         pred = np.array([preds[k] for k in self._kinds]).T  # (rows, rules)
         start, new = self._runs.update(slots, t, pred)
         origin = np.where(self._is_breakdown, stand_start[:, None], t)
@@ -385,7 +407,60 @@ class StreamDetector:
 
         closed, opened = self._tracker.update(slots, t, pred, start, new, origin, opener)
         self._closed += closed
-        return closed + opened, cond[2]
+        return self._live_causes(t, closed, opened), cond[2]
+
+    def _live_causes(self, t: float, closed: list[Event], opened: list[Event]) -> list[Event]:
+        """This frame's per-track updates with the cause of each standing vehicle as now known
+        (as :func:`~roadwatch.pipeline.causes.link_causes` writes it into the final events), and
+        an update of an open standing vehicle whose stop has just become a breakdown."""
+        if self._sv_rule is None:
+            return closed + opened
+        for events, is_open in ((closed, False), (opened, True)):
+            for ev in events:
+                if ev.type == "breakdown":
+                    for tr in ev.track_ids:
+                        self._bd_live[tr] = (ev, is_open)
+        out = [self._with_cause(ev, t) if ev.type == "standing_vehicle" else ev
+               for ev in (*closed, *opened)]  # fmt: skip
+        fresh = {tr for ev in opened if ev.type == "standing_vehicle" for tr in ev.track_ids}
+        for ev in opened:
+            if ev.type != "breakdown" or fresh & set(ev.track_ids):
+                continue
+            for tr in ev.track_ids:
+                s = self._slot_of.get(tr)
+                if s is not None and self._tracker.open[s, self._sv_rule]:
+                    sv = self._tracker.finishers[(self._sv_rule, s)](t)
+                    up = self._with_cause(sv, t)
+                    out.append(up.with_(details={**up.details, UPDATE_KEY: True}))
+                    break
+        return out
+
+    def _with_cause(self, ev: Event, t: float) -> Event:
+        """A standing vehicle with its cause as known at ``t``: one of the accidents (open or
+        ended, not withdrawn) sharing a track, else a breakdown of a shared track that overlaps
+        it in time, else ``unknown``."""
+        tracks = set(ev.track_ids)
+        accs = [
+            self._acc.to_event(inc)
+            for inc in (*self._acc.open, *self._acc.done)
+            if inc.status != "withdrawn" and inc.tracks & tracks
+        ]
+        linked = min(accs, key=lambda c: (c.start_time, c.track_ids)) if accs else None
+        cause = "accident" if linked is not None else "unknown"
+        if linked is None:
+            bds = []
+            for tr in ev.track_ids:
+                bd, is_open = self._bd_live.get(tr, (None, False))
+                end = t if is_open else (bd.end_time if bd is not None else -np.inf)
+                if bd is not None and bd.start_time <= ev.end_time and ev.start_time <= end:
+                    bds.append(bd)
+            if bds:
+                linked = min(bds, key=lambda c: (c.start_time, c.track_ids))
+                cause = "breakdown"
+        details = {**ev.details, "cause": cause}
+        if linked is not None:
+            details["cause_event"] = event_key(linked)
+        return ev.with_(details=details)
 
     def _stitch(
         self,
@@ -404,6 +479,7 @@ class StreamDetector:
         stop = self._stop
         stop["wreck"][slots[q]] = False
         stop["part_run"][slots[q]] = False
+        stop["ww_run"][slots[q]] = False
         cfg = self.cfg.standing
         if cfg.stitch_radius_m <= 0:
             return
@@ -428,6 +504,7 @@ class StreamDetector:
             self._link[b] = self._names[a]
             stop["wreck"][b] = stop["acc"][a]
             stop["part_run"][b] = stop["part"][a]
+            stop["ww_run"][b] = stop["ww"][a]
             stop["expl"][b] = stop["expl"][a]
 
     def _step_jam(
@@ -453,6 +530,11 @@ class StreamDetector:
         slots = uroad.astype(np.int64)
         start, new = self._jam_run.update(slots, t, pred[:, None])
         rule = self._jam_rule
+        raised: set[int] = set()
+
+        def details(g: int) -> dict:
+            members = rows[road == uroad[g]]
+            return jam_details(feat, members, queued, mean_v[g], uroad[g])
 
         def opener(_r: int, g: int, st: float, det: float) -> tuple[Event, Callable]:
             members = rows[road == uroad[g]]
@@ -460,17 +542,37 @@ class StreamDetector:
             mx = float(np.bincount(one, weights=fr.x[members])[0] / cnt[g])
             my = float(np.bincount(one, weights=fr.y[members])[0] / cnt[g])
             names = [str(v) for v in name_of(members)]
-            rest = (mx, my, None, jam_details(feat, members, queued, mean_v[g], uroad[g]))
+            r = int(uroad[g])
+            now = details(g)
+            self._jam_now[r] = now
+            self._jam_sent[r] = (det, now)
+            raised.add(r)
+            head = (rule, names, st, det)
+            rest = (mx, my, None)
+            self._jam_head[r] = (head, rest)
             return (
-                run_event(rule, names, st, det, det, *rest),
-                lambda end: run_event(rule, names, st, det, end, *rest),
+                run_event(*head, det, *rest, now),
+                lambda end, r=r: run_event(*head, end, *rest, self._jam_now.pop(r)),
             )
 
         closed, opened = self._jam_tracker.update(
             slots, t, pred[:, None], start, new, np.full((len(slots), 1), t), opener
         )
         self._closed += closed
-        return closed + opened
+        live = np.flatnonzero(pred & self._jam_tracker.open[slots, 0])
+        updates = []
+        for g in live.tolist():
+            r = int(uroad[g])
+            if r in raised:
+                continue
+            now = current(self._jam_now[r], details(g))
+            self._jam_now[r] = now
+            sent_t, sent = self._jam_sent[r]
+            if update_due(self.cfg.traffic_jam, t - sent_t, sent, now):
+                self._jam_sent[r] = (t, now)
+                head, rest = self._jam_head[r]
+                updates.append(run_event(*head, t, *rest, {**now, UPDATE_KEY: True}))
+        return closed + opened + updates
 
     def _step_pairs(self, t: float, feat: Features | None, slots: Any, name_of: Any) -> list[Event]:
         cfg = self.cfg

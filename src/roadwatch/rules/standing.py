@@ -133,15 +133,15 @@ def breakdown_qualifies(
     feat: Features,
     cfg: BreakdownConfig,
 ) -> np.ndarray:
-    """Standing for at least ``min_s`` (``stand_start``: start of the stop, s) on the shoulder,
-    or in a driving lane with nothing ahead explaining the stop for ``min_s``
-    (``unexplained`` s, see :func:`unexplained_s`) and no jam around it. Once this held in a
-    stop, the rest of the stop is the breakdown (see :func:`latch`); ``flows``: see
-    :func:`traffic_flows`."""
+    """Standing for at least ``min_s`` (``stand_start``: start of the stop, s) with nothing
+    ahead explaining the stop for ``min_s`` (``unexplained`` s, see :func:`unexplained_s`): on
+    the shoulder (where nothing explains a stop: a queued vehicle that noise places on the
+    shoulder for a moment stays explained by its lane's queue), or in a driving lane with no
+    jam around it. Once this held in a stop, the rest of the stop is the breakdown (see
+    :func:`latch`); ``flows``: see :func:`traffic_flows`."""
     t = feat.frames.t
-    long_enough = stand & (t - stand_start >= cfg.min_s)
-    in_lane = feat.on_road_lane & flows & (unexplained >= cfg.min_s)
-    return long_enough & (feat.on_shoulder | in_lane)
+    long_enough = stand & (t - stand_start >= cfg.min_s) & (unexplained >= cfg.min_s)
+    return long_enough & (feat.on_shoulder | (feat.on_road_lane & flows))
 
 
 def latch(cond: np.ndarray, run: np.ndarray) -> np.ndarray:

@@ -36,10 +36,17 @@ import roadwatch
 from roadwatch.config import Config, load_config
 from roadwatch.errors import InputError
 from roadwatch.evaluate.matching import MatchConfig
-from roadwatch.evaluate.suite import ScenarioKey, ScenarioOutcome, SuiteReport, SuiteSpec, summarize
+from roadwatch.evaluate.suite import (
+    ScenarioKey,
+    ScenarioOutcome,
+    SuiteReport,
+    SuiteSpec,
+    events_diff,
+    summarize,
+)
 from roadwatch.io.atomic import atomic_dir
 from roadwatch.io.scenario_dir import ScenarioFiles, is_scenario_dir, read_scenario_dir
-from roadwatch.pipeline.detect import detect
+from roadwatch.pipeline.detect import detect, run_stream
 
 #: Bumped when the layout of a cache entry changes.
 CACHE_FORMAT = 1
@@ -177,9 +184,12 @@ def process_scenario(
     configs: Sequence[Config],
     cache_dir: str | Path | None,
     fingerprint: str | None,
+    check_live: bool = False,
 ) -> ScenarioRun:
-    """Load or generate one scenario and run every configuration's detector on it. A scenario the
-    simulator cannot make (``InputError``, ``RuntimeError``) comes back with ``error`` set."""
+    """Load or generate one scenario and run every configuration's detector on it (with
+    ``check_live`` also the stream driver, whose final events must equal the batch's: see
+    :attr:`ScenarioOutcome.live_diff`). A scenario the simulator cannot make (``InputError``,
+    ``RuntimeError``) comes back with ``error`` set."""
     t0 = time.perf_counter()
     try:
         files, cached = load_or_generate(key, cache_dir, fingerprint)
@@ -192,14 +202,19 @@ def process_scenario(
     for cfg in configs:
         t1 = time.perf_counter()
         pred = detect(files.recording, files.lanes, cfg)
+        detect_s = time.perf_counter() - t1
+        live = None
+        if check_live:
+            live = events_diff(pred, run_stream(files.recording, files.lanes, cfg))
         outcomes.append(
             ScenarioOutcome(
                 key=key,
                 pred=tuple(pred),
                 truth=tuple(files.truth),
                 absent_types=tuple(files.meta.absent_types),
-                detect_s=time.perf_counter() - t1,
+                detect_s=detect_s,
                 n_detections=int(files.recording.n_rows),
+                live_diff=live,
             )
         )
     return ScenarioRun(key, cached=cached, gen_s=gen_s, outcomes=tuple(outcomes))
@@ -214,7 +229,11 @@ _in_task = False
 
 
 def _process_safe(
-    key: ScenarioKey, configs: Sequence[Config], cache_dir: str | None, fingerprint: str | None
+    key: ScenarioKey,
+    configs: Sequence[Config],
+    cache_dir: str | None,
+    fingerprint: str | None,
+    check_live: bool = False,
 ) -> ScenarioRun:
     """:func:`process_scenario` in a pool worker: an unexpected error comes back as ``error``
     (with its traceback) instead of stopping the suite; SIGTERM ends the worker (after the
@@ -222,7 +241,7 @@ def _process_safe(
     global _in_task
     _in_task = True
     try:
-        return process_scenario(key, configs, cache_dir, fingerprint)
+        return process_scenario(key, configs, cache_dir, fingerprint, check_live)
     except _Terminated as stop:
         os._exit(int(stop.args[0]))
     except Exception:
@@ -266,8 +285,10 @@ def run_suite(
     workers: int = 1,
     match: MatchConfig | None = None,
     progress: Callable[[ScenarioRun, int, int], None] | None = None,
+    check_live: bool = False,
 ) -> SuiteRun:
-    """Run every scenario of ``spec`` through every configuration and score them.
+    """Run every scenario of ``spec`` through every configuration and score them (with
+    ``check_live`` also through the stream driver, compared with the batch's events).
 
     ``cache_dir``: scenario cache (``None``: generate in memory, store nothing);
     ``workers``: processes (1: in this process); ``match``: matching tolerances of the scoring;
@@ -289,12 +310,15 @@ def run_suite(
 
     if n_workers == 1:
         for key in keys:
-            done(_process_safe(key, cfg_list, cache, fingerprint))
+            done(_process_safe(key, cfg_list, cache, fingerprint, check_live))
     else:
         ctx = multiprocessing.get_context("forkserver")
         pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker)
         try:
-            futures = [pool.submit(_process_safe, k, cfg_list, cache, fingerprint) for k in keys]
+            futures = [
+                pool.submit(_process_safe, k, cfg_list, cache, fingerprint, check_live)
+                for k in keys
+            ]
             for fut in as_completed(futures):
                 done(fut.result())
         except BaseException:

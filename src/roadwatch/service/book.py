@@ -10,7 +10,8 @@ an incident's tracks only grow), as the continuation of a stop the detector join
 the same incident), or as a new incident. An incident's content is the merge of its parts, so at
 the end of a stream it equals the event ``roadwatch detect --stream`` writes. A part has ended
 when the detector reports it a second time with the same status (a run event's end, an
-incident's end) or withdraws it; an incident is *active* while one of its parts is not ended.
+incident's end; not a live update, ``details["update"]``, which is a new version of the open
+part: a jam's current queue, a standing vehicle's cause) or withdraws it; an incident is *active* while one of its parts is not ended.
 
 Operator actions (acknowledge, close, false alarm) are versions of the incident too; the book is
 pure state (no I/O): the site worker persists its :class:`Change` values in the store.
@@ -27,6 +28,7 @@ from typing import Any
 
 from roadwatch.errors import InputError
 from roadwatch.events import Event
+from roadwatch.pipeline.jams import UPDATE_KEY
 from roadwatch.pipeline.stitch import merge_continued
 
 #: Operator states and the states each may follow (None: no operator action yet).
@@ -38,7 +40,8 @@ OPERATOR_NEXT: dict[str | None, tuple[str, ...]] = {
 }
 #: The keys the service adds to a contract event (section 5).
 SERVICE_KEYS = (
-    "id", "site", "version", "created_at", "updated_at", "active", "operator", "position"
+    "id", "site", "version", "created_at", "updated_at", "active", "operator", "position",
+    "tail_position",
 )  # fmt: skip
 
 
@@ -188,6 +191,11 @@ class EventBook:
         """The changes that the updates of the frame at ``t`` (s) make."""
         touched: dict[str, tuple[Incident, Event | None, bool]] = {}
         for ev in updates:
+            # a live update of an open event (a jam's queue, a standing vehicle's cause): a new
+            # version of its part, not the part's end
+            update = bool(ev.details.get(UPDATE_KEY))
+            if update:
+                ev = ev.with_(details={k: v for k, v in ev.details.items() if k != UPDATE_KEY})
             hit = self._match_part(ev)
             if hit is not None:
                 inc, k = hit
@@ -195,7 +203,7 @@ class EventBook:
                 if inc.id not in touched:
                     touched[inc.id] = (inc, inc.content(), inc.active)
                 ended = ev.status == "withdrawn" or (
-                    ev.status == prev.event.status and ev.status != "candidate"
+                    not update and ev.status == prev.event.status and ev.status != "candidate"
                 )
                 inc.parts[k] = Part(ev, prev.ended or ended)
                 continue

@@ -137,6 +137,11 @@ class SiteRunner:
         if ref is not None:
             lat, lon = ref.to_wgs84(ev["x"], ev["y"])
             ev["position"] = {"lat": round(float(lat), 7), "lon": round(float(lon), 7)}
+            det = ev.get("details") or {}
+            if det.get("tail_x") is not None and det.get("tail_y") is not None:
+                # a queue's tail, the dangerous end of the queue (DENM / DATEX II locate it)
+                lat, lon = ref.to_wgs84(det["tail_x"], det["tail_y"])
+                ev["tail_position"] = {"lat": round(float(lat), 7), "lon": round(float(lon), 7)}
 
     def start(self) -> None:
         self._thread.start()
