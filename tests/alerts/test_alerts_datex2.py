@@ -99,3 +99,21 @@ def test_only_open_announced_situations():
     ]
     ids = [s.get("id") for s in parse(events).findall(f"{{{NS['sit']}}}situation")]
     assert ids == ["roadwatch-ok"]
+
+
+def test_a_queue_is_located_at_its_tail_with_vehicles_waiting_and_length():
+    tail = {"lat": 48.1000001, "lon": 11.2000002}
+    details = {"vehicles": 30, "vehicles_waiting": 14, "queue_length_m": 98.6}
+    rec = parse([ev("q", "traffic_jam", details=details, tail_position=tail)]).find(
+        f".//{{{NS['sit']}}}situationRecord"
+    )
+    lat = rec.find(f".//{{{NS['loc']}}}latitude").text
+    lon = rec.find(f".//{{{NS['loc']}}}longitude").text
+    assert (lat, lon) == ("48.1000001", "11.2000002")
+    # stationaryTraffic, then the vehicles waiting (not all counted), then the length (m)
+    assert [local(e) for e in rec[len(ORDER) :]] == [
+        "abnormalTrafficType",
+        "numberOfVehiclesWaiting",
+        "queueLength",
+    ]
+    assert [e.text for e in rec[len(ORDER) :]] == ["stationaryTraffic", "14", "99"]

@@ -93,3 +93,22 @@ def test_cancellation_keeps_action_id(kw):
     assert "situation" not in end
     assert end["management"]["action_id"] == live["management"]["action_id"]
     assert end["management"]["detection_time"] == live["management"]["detection_time"]
+
+
+def test_a_queue_is_a_dangerous_end_of_queue_at_its_current_tail():
+    # a jam with a queue: cause 27 (dangerousEndOfQueue), located at the tail the service
+    # converted (tail_position), not at the jam's place; each update moves it with the tail
+    tail = {"lat": 48.2301234, "lon": 11.5998765}
+    m = denm_message(
+        event(type="traffic_jam", tail_position=tail, details={"tail_x": 1.0, "tail_y": 2.0}),
+        station_id=1,
+    )["message"]
+    assert (m["situation"]["event_type"]["cause"], m["situation"]["event_type"]["subcause"]) == (
+        27,
+        0,
+    )
+    pos = m["management"]["event_position"]
+    assert (pos["latitude"], pos["longitude"]) == (482301234, 115998765)
+    # a jam without a queue stays a traffic condition at the jam's place
+    m = denm_message(event(type="traffic_jam"), station_id=1)["message"]
+    assert m["management"]["event_position"]["latitude"] == 482345678
