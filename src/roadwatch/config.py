@@ -361,12 +361,12 @@ class Config:
     @property
     def max_lookback_s(self) -> float:
         """s: the longest time any per-track state must be remembered after a track was last seen
-        (the stream frees a track's state after this)."""
+        (the stream frees a track's state after this; a jam's run is a carriageway's, not a
+        track's: its tolerance does not count)."""
         k = self.kinematics
         tol = [
             self.standing.tolerance_s,
             self.standing.stitch_gap_s,
-            self.traffic_jam.tolerance_s,
             self.speeding.tolerance_s,
             self.wrong_way.tolerance_s,
             self.pedestrian.tolerance_s,

@@ -17,7 +17,7 @@ from roadwatch.evaluate.suite import SIM_KINDS, SIM_NOISE_LEVELS, SIM_RATES_HZ, 
 from roadwatch.pipeline.detect import detect, run_stream
 from roadwatch.recording import Recording
 
-pytestmark = [pytest.mark.sim, pytest.mark.xdist_group("live_batch_sim")]
+pytestmark = [pytest.mark.sim, pytest.mark.slow, pytest.mark.xdist_group("live_batch_sim")]
 
 #: Recording length per kind (s): the shortest the simulator stages the kind's incident in.
 DURATION_S = {"jam": 60.0}
@@ -79,7 +79,7 @@ def test_live_equals_batch_on_every_kind_rate_and_noise_level(scenarios, kind):
     lanes, by_rate = scenarios[kind]
     checked = 0
     for rate, clean in by_rate.items():
-        assert clean.frame_rate.hz == pytest.approx(rate, rel=0.01)
+        assert clean.frame_rate().rate_hz == pytest.approx(rate, rel=0.01)
         for level in SIM_NOISE_LEVELS:
             rec = apply_noise(clean, level, seed=1).recording
             batch = detect(rec, lanes, cfg)
