@@ -176,8 +176,12 @@ def test_wrecks_under_new_ids_stay_the_accident(radius: float) -> None:
         # standing_vehicle to the end under both ids
         assert [(e.type, e.track_ids) for e in after] == [("standing_vehicle", ("A", "A2"))]
         assert (after[0].start_time, after[0].end_time) == pytest.approx((0.1, 49.9))
-    else:  # A2 stands from 12.2 s (speed known) and is taken for a breakdown 30 s later
-        (bd,) = of_type(after, "breakdown")
+    else:  # A2 stands from 12.2 s (speed known) at the scene of the accident that ended: not
+        # a breakdown (breakdown.after_accident_s); without that rule, one 30 s later
+        assert of_type(after, "breakdown") == []
+        cfg = DEFAULT.with_(standing={"stitch_radius_m": 0.0}, breakdown={"after_accident_s": 0.0})
+        ev = run_both(scene(tracks, 50.0), cfg)
+        (bd,) = [e for e in of_type(ev, "breakdown") if "A2" in e.track_ids]
         assert (bd.start_time, bd.detected_time) == pytest.approx((12.2, 42.2))
 
 
