@@ -36,10 +36,17 @@ import roadwatch
 from roadwatch.config import Config, load_config
 from roadwatch.errors import InputError
 from roadwatch.evaluate.matching import MatchConfig
-from roadwatch.evaluate.suite import ScenarioKey, ScenarioOutcome, SuiteReport, SuiteSpec, summarize
+from roadwatch.evaluate.suite import (
+    ScenarioKey,
+    ScenarioOutcome,
+    SuiteReport,
+    SuiteSpec,
+    events_diff,
+    summarize,
+)
 from roadwatch.io.atomic import atomic_dir
 from roadwatch.io.scenario_dir import ScenarioFiles, is_scenario_dir, read_scenario_dir
-from roadwatch.pipeline.detect import detect
+from roadwatch.pipeline.detect import detect, run_stream
 
 #: Bumped when the layout of a cache entry changes.
 CACHE_FORMAT = 1
@@ -195,11 +202,14 @@ def process_scenario(
     configs: Sequence[Config],
     cache_dir: str | Path | None,
     fingerprint: str | None,
+    check_live: bool = False,
     sibling_noises: Sequence[str] = (),
 ) -> ScenarioRun:
     """Load or generate one scenario (caching its ``sibling_noises`` from the same SUMO run, see
-    :func:`load_or_generate`) and run every configuration's detector on it. A scenario the
-    simulator cannot make (``InputError``, ``RuntimeError``) comes back with ``error`` set."""
+    :func:`load_or_generate`) and run every configuration's detector on it (with ``check_live``
+    also the stream driver, whose final events must equal the batch's: see
+    :attr:`ScenarioOutcome.live_diff`). A scenario the simulator cannot make (``InputError``,
+    ``RuntimeError``) comes back with ``error`` set."""
     t0 = time.perf_counter()
     try:
         files, cached = load_or_generate(key, cache_dir, fingerprint, sibling_noises)
@@ -212,14 +222,19 @@ def process_scenario(
     for cfg in configs:
         t1 = time.perf_counter()
         pred = detect(files.recording, files.lanes, cfg)
+        detect_s = time.perf_counter() - t1
+        live = None
+        if check_live:
+            live = events_diff(pred, run_stream(files.recording, files.lanes, cfg))
         outcomes.append(
             ScenarioOutcome(
                 key=key,
                 pred=tuple(pred),
                 truth=tuple(files.truth),
                 absent_types=tuple(files.meta.absent_types),
-                detect_s=time.perf_counter() - t1,
+                detect_s=detect_s,
                 n_detections=int(files.recording.n_rows),
+                live_diff=live,
             )
         )
     return ScenarioRun(key, cached=cached, gen_s=gen_s, outcomes=tuple(outcomes))
@@ -238,6 +253,7 @@ def _process_safe(
     configs: Sequence[Config],
     cache_dir: str | None,
     fingerprint: str | None,
+    check_live: bool = False,
     sibling_noises: Sequence[str] = (),
 ) -> ScenarioRun:
     """:func:`process_scenario` in a pool worker: an unexpected error comes back as ``error``
@@ -246,7 +262,7 @@ def _process_safe(
     global _in_task
     _in_task = True
     try:
-        return process_scenario(key, configs, cache_dir, fingerprint, sibling_noises)
+        return process_scenario(key, configs, cache_dir, fingerprint, check_live, sibling_noises)
     except _Terminated as stop:
         os._exit(int(stop.args[0]))
     except Exception:
@@ -290,8 +306,10 @@ def run_suite(
     workers: int = 1,
     match: MatchConfig | None = None,
     progress: Callable[[ScenarioRun, int, int], None] | None = None,
+    check_live: bool = False,
 ) -> SuiteRun:
-    """Run every scenario of ``spec`` through every configuration and score them.
+    """Run every scenario of ``spec`` through every configuration and score them (with
+    ``check_live`` also through the stream driver, compared with the batch's events).
 
     ``cache_dir``: scenario cache (``None``: generate in memory, store nothing);
     ``workers``: processes (1: in this process); ``match``: matching tolerances of the scoring;
@@ -313,7 +331,7 @@ def run_suite(
 
     if n_workers == 1:
         for key in keys:
-            done(_process_safe(key, cfg_list, cache, fingerprint, spec.noises))
+            done(_process_safe(key, cfg_list, cache, fingerprint, check_live, spec.noises))
     else:
         ctx = multiprocessing.get_context("forkserver")
         pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker)
@@ -322,7 +340,7 @@ def run_suite(
             # (one SUMO run) before their turn comes
             order = sorted(keys, key=lambda k: spec.noises.index(k.noise))
             futures = [
-                pool.submit(_process_safe, k, cfg_list, cache, fingerprint, spec.noises)
+                pool.submit(_process_safe, k, cfg_list, cache, fingerprint, check_live, spec.noises)
                 for k in order
             ]
             for fut in as_completed(futures):
