@@ -249,7 +249,13 @@ class WrongWayConfig:
     ``min_angle_deg`` away from the lane's direction of travel, the box centre at least
     ``edge_margin_m`` inside a lane edge that borders unmapped space and ``end_margin_m`` along
     the lane from an end that opens onto unmapped space, for ``min_s`` and ``min_distance_m``
-    (straight-line distance since the condition began)."""
+    (straight-line distance since the condition began). A new wrong-way event is the
+    continuation of an earlier one (the same driver after an id switch or a gap in its track)
+    when it is detected at most ``continue_s`` after that one's driver was last seen driving the
+    wrong way, within ``continue_gate_m`` plus ``continue_gate_mps`` per second of the gap of
+    where that driver would be now (carried on along its lane, against the direction of
+    travel, at its speed); ``continue_s = 0`` turns this off (see
+    :mod:`roadwatch.pipeline.wrongway`)."""
 
     enabled: bool
     min_speed_kmh: float
@@ -260,6 +266,9 @@ class WrongWayConfig:
     min_s: float
     tolerance_s: float
     confidence: float
+    continue_s: float = 0.0
+    continue_gate_m: float = 0.0
+    continue_gate_mps: float = 0.0
 
 
 @dataclass(frozen=True)

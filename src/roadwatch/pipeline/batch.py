@@ -36,6 +36,7 @@ from roadwatch.pipeline.stitch import (
     stop_event_ids,
     stop_gap_s,
 )
+from roadwatch.pipeline.wrongway import batch_candidates, continued_details, predecessor
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
@@ -160,6 +161,8 @@ def detect_batch(
         rn = runs(key, t, pred, tr.gap_s, tr.tolerance_s)
         origin = origins.get(tr.rule.type, t)
         make = _track_maker(tr.rule, feat, name_of, lane_ids, link, stand_start, names)
+        if tr.rule.type == "wrong_way":
+            make = _wrong_way_maker(make, feat, pred, name_of, lanes, cfg)
         events += batch_run_events(tr.rule, t, pred, rn, origin, make)
     tick(0.8)
     # -- traffic jams per carriageway
@@ -207,6 +210,34 @@ def _track_maker(
         )
 
     return make
+
+
+def _wrong_way_maker(
+    make: Callable[[int, int, float, float, float], Event],
+    feat: Features,
+    pred: np.ndarray,
+    name_of: Callable[[np.ndarray], np.ndarray],
+    lanes: LaneMap,
+    cfg: Config,
+) -> Callable[[int, int, float, float, float], Event]:
+    """``make`` for wrong-way events, with ``details["continues"]`` where one continues a lost
+    wrong-way driver (:mod:`roadwatch.pipeline.wrongway`; ``pred``: the rows of wrong-way
+    events)."""
+    fr = feat.frames
+    rows = np.flatnonzero(pred)
+    rows = rows[np.argsort(fr.t[rows], kind="stable")]
+    names = np.empty(len(fr.t), dtype=object)
+    names[rows] = [str(v) for v in name_of(rows)]
+    ww = cfg.wrong_way
+
+    def make_ww(first: int, det: int, start: float, detected: float, end: float) -> Event:
+        ev = make(first, det, start, detected, end)
+        cands, now = batch_candidates(names, fr.t, rows, feat, detected, ww.continue_s)
+        name = str(names[det])
+        a = predecessor(name, detected, start, fr.x[det], fr.y[det], cands, now, lanes, ww)
+        return ev if a is None else ev.with_(details=continued_details(ev.details, a))
+
+    return make_ww
 
 
 def track_details(kind: str, feat: Features, row: int) -> dict:

@@ -43,6 +43,9 @@ from roadwatch.rules.temporal import Runs
 
 #: The event types of a stop, which a continued stop carries over.
 STOP_TYPES = frozenset({"standing_vehicle", "standing_shoulder", "breakdown"})
+#: The event types :func:`merge_continued` joins: stops, and wrong-way drivers continued under
+#: a new id (:mod:`roadwatch.pipeline.wrongway`).
+CONTINUED_TYPES = STOP_TYPES | {"wrong_way"}
 
 
 def stop_gap_s(cfg: Config) -> float:
@@ -217,7 +220,7 @@ def merge_continued(
     order = sorted(range(len(out)), key=lambda i: (out[i].detected_time or out[i].start_time, i))
     for i in order:
         ev = out[i]
-        if ev.type not in STOP_TYPES:
+        if ev.type not in CONTINUED_TYPES:
             continue
         target = _stop_of(ev, out, by_track, rejoin_s, radius_m)
         if target is None:
@@ -239,6 +242,11 @@ def _stop_of(
 ) -> int | None:
     """Index in ``out`` of the earlier event of ``ev``'s stop (see :func:`merge_continued`)."""
     pred = ev.details.get("continues")
+    if pred is not None and ev.type == "wrong_way":  # the driver's latest wrong-way event
+        for j in reversed(by_track.get((ev.type, str(pred)), [])):
+            if out[j] is not None:
+                return j
+        return None
     if pred is not None:
         since = float(ev.details.get("stop_start_s", ev.start_time))
         for j in reversed(by_track.get((ev.type, str(pred)), [])):

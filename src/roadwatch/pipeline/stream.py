@@ -40,6 +40,7 @@ from roadwatch.pipeline.stitch import (
     stop_gap_s,
     stop_state,
 )
+from roadwatch.pipeline.wrongway import LiveDrivers, continued_details, last_samples, predecessor
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
@@ -50,6 +51,7 @@ from roadwatch.rules.temporal import RunState
 KMH = 3.6
 #: Initial number of track slots (grows by doubling).
 INITIAL_SLOTS = 64
+NO_ROWS = np.empty(0, dtype=np.int64)
 
 
 class StreamDetector:
@@ -99,6 +101,7 @@ class StreamDetector:
         self._link: list[str | None] = [None] * cap
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
         self._ww_from = np.full((cap, 2), np.nan)  # where its wrong-way run began (m)
+        self._ww_drivers = LiveDrivers(cfg.wrong_way)  # recent wrong-way drivers (continuation)
         n_roads = len(lanes.road_names)
         self._jam_rule = engine.jam_rule(cfg)
         self._jam_run = RunState(n_roads, gap, cfg.traffic_jam.tolerance_s)
@@ -386,16 +389,25 @@ class StreamDetector:
         origin = np.where(self._is_wrong_way, sw_start[:, 1:2], origin)
         lane_ids = self.lanes.lane_ids
         rules = self._tracker.rules
+        ww_rows = np.flatnonzero(preds["wrong_way"]) if "wrong_way" in preds else NO_ROWS
+        ww_names = [str(v) for v in name_of(ww_rows)]
 
         def opener(r: int, row: int, st: float, det: float) -> tuple[Event, Callable]:
             rule = rules[r]
             lane = int(feat.lane[row])
+            name = str(name_of(np.array([row]))[0])
             tracks, details = stop_event_ids(
-                str(name_of(np.array([row]))[0]),
+                name,
                 self._link[int(slots[row])] if rule.type in STOP_TYPES else None,
                 track_details(rule.type, feat, row),
                 stand_start[row],
             )
+            if rule.type == "wrong_way":  # the continuation of a lost wrong-way driver?
+                a = predecessor(
+                    name, det, st, fr.x[row], fr.y[row], self._ww_drivers.last.items(),
+                    set(ww_names), self.lanes, cfg.wrong_way,
+                )  # fmt: skip
+                details = continued_details(details, a)
             head = (rule, tracks, st, det)
             rest = (
                 float(fr.x[row]),
@@ -406,6 +418,8 @@ class StreamDetector:
             return run_event(*head, det, *rest), lambda end: run_event(*head, end, *rest)
 
         closed, opened = self._tracker.update(slots, t, pred, start, new, origin, opener)
+        if len(ww_rows) or self._ww_drivers.last:
+            self._ww_drivers.update(t, ww_names, last_samples(feat, ww_rows))
         self._closed += closed
         return self._live_causes(t, closed, opened), cond[2]
 
