@@ -166,7 +166,12 @@ class StandingConfig:
     (see :class:`BreakdownConfig`).
     A new id that starts standing within ``stitch_radius_m`` of a standing vehicle lost at most
     ``stitch_gap_s`` before continues its stop, and a stop survives a gap of up to
-    ``stitch_gap_s`` in its own track (:mod:`roadwatch.pipeline.stitch`; radius 0: neither)."""
+    ``stitch_gap_s`` in its own track (:mod:`roadwatch.pipeline.stitch`; radius 0: neither).
+    A stop is also explained by a blocked point just ahead in its lane (a closed lane the sensors
+    do not see): one of the lane's ``block_exits`` latest head exits (a slow vehicle with nothing
+    slow ahead that left the lane by changing lanes) at most ``block_memory_s`` s ago, from
+    ``block_behind_m`` m behind to ``queue_gap_m`` ahead of it (:mod:`roadwatch.pipeline.blocked`;
+    ``block_memory_s`` or ``block_exits`` 0: off)."""
 
     enabled: bool
     speed_mps: float
@@ -179,6 +184,9 @@ class StandingConfig:
     confidence: float
     stitch_gap_s: float
     stitch_radius_m: float
+    block_memory_s: float
+    block_behind_m: float
+    block_exits: int
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from roadwatch.config import Config
 from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
+from roadwatch.pipeline.blocked import blocked_batch
 from roadwatch.pipeline.causes import link_causes
 from roadwatch.pipeline.events import (
     PairAssembler,
@@ -132,6 +133,7 @@ def detect_batch(
     stand = st_rules.standing(feat, stopped)
     rn_stand = runs(key, t, stand, stop_gap, cfg.standing.tolerance_s)
     explained = st_rules.explained(stand, feat, cfg.standing)
+    explained |= blocked_batch(feat, key, stand, cfg.standing)  # a closed lane ahead
     last_expl = st_rules.last_true_time(explained, t, rn_stand.new)
     ww_pred = ww_latch = None
     if cfg.wrong_way.enabled:

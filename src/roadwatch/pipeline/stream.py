@@ -22,6 +22,7 @@ from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline import engine
 from roadwatch.pipeline.batch import after_accident, scene_mask, track_details
+from roadwatch.pipeline.blocked import BlockedState
 from roadwatch.pipeline.causes import event_key, link_causes
 from roadwatch.pipeline.events import (
     Evidence,
@@ -96,6 +97,7 @@ class StreamDetector:
         # stitching (pipeline.stitch): each slot's last sample with a known speed, and the track
         # whose stop the slot's current standing run continues
         self._stop = stop_state(cap)
+        self._blocked = BlockedState(cfg.standing, len(lanes.lane_ids), cap)
         self._link: list[str | None] = [None] * cap
         self._ww_latch = np.zeros(cap, dtype=bool)  # caught driving the wrong way
         self._ww_from = np.full((cap, 2), np.nan)  # where its wrong-way run began (m)
@@ -135,6 +137,7 @@ class StreamDetector:
         self._stopped = np.concatenate([self._stopped, np.zeros(extra, dtype=bool)])
         self._stopped_t = np.concatenate([self._stopped_t, np.full(extra, -np.inf)])
         self._stop = np.concatenate([self._stop, stop_state(extra)])
+        self._blocked.grow(cap)
         self._link.extend([None] * extra)
         self._ww_latch = np.concatenate([self._ww_latch, np.zeros(extra, dtype=bool)])
         self._ww_from = np.vstack([self._ww_from, np.full((extra, 2), np.nan)])
@@ -177,6 +180,7 @@ class StreamDetector:
         self._ww_latch[slots] = False
         self._ww_from[slots] = np.nan
         self._stop[slots] = stop_state(1)
+        self._blocked.reset(slots)
         for s in slots.tolist():
             self._link[s] = None
 
@@ -345,6 +349,7 @@ class StreamDetector:
         in_accident = in_accident | (stop["wreck"][slots] & stand)
         participant = member | (stop["part_run"][slots] & stand)
         explained = st_rules.explained(stand, feat, cfg.standing)
+        explained |= self._blocked.step(t, slots, feat, stand)
         stop["expl"][slots[explained]] = t
         last_expl = stop["expl"][slots]
         fr = feat.frames
