@@ -204,3 +204,76 @@ def test_standing_vehicle_live_updates_carry_the_cause():
     (f,) = of_type(final, "standing_vehicle")
     assert (f.details["cause"], f.details["cause_event"]) == ("breakdown", link)
     assert UPDATE_KEY not in f.details
+
+
+# -- a lane closed at a fixed place the sensors do not see (pipeline.blocked)
+CLOSE_X = 590.0  # where lane 1's queue head waits before an invisible closure (m)
+LANE3_FLOW = {k: v for k, v in FLOW.items() if not int(k[1:]) % 2}  # lane 3 only flows
+
+
+def merger(x_wait: float, t_up: float, t_leave: float):
+    """Stands in lane 1 at ``x_wait - SPACING`` (queued) until ``t_up``, creeps 7.6 m at 2 m/s
+    (below the 2.5 m/s leave speed: still stopped) to ``x_wait``, stands there and at
+    ``t_leave`` merges into lane 2: 3 m/s along, 1.5 m/s across (12 km/h, a slow head), over the
+    lane boundary at y = 7.25 after (7.25 - 5.375) / 1.5 = 1.25 s, then on in lane 2."""
+
+    def at(t):
+        return np.clip(x_wait - SPACING + 2.0 * (t - t_up), x_wait - SPACING, x_wait)
+
+    def fn(t):
+        x = np.where(t >= t_leave, at(np.float64(t_leave)) + 3.0 * (t - t_leave), at(t))
+        y = np.clip(LANE1 + 1.5 * (t - t_leave), LANE1, LANE2)
+        return x, y
+
+    return fn
+
+
+def closure_scene(block_memory_s: float | None = None):
+    """H0 stands at the closure from 0 s and merges at 20 s; H1 queues behind it from 10 s,
+    moves up at 20 s and merges at 60 s; H2 queues behind H1 from 30 s, moves up at 60 s and
+    merges at 100 s. Each track ends 4 s after it merges; lane 3 flows throughout."""
+    tracks = {
+        **LANE3_FLOW,
+        "H0": (merger(CLOSE_X, -10.0, 20.0), "CAR", 0, 24),
+        "H1": (merger(CLOSE_X, 20.0, 60.0), "CAR", 10, 64),
+        "H2": (merger(CLOSE_X, 60.0, 100.0), "CAR", 30, 104),
+    }
+    cfg = DEFAULT
+    if block_memory_s is not None:
+        cfg = DEFAULT.with_(standing={"block_memory_s": block_memory_s})
+    return run_both(scene(tracks, 110.0), cfg)
+
+
+def test_a_closure_queue_is_no_breakdown():
+    # H1 (H2) sees H0 (H1) ahead in lane 1 until its last sample there at 21.2 s (61.2 s);
+    # then it waits with nothing visible ahead until 60 s (100 s): 38.8 s, more than the 30 s
+    # of breakdown.min_s. But H0 (H1) left lane 1 as a slow head from 590 m + 3 x 1.2 = 593.6 m
+    # (its last sample in lane 1), 3.6 m ahead of where H1 (H2) waits: a blocked point ahead
+    ev = closure_scene()
+    assert of_type(ev, "breakdown") == []
+    assert of_type(ev, "accident") == []
+    # without blocked points, both waits are breakdowns 30 s after that last sample
+    blind = closure_scene(block_memory_s=0.0)
+    bds = sorted(of_type(blind, "breakdown"), key=lambda e: e.detected_time)
+    assert [e.track_ids for e in bds] == [("H1",), ("H2",)]
+    assert [e.detected_time for e in bds] == pytest.approx([51.2, 91.2])
+
+
+def test_a_broken_down_vehicle_at_the_head_of_its_queue_is_still_a_breakdown():
+    # B stands at the head of lane 1 (590 m) from the start (speed known from 0.1 s); Q1
+    # queues behind it at 590 - 2 x 7.6 = 574.8 m (a 10.6 m gap) from 10 s and merges into
+    # lane 2 at 25 s with B ahead (no head exit; and from 574.8 + 3.6 = 578.4 m, 11.6 m
+    # behind B), Q2 the same from 35 s, merging at 45 s: B is a breakdown at 0.1 + 30 s,
+    # exactly as without blocked points
+    tracks = {
+        **LANE3_FLOW,
+        "B": (still(CLOSE_X, LANE1), "CAR", 0, 999),
+        "Q1": (merger(CLOSE_X - SPACING, 999.0, 25.0), "CAR", 10, 29),
+        "Q2": (merger(CLOSE_X - SPACING, 999.0, 45.0), "CAR", 35, 49),
+    }
+    rec = scene(tracks, 60.0)
+    ev = run_both(rec)
+    (bd,) = of_type(ev, "breakdown")
+    assert bd.track_ids == ("B",)
+    assert (bd.start_time, bd.detected_time) == pytest.approx((0.1, 30.1))
+    assert ev == run_both(rec, DEFAULT.with_(standing={"block_memory_s": 0.0}))
