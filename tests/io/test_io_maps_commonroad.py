@@ -104,6 +104,29 @@ def _scenario(tmp_path: Path, body: str) -> Path:
     return path
 
 
+def _planning_problem(*lanelet_refs: int) -> str:
+    """A planning problem whose goal region names lanelets by reference, as the public
+    NGSIM-based CommonRoad benchmark scenarios do."""
+    refs = "".join(f'<lanelet ref="{r}"/>' for r in lanelet_refs)
+    return (
+        '<planningProblem id="900"><initialState><position><point><x>5</x><y>1.75</y></point>'
+        "</position><time><exact>0</exact></time></initialState>"
+        f"<goalState><position>{refs}</position><time><intervalStart>0</intervalStart>"
+        "<intervalEnd>50</intervalEnd></time></goalState></planningProblem>"
+    )
+
+
+@pytest.mark.parametrize("wrapped", [False, True])
+def test_planning_problem_lanelet_refs_are_not_lanelets(tmp_path: Path, wrapped: bool) -> None:
+    lanes = _lanelet(1, 0, 0, 100, extra='<successor ref="2"/>') + _lanelet(2, 0, 100, 200)
+    if wrapped:
+        lanes = f"<laneletNetwork>{lanes}</laneletNetwork>"
+    lane_map = read_map(_scenario(tmp_path, lanes + _planning_problem(2, 1)))
+    assert lane_map.lane_ids == ("1-2",)
+    assert lane_map.lane(0).length == 200.0
+    assert lane_map.lane(0).extras["lanelets"] == [1, 2]
+
+
 def test_chains_one_to_one_successors_and_keeps_splits(tmp_path: Path) -> None:
     body = (
         _lanelet(

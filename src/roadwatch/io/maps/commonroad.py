@@ -53,10 +53,17 @@ def read_commonroad(path: str | Path) -> LaneMap:
     except ET.ParseError as err:
         raise InputError(f"not well-formed CommonRoad XML ({err})", source=source) from None
     signs = _speed_signs(root, source)
-    pieces = [p for elem in root.iter("lanelet") if (p := _piece(elem, signs, source)) is not None]
+    pieces = [p for elem in network_lanelets(root) if (p := _piece(elem, signs, source)) is not None]
     geo = root.find("location/geoTransformation")
     georef = None if geo is None else _georef(geo, source)
     return lanes_from_pieces(pieces, source=source, georef=georef)
+
+
+def network_lanelets(root: ET.Element) -> list[ET.Element]:
+    """The lanelet network's ``<lanelet>`` elements: children of ``<commonRoad>`` (or of a
+    ``<laneletNetwork>`` wrapper), never the ``<lanelet ref="..."/>`` references of planning
+    problems' goal regions."""
+    return [*root.findall("lanelet"), *root.findall("laneletNetwork/lanelet")]
 
 
 def _speed_signs(root: ET.Element, source: str) -> dict[str, float]:
