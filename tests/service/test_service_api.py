@@ -125,6 +125,41 @@ def test_invalid_json_and_empty_body(srv):
     assert r.status_code == 400 and "empty" in r.json()["error"]
 
 
+@pytest.mark.parametrize(
+    ("body", "as_json", "as_lines"),
+    [
+        (b"[]", "empty array", "row 1: a frame is a JSON object, got list"),
+        (b"[" * 5000 + b"]" * 5000, "nested too deeply", "nested too deeply"),
+        (b'{"a":' * 3000 + b"1" + b"}" * 3000, "nested too deeply", "nested too deeply"),
+        (b"[" * 800 + b"]" * 800, "a frame is a JSON object", "a frame is a JSON object"),
+    ],
+)
+def test_empty_and_deep_bodies_are_400(srv, body, as_json, as_lines):
+    for ctype, message in (("application/json", as_json), ("application/x-ndjson", as_lines)):
+        r = srv.client(INGEST).post(
+            "/api/v1/sites/a/frames", content=body, headers={"Content-Type": ctype}
+        )
+        assert r.status_code == 400, (ctype, r.text[:200])
+        assert message in r.json()["error"]
+
+
+def test_long_strings_are_refused_with_a_short_line(srv):
+    c = srv.client(INGEST)
+    long_id = "7" * 100_000
+    r = c.post("/api/v1/sites/a/frames", content=orjson.dumps(frame(9.0, track_id=long_id)))
+    assert r.status_code == 400
+    err = r.json()["error"]
+    assert "'objects[0].track_id'" in err and "100000 characters (at most 128)" in err
+    assert len(err) < 300
+    r = c.post("/api/v1/sites/a/frames", content=orjson.dumps(frame(9.0, track_id="7" * 128)))
+    assert r.status_code == 202
+    r = c.post(
+        "/api/v1/sites/a/frames", content=orjson.dumps(frame(9.1, **{"class": "Z" * 50_000}))
+    )
+    assert r.status_code == 400 and len(r.json()["error"]) < 300
+    assert "'objects[0].class'" in r.json()["error"]
+
+
 def test_bodies_as_array_and_untyped_json_lines(srv):
     c = srv.client(INGEST)
     r = c.post("/api/v1/sites/a/frames", content=orjson.dumps([frame(50.0), frame(50.1)]))
@@ -227,6 +262,11 @@ def test_events_filters_and_one_event(srv, scenarios):
     assert op.get(f"/api/v1/events/{ww[0]['id']}/deliveries").json() == {"deliveries": []}
     # operator actions: a new version each; a transition not allowed is 409
     eid = ww[0]["id"]
+    r = op.post(f"/api/v1/events/{eid}/acknowledge", json={"note": "n" * 1_000_000})
+    assert r.status_code == 413  # over the body limit of 200,000 bytes
+    r = op.post(f"/api/v1/events/{eid}/acknowledge", json={"note": "n" * 2001})
+    assert r.status_code == 400 and "2001 characters (at most 2000)" in r.json()["error"]
+    assert op.get(f"/api/v1/events/{eid}").json()["version"] == one["version"]  # nothing changed
     r = op.post(f"/api/v1/events/{eid}/acknowledge", json={"note": "seen on camera 2"})
     assert r.status_code == 200
     ack = r.json()

@@ -54,12 +54,24 @@ def test_window_images_map_to_the_nearest_frame_within_half_an_interval():
     assert src.n_images == 2
 
 
-def test_check_jpeg():
-    check_jpeg(jpeg())
+def claiming(data: bytes, width: int, height: int) -> bytes:
+    """A JPEG whose frame header (SOF0) claims ``width`` x ``height`` px: the rest unchanged."""
+    at = data.index(b"\xff\xc0") + 5  # marker, length (2), precision (1), then height, width
+    return data[:at] + height.to_bytes(2, "big") + width.to_bytes(2, "big") + data[at + 4 :]
+
+
+@pytest.mark.parametrize(
+    ("width", "height", "message"),
+    [(60000, 60000, "over the limit of 1000000 pixels"), (1001, 1000, "1001 x 1000 px")],
+)
+def test_check_jpeg(width, height, message):
+    check_jpeg(jpeg(), 1_000_000)
     with pytest.raises(InputError, match="not a JPEG"):
-        check_jpeg(b"\x89PNG....")
+        check_jpeg(b"\x89PNG....", 1_000_000)
     with pytest.raises(InputError, match="readable"):
-        check_jpeg(jpeg()[:40])
+        check_jpeg(jpeg()[:40], 1_000_000)
+    with pytest.raises(InputError, match=message):
+        check_jpeg(claiming(jpeg(), width, height), 1_000_000)
 
 
 @pytest.fixture(scope="module")
@@ -167,6 +179,8 @@ def test_image_endpoint_refuses_bad_input(server_factory, tmp_path, camera_image
     assert r.status_code == 400 and "JPEG" in r.json()["error"]
     big = b"\xff\xd8\xff" + b"\0" * (4 * 1024 * 1024)
     assert post(content=big, params={"timestamp": 7.0}).status_code == 413
+    r = post(content=claiming(jpeg(), 60000, 60000), params={"timestamp": 7.0})
+    assert r.status_code == 400 and "pixels" in r.json()["error"]
     assert post(path="/api/v1/sites/demo/cameras/nope/images").status_code == 404
     assert post(client=srv.client("wrong")).status_code == 401
     assert post(client=srv.client(OPERATOR)).status_code == 403

@@ -14,7 +14,7 @@ from roadwatch.service import frames as F
 def per_object(doc, monkeypatch):
     """The per-object check alone (what the column-wise path must agree with)."""
     with monkeypatch.context() as m:
-        m.setattr(F, "_fast_frame", lambda d: None)
+        m.setattr(F, "_fast_frame", lambda d, max_id=None: None)
         return F.parse_frame(doc)
 
 

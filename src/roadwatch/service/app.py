@@ -142,7 +142,7 @@ class Api:
     async def _accept(self, site: SiteRunner, body: bytes, ctype: str | None) -> dict[str, Any]:
         """Parse and accept one body: ``{"accepted": n}`` or ``{"status", "error"}``."""
         try:
-            frames = parse_body(body, ctype)
+            frames = parse_body(body, ctype, max_id_chars=self.svc.settings.max_id_chars)
             n = await run_in_threadpool(site.accept, frames)
         except InputError as err:
             self.svc.metrics.frames_refused.labels(site.id, "400").inc()
@@ -173,7 +173,7 @@ class Api:
         if isinstance(data, Response):
             return data
         try:
-            check_jpeg(data)
+            check_jpeg(data, self.svc.settings.max_image_pixels)
             n = site.add_image(camera, t, data)
         except InputError as err:
             return error(409 if err.field == "timestamp" else 400, str(err))
@@ -303,6 +303,9 @@ class Api:
             note = doc.get("note")
             if note is not None and not isinstance(note, str):
                 return error(400, "field 'note': expected a string")
+            limit = self.svc.settings.max_note_chars
+            if note is not None and len(note) > limit:
+                return error(400, f"field 'note': {len(note)} characters (at most {limit})")
         row = await run_in_threadpool(self.svc.store.incident, eid)
         if row is None or row["site"] not in self.svc.sites:
             return error(404, f"unknown event {eid!r}")

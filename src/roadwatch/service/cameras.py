@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import io
 import threading
+import warnings
 from collections import deque
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -35,13 +36,26 @@ WINDOW_MARGIN_S = 0.5
 JPEG_MAGIC = b"\xff\xd8\xff"
 
 
-def check_jpeg(data: bytes) -> None:
-    """Raise :class:`InputError` (field ``body``) unless ``data`` is a readable JPEG."""
+def check_jpeg(data: bytes, max_pixels: int) -> None:
+    """Raise :class:`InputError` (field ``body``) unless ``data`` is a readable JPEG of at most
+    ``max_pixels`` pixels (its header's width x height, checked before anything is decoded)."""
     if not data.startswith(JPEG_MAGIC):
         raise InputError("not a JPEG image (expected FF D8 FF at the start)", field="body")
     try:
-        with Image.open(io.BytesIO(data)) as im:
-            im.verify()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data)) as im:
+                w, h = im.size
+                if w * h > max_pixels:
+                    raise InputError(
+                        f"image of {w} x {h} px is over the limit of {max_pixels} pixels",
+                        field="body",
+                    )
+                im.verify()
+    except Image.DecompressionBombError as err:  # header far over PIL's own limit
+        raise InputError(
+            f"image over the limit of {max_pixels} pixels ({err})", field="body"
+        ) from None
     except (UnidentifiedImageError, OSError, SyntaxError) as err:
         raise InputError(f"not a readable JPEG ({err})", field="body") from None
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import orjson
 
-from roadwatch.classes import CLASS_CODE, DEFAULT_SIZE_TABLE, normalize_class
+from roadwatch.classes import CLASS_CODE, CLASS_NAMES, DEFAULT_SIZE_TABLE, normalize_class
 from roadwatch.errors import InputError
 
 #: Optional numeric object fields (contract section 1) and their lower bounds (None: any).
@@ -44,6 +44,9 @@ _LOWS = np.array(
 _SIZE_DIM = {"length": 0, "width": 1}  # columns of DEFAULT_SIZE_TABLE
 _NAN_COLUMNS = ("yaw", "vx", "vy", "score")  # detector columns NaN where not given
 NDJSON_TYPES = ("application/x-ndjson", "application/jsonl", "application/json-lines")
+#: Default longest ``track_id`` (characters) a frame may carry (``ServiceSettings.max_id_chars``).
+MAX_TRACK_ID_CHARS = 128
+_TOO_DEEP = "JSON nested too deeply (over orjson's 1024 levels; a frame has 4)"
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,7 @@ def _columns(t: float, objs: list[dict[str, Any]]) -> dict[str, Any]:
     return cols
 
 
-def _fast_frame(doc: Any) -> Frame | None:
+def _fast_frame(doc: Any, max_id: int = MAX_TRACK_ID_CHARS) -> Frame | None:
     """The frame of ``doc`` validated column-wise over all its objects, when it is already in
     normal form (string track ids, contract class spellings, numbers, only known keys, no
     nulls); None otherwise — :func:`parse_frame` then checks it object by object, normalises
@@ -105,6 +108,8 @@ def _fast_frame(doc: Any) -> Frame | None:
     n = len(objs)
     ids = [o.get("track_id") for o in objs]
     if n and (set(map(type, ids)) != {str} or "" in ids or len(set(ids)) != n):
+        return None
+    if n and max(map(len, ids)) > max_id:
         return None
     names = [o.get("class", "CAR") for o in objs] if "class" in keys else []
     if not set(names) <= _CLASS_SET:
@@ -144,13 +149,22 @@ def _fast_frame(doc: Any) -> Frame | None:
     return Frame(float(t), doc, cols)
 
 
+def _show(value: Any, chars: int = 40) -> str:
+    """``repr(value)`` cut to ``chars`` characters: an error line never echoes a huge input."""
+    text = repr(value)
+    return text if len(text) <= chars else text[: chars - 1] + "…"
+
+
 def _loads(line: bytes, row: int) -> Any:
     try:
         return orjson.loads(line)
-    except orjson.JSONDecodeError:
-        pass
+    except orjson.JSONDecodeError as err:
+        if "recursion" in str(err).lower():
+            raise InputError(_TOO_DEEP, field="body", row=row) from None
     try:  # the standard parser reads NaN / Infinity: the error can then name the field
         return json.loads(line)
+    except RecursionError:
+        raise InputError(_TOO_DEEP, field="body", row=row) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise InputError(f"not valid JSON ({err})", field="body", row=row) from None
 
@@ -158,18 +172,21 @@ def _loads(line: bytes, row: int) -> Any:
 def _number(obj: dict, key: str, where: str, row: int, low: float | None = None) -> float:
     v = obj[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise InputError(f"expected a number, got {v!r}", field=f"{where}{key}", row=row)
+        raise InputError(f"expected a number, got {_show(v)}", field=f"{where}{key}", row=row)
     v = float(v)
     if not math.isfinite(v):
-        raise InputError(f"expected a finite number, got {v!r}", field=f"{where}{key}", row=row)
+        raise InputError(
+            f"expected a finite number, got {_show(v)}", field=f"{where}{key}", row=row
+        )
     if low is not None and v < low:
-        raise InputError(f"must be >= {low:g}, got {v!r}", field=f"{where}{key}", row=row)
+        raise InputError(f"must be >= {low:g}, got {_show(v)}", field=f"{where}{key}", row=row)
     return v
 
 
-def parse_frame(doc: Any, row: int = 1) -> Frame:
-    """Validate one parsed frame object; ``row`` is its 1-based line in the body."""
-    fast = _fast_frame(doc)
+def parse_frame(doc: Any, row: int = 1, *, max_id_chars: int = MAX_TRACK_ID_CHARS) -> Frame:
+    """Validate one parsed frame object; ``row`` is its 1-based line in the body; track ids
+    are at most ``max_id_chars`` characters."""
+    fast = _fast_frame(doc, max_id_chars)
     if fast is not None:
         return fast
     if not isinstance(doc, dict):
@@ -179,22 +196,28 @@ def parse_frame(doc: Any, row: int = 1) -> Frame:
     t = _number(doc, "timestamp", "", row)
     objs = doc.get("objects", None)
     if not isinstance(objs, list):
-        raise InputError(f"expected a list, got {objs!r}", field="objects", row=row)
+        raise InputError(f"expected a list, got {_show(objs)}", field="objects", row=row)
     out: list[dict[str, Any]] = []
     seen: set[str] = set()
     for i, obj in enumerate(objs):
         where = f"objects[{i}]."
         if not isinstance(obj, dict):
-            raise InputError(f"expected an object, got {obj!r}", field=where[:-1], row=row)
+            raise InputError(f"expected an object, got {_show(obj)}", field=where[:-1], row=row)
         tid = obj.get("track_id")
         if isinstance(tid, bool) or not isinstance(tid, str | int) or str(tid) == "":
             raise InputError(
-                f"expected a non-empty string, got {tid!r}", field=f"{where}track_id", row=row
+                f"expected a non-empty string, got {_show(tid)}", field=f"{where}track_id", row=row
             )
         tid = str(tid)
+        if len(tid) > max_id_chars:
+            raise InputError(
+                f"track id of {len(tid)} characters (at most {max_id_chars})",
+                field=f"{where}track_id",
+                row=row,
+            )
         if tid in seen:
             raise InputError(
-                f"track id {tid!r} twice in one frame", field=f"{where}track_id", row=row
+                f"track id {_show(tid)} twice in one frame", field=f"{where}track_id", row=row
             )
         seen.add(tid)
         clean: dict[str, Any] = {"track_id": tid}
@@ -205,11 +228,17 @@ def parse_frame(doc: Any, row: int = 1) -> Frame:
         cls = obj.get("class")
         if cls is not None:
             if not isinstance(cls, str):
-                raise InputError(f"expected a string, got {cls!r}", field=f"{where}class", row=row)
+                raise InputError(
+                    f"expected a string, got {_show(cls)}", field=f"{where}class", row=row
+                )
             try:
                 clean["class"] = normalize_class(cls)
-            except ValueError as err:
-                raise InputError(str(err), field=f"{where}class", row=row) from None
+            except ValueError:
+                raise InputError(
+                    f"unknown class {_show(cls)} (expected one of {', '.join(CLASS_NAMES)})",
+                    field=f"{where}class",
+                    row=row,
+                ) from None
         for key, low in NUMERIC_FIELDS.items():
             if obj.get(key) is not None:
                 clean[key] = _number(obj, key, where, row, low)
@@ -221,23 +250,30 @@ def parse_frame(doc: Any, row: int = 1) -> Frame:
     return Frame(t, {"timestamp": t, "objects": out}, _columns(t, out))
 
 
-def parse_body(body: bytes, content_type: str | None) -> list[Frame]:
-    """All frames of a request body: one JSON object, a JSON array of them, or JSON Lines
-    (blank lines skipped; also when sent without an NDJSON content type). Raises :class:`InputError` for the first bad frame or field, and for
-    the order of timestamps, which :func:`first_disorder` checks."""
+def parse_body(
+    body: bytes, content_type: str | None, *, max_id_chars: int = MAX_TRACK_ID_CHARS
+) -> list[Frame]:
+    """All frames of a request body (at least one): one JSON object, a JSON array of them, or
+    JSON Lines (blank lines skipped; also when sent without an NDJSON content type). Raises
+    :class:`InputError` for an empty body or array, JSON nested deeper than orjson's limit, and
+    the first bad frame or field; :func:`first_disorder` checks the order of timestamps."""
     ctype = (content_type or "").split(";")[0].strip().lower()
     if not body.strip():
         raise InputError("empty body: expected a frame (JSON object) or JSON Lines", field="body")
     if ctype not in NDJSON_TYPES:
         try:
             doc = orjson.loads(body)
-        except orjson.JSONDecodeError:
+        except orjson.JSONDecodeError as err:
+            if "recursion" in str(err).lower():
+                raise InputError(_TOO_DEEP, field="body") from None
             doc = None  # JSON Lines sent as JSON, or an error the line parser names
         else:
             docs = doc if isinstance(doc, list) else [doc]  # an array of frames is a body too
-            return [parse_frame(d, row) for row, d in enumerate(docs, 1)]
+            if not docs:
+                raise InputError("empty array: expected at least one frame", field="body")
+            return [parse_frame(d, row, max_id_chars=max_id_chars) for row, d in enumerate(docs, 1)]
     lines = [(k + 1, ln) for k, ln in enumerate(body.split(b"\n")) if ln.strip()]
-    return [parse_frame(_loads(ln, row), row) for row, ln in lines]
+    return [parse_frame(_loads(ln, row), row, max_id_chars=max_id_chars) for row, ln in lines]
 
 
 def first_disorder(frames: list[Frame], after: float | None) -> int | None:

@@ -33,6 +33,7 @@ from roadwatch.errors import InputError
 from roadwatch.io.lanes import read_lanes
 from roadwatch.road.georef import Georeference
 from roadwatch.road.lanes import LaneMap
+from roadwatch.service.frames import MAX_TRACK_ID_CHARS
 from roadwatch.vision.camera import Camera
 
 SITE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -66,7 +67,9 @@ class ServiceSettings:
     the log keeps before the checkpoint. ``retry_base_s``/``retry_max_s``: back-off of the
     dispatchers (doubling). ``sse_rate_hz``: default rate of a site's live frame stream.
     ``image_buffer_bytes``: JPEG bytes each camera's ring keeps (the oldest dropped);
-    ``max_image_bytes``: largest image body (more: 413).
+    ``max_image_bytes``: largest image body (more: 413); ``max_image_pixels``: largest image
+    (width x height from its header, more: 400). ``max_id_chars``: longest track id of a frame;
+    ``max_note_chars``: longest operator note (more: 400).
     """
 
     host: str = "127.0.0.1"
@@ -88,6 +91,9 @@ class ServiceSettings:
     sse_rate_hz: float = 10.0
     image_buffer_bytes: int = 64 * 1024 * 1024
     max_image_bytes: int = 4 * 1024 * 1024
+    max_image_pixels: int = 40_000_000
+    max_id_chars: int = MAX_TRACK_ID_CHARS
+    max_note_chars: int = 2000
     sites: tuple[SiteSpec, ...] = field(default_factory=tuple)
 
     def with_(self, **changes: Any) -> ServiceSettings:

@@ -53,7 +53,9 @@ def read_commonroad(path: str | Path) -> LaneMap:
     except ET.ParseError as err:
         raise InputError(f"not well-formed CommonRoad XML ({err})", source=source) from None
     signs = _speed_signs(root, source)
-    pieces = [p for elem in network_lanelets(root) if (p := _piece(elem, signs, source)) is not None]
+    pieces = [
+        p for elem in network_lanelets(root) if (p := _piece(elem, signs, source)) is not None
+    ]
     geo = root.find("location/geoTransformation")
     georef = None if geo is None else _georef(geo, source)
     return lanes_from_pieces(pieces, source=source, georef=georef)
