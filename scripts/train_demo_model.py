@@ -56,6 +56,7 @@ from roadwatch.vision.train import (
     REDUCED_MAX_CHANNELS,
     REDUCED_WIDTH,
     limit_torch_threads,
+    recipe,
     reduced_model_yaml,
     train,
 )
@@ -224,12 +225,7 @@ def main() -> int:
         epochs=a.epochs,
         batch=a.batch,
         seed=a.seed,
-        extra={
-            "close_mosaic": 5,
-            "cache": "ram",
-            "warmup_epochs": 1 if a.init else 3,
-            **({"time": a.hours} if a.hours else {}),
-        },
+        extra=recipe(fine_tune=bool(a.init), hours=a.hours),
     )
     print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
     a.output.parent.mkdir(parents=True, exist_ok=True)

@@ -59,7 +59,9 @@ from roadwatch.vision.train import (
     REDUCED_MAX_CHANNELS,
     REDUCED_WIDTH,
     limit_torch_threads,
+    recipe,
     reduced_model_yaml,
+    resume,
     train,
     weights_from_onnx,
 )
@@ -144,10 +146,14 @@ def main() -> int:
     ap.add_argument("--epochs", type=int, default=60)
     ap.add_argument("--hours", type=float, default=None, help="train for this long instead (h)")
     ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--workers", type=int, default=2, help="data-loader processes")
     ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
     ap.add_argument("--init-onnx", type=Path, default=None, help="start from this ONNX export")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--eval-only", type=Path, default=None, help="only score this ONNX model")
+    ap.add_argument(
+        "--resume", action="store_true", help="continue WORK/train/weights/last.pt, then score"
+    )
     a = ap.parse_args()
     if a.threads:
         os.environ["OMP_NUM_THREADS"] = str(a.threads)
@@ -156,6 +162,12 @@ def main() -> int:
     if a.eval_only:
         report(a.eval_only, items, split, a.imgsz)
         return 0
+    if a.resume:
+        if a.threads:
+            limit_torch_threads(a.threads)
+        return finish(
+            resume(a.work / "train" / "weights" / "last.pt", imgsz=a.imgsz), a, items, split
+        )
     t0 = time.perf_counter()
     train_items = [it for it, s in zip(items, split, strict=True) if s == 0]
     extra = degraded_copies(train_items, a.copies, a.seed) + render_items(a.synthetic, 1000)
@@ -184,21 +196,16 @@ def main() -> int:
         imgsz=a.imgsz,
         epochs=a.epochs,
         batch=a.batch,
+        workers=a.workers,
         seed=a.seed,
-        extra={
-            "close_mosaic": 3,
-            "cache": "ram",
-            "warmup_epochs": 1 if a.init or a.init_onnx else 2,
-            "scale": 0.6,
-            "degrees": 3.0,
-            "hsv_h": 0.02,
-            "hsv_s": 0.7,
-            "hsv_v": 0.5,
-            "mixup": 0.05,
-            **({"time": a.hours} if a.hours else {}),
-        },
+        extra=recipe(fine_tune=bool(a.init or a.init_onnx), hours=a.hours),
     )
     print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
+    return finish(result, a, items, split)
+
+
+def finish(result, a: argparse.Namespace, items: list[LabelledImage], split: np.ndarray) -> int:
+    """Copy the export to WORK/accident_real.onnx and score it on the real val and test clips."""
     out = a.work / "accident_real.onnx"
     shutil.copyfile(result.onnx, out)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")

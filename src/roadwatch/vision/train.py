@@ -36,6 +36,42 @@ FALLBACK_FONTS: tuple[str, ...] = (
 )
 
 
+#: Provenance written into every exported model (see docs/models.md): the weights are
+#: roadwatch's, trained on CC BY 4.0 frames and synthetic renders, released under Apache-2.0.
+MODEL_METADATA: dict[str, str] = {
+    "author": "roadwatch developers",
+    "license": "Apache-2.0",
+    "description": "roadwatch accident verifier (YOLOv8 architecture, one class: accident)",
+    "docs": "docs/models.md",
+    "data": "Roboflow Universe 'Accident detection model' v1 (CC BY 4.0) + roadwatch synthetic renders",
+}
+
+#: ultralytics overrides shared by the demo and the real-frame training scripts: geometric and
+#: HSV augmentation for fixed roadside cameras (``scale`` 0.6 for the spread of object sizes,
+#: ``degrees`` 3 for camera roll, ``hsv_v`` 0.5 for day to night), mosaic closed for the last
+#: epochs, images cached in RAM. The photometric CCTV degradations (blur, JPEG, fog, rain) are
+#: :mod:`roadwatch.vision.augment`'s, applied to copies of the frames before training.
+RECIPE: dict[str, float | int | str] = {
+    "cache": "ram",
+    "close_mosaic": 3,
+    "scale": 0.6,
+    "degrees": 3.0,
+    "hsv_h": 0.02,
+    "hsv_s": 0.7,
+    "hsv_v": 0.5,
+    "mixup": 0.05,
+}
+
+
+def recipe(*, fine_tune: bool, hours: float | None = None) -> dict[str, float | int | str]:
+    """:data:`RECIPE` plus the warm-up (1 epoch when ``fine_tune`` starts from trained weights,
+    else 3) and, with ``hours``, ultralytics' wall-time budget (h) in place of the epoch count."""
+    out = {**RECIPE, "warmup_epochs": 1 if fine_tune else 3}
+    if hours:
+        out["time"] = float(hours)
+    return out
+
+
 @dataclass(frozen=True)
 class TrainResult:
     """Paths written by :func:`train`: ``weights`` (.pt), ``onnx`` (the export), ``run_dir``."""
@@ -191,6 +227,27 @@ def train(
     return TrainResult(weights=best, onnx=onnx, run_dir=run_dir)
 
 
+def resume(last_weights: str | Path, *, imgsz: int | None = None) -> TrainResult:
+    """Continue an interrupted :func:`train` run from its ``weights/last.pt`` (saved after every
+    epoch): same data, arguments, optimiser state and epoch count as the run it belongs to. The
+    result's ONNX export is traced at ``imgsz`` px (default: the run's own)."""
+    last = Path(last_weights)
+    if not last.is_file():
+        raise InputError("checkpoint not found", source=last, field="resume")
+    offline_environment()
+    _ultralytics()
+    from ultralytics import YOLO
+
+    yolo = YOLO(str(last), task="detect")
+    yolo.train(resume=True)
+    run_dir = last.parent.parent
+    best = run_dir / "weights" / "best.pt"
+    if not best.is_file():
+        best = last
+    size = imgsz or int(yolo.ckpt.get("train_args", {}).get("imgsz", PAPER_IMGSZ))
+    return TrainResult(weights=best, onnx=export_onnx(best, imgsz=size), run_dir=run_dir)
+
+
 def export_onnx(weights: str | Path, *, imgsz: int, dynamic: bool = True) -> Path:
     """Export trained weights to ONNX, simplified with onnxslim; returns its path (the weights'
     path with ``.onnx``).
@@ -212,7 +269,25 @@ def export_onnx(weights: str | Path, *, imgsz: int, dynamic: bool = True) -> Pat
     path = YOLO(str(weights), task="detect").export(
         format="onnx", imgsz=int(imgsz), dynamic=dynamic, simplify=True, device="cpu"
     )
-    return Path(path)
+    return set_model_metadata(Path(path))
+
+
+def set_model_metadata(onnx_path: Path, meta: dict[str, str] | None = None) -> Path:
+    """Replace the export's provenance metadata with :data:`MODEL_METADATA` (and ``meta``):
+    ultralytics stamps every export ``license: AGPL-3.0`` and its own author and docs, which
+    are the tool's, not the model's. Keeps ``imgsz``, ``names``, ``stride`` and the rest."""
+    import onnx
+
+    model = onnx.load(str(onnx_path))
+    props = {p.key: p.value for p in model.metadata_props}
+    props.update(MODEL_METADATA)
+    props.update(meta or {})
+    del model.metadata_props[:]
+    for key, value in props.items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.save(model, str(onnx_path))
+    return onnx_path
 
 
 def predict_ms(weights: str | Path, images: list, *, imgsz: int, repeats: int = 1) -> float:
