@@ -10,6 +10,7 @@ import pytest
 from service_helpers import detect_stream, frames_of, post_all
 
 from roadwatch.service.book import contract_event
+from roadwatch.service.schema import MIGRATIONS
 
 PG = "postgresql://127.0.0.1:5432/test"
 
@@ -48,5 +49,7 @@ def test_postgres_store_survives_sigkill(server_factory, scenarios, cli, tmp_pat
     # everything is in the schema of this run, none of it under --data
     n = conn.execute(f"SELECT COUNT(*) FROM {schema}.incidents").fetchone()[0]
     assert n == len(want)
-    assert conn.execute(f"SELECT version FROM {schema}.schema_version").fetchone()[0] == 1
+    assert conn.execute(f"SELECT version FROM {schema}.schema_version").fetchone()[0] == len(
+        MIGRATIONS
+    )
     assert not (srv.data / "roadwatch.sqlite3").exists()

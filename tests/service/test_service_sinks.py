@@ -6,12 +6,15 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import os
 import socket
+import subprocess
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import orjson
+import pytest
 from service_helpers import frames_of, free_port, post_all, wait_for
 
 SECRET = "webhook-secret-for-tests"
@@ -19,18 +22,26 @@ BROKER = ("127.0.0.1", 1883)
 
 
 class Receiver:
-    """A webhook endpoint: answers 503 while ``down``, else records and answers 204."""
+    """A webhook endpoint: answers 503 while ``down`` (and, with ``flaky``, to the first
+    attempt of every odd version once it is up), else records and answers 204."""
 
-    def __init__(self) -> None:
-        self.down = True
+    def __init__(self, *, down: bool = True, flaky: bool = False) -> None:
+        self.down = down
+        self.flaky = flaky
         self.got: list[tuple[dict, bytes]] = []
         self.refused = 0
+        tried: set[str] = set()
         outer = self
 
         class Handler(BaseHTTPRequestHandler):
             def do_POST(self) -> None:
                 body = self.rfile.read(int(self.headers["Content-Length"]))
-                if outer.down:
+                key = self.headers["Idempotency-Key"]
+                odd = int(key.rpartition(":")[2]) % 2
+                first_odd = outer.flaky and not outer.down and odd and key not in tried
+                if not outer.down:
+                    tried.add(key)
+                if outer.down or first_odd:
                     outer.refused += 1
                     self.send_response(503)
                 else:
@@ -78,7 +89,8 @@ def _subscribe(prefix: str):
 
 
 def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
-    """Without a broker on 127.0.0.1:1883 the MQTT half is left out (the webhook half runs)."""
+    """Without a broker on 127.0.0.1:1883 the MQTT half is skipped, with its reason, after the
+    webhook half has run."""
     broker = _broker_up()
     folder = scenarios["synth"]
     prefix = f"rwtest{int(time.time() * 1000)}"
@@ -146,7 +158,7 @@ def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
     assert all(d["status"] == "delivered" and d["delivered_at"] for d in dels)
     hook.http.shutdown()
     if not broker:
-        return
+        pytest.skip("MQTT half: no broker on 127.0.0.1:1883 (the webhook half passed)")
     # MQTT: the event JSON per version on <prefix>/<site>/events/<type>, DENMs for confirmed
     for topic, ev in got:
         if "/events/" in topic:
@@ -164,3 +176,125 @@ def test_webhook_outage_and_mqtt(server_factory, scenarios, tmp_path):
     )  # fmt: skip  (the accidents were all withdrawn candidates)
     sub.loop_stop()
     sub.disconnect()
+
+
+class Mosquitto:
+    """A Mosquitto broker of the test's own on a free loopback port, with persistence, so that a
+    durable subscriber keeps its queued messages across :meth:`stop` and :meth:`start`."""
+
+    def __init__(self, folder) -> None:
+        import shutil
+
+        exe = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
+        if not os.path.exists(exe):
+            pytest.skip("no mosquitto executable to run a broker of the test's own")
+        self.exe, self.port = exe, free_port()
+        self.conf = folder / "mosquitto.conf"
+        self.conf.write_text(
+            f"listener {self.port} 127.0.0.1\nallow_anonymous true\npersistence true\n"
+            f"persistence_location {folder}/\n"
+        )
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(
+            [self.exe, "-c", str(self.conf)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        wait_for(lambda: _port_open(self.port), timeout=10)
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait(10)
+
+
+def _port_open(port: int) -> bool:
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+            return True
+    except OSError:
+        return False
+
+
+def _durable_subscriber(port: int, topic: str):
+    """A QoS 1 subscriber with a persistent session (its messages wait while it is away)."""
+    import paho.mqtt.client as mqtt
+
+    got: list[dict] = []
+    ready = threading.Event()
+    cl = mqtt.Client(
+        mqtt.CallbackAPIVersion.VERSION2, client_id=f"order-{port}", clean_session=False
+    )
+    cl.on_message = lambda c, u, m: got.append(orjson.loads(m.payload))
+    cl.on_subscribe = lambda *a: ready.set()
+    cl.on_connect = lambda c, u, f, rc, p: c.subscribe(topic, qos=1)
+    cl.reconnect_delay_set(1, 1)
+    cl.connect("127.0.0.1", port)
+    cl.loop_start()
+    assert ready.wait(10)
+    return cl, got
+
+
+def _in_order(received: list[dict]) -> dict[str, list[int]]:
+    """Versions per event id in the order they arrived; asserts none is older than one seen
+    before it (a repeat of the newest is at least once, allowed)."""
+    seen: dict[str, list[int]] = {}
+    for ev in received:
+        versions = seen.setdefault(ev["id"], [])
+        assert not versions or ev["version"] >= versions[-1], (ev["id"], versions, ev["version"])
+        versions.append(ev["version"])
+    return seen
+
+
+def test_versions_arrive_in_order_through_outages(server_factory, scenarios, tmp_path):
+    """A burst of updates while the broker is stopped and the webhook down; when they are
+    back, the webhook refuses the first attempt of every odd version. Each sink gets every
+    version of each event, never an older one after a newer one."""
+    broker = Mosquitto(tmp_path)
+    broker.start()
+    folder = scenarios["synth"]
+    toml = tmp_path / "service.toml"
+    toml.write_text(
+        "[service]\nretry_base_s = 0.5\nretry_max_s = 2.0\n"
+        f'mqtt = "127.0.0.1:{broker.port}"\nmqtt_topic_prefix = "order"\n'
+        f'[sites.s]\nlanes = "{folder / "lanes.geojson"}"\n'
+    )
+    hook = Receiver(down=False, flaky=True)
+    sub, got = _durable_subscriber(broker.port, "order/s/events/#")
+    try:
+        srv = server_factory(["--config", str(toml), "--webhook", hook.url])
+        c = srv.client()
+        frames = frames_of(folder)
+        post_all(c, "s", frames[:100])
+        broker.stop()  # the broker and the webhook go away in the middle of the burst
+        hook.down = True
+        post_all(c, "s", frames[100:])
+        time.sleep(2.5)  # rows fail and back off while they are away
+        broker.start()
+        hook.down = False
+        # ending the stream now writes the last versions while earlier ones are backing off
+        assert c.post("/api/v1/sites/s/end").status_code == 200
+        events = c.get("/api/v1/events").json()["events"]
+        want = {e["id"]: list(range(1, e["version"] + 1)) for e in events}
+        assert sum(map(len, want.values())) > 10
+        assert any(len(v) >= 2 for v in want.values())
+        wait_for(lambda: {k: sorted(set(v)) for k, v in _in_order(got).items()} == want, 60)
+        wait_for(
+            lambda: (
+                {
+                    k: sorted(set(v))
+                    for k, v in _in_order([orjson.loads(b) for _, b in hook.got]).items()
+                }
+                == want
+            ),
+            60,
+        )
+        assert hook.refused >= sum(1 for v in want.values() for n in v if n % 2)
+        dels = [d for e in events for d in _deliveries(c, e["id"])]
+        assert {d["status"] for d in dels} == {"delivered"}
+        assert any(d["attempts"] > 1 for d in dels if d["sink"] == "mqtt")
+    finally:
+        sub.loop_stop()
+        sub.disconnect()
+        hook.http.shutdown()
+        broker.stop()

@@ -3,8 +3,10 @@
 Each sink has its own thread reading its pending outbox rows (written in the transaction of the
 version). A row is marked delivered only after the sink confirmed it (a webhook's 2xx, an MQTT
 PUBACK); a failure marks it ``failed`` with the error and retries it with doubling back-off
-(``retry_base_s`` .. ``retry_max_s``), the sink's later rows waiting behind it. A sink that is
-down therefore delays its own alerts, loses none, and holds no other sink back.
+(``retry_base_s`` .. ``retry_max_s``), the later versions of its event waiting behind it (per
+event and sink, versions go out in version order: contract section 5). A sink that is down
+therefore delays its own alerts, loses none, and holds no other sink back; an event that one
+sink refuses holds back no other event.
 
 * ``webhook``: HTTP POST of the event JSON; ``X-Roadwatch-Signature: sha256=<hex HMAC-SHA256 of
   the body>`` with the secret of ``ROADWATCH_WEBHOOK_SECRET``, ``Idempotency-Key: <id>:<version>``.
@@ -80,26 +82,36 @@ class Dispatcher:
             self.wake.clear()
 
     def _round(self) -> float:
-        """Deliver what is due; returns how long to sleep."""
+        """Deliver what is due; returns how long to sleep. A failed version holds back the
+        later versions of its event (this round: ``held``; later rounds: the store's query),
+        so a consumer never sees an older state of an event after a newer one."""
         sites = [site.id for site in self.settings.sites]
         rows = self.store.outbox_due(self.sink, sites, time.time(), BATCH_ROWS)
+        held: set[str] = set()
         for seq, event_id, version, text, attempts in rows:
             if self._stop.is_set():
                 return 0.0
+            if event_id in held:
+                continue
             body = text.encode()
             try:
                 self.send(event_id, version, body, orjson.loads(body))
             except Exception as err:
                 back = min(self.settings.retry_base_s * 2**attempts, self.settings.retry_max_s)
                 self.store.outbox_failed(seq, f"{type(err).__name__}: {err}", time.time() + back)
+                held.add(event_id)
                 log.warning(
                     "sink %s: %s:%s not delivered (attempt %d, retry in %.1f s): %s",
                     self.sink, event_id, version, attempts + 1, back, err,
                 )  # fmt: skip
-                return back
+                continue
             age = self.store.outbox_delivered(seq, now_iso())
             self.observe("delivery_seconds", self.sink, age)
-        return 0.0 if len(rows) == BATCH_ROWS else IDLE_POLL_S
+        if len(rows) == BATCH_ROWS and len(held) < len(rows):
+            return 0.0
+        retry = self.store.outbox_next_retry(self.sink)
+        wait = IDLE_POLL_S if retry is None else retry - time.time()
+        return min(IDLE_POLL_S, max(0.0, wait))
 
 
 def signature(secret: str, body: bytes) -> str:

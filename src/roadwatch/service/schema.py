@@ -72,6 +72,9 @@ MIGRATIONS: list[list[str]] = [
         )""",
         "CREATE INDEX outbox_pending ON outbox (sink, status, seq)",
     ],
+    [  # 2: per-event order of deliveries (a row in back-off holds back its event's later rows)
+        "CREATE INDEX outbox_event ON outbox (sink, id, seq)",
+    ],
 ]
 
 

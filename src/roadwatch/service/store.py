@@ -349,17 +349,27 @@ class Store:
         self, sink: str, sites: Sequence[str], now: float, limit: int
     ) -> list[tuple[int, str, int, str, int]]:
         """Pending rows of ``sink`` for events of ``sites`` due at ``now`` (Unix s): ``(seq, id,
-        version, event JSON, attempts)`` in order. (Instances sharing a store each deliver the
-        events of their own sites.)"""
+        version, event JSON, attempts)`` in order. A row waiting out its back-off holds back
+        the later versions of its event (per-event order, contract section 5), not the other
+        events. (Instances sharing a store each deliver the events of their own sites.)"""
         marks = ", ".join("?" for _ in sites)
         return self._query(
             "SELECT o.seq, o.id, o.version, v.event, o.attempts FROM outbox o "
             "JOIN versions v ON v.id = o.id AND v.version = o.version "
             "JOIN incidents i ON i.id = o.id "
             f"WHERE o.sink = ? AND o.status <> 'delivered' AND o.next_at <= ? AND i.site IN ({marks}) "
+            "AND NOT EXISTS (SELECT 1 FROM outbox p WHERE p.sink = o.sink AND p.id = o.id "
+            "AND p.seq < o.seq AND p.status <> 'delivered' AND p.next_at > ?) "
             "ORDER BY o.seq LIMIT ?",
-            (sink, now, *sites, limit),
+            (sink, now, *sites, now, limit),
         )
+
+    def outbox_next_retry(self, sink: str) -> float | None:
+        """The earliest back-off end (Unix s) of ``sink``'s failed rows; None when none."""
+        rows = self._query(
+            "SELECT MIN(next_at) FROM outbox WHERE sink = ? AND status = 'failed'", (sink,)
+        )
+        return None if rows[0][0] is None else float(rows[0][0])
 
     def outbox_delivered(self, seq: int, at: str) -> float:
         """Mark delivered; returns the row's age (s since it was written)."""
