@@ -31,6 +31,7 @@ from roadwatch.errors import InputError
 from roadwatch.events import EVENT_TYPES, STATUSES
 from roadwatch.service.cameras import check_jpeg
 from roadwatch.service.frames import parse_body
+from roadwatch.service.openapi import openapi_document
 from roadwatch.service.runtime import Service
 from roadwatch.service.site import Refused, SiteRunner
 
@@ -60,6 +61,7 @@ class Api:
 
     def __init__(self, service: Service) -> None:
         self.svc = service
+        self._openapi = openapi_document(service.settings)
 
     # ------------------------------------------------------------------ helpers
     def _auth(self, request: Request, role: str) -> Response | None:
@@ -384,6 +386,9 @@ class Api:
         xml = situation_publication(rows)
         return Response(xml, media_type="application/xml")
 
+    async def openapi(self, request: Request) -> Response:
+        return json_response(self._openapi)
+
     async def metrics(self, request: Request) -> Response:
         if (bad := self._auth(request, "operator")) is not None:
             return bad
@@ -412,6 +417,7 @@ def create_app(service: Service) -> Starlette:
     v1 = "/api/v1"
     routes = [
         Route(f"{v1}/health", api.health),
+        Route(f"{v1}/openapi.json", api.openapi),
         Route(f"{v1}/sites", api.sites),
         Route(f"{v1}/sites/{{site}}/frames", api.post_frames, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/frames", api.frames, methods=["GET"]),
