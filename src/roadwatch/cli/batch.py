@@ -62,6 +62,10 @@ def batch(
     Writes OUT/recordings/<name>/events.jsonl per recording, OUT/events.parquet (all events,
     partitioned by type) and OUT/summary.json. Exit code 1 if some recordings failed.
     """
+    if scheduler is not None:
+        from roadwatch.cli.extras import require_extra
+
+        require_extra("dask", "roadwatch batch --scheduler", ("distributed",))
     progress = _BatchProgress()
     try:
         with progress:

@@ -18,6 +18,7 @@ from typer.core import TyperGroup
 if TYPE_CHECKING:  # typer's own click (typer._click); the click package is not imported
     from typer._click import Command, Context, HelpFormatter
 
+from roadwatch.cli.extras import missing_extra_message
 from roadwatch.errors import InputError
 
 #: Exit code for bad usage or bad input (contract section 4).
@@ -95,6 +96,13 @@ class _Commands(TyperGroup):
             return super().invoke(ctx)
         except InputError as err:
             typer.echo(f"error: {err}", err=True)
+            raise typer.Exit(EXIT_BAD_INPUT) from None
+        except ModuleNotFoundError as err:  # an optional extra this command needs is missing
+            what = f"roadwatch {ctx.invoked_subcommand or ''}".strip()
+            line = missing_extra_message(err.name or "", what)
+            if line is None:
+                raise
+            typer.echo(f"error: {line}", err=True)
             raise typer.Exit(EXIT_BAD_INPUT) from None
 
 

@@ -49,6 +49,15 @@ def serve(
     log_level: str = typer.Option("info", "--log-level", help="debug, info, warning, error."),
 ) -> None:
     """Run the live incident service: ingest frames, detect, keep events, push alerts."""
+    from roadwatch.cli.extras import require_extra
+
+    require_extra(
+        "serve", "roadwatch serve", ("starlette", "uvicorn", "httpx", "prometheus_client")
+    )
+    if store is not None:
+        require_extra("serve", "roadwatch serve --store", ("psycopg",))
+    if mqtt is not None:
+        require_extra("serve", "roadwatch serve --mqtt", ("paho",))
     from roadwatch.service.server import run_server
     from roadwatch.service.settings import (
         ServiceSettings,

@@ -86,7 +86,9 @@ def simulate(
             road=RoadSpec.with_fov(fov_length, n_lanes=lanes, radius_m=radius, heading_deg=heading),
         )
         write_scenario(scenario, outdir, openlabel=openlabel)
-    except (SumoUnavailable, RuntimeError) as err:
+    except SumoUnavailable as err:  # the 'sim' extra is missing: bad usage, exit 2
+        raise InputError(str(err)) from None
+    except RuntimeError as err:
         err_console.print(f"error: {err}", markup=False)
         raise typer.Exit(EXIT_SIM_FAILED) from None
     rec = scenario.recording
