@@ -36,6 +36,14 @@ def test_replay_through_ingest(server_factory, cli, tmp_path):
     folder = synthetic_scenario(tmp_path / "short", duration_s=15.0)
     srv = server_factory(["--replay", str(folder), "--speed", "0"])
     c = srv.client()
+    # before the JSON logs: the dashboard's address, the site served and the replay
+    first = srv.log.read_text().splitlines()[:4]
+    assert first[0].startswith(f"roadwatch serve: dashboard {srv.url}/")
+    assert first[1] == f"store: SQLite in {srv.data}"
+    assert (
+        first[2] == f"site replay: {folder / 'lanes.geojson'} (4 lanes)"
+    )  # 3 driving lanes and the shoulder
+    assert first[3] == f"replaying {folder} into site replay"
     wait_for(
         lambda: httpx.get(srv.url + "/api/v1/health").json()["sites"]["replay"]["frames"] == 150
     )

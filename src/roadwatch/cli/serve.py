@@ -17,7 +17,9 @@ from roadwatch.errors import InputError
 def serve(
     site: list[str] = typer.Option([], "--site", help="A site: ID=LANES.geojson (repeatable)."),
     config: Path | None = typer.Option(
-        None, "--config", help="Service TOML: [service] settings and [sites.ID] (docs/service.md)."
+        None,
+        "--config",
+        help="Service TOML: \\[service] settings and \\[sites.ID] tables (docs/service.md).",
     ),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (loopback by default)."),
     port: int = typer.Option(8470, "--port", help="TCP port."),

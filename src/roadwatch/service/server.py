@@ -16,6 +16,7 @@ import orjson
 import uvicorn
 
 from roadwatch.service.app import create_app
+from roadwatch.service.replay import DEMO_DIR
 from roadwatch.service.runtime import Service
 from roadwatch.service.security import ENV, Tokens, check_bind
 from roadwatch.service.settings import ServiceSettings
@@ -70,6 +71,25 @@ class _Server(uvicorn.Server):
         super().handle_exit(sig, frame)
 
 
+def start_banner(settings: ServiceSettings, replay: Path | None) -> str:
+    """The lines ``serve`` prints on stdout before its JSON logs: where the dashboard and API
+    are, the sites served (with their lane maps), the store, and the replay when there is one."""
+    base = f"http://{settings.host}:{settings.port}"
+    if settings.store_url:  # never the credentials
+        store = "PostgreSQL " + settings.store_url.rpartition("@")[2].rpartition("://")[2]
+    else:
+        store = f"SQLite in {settings.data_dir}"
+    lines = [
+        f"roadwatch serve: dashboard {base}/  API {base}/api/v1/  (OpenAPI {base}/api/v1/openapi.json)",
+        f"store: {store}",
+    ]
+    lines += [f"site {s.id}: {s.lanes_path} ({len(s.lanes)} lanes)" for s in settings.sites]
+    if replay is not None:
+        what = "the bundled example" if replay.resolve() == DEMO_DIR.resolve() else str(replay)
+        lines.append(f"replaying {what} into site {settings.sites[0].id}")
+    return "\n".join(lines)
+
+
 def run_server(
     settings: ServiceSettings,
     *,
@@ -78,6 +98,7 @@ def run_server(
     log_level: str = "info",
 ) -> None:
     """Serve until SIGTERM / SIGINT."""
+    print(start_banner(settings, replay), flush=True)
     setup_logging(log_level)
     tokens = Tokens.from_env()
     check_bind(settings.host, tokens)
