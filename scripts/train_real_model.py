@@ -120,16 +120,23 @@ def degraded_copies(items: list[LabelledImage], copies: int, seed: int) -> list[
 
 
 def report(model: Path, items: list[LabelledImage], split: np.ndarray, imgsz: int) -> None:
+    """Box AP, image AUC and the verdicts at the report confidences and at the calibrated one:
+    the score that flags at most 5 % of the normal val frames (``vision.confidence``), applied
+    unchanged to the test clips."""
     det = OnnxDetector(model, imgsz=imgsz, score_threshold=EVAL_DECODE_SCORE)
+    calibrated = None
     for k in (1, 2):
         part = [it for it, s in zip(items, split, strict=True) if s == k]
         pred = predict_dataset(det, part)
-        for conf in REPORT_CONFIDENCES:
+        if calibrated is None:
+            calibrated = score_predictions(part, pred, confidence=0.5).fpr5_confidence
+            print(f"calibrated on the val clips: confidence {calibrated:.3f} flags <= 5 % normal")
+        for conf in (*REPORT_CONFIDENCES, calibrated):
             sc = score_predictions(part, pred, confidence=conf)
             print(
                 f"{model.name} real {SPLITS[k]} ({sc.images} frames): box AP50 {sc.box_ap50:.3f} "
                 f"AP50-95 {sc.box_ap50_95:.3f} image AUC {sc.image_auc:.3f} AP {sc.image_ap:.3f}"
-                f" | at {conf}: box P {sc.box_precision:.3f} R {sc.box_recall:.3f}, accident "
+                f" | at {conf:.3f}: box P {sc.box_precision:.3f} R {sc.box_recall:.3f}, accident "
                 f"images flagged {sc.image_recall:.3f}, normal {sc.normal_flagged:.3f}"
                 f" | {sc.ms_per_image:.1f} ms/image"
             )
