@@ -170,3 +170,36 @@ def test_missing_mapping_file_is_bad_input(cli, tmp_path, custom_bag, command):
     assert (
         res.stderr.strip() == f"error: {missing}: cannot read mapping (No such file or directory)"
     )
+
+
+def test_mcap_cut_short_info_detect_and_strict(cli, tmp_path):
+    """A bare MCAP of the demo recording, cut 100 bytes before its end (its summary lost):
+    info and detect read every message, say so once on stderr and exit 0; --strict exits 2."""
+    import orjson
+
+    from roadwatch.io.bags import write_bag
+    from roadwatch.io.table import read_table
+
+    demo = DEMO_LANES.parent
+    whole = write_bag(read_table(demo / "tracks.parquet"), tmp_path / "demo.mcap", format="mcap")
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:-100])
+    res = cli("info", cut, "--json")
+    assert res.exit_code == 0, res.output
+    facts = orjson.loads(res.stdout)
+    whole_facts = orjson.loads(cli("info", whole, "--json").stdout)
+    assert facts["salvaged"]["size"] == len(data) - 100
+    assert facts["salvaged"]["messages"] == whole_facts["frames"]
+    assert facts["frames"] == whole_facts["frames"] and "salvaged" not in whole_facts
+    assert res.stderr.count("damaged file salvaged") == 1
+    out = tmp_path / "out"
+    res = cli("detect", cut, "--lanes", DEMO_LANES, "--out", out)
+    assert res.exit_code == 0, res.output
+    assert res.stderr.count("damaged file salvaged") == 1
+    ref = tmp_path / "ref"
+    assert cli("detect", whole, "--lanes", DEMO_LANES, "--out", ref).exit_code == 0
+    assert (out / "events.jsonl").read_bytes() == (ref / "events.jsonl").read_bytes()
+    for extra in ([], ["--lanes", DEMO_LANES, "--out", tmp_path / "s"]):
+        res = cli("detect" if extra else "info", cut, "--strict", *extra)
+        assert res.exit_code == 2 and "not a readable MCAP file" in res.stderr

@@ -741,3 +741,82 @@ def test_string_that_is_not_utf8(tmp_path: Path) -> None:
     )
     with pytest.raises(InputError, match="not UTF-8"):
         read_bag(path)
+
+
+def _rechunk(src: Path, out: Path, chunk_size: int) -> list[tuple[int, list[int]]]:
+    """``src`` rewritten by the ``mcap`` library's writer in zstd chunks of about
+    ``chunk_size`` bytes, as recorders write; returns per chunk the byte offset where it ends
+    and the log times (ns) of its messages, read back independently."""
+    from mcap.records import Channel, Chunk, Message, MessageIndex, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import Writer
+
+    with src.open("rb") as f, out.open("wb") as g:
+        w = Writer(g, chunk_size=chunk_size)
+        w.start(profile="ros2", library="roadwatch-tests")
+        schema_ids, channel_ids = {}, {}
+        for rec in StreamReader(f).records:
+            if isinstance(rec, Schema):
+                schema_ids[rec.id] = w.register_schema(rec.name, rec.encoding, rec.data)
+            elif isinstance(rec, Channel):
+                channel_ids[rec.id] = w.register_channel(
+                    rec.topic, rec.message_encoding, schema_ids[rec.schema_id]
+                )
+            elif isinstance(rec, Message):
+                w.add_message(channel_ids[rec.channel_id], rec.log_time, rec.data, rec.log_time)
+        w.finish()
+    chunks: list[tuple[int, list[int]]] = []
+    with out.open("rb") as f:  # each chunk is followed by the message index of its messages
+        for rec in StreamReader(f, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                chunks.append((f.tell(), []))
+            elif isinstance(rec, MessageIndex):
+                chunks[-1][1].extend(t for t, _ in rec.records)
+    return chunks
+
+
+@pytest.mark.parametrize("keep", [0.2, 0.5, 0.77, 0.95, -100])
+def test_mcap_cut_short_is_read_up_to_the_damage(tmp_path: Path, keep: float) -> None:
+    rec = _recording(n_frames=600)
+    whole = tmp_path / "whole.mcap"
+    chunks = _rechunk(write_bag(rec, tmp_path / "r.mcap", format="mcap"), whole, 8192)
+    assert len(chunks) >= 8
+    data = whole.read_bytes()
+    cut = len(data) + keep if keep < 0 else int(len(data) * keep)
+    damaged = tmp_path / "cut.mcap"
+    damaged.write_bytes(data[: int(cut)])
+    complete = [t for end, times in chunks if end <= cut for t in times]
+    assert complete  # every case cuts after the first chunk
+    got = read_bag_full(damaged)
+    assert got.salvage is not None
+    assert got.salvage.messages == len(complete)
+    assert got.salvage.size == int(cut) and got.salvage.stopped_at <= cut
+    assert got.salvage.seconds == pytest.approx((max(complete) - min(complete)) / 1e9)
+    # the salvaged recording is the undamaged file's up to the last complete message
+    full = read_bag(whole)
+    keep_rows = full.timestamp <= max(complete) / 1e9 + 1e-9
+    assert got.recording.n_rows == int(keep_rows.sum())
+    np.testing.assert_array_equal(got.recording.timestamp, full.timestamp[keep_rows])
+    np.testing.assert_array_equal(got.recording.x, full.x[keep_rows])
+    assert list(got.recording.track_id) == list(full.track_id[keep_rows])
+    assert "messages" in got.salvage.line() and "\n" not in got.salvage.line()
+    with pytest.raises(InputError, match="not a readable MCAP file"):
+        read_bag_full(damaged, strict=True)
+    assert read_bag_full(whole).salvage is None
+
+
+def test_mcap_damaged_chunk_is_not_read_as_data(tmp_path: Path) -> None:
+    """A flipped byte inside a chunk of a file cut short fails the chunk's CRC: reading stops
+    before that chunk, never reading damaged data as messages."""
+    whole = tmp_path / "whole.mcap"
+    chunks = _rechunk(
+        write_bag(_recording(n_frames=600), tmp_path / "r.mcap", format="mcap"), whole, 8192
+    )
+    data = bytearray(whole.read_bytes())
+    at = (chunks[2][0] + chunks[3][0]) // 2  # inside the fourth chunk
+    data[at] ^= 0xFF
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(data[: chunks[5][0]]))  # and cut after the sixth: no summary
+    got = read_bag_full(bad)
+    assert got.salvage is not None
+    assert got.salvage.messages == sum(len(times) for _, times in chunks[:3])

@@ -16,7 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from roadwatch.cli.common import console, err_console
 from roadwatch.cli.output import event_counts, print_event_summary, print_json
-from roadwatch.cli.reading import mapping_option, read_input, topic_option
+from roadwatch.cli.reading import mapping_option, read_input, strict_option, topic_option
 from roadwatch.errors import InputError
 
 #: Inputs with more detections than this get a progress bar.
@@ -72,6 +72,7 @@ def detect(
     ),
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
+    strict: bool = strict_option(),
     json: bool = typer.Option(
         False, "--json", help="Print the summary and the events as one JSON document instead."
     ),
@@ -93,7 +94,7 @@ def detect(
     cfg = load_config(str(config) if config is not None else (preset or "default"))
     rec_path, lanes_path = _inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
-    rec = read_input(rec_path, topic, mapping).recording
+    rec = read_input(rec_path, topic, mapping, strict=strict).recording
     from roadwatch.road.checks import check_map
 
     for line in check_map(lane_map, rec, cfg).warnings:

@@ -12,8 +12,9 @@ from rich.table import Table
 from roadwatch.classes import CLASS_NAMES
 from roadwatch.cli.common import console
 from roadwatch.cli.output import print_json
-from roadwatch.cli.reading import mapping_option, read_input, topic_option
+from roadwatch.cli.reading import mapping_option, read_input, strict_option, topic_option
 from roadwatch.io.inputs import OpenedRecording
+from roadwatch.io.mcap_salvage import Salvage
 
 
 def info(
@@ -22,19 +23,22 @@ def info(
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
     json: bool = typer.Option(False, "--json", help="Print the facts as one JSON document."),
+    strict: bool = strict_option(),
 ) -> None:
     """Frames, duration, measured frame rate and jitter, tracks, classes, share on lanes.
 
     Also the clock the frame times are on (a bag's message stamps or its receive time) and, for
     a bag, the topic, message type and mapping read.
     """
-    facts = recording_facts(read_input(input, topic, mapping), lanes)
+    facts = recording_facts(read_input(input, topic, mapping, strict=strict), lanes)
     if json:
         print_json(facts)
         return
     table = Table(title=str(input), show_header=False)
     if "topic" in facts:
         table.add_row("topic", f"{facts['topic']} ({facts['msgtype']}, mapping {facts['mapping']})")
+    if "salvaged" in facts:
+        table.add_row("salvaged", Salvage(**facts["salvaged"]).line())
     table.add_row("clock", facts["clock"])
     table.add_row("detections", f"{facts['detections']:,}")
     table.add_row("frames", f"{facts['frames']:,}")
@@ -77,6 +81,8 @@ def recording_facts(opened: OpenedRecording, lanes: Path | None) -> dict[str, An
         bag = opened.bag
         facts.update(topic=bag.topic, msgtype=bag.msgtype, mapping=bag.mapping)
         facts["time_source"] = bag.clock
+        if bag.salvage is not None:
+            facts["salvaged"] = bag.salvage.to_dict()
     facts["clock"] = opened.clock
     facts.update(
         detections=rec.n_rows,

@@ -42,6 +42,15 @@ def mapping_option() -> Any:
     )
 
 
+def strict_option() -> Any:
+    return typer.Option(
+        False,
+        "--strict",
+        help="Refuse a damaged recording (an MCAP file cut short) instead of reading it up to "
+        "the damage.",
+    )
+
+
 def bag_options(topic: str | None, mapping: str | None) -> dict[str, str]:
     """The reader options of ``--topic`` / ``--mapping``: an existing mapping file by its absolute
     path (batch workers may run elsewhere), anything else (a layout name) as given."""
@@ -61,8 +70,10 @@ def read_input(
     *,
     frame_rate_hz: float | None = None,
     z_is_bottom: bool = False,
+    strict: bool = False,
 ) -> OpenedRecording:
-    """Read one recording for a command; bag options on another format are an error."""
+    """Read one recording for a command; bag options on another format are an error. A damaged
+    file read up to its damage is said once on stderr (``strict``: refused instead)."""
     kind = sniff_format(path)
     if kind not in BAG_KINDS and (topic is not None or mapping is not None):
         raise InputError(
@@ -74,8 +85,11 @@ def read_input(
         path,
         frame_rate_hz=frame_rate_hz,
         z_is_bottom=z_is_bottom,
+        strict=strict,
         **bag_options(topic, mapping),
     )
+    if opened.bag is not None and opened.bag.salvage is not None:
+        err_console.print(f"warning: {path}: {opened.bag.salvage.line()}", markup=False)
     if opened.bag is not None and opened.bag.clock == "receive":
         err_console.print(f"note: {path}: times are {opened.clock}", markup=False)
     return opened

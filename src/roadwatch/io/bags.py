@@ -17,6 +17,7 @@ that is zero in every message (never set) falls back to the bag's receive time, 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import shutil
 import tempfile
@@ -40,6 +41,7 @@ from roadwatch.io.bag_mapping import (
     load_mapping,
     parse_path,
 )
+from roadwatch.io.mcap_salvage import Salvage, SalvageReader
 from roadwatch.io.rosdecode import ChunkDecoder, CorruptMessage, DecodedChunk, UnsupportedType
 from roadwatch.io.sniff import sniff_format
 from roadwatch.recording import Recording
@@ -80,6 +82,7 @@ class _Bag:
     ros_version: int
     reader: Any
     connections: list[Connection]
+    salvage: Salvage | None = None
 
     @property
     def what(self) -> str:
@@ -96,8 +99,11 @@ class _Bag:
 
 
 @contextlib.contextmanager
-def _open(path: str | Path) -> Iterator[_Bag]:
-    """Open any bag; every failure of the underlying reader becomes an :class:`InputError`."""
+def _open(path: str | Path, *, strict: bool = False) -> Iterator[_Bag]:
+    """Open any bag; every failure of the underlying reader becomes an :class:`InputError`.
+    An MCAP file its indexed reader refuses (cut short, no summary) is read up to the damage
+    (:mod:`roadwatch.io.mcap_salvage`) unless ``strict``; ``_Bag.salvage`` then says what was
+    read."""
     from rosbags.rosbag1 import Reader as Reader1
     from rosbags.rosbag2 import Reader as Reader2
     from rosbags.rosbag2.storage_mcap import McapReader
@@ -115,14 +121,29 @@ def _open(path: str | Path) -> Iterator[_Bag]:
             reader = McapReader(path)
         reader.open()
     except Exception as err:
-        raise InputError(
-            f"not a readable {_KIND_NAMES[kind]} ({_reason(err)})", source=path
-        ) from None
+        refused = InputError(f"not a readable {_KIND_NAMES[kind]} ({_reason(err)})", source=path)
+        reader = None if strict or kind != "mcap" else _salvaged(path)
+        if reader is None:
+            raise refused from None
+    salvage = getattr(reader, "salvage", None)
     try:
-        yield _Bag(path, kind, 1 if kind == "ros1" else 2, reader, list(reader.connections))
+        yield _Bag(
+            path, kind, 1 if kind == "ros1" else 2, reader, list(reader.connections), salvage
+        )
     finally:
         with contextlib.suppress(Exception):
             reader.close()
+
+
+def _salvaged(path: Path) -> SalvageReader | None:
+    """A reader of what a damaged MCAP file holds before the damage; None when that is no
+    message at all (the file is then refused as it is)."""
+    reader = SalvageReader(path)
+    try:
+        reader.open()
+    except Exception:
+        return None
+    return reader if reader.salvage is not None and reader.salvage.messages else None
 
 
 def _reason(err: BaseException) -> str:
@@ -217,7 +238,7 @@ class BagRead:
     ``stamp_field``: the mapping's stamp path (``None`` when the mapping reads the receive time
     or the type has no such field). ``clock``: ``stamp`` when the frame times are the messages'
     stamps, ``receive`` when they are the bag's receive times (no stamp field, or one that is
-    zero in every message).
+    zero in every message). ``salvage``: what a damaged file gave (None: the file is whole).
     """
 
     recording: Recording
@@ -226,6 +247,7 @@ class BagRead:
     mapping: str
     stamp_field: str | None
     clock: Clock
+    salvage: Salvage | None = None
 
     def clock_text(self) -> str:
         """One line for people: which clock the times are on and why."""
@@ -253,6 +275,7 @@ def read_bag_full(
     mapping: BagMapping | str | Path | None = None,
     *,
     chunk_messages: int = CHUNK_MESSAGES,
+    strict: bool = False,
 ) -> BagRead:
     """Read the object topic of a bag: the recording, the topic, mapping and clock used.
 
@@ -260,10 +283,11 @@ def read_bag_full(
     ``mapping``; several candidates are an error listing them). ``mapping``: a
     :class:`BagMapping`, a layout name (``roadwatch``, ``fused``) or a TOML mapping file.
     Sizes ≤ 0 are read as not given (class defaults). Errors are :class:`InputError` naming
-    the file (and the message, as ``row``, for a message that does not decode).
+    the file (and the message, as ``row``, for a message that does not decode). An MCAP file
+    cut short is read up to the damage (``BagRead.salvage`` says how far) unless ``strict``.
     """
     path = Path(path)
-    with _open(path) as bag:
+    with _open(path, strict=strict) as bag:
         chosen, mp = _choose(bag, topic, load_mapping(mapping))
         conns = [
             c for c in bag.connections if c.topic == chosen.name and c.msgtype == chosen.msgtype
@@ -291,7 +315,7 @@ def read_bag_full(
                 f"{chosen.name}: {_reason(err)})",
                 source=path,
             ) from None
-        return acc.result(chosen.msgtype)
+        return dataclasses.replace(acc.result(chosen.msgtype), salvage=bag.salvage)
 
 
 def _decoder(bag: _Bag, conns: list[Connection], msgtype: str, mp: BagMapping) -> Any:

@@ -51,8 +51,12 @@ def open_recording(
     mapping: BagMapping | str | Path | None = None,
     frame_rate_hz: float | None = None,
     z_is_bottom: bool = False,
+    strict: bool = False,
 ) -> OpenedRecording:
     """Read a recording of any supported format.
+
+    A damaged MCAP file is read up to the damage (``OpenedRecording.bag.salvage`` says how far)
+    unless ``strict``, which refuses it.
 
     ``topic`` and ``mapping`` choose a bag's object topic and field mapping (see
     :func:`~roadwatch.io.bags.read_bag_full`); ``frame_rate_hz`` and ``z_is_bottom`` are
@@ -71,7 +75,7 @@ def open_recording(
         return OpenedRecording(data.recording, kind, openlabel=data)
     from roadwatch.io.bags import read_bag_full
 
-    bag = read_bag_full(path, topic, mapping)
+    bag = read_bag_full(path, topic, mapping, strict=strict)
     return OpenedRecording(bag.recording, kind, bag=bag)
 
 
