@@ -159,7 +159,11 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--eval-only", type=Path, default=None, help="only score this ONNX model")
     ap.add_argument(
-        "--resume", action="store_true", help="continue WORK/train/weights/last.pt, then score"
+        "--resume",
+        type=Path,
+        default=None,
+        help="continue this checkpoint (e.g. models/checkpoints/real_model_last.pt) in WORK, "
+        "rebuilding WORK's dataset first when it is missing; then score",
     )
     a = ap.parse_args()
     if a.threads:
@@ -170,21 +174,16 @@ def main() -> int:
         report(a.eval_only, items, split, a.imgsz)
         return 0
     if a.resume:
+        last = a.work / "train" / "weights" / "last.pt"
+        if not (a.work / "dataset" / "data.yaml").is_file():
+            build_dataset(a, items, split)  # the same seed gives the same frames and copies
+        if a.resume.resolve() != last.resolve():
+            last.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(a.resume, last)
         if a.threads:
             limit_torch_threads(a.threads)
-        return finish(
-            resume(a.work / "train" / "weights" / "last.pt", imgsz=a.imgsz), a, items, split
-        )
-    t0 = time.perf_counter()
-    train_items = [it for it, s in zip(items, split, strict=True) if s == 0]
-    extra = degraded_copies(train_items, a.copies, a.seed) + render_items(a.synthetic, 1000)
-    all_items = items + extra
-    all_split = np.concatenate([split, np.zeros(len(extra), dtype=np.int8)])
-    data_yaml = write_yolo_dataset(all_items, all_split, a.work / "dataset", overwrite=True)
-    print(
-        f"training set: {len(train_items)} real + {len(extra)} copies / synthetic frames "
-        f"({time.perf_counter() - t0:.0f} s)"
-    )
+        return finish(resume(last, imgsz=a.imgsz), a, items, split)
+    data_yaml = build_dataset(a, items, split)
     model = a.init or reduced_model_yaml(
         a.work / "yolov8n-accident-real.yaml",
         nc=1,
@@ -209,6 +208,22 @@ def main() -> int:
     )
     print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
     return finish(result, a, items, split)
+
+
+def build_dataset(a: argparse.Namespace, items: list[LabelledImage], split: np.ndarray) -> Path:
+    """WORK/dataset: every real frame in its clip split, plus (train) the degraded copies and
+    the synthetic renders; returns its data.yaml."""
+    t0 = time.perf_counter()
+    train_items = [it for it, s in zip(items, split, strict=True) if s == 0]
+    extra = degraded_copies(train_items, a.copies, a.seed) + render_items(a.synthetic, 1000)
+    all_items = items + extra
+    all_split = np.concatenate([split, np.zeros(len(extra), dtype=np.int8)])
+    data_yaml = write_yolo_dataset(all_items, all_split, a.work / "dataset", overwrite=True)
+    print(
+        f"training set: {len(train_items)} real + {len(extra)} copies / synthetic frames "
+        f"({time.perf_counter() - t0:.0f} s)"
+    )
+    return data_yaml
 
 
 def finish(result, a: argparse.Namespace, items: list[LabelledImage], split: np.ndarray) -> int:
