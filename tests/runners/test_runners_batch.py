@@ -272,3 +272,18 @@ def test_bad_scheduler_address_is_input_error(
             scheduler="tcp://127.0.0.1:9",
             process=Rules(str(tmp_path)),
         )
+
+
+def test_mcap_cut_short_is_salvaged_not_failed(tmp_path: Path, inputs: Path) -> None:
+    mcap = inputs / "d.mcap"
+    frames = read_recording(mcap).n_frames
+    mcap.write_bytes(mcap.read_bytes()[:-100])  # the summary and footer lost
+    s = br.run_batch([inputs], tmp_path / "out", workers=1)
+    assert (s.processed, s.failed) == (4, 0)
+    ((name, line),) = s.salvaged
+    assert name == str(mcap.resolve())
+    assert line.startswith(f"damaged file salvaged: {frames} messages")
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["salvaged"] == [{"input": name, "salvaged": line}]
+    # a second run skips it and still lists it
+    assert br.run_batch([inputs], tmp_path / "out", workers=1).salvaged == s.salvaged

@@ -165,5 +165,7 @@ def _print_summary(s: BatchSummary) -> None:
     rate = s.hours * 3600.0 / s.wall_s if s.wall_s else 0.0
     table.add_row("wall time", f"{s.wall_s:,.1f} s ({rate:,.0f} recording-hours per hour)")
     console.print(table)
+    for name, line in s.salvaged:
+        err_console.print(f"salvaged: {name}: {line}", markup=False, highlight=False)
     if s.failed:
         err_console.print(f"{s.failed} recording(s) failed; see summary.json", markup=False)

@@ -214,7 +214,8 @@ class RecordingResult:
     """What one recording gave: its events and the counts the summary needs.
 
     ``duration_s`` s from first to last detection; ``start_time`` s (the recording's clock);
-    ``n_vehicles`` tracks of vehicle classes.
+    ``n_vehicles`` tracks of vehicle classes; ``salvaged``: what a damaged file gave (the
+    line of :class:`~roadwatch.io.mcap_salvage.Salvage`; None when the file was whole).
     """
 
     events: tuple[Event, ...]
@@ -224,9 +225,12 @@ class RecordingResult:
     n_detections: int
     n_tracks: int
     n_vehicles: int
+    salvaged: str | None = None
 
     @classmethod
-    def of(cls, rec: Recording, events: Sequence[Event]) -> RecordingResult:
+    def of(
+        cls, rec: Recording, events: Sequence[Event], salvaged: str | None = None
+    ) -> RecordingResult:
         """The events of ``rec`` and its counts."""
         first = rec.track_offsets[:-1][np.diff(rec.track_offsets) > 0]
         return cls(
@@ -237,6 +241,7 @@ class RecordingResult:
             n_detections=rec.n_rows,
             n_tracks=rec.n_tracks,
             n_vehicles=int(np.isin(rec.cls[first], VEHICLE_CODES).sum()),
+            salvaged=salvaged,
         )
 
 
@@ -261,17 +266,20 @@ def process_recording(
     read_options: Mapping[str, Any] | None = None,
 ) -> RecordingResult:
     """Read one recording, run the detector on it, count what the summary needs."""
-    from roadwatch.io.inputs import read_recording
+    from roadwatch.io.inputs import open_recording
     from roadwatch.pipeline.detect import detect
 
     if lanes_path is None:
         raise InputError(
             f"no lane map (give one, or put {SIBLING_LANES} beside the recording)", source=path
         )
-    rec = read_recording(path, **dict(read_options or {}))
+    opened = open_recording(path, **dict(read_options or {}))
+    rec = opened.recording
+    salvage = None if opened.bag is None else opened.bag.salvage
     lp = Path(lanes_path)
     lanes = _lanes(str(lp), lp.stat().st_mtime_ns if lp.exists() else 0)
-    return RecordingResult.of(rec, detect(rec, lanes, _config(str(config_name))))
+    events = detect(rec, lanes, _config(str(config_name)))
+    return RecordingResult.of(rec, events, None if salvage is None else salvage.line())
 
 
 Process = Callable[[str, "str | None", str, Mapping[str, Any]], RecordingResult]
@@ -312,6 +320,7 @@ class Outcome:
     n_vehicles: int = 0
     events_by_type: Mapping[str, int] = field(default_factory=dict)
     wall_s: float = 0.0
+    salvaged: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -347,6 +356,7 @@ def run_task(task: Task) -> Outcome:
             n_vehicles=int(res.n_vehicles),
             events_by_type=dict(sorted(counts.items())),
             wall_s=time.perf_counter() - t0,
+            salvaged=res.salvaged,
         )
         manifest = {
             "manifest_version": MANIFEST_VERSION,
@@ -470,10 +480,12 @@ class BatchSummary:
     failures: tuple[tuple[str, str], ...]
     wall_s: float
     out_dir: str
+    salvaged: tuple[tuple[str, str], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["failures"] = [{"input": i, "error": e} for i, e in self.failures]
+        d["salvaged"] = [{"input": i, "salvaged": line} for i, line in self.salvaged]
         d["recording_hours_per_hour"] = (
             self.hours * _S_PER_HOUR / self.wall_s if self.wall_s else None
         )
@@ -620,6 +632,7 @@ def summarize(outcomes: Sequence[Outcome], out: Path, wall_s: float) -> BatchSum
         events=sum(by_type.values()),
         events_by_type=dict(sorted(by_type.items())),
         failures=tuple((o.input, o.error or "") for o in outcomes if not o.ok),
+        salvaged=tuple((o.input, o.salvaged) for o in ok if o.salvaged),
         wall_s=wall_s,
         out_dir=str(out),
     )
