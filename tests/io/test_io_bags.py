@@ -820,3 +820,24 @@ def test_mcap_damaged_chunk_is_not_read_as_data(tmp_path: Path) -> None:
     got = read_bag_full(bad)
     assert got.salvage is not None
     assert got.salvage.messages == sum(len(times) for _, times in chunks[:3])
+
+
+@pytest.mark.parametrize("damage", ["missing", "unreadable"])
+def test_ros2_sqlite_bag_without_metadata_reads_its_database(tmp_path: Path, damage: str) -> None:
+    rec = _recording()
+    bag = write_bag(rec, tmp_path / "b", format="ros2-sqlite3")
+    whole = read_bag_full(bag)
+    if damage == "missing":
+        (bag / "metadata.yaml").unlink()
+    else:
+        (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [")
+    got = read_bag_full(bag)
+    assert got.salvage is not None and got.salvage.messages == rec.n_frames
+    assert "metadata.yaml" in got.salvage.reason
+    assert got.salvage.seconds == pytest.approx(float(np.ptp(rec.timestamp)), abs=1e-6)
+    np.testing.assert_array_equal(got.recording.timestamp, whole.recording.timestamp)
+    np.testing.assert_array_equal(got.recording.x, whole.recording.x)
+    assert list(got.recording.track_id) == list(whole.recording.track_id)
+    assert (got.topic, got.msgtype, got.clock) == (whole.topic, whole.msgtype, whole.clock)
+    with pytest.raises(InputError, match="not a readable ROS2 bag"):
+        read_bag_full(bag, strict=True)

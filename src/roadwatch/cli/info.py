@@ -14,7 +14,7 @@ from roadwatch.cli.common import console
 from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import mapping_option, read_input, strict_option, topic_option
 from roadwatch.io.inputs import OpenedRecording
-from roadwatch.io.mcap_salvage import Salvage
+from roadwatch.io.salvage import Salvage
 
 
 def info(

@@ -41,8 +41,8 @@ from roadwatch.io.bag_mapping import (
     load_mapping,
     parse_path,
 )
-from roadwatch.io.mcap_salvage import Salvage, SalvageReader
 from roadwatch.io.rosdecode import ChunkDecoder, CorruptMessage, DecodedChunk, UnsupportedType
+from roadwatch.io.salvage import Ros2SqliteReader, Salvage, SalvageReader
 from roadwatch.io.sniff import sniff_format
 from roadwatch.recording import Recording
 
@@ -102,7 +102,7 @@ class _Bag:
 def _open(path: str | Path, *, strict: bool = False) -> Iterator[_Bag]:
     """Open any bag; every failure of the underlying reader becomes an :class:`InputError`.
     An MCAP file its indexed reader refuses (cut short, no summary) is read up to the damage
-    (:mod:`roadwatch.io.mcap_salvage`) unless ``strict``; ``_Bag.salvage`` then says what was
+    (:mod:`roadwatch.io.salvage`) unless ``strict``; ``_Bag.salvage`` then says what was
     read."""
     from rosbags.rosbag1 import Reader as Reader1
     from rosbags.rosbag2 import Reader as Reader2
@@ -122,7 +122,7 @@ def _open(path: str | Path, *, strict: bool = False) -> Iterator[_Bag]:
         reader.open()
     except Exception as err:
         refused = InputError(f"not a readable {_KIND_NAMES[kind]} ({_reason(err)})", source=path)
-        reader = None if strict or kind != "mcap" else _salvaged(path)
+        reader = None if strict else _salvaged(path, kind)
         if reader is None:
             raise refused from None
     salvage = getattr(reader, "salvage", None)
@@ -135,10 +135,16 @@ def _open(path: str | Path, *, strict: bool = False) -> Iterator[_Bag]:
             reader.close()
 
 
-def _salvaged(path: Path) -> SalvageReader | None:
-    """A reader of what a damaged MCAP file holds before the damage; None when that is no
-    message at all (the file is then refused as it is)."""
-    reader = SalvageReader(path)
+def _salvaged(path: Path, kind: str) -> SalvageReader | Ros2SqliteReader | None:
+    """A reader of what a damaged MCAP file holds before the damage, or of a ROS 2 sqlite3 bag
+    without a readable ``metadata.yaml``; None when that is no message at all, or another kind
+    of damage (the file is then refused as it is)."""
+    if kind == "mcap":
+        reader: SalvageReader | Ros2SqliteReader = SalvageReader(path)
+    elif kind == "ros2" and path.is_dir() and any(path.glob("*.db3")):
+        reader = Ros2SqliteReader(path)
+    else:
+        return None
     try:
         reader.open()
     except Exception:

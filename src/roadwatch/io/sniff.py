@@ -26,6 +26,8 @@ def sniff_format(path: str | Path) -> Format:
             return "ros2"
         if any(path.glob("*.json")):
             return "openlabel"
+        if any(path.glob("*.db3")):
+            return "ros2"  # a sqlite3 bag that lost its metadata.yaml (read from the database)
         raise InputError(
             "folder holds no OpenLABEL .json files and no ROS2 bag metadata.yaml", source=path
         )

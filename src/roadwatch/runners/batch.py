@@ -215,7 +215,7 @@ class RecordingResult:
 
     ``duration_s`` s from first to last detection; ``start_time`` s (the recording's clock);
     ``n_vehicles`` tracks of vehicle classes; ``salvaged``: what a damaged file gave (the
-    line of :class:`~roadwatch.io.mcap_salvage.Salvage`; None when the file was whole).
+    line of :class:`~roadwatch.io.salvage.Salvage`; None when the file was whole).
     """
 
     events: tuple[Event, ...]

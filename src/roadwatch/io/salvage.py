@@ -1,4 +1,7 @@
-"""What an MCAP file cut short still holds: every complete message before the damage.
+"""What damaged recordings still hold: an MCAP file cut short, a ROS 2 sqlite3 bag whose
+``metadata.yaml`` is missing or unreadable.
+
+**MCAP** (:class:`SalvageReader`): every complete message before the damage.
 
 A recorder that loses power or fills its disk leaves an MCAP file without its summary and
 footer, which indexed readers refuse whole ("File end magic is invalid"). This reader goes
@@ -11,6 +14,7 @@ the interface of the rosbags readers that :mod:`roadwatch.io.bags` uses (``conne
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -133,6 +137,84 @@ class SalvageReader:
         for record, _ in self._records():
             if isinstance(record, Message) and record.channel_id in wanted:
                 yield wanted[record.channel_id], record.log_time, record.data
+
+    def close(self) -> None:
+        """Nothing held open between reads."""
+
+
+class Ros2SqliteReader:
+    """A ROS 2 bag folder read from its sqlite3 databases (``*.db3``, in name order) alone,
+    for a bag whose ``metadata.yaml`` is missing or unreadable (a recorder stopped before
+    writing it): topics, their stored message definitions (rosbag2 Iron and newer) and every
+    message, in time order. Same interface as :class:`SalvageReader`."""
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+        self.dbs = sorted(self.folder.glob("*.db3"))
+        self.connections: list[Connection] = []
+        self.salvage: Salvage | None = None
+
+    def _connect(self, db: Path) -> Any:
+        import sqlite3
+
+        return sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+
+    def open(self) -> None:
+        if not self.dbs:
+            raise ValueError("no *.db3 database in the bag folder")
+        conns: dict[tuple[str, str], Connection] = {}
+        counts: dict[tuple[str, str], int] = {}
+        first = last = None
+        for db in self.dbs:
+            with contextlib.closing(self._connect(db)) as c:
+                tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master")}
+                defs = {}
+                if "message_definitions" in tables:
+                    rows = c.execute(
+                        "SELECT topic_type, encoding, encoded_message_definition "
+                        "FROM message_definitions"
+                    )
+                    defs = {t: (e, d) for t, e, d in rows}
+                for _id, name, msgtype, fmt, n in c.execute(
+                    "SELECT t.id, t.name, t.type, t.serialization_format, COUNT(m.id) "
+                    "FROM topics t LEFT JOIN messages m ON m.topic_id = t.id GROUP BY t.id"
+                ):
+                    key = (name, msgtype)
+                    counts[key] = counts.get(key, 0) + int(n)
+                    if key not in conns:
+                        enc, text = defs.get(msgtype, ("", ""))
+                        kind = _SCHEMA_FORMATS.get(enc, MessageDefinitionFormat.NONE)
+                        msgdef = MessageDefinition(kind, text if kind else "")
+                        ext = ConnectionExtRosbag2(fmt, [])
+                        conns[key] = Connection(
+                            len(conns) + 1, name, msgtype, msgdef, "", 0, ext, self
+                        )
+                lo, hi = c.execute("SELECT MIN(timestamp), MAX(timestamp) FROM messages").fetchone()
+                if lo is not None:
+                    first = lo if first is None else min(first, lo)
+                    last = hi if last is None else max(last, hi)
+        self.connections = [c._replace(msgcount=counts[k]) for k, c in conns.items()]
+        total = sum(counts.values())
+        seconds = 0.0 if first is None else (last - first) / 1e9
+        size = sum(db.stat().st_size for db in self.dbs)
+        self.salvage = Salvage(total, seconds, size, size, "metadata.yaml missing or unreadable")
+
+    def messages(
+        self, connections: Sequence[Connection] = ()
+    ) -> Iterator[tuple[Connection, int, bytes]]:
+        """``(connection, receive time ns, raw message)`` of ``connections`` (default: all), in
+        time order within each database, the databases in name order."""
+        wanted = {(c.topic, c.msgtype): c for c in (connections or self.connections)}
+        for db in self.dbs:
+            with contextlib.closing(self._connect(db)) as c:
+                rows = c.execute(
+                    "SELECT t.name, t.type, m.timestamp, m.data FROM messages m "
+                    "JOIN topics t ON t.id = m.topic_id ORDER BY m.timestamp, m.id"
+                )
+                for name, msgtype, ts, data in rows:
+                    conn = wanted.get((name, msgtype))
+                    if conn is not None:
+                        yield conn, int(ts), bytes(data)
 
     def close(self) -> None:
         """Nothing held open between reads."""
