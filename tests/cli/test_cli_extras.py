@@ -5,6 +5,7 @@ install would; ``.ci/run`` also checks a real core-only virtual environment)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -34,12 +35,16 @@ ALL = sorted({m for mods in EXTRA_MODULES.values() for m in mods})
 
 
 def run(blocked: list[str], *args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    # SUMO_HOME (which earlier tests or the user may have set) would point at SUMO without the
+    # extra: a core-only install has neither
+    env = {k: v for k, v in os.environ.items() if k != "SUMO_HOME"}
     return subprocess.run(
         [sys.executable, "-c", RUNNER, ",".join(blocked), *map(str, args)],
         capture_output=True,
         text=True,
         timeout=120,
         cwd=cwd,
+        env=env,
     )
 
 
