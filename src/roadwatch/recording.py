@@ -429,7 +429,8 @@ def _arrow_float(table: pa.Table, name: str, source: str) -> np.ndarray:
         or pa.types.is_null(arr.type)
     ):
         raise InputError(f"expected numbers, got {arr.type}", source=source, field=name)
-    return arr.cast(pa.float64()).to_numpy(zero_copy_only=False).astype(np.float64)
+    # integers beyond 2**53 (nanosecond stamps, say) become the nearest float, as numpy would
+    return arr.cast(pa.float64(), safe=False).to_numpy(zero_copy_only=False).astype(np.float64)
 
 
 def _float_column(values: np.ndarray, name: str, source: str, *, required: bool) -> np.ndarray:

@@ -22,6 +22,16 @@ def read_table(path: str | Path) -> Recording:
     path = Path(path)
     head = read_head(path, len(PARQUET_MAGIC))
     table = _read_parquet(path) if head == PARQUET_MAGIC else _read_csv(path)
+    try:
+        names = table.column_names  # pyarrow decodes the names lazily
+    except UnicodeDecodeError:
+        raise InputError("column names are not UTF-8 text", source=path) from None
+    for name in _TEXT_COLUMNS:  # Parquet does not check that its strings are UTF-8
+        if name in names and pa.types.is_string(table.column(name).type):
+            try:
+                table.column(name).validate(full=True)
+            except pa.ArrowInvalid:
+                raise InputError("not UTF-8 text", source=path, field=name) from None
     return Recording.from_arrow(table, source=str(path))
 
 
@@ -30,7 +40,7 @@ def _read_parquet(path: Path) -> pa.Table:
     try:
         with pq.ParquetFile(path) as pf:
             return pf.read()
-    except (pa.ArrowException, OSError) as err:
+    except (pa.ArrowException, OSError, UnicodeDecodeError) as err:  # (metadata not UTF-8)
         raise InputError(f"not a readable Parquet file ({_first_line(err)})", source=path) from None
 
 
