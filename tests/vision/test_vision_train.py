@@ -44,6 +44,10 @@ def test_tiny_training_run_end_to_end(tmp_path: Path, monkeypatch: pytest.Monkey
     assert result.weights.is_file() and result.onnx.is_file()
     det = OnnxDetector(result.onnx, score_threshold=0.0)
     assert det.imgsz == 64 and det.names == {0: "accident"}
+    # the export says whose model it is: not ultralytics' AGPL default string
+    meta = det.session.get_modelmeta().custom_metadata_map
+    assert meta["license"] == "Apache-2.0" and meta["author"] == "roadwatch developers"
+    assert "CC BY 4.0" in meta["data"] and meta["imgsz"] == "[64, 64]"
     # the export has dynamic batch, height and width: rect inputs, all images in one call
     shape = det.session.get_inputs()[0].shape
     assert [isinstance(d, str) for d in shape] == [True, False, True, True]
