@@ -841,3 +841,53 @@ def test_ros2_sqlite_bag_without_metadata_reads_its_database(tmp_path: Path, dam
     assert (got.topic, got.msgtype, got.clock) == (whole.topic, whole.msgtype, whole.clock)
     with pytest.raises(InputError, match="not a readable ROS2 bag"):
         read_bag_full(bag, strict=True)
+
+
+def _ros1_in_small_chunks(src: Path, out: Path, compression: str | None) -> Path:
+    """``src`` rewritten by rosbags' ROS1 writer in chunks of about 4 KiB (as long recordings
+    are: a recorder's chunk is ~768 KiB), optionally compressed."""
+    from rosbags.rosbag1 import Reader, Writer
+
+    with Reader(src) as r:
+        conn = r.connections[0]
+        msgs = [(ts, bytes(raw)) for _, ts, raw in r.messages()]
+    w = Writer(out)
+    if compression:
+        w.set_compression(Writer.CompressionFormat[compression.upper()])
+    w.chunk_threshold = 4096
+    w.open()
+    c = w.add_connection(conn.topic, conn.msgtype, msgdef=conn.msgdef.data, md5sum=conn.digest)
+    for ts, raw in msgs:
+        w.write(c, ts, raw)
+    w.close()
+    return out
+
+
+@pytest.mark.parametrize("compression", [None, "lz4", "bz2"])
+@pytest.mark.parametrize("keep", [0.25, 0.6, -60])
+def test_ros1_bag_without_index_is_read_chunk_by_chunk(
+    tmp_path: Path, compression: str | None, keep: float
+) -> None:
+    src = write_bag(_recording(n_frames=400), tmp_path / "r.bag")
+    whole_path = _ros1_in_small_chunks(src, tmp_path / "whole.bag", compression)
+    whole = read_bag_full(whole_path).recording
+    data = whole_path.read_bytes()
+    cut = len(data) + keep if keep < 0 else int(len(data) * keep)
+    damaged = tmp_path / "cut.bag"
+    damaged.write_bytes(data[: int(cut)])
+    got = read_bag_full(damaged)
+    assert got.salvage is not None and 0 < got.salvage.messages <= 400
+    rec = got.recording
+    n = rec.n_rows
+    if keep < 0:  # only the index is lost: everything is read
+        assert got.salvage.messages == 400 and n == whole.n_rows
+    else:  # a prefix of the recording, up to the last complete chunk
+        assert n < whole.n_rows
+        assert got.salvage.messages == rec.n_frames
+    keep_rows = whole.timestamp <= rec.timestamp.max()  # rows are by track, then time
+    assert int(keep_rows.sum()) == n
+    np.testing.assert_array_equal(rec.timestamp, whole.timestamp[keep_rows])
+    np.testing.assert_array_equal(rec.x, whole.x[keep_rows])
+    assert list(rec.track_id) == list(whole.track_id[keep_rows])
+    with pytest.raises(InputError, match="not a readable ROS1 bag"):
+        read_bag_full(damaged, strict=True)

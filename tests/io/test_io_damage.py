@@ -95,7 +95,7 @@ def test_truncated_file_is_read_or_refused_in_one_line(tmp_path, originals, fmt,
     body = _target(dst).read_bytes()
     _target(dst).write_bytes(body[: int(len(body) * share)])
     rec = _read(dst)
-    if rec is not None and fmt in ("parquet", "openlabel", "ros1", "ros2-sqlite3"):
+    if rec is not None and fmt in ("parquet", "openlabel", "ros2-sqlite3"):
         # formats without a damaged-prefix reading: what they give is the whole recording
         assert rec.n_rows == _recording().n_rows or share == 1.0
 
@@ -127,7 +127,7 @@ def test_mcap_cut_anywhere_is_the_undamaged_prefix(tmp_path, originals, cut):
     except InputError:
         return  # nothing complete before the cut (here: the one chunk is cut)
     rec, ref = got.recording, whole.recording
-    n = rec.n_rows
-    assert n <= ref.n_rows
-    np.testing.assert_array_equal(rec.timestamp, ref.timestamp[:n])
-    np.testing.assert_array_equal(rec.x, ref.x[:n])
+    keep = ref.timestamp <= rec.timestamp.max()  # rows are by track, then time
+    assert int(keep.sum()) == rec.n_rows
+    np.testing.assert_array_equal(rec.timestamp, ref.timestamp[keep])
+    np.testing.assert_array_equal(rec.x, ref.x[keep])

@@ -42,7 +42,7 @@ from roadwatch.io.bag_mapping import (
     parse_path,
 )
 from roadwatch.io.rosdecode import ChunkDecoder, CorruptMessage, DecodedChunk, UnsupportedType
-from roadwatch.io.salvage import Ros2SqliteReader, Salvage, SalvageReader
+from roadwatch.io.salvage import Ros1SalvageReader, Ros2SqliteReader, Salvage, SalvageReader
 from roadwatch.io.sniff import sniff_format
 from roadwatch.recording import Recording
 
@@ -135,14 +135,16 @@ def _open(path: str | Path, *, strict: bool = False) -> Iterator[_Bag]:
             reader.close()
 
 
-def _salvaged(path: Path, kind: str) -> SalvageReader | Ros2SqliteReader | None:
-    """A reader of what a damaged MCAP file holds before the damage, or of a ROS 2 sqlite3 bag
-    without a readable ``metadata.yaml``; None when that is no message at all, or another kind
-    of damage (the file is then refused as it is)."""
+def _salvaged(path: Path, kind: str) -> Any:
+    """A reader of what a damaged MCAP file or ROS1 bag holds before the damage, or of a ROS 2
+    sqlite3 bag without a readable ``metadata.yaml``; None when that is no message at all, or
+    another kind of damage (the file is then refused as it is)."""
     if kind == "mcap":
-        reader: SalvageReader | Ros2SqliteReader = SalvageReader(path)
+        reader: SalvageReader | Ros2SqliteReader | Ros1SalvageReader = SalvageReader(path)
     elif kind == "ros2" and path.is_dir() and any(path.glob("*.db3")):
         reader = Ros2SqliteReader(path)
+    elif kind == "ros1":
+        reader = Ros1SalvageReader(path)
     else:
         return None
     try:

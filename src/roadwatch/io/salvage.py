@@ -218,3 +218,138 @@ class Ros2SqliteReader:
 
     def close(self) -> None:
         """Nothing held open between reads."""
+
+
+#: ROS1 bag record opcodes (``op`` header field) and the file's first line.
+_ROS1_MAGIC = b"#ROSBAG V2.0\n"
+_OP_MESSAGE, _OP_CHUNK, _OP_CONNECTION = 0x02, 0x05, 0x07
+
+
+def _ros1_fields(header: bytes) -> dict[str, bytes]:
+    """The ``name=value`` fields of a ROS1 record header (each prefixed by its uint32 length)."""
+    fields, at = {}, 0
+    while at + 4 <= len(header):
+        n = int.from_bytes(header[at : at + 4], "little")
+        name, _, value = header[at + 4 : at + 4 + n].partition(b"=")
+        fields[name.decode("ascii", errors="replace")] = value
+        at += 4 + n
+    return fields
+
+
+def _ros1_records(data: Any) -> Iterator[tuple[dict[str, bytes], bytes]]:
+    """``(header fields, data)`` of each complete record of a stream; stops at a short one."""
+    while True:
+        raw = data.read(4)
+        if len(raw) < 4:
+            return
+        header = data.read(int.from_bytes(raw, "little"))
+        raw = data.read(4)
+        if len(raw) < 4:
+            return
+        n = int.from_bytes(raw, "little")
+        body = data.read(n)
+        if len(body) < n:
+            return
+        yield _ros1_fields(header), body
+
+
+class Ros1SalvageReader:
+    """A ROS1 bag without its index (a recorder stopped before writing it; what ``rosbag
+    reindex`` repairs) read chunk by chunk in file order: the connections and messages of every
+    chunk that is complete and decompresses (bz2, lz4), up to the damage. ROS1 bags carry no
+    checksums, so damage inside an uncompressed chunk cannot be told from data. Same interface
+    as :class:`SalvageReader`."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.connections: list[Connection] = []
+        self.salvage: Salvage | None = None
+
+    def _chunks(self) -> Iterator[tuple[bytes, int]]:
+        """``(decompressed chunk, offset after it)``; sets the stop reason."""
+        import bz2
+
+        import lz4.frame
+
+        codecs = {b"none": bytes, b"bz2": bz2.decompress, b"lz4": lz4.frame.decompress}
+        self._stop = "end of the chunks without an index"
+        with self.path.open("rb") as f:
+            if f.read(len(_ROS1_MAGIC)) != _ROS1_MAGIC:
+                raise ValueError("not a ROS1 bag (no #ROSBAG V2.0 line)")
+            for fields, body in _ros1_records(f):
+                if fields.get("op", b"\0")[:1] != bytes([_OP_CHUNK]):
+                    continue
+                codec = codecs.get(fields.get("compression", b"none"))
+                try:
+                    if codec is None:
+                        raise ValueError(f"unknown compression {fields.get('compression')!r}")
+                    yield codec(body), f.tell()
+                except Exception as err:  # a damaged chunk: bz2 / lz4 errors
+                    self._stop = f"chunk at byte {f.tell() - len(body)}: {type(err).__name__}"
+                    return
+            else:
+                if f.tell() < self.path.stat().st_size:
+                    self._stop = f"incomplete record at byte {f.tell()}"
+
+    def _inner(self) -> Iterator[tuple[int, dict[str, bytes], bytes, int]]:
+        import io
+
+        for chunk, offset in self._chunks():
+            for fields, body in _ros1_records(io.BytesIO(chunk)):
+                yield fields.get("op", b"\0")[0], fields, body, offset
+
+    def open(self) -> None:
+        conns: dict[int, Connection] = {}
+        counts: dict[int, int] = {}
+        first = last = None
+        stopped_at = len(_ROS1_MAGIC)
+        for op, fields, body, offset in self._inner():
+            if op == _OP_CONNECTION:
+                cid = int.from_bytes(fields["conn"], "little")
+                if cid not in conns:
+                    conns[cid] = self._connection(cid, fields, _ros1_fields(body))
+            elif op == _OP_MESSAGE:
+                cid = int.from_bytes(fields["conn"], "little")
+                counts[cid] = counts.get(cid, 0) + 1
+                t = _ros1_time(fields["time"])
+                first = t if first is None else min(first, t)
+                last = t if last is None else max(last, t)
+            stopped_at = offset
+        self.connections = [c._replace(msgcount=counts.get(i, 0)) for i, c in conns.items()]
+        seconds = 0.0 if first is None else (last - first) / 1e9
+        size = self.path.stat().st_size
+        self.salvage = Salvage(sum(counts.values()), seconds, stopped_at, size, self._stop)
+
+    def _connection(self, cid: int, fields: dict[str, bytes], conn: dict[str, bytes]) -> Connection:
+        from rosbags.interfaces import ConnectionExtRosbag1
+
+        text = {k: v.decode("utf-8", errors="replace") for k, v in conn.items()}
+        msgtype = text.get("type", "")
+        if "/msg/" not in msgtype and "/" in msgtype:  # ROS1 spells pkg/Type
+            pkg, _, name = msgtype.partition("/")
+            msgtype = f"{pkg}/msg/{name}"
+        msgdef = MessageDefinition(MessageDefinitionFormat.MSG, text.get("message_definition", ""))
+        latching = text.get("latching")
+        ext = ConnectionExtRosbag1(text.get("callerid"), int(latching) if latching else None)
+        topic = fields["topic"].decode("utf-8", errors="replace")
+        return Connection(cid, topic, msgtype, msgdef, text.get("md5sum", ""), 0, ext, self)
+
+    def messages(
+        self, connections: Sequence[Connection] = ()
+    ) -> Iterator[tuple[Connection, int, bytes]]:
+        """``(connection, receive time ns, raw message)`` of ``connections`` (default: all), in
+        file order, up to the damage."""
+        wanted = {c.id: c for c in (connections or self.connections)}
+        for op, fields, body, _ in self._inner():
+            if op == _OP_MESSAGE:
+                conn = wanted.get(int.from_bytes(fields["conn"], "little"))
+                if conn is not None:
+                    yield conn, _ros1_time(fields["time"]), body
+
+    def close(self) -> None:
+        """Nothing held open between reads."""
+
+
+def _ros1_time(raw: bytes) -> int:
+    """A ROS1 ``time`` field (uint32 seconds, uint32 nanoseconds) in ns."""
+    return int.from_bytes(raw[:4], "little") * 1_000_000_000 + int.from_bytes(raw[4:8], "little")
