@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -55,13 +55,7 @@ class Salvage:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "messages": self.messages,
-            "seconds": self.seconds,
-            "stopped_at": self.stopped_at,
-            "size": self.size,
-            "reason": self.reason,
-        }
+        return asdict(self)
 
 
 class SalvageReader:
