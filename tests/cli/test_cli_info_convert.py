@@ -200,6 +200,11 @@ def test_mcap_cut_short_info_detect_and_strict(cli, tmp_path):
     ref = tmp_path / "ref"
     assert cli("detect", whole, "--lanes", DEMO_LANES, "--out", ref).exit_code == 0
     assert (out / "events.jsonl").read_bytes() == (ref / "events.jsonl").read_bytes()
+    res = cli("detect", cut, "--lanes", DEMO_LANES, "--out", out, "--json")
+    assert orjson.loads(res.stdout)["salvaged"] == facts["salvaged"]
+    assert "salvaged" not in orjson.loads(
+        cli("detect", whole, "--lanes", DEMO_LANES, "--out", ref, "--json").stdout
+    )
     for extra in ([], ["--lanes", DEMO_LANES, "--out", tmp_path / "s"]):
         res = cli("detect" if extra else "info", cut, "--strict", *extra)
         assert res.exit_code == 2 and "not a readable MCAP file" in res.stderr

@@ -94,7 +94,9 @@ def detect(
     cfg = load_config(str(config) if config is not None else (preset or "default"))
     rec_path, lanes_path = _inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
-    rec = read_input(rec_path, topic, mapping, strict=strict).recording
+    opened = read_input(rec_path, topic, mapping, strict=strict)
+    rec = opened.recording
+    salvage = None if opened.bag is None else opened.bag.salvage
     from roadwatch.road.checks import check_map
 
     for line in check_map(lane_map, rec, cfg).warnings:
@@ -157,6 +159,7 @@ def detect(
                 "driver": driver,
                 "events_by_type": event_counts(events),
                 "written": [str(p) for p in written],
+                **({} if salvage is None else {"salvaged": salvage.to_dict()}),
                 "events": [e.to_dict() for e in events],
             }
         )
