@@ -891,3 +891,18 @@ def test_ros1_bag_without_index_is_read_chunk_by_chunk(
     assert list(rec.track_id) == list(whole.track_id[keep_rows])
     with pytest.raises(InputError, match="not a readable ROS1 bag"):
         read_bag_full(damaged, strict=True)
+
+
+def test_custom_type_bag_without_metadata_decodes_from_its_stored_definition(
+    tmp_path: Path, custom_bag
+) -> None:
+    """A message type roadwatch does not know: its definition comes from the database."""
+    frames = [(0.1 * k, [{"id": "c", "x": float(k), "y": 1.5}]) for k in range(20)]
+    bag = custom_bag.write(tmp_path / "custom", frames)
+    mapping = custom_bag.mapping_toml(tmp_path / "m.toml")
+    whole = read_bag_full(bag, mapping=mapping)
+    (bag / "metadata.yaml").unlink()
+    got = read_bag_full(bag, mapping=mapping)
+    assert got.salvage is not None and got.salvage.messages == 20
+    np.testing.assert_array_equal(got.recording.x, whole.recording.x)
+    np.testing.assert_array_equal(got.recording.timestamp, whole.recording.timestamp)
