@@ -166,3 +166,23 @@ def test_batch_json_summary(cli, scenes: Path, tmp_path: Path) -> None:
     printed = json.loads(res.stdout)
     assert printed == json.loads((out / "summary.json").read_text())
     assert printed["events_by_type"] == {"standing_vehicle": 3} and printed["recordings"] == 3
+
+
+def test_a_bag_cut_short_is_salvaged_or_with_strict_failed(
+    cli, scenes: Path, tmp_path: Path
+) -> None:
+    bag = scenes / "s2" / "objects.bag"
+    bag.write_bytes(bag.read_bytes()[:-60])  # the index lost, every chunk complete
+    out = tmp_path / "out"
+    res = cli("batch", scenes, "--out", out, "--workers", "1")
+    assert res.exit_code == 0, res.output
+    assert "salvaged" in res.stdout  # the table's row
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("salvaged:")]
+    assert len(lines) == 1 and str(bag) in lines[0] and "301 messages" in lines[0]  # 30 s, 10 Hz
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["events_by_type"] == {"standing_vehicle": 3}
+    assert [s["input"] for s in summary["salvaged"]] == [str(bag)]
+    res = cli("batch", scenes, "--out", tmp_path / "strict", "--workers", "1", "--strict")
+    assert res.exit_code == 1
+    summary = json.loads((tmp_path / "strict" / "summary.json").read_text())
+    assert summary["failed"] == 1 and summary["failures"][0]["input"] == str(bag)

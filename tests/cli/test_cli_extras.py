@@ -31,6 +31,13 @@ from roadwatch.cli.main import main
 sys.argv = ["roadwatch", *sys.argv[2:]]
 main()
 """
+#: A lane in WGS84 that names its CRS: converting it needs pyproj (extra 'geo').
+WGS84_LANES = (
+    '{"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": '
+    '"urn:ogc:def:crs:OGC:1.3:CRS84"}}, "features": [{"type": "Feature", "properties": '
+    '{"lane_id": "1", "width": 3.75}, "geometry": {"type": "LineString", "coordinates": '
+    "[[11.6, 48.2], [11.601, 48.2]]}}]}"
+)
 ALL = sorted({m for mods in EXTRA_MODULES.values() for m in mods})
 
 
@@ -66,10 +73,12 @@ def test_help_of_every_command_needs_no_extra(command):
         ("sim", ["simulate", "{tmp}/sim", "--kind", "rear_end"]),
         ("train", ["train", "{tmp}/data.yaml", "--out", "{tmp}/runs"]),
         ("dask", ["batch", DEMO_DIR, "--out", "{tmp}/b", "--scheduler", "tcp://127.0.0.1:1"]),
+        ("geo", ["map", "{tmp}/wgs84.geojson", "--out", "{tmp}/lanes.geojson"]),
     ],
 )
 def test_a_call_without_its_extra_names_it(tmp_path, extra, args):
     (tmp_path / "data.yaml").write_text("path: .\ntrain: images\nval: images\nnames: [accident]\n")
+    (tmp_path / "wgs84.geojson").write_text(WGS84_LANES)
     argv = [str(a).replace("{tmp}", str(tmp_path)) for a in args]
     r = run(list(EXTRA_MODULES[extra]), *argv, cwd=tmp_path)
     assert r.returncode == 2, (r.stdout, r.stderr)

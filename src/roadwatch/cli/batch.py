@@ -20,7 +20,7 @@ from rich.table import Table
 
 from roadwatch.cli.common import console, err_console
 from roadwatch.cli.output import print_json
-from roadwatch.cli.reading import bag_options, mapping_option, topic_option
+from roadwatch.cli.reading import bag_options, mapping_option, strict_option, topic_option
 from roadwatch.runners.batch import BatchSummary, Outcome, Task, run_batch
 
 #: Exit code when some recordings failed (the others' outputs are written).
@@ -53,6 +53,7 @@ def batch(
     ),
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
+    strict: bool = strict_option(),
     json: bool = typer.Option(
         False, "--json", help="Print the summary as one JSON document (as in summary.json)."
     ),
@@ -76,7 +77,10 @@ def batch(
                 config=str(config) if config is not None else preset,
                 workers=workers,
                 scheduler=scheduler,
-                read_options=bag_options(topic, mapping),
+                read_options={
+                    **bag_options(topic, mapping),
+                    **({"strict": True} if strict else {}),
+                },
                 on_plan=progress.plan,
                 on_result=progress.result,
             )
@@ -162,6 +166,10 @@ def _print_summary(s: BatchSummary) -> None:
         f"{s.events:,}"
         + (": " + ", ".join(f"{k} {v:,}" for k, v in s.events_by_type.items()) if s.events else ""),
     )
+    if s.salvaged:
+        table.add_row(
+            "salvaged", f"{len(s.salvaged):,} damaged file(s) read up to the damage (below)"
+        )
     rate = s.hours * 3600.0 / s.wall_s if s.wall_s else 0.0
     table.add_row("wall time", f"{s.wall_s:,.1f} s ({rate:,.0f} recording-hours per hour)")
     console.print(table)
