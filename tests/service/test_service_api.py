@@ -342,3 +342,25 @@ def test_live_frames(srv):
     assert data["site"] == "b" and data["timestamp"] == 40.0
     (obj,) = data["objects"]
     assert obj["speed"] == 5.0 and obj["lane_id"] == "1" and obj["class"] == "CAR"
+
+
+def test_full_store_is_507_and_loses_nothing(server_factory, scenarios, tmp_path):
+    lanes = scenarios["synth"] / "lanes.geojson"
+    toml = tmp_path / "full.toml"
+    toml.write_text("[service]\nstore_max_bytes = 262144\n")
+    srv = server_factory(["--site", f"f={lanes}", "--config", str(toml)], data=tmp_path / "d")
+    c = srv.client()
+    objs = [{"track_id": f"v{i}", "x": 10.0 + 20 * i, "y": 5.375} for i in range(40)]
+    accepted, t, r = 0, 0.0, None
+    for _ in range(200):
+        body = ndjson([{"timestamp": t + 0.1 * k, "objects": objs} for k in range(64)])
+        r = c.post("/api/v1/sites/f/frames", content=body, headers=NDJSON)
+        if r.status_code != 202:
+            break
+        accepted += 64
+        t += 6.4
+    assert r is not None and r.status_code == 507, r.text
+    assert "store is full" in r.json()["error"] and "\n" not in r.json()["error"]
+    assert accepted > 0
+    health = c.get("/api/v1/health").json()
+    assert health["sites"]["f"]["frames"] == accepted  # the refused body is not counted

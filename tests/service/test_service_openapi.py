@@ -59,7 +59,7 @@ def test_document_lists_every_route_without_a_token(srv):
     }
     assert {(m, p) for p, ops in doc["paths"].items() for m in ops} == want
     frames = doc["paths"]["/api/v1/sites/{site}/frames"]["post"]["responses"]
-    assert set(frames) == {"202", "400", "401", "403", "404", "409", "413", "503"}
+    assert set(frames) == {"202", "400", "401", "403", "404", "409", "413", "503", "507"}
     track_id = doc["components"]["schemas"]["Object"]["properties"]["track_id"]
     assert track_id["maxLength"] == 128  # the service setting's default
     # with a token the document is the same

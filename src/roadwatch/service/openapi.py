@@ -26,6 +26,7 @@ _STATUS_TEXT = {
     "409": "out of order: not after the last accepted time, or a transition not allowed",
     "413": "body over the size limit",
     "503": "overloaded or a site's worker failed: retry later",
+    "507": "the store is full: nothing of the body was accepted; retry later",
 }
 
 
@@ -232,7 +233,7 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                     "202": _json(
                         {"$ref": "#/components/schemas/Accepted"}, "written to the frame log"
                     ),
-                    **_errors(400, 404, 409, 413, 503),
+                    **_errors(400, 404, 409, 413, 503, 507),
                 },
                 role="ingest",
                 parameters=[site],

@@ -65,7 +65,11 @@ class Service:
         self.settings = settings
         self.tokens = tokens
         self.store = (
-            store if store is not None else open_store(settings.store_url, settings.data_dir)
+            store
+            if store is not None
+            else open_store(
+                settings.store_url, settings.data_dir, max_bytes=settings.store_max_bytes
+            )
         )
         self.metrics = Metrics()
         self.notifier = Notifier()

@@ -69,7 +69,11 @@ class ServiceSettings:
     ``image_buffer_bytes``: JPEG bytes each camera's ring keeps (the oldest dropped);
     ``max_image_bytes``: largest image body (more: 413); ``max_image_pixels``: largest image
     (width x height from its header, more: 400). ``max_id_chars``: longest track id of a frame;
-    ``max_note_chars``: longest operator note (more: 400).
+    ``max_note_chars``: longest operator note (more: 400). Retention: ``frame_log_max_bytes``
+    caps each site's frame log (frame JSON, bytes; the oldest frames before the checkpoint go
+    first; 0: no cap); ``keep_history_days`` keeps superseded event versions and delivered
+    outbox rows that long (0: for ever); ``store_max_bytes`` caps the SQLite file (0: no cap):
+    a body that does not fit is refused whole with 507, as on a full disk.
     """
 
     host: str = "127.0.0.1"
@@ -94,6 +98,9 @@ class ServiceSettings:
     max_image_pixels: int = 40_000_000
     max_id_chars: int = MAX_TRACK_ID_CHARS
     max_note_chars: int = 2000
+    frame_log_max_bytes: int = 0
+    keep_history_days: float = 0.0
+    store_max_bytes: int = 0
     sites: tuple[SiteSpec, ...] = field(default_factory=tuple)
 
     def with_(self, **changes: Any) -> ServiceSettings:

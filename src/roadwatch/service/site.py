@@ -15,6 +15,7 @@ incident in progress keeps its id.
 
 from __future__ import annotations
 
+import datetime as dt
 import logging
 import math
 import pickle
@@ -33,7 +34,7 @@ from roadwatch.service.book import Change, EventBook, Incident, raised_time
 from roadwatch.service.cameras import SiteVision, verdict_of
 from roadwatch.service.frames import Frame, first_disorder, parse_frame
 from roadwatch.service.settings import ServiceSettings, SiteSpec
-from roadwatch.service.store import DuplicateFrames, Store
+from roadwatch.service.store import DuplicateFrames, Store, StoreFull
 
 log = logging.getLogger("roadwatch.service")
 
@@ -169,6 +170,11 @@ class SiteRunner:
                 self.store.accept(self.id, frames)
             except DuplicateFrames:
                 raise Refused(409, "field 'timestamp': the frame log holds it already") from None
+            except StoreFull as err:
+                raise Refused(
+                    507,
+                    f"the store is full ({err}): nothing of this body was accepted; retry later",
+                ) from None
             now = time.time()
             self.last_accepted = frames[-1].timestamp
             self.frames += len(frames)
@@ -358,6 +364,12 @@ class SiteRunner:
             keep = t - self.settings.frame_log_keep_s
             if old is not None and keep > -math.inf:
                 self.store.prune_frames(self.id, min(keep, t))
+            if self.settings.frame_log_max_bytes > 0:
+                self.store.prune_frames_to_bytes(self.id, self.settings.frame_log_max_bytes, t)
+            if self.settings.keep_history_days > 0:
+                cutoff = time.time() - self.settings.keep_history_days * 86400.0
+                iso = dt.datetime.fromtimestamp(cutoff, dt.UTC).isoformat(timespec="milliseconds")
+                self.store.prune_history(self.id, iso.replace("+00:00", "Z"), cutoff)
         for ch in changes:
             self.observe("event", f"{ch.event['type']}|{ch.change}", 1.0)
         if changes:

@@ -42,6 +42,22 @@ class SiteState:
     checkpoint: bytes | None
 
 
+class StoreFull(Exception):
+    """The store has no room (SQLite's page limit or a full disk, PostgreSQL's disk full): the
+    write was rolled back whole."""
+
+
+def _is_full(err: BaseException) -> bool:
+    """A write failed for want of space: SQLITE_FULL, PostgreSQL's SQLSTATE 53100, ENOSPC."""
+    import errno
+
+    if isinstance(err, OSError) and err.errno == errno.ENOSPC:
+        return True
+    if getattr(err, "sqlstate", None) == "53100":
+        return True
+    return isinstance(err, sqlite3.Error) and "full" in str(err).lower()
+
+
 class DuplicateFrames(Exception):
     """A frame time the log already holds (another writer got there first)."""
 
@@ -87,7 +103,8 @@ class Store:
                 try:
                     yield lambda sql, params=(): conn.execute(sql, params)
                 except BaseException:
-                    conn.execute("ROLLBACK")
+                    if conn.in_transaction:  # SQLITE_FULL (and others) roll back by themselves
+                        conn.execute("ROLLBACK")
                     raise
                 conn.execute("COMMIT")
         else:
@@ -170,6 +187,8 @@ class Store:
         except DuplicateFrames:
             raise
         except Exception as err:
+            if _is_full(err):
+                raise StoreFull(" ".join(str(err).split())) from None
             if "unique" in str(err).lower() or "primary key" in str(err).lower():
                 raise DuplicateFrames(site) from None
             raise
@@ -194,6 +213,42 @@ class Store:
         """Drop logged frames before ``before`` (s; never at or after the checkpoint)."""
         with self.tx() as run:
             run("DELETE FROM frames WHERE site = ? AND t < ?", (site, before))
+
+    def prune_frames_to_bytes(self, site: str, max_bytes: int, before: float) -> int:
+        """Drop the oldest logged frames before ``before`` (s, the checkpoint) until the site's
+        log holds at most ``max_bytes`` of frame JSON; returns the frames dropped."""
+        rows = self._query(
+            "SELECT t, LENGTH(body) FROM frames WHERE site = ? ORDER BY t DESC", (site,)
+        )
+        total, cut = 0, None
+        for t, n in rows:
+            total += int(n)
+            if total > max_bytes:
+                cut = float(t)
+                break
+        if cut is None:
+            return 0
+        cut = min(cut, before)
+        with self.tx() as run:
+            cur = run("DELETE FROM frames WHERE site = ? AND t <= ? AND t < ?", (site, cut, before))
+            return int(cur.rowcount or 0)
+
+    def prune_history(self, site: str, before_iso: str, before_unix: float) -> None:
+        """Drop the site's event versions last updated before ``before_iso`` (ISO 8601 UTC)
+        but each event's latest (its current state stays), and its delivered outbox rows
+        written before ``before_unix`` (s)."""
+        with self.tx() as run:
+            run(
+                "DELETE FROM versions WHERE updated_at < ? AND id IN "
+                "(SELECT id FROM incidents WHERE site = ?) AND version < "
+                "(SELECT i.version FROM incidents i WHERE i.id = versions.id)",
+                (before_iso, site),
+            )
+            run(
+                "DELETE FROM outbox WHERE status = 'delivered' AND created_at < ? AND id IN "
+                "(SELECT id FROM incidents WHERE site = ?)",
+                (before_unix, site),
+            )
 
     # ------------------------------------------------------------------ event changes
     def _write_changes(
@@ -398,27 +453,31 @@ class Store:
         return {r[0]: int(r[1]) for r in rows}
 
 
-def _sqlite(path: Path) -> Callable[[], sqlite3.Connection]:
+def _sqlite(path: Path, max_bytes: int = 0) -> Callable[[], sqlite3.Connection]:
     def connect() -> sqlite3.Connection:
         conn = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=10)
         conn.execute("PRAGMA journal_mode=WAL")
         conn.execute("PRAGMA synchronous=NORMAL")
         conn.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+        if max_bytes > 0:
+            page = int(conn.execute("PRAGMA page_size").fetchone()[0])
+            conn.execute(f"PRAGMA max_page_count={max(1, max_bytes // page)}")
         return conn
 
     return connect
 
 
-def open_store(url: str | None, data_dir: Path) -> Store:
+def open_store(url: str | None, data_dir: Path, *, max_bytes: int = 0) -> Store:
     """The store at ``url`` (``postgresql://…``, ``sqlite:///PATH``) or, when None, SQLite in
-    ``data_dir``; migrated to the current schema."""
+    ``data_dir``; migrated to the current schema. ``max_bytes`` (SQLite; 0: no limit) caps the
+    database file (``PRAGMA max_page_count``): a write beyond it fails as a full disk would."""
     if url is None or url.startswith("sqlite:"):
         path = data_dir / SQLITE_FILE if url is None else Path(url.removeprefix("sqlite://"))
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise InputError(f"cannot create the data folder ({err})", source=path.parent) from None
-        store = Store(_sqlite(path), "sqlite", str(path))
+        store = Store(_sqlite(path, max_bytes), "sqlite", str(path))
     elif url.startswith(("postgresql://", "postgres://")):
         import psycopg
 
