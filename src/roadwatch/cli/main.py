@@ -47,6 +47,9 @@ COMMANDS: dict[str, CommandSpec] = {
     "evaluate": CommandSpec(
         "roadwatch.cli.evaluate", "evaluate", "Score events against ground truth."
     ),
+    "traffic": CommandSpec(
+        "roadwatch.cli.traffic", "traffic", "Traffic statistics at virtual detectors."
+    ),
     "report": CommandSpec(
         "roadwatch.cli.report", "report", "HTML report with figures (extra 'report')."
     ),

@@ -1,0 +1,186 @@
+"""Virtual detectors: a cross-section of the road, and the loop-detector figures per lane and
+interval from the vehicles that cross it.
+
+A :class:`VirtualDetector` is a point on the map; its line runs through the point across the
+road, perpendicular to the direction of the lane the point lies on, ``half_length_m`` to each
+side. A vehicle *crosses* it between two consecutive detections of its track whose positions
+lie on either side of the line (in the lane's direction of travel) and whose interpolated
+crossing point lies on the line; the crossing time is interpolated linearly between the two
+detections, so the figures do not depend on the frame rate, and the crossing's lane is the lane
+of the interpolated point (a vehicle changing lanes across the line counts once, in the lane it
+is in there). Vehicles of non-vehicle classes (pedestrians, bicycles) are not counted.
+
+Per lane and interval ``[t0 + k * interval_s, t0 + (k + 1) * interval_s)`` of the crossing times
+(:func:`lane_statistics`): vehicles, flow (veh/h), time-mean speed (arithmetic mean of the spot
+speeds, km/h), space-mean speed (their harmonic mean, km/h: the estimator loop stations use),
+density (flow / space-mean speed, veh/km), mean time headway (s, between consecutive crossings
+in the lane, the later one in the interval), heavy vehicles (trucks, trailers, buses) and V85
+(85th percentile of the spot speeds, km/h, linear interpolation). Every interval from the first
+to the last crossing is listed, the empty ones with zero vehicles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from roadwatch.classes import CLASS_CODE, VEHICLE_CODES
+from roadwatch.errors import InputError
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import LaneMap
+
+#: Classes counted as heavy vehicles.
+HEAVY_CODES = np.array([CLASS_CODE[n] for n in ("TRUCK", "TRAILER", "BUS")], dtype=np.int8)
+#: Default interval of the statistics (s): one minute, as motorway control stations report.
+DEFAULT_INTERVAL_S = 60.0
+#: Default half length of a detector's line (m): wide enough for a six-lane carriageway.
+DEFAULT_HALF_LENGTH_M = 15.0
+#: The percentile of the spot speeds reported as V85.
+V85_PERCENTILE = 85.0
+_KMH = 3.6
+
+
+@dataclass(frozen=True)
+class VirtualDetector:
+    """A cross-section through ``x, y`` (m, map frame), ``half_length_m`` to each side."""
+
+    name: str
+    x: float
+    y: float
+    half_length_m: float = DEFAULT_HALF_LENGTH_M
+
+
+@dataclass(frozen=True)
+class Crossings:
+    """Crossings of one detector, in time order: ``time`` s, ``track`` (index into the
+    recording's tracks), ``lane`` (index into the lane map; -1 off every lane), ``speed`` m/s
+    (the spot speed between the two detections around the line), ``cls`` class code."""
+
+    detector: VirtualDetector
+    time: np.ndarray
+    track: np.ndarray
+    lane: np.ndarray
+    speed: np.ndarray
+    cls: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+
+@dataclass(frozen=True)
+class LaneInterval:
+    """The figures of one lane and interval (units in the names; NaN where no vehicle gives
+    one)."""
+
+    detector: str
+    lane_id: str
+    start_s: float
+    end_s: float
+    vehicles: int
+    flow_veh_h: float
+    time_mean_speed_kmh: float
+    space_mean_speed_kmh: float
+    density_veh_km: float
+    mean_headway_s: float
+    heavy_vehicles: int
+    v85_kmh: float
+
+
+def default_detector(lanes: LaneMap) -> VirtualDetector:
+    """The middle of the field of view: halfway along the longest driving lane."""
+    driving = [lane for lane in lanes if lane.kind == "driving"] or list(lanes)
+    if not driving:
+        raise InputError("the lane map has no lane to put a detector on", field="lanes")
+    lane = max(driving, key=lambda ln: ln.length)
+    x, y = lane.point_at(lane.length / 2.0)
+    return VirtualDetector("mid", float(x), float(y))
+
+
+def detector_crossings(rec: Recording, lanes: LaneMap, det: VirtualDetector) -> Crossings:
+    """The vehicles of ``rec`` that cross ``det``'s line in its lane's direction (vectorised
+    over all detections)."""
+    at = lanes.locate(np.array([det.x]), np.array([det.y]))
+    if not at.on_lane[0]:
+        raise InputError(
+            f"detector {det.name!r} at ({det.x:g}, {det.y:g}) is on no lane", field="--at"
+        )
+    h = float(at.heading[0])
+    tx, ty = math.cos(h), math.sin(h)
+    ax = rec.x - det.x
+    ay = rec.y - det.y
+    along = ax * tx + ay * ty
+    across = -ax * ty + ay * tx
+    same = rec.track[1:] == rec.track[:-1]  # rows are by track, then time
+    a0, a1 = along[:-1], along[1:]
+    hit = same & (a0 < 0.0) & (a1 >= 0.0) & np.isin(rec.cls[:-1], VEHICLE_CODES)
+    k = np.flatnonzero(hit)
+    w = -a0[k] / (a1[k] - a0[k])  # share of the step before the line
+    lateral = across[k] + w * (across[k + 1] - across[k])
+    ok = np.abs(lateral) <= det.half_length_m
+    k, w = k[ok], w[ok]
+    t0, t1 = rec.timestamp[k], rec.timestamp[k + 1]
+    time = t0 + w * (t1 - t0)
+    px = rec.x[k] + w * (rec.x[k + 1] - rec.x[k])
+    py = rec.y[k] + w * (rec.y[k + 1] - rec.y[k])
+    speed = np.hypot(rec.x[k + 1] - rec.x[k], rec.y[k + 1] - rec.y[k]) / (t1 - t0)
+    lane = lanes.locate(px, py).lane
+    order = np.argsort(time, kind="stable")
+    return Crossings(
+        det, time[order], rec.track[k][order], lane[order], speed[order], rec.cls[k][order]
+    )
+
+
+def lane_statistics(
+    crossings: Crossings,
+    lanes: LaneMap,
+    *,
+    interval_s: float = DEFAULT_INTERVAL_S,
+    t0: float | None = None,
+) -> list[LaneInterval]:
+    """Per lane (with a crossing) and interval, the figures of the module docstring. ``t0``
+    (s): the start of the first interval (default: the first crossing's time, floored to a
+    whole interval)."""
+    if not (math.isfinite(interval_s) and interval_s > 0):
+        raise InputError(
+            f"must be a positive number of seconds, got {interval_s}", field="--interval"
+        )
+    c = crossings
+    on = c.lane >= 0
+    if not on.any():
+        return []
+    t = c.time[on]
+    start = math.floor(t.min() / interval_s) * interval_s if t0 is None else float(t0)
+    n_int = max(1, math.floor((t.max() - start) / interval_s) + 1)
+    out: list[LaneInterval] = []
+    for li in np.unique(c.lane[on]):
+        sel = np.flatnonzero(c.lane == li)  # in time order
+        lt, ls, lc = c.time[sel], c.speed[sel] * _KMH, c.cls[sel]
+        head = np.concatenate([[np.nan], np.diff(lt)])
+        bins = np.floor((lt - start) / interval_s).astype(np.int64)
+        for b in range(n_int):
+            m = bins == b
+            n = int(m.sum())
+            v = ls[m]
+            flow = n * 3600.0 / interval_s
+            sms = n / np.sum(1.0 / v) if n and np.all(v > 0) else math.nan
+            hw = head[m]
+            hw = hw[np.isfinite(hw)]
+            out.append(
+                LaneInterval(
+                    detector=c.detector.name,
+                    lane_id=str(lanes[int(li)].lane_id),
+                    start_s=start + b * interval_s,
+                    end_s=start + (b + 1) * interval_s,
+                    vehicles=n,
+                    flow_veh_h=flow,
+                    time_mean_speed_kmh=float(v.mean()) if n else math.nan,
+                    space_mean_speed_kmh=float(sms),
+                    density_veh_km=flow / sms if n and sms > 0 else (0.0 if not n else math.nan),
+                    mean_headway_s=float(hw.mean()) if len(hw) else math.nan,
+                    heavy_vehicles=int(np.isin(lc[m], HEAVY_CODES).sum()),
+                    v85_kmh=float(np.percentile(v, V85_PERCENTILE)) if n else math.nan,
+                )
+            )
+    return out
