@@ -16,31 +16,16 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from roadwatch.cli.common import console, err_console
 from roadwatch.cli.output import event_counts, print_event_summary, print_json
-from roadwatch.cli.reading import mapping_option, read_input, strict_option, topic_option
-from roadwatch.errors import InputError
+from roadwatch.cli.reading import (
+    mapping_option,
+    read_input,
+    scenario_inputs,
+    strict_option,
+    topic_option,
+)
 
 #: Inputs with more detections than this get a progress bar.
 PROGRESS_MIN_ROWS = 200_000
-SCENARIO_TRACKS = "tracks.parquet"
-SCENARIO_LANES = "lanes.geojson"
-
-
-def _inputs(input: Path, lanes: Path | None) -> tuple[Path, Path]:
-    if input.is_dir() and (input / SCENARIO_TRACKS).is_file():
-        rec_path = input / SCENARIO_TRACKS
-        if lanes is None and (input / SCENARIO_LANES).is_file():
-            lanes = input / SCENARIO_LANES
-    else:
-        rec_path = input
-    if not rec_path.exists():
-        raise InputError("no such file or folder", source=rec_path)
-    if lanes is None:
-        raise InputError(
-            "no lane map: the detector's rules need lanes; pass --lanes MAP.geojson",
-            source=input,
-            field="--lanes",
-        )
-    return rec_path, lanes
 
 
 def detect(
@@ -92,7 +77,7 @@ def detect(
     if config is not None and preset is not None:
         raise typer.BadParameter("give --config or --preset, not both")
     cfg = load_config(str(config) if config is not None else (preset or "default"))
-    rec_path, lanes_path = _inputs(input, lanes)
+    rec_path, lanes_path = scenario_inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
     opened = read_input(rec_path, topic, mapping, strict=strict)
     rec = opened.recording

@@ -93,3 +93,29 @@ def read_input(
     if opened.bag is not None and opened.bag.clock == "receive":
         err_console.print(f"note: {path}: times are {opened.clock}", markup=False)
     return opened
+
+
+#: A scenario folder's recording and lane map (``roadwatch simulate`` writes them).
+SCENARIO_TRACKS = "tracks.parquet"
+SCENARIO_LANES = "lanes.geojson"
+
+
+def scenario_inputs(input: Path, lanes: Path | None) -> tuple[Path, Path]:
+    """The recording and lane map of a command's input: a scenario folder's
+    ``tracks.parquet`` and (unless ``lanes`` is given) its ``lanes.geojson``, or the file given
+    and ``lanes``; no lane map is bad usage."""
+    if input.is_dir() and (input / SCENARIO_TRACKS).is_file():
+        rec_path = input / SCENARIO_TRACKS
+        if lanes is None and (input / SCENARIO_LANES).is_file():
+            lanes = input / SCENARIO_LANES
+    else:
+        rec_path = input
+    if not rec_path.exists():
+        raise InputError("no such file or folder", source=rec_path)
+    if lanes is None:
+        raise InputError(
+            "no lane map: the detector's rules need lanes; pass --lanes MAP.geojson",
+            source=input,
+            field="--lanes",
+        )
+    return rec_path, lanes

@@ -20,11 +20,10 @@ from pathlib import Path
 import typer
 
 from roadwatch.cli.common import console
-from roadwatch.cli.reading import mapping_option, read_input, topic_option
+from roadwatch.cli.reading import SCENARIO_TRACKS, mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
 
 #: Files of a scenario folder given as ``--recording``, and the lane map looked for beside it.
-SCENARIO_TRACKS = "tracks.parquet"
 SIBLING_LANES = "lanes.geojson"
 
 

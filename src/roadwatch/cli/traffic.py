@@ -10,9 +10,14 @@ from pathlib import Path
 import typer
 
 from roadwatch.cli.common import console
-from roadwatch.cli.detect import _inputs
 from roadwatch.cli.output import print_json
-from roadwatch.cli.reading import mapping_option, read_input, strict_option, topic_option
+from roadwatch.cli.reading import (
+    mapping_option,
+    read_input,
+    scenario_inputs,
+    strict_option,
+    topic_option,
+)
 from roadwatch.errors import InputError
 from roadwatch.traffic.detectors import (
     DEFAULT_HALF_LENGTH_M,
@@ -64,7 +69,7 @@ def traffic(
         raise InputError("expected a .csv or .parquet file", source=out, field="--out")
     if not (math.isfinite(half_length) and half_length > 0):
         raise InputError(f"must be a positive length (m), got {half_length}", field="--half-length")
-    rec_path, lanes_path = _inputs(input, lanes)
+    rec_path, lanes_path = scenario_inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
     rec = read_input(rec_path, topic, mapping, strict=strict).recording
     dets = [_detector(a, half_length) for a in at] or [default_detector(lane_map)]
