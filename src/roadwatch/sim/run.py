@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,52 @@ class SumoOutput:
 
     fcd: pa.Table
     log: dict[str, Any]
+    loops: tuple[dict[str, Any], ...] = ()
+
+
+#: Edge of the field of view, where :func:`run_plan`'s induction loops lie.
+LOOP_EDGE = "fov"
+
+
+def loops_xml(plan: ScenarioPlan, loops: Sequence[float], period_s: float, out: Path) -> str:
+    """SUMO additional file: an E1 induction loop on every driving lane of the field-of-view
+    edge at each straight-road x of ``loops`` (m), writing ``period_s`` aggregates to ``out``."""
+    start, end = plan.road.node_x[1], plan.road.node_x[2]
+    rows = []
+    for k, x in enumerate(loops):
+        if not start < x < end:
+            raise ValueError(f"loop x {x} m is outside the field of view ({start}..{end} m)")
+        for lane in range(1, plan.road.n_lanes + 1):  # SUMO lane 0 is the shoulder
+            rows.append(
+                f'<inductionLoop id="loop{k}_{lane}" lane="{LOOP_EDGE}_{lane}" '
+                f'pos="{x - start:.3f}" period="{period_s:g}" file="{out}"/>'
+            )
+    return "<additional>\n" + "\n".join(rows) + "\n</additional>\n"
+
+
+def read_loops(path: Path, plan: ScenarioPlan, loops: Sequence[float]) -> tuple[dict, ...]:
+    """The E1 intervals of :func:`loops_xml`'s loops: ``x`` m, ``lane_id`` (the lane map's),
+    ``begin`` / ``end`` s, ``vehicles`` (SUMO's nVehContrib), ``speed_mps`` (its arithmetic
+    mean speed; NaN without a vehicle), ``harmonic_speed_mps``."""
+    import xml.etree.ElementTree as ET
+
+    out = []
+    for iv in ET.parse(path).getroot().iter("interval"):
+        k, lane = iv.get("id", "").removeprefix("loop").split("_")
+        speed = float(iv.get("speed", "-1"))
+        hm = float(iv.get("harmonicMeanSpeed", "-1"))
+        out.append(
+            {
+                "x": float(loops[int(k)]),
+                "lane_id": plan.road.lane_id(int(lane)),
+                "begin": float(iv.get("begin")),
+                "end": float(iv.get("end")),
+                "vehicles": int(iv.get("nVehContrib")),
+                "speed_mps": speed if speed >= 0 else float("nan"),
+                "harmonic_speed_mps": hm if hm >= 0 else float("nan"),
+            }
+        )
+    return tuple(out)
 
 
 def sumo_available() -> bool:
@@ -64,8 +111,16 @@ def sumo_available() -> bool:
         return False
 
 
-def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
-    """Build the network and routes, run the worker, read the FCD table and the log."""
+def run_plan(
+    plan: ScenarioPlan,
+    workdir: Path | None = None,
+    *,
+    loops: Sequence[float] = (),
+    loop_period_s: float = 60.0,
+) -> SumoOutput:
+    """Build the network and routes, run the worker, read the FCD table and the log; with
+    ``loops`` (straight-road x, m, inside the field of view) also SUMO's own E1 induction loops
+    on every driving lane there (:func:`read_loops`), the reference for traffic statistics."""
     home = sumo_home()
     with tempfile.TemporaryDirectory(prefix="roadwatch-sumo-") as tmp:
         folder = Path(workdir) if workdir is not None else Path(tmp)
@@ -102,6 +157,10 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             "--xml-validation", "never",
             "--duration-log.disable", "true",
         ]  # fmt: skip
+        if loops:
+            add = folder / "loops.add.xml"
+            add.write_text(loops_xml(plan, loops, loop_period_s, folder / "e1.xml"))
+            cmd += ["--additional-files", str(add)]
         if plan.sublane:
             cmd += ["--lateral-resolution", str(LATERAL_RESOLUTION_M)]
         else:
@@ -137,4 +196,5 @@ def run_plan(plan: ScenarioPlan, workdir: Path | None = None) -> SumoOutput:
             raise RuntimeError(f"SUMO run failed (exit {done.returncode}): {tail}")
         log = json.loads(result.read_text())
         table = pq.read_table(fcd)
-    return SumoOutput(fcd=table, log=log)
+        e1 = read_loops(folder / "e1.xml", plan, loops) if loops else ()
+    return SumoOutput(fcd=table, log=log, loops=e1)

@@ -1,0 +1,61 @@
+"""The virtual detector against SUMO's own E1 induction loops on the same run: a 5-minute
+free-flow scenario, loops on the three lanes at x = 1200 m, 60-s intervals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from roadwatch.recording import Recording
+from roadwatch.sim.run import run_plan, sumo_available
+from roadwatch.sim.scenarios import plan_scenario
+from roadwatch.traffic.detectors import VirtualDetector, detector_crossings, lane_statistics
+
+pytestmark = [
+    pytest.mark.sim,
+    pytest.mark.skipif(not sumo_available(), reason="needs the 'sim' extra (SUMO, libsumo)"),
+]
+LOOP_X = 1200.0
+
+
+def test_counts_and_speeds_match_sumo_loops():
+    plan = plan_scenario("normal", 3, 300.0, 10)
+    out = run_plan(plan, loops=(LOOP_X,), loop_period_s=60.0)
+    f = out.fcd
+    x = f.column("vehicle_x").to_numpy(zero_copy_only=False)
+    y = f.column("vehicle_y").to_numpy(zero_copy_only=False)
+    ok = np.isfinite(x) & np.isfinite(y)  # rows of vehicles not yet inserted
+    rec = Recording.from_columns(
+        f.column("timestep_time").to_numpy()[ok],
+        np.array(f.column("vehicle_id").to_pylist(), dtype=object)[ok].astype(str),
+        x[ok],
+        y[ok],
+    )
+    lanes = plan.road.straight_lane_map()
+    det = VirtualDetector("loops", LOOP_X, plan.road.lane_centre_y(2))
+    ours = {
+        (r.lane_id, r.start_s): r
+        for r in lane_statistics(
+            detector_crossings(rec, lanes, det), lanes, interval_s=60.0, t0=0.0
+        )
+    }
+    assert len(out.loops) >= 3 * 5
+    off, total = 0, 0
+    for e in out.loops:
+        r = ours.get((e["lane_id"], e["begin"]))
+        n = 0 if r is None else r.vehicles
+        # SUMO counts a vehicle when it has passed, the trajectories when the front crosses:
+        # a vehicle at an interval boundary may fall on either side
+        assert abs(n - e["vehicles"]) <= 1, (e, n)
+        off += abs(n - e["vehicles"])
+        total += e["vehicles"]
+        if e["vehicles"] >= 3 and n == e["vehicles"]:
+            assert r.time_mean_speed_kmh == pytest.approx(e["speed_mps"] * 3.6, abs=1.0)
+            assert r.space_mean_speed_kmh == pytest.approx(e["harmonic_speed_mps"] * 3.6, abs=1.0)
+    assert total > 200 and off <= 0.02 * total
+    for lane in ("1", "2", "3"):  # over the whole run, lane by lane
+        sumo = sum(e["vehicles"] for e in out.loops if e["lane_id"] == lane)
+        mine = sum(r.vehicles for (ln, _), r in ours.items() if ln == lane)
+        assert abs(mine - sumo) <= 1 and not math.isnan(mine)
