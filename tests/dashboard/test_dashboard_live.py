@@ -205,7 +205,19 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     assert delay_s <= APPEAR_WITHIN_S
     player.join()
     assert page.is_visible("#banner")
+    assert row.get_attribute("data-life") == "open"
     page.screenshot(path=str(screenshots / "dashboard.png"))
+    # at 1280 x 800 the whole incident list is in the window: no column off screen
+    page.set_viewport_size({"width": 1280, "height": 800})
+    page.wait_for_timeout(200)
+    box = page.eval_on_selector(
+        "#incidents", "t => [t.getBoundingClientRect().right, t.scrollWidth, t.clientWidth]"
+    )
+    assert box[0] <= 1280 and box[1] <= box[2] + 1, box
+    last = page.eval_on_selector("#incidents th:last-child", "h => h.getBoundingClientRect().right")
+    assert last <= 1280
+    page.screenshot(path=str(screenshots / "dashboard-1280.png"))
+    page.set_viewport_size({"width": 1400, "height": 900})
 
     page.click(f"#incidents tr[data-id={json.dumps(eid)}]")
     page.wait_for_selector("#inc-title[data-status]")
@@ -225,6 +237,16 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     )
     assert changes[-1] == "acknowledged"
     assert service.request("GET", f"/api/v1/events/{eid}")["operator"]["state"] == "acknowledged"
+    # the stream ends: every incident without an operator's state reads "ended", faded
+    service.request("POST", "/api/v1/sites/demo/end", b"", INGEST)
+    page.goto(service.url + "/#/")
+    page.wait_for_selector("#app:not([hidden])")
+    ended = page.wait_for_selector("#incidents tr[data-life=ended]", timeout=20_000)
+    assert ended.text_content().startswith("ended") and "lasted" in ended.text_content()
+    assert "ended" in (ended.get_attribute("class") or "")
+    assert not page.query_selector("#incidents tr[data-life=open]")
+    acked = page.query_selector(f"#incidents tr[data-id={json.dumps(eid)}]")
+    assert acked.get_attribute("data-life") == "acknowledged"
 
     # the frame-time measurement: 40 vehicles at 10 updates per second on the second site
     page.goto(service.url + "/#/")

@@ -53,10 +53,10 @@ function renderList() {
   const hidden = ui.book.withdrawn;
   $("#no-incidents").textContent =
     (tbody.children.length ? "" : "No incidents.") + (hidden ? ` ${hidden} withdrawn claim(s) not listed.` : "");
-  const open = [...ui.book.events.values()].filter(
+  const shown = [...ui.book.events.values()].filter(
     (e) => e.site === ui.site && !["withdrawn", "closed", "false_alarm"].includes(state(e)),
   );
-  ui.map.setIncidents(open);
+  ui.map.setIncidents(shown); // ended ones are drawn faded
 }
 
 function onEvent(msg) {

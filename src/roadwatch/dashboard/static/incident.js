@@ -4,7 +4,7 @@
 
 import { api } from "./api.js";
 import { eventColour } from "./colours.js";
-import { state } from "./incidents.js";
+import { age, lifecycle, state } from "./incidents.js";
 import { SiteMap } from "./map.js";
 
 const BEFORE_S = 8;
@@ -143,12 +143,16 @@ export class IncidentPage {
     const title = this.root.querySelector("#inc-title");
     title.textContent = `${ev.type.replaceAll("_", " ")} - ${state(ev)}`;
     title.dataset.status = state(ev);
+    title.dataset.life = lifecycle(ev);
     const op = ev.operator || {};
+    const open = ev.active !== false;
     const facts = [
-      ["id", ev.id], ["site", ev.site], ["status", ev.status],
+      ["id", ev.id], ["site", ev.site],
+      ["state", `${lifecycle(ev)}${open ? " (still seen)" : ""}, lasted ${age(ev.end_time - ev.start_time)}`],
+      ["status", ev.status],
       ["operator", op.state ? `${op.state} at ${op.at}${op.note ? ` (${op.note})` : ""}` : "-"],
       ["vehicles", ev.track_ids.join(", ")], ["start", fmt(ev.start_time, " s")],
-      ["detected", fmt(ev.detected_time, " s")], ["end", fmt(ev.end_time, " s")],
+      ["detected", fmt(ev.detected_time, " s")], ["end", open ? `${fmt(ev.end_time, " s")} (last seen; open)` : fmt(ev.end_time, " s")],
       ["lane", ev.lane_id ?? "-"], ["place", `x ${fmt(ev.x, " m", 1)}, y ${fmt(ev.y, " m", 1)}`],
       ["confidence", fmt(ev.confidence)], ["sources", (ev.sources || []).join(", ") || "-"],
       ["version", `${ev.version} (${ev.updated_at})`],

@@ -7,6 +7,21 @@ export function state(e) {
   return (e.operator && e.operator.state) || e.status || "confirmed";
 }
 
+/**
+ * Where an incident is in its life: the operator's state (acknowledged, closed, false_alarm)
+ * once an operator acted, else "open" while the detector still sees it, "ended" after.
+ */
+export function lifecycle(e) {
+  if (e.operator && e.operator.state) return e.operator.state;
+  return e.active === false ? "ended" : "open";
+}
+
+/** How long it has lasted (open: up to the site's clock now) or lasted (ended), s. */
+export function duration(e, now) {
+  const end = e.active === false ? e.end_time : Math.max(e.end_time ?? now, now);
+  return end - e.start_time;
+}
+
 /** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn. */
 export function isAlarm(e) {
   return e.type === "accident" && e.status !== "withdrawn";
@@ -22,6 +37,11 @@ export function age(seconds) {
   if (s < 90) return `${s.toFixed(0)} s`;
   if (s < 5400) return `${(s / 60).toFixed(0)} min`;
   return `${(s / 3600).toFixed(1)} h`;
+}
+
+/** The age cell: the age of an open incident, how long an ended one lasted. */
+function ageText(e, now) {
+  return e.active === false ? `lasted ${age(duration(e, now))}` : age(now - e.start_time);
 }
 
 export class IncidentBook {
@@ -58,7 +78,7 @@ export class IncidentBook {
   tick(tbody, clock) {
     for (const tr of tbody.children) {
       const e = this.events.get(tr.dataset.id);
-      if (e) tr.lastElementChild.textContent = age(clock(e.site) - e.start_time);
+      if (e) tr.lastElementChild.textContent = ageText(e, clock(e.site));
       if ((this.fresh.get(tr.dataset.id) || 0) <= Date.now()) tr.classList.remove("new");
     }
   }
@@ -72,18 +92,23 @@ export class IncidentBook {
       tr.dataset.id = e.id;
       tr.dataset.type = e.type;
       tr.dataset.status = state(e);
+      tr.dataset.life = lifecycle(e);
+      if (tr.dataset.life !== "open") tr.classList.add("ended");
       if ((this.fresh.get(e.id) || 0) > now) tr.classList.add("new");
       const cells = [
-        state(e),
+        lifecycle(e),
         e.type.replaceAll("_", " "),
         e.lane_id ?? "-",
-        `${e.site} · ${e.x.toFixed(0)}, ${e.y.toFixed(1)}`,
-        age(clock(e.site) - e.start_time),
+        `${e.x.toFixed(0)}, ${e.y.toFixed(1)}`,
+        ageText(e, clock(e.site)),
       ];
       cells.forEach((text, i) => {
         const td = document.createElement("td");
         td.textContent = text;
-        if (i === 0) td.className = "status";
+        if (i === 0) {
+          td.className = "status";
+          td.title = `${e.status || "confirmed"} (site ${e.site})`;
+        }
         tr.appendChild(td);
       });
       tr.addEventListener("click", () => onOpen(e.id));

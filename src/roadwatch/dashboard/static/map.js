@@ -10,6 +10,7 @@ const MIN_BOX_PX = 3;
 const FIT_PAD = 0.08;
 const FIT_MIN_SPAN_M = 60;
 const PERF_KEEP = 600;
+const ENDED_RING_ALPHA = 0.3; // an ended incident's ring fades
 const INCIDENT_RING_PX = 12;
 
 export function parseLanes(geojson) {
@@ -218,8 +219,10 @@ export class SiteMap {
       ctx.beginPath();
       ctx.arc(px, py, INCIDENT_RING_PX, 0, 2 * Math.PI);
       ctx.strokeStyle = eventColour(e.type);
+      ctx.globalAlpha = e.active === false ? ENDED_RING_ALPHA : 1;
       ctx.lineWidth = 3;
       ctx.stroke();
+      ctx.globalAlpha = 1;
     }
   }
 
