@@ -247,6 +247,18 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     assert not page.query_selector("#incidents tr[data-life=open]")
     acked = page.query_selector(f"#incidents tr[data-id={json.dumps(eid)}]")
     assert acked.get_attribute("data-life") == "acknowledged"
+    # filters: by state, then by type as well
+    every = page.eval_on_selector_all(
+        "#incidents tbody tr", "rs => rs.map(r => [r.dataset.life, r.dataset.type])"
+    )
+    page.select_option("#f-life", "ended")
+    lives = page.eval_on_selector_all("#incidents tbody tr", "rs => rs.map(r => r.dataset.life)")
+    assert lives == ["ended"] * sum(1 for life, _ in every if life == "ended")
+    page.select_option("#f-life", "")
+    page.select_option("#f-type", "accident")
+    types = page.eval_on_selector_all("#incidents tbody tr", "rs => rs.map(r => r.dataset.type)")
+    assert types == ["accident"] * sum(1 for _, t in every if t == "accident") and types
+    page.select_option("#f-type", "")
 
     # the frame-time measurement: 40 vehicles at 10 updates per second on the second site
     page.goto(service.url + "/#/")

@@ -49,7 +49,15 @@ const clockOf = (site) => ui.clock[site] ?? NaN;
 
 function renderList() {
   const tbody = $("#incidents tbody");
-  ui.book.render(tbody, clockOf, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; });
+  const typeSel = $("#f-type");
+  const types = ui.book.types();
+  if (types.join() !== [...typeSel.options].slice(1).map((o) => o.value).join()) {
+    const keep = typeSel.value;
+    typeSel.replaceChildren(typeSel.options[0], ...types.map((t) => new Option(t.replaceAll("_", " "), t)));
+    typeSel.value = types.includes(keep) ? keep : "";
+  }
+  const filter = { life: $("#f-life").value, type: typeSel.value };
+  ui.book.render(tbody, clockOf, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; }, filter);
   const hidden = ui.book.withdrawn;
   $("#no-incidents").textContent =
     (tbody.children.length ? "" : "No incidents.") + (hidden ? ` ${hidden} withdrawn claim(s) not listed.` : "");
@@ -163,6 +171,7 @@ async function start() {
   ui.page = new IncidentPage($("#incident-view"), { lanesOf: (site) => (ui.sites[site] || {}).lanes });
   $("#fit").addEventListener("click", () => { ui.map.userMoved = false; ui.map.fit(); });
   $("#site").addEventListener("change", (e) => selectSite(e.target.value));
+  for (const sel of ["#f-life", "#f-type"]) $(sel).addEventListener("change", renderList);
   await pollSites();
   // the stream first, then the book: nothing that changes in between is missed
   ui.eventStream = openStream("/api/v1/events/stream", { onMessage: onEvent, onState: setStreamState, resume: true });

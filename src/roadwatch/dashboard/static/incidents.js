@@ -63,11 +63,21 @@ export class IncidentBook {
     return { old };
   }
 
-  /** The incidents listed: newest first, withdrawn ones (dismissed claims) left out. */
-  sorted() {
+  /**
+   * The incidents listed: newest first, withdrawn ones (dismissed claims) left out; ``filter``
+   * ``{life, type}`` keeps one lifecycle state and / or one type ("" or absent: all).
+   */
+  sorted(filter = {}) {
     return [...this.events.values()]
       .filter((e) => e.status !== "withdrawn")
+      .filter((e) => !filter.life || lifecycle(e) === filter.life)
+      .filter((e) => !filter.type || e.type === filter.type)
       .sort((a, b) => when(b) - when(a) || (a.id < b.id ? 1 : -1));
+  }
+
+  /** The types of the incidents listed (for the type filter). */
+  types() {
+    return [...new Set(this.sorted().map((e) => e.type))].sort();
   }
 
   get withdrawn() {
@@ -84,10 +94,10 @@ export class IncidentBook {
   }
 
   /** Rebuild the table body; clock(site) gives a site's data-clock time for the age. */
-  render(tbody, clock, onOpen) {
+  render(tbody, clock, onOpen, filter = {}) {
     const rows = [];
     const now = Date.now();
-    for (const e of this.sorted()) {
+    for (const e of this.sorted(filter)) {
       const tr = document.createElement("tr");
       tr.dataset.id = e.id;
       tr.dataset.type = e.type;
