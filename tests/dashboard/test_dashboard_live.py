@@ -206,6 +206,10 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     player.join()
     assert page.is_visible("#banner")
     assert row.get_attribute("data-life") == "open"
+    # the health table counts each site's open incidents by type
+    open_demo = page.text_content("#health tr[data-site=demo] td:last-child")
+    assert "accident" in open_demo, open_demo
+    assert page.text_content("#health tr[data-site=bench] td:last-child") == "-"
     page.screenshot(path=str(screenshots / "dashboard.png"))
     # at 1280 x 800 the whole incident list is in the window: no column off screen
     page.set_viewport_size({"width": 1280, "height": 800})

@@ -58,6 +58,7 @@ function renderList() {
   }
   const filter = { life: $("#f-life").value, type: typeSel.value };
   ui.book.render(tbody, clockOf, (id) => { location.hash = `#/incident/${encodeURIComponent(id)}`; }, filter);
+  renderHealth();
   const hidden = ui.book.withdrawn;
   $("#no-incidents").textContent =
     (tbody.children.length ? "" : "No incidents.") + (hidden ? ` ${hidden} withdrawn claim(s) not listed.` : "");
@@ -101,13 +102,23 @@ function lagText(lag) {
   return Math.abs(lag) > REPLAY_LAG_S ? "replay clock" : `${lag.toFixed(1)} s`;
 }
 
+/** "2 accident, 1 breakdown": the open incidents of a site by type ("-": none). */
+function openByType(site) {
+  const n = {};
+  for (const e of ui.book.sorted({ life: "open" })) {
+    if (e.site === site) n[e.type] = (n[e.type] || 0) + 1;
+  }
+  const parts = Object.entries(n).sort().map(([t, k]) => `${k} ${t.replaceAll("_", " ")}`);
+  return parts.join(", ") || "-";
+}
+
 function renderHealth() {
   const rows = Object.entries(ui.sites).map(([id, s]) => {
     const tr = document.createElement("tr");
     tr.dataset.site = id;
     const last = s.last_frame_at ? new Date(s.last_frame_at).toLocaleTimeString() : "-";
     for (const text of [id, s.fps === null || s.fps === undefined ? "-" : s.fps.toFixed(1),
-      lagText(s.lag_s), last, String(s.frames)]) {
+      lagText(s.lag_s), last, String(s.frames), openByType(id)]) {
       const td = document.createElement("td");
       td.textContent = text;
       tr.appendChild(td);
