@@ -144,3 +144,27 @@ def test_default_detector_and_bad_input():
     c = detector_crossings(_drive(_specs(), 10.0), lanes, AT)
     with pytest.raises(InputError, match="positive"):
         lane_statistics(c, lanes, interval_s=0.0)
+
+
+def test_grouped_figures_equal_numpy_per_interval():
+    """The vectorised per-interval figures against numpy on each interval's own crossings."""
+    from roadwatch.traffic.detectors import _grouped
+
+    rng = np.random.default_rng(5)
+    bins = rng.integers(0, 7, 400)
+    bins[bins == 3] = 4  # interval 3 stays empty
+    kmh = rng.uniform(20, 160, 400)
+    head = np.where(rng.random(400) < 0.1, np.nan, rng.uniform(0.5, 9, 400))
+    heavy = rng.random(400) < 0.2
+    g = _grouped(bins, kmh, head, heavy, 7)
+    for b in range(7):
+        m = bins == b
+        if not m.any():
+            assert g["n"][b] == 0 and np.isnan(g["v85"][b]) and np.isnan(g["tms"][b])
+            continue
+        v = kmh[m]
+        assert g["n"][b] == m.sum() and g["heavy"][b] == heavy[m].sum()
+        assert g["tms"][b] == pytest.approx(v.mean())
+        assert g["sms"][b] == pytest.approx(len(v) / np.sum(1 / v))
+        assert g["v85"][b] == pytest.approx(np.percentile(v, 85))
+        assert g["headway"][b] == pytest.approx(np.nanmean(head[m]))

@@ -156,31 +156,63 @@ def lane_statistics(
     out: list[LaneInterval] = []
     for li in np.unique(c.lane[on]):
         sel = np.flatnonzero(c.lane == li)  # in time order
-        lt, ls, lc = c.time[sel], c.speed[sel] * _KMH, c.cls[sel]
-        head = np.concatenate([[np.nan], np.diff(lt)])
+        lt, ls = c.time[sel], c.speed[sel] * _KMH
         bins = np.floor((lt - start) / interval_s).astype(np.int64)
+        keep = (bins >= 0) & (bins < n_int)
+        head = np.concatenate([[np.nan], np.diff(lt)])
+        g = _grouped(
+            bins[keep], ls[keep], head[keep], np.isin(c.cls[sel][keep], HEAVY_CODES), n_int
+        )
+        lane_id = str(lanes[int(li)].lane_id)
         for b in range(n_int):
-            m = bins == b
-            n = int(m.sum())
-            v = ls[m]
+            n = int(g["n"][b])
             flow = n * 3600.0 / interval_s
-            sms = n / np.sum(1.0 / v) if n and np.all(v > 0) else math.nan
-            hw = head[m]
-            hw = hw[np.isfinite(hw)]
+            sms = float(g["sms"][b])
             out.append(
                 LaneInterval(
                     detector=c.detector.name,
-                    lane_id=str(lanes[int(li)].lane_id),
+                    lane_id=lane_id,
                     start_s=start + b * interval_s,
                     end_s=start + (b + 1) * interval_s,
                     vehicles=n,
                     flow_veh_h=flow,
-                    time_mean_speed_kmh=float(v.mean()) if n else math.nan,
-                    space_mean_speed_kmh=float(sms),
-                    density_veh_km=flow / sms if n and sms > 0 else (0.0 if not n else math.nan),
-                    mean_headway_s=float(hw.mean()) if len(hw) else math.nan,
-                    heavy_vehicles=int(np.isin(lc[m], HEAVY_CODES).sum()),
-                    v85_kmh=float(np.percentile(v, V85_PERCENTILE)) if n else math.nan,
+                    time_mean_speed_kmh=float(g["tms"][b]),
+                    space_mean_speed_kmh=sms,
+                    density_veh_km=0.0 if not n else (flow / sms if sms > 0 else math.nan),
+                    mean_headway_s=float(g["headway"][b]),
+                    heavy_vehicles=int(g["heavy"][b]),
+                    v85_kmh=float(g["v85"][b]),
                 )
             )
     return out
+
+
+def _grouped(
+    bins: np.ndarray, kmh: np.ndarray, headway: np.ndarray, heavy: np.ndarray, n_bins: int
+) -> dict[str, np.ndarray]:
+    """Per interval (vectorised over the crossings, O(n log n)): count, time-mean and
+    harmonic-mean speed, mean finite headway, heavy count, V85; NaN where undefined."""
+    n = np.bincount(bins, minlength=n_bins).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tms = np.bincount(bins, kmh, n_bins) / n
+        inv = np.bincount(bins, 1.0 / kmh, n_bins)
+        sms = np.where(np.bincount(bins, kmh <= 0, n_bins) > 0, np.nan, n / inv)
+        fin = np.isfinite(headway)
+        hw = np.bincount(bins[fin], headway[fin], n_bins) / np.bincount(bins[fin], None, n_bins)
+    v85 = np.full(n_bins, np.nan)
+    order = np.lexsort((kmh, bins))  # by interval, then speed
+    sb, sv = bins[order], kmh[order]
+    first = np.searchsorted(sb, np.arange(n_bins))
+    has = n > 0
+    pos = first[has] + V85_PERCENTILE / 100.0 * (n[has] - 1)  # numpy's linear percentile
+    lo = np.floor(pos).astype(np.int64)
+    hi = np.minimum(lo + 1, first[has] + n[has].astype(np.int64) - 1)
+    v85[has] = sv[lo] + (pos - lo) * (sv[hi] - sv[lo])
+    return {
+        "n": n,
+        "tms": tms,
+        "sms": np.where(has, sms, np.nan),
+        "headway": hw,
+        "heavy": np.bincount(bins, heavy, n_bins),
+        "v85": v85,
+    }
