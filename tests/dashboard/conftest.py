@@ -47,7 +47,7 @@ class Console:
 
 @pytest.fixture
 def page(browser):
-    ctx = browser.new_context(viewport=VIEWPORT)
+    ctx = browser.new_context(viewport=VIEWPORT, accept_downloads=True)
     pg = ctx.new_page()
     pg.console_log = Console(pg)
     yield pg

@@ -233,6 +233,14 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     page.click("button[data-action=acknowledge]")
     page.wait_for_selector("#inc-title[data-status=acknowledged]")
     page.screenshot(path=str(screenshots / "incident.png"), full_page=True)
+    with page.expect_download() as dl:  # the evidence bundle, saved by the browser
+        page.click("#export")
+    saved = dl.value.path()
+    import zipfile
+
+    with zipfile.ZipFile(saved) as z:
+        assert json.loads(z.read("event.json"))["id"] == eid and z.read("frames.jsonl")
+    assert dl.value.suggested_filename == f"roadwatch-accident-{eid}.zip"
     page.reload()
     page.wait_for_selector("#inc-title[data-status=acknowledged]", timeout=15_000)
     assert "crew informed" in page.text_content("#inc-facts")

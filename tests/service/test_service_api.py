@@ -279,6 +279,38 @@ def test_events_filters_and_one_event(srv, scenarios):
     assert op.post("/api/v1/events/nope/close").status_code == 404
     changes = [h["change"] for h in op.get(f"/api/v1/events/{eid}/history").json()["history"]]
     assert changes[-2:] == ["acknowledged", "closed"]
+    # the evidence bundle: the event as it stands, its versions, the frames around it
+    import io
+    import zipfile
+
+    r = op.get(f"/api/v1/events/{eid}/bundle")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/zip"
+    assert f"roadwatch-wrong_way-{eid}.zip" in r.headers["content-disposition"]
+    z = zipfile.ZipFile(io.BytesIO(r.content))
+    assert set(z.namelist()) == {
+        "README.txt", "event.json", "history.json", "deliveries.json", "lanes.geojson",
+        "frames.jsonl",
+    }  # fmt: skip
+    ev = orjson.loads(z.read("event.json"))
+    assert ev == op.get(f"/api/v1/events/{eid}").json()
+    assert [h["change"] for h in orjson.loads(z.read("history.json"))][-2:] == [
+        "acknowledged",
+        "closed",
+    ]
+    start, end = ev["start_time"] - 10.0, min(ev["end_time"] + 10.0, ev["start_time"] + 590.0)
+    want = []
+    t = start
+    while t <= end:  # the frames endpoint serves at most 120 s at a time
+        hi = min(end, t + 100.0)
+        want += op.get(f"/api/v1/sites/{ev['site']}/frames", params={"start": t, "end": hi}).json()[
+            "frames"
+        ]
+        t = hi + 1e-6
+    got = [orjson.loads(ln) for ln in z.read("frames.jsonl").splitlines()]
+    assert got == want and got
+    assert orjson.loads(z.read("lanes.geojson"))["type"] == "FeatureCollection"
+    assert op.get("/api/v1/events/nope/bundle").status_code == 404
+    assert srv.client(INGEST).get(f"/api/v1/events/{eid}/bundle").status_code == 403
 
 
 def check_sites_frames_and_metrics(srv):

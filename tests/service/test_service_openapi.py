@@ -49,6 +49,7 @@ def test_document_lists_every_route_without_a_token(srv):
         ("get", "/api/v1/events/stream"),
         ("get", "/api/v1/events/{id}/history"),
         ("get", "/api/v1/events/{id}/deliveries"),
+        ("get", "/api/v1/events/{id}/bundle"),
         ("post", "/api/v1/events/{id}/{action}"),
         ("post", "/api/v1/sites/{site}/end"),
         ("post", "/api/v1/sites/{site}/cameras/{camera}/images"),

@@ -285,6 +285,31 @@ class Api:
         rows = await run_in_threadpool(self.svc.store.deliveries, eid)
         return json_response({"deliveries": rows})
 
+    async def bundle(self, request: Request) -> Response:
+        """The incident's evidence bundle (ZIP: :func:`~roadwatch.service.bundle.evidence_bundle`)."""
+        if (bad := self._auth(request, "operator")) is not None:
+            return bad
+        from roadwatch.service.bundle import evidence_bundle, frames_span
+
+        eid = request.path_params["id"]
+        row = await run_in_threadpool(self.svc.store.incident, eid)
+        if row is None:
+            return error(404, f"unknown event {eid!r}")
+        store, ev = self.svc.store, row["event"]
+        site = self.svc.sites.get(row["site"])
+        start, end = frames_span(ev)
+        history = await run_in_threadpool(store.history, eid)
+        deliveries = await run_in_threadpool(store.deliveries, eid)
+        frames = await run_in_threadpool(store.frames_between, row["site"], start, end)
+        lanes = site.spec.lanes_path.read_bytes() if site is not None else b"{}"
+        body = await run_in_threadpool(evidence_bundle, ev, history, deliveries, frames, lanes)
+        name = f"roadwatch-{ev['type']}-{eid}.zip"
+        return Response(
+            body,
+            media_type="application/zip",
+            headers={"Content-Disposition": f'attachment; filename="{name}"'},
+        )
+
     async def operator(self, request: Request) -> Response:
         if (bad := self._auth(request, "operator")) is not None:
             return bad
@@ -430,6 +455,7 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/events/{{id}}", api.event),
         Route(f"{v1}/events/{{id}}/history", api.history),
         Route(f"{v1}/events/{{id}}/deliveries", api.deliveries),
+        Route(f"{v1}/events/{{id}}/bundle", api.bundle),
         Route(f"{v1}/events/{{id}}/{{action}}", api.operator, methods=["POST"]),
         Route(f"{v1}/datex2", api.datex2),
         Route("/metrics", api.metrics),

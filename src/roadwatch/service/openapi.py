@@ -343,6 +343,22 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                 parameters=[eid],
             )
         },
+        "/api/v1/events/{id}/bundle": {
+            "get": _op(
+                "evidence bundle: event, versions, deliveries, lane map, frames around it (ZIP)",
+                {
+                    "200": {
+                        "description": "ZIP",
+                        "content": {
+                            "application/zip": {"schema": {"type": "string", "format": "binary"}}
+                        },
+                    },
+                    **_errors(404),
+                },
+                role="operator",
+                parameters=[eid],
+            )
+        },
         "/api/v1/events/{id}/{action}": {
             "post": _op(
                 "operator action: a new version with its state and note",

@@ -44,6 +44,24 @@ export async function api(path, { method = "GET", body } = {}) {
   return doc;
 }
 
+/** A binary download (GET, with the token) saved by the browser as ``filename``. */
+export async function download(path, filename) {
+  const res = await fetch(path, { headers: headers() });
+  if (!res.ok) {
+    let msg = `${res.status} ${res.statusText}`;
+    try { msg = (await res.json()).error || msg; } catch { /* not JSON */ }
+    throw new ApiError(res.status, msg);
+  }
+  const url = URL.createObjectURL(await res.blob());
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = filename;
+  document.body.appendChild(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 60_000);
+}
+
 /** Parse one SSE block ("field: value" lines) into {id, event, data}; null for comments. */
 export function parseBlock(block) {
   let id = null;

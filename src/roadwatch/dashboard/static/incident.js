@@ -2,7 +2,7 @@
 // API, history kept), history and deliveries, a replay of the seconds around the incident from
 // the durable frame log, and the speed of the vehicles involved.
 
-import { api } from "./api.js";
+import { api, download } from "./api.js";
 import { eventColour } from "./colours.js";
 import { age, lifecycle, state } from "./incidents.js";
 import { SiteMap } from "./map.js";
@@ -122,6 +122,18 @@ export class IncidentPage {
     root.querySelector("#replay-play").addEventListener("click", () => this.toggle());
     for (const b of root.querySelectorAll("[data-action]")) {
       b.addEventListener("click", () => this.act(b.dataset.action));
+    }
+    root.querySelector("#export").addEventListener("click", () => this.exportBundle());
+  }
+
+  /** Save the incident's evidence bundle (ZIP: event, versions, deliveries, lanes, frames). */
+  async exportBundle() {
+    const ev = this.ev;
+    const err = this.root.querySelector("#action-error");
+    try {
+      await download(`/api/v1/events/${encodeURIComponent(ev.id)}/bundle`, `roadwatch-${ev.type}-${ev.id}.zip`);
+    } catch (e) {
+      err.textContent = e.message;
     }
   }
 
