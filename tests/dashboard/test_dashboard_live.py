@@ -6,6 +6,7 @@ vehicles and 10 updates per second (a measurement, not an assertion)."""
 
 from __future__ import annotations
 
+import datetime as dt
 import importlib.util
 import json
 import math
@@ -248,6 +249,14 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
         "#inc-history tbody tr td:nth-child(2)", "els => els.map(e => e.textContent)"
     )
     assert changes[-1] == "acknowledged"
+    # the time from the first version to the acknowledgement, from the history's wall times
+    hist = service.request("GET", f"/api/v1/events/{eid}/history")["history"]
+    iso = [dt.datetime.fromisoformat(h["updated_at"].replace("Z", "+00:00")) for h in hist]
+    ack = next(i for i, h in zip(iso, hist, strict=True) if h["change"] == "acknowledged")
+    want = (ack - iso[0]).total_seconds()
+    got = float(page.get_attribute("#inc-times", "data-ack-s"))
+    assert got == pytest.approx(want, abs=1e-3)
+    assert "acknowledged after" in page.text_content("#inc-times")
     assert service.request("GET", f"/api/v1/events/{eid}")["operator"]["state"] == "acknowledged"
     # the stream ends: every incident without an operator's state reads "ended", faded
     service.request("POST", "/api/v1/sites/demo/end", b"", INGEST)

@@ -108,6 +108,20 @@ export function drawTraces(canvas, series, ev, cursor) {
   }
 }
 
+/**
+ * Wall-clock seconds from the first version (raised) to the first acknowledgement and to the
+ * first clearance (ended, closed or false alarm); null where that has not happened.
+ */
+export function responseTimes(history) {
+  if (!history.length) return { ack: null, clear: null };
+  const t0 = Date.parse(history[0].updated_at);
+  const after = (changes) => {
+    const v = history.find((x) => changes.includes(x.change));
+    return v ? (Date.parse(v.updated_at) - t0) / 1000 : null;
+  };
+  return { ack: after(["acknowledged"]), clear: after(["ended", "closed", "false_alarm"]) };
+}
+
 export class IncidentPage {
   constructor(root, { lanesOf }) {
     this.root = root;
@@ -184,6 +198,12 @@ export class IncidentPage {
     ]);
     fillTable(this.root.querySelector("#inc-history tbody"),
       h.history.map((v) => [String(v.version), v.change, state(v), v.updated_at]));
+    const times = responseTimes(h.history);
+    const el = this.root.querySelector("#inc-times");
+    el.dataset.ackS = times.ack ?? "";
+    el.textContent = `raised ${h.history[0]?.updated_at ?? "-"}; acknowledged after `
+      + `${times.ack === null ? "-" : age(times.ack)}; cleared (ended / closed / false alarm) after `
+      + `${times.clear === null ? "-" : age(times.clear)}`;
     fillTable(this.root.querySelector("#inc-deliveries tbody"), d.deliveries.length
       ? d.deliveries.map((x) => [x.sink, String(x.version), x.status, String(x.attempts),
         x.delivered_at || "-", x.last_error || "-"])
