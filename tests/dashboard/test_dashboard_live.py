@@ -257,6 +257,13 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     got = float(page.get_attribute("#inc-times", "data-ack-s"))
     assert got == pytest.approx(want, abs=1e-3)
     assert "acknowledged after" in page.text_content("#inc-times")
+    # an open incident's duration runs on the site's clock (here: its last frame)
+    now = service.request("GET", "/api/v1/health")["sites"]["demo"]["last_timestamp"]
+    ev_now = service.request("GET", f"/api/v1/events/{eid}")
+    facts = page.text_content("#inc-facts")
+    assert ev_now["active"]  # the stream goes on: the wreck still stands
+    lasted = float(facts.split("lasted ")[1].split(" s")[0])
+    assert lasted == pytest.approx(now - ev_now["start_time"], abs=1.0)
     assert service.request("GET", f"/api/v1/events/{eid}")["operator"]["state"] == "acknowledged"
     # the stream ends: every incident without an operator's state reads "ended", faded
     service.request("POST", "/api/v1/sites/demo/end", b"", INGEST)

@@ -179,7 +179,10 @@ async function start() {
   ui.map = new SiteMap($("#map"), {
     onView: (m) => { $("#map-info").textContent = `${m.cur ? m.cur.frame.objects.length : 0} vehicles · ${(1 / m.scale).toFixed(2)} m/px`; },
   });
-  ui.page = new IncidentPage($("#incident-view"), { lanesOf: (site) => (ui.sites[site] || {}).lanes });
+  ui.page = new IncidentPage($("#incident-view"), {
+    lanesOf: (site) => (ui.sites[site] || {}).lanes,
+    clockOf,
+  });
   $("#fit").addEventListener("click", () => { ui.map.userMoved = false; ui.map.fit(); });
   $("#site").addEventListener("change", (e) => selectSite(e.target.value));
   for (const sel of ["#f-life", "#f-type"]) $(sel).addEventListener("change", renderList);
@@ -192,6 +195,10 @@ async function start() {
   ui.timers.push(
     setInterval(pollSites, HEALTH_POLL_MS),
     setInterval(() => ui.book.tick($("#incidents tbody"), clockOf), AGE_TICK_MS),
+    // an open incident's page: its duration follows the site's clock
+    setInterval(() => {
+      if (!$("#incident-view").hidden && ui.page.ev && ui.page.ev.active !== false) ui.page.update(ui.page.ev);
+    }, AGE_TICK_MS),
   );
   window.addEventListener("hashchange", route);
   await route();

@@ -4,7 +4,7 @@
 
 import { api, download } from "./api.js";
 import { eventColour } from "./colours.js";
-import { age, lifecycle, state } from "./incidents.js";
+import { age, duration, lifecycle, state } from "./incidents.js";
 import { SiteMap } from "./map.js";
 
 const BEFORE_S = 8;
@@ -123,9 +123,10 @@ export function responseTimes(history) {
 }
 
 export class IncidentPage {
-  constructor(root, { lanesOf }) {
+  constructor(root, { lanesOf, clockOf = () => NaN }) {
     this.root = root;
     this.lanesOf = lanesOf;
+    this.clockOf = clockOf; // site -> its data clock now (s): an open incident's live duration
     this.ev = null;
     this.frames = [];
     this.k = 0;
@@ -174,7 +175,7 @@ export class IncidentPage {
     const open = ev.active !== false;
     const facts = [
       ["id", ev.id], ["site", ev.site],
-      ["state", `${lifecycle(ev)}${open ? " (still seen)" : ""}, lasted ${age(ev.end_time - ev.start_time)}`],
+      ["state", `${lifecycle(ev)}${open ? " (still seen)" : ""}, lasted ${age(duration(ev, this.clockOf(ev.site)))}`],
       ["status", ev.status],
       ["operator", op.state ? `${op.state} at ${op.at}${op.note ? ` (${op.note})` : ""}` : "-"],
       ["vehicles", ev.track_ids.join(", ")], ["start", fmt(ev.start_time, " s")],

@@ -18,8 +18,8 @@ export function lifecycle(e) {
 
 /** How long it has lasted (open: up to the site's clock now) or lasted (ended), s. */
 export function duration(e, now) {
-  const end = e.active === false ? e.end_time : Math.max(e.end_time ?? now, now);
-  return end - e.start_time;
+  if (e.active === false || !Number.isFinite(now)) return e.end_time - e.start_time;
+  return Math.max(e.end_time ?? now, now) - e.start_time;
 }
 
 /** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn. */
