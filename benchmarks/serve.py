@@ -329,8 +329,8 @@ def main() -> None:
 
     det_sum = total("roadwatch_detect_seconds_sum")
     det_n = total("roadwatch_detect_seconds_count")
-    print(f"detector: {det_sum / det_n * 1e3:.2f} ms per frame (mean): at most "
-          f"{det_n / det_sum:.0f} frames/s per core for the detector alone")  # fmt: skip
+    print(f"detector: {det_sum / det_n * 1e3:.2f} ms CPU per frame (mean, its thread's CPU "
+          f"time): at most {det_n / det_sum:.0f} frames/s per core for the detector alone")  # fmt: skip
     p = hist_quantiles(metrics, "roadwatch_frame_to_stored_seconds", None, (0.5, 0.99))
     print(
         f"frame-in -> events stored: p50 {p[0] * 1e3:.1f} ms, p99 {p[1] * 1e3:.1f} ms (histogram)"

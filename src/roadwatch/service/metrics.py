@@ -32,7 +32,7 @@ class Metrics:
             registry=reg,
         )  # fmt: skip
         self.detect_s = Histogram(
-            "roadwatch_detect_seconds", "Detector time per frame", ["site"], buckets=BUCKETS_S,
+            "roadwatch_detect_seconds", "Detector CPU time per frame (its worker thread's)", ["site"], buckets=BUCKETS_S,
             registry=reg,
         )  # fmt: skip
         self.stored_s = Histogram(

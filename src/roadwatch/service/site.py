@@ -264,9 +264,9 @@ class SiteRunner:
                     continue  # replayed from the log already
                 cols = item.columns()
                 ids = cols.pop("track_id")
-                t0 = time.perf_counter()
+                t0 = time.thread_time()  # CPU time of this worker thread, not wall time
                 updates = self._detector.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
-                self.observe("detect_seconds", self.id, time.perf_counter() - t0)
+                self.observe("detect_seconds", self.id, time.thread_time() - t0)
                 self._pushed_t = t
                 self.latest = item.body
                 if t_in is not None:
