@@ -224,14 +224,17 @@ class Api:
         )
         return json_response({"events": rows})
 
-    async def event(self, request: Request) -> Response:
+    async def _incident(self, request: Request) -> dict[str, Any] | Response:
+        """The path's incident (its store row) for an operator token, else the error response."""
         if (bad := self._auth(request, "operator")) is not None:
             return bad
         eid = request.path_params["id"]
         row = await run_in_threadpool(self.svc.store.incident, eid)
-        if row is None:
-            return error(404, f"unknown event {eid!r}")
-        return json_response(row["event"])
+        return row if row is not None else error(404, f"unknown event {eid!r}")
+
+    async def event(self, request: Request) -> Response:
+        row = await self._incident(request)
+        return row if isinstance(row, Response) else json_response(row["event"])
 
     async def stream(self, request: Request) -> Response:
         if (bad := self._auth(request, "operator")) is not None:
@@ -277,24 +280,20 @@ class Api:
         return json_response({"history": rows})
 
     async def deliveries(self, request: Request) -> Response:
-        if (bad := self._auth(request, "operator")) is not None:
-            return bad
-        eid = request.path_params["id"]
-        if await run_in_threadpool(self.svc.store.incident, eid) is None:
-            return error(404, f"unknown event {eid!r}")
-        rows = await run_in_threadpool(self.svc.store.deliveries, eid)
+        row = await self._incident(request)
+        if isinstance(row, Response):
+            return row
+        rows = await run_in_threadpool(self.svc.store.deliveries, request.path_params["id"])
         return json_response({"deliveries": rows})
 
     async def bundle(self, request: Request) -> Response:
         """The incident's evidence bundle (ZIP: :func:`~roadwatch.service.bundle.evidence_bundle`)."""
-        if (bad := self._auth(request, "operator")) is not None:
-            return bad
         from roadwatch.service.bundle import evidence_bundle, frames_span
 
+        row = await self._incident(request)
+        if isinstance(row, Response):
+            return row
         eid = request.path_params["id"]
-        row = await run_in_threadpool(self.svc.store.incident, eid)
-        if row is None:
-            return error(404, f"unknown event {eid!r}")
         store, ev = self.svc.store, row["event"]
         site = self.svc.sites.get(row["site"])
         start, end = frames_span(ev)
