@@ -23,8 +23,8 @@ from roadwatch.pipeline.causes import link_causes
 from roadwatch.pipeline.events import (
     PairAssembler,
     RunRule,
-    _r,
     batch_run_events,
+    detail_value,
     run_event,
     sort_events,
 )
@@ -245,10 +245,10 @@ def _wrong_way_maker(
 def track_details(kind: str, feat: Features, row: int) -> dict:
     """Details of a per-track event, from its detection row."""
     fr = feat.frames
-    out = {"speed_kmh": _r(fr.speed[row] * KMH)}
+    out = {"speed_kmh": detail_value(fr.speed[row] * KMH)}
     if kind == "speeding":
         lim = feat.speed_limit_kmh[row]
-        out["lane_limit_kmh"] = _r(lim)
+        out["lane_limit_kmh"] = detail_value(lim)
     return out
 
 

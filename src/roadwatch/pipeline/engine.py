@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from roadwatch.config import Config
-from roadwatch.pipeline.events import AssemblerRules, Evidence, Hit, RunRule, _r
+from roadwatch.pipeline.events import AssemblerRules, Evidence, Hit, RunRule, detail_value
 from roadwatch.pipeline.features import Features
 from roadwatch.pipeline.stitch import stop_gap_s
 from roadwatch.road.lanes import LaneMap
@@ -313,12 +313,12 @@ def make_hits(
         lane = int(feat.lane[i])
         kind = int(hits.kind[k])
         details = {
-            "speed_kmh": _r(fr.speed[i] * KMH),
-            "other_speed_kmh": _r(fr.speed[j] * KMH),
+            "speed_kmh": detail_value(fr.speed[i] * KMH),
+            "other_speed_kmh": detail_value(fr.speed[j] * KMH),
         }
         if feat.ctx.leader[i] == j:
-            details["gap_m"] = _r(feat.ctx.gap_m[i])
-            details["ttc_s"] = _r(feat.ctx.ttc_s[i])
+            details["gap_m"] = detail_value(feat.ctx.gap_m[i])
+            details["ttc_s"] = detail_value(feat.ctx.ttc_s[i])
         lo, hi = sorted((a_name, b_name))
         out.append(
             Hit(

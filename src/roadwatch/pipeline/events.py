@@ -28,7 +28,9 @@ SOURCES = ("rules",)
 DETAIL_DECIMALS = 3
 
 
-def _r(v: float) -> float | None:
+def detail_value(v: float) -> float | None:
+    """A number for an event's ``details``: rounded to :data:`DETAIL_DECIMALS` places, None
+    where it is not finite (JSON has no NaN)."""
     v = float(v)
     return round(v, DETAIL_DECIMALS) if math.isfinite(v) else None
 
@@ -56,7 +58,7 @@ def run_event(
 ) -> Event:
     """The contract event of one held run."""
     det = dict(details)
-    det["duration_s"] = _r(end - start)
+    det["duration_s"] = detail_value(end - start)
     return Event(
         type=rule.type,
         track_ids=tuple(sorted(track_ids)),

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from roadwatch.config import TrafficJamConfig
-from roadwatch.pipeline.events import _r
+from roadwatch.pipeline.events import detail_value
 from roadwatch.pipeline.features import Features
 
 KMH = 3.6  # km/h per m/s
@@ -45,7 +45,7 @@ def jam_details(
     the positions (m) of its tail (the dangerous end of the queue) and head."""
     out: dict[str, Any] = {
         "vehicles": len(members),
-        "mean_speed_kmh": _r(mean_speed * KMH),
+        "mean_speed_kmh": detail_value(mean_speed * KMH),
         "road_index": int(road),
     }
     q = members[queued[members]]
@@ -54,9 +54,9 @@ def jam_details(
         fr = feat.frames
         s = feat.s[q]
         tail, head = int(q[np.argmin(s)]), int(q[np.argmax(s)])
-        out["queue_length_m"] = _r(feat.s[head] - feat.s[tail])
-        out["tail_x"], out["tail_y"] = _r(fr.x[tail]), _r(fr.y[tail])
-        out["head_x"], out["head_y"] = _r(fr.x[head]), _r(fr.y[head])
+        out["queue_length_m"] = detail_value(feat.s[head] - feat.s[tail])
+        out["tail_x"], out["tail_y"] = detail_value(fr.x[tail]), detail_value(fr.y[tail])
+        out["head_x"], out["head_y"] = detail_value(fr.x[head]), detail_value(fr.y[head])
     return out
 
 
