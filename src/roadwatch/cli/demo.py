@@ -24,10 +24,11 @@ from roadwatch.cli.output import print_event_summary
 from roadwatch.evaluate.matching import match_events
 from roadwatch.evaluate.metrics import EvaluationReport, evaluate
 from roadwatch.events import Event
+from roadwatch.io.scenario_dir import LANES_FILE, META_FILE, TRACKS_FILE, TRUTH_FILE
 
 #: Where the example lives inside the installed package.
 EXAMPLE_PARTS: tuple[str, ...] = ("examples", "demo")
-EXAMPLE_FILES: tuple[str, ...] = ("tracks.parquet", "lanes.geojson", "truth.jsonl", "meta.json")
+EXAMPLE_FILES: tuple[str, ...] = (TRACKS_FILE, LANES_FILE, TRUTH_FILE, META_FILE)
 #: Default output folder (relative to the working directory).
 DEFAULT_OUT = Path("roadwatch-demo")
 #: The preset the demo runs.
@@ -130,8 +131,8 @@ def demo(
 
     cfg = load_config(PRESET)
     with example_folder() as folder:
-        rec = read_recording(folder / "tracks.parquet")
-        lane_map = read_lanes(folder / "lanes.geojson")
+        rec = read_recording(folder / TRACKS_FILE)
+        lane_map = read_lanes(folder / LANES_FILE)
         truth = read_events(folder / "truth.jsonl")
         meta = read_meta(folder / "meta.json")
     console.print(
@@ -143,7 +144,7 @@ def demo(
     events = run_stream(rec, lane_map, cfg) if stream else run_detect(rec, lane_map, cfg)
     out_path = write_events(out / "events.jsonl", events)
     print_event_summary(
-        events, Path(*EXAMPLE_PARTS) / "tracks.parquet", cfg.name, "stream" if stream else "batch"
+        events, Path(*EXAMPLE_PARTS) / TRACKS_FILE, cfg.name, "stream" if stream else "batch"
     )
     console.print(f"wrote {out_path}", highlight=False, soft_wrap=True)
     truth_types = sorted({t.type for t in truth}, key=_type_order)

@@ -16,6 +16,7 @@ import typer
 from roadwatch.cli.common import err_console
 from roadwatch.errors import InputError
 from roadwatch.io.inputs import OpenedRecording, open_recording
+from roadwatch.io.scenario_dir import LANES_FILE, TRACKS_FILE
 from roadwatch.io.sniff import sniff_format
 
 #: Formats the bag options apply to.
@@ -95,19 +96,14 @@ def read_input(
     return opened
 
 
-#: A scenario folder's recording and lane map (``roadwatch simulate`` writes them).
-SCENARIO_TRACKS = "tracks.parquet"
-SCENARIO_LANES = "lanes.geojson"
-
-
 def scenario_inputs(input: Path, lanes: Path | None) -> tuple[Path, Path]:
     """The recording and lane map of a command's input: a scenario folder's
     ``tracks.parquet`` and (unless ``lanes`` is given) its ``lanes.geojson``, or the file given
     and ``lanes``; no lane map is bad usage."""
-    if input.is_dir() and (input / SCENARIO_TRACKS).is_file():
-        rec_path = input / SCENARIO_TRACKS
-        if lanes is None and (input / SCENARIO_LANES).is_file():
-            lanes = input / SCENARIO_LANES
+    if input.is_dir() and (input / TRACKS_FILE).is_file():
+        rec_path = input / TRACKS_FILE
+        if lanes is None and (input / LANES_FILE).is_file():
+            lanes = input / LANES_FILE
     else:
         rec_path = input
     if not rec_path.exists():

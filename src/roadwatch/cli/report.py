@@ -20,11 +20,9 @@ from pathlib import Path
 import typer
 
 from roadwatch.cli.common import console
-from roadwatch.cli.reading import SCENARIO_TRACKS, mapping_option, read_input, topic_option
+from roadwatch.cli.reading import mapping_option, read_input, topic_option
 from roadwatch.errors import InputError
-
-#: Files of a scenario folder given as ``--recording``, and the lane map looked for beside it.
-SIBLING_LANES = "lanes.geojson"
+from roadwatch.io.scenario_dir import LANES_FILE, TRACKS_FILE
 
 
 def _need_matplotlib() -> None:
@@ -115,15 +113,15 @@ def _event_report(
         raise InputError("no such file or folder", source=recording, field="--recording")
     folder = recording if recording.is_dir() else recording.parent
     rec_path = (
-        folder / SCENARIO_TRACKS
-        if (folder / SCENARIO_TRACKS).is_file() and recording.is_dir()
+        folder / TRACKS_FILE
+        if (folder / TRACKS_FILE).is_file() and recording.is_dir()
         else recording
     )
-    if lanes is None and (folder / SIBLING_LANES).is_file():
-        lanes = folder / SIBLING_LANES
+    if lanes is None and (folder / LANES_FILE).is_file():
+        lanes = folder / LANES_FILE
     if lanes is None:
         raise InputError(
-            f"no lane map: pass --lanes MAP.geojson (none found beside it as {SIBLING_LANES})",
+            f"no lane map: pass --lanes MAP.geojson (none found beside it as {LANES_FILE})",
             source=recording,
             field="--lanes",
         )

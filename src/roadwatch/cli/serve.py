@@ -60,6 +60,7 @@ def serve(
         require_extra("serve", "roadwatch serve --store", ("psycopg",))
     if mqtt is not None:
         require_extra("serve", "roadwatch serve --mqtt", ("paho",))
+    from roadwatch.io.scenario_dir import LANES_FILE
     from roadwatch.service.server import run_server
     from roadwatch.service.settings import (
         ServiceSettings,
@@ -78,10 +79,10 @@ def serve(
         from roadwatch.service.replay import DEMO_DIR
 
         if not sites:
-            sites.append(make_site("demo", DEMO_DIR / "lanes.geojson", preset))
+            sites.append(make_site("demo", DEMO_DIR / LANES_FILE, preset))
         replay = replay or DEMO_DIR
-    if not sites and replay is not None and (replay / "lanes.geojson").is_file():
-        sites.append(make_site("replay", replay / "lanes.geojson", preset))
+    if not sites and replay is not None and (replay / LANES_FILE).is_file():
+        sites.append(make_site("replay", replay / LANES_FILE, preset))
     if not sites:
         raise InputError("no site: give --site ID=LANES.geojson or --config FILE", field="--site")
     ids = [s.id for s in sites]

@@ -42,12 +42,11 @@ from roadwatch.io.events_dataset import (
     utc_date,
     write_events_dataset,
 )
+from roadwatch.io.scenario_dir import LANES_FILE
 from roadwatch.recording import Recording
 
 #: File suffixes that are recordings by themselves.
 RECORDING_SUFFIXES: tuple[str, ...] = (".csv", ".parquet", ".pq", ".bag", ".mcap")
-#: Lane map picked up beside a recording when no ``lanes`` is given.
-SIBLING_LANES = "lanes.geojson"
 RECORDINGS_DIR = "recordings"
 EVENTS_NAME = "events.jsonl"
 DONE_NAME = "done.json"
@@ -180,7 +179,7 @@ def lanes_for(path: Path, lanes: str | Path | None) -> Path | None:
     if lanes is not None:
         return Path(lanes).resolve()
     for folder in ((path,) if path.is_dir() else ()) + (path.parent,):
-        cand = folder / SIBLING_LANES
+        cand = folder / LANES_FILE
         if cand.is_file():
             return cand.resolve()
     return None
@@ -271,7 +270,7 @@ def process_recording(
 
     if lanes_path is None:
         raise InputError(
-            f"no lane map (give one, or put {SIBLING_LANES} beside the recording)", source=path
+            f"no lane map (give one, or put {LANES_FILE} beside the recording)", source=path
         )
     opened = open_recording(path, **dict(read_options or {}))
     rec = opened.recording

@@ -30,8 +30,9 @@ RETRY_S = 0.05
 def recording_frames(path: Path) -> list[dict]:
     """The frames of a recording file or scenario folder as ingest bodies."""
     from roadwatch.io.inputs import read_recording
+    from roadwatch.io.scenario_dir import TRACKS_FILE
 
-    scenario = path / "tracks.parquet"
+    scenario = path / TRACKS_FILE
     return frame_bodies(read_recording(scenario if scenario.is_file() else path))
 
 

@@ -10,14 +10,11 @@ from pathlib import Path
 from roadwatch.io.events import write_events
 from roadwatch.io.lanes import write_lanes
 from roadwatch.io.meta import write_meta
+from roadwatch.io.scenario_dir import LANES_FILE, META_FILE, TRACKS_FILE, TRUTH_FILE
 from roadwatch.io.table import write_table
 from roadwatch.sim.simulate import Scenario
 
 #: File names inside the output folder.
-TRACKS_FILE = "tracks.parquet"
-LANES_FILE = "lanes.geojson"
-TRUTH_FILE = "truth.jsonl"
-META_FILE = "meta.json"
 OPENLABEL_DIR = "openlabel"
 
 
