@@ -41,11 +41,8 @@ def missing_extra_message(module: str, what: str) -> str | None:
 
 
 def require_extra(extra: str, what: str, modules: tuple[str, ...] | None = None) -> None:
-    """Raise :class:`InputError` naming ``extra`` unless its ``modules`` (default: all of the
-    extra's) are importable; checked before any work starts."""
+    """Raise :class:`InputError` (:func:`missing_extra_message`) unless the ``modules`` of
+    ``extra`` (default: all of them) are importable; checked before any work starts."""
     for module in modules or EXTRA_MODULES[extra]:
         if importlib.util.find_spec(module) is None:
-            raise InputError(
-                f"{what} needs the '{extra}' extra: pip install 'roadwatch[{extra}]' "
-                f"({module} is not installed)"
-            )
+            raise InputError(missing_extra_message(module, what) or module)

@@ -47,8 +47,8 @@ def strict_option() -> Any:
     return typer.Option(
         False,
         "--strict",
-        help="Refuse a damaged recording (an MCAP file cut short) instead of reading it up to "
-        "the damage.",
+        help="Refuse a damaged recording (an MCAP file or ROS1 bag cut short, a ROS 2 bag without "
+        "its metadata.yaml) instead of reading it up to the damage.",
     )
 
 

@@ -101,7 +101,8 @@ class _Bag:
 @contextlib.contextmanager
 def _open(path: str | Path, *, strict: bool = False) -> Iterator[_Bag]:
     """Open any bag; every failure of the underlying reader becomes an :class:`InputError`.
-    An MCAP file its indexed reader refuses (cut short, no summary) is read up to the damage
+    A bag its reader refuses for damage (an MCAP file or ROS1 bag cut short, a ROS 2 sqlite3
+    bag without a readable ``metadata.yaml``) is read up to the damage
     (:mod:`roadwatch.io.salvage`) unless ``strict``; ``_Bag.salvage`` then says what was
     read."""
     from rosbags.rosbag1 import Reader as Reader1
@@ -291,8 +292,9 @@ def read_bag_full(
     ``mapping``; several candidates are an error listing them). ``mapping``: a
     :class:`BagMapping`, a layout name (``roadwatch``, ``fused``) or a TOML mapping file.
     Sizes ≤ 0 are read as not given (class defaults). Errors are :class:`InputError` naming
-    the file (and the message, as ``row``, for a message that does not decode). An MCAP file
-    cut short is read up to the damage (``BagRead.salvage`` says how far) unless ``strict``.
+    the file (and the message, as ``row``, for a message that does not decode). A damaged bag
+    (see :func:`_open`) is read up to the damage (``BagRead.salvage`` says how far) unless
+    ``strict``.
     """
     path = Path(path)
     with _open(path, strict=strict) as bag:

@@ -55,8 +55,8 @@ def open_recording(
 ) -> OpenedRecording:
     """Read a recording of any supported format.
 
-    A damaged MCAP file is read up to the damage (``OpenedRecording.bag.salvage`` says how far)
-    unless ``strict``, which refuses it.
+    A damaged bag or MCAP file is read up to the damage (``OpenedRecording.bag.salvage`` says
+    how far) unless ``strict``, which refuses it.
 
     ``topic`` and ``mapping`` choose a bag's object topic and field mapping (see
     :func:`~roadwatch.io.bags.read_bag_full`); ``frame_rate_hz`` and ``z_is_bottom`` are

@@ -1,7 +1,8 @@
-"""What damaged recordings still hold: an MCAP file cut short, a ROS 2 sqlite3 bag whose
-``metadata.yaml`` is missing or unreadable.
+"""What damaged recordings still hold: an MCAP file cut short (:class:`SalvageReader`), a ROS1
+bag without its index (:class:`Ros1SalvageReader`), a ROS 2 sqlite3 bag whose ``metadata.yaml``
+is missing or unreadable (:class:`Ros2SqliteReader`).
 
-**MCAP** (:class:`SalvageReader`): every complete message before the damage.
+**MCAP**: every complete message before the damage.
 
 A recorder that loses power or fills its disk leaves an MCAP file without its summary and
 footer, which indexed readers refuse whole ("File end magic is invalid"). This reader goes
@@ -33,6 +34,23 @@ _SCHEMA_FORMATS = {
     "ros2idl": MessageDefinitionFormat.IDL,
     "omgidl": MessageDefinitionFormat.IDL,
 }
+
+
+class _Span:
+    """First and last message time (ns) seen so far."""
+
+    def __init__(self) -> None:
+        self.first: int | None = None
+        self.last: int | None = None
+
+    def add(self, lo: int, hi: int | None = None) -> None:
+        hi = lo if hi is None else hi
+        self.first = lo if self.first is None else min(self.first, lo)
+        self.last = hi if self.last is None else max(self.last, hi)
+
+    @property
+    def seconds(self) -> float:
+        return 0.0 if self.first is None or self.last is None else (self.last - self.first) / 1e9
 
 
 @dataclass(frozen=True)
@@ -67,13 +85,13 @@ class SalvageReader:
         self.path = Path(path)
         self.connections: list[Connection] = []
         self.salvage: Salvage | None = None
+        self._stop = ""  # why the last pass over the records stopped
 
     def _records(self) -> Iterator[tuple[Any, int]]:
         """``(record, offset after it)`` up to the first incomplete or damaged one; sets
-        :attr:`salvage`'s stop point and reason."""
+        ``_stop``, the reason reading stopped."""
         from mcap.stream_reader import StreamReader
 
-        size = self.path.stat().st_size
         with self.path.open("rb") as f:
             reader = StreamReader(f, validate_crcs=True)
             try:
@@ -83,7 +101,6 @@ class SalvageReader:
                 self._stop = f"{type(err).__name__}: {' '.join(str(err).split())}"[:200]
             else:
                 self._stop = "end of file without a summary"
-            self._size = size
 
     def open(self) -> None:
         from mcap.records import Channel, Message, Schema
@@ -91,7 +108,7 @@ class SalvageReader:
         schemas: dict[int, Any] = {}
         channels: dict[int, Any] = {}
         counts: dict[int, int] = {}
-        first = last = None
+        span = _Span()
         stopped_at = 0
         for record, offset in self._records():
             if isinstance(record, Schema):
@@ -100,15 +117,14 @@ class SalvageReader:
                 channels[record.id] = record
             elif isinstance(record, Message):
                 counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
-                first = record.log_time if first is None else min(first, record.log_time)
-                last = record.log_time if last is None else max(last, record.log_time)
+                span.add(record.log_time)
             stopped_at = offset
         self.connections = [
             self._connection(ch, schemas.get(ch.schema_id), counts.get(ch.id, 0))
             for ch in channels.values()
         ]
-        seconds = 0.0 if first is None else (last - first) / 1e9
-        self.salvage = Salvage(sum(counts.values()), seconds, stopped_at, self._size, self._stop)
+        size = self.path.stat().st_size
+        self.salvage = Salvage(sum(counts.values()), span.seconds, stopped_at, size, self._stop)
 
     def _connection(self, channel: Any, schema: Any, count: int) -> Connection:
         if schema is not None and schema.encoding in _SCHEMA_FORMATS:
@@ -158,7 +174,7 @@ class Ros2SqliteReader:
             raise ValueError("no *.db3 database in the bag folder")
         conns: dict[tuple[str, str], Connection] = {}
         counts: dict[tuple[str, str], int] = {}
-        first = last = None
+        span = _Span()
         for db in self.dbs:
             with contextlib.closing(self._connect(db)) as c:
                 tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master")}
@@ -169,8 +185,8 @@ class Ros2SqliteReader:
                         "FROM message_definitions"
                     )
                     defs = {t: (e, d) for t, e, d in rows}
-                for _id, name, msgtype, fmt, n in c.execute(
-                    "SELECT t.id, t.name, t.type, t.serialization_format, COUNT(m.id) "
+                for name, msgtype, fmt, n in c.execute(
+                    "SELECT t.name, t.type, t.serialization_format, COUNT(m.id) "
                     "FROM topics t LEFT JOIN messages m ON m.topic_id = t.id GROUP BY t.id"
                 ):
                     key = (name, msgtype)
@@ -185,13 +201,13 @@ class Ros2SqliteReader:
                         )
                 lo, hi = c.execute("SELECT MIN(timestamp), MAX(timestamp) FROM messages").fetchone()
                 if lo is not None:
-                    first = lo if first is None else min(first, lo)
-                    last = hi if last is None else max(last, hi)
+                    span.add(lo, hi)
         self.connections = [c._replace(msgcount=counts[k]) for k, c in conns.items()]
         total = sum(counts.values())
-        seconds = 0.0 if first is None else (last - first) / 1e9
         size = sum(db.stat().st_size for db in self.dbs)
-        self.salvage = Salvage(total, seconds, size, size, "metadata.yaml missing or unreadable")
+        self.salvage = Salvage(
+            total, span.seconds, size, size, "metadata.yaml missing or unreadable"
+        )
 
     def messages(
         self, connections: Sequence[Connection] = ()
@@ -258,6 +274,7 @@ class Ros1SalvageReader:
         self.path = Path(path)
         self.connections: list[Connection] = []
         self.salvage: Salvage | None = None
+        self._stop = ""  # why the last pass over the chunks stopped
 
     def _chunks(self) -> Iterator[tuple[bytes, int]]:
         """``(decompressed chunk, offset after it)``; sets the stop reason."""
@@ -295,7 +312,7 @@ class Ros1SalvageReader:
     def open(self) -> None:
         conns: dict[int, Connection] = {}
         counts: dict[int, int] = {}
-        first = last = None
+        span = _Span()
         stopped_at = len(_ROS1_MAGIC)
         for op, fields, body, offset in self._inner():
             if op == _OP_CONNECTION:
@@ -305,23 +322,18 @@ class Ros1SalvageReader:
             elif op == _OP_MESSAGE:
                 cid = int.from_bytes(fields["conn"], "little")
                 counts[cid] = counts.get(cid, 0) + 1
-                t = _ros1_time(fields["time"])
-                first = t if first is None else min(first, t)
-                last = t if last is None else max(last, t)
+                span.add(_ros1_time(fields["time"]))
             stopped_at = offset
         self.connections = [c._replace(msgcount=counts.get(i, 0)) for i, c in conns.items()]
-        seconds = 0.0 if first is None else (last - first) / 1e9
         size = self.path.stat().st_size
-        self.salvage = Salvage(sum(counts.values()), seconds, stopped_at, size, self._stop)
+        self.salvage = Salvage(sum(counts.values()), span.seconds, stopped_at, size, self._stop)
 
     def _connection(self, cid: int, fields: dict[str, bytes], conn: dict[str, bytes]) -> Connection:
         from rosbags.interfaces import ConnectionExtRosbag1
+        from rosbags.typesys.msg import normalize_msgtype
 
         text = {k: v.decode("utf-8", errors="replace") for k, v in conn.items()}
-        msgtype = text.get("type", "")
-        if "/msg/" not in msgtype and "/" in msgtype:  # ROS1 spells pkg/Type
-            pkg, _, name = msgtype.partition("/")
-            msgtype = f"{pkg}/msg/{name}"
+        msgtype = normalize_msgtype(text.get("type", ""))  # ROS1 spells pkg/Type
         msgdef = MessageDefinition(MessageDefinitionFormat.MSG, text.get("message_definition", ""))
         latching = text.get("latching")
         ext = ConnectionExtRosbag1(text.get("callerid"), int(latching) if latching else None)
