@@ -47,7 +47,13 @@ SERVICE_KEYS = (
 
 def now_iso() -> str:
     """The wall clock as ISO 8601 UTC with milliseconds."""
-    return dt.datetime.now(dt.UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    return iso_utc(dt.datetime.now(dt.UTC).timestamp())
+
+
+def iso_utc(unix_s: float) -> str:
+    """A wall-clock time (Unix s) as ISO 8601 UTC with milliseconds, as versions store it."""
+    when = dt.datetime.fromtimestamp(unix_s, dt.UTC)
+    return when.isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 def raised_time(ev: Event) -> float:

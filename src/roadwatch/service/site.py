@@ -15,7 +15,6 @@ incident in progress keeps its id.
 
 from __future__ import annotations
 
-import datetime as dt
 import logging
 import math
 import pickle
@@ -30,7 +29,7 @@ from typing import Any
 import cloudpickle
 
 from roadwatch.pipeline.detect import StreamDetector
-from roadwatch.service.book import Change, EventBook, Incident, raised_time
+from roadwatch.service.book import Change, EventBook, Incident, iso_utc, raised_time
 from roadwatch.service.cameras import SiteVision, verdict_of
 from roadwatch.service.frames import Frame, first_disorder, parse_frame
 from roadwatch.service.settings import ServiceSettings, SiteSpec
@@ -368,8 +367,7 @@ class SiteRunner:
                 self.store.prune_frames_to_bytes(self.id, self.settings.frame_log_max_bytes, t)
             if self.settings.keep_history_days > 0:
                 cutoff = time.time() - self.settings.keep_history_days * 86400.0
-                iso = dt.datetime.fromtimestamp(cutoff, dt.UTC).isoformat(timespec="milliseconds")
-                self.store.prune_history(self.id, iso.replace("+00:00", "Z"), cutoff)
+                self.store.prune_history(self.id, iso_utc(cutoff), cutoff)
         for ch in changes:
             self.observe("event", f"{ch.event['type']}|{ch.change}", 1.0)
         if changes:

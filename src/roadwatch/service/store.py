@@ -217,18 +217,14 @@ class Store:
     def prune_frames_to_bytes(self, site: str, max_bytes: int, before: float) -> int:
         """Drop the oldest logged frames before ``before`` (s, the checkpoint) until the site's
         log holds at most ``max_bytes`` of frame JSON; returns the frames dropped."""
-        rows = self._query(
-            "SELECT t, LENGTH(body) FROM frames WHERE site = ? ORDER BY t DESC", (site,)
+        rows = self._query(  # the newest frame whose running total from the newest is over
+            "SELECT t FROM (SELECT t, SUM(LENGTH(body)) OVER (ORDER BY t DESC) AS total "
+            "FROM frames WHERE site = ?) newest WHERE total > ? ORDER BY t DESC LIMIT 1",
+            (site, max_bytes),
         )
-        total, cut = 0, None
-        for t, n in rows:
-            total += int(n)
-            if total > max_bytes:
-                cut = float(t)
-                break
-        if cut is None:
+        if not rows:
             return 0
-        cut = min(cut, before)
+        cut = min(float(rows[0][0]), before)
         with self.tx() as run:
             cur = run("DELETE FROM frames WHERE site = ? AND t <= ? AND t < ?", (site, cut, before))
             return int(cur.rowcount or 0)
