@@ -29,6 +29,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from roadwatch.dashboard import static_dir
 from roadwatch.errors import InputError
 from roadwatch.events import EVENT_TYPES, STATUSES
+from roadwatch.service.book import OPERATOR_ACTIONS
 from roadwatch.service.cameras import check_jpeg
 from roadwatch.service.frames import parse_body
 from roadwatch.service.openapi import openapi_document
@@ -45,7 +46,6 @@ SSE_KEEPALIVE_S = 15.0
 FRAMES_SPAN_MAX_S = 120.0
 #: Highest rate (Hz) of a live frame stream.
 LIVE_RATE_MAX_HZ = 25.0
-OPERATOR_ACTIONS = {"acknowledge": "acknowledged", "close": "closed", "false-alarm": "false_alarm"}
 
 
 def json_response(obj: Any, status: int = 200) -> Response:

@@ -38,6 +38,12 @@ OPERATOR_NEXT: dict[str | None, tuple[str, ...]] = {
     "closed": (),
     "false_alarm": (),
 }
+#: The operator actions of the API (``POST /events/{id}/ACTION``) and the state each sets.
+OPERATOR_ACTIONS: dict[str, str] = {
+    "acknowledge": "acknowledged",
+    "close": "closed",
+    "false-alarm": "false_alarm",
+}
 #: The keys the service adds to a contract event (section 5).
 SERVICE_KEYS = (
     "id", "site", "version", "created_at", "updated_at", "active", "operator", "position",

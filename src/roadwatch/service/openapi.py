@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from roadwatch.events import EVENT_TYPES, STATUSES
+from roadwatch.service.book import OPERATOR_ACTIONS
 from roadwatch.service.settings import ServiceSettings
 
 OPENAPI_VERSION = "3.1.0"
@@ -42,6 +43,12 @@ def _errors(*codes: int) -> dict[str, Any]:
 
 def _json(schema: dict[str, Any], description: str) -> dict[str, Any]:
     return {"description": description, "content": {"application/json": {"schema": schema}}}
+
+
+def _content(media: str, description: str, *, binary: bool = False) -> dict[str, Any]:
+    """A response (or request body) of one non-JSON media type: text, or bytes."""
+    schema = {"type": "string", "format": "binary"} if binary else {"type": "string"}
+    return {"description": description, "content": {media: {"schema": schema}}}
 
 
 def _path_param(name: str, description: str) -> dict[str, Any]:
@@ -194,10 +201,7 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
             }
         },
     }
-    sse = {
-        "description": "Server-Sent Events",
-        "content": {"text/event-stream": {"schema": {"type": "string"}}},
-    }
+    sse = _content("text/event-stream", "Server-Sent Events")
     health = {
         "type": "object",
         "required": ["status", "sites"],
@@ -276,11 +280,12 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                 ],
                 body={
                     "required": True,
-                    "description": (
+                    **_content(
+                        "image/jpeg",
                         f"a JPEG of at most {settings.max_image_bytes} bytes and "
-                        f"{settings.max_image_pixels} pixels"
+                        f"{settings.max_image_pixels} pixels",
+                        binary=True,
                     ),
-                    "content": {"image/jpeg": {"schema": {"type": "string", "format": "binary"}}},
                 },
             )
         },
@@ -347,12 +352,7 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
             "get": _op(
                 "evidence bundle: event, versions, deliveries, lane map, frames around it (ZIP)",
                 {
-                    "200": {
-                        "description": "ZIP",
-                        "content": {
-                            "application/zip": {"schema": {"type": "string", "format": "binary"}}
-                        },
-                    },
+                    "200": _content("application/zip", "ZIP", binary=True),
                     **_errors(404),
                 },
                 role="operator",
@@ -370,10 +370,7 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                         "name": "action",
                         "in": "path",
                         "required": True,
-                        "schema": {
-                            "type": "string",
-                            "enum": ["acknowledge", "close", "false-alarm"],
-                        },
+                        "schema": {"type": "string", "enum": list(OPERATOR_ACTIONS)},
                     },
                 ],
                 body=note_body,
@@ -382,24 +379,14 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
         "/api/v1/datex2": {
             "get": _op(
                 "DATEX II v3 SituationPublication of the open situations",
-                {
-                    "200": {
-                        "description": "XML",
-                        "content": {"application/xml": {"schema": {"type": "string"}}},
-                    }
-                },
+                {"200": _content("application/xml", "XML")},
                 role="operator",
             )
         },
         "/metrics": {
             "get": _op(
                 "Prometheus metrics",
-                {
-                    "200": {
-                        "description": "text",
-                        "content": {"text/plain": {"schema": {"type": "string"}}},
-                    }
-                },
+                {"200": _content("text/plain", "text")},
                 role="operator",
             )
         },
