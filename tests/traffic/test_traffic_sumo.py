@@ -44,18 +44,18 @@ def test_counts_and_speeds_match_sumo_loops():
     assert len(out.loops) >= 3 * 5
     off, total = 0, 0
     for e in out.loops:
-        r = ours.get((e["lane_id"], e["begin"]))
+        r = ours.get((e.lane_id, e.begin))
         n = 0 if r is None else r.vehicles
         # SUMO counts a vehicle when it has passed, the trajectories when the front crosses:
         # a vehicle at an interval boundary may fall on either side
-        assert abs(n - e["vehicles"]) <= 1, (e, n)
-        off += abs(n - e["vehicles"])
-        total += e["vehicles"]
-        if e["vehicles"] >= 3 and n == e["vehicles"]:
-            assert r.time_mean_speed_kmh == pytest.approx(e["speed_mps"] * 3.6, abs=1.0)
-            assert r.space_mean_speed_kmh == pytest.approx(e["harmonic_speed_mps"] * 3.6, abs=1.0)
+        assert abs(n - e.vehicles) <= 1, (e, n)
+        off += abs(n - e.vehicles)
+        total += e.vehicles
+        if e.vehicles >= 3 and n == e.vehicles:
+            assert r.time_mean_speed_kmh == pytest.approx(e.speed_mps * 3.6, abs=1.0)
+            assert r.space_mean_speed_kmh == pytest.approx(e.harmonic_speed_mps * 3.6, abs=1.0)
     assert total > 200 and off <= 0.02 * total
     for lane in ("1", "2", "3"):  # over the whole run, lane by lane
-        sumo = sum(e["vehicles"] for e in out.loops if e["lane_id"] == lane)
+        sumo = sum(e.vehicles for e in out.loops if e.lane_id == lane)
         mine = sum(r.vehicles for (ln, _), r in ours.items() if ln == lane)
         assert abs(mine - sumo) <= 1 and not math.isnan(mine)

@@ -52,7 +52,23 @@ class SumoOutput:
 
     fcd: pa.Table
     log: dict[str, Any]
-    loops: tuple[dict[str, Any], ...] = ()
+    loops: tuple[LoopInterval, ...] = ()
+
+
+@dataclass(frozen=True)
+class LoopInterval:
+    """One aggregation interval of one SUMO E1 induction loop: the loop's straight-road ``x``
+    (m) and ``lane_id`` (the lane map's), ``begin`` / ``end`` (s), ``vehicles`` (SUMO's
+    nVehContrib), ``speed_mps`` (its arithmetic mean speed) and ``harmonic_speed_mps`` (NaN
+    without a vehicle)."""
+
+    x: float
+    lane_id: str
+    begin: float
+    end: float
+    vehicles: int
+    speed_mps: float
+    harmonic_speed_mps: float
 
 
 #: Edge of the field of view, where :func:`run_plan`'s induction loops lie.
@@ -75,27 +91,28 @@ def loops_xml(plan: ScenarioPlan, loops: Sequence[float], period_s: float, out: 
     return "<additional>\n" + "\n".join(rows) + "\n</additional>\n"
 
 
-def read_loops(path: Path, plan: ScenarioPlan, loops: Sequence[float]) -> tuple[dict, ...]:
-    """The E1 intervals of :func:`loops_xml`'s loops: ``x`` m, ``lane_id`` (the lane map's),
-    ``begin`` / ``end`` s, ``vehicles`` (SUMO's nVehContrib), ``speed_mps`` (its arithmetic
-    mean speed; NaN without a vehicle), ``harmonic_speed_mps``."""
+def read_loops(path: Path, plan: ScenarioPlan, loops: Sequence[float]) -> tuple[LoopInterval, ...]:
+    """The E1 intervals of :func:`loops_xml`'s loops (SUMO writes -1 for a speed without a
+    vehicle: NaN here)."""
     import xml.etree.ElementTree as ET
+
+    def speed(text: str | None) -> float:
+        v = float(text if text is not None else "-1")
+        return v if v >= 0 else float("nan")
 
     out = []
     for iv in ET.parse(path).getroot().iter("interval"):
         k, lane = iv.get("id", "").removeprefix("loop").split("_")
-        speed = float(iv.get("speed", "-1"))
-        hm = float(iv.get("harmonicMeanSpeed", "-1"))
         out.append(
-            {
-                "x": float(loops[int(k)]),
-                "lane_id": plan.road.lane_id(int(lane)),
-                "begin": float(iv.get("begin")),
-                "end": float(iv.get("end")),
-                "vehicles": int(iv.get("nVehContrib")),
-                "speed_mps": speed if speed >= 0 else float("nan"),
-                "harmonic_speed_mps": hm if hm >= 0 else float("nan"),
-            }
+            LoopInterval(
+                x=float(loops[int(k)]),
+                lane_id=plan.road.lane_id(int(lane)),
+                begin=float(iv.get("begin")),
+                end=float(iv.get("end")),
+                vehicles=int(iv.get("nVehContrib")),
+                speed_mps=speed(iv.get("speed")),
+                harmonic_speed_mps=speed(iv.get("harmonicMeanSpeed")),
+            )
         )
     return tuple(out)
 
