@@ -159,6 +159,20 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--eval-only", type=Path, default=None, help="only score this ONNX model")
     ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one ultralytics training argument of the recipe (repeatable), e.g. "
+        "--set mixup=0.15 --set cos_lr=true",
+    )
+    ap.add_argument(
+        "--patience",
+        type=int,
+        default=100,
+        help="stop after this many epochs without a better val fitness",
+    )
+    ap.add_argument(
         "--resume",
         type=Path,
         default=None,
@@ -204,10 +218,25 @@ def main() -> int:
         batch=a.batch,
         workers=a.workers,
         seed=a.seed,
-        extra=recipe(fine_tune=bool(a.init or a.init_onnx), hours=a.hours),
+        patience=a.patience,
+        extra={**recipe(fine_tune=bool(a.init or a.init_onnx), hours=a.hours), **overrides(a.set)},
     )
     print(f"trained in {time.perf_counter() - t0:.0f} s: {result.weights}")
     return finish(result, a, items, split)
+
+
+def overrides(pairs: list[str]) -> dict[str, object]:
+    """``KEY=VALUE`` strings as ultralytics arguments, each value read as YAML (numbers,
+    booleans, strings)."""
+    import yaml
+
+    out: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set wants KEY=VALUE, got {pair!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
 
 
 def build_dataset(a: argparse.Namespace, items: list[LabelledImage], split: np.ndarray) -> Path:

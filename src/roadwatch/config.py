@@ -296,6 +296,36 @@ class NearMissConfig:
 
 
 @dataclass(frozen=True)
+class SafetyConfig:
+    """Surrogate safety measures (:mod:`roadwatch.traffic.conflicts`, docs/safety.md).
+
+    An *encounter* is a follower behind the same leader in its lane in consecutive frames (gaps
+    up to ``encounter_gap_s``); it is a *conflict* when its TTC (bumper-to-bumper gap over
+    closing speed) falls to ``ttc_max_s`` (SSAM's 1.5 s) or its PET to ``pet_max_s``, while
+    closing at ``min_closing_mps`` or more, for at least ``min_duration_s``; gap and closing
+    speed are smoothed by a line fitted over ``smooth_s`` centred on each frame (noise would
+    otherwise dig false minima). Types (SSAM): a
+    lane change of either vehicle within ``lane_change_window_s`` before the encounter, or paths
+    at ``lane_change_angle_deg`` or more, make it ``lane_change``; paths at
+    ``crossing_angle_deg`` or more make it ``crossing``; else ``rear_end``. Severity ``high``
+    at min TTC <= ``high_ttc_s`` or max DRAC >= ``high_drac_mps2`` (the DRAC of an ordinary
+    hard stop, 3.35 m/s2), ``medium`` at min TTC <= ``medium_ttc_s``, else ``low``."""
+
+    ttc_max_s: float
+    pet_max_s: float
+    min_closing_mps: float
+    min_duration_s: float
+    smooth_s: float
+    encounter_gap_s: float
+    lane_change_window_s: float
+    lane_change_angle_deg: float
+    crossing_angle_deg: float
+    high_ttc_s: float
+    high_drac_mps2: float
+    medium_ttc_s: float
+
+
+@dataclass(frozen=True)
 class PedestrianConfig:
     """Pedestrians on a driving or ramp lane (and the shoulder with ``include_shoulder``) for
     ``min_s``."""
@@ -361,6 +391,7 @@ class Config:
     speeding: SpeedingConfig
     wrong_way: WrongWayConfig
     near_miss: NearMissConfig
+    safety: SafetyConfig
     pedestrian: PedestrianConfig
     vision: VisionConfig
     name: str = "custom"

@@ -50,6 +50,9 @@ COMMANDS: dict[str, CommandSpec] = {
     "traffic": CommandSpec(
         "roadwatch.cli.traffic", "traffic", "Traffic statistics at virtual detectors."
     ),
+    "stats": CommandSpec(
+        "roadwatch.cli.stats", "stats", "Traffic statistics and conflicts (TTC, PET, DRAC)."
+    ),
     "report": CommandSpec(
         "roadwatch.cli.report", "report", "HTML report with figures (extra 'report')."
     ),

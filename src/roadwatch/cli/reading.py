@@ -8,8 +8,9 @@ that is zero in every message), a one-line note on stderr says so.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
@@ -18,6 +19,9 @@ from roadwatch.errors import InputError
 from roadwatch.io.inputs import OpenedRecording, open_recording
 from roadwatch.io.scenario_dir import LANES_FILE, TRACKS_FILE
 from roadwatch.io.sniff import sniff_format
+
+if TYPE_CHECKING:
+    from roadwatch.traffic.detectors import VirtualDetector
 
 #: Formats the bag options apply to.
 BAG_KINDS = frozenset({"ros1", "ros2", "mcap"})
@@ -115,3 +119,22 @@ def scenario_inputs(input: Path, lanes: Path | None) -> tuple[Path, Path]:
             field="--lanes",
         )
     return rec_path, lanes
+
+
+def parse_detector(
+    text: str, half_length: float, *, option: str = "--at", named: bool = True
+) -> VirtualDetector:
+    """A detector from ``X,Y`` (named ``X,Y`` as given) or, with ``named``, ``X,Y,NAME``."""
+    from roadwatch.traffic.detectors import VirtualDetector
+
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts[:2])
+    except ValueError:
+        x = y = math.nan
+    sizes = (2, 3) if named else (2,)
+    if len(parts) not in sizes or not (math.isfinite(x) and math.isfinite(y)):
+        want = "X,Y[,NAME]" if named else "X,Y"
+        raise InputError(f"expected {want} (m, map frame), got {text!r}", field=option)
+    name = parts[2] if len(parts) == 3 else text.strip()
+    return VirtualDetector(name, x, y, half_length)

@@ -13,33 +13,22 @@ from roadwatch.cli.common import console
 from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import (
     mapping_option,
+    parse_detector,
     read_input,
     scenario_inputs,
     strict_option,
     topic_option,
 )
 from roadwatch.errors import InputError
+from roadwatch.io.rows import ROW_SUFFIXES, write_rows
 from roadwatch.traffic.detectors import (
     DEFAULT_HALF_LENGTH_M,
     DEFAULT_INTERVAL_S,
     LaneInterval,
-    VirtualDetector,
     default_detector,
     detector_crossings,
     lane_statistics,
 )
-
-
-def _detector(text: str, half_length: float) -> VirtualDetector:
-    parts = text.split(",")
-    try:
-        x, y = (float(p) for p in parts[:2])
-    except ValueError:
-        x = y = math.nan
-    if len(parts) not in (2, 3) or not (math.isfinite(x) and math.isfinite(y)):
-        raise InputError(f"expected X,Y[,NAME] (m, map frame), got {text!r}", field="--at")
-    name = parts[2] if len(parts) == 3 else f"{x:g},{y:g}"
-    return VirtualDetector(name, x, y, half_length)
 
 
 def traffic(
@@ -65,14 +54,14 @@ def traffic(
     """Flow, speeds, density, headway, heavy vehicles and V85 per lane and interval."""
     from roadwatch.io.lanes import read_lanes
 
-    if out is not None and out.suffix.lower() not in (".csv", ".parquet"):
+    if out is not None and out.suffix.lower() not in ROW_SUFFIXES:
         raise InputError("expected a .csv or .parquet file", source=out, field="--out")
     if not (math.isfinite(half_length) and half_length > 0):
         raise InputError(f"must be a positive length (m), got {half_length}", field="--half-length")
     rec_path, lanes_path = scenario_inputs(input, lanes)
     lane_map = read_lanes(lanes_path)
     rec = read_input(rec_path, topic, mapping, strict=strict).recording
-    dets = [_detector(a, half_length) for a in at] or [default_detector(lane_map)]
+    dets = [parse_detector(a, half_length) for a in at] or [default_detector(lane_map)]
     rows = []
     for det in dets:
         rows += lane_statistics(
@@ -80,7 +69,7 @@ def traffic(
         )
     table = [dataclasses.asdict(r) for r in rows]
     if out is not None:
-        _write(table, out)
+        write_rows(table, [f.name for f in dataclasses.fields(LaneInterval)], out)
     if json:
         print_json({"input": str(rec_path), "interval_s": interval, "rows": table})
         return
@@ -95,20 +84,3 @@ def traffic(
         )
     if out is not None:
         console.print(f"wrote {out}", highlight=False)
-
-
-def _write(rows: list[dict], out: Path) -> None:
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-    import pyarrow.parquet as pq
-
-    from roadwatch.io.atomic import atomic_path
-
-    names = [f.name for f in dataclasses.fields(LaneInterval)]
-    table = pa.table({n: [r[n] for r in rows] for n in names})
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as tmp:
-        if out.suffix.lower() == ".parquet":
-            pq.write_table(table, tmp)
-        else:
-            pacsv.write_csv(table, tmp)

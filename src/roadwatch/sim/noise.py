@@ -132,6 +132,10 @@ class IdMap:
     first_time: np.ndarray
     last_time: np.ndarray
 
+    def sources(self) -> dict[str, str]:
+        """Output id -> the source id it shows (``""`` for a ghost)."""
+        return dict(zip(self.output_id.tolist(), self.source_id.tolist(), strict=True))
+
     def ids_of(self, source_id: str, t0: float, t1: float) -> tuple[str, ...]:
         """Output ids of ``source_id`` that have detections within ``[t0, t1]``, in id order."""
         m = (self.source_id == source_id) & (self.first_time <= t1) & (self.last_time >= t0)

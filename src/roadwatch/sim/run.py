@@ -9,6 +9,7 @@ Parquet table (read here with this process's pyarrow; libsumo never loads in thi
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -21,12 +22,14 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from roadwatch.evaluate.conflicts import ReferenceConflict
 from roadwatch.sim.network import EDGE_IDS, JAM_TLS, write_network
 from roadwatch.sim.scenarios import (
     BARRIER_GAP_M,
     BARRIER_LENGTH_M,
     LANE_CHANGE_S,
     ScenarioPlan,
+    recording_time,
     routes_xml,
 )
 from roadwatch.sumo import SumoUnavailable, sumo_home
@@ -53,6 +56,94 @@ class SumoOutput:
     fcd: pa.Table
     log: dict[str, Any]
     loops: tuple[LoopInterval, ...] = ()
+    ssm: tuple[SsmConflict, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class SsmConflict:
+    """One conflict of SUMO's SSM device (``ego`` the equipped vehicle, ``foe`` the other; every
+    vehicle is equipped, so an encounter appears once from each side). Times on SUMO's clock
+    (s), positions in SUMO's straight frame (m); NaN where SUMO writes NA."""
+
+    ego: str
+    foe: str
+    begin: float
+    end: float
+    min_ttc_s: float
+    min_ttc_time: float
+    min_ttc_x: float
+    max_drac_mps2: float
+    max_drac_time: float
+    pet_s: float
+    pet_time: float
+
+
+#: The SSM device's measures and the thresholds at which it logs a conflict: TTC 3 s (SSM's
+#: default, twice SSAM's 1.5 s, so that both thresholds can be checked), DRAC 3 m/s2, PET 2 s.
+SSM_MEASURES = ("TTC", "DRAC", "PET")
+SSM_THRESHOLDS = (3.0, 3.0, 2.0)
+#: m: how far the SSM device looks for foes.
+SSM_RANGE_M = 50.0
+
+
+def read_ssm(path: Path) -> tuple[SsmConflict, ...]:
+    """The ``<conflict>`` elements of an SSM output file."""
+    import xml.etree.ElementTree as ET
+
+    def num(el: Any, key: str) -> float:
+        v = None if el is None else el.get(key)
+        try:
+            return float(v) if v not in (None, "NA") else float("nan")
+        except ValueError:
+            return float("nan")
+
+    out = []
+    for c in ET.parse(path).getroot().iter("conflict"):
+        ttc, dr, pet = c.find("minTTC"), c.find("maxDRAC"), c.find("PET")
+        pos = (ttc.get("position", "NA") if ttc is not None else "NA").split(",")
+        x = float(pos[0]) if len(pos) == 2 and pos[0] != "NA" else float("nan")
+        out.append(
+            SsmConflict(
+                ego=c.get("ego", ""),
+                foe=c.get("foe", ""),
+                begin=num(c, "begin"),
+                end=num(c, "end"),
+                min_ttc_s=num(ttc, "value"),
+                min_ttc_time=num(ttc, "time"),
+                min_ttc_x=x,
+                max_drac_mps2=num(dr, "value"),
+                max_drac_time=num(dr, "time"),
+                pet_s=num(pet, "value"),
+                pet_time=num(pet, "time"),
+            )
+        )
+    return tuple(out)
+
+
+def ssm_reference(
+    conflicts: Sequence[SsmConflict], plan: ScenarioPlan, *, edge_margin_m: float | None = None
+) -> list[ReferenceConflict]:
+    """SSM's conflicts with a minimum TTC, once per vehicle pair and time (SSM logs each from
+    both sides), on the recording clock; with ``edge_margin_m`` only those whose minimum lies
+    in the field of view at least that far from its ends (the tracks end there, so the minimum
+    a sensor sees may be another)."""
+    seen: set[tuple[frozenset[str], float]] = set()
+    out = []
+    lo, hi = plan.road.fov_start_m, plan.road.fov_end_m
+    for c in conflicts:
+        if not math.isfinite(c.min_ttc_s):
+            continue
+        t = recording_time(c.min_ttc_time, plan.rate_hz)
+        key = (frozenset((c.ego, c.foe)), round(t, 3))
+        if key in seen or not 0.0 <= t <= plan.duration_s:
+            continue
+        seen.add(key)
+        if edge_margin_m is not None and not (
+            lo + edge_margin_m <= c.min_ttc_x <= hi - edge_margin_m
+        ):
+            continue
+        out.append(ReferenceConflict(c.ego, c.foe, t, c.min_ttc_s))
+    return out
 
 
 @dataclass(frozen=True)
@@ -134,10 +225,13 @@ def run_plan(
     *,
     loops: Sequence[float] = (),
     loop_period_s: float = 60.0,
+    ssm: bool = False,
 ) -> SumoOutput:
     """Build the network and routes, run the worker, read the FCD table and the log; with
     ``loops`` (straight-road x, m, inside the field of view) also SUMO's own E1 induction loops
-    on every driving lane there (:func:`read_loops`), the reference for traffic statistics."""
+    on every driving lane there (:func:`read_loops`), the reference for traffic statistics;
+    with ``ssm`` every vehicle carries SUMO's SSM device (:func:`read_ssm`: TTC, DRAC, PET),
+    the reference for the conflicts."""
     home = sumo_home()
     with tempfile.TemporaryDirectory(prefix="roadwatch-sumo-") as tmp:
         folder = Path(workdir) if workdir is not None else Path(tmp)
@@ -178,6 +272,15 @@ def run_plan(
             add = folder / "loops.add.xml"
             add.write_text(loops_xml(plan, loops, loop_period_s, folder / "e1.xml"))
             cmd += ["--additional-files", str(add)]
+        if ssm:
+            cmd += [
+                "--device.ssm.probability", "1",
+                "--device.ssm.file", str(folder / "ssm.xml"),
+                "--device.ssm.measures", " ".join(SSM_MEASURES),
+                "--device.ssm.thresholds", " ".join(f"{v:g}" for v in SSM_THRESHOLDS),
+                "--device.ssm.range", f"{SSM_RANGE_M:g}",
+                "--device.ssm.trajectories", "false",
+            ]  # fmt: skip
         if plan.sublane:
             cmd += ["--lateral-resolution", str(LATERAL_RESOLUTION_M)]
         else:
@@ -214,4 +317,5 @@ def run_plan(
         log = json.loads(result.read_text())
         table = pq.read_table(fcd)
         e1 = read_loops(folder / "e1.xml", plan, loops) if loops else ()
-    return SumoOutput(fcd=table, log=log, loops=e1)
+        conflicts = read_ssm(folder / "ssm.xml") if ssm else ()
+    return SumoOutput(fcd=table, log=log, loops=e1, ssm=conflicts)
