@@ -42,6 +42,9 @@ log = logging.getLogger("roadwatch.service")
 SSE_CHUNK = 500
 #: Seconds between SSE keep-alive comments.
 SSE_KEEPALIVE_S = 15.0
+#: s: how often an event stream of an instance sharing its store looks for changes made by the
+#: other instances.
+SHARED_POLL_S = 0.5
 #: Largest span (s) of ``GET /sites/{site}/frames``.
 FRAMES_SPAN_MAX_S = 120.0
 #: Highest rate (Hz) of a live frame stream.
@@ -96,10 +99,17 @@ class Api:
 
     # ------------------------------------------------------------------ contract section 5
     async def health(self, request: Request) -> Response:
+        svc = self.svc
         sites = {
             sid: {"last_timestamp": s.last_accepted, "frames": s.frames}
-            for sid, s in self.svc.sites.items()
+            for sid, s in svc.sites.items()
         }
+        if svc.shared:  # other instances accept frames too: the shared store counts them
+            stored = await run_in_threadpool(svc.store.site_summaries)
+            for sid, entry in sites.items():
+                last, frames, owner = stored.get(sid, (None, 0, None))
+                entry.update(last_timestamp=last, frames=frames, processed_by=owner)
+                entry["processed_here"] = sid in svc.owned
         down = [sid for sid, s in self.svc.sites.items() if s.error is not None]
         if down:
             return json_response({"status": "error", "sites": sites, "failed": down}, 503)
@@ -186,6 +196,12 @@ class Api:
         site = self._site(request, "ingest")
         if isinstance(site, Response):
             return site
+        if site.id not in self.svc.owned:
+            return error(
+                503,
+                f"site {site.id!r} is processed by another instance sharing the store; "
+                "end its stream there",
+            )
         n = await run_in_threadpool(site.end_stream)
         return json_response({"ended": True, "changes": n})
 
@@ -251,6 +267,7 @@ class Api:
 
         async def gen() -> AsyncIterator[bytes]:
             nonlocal cursor
+            idle = 0.0
             yield b": roadwatch events\n\n"
             while not self.svc.stopping.is_set():
                 gen_before = notifier.generation
@@ -260,7 +277,13 @@ class Api:
                     yield f"id: {eid}:{ver}\ndata: {text}\n\n".encode()
                 if rows:
                     continue
-                if notifier.generation == gen_before and not await notifier.wait(SSE_KEEPALIVE_S):
+                if self.svc.shared:  # changes of other instances wake nobody here: look again
+                    if not await notifier.wait(SHARED_POLL_S):
+                        idle += SHARED_POLL_S
+                    if idle >= SSE_KEEPALIVE_S:
+                        idle = 0.0
+                        yield b": keep-alive\n\n"
+                elif notifier.generation == gen_before and not await notifier.wait(SSE_KEEPALIVE_S):
                     yield b": keep-alive\n\n"
 
         return StreamingResponse(
@@ -336,6 +359,12 @@ class Api:
         if row is None or row["site"] not in self.svc.sites:
             return error(404, f"unknown event {eid!r}")
         site = self.svc.sites[row["site"]]
+        if row["site"] not in self.svc.owned:
+            return error(
+                503,
+                f"site {row['site']!r} is processed by another instance sharing the store; "
+                "retry there or later",
+            )
         try:
             ev = await run_in_threadpool(site.operator_action, eid, OPERATOR_ACTIONS[action], note)
         except InputError as err:

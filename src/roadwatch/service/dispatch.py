@@ -57,6 +57,9 @@ class Dispatcher:
         self.observe = observe
         self.wake = threading.Event()
         self._stop = threading.Event()
+        #: Whether this instance delivers the sink now (one instance of several sharing a
+        #: store holds its lease: :mod:`.leases`).
+        self.gate: Callable[[], bool] = lambda: True
         self._thread = threading.Thread(target=self._run, name=f"sink-{self.sink}", daemon=True)
 
     def send(self, event_id: str, version: int, body: bytes, event: dict[str, Any]) -> None:
@@ -85,6 +88,8 @@ class Dispatcher:
         """Deliver what is due; returns how long to sleep. A failed version holds back the
         later versions of its event (this round: ``held``; later rounds: the store's query),
         so a consumer never sees an older state of an event after a newer one."""
+        if not self.gate():
+            return IDLE_POLL_S
         sites = [site.id for site in self.settings.sites]
         rows = self.store.outbox_due(self.sink, sites, time.time(), BATCH_ROWS)
         held: set[str] = set()

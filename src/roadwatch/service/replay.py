@@ -18,7 +18,7 @@ from roadwatch.pipeline.detect import iter_frames
 from roadwatch.recording import Recording
 from roadwatch.service.frames import parse_frame
 from roadwatch.service.runtime import Service
-from roadwatch.service.site import Refused
+from roadwatch.service.site import Refused, SiteRunner
 
 log = logging.getLogger("roadwatch.service")
 
@@ -66,10 +66,15 @@ class Replay:
 
     def __init__(self, service: Service, site: str, path: Path, speed: float) -> None:
         self.service = service
-        self.site = service.sites[site]
+        self.site_id = site
         self.path = path
         self.speed = speed
         self._stop = threading.Event()
+
+    @property
+    def site(self) -> SiteRunner:
+        """The site's runner now (an instance sharing its store may swap it on a takeover)."""
+        return self.service.sites[self.site_id]
 
     def stop(self) -> None:
         self._stop.set()

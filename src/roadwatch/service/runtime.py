@@ -1,5 +1,10 @@
 """The running service: its store, one :class:`~roadwatch.service.site.SiteRunner` per site,
-the outbox dispatchers and the notifier that wakes Server-Sent Event streams after a commit."""
+the outbox dispatchers and the notifier that wakes Server-Sent Event streams after a commit.
+
+On a PostgreSQL store the instance may share its sites with other instances
+(:mod:`.leases`): it accepts frames for every site, runs the detector of the sites whose lease
+it holds, delivers the sinks whose lease it holds, and takes over free leases every
+``lease_poll_s``."""
 
 from __future__ import annotations
 
@@ -9,9 +14,10 @@ import logging
 import threading
 from collections.abc import Callable
 
+from roadwatch.service.leases import LocalLeases, PgLeases, new_instance_token
 from roadwatch.service.metrics import Metrics
 from roadwatch.service.security import Tokens
-from roadwatch.service.settings import ServiceSettings
+from roadwatch.service.settings import ServiceSettings, SiteSpec
 from roadwatch.service.site import SiteRunner
 from roadwatch.service.store import Store, open_store
 
@@ -74,22 +80,85 @@ class Service:
         self.metrics = Metrics()
         self.notifier = Notifier()
         self.stopping = threading.Event()
+        token = new_instance_token(settings.host, settings.port)
+        #: Several instances may share a PostgreSQL store (module docstring).
+        self.shared = self.store.dialect == "postgresql"
+        self.leases: LocalLeases | PgLeases = (
+            PgLeases(self.store.new_connection, token) if self.shared else LocalLeases(token)
+        )
         self.dispatchers = make_dispatchers(settings, self.store, self.metrics.observe)
-        sinks = [d.sink for d in self.dispatchers]
-        self.sites = {
-            spec.id: SiteRunner(
-                spec, self.store, settings, sinks, self.notifier.notify, self.metrics.observe
-            )
-            for spec in settings.sites
-        }
+        self._sinks = [d.sink for d in self.dispatchers]
+        #: The sites whose detector runs in this instance.
+        self.owned: set[str] = set()
+        self.sites = {spec.id: self._runner(spec) for spec in settings.sites}
         for d in self.dispatchers:
             self.notifier.threads.append(d.wake)
+            if self.shared:
+                d.gate = lambda sink=d.sink: self.leases.held(f"sink:{sink}")
         self.on_stop: list[Callable[[], None]] = []
+        self._lease_thread = threading.Thread(target=self._lease_loop, name="leases", daemon=True)
+
+    def _runner(self, spec: SiteSpec) -> SiteRunner:
+        return SiteRunner(
+            spec,
+            self.store,
+            self.settings,
+            self._sinks,
+            self.notifier.notify,
+            self.metrics.observe,
+            owner=self.leases.token if self.shared else None,
+        )
+
+    def _lease_round(self) -> None:
+        """Take the free site and sink leases; give up the sites another instance took."""
+        if not self.leases.alive():
+            for sid in list(self.owned):
+                self._demote(sid, "the store connection holding its lease broke")
+        for spec in self.settings.sites:
+            runner = self.sites[spec.id]
+            if spec.id in self.owned and runner.lost:
+                self._demote(spec.id, "another instance took it over")
+            elif spec.id not in self.owned and self.leases.try_acquire(f"site:{spec.id}"):
+                self._promote(spec)
+        for d in self.dispatchers:
+            self.leases.try_acquire(f"sink:{d.sink}")
+
+    def _promote(self, spec: SiteSpec) -> None:
+        """This instance processes ``spec``'s site from now on: claim it in the store, then
+        start a worker from the site's stored state (checkpoint, frame log, incidents)."""
+        self.store.claim_site(spec.id, self.leases.token)
+        runner = self._runner(spec)
+        runner.start()
+        self.sites[spec.id] = runner
+        self.owned.add(spec.id)
+        log.info("site %s: processed by this instance (%s)", spec.id, self.leases.token)
+
+    def _demote(self, sid: str, why: str) -> None:
+        old = self.sites[sid]
+        old.lost = True
+        old.stop(timeout=5.0)
+        self.owned.discard(sid)
+        spec = next(s for s in self.settings.sites if s.id == sid)
+        self.sites[sid] = self._runner(spec)  # accepts frames; another instance processes them
+        self.leases.release(f"site:{sid}")
+        log.warning("site %s: no longer processed here (%s)", sid, why)
+
+    def _lease_loop(self) -> None:
+        while not self.stopping.wait(self.settings.lease_poll_s):
+            try:
+                self._lease_round()
+            except Exception:  # a store hiccup: the next round tries again
+                log.exception("lease round failed")
 
     def start(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
         self.notifier.loop = loop
-        for site in self.sites.values():
-            site.start()
+        if self.shared:
+            self._lease_round()
+            self._lease_thread.start()
+        else:
+            self.owned = set(self.sites)
+            for site in self.sites.values():
+                site.start()
         for d in self.dispatchers:
             d.start()
         log.info(
@@ -105,11 +174,14 @@ class Service:
         self.stopping.set()
         for fn in self.on_stop:
             fn()
+        if self._lease_thread.is_alive():
+            self._lease_thread.join(self.settings.lease_poll_s + 5.0)
         for site in self.sites.values():
             site.stop()
         for d in self.dispatchers:
             d.stop()
         self.notifier.notify()
+        self.leases.close()
         self.store.close()
 
     def backlog(self) -> dict[str, int]:

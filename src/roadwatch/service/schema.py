@@ -6,7 +6,7 @@ table ``schema_version`` holds the version applied; :func:`roadwatch.service.sto
 applies the missing ones in order, each in its own transaction.
 
 Tables: ``sites`` (per site the last accepted and processed frame time, the frame count and the
-detector checkpoint), ``frames`` (the durable frame log), ``incidents`` (the current version of
+detector checkpoint, and the token of the instance processing it: :mod:`.leases`), ``frames`` (the durable frame log), ``incidents`` (the current version of
 each event and its detector parts), ``versions`` (every version of every event: the history,
 and the log that Server-Sent Events resume from), ``outbox`` (one row per version and sink,
 written in the transaction of the version).
@@ -74,6 +74,9 @@ MIGRATIONS: list[list[str]] = [
     ],
     [  # 2: per-event order of deliveries (a row in back-off holds back its event's later rows)
         "CREATE INDEX outbox_event ON outbox (sink, id, seq)",
+    ],
+    [  # 3: several instances over one PostgreSQL: the token of the instance processing a site
+        "ALTER TABLE sites ADD COLUMN owner TEXT",
     ],
 ]
 

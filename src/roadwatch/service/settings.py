@@ -73,7 +73,9 @@ class ServiceSettings:
     caps each site's frame log (frame JSON, bytes; the oldest frames before the checkpoint go
     first; 0: no cap); ``keep_history_days`` keeps superseded event versions and delivered
     outbox rows that long (0: for ever); ``store_max_bytes`` caps the SQLite file (0: no cap):
-    a body that does not fit is refused whole with 507, as on a full disk.
+    a body that does not fit is refused whole with 507, as on a full disk. ``lease_poll_s``:
+    how often an instance sharing a PostgreSQL store with others looks for sites and sinks
+    nobody processes (a dead instance's are taken over within about this long).
     """
 
     host: str = "127.0.0.1"
@@ -101,6 +103,7 @@ class ServiceSettings:
     frame_log_max_bytes: int = 0
     keep_history_days: float = 0.0
     store_max_bytes: int = 0
+    lease_poll_s: float = 1.0
     sites: tuple[SiteSpec, ...] = field(default_factory=tuple)
 
     def with_(self, **changes: Any) -> ServiceSettings:

@@ -33,7 +33,7 @@ from roadwatch.service.book import Change, EventBook, Incident, iso_utc, raised_
 from roadwatch.service.cameras import SiteVision, verdict_of
 from roadwatch.service.frames import Frame, first_disorder, parse_frame
 from roadwatch.service.settings import ServiceSettings, SiteSpec
-from roadwatch.service.store import DuplicateFrames, Store, StoreFull
+from roadwatch.service.store import DuplicateFrames, LeaseLost, Store, StoreFull
 
 log = logging.getLogger("roadwatch.service")
 
@@ -45,6 +45,11 @@ REPLAY_CHUNK = 2000
 WARM_UP_FRAMES = 3
 #: Wall time (s) over which the ingest rate is measured.
 RATE_WINDOW_S = 10.0
+#: Longest wait (s) of a shared site's worker between looks at the frame log (frames another
+#: instance accepted; frames accepted here wake it at once).
+LOG_POLL_S = 0.05
+#: Arrival times kept for the latency metric of a shared site (frames accepted here).
+ARRIVALS_KEPT = 10_000
 
 
 class Refused(Exception):
@@ -78,8 +83,18 @@ class SiteRunner:
         sinks: list[str],
         notify: Callable[[], None],
         observe: Callable[[str, str, float], None] | None = None,
+        *,
+        owner: str | None = None,
     ) -> None:
         self.spec = spec
+        #: The token of this instance when the store is shared with other instances
+        #: (:mod:`.leases`): frames then come from the shared log, commits are fenced.
+        self.owner = owner
+        self.shared = owner is not None
+        #: Set when another instance took the site over: the worker stops, writing nothing.
+        self.lost = False
+        self._wake = threading.Event()
+        self._arrived: dict[float, float] = {}
         self.id = spec.id
         self.store = store
         self.settings = settings
@@ -149,12 +164,16 @@ class SiteRunner:
     def stop(self, timeout: float = 30.0) -> None:
         """Process what is queued, checkpoint, and end the worker."""
         self._stop.set()
-        self._thread.join(timeout)
+        self._wake.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
 
     # ------------------------------------------------------------------ ingest
     def accept(self, frames: list[Frame]) -> int:
         """Accept a whole body of frames durably or refuse it (:class:`Refused`)."""
         with self.accept_lock:
+            if self.shared:
+                return self._accept_shared(frames)
             k = first_disorder(frames, self.last_accepted)
             if k is not None:
                 prev = self.last_accepted if k == 0 else frames[k - 1].timestamp
@@ -182,6 +201,40 @@ class SiteRunner:
             t_in = time.perf_counter()
             for fr in frames:
                 self.queue.put((fr, t_in))
+        return len(frames)
+
+    def _accept_shared(self, frames: list[Frame]) -> int:
+        """Accept into the shared log: its order check is the one that counts (other instances
+        accept frames of this site too); the owner's worker reads them from there."""
+        k = first_disorder(frames, None)
+        if k is not None:
+            raise Refused(
+                409,
+                f"frame {k + 1}: field 'timestamp': {frames[k].timestamp!r} is not after "
+                f"the previous {frames[k - 1].timestamp!r}",
+            )
+        try:
+            self.store.accept(self.id, frames)
+        except DuplicateFrames as err:
+            raise Refused(
+                409,
+                f"frame 1: field 'timestamp': {frames[0].timestamp!r} is not after the last "
+                f"accepted {err.last!r}",
+            ) from None
+        except StoreFull as err:
+            raise Refused(
+                507, f"the store is full ({err}): nothing of this body was accepted; retry later"
+            ) from None
+        now = time.time()
+        self.last_accepted = frames[-1].timestamp
+        self.frames += len(frames)
+        self.last_frame_at = now
+        self._arrivals.append((now, len(frames)))
+        t_in = time.perf_counter()
+        if len(self._arrived) < ARRIVALS_KEPT:
+            for fr in frames:
+                self._arrived[fr.timestamp] = t_in
+        self._wake.set()
         return len(frames)
 
     def fps(self) -> float:
@@ -216,6 +269,9 @@ class SiteRunner:
         try:
             self._warm_up()
             self._catch_up()
+            if self.shared:
+                self._tail_log()
+                return
             while True:
                 try:
                     first = self.queue.get(timeout=0.1)
@@ -234,6 +290,30 @@ class SiteRunner:
         except Exception as err:  # the worker must say why it stopped, once
             self.error = f"{type(err).__name__}: {err}"
             log.exception("site %s: worker stopped", self.id)
+
+    def _tail_log(self) -> None:
+        """The worker of a shared site: process the frames of the shared log as they come (and
+        the stream ends in the order they were asked for, after the frames before them)."""
+        while not self.lost:
+            self._wake.wait(LOG_POLL_S)
+            self._wake.clear()
+            rows = self.store.frames_after(self.id, self._pushed_t, BATCH_FRAMES)
+            if rows:
+                items = [(parse_frame(b), self._arrived.pop(t, None)) for t, b in rows]
+                self._process(items)
+                continue
+            ends = []
+            while True:
+                try:
+                    ends.append(self.queue.get_nowait())
+                except queue.Empty:
+                    break
+            if ends:
+                self._process(ends)
+            elif self._stop.is_set():
+                break
+        if not self.lost:
+            self._commit([], force_checkpoint=True)
 
     def _catch_up(self) -> None:
         """Replay the logged frames after the checkpoint (see the module docstring)."""
@@ -355,7 +435,12 @@ class SiteRunner:
                 )
                 self._checkpoint_t = t  # tried again after checkpoint_every_s
         if changes or due:
-            self.store.commit_processed(self.id, t, changes, self.sinks, blob)
+            try:
+                self.store.commit_processed(self.id, t, changes, self.sinks, blob, self.owner)
+            except LeaseLost as err:
+                self.lost = True
+                log.warning("site %s: %s; this instance stops processing it", self.id, err)
+                return
         self._recorded_t = max(self._recorded_t, t)
         if blob is not None:
             old = self._checkpoint_t
@@ -384,7 +469,7 @@ class SiteRunner:
                     raise KeyError(incident_id)
                 inc = Incident.restore(row)
             ch = self.book.operator_action(inc, state, note)
-            self.store.commit_changes([ch], self.sinks)
+            self.store.commit_changes([ch], self.sinks, self.id, self.owner)
         self.notify()
         return ch.event
 

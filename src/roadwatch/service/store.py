@@ -27,6 +27,8 @@ from roadwatch.service.frames import Frame
 from roadwatch.service.schema import MIGRATIONS, statements
 
 SQLITE_FILE = "roadwatch.sqlite3"
+#: Advisory-lock key under which instances sharing a PostgreSQL migrate its schema.
+MIGRATION_LOCK = 0x524F4157
 #: How long a writer waits for another one's lock (ms).
 BUSY_TIMEOUT_MS = 10_000
 
@@ -59,7 +61,17 @@ def _is_full(err: BaseException) -> bool:
 
 
 class DuplicateFrames(Exception):
-    """A frame time the log already holds (another writer got there first)."""
+    """A frame not after the site's last accepted one (another writer, perhaps another
+    instance, got there first); ``last`` the last accepted time (s)."""
+
+    def __init__(self, site: str, last: float | None = None) -> None:
+        super().__init__(site)
+        self.last = last
+
+
+class LeaseLost(Exception):
+    """A commit of an instance that no longer owns the site (another instance took it over):
+    nothing was written."""
 
 
 def _dumps(obj: Any) -> str:
@@ -81,6 +93,10 @@ class Store:
         self._write_lock = threading.Lock() if dialect == "sqlite" else contextlib.nullcontext()
 
     # ------------------------------------------------------------------ plumbing
+    def new_connection(self) -> Any:
+        """A connection of its own (not the thread's), e.g. to hold session locks."""
+        return self._connect()
+
     def _conn(self) -> Any:
         conn = getattr(self._local, "conn", None)
         if conn is None:
@@ -134,21 +150,24 @@ class Store:
         self._local = threading.local()
 
     def migrate(self) -> int:
-        """Apply the missing migrations in order; returns the schema version."""
+        """Apply the missing migrations in order, all in one transaction; returns the schema
+        version. Instances starting together on one PostgreSQL take turns (an advisory lock
+        for the transaction), so each migration runs once."""
         with self.tx() as run:
+            if self.dialect == "postgresql":
+                run("SELECT pg_advisory_xact_lock(?, 0)", (MIGRATION_LOCK,))
             run("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
             rows = run("SELECT version FROM schema_version").fetchall()
             if not rows:
                 run("INSERT INTO schema_version (version) VALUES (0)")
-        current = int(rows[0][0]) if rows else 0
-        if current > len(MIGRATIONS):
-            raise InputError(
-                f"store schema version {current} is newer than this roadwatch's "
-                f"({len(MIGRATIONS)}); upgrade roadwatch",
-                source=self.where,
-            )
-        for v in range(current + 1, len(MIGRATIONS) + 1):
-            with self.tx() as run:
+            current = int(rows[0][0]) if rows else 0
+            if current > len(MIGRATIONS):
+                raise InputError(
+                    f"store schema version {current} is newer than this roadwatch's "
+                    f"({len(MIGRATIONS)}); upgrade roadwatch",
+                    source=self.where,
+                )
+            for v in range(current + 1, len(MIGRATIONS) + 1):
                 for stmt in statements(v, self.dialect):
                     run(stmt)
                 run("UPDATE schema_version SET version = ?", (v,))
@@ -174,10 +193,13 @@ class Store:
         holds already)."""
         rows = [(site, f.timestamp, _dumps(f.body)) for f in frames]
         try:
+            lock = " FOR UPDATE" if self.dialect == "postgresql" else ""  # SQLite: one writer
             with self.tx() as run:
-                last = run("SELECT last_accepted_t FROM sites WHERE site = ?", (site,)).fetchone()
+                last = run(
+                    "SELECT last_accepted_t FROM sites WHERE site = ?" + lock, (site,)
+                ).fetchone()
                 if last is not None and last[0] is not None and rows[0][1] <= last[0]:
-                    raise DuplicateFrames(site)
+                    raise DuplicateFrames(site, float(last[0]))
                 for row in rows:
                     run("INSERT INTO frames (site, t, body) VALUES (?, ?, ?)", row)
                 run(
@@ -192,6 +214,11 @@ class Store:
             if "unique" in str(err).lower() or "primary key" in str(err).lower():
                 raise DuplicateFrames(site) from None
             raise
+
+    def site_summaries(self) -> dict[str, tuple[float | None, int, str | None]]:
+        """Per site: the last accepted frame time (s), the frames accepted, the owner token."""
+        rows = self._query("SELECT site, last_accepted_t, frames, owner FROM sites")
+        return {r[0]: (r[1], int(r[2]), r[3]) for r in rows}
 
     def frames_after(self, site: str, t: float | None, limit: int) -> list[tuple[float, dict]]:
         """Up to ``limit`` logged frames after ``t`` (all when None), in time order."""
@@ -285,6 +312,27 @@ class Store:
                     (inc.id, ch.version, sink, now, now),
                 )
 
+    def claim_site(self, site: str, owner: str) -> None:
+        """Record ``owner`` (an instance token) as the instance processing ``site``: from now
+        on only its commits go through (:class:`LeaseLost` for the others')."""
+        with self.tx() as run:
+            run(
+                "INSERT INTO sites (site, frames) VALUES (?, 0) ON CONFLICT (site) DO NOTHING",
+                (site,),
+            )
+            run("UPDATE sites SET owner = ? WHERE site = ?", (owner, site))
+
+    def _fence(self, run: Callable, site: str, owner: str | None) -> None:
+        """Raise :class:`LeaseLost` unless ``owner`` (if given) owns ``site``; the site's row
+        stays locked to the end of the transaction (PostgreSQL), so no takeover slips between
+        the check and the write."""
+        if owner is None:
+            return
+        lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
+        row = run("SELECT owner FROM sites WHERE site = ?" + lock, (site,)).fetchone()
+        if row is None or row[0] != owner:
+            raise LeaseLost(f"site {site} is processed by {row[0] if row else 'nobody'} now")
+
     def commit_processed(
         self,
         site: str,
@@ -292,10 +340,13 @@ class Store:
         changes: Sequence[Change],
         sinks: Sequence[str],
         checkpoint: bytes | None = None,
+        owner: str | None = None,
     ) -> None:
         """The frames up to ``t`` (s) are processed: their changes, outbox rows, and the
-        detector checkpoint taken after the frame at ``t`` (if given), in one transaction."""
+        detector checkpoint taken after the frame at ``t`` (if given), in one transaction.
+        With ``owner`` only while that instance owns the site (else :class:`LeaseLost`)."""
         with self.tx() as run:
+            self._fence(run, site, owner)
             self._write_changes(run, changes, sinks)
             if checkpoint is None:
                 run("UPDATE sites SET last_processed_t = ? WHERE site = ?", (t, site))
@@ -306,9 +357,17 @@ class Store:
                     (t, t, checkpoint, site),
                 )
 
-    def commit_changes(self, changes: Sequence[Change], sinks: Sequence[str]) -> None:
-        """Changes that no frame made (operator actions)."""
+    def commit_changes(
+        self,
+        changes: Sequence[Change],
+        sinks: Sequence[str],
+        site: str | None = None,
+        owner: str | None = None,
+    ) -> None:
+        """Changes that no frame made (operator actions); fenced as :meth:`commit_processed`."""
         with self.tx() as run:
+            if site is not None:
+                self._fence(run, site, owner)
             self._write_changes(run, changes, sinks)
 
     # ------------------------------------------------------------------ reading events

@@ -1,0 +1,100 @@
+"""Several ``roadwatch serve`` instances over one PostgreSQL (contract section 5): every
+instance accepts frames for every site with the same 202 / 409 rules, each site is processed by
+one instance at a time, and when that instance is killed another takes the site over within
+10 s, processes every frame it had accepted and continues its incidents under the same ids."""
+
+from __future__ import annotations
+
+import time
+import uuid
+
+import pytest
+from service_helpers import detect_stream, frames_of, ndjson, post_all, wait_for
+
+from roadwatch.service.book import contract_event
+
+PG = "postgresql://127.0.0.1:5432/test"
+SITES = ("s", "d")
+
+
+@pytest.fixture
+def pg_url():
+    psycopg = pytest.importorskip("psycopg")
+    try:
+        conn = psycopg.connect(PG, autocommit=True, connect_timeout=3)
+    except psycopg.OperationalError as err:
+        pytest.skip(f"no PostgreSQL on 127.0.0.1:5432 db test ({err})")
+    schema = f"rwtest_{uuid.uuid4().hex[:12]}"
+    conn.execute(f"CREATE SCHEMA {schema}")
+    try:
+        yield f"{PG}?options=-csearch_path%3D{schema}"
+    finally:
+        conn.execute(f"DROP SCHEMA {schema} CASCADE")
+        conn.close()
+
+
+def _health(srv) -> dict:
+    return srv.client().get("/api/v1/health").json()["sites"]
+
+
+def _owner(servers, site):
+    """The one server processing ``site`` (asserting there is exactly one)."""
+    mine = [s for s in servers if _health(s)[site].get("processed_here")]
+    return mine[0] if len(mine) == 1 else None
+
+
+def _key(e):
+    return (e["detected_time"], e["type"], e["start_time"], e["track_ids"])
+
+
+def test_three_instances_share_sites_and_take_over_a_killed_one(
+    server_factory, scenarios, cli, tmp_path, pg_url
+):
+    folders = {"s": scenarios["synth"], "d": scenarios["demo"]}
+    args = [a for sid in SITES for a in ("--site", f"{sid}={folders[sid] / 'lanes.geojson'}")]
+    servers = [
+        server_factory([*args, "--store", pg_url], data=tmp_path / f"data{k}") for k in range(3)
+    ]
+    frames = {sid: frames_of(folders[sid]) for sid in SITES}
+    owners = {sid: wait_for(lambda sid=sid: _owner(servers, sid), timeout=15) for sid in SITES}
+    # every instance accepts frames of every site; order is the shared log's
+    half = {sid: len(frames[sid]) // 2 for sid in SITES}
+    for sid in SITES:
+        for k in range(0, half[sid], 40):
+            post_all(servers[(k // 40) % 3].client(), sid, frames[sid][k : min(k + 40, half[sid])])
+    for srv in servers:  # a frame another instance accepted already: 409 everywhere
+        r = srv.client().post(
+            "/api/v1/sites/s/frames",
+            content=ndjson(frames["s"][half["s"] - 1 : half["s"]]),
+            headers={"Content-Type": "application/x-ndjson"},
+        )
+        assert r.status_code == 409 and "not after the last accepted" in r.json()["error"]
+    # kill the instance processing site s in the middle of its incidents
+    victim = owners["s"]
+    open_before = [
+        e for e in victim.client().get("/api/v1/events", params={"site": "s"}).json()["events"]
+    ]
+    assert any(e["active"] for e in open_before)
+    victim_token = _health(victim)["s"]["processed_by"]
+    victim.kill()
+    alive = [s for s in servers if s is not victim]
+    t_kill = time.monotonic()
+    new_owner = wait_for(lambda: _owner(alive, "s"), timeout=15, every=0.2)
+    assert time.monotonic() - t_kill <= 10.0
+    assert _health(new_owner)["s"]["processed_by"] not in (None, victim_token)
+    for sid in SITES:
+        rest = frames[sid][half[sid] :]
+        for k in range(0, len(rest), 40):
+            post_all(alive[(k // 40) % 2].client(), sid, rest[k : k + 40])
+    for sid in SITES:
+        owner = wait_for(lambda sid=sid: _owner(alive, sid), timeout=15)
+        assert owner.client().post(f"/api/v1/sites/{sid}/end").status_code == 200
+        other = next(s for s in alive if s is not owner)
+        assert other.client().post(f"/api/v1/sites/{sid}/end").status_code == 503
+    for sid in SITES:  # exactly what one uninterrupted detector gives, ids kept
+        want = detect_stream(cli, folders[sid], tmp_path / f"out-{sid}")
+        got = alive[0].client().get("/api/v1/events", params={"site": sid}).json()["events"]
+        assert sorted(map(contract_event, got), key=_key) == sorted(want, key=_key)
+    after = {e["id"]: e for e in alive[1].client().get("/api/v1/events").json()["events"]}
+    for e in open_before:
+        assert e["id"] in after and after[e["id"]]["version"] >= e["version"]
