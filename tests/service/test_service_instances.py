@@ -89,8 +89,9 @@ def test_three_instances_share_sites_and_take_over_a_killed_one(
     for sid in SITES:
         owner = wait_for(lambda sid=sid: _owner(alive, sid), timeout=15)
         assert owner.client().post(f"/api/v1/sites/{sid}/end").status_code == 200
-        other = next(s for s in alive if s is not owner)
-        assert other.client().post(f"/api/v1/sites/{sid}/end").status_code == 503
+        other = next(s for s in alive if s is not owner)  # forwarded to the owner
+        r = other.client().post(f"/api/v1/sites/{sid}/end")
+        assert r.status_code == 200 and r.json()["ended"], r.text
     for sid in SITES:  # exactly what one uninterrupted detector gives, ids kept
         want = detect_stream(cli, folders[sid], tmp_path / f"out-{sid}")
         got = alive[0].client().get("/api/v1/events", params={"site": sid}).json()["events"]
@@ -98,3 +99,10 @@ def test_three_instances_share_sites_and_take_over_a_killed_one(
     after = {e["id"]: e for e in alive[1].client().get("/api/v1/events").json()["events"]}
     for e in open_before:
         assert e["id"] in after and after[e["id"]]["version"] >= e["version"]
+    # an operator action at an instance that does not process the site goes to the one that does
+    eid = open_before[0]["id"]
+    owner = _owner(alive, "s")
+    other = next(s for s in alive if s is not owner)
+    r = other.client().post(f"/api/v1/events/{eid}/acknowledge", content=b'{"note": "on scene"}')
+    assert r.status_code == 200, r.text
+    assert owner.client().get(f"/api/v1/events/{eid}").json()["version"] == r.json()["version"]

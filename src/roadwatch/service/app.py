@@ -45,6 +45,8 @@ SSE_KEEPALIVE_S = 15.0
 #: s: how often an event stream of an instance sharing its store looks for changes made by the
 #: other instances.
 SHARED_POLL_S = 0.5
+#: s: how long a request forwarded to the instance processing a site may take.
+FORWARD_TIMEOUT_S = 30.0
 #: Largest span (s) of ``GET /sites/{site}/frames``.
 FRAMES_SPAN_MAX_S = 120.0
 #: Highest rate (Hz) of a live frame stream.
@@ -82,6 +84,30 @@ class Api:
         name = request.path_params["site"]
         site = self.svc.sites.get(name)
         return site if site is not None else error(404, f"unknown site {name!r}")
+
+    async def _to_owner(self, request: Request, site: str, body: bytes) -> Response:
+        """Forward a request about ``site`` to the instance processing it (several instances
+        sharing the store; the owner's address is in its token): its answer, or 503."""
+        import httpx
+
+        owners = await run_in_threadpool(self.svc.store.site_summaries)
+        token = owners.get(site, (None, 0, None))[2]
+        address = token.partition("/")[0] if token else ""
+        if not address or address == self.svc.leases.token.partition("/")[0]:
+            return error(503, f"site {site!r} is being taken over by another instance; retry")
+        headers = {
+            k: v
+            for k, v in request.headers.items()
+            if k.lower() in ("authorization", "content-type")
+        }
+        try:
+            async with httpx.AsyncClient(timeout=FORWARD_TIMEOUT_S) as client:
+                r = await client.post(
+                    f"http://{address}{request.url.path}", content=body, headers=headers
+                )
+        except httpx.HTTPError as err:
+            return error(503, f"site {site!r}: its instance {address} did not answer ({err})")
+        return Response(r.content, r.status_code, media_type="application/json")
 
     async def _body(self, request: Request, limit: int | None = None) -> bytes | Response:
         """The request body, or 413 over ``limit`` bytes (default ``max_body_bytes``)."""
@@ -197,11 +223,7 @@ class Api:
         if isinstance(site, Response):
             return site
         if site.id not in self.svc.owned:
-            return error(
-                503,
-                f"site {site.id!r} is processed by another instance sharing the store; "
-                "end its stream there",
-            )
+            return await self._to_owner(request, site.id, b"")
         n = await run_in_threadpool(site.end_stream)
         return json_response({"ended": True, "changes": n})
 
@@ -360,11 +382,7 @@ class Api:
             return error(404, f"unknown event {eid!r}")
         site = self.svc.sites[row["site"]]
         if row["site"] not in self.svc.owned:
-            return error(
-                503,
-                f"site {row['site']!r} is processed by another instance sharing the store; "
-                "retry there or later",
-            )
+            return await self._to_owner(request, row["site"], body)
         try:
             ev = await run_in_threadpool(site.operator_action, eid, OPERATOR_ACTIONS[action], note)
         except InputError as err:
