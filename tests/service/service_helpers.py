@@ -14,7 +14,9 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import httpx
@@ -161,3 +163,43 @@ def detect_stream_images(cli, folder: Path, images: Path, out: Path) -> list[dic
     res = cli("detect", folder, "--stream", "--images", images, "--out", out)
     assert res.exit_code == 0, res.output
     return [orjson.loads(ln) for ln in (out / "events.jsonl").read_bytes().splitlines() if ln]
+
+
+class Receiver:
+    """A webhook endpoint: answers 503 while ``down`` (and, with ``flaky``, to the first
+    attempt of every odd version once it is up), else records and answers 204."""
+
+    def __init__(self, *, down: bool = True, flaky: bool = False) -> None:
+        self.down = down
+        self.flaky = flaky
+        self.got: list[tuple[dict, bytes]] = []
+        self.refused = 0
+        tried: set[str] = set()
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_POST(self) -> None:
+                body = self.rfile.read(int(self.headers["Content-Length"]))
+                key = self.headers["Idempotency-Key"]
+                odd = int(key.rpartition(":")[2]) % 2
+                first_odd = outer.flaky and not outer.down and odd and key not in tried
+                if not outer.down:
+                    tried.add(key)
+                if outer.down or first_odd:
+                    outer.refused += 1
+                    self.send_response(503)
+                else:
+                    outer.got.append((dict(self.headers), body))
+                    self.send_response(204)
+                self.end_headers()
+
+            def log_message(self, *args) -> None:
+                pass
+
+        self.port = free_port()
+        self.http = ThreadingHTTPServer(("127.0.0.1", self.port), Handler)
+        threading.Thread(target=self.http.serve_forever, daemon=True).start()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/hook"

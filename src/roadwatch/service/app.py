@@ -12,6 +12,7 @@ import asyncio
 import datetime as dt
 import logging
 import math
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -29,7 +30,8 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from roadwatch.dashboard import static_dir
 from roadwatch.errors import InputError
 from roadwatch.events import EVENT_TYPES, STATUSES
-from roadwatch.service.book import OPERATOR_ACTIONS
+from roadwatch.service.alert_rules import parse_rules
+from roadwatch.service.book import OPERATOR_ACTIONS, iso_utc
 from roadwatch.service.cameras import check_jpeg
 from roadwatch.service.frames import parse_body
 from roadwatch.service.openapi import openapi_document
@@ -389,6 +391,58 @@ class Api:
             return error(409, str(err))
         return json_response(ev)
 
+    async def alert_rules(self, request: Request) -> Response:
+        """``GET``: the site's alert rules now (from its TOML or the latest set here);
+        ``PUT {"rules": {...}, "note": "..."}``: new rules, applied from the next change on,
+        kept in the history."""
+        site = self._site(request, "operator")
+        if isinstance(site, Response):
+            return site
+        store = self.svc.store
+        if request.method == "GET":
+            stored = await run_in_threadpool(store.latest_alert_rules, site.id)
+            if stored is None:
+                return json_response(
+                    {
+                        "site": site.id,
+                        "source": "config",
+                        "version": 0,
+                        "rules": site.spec.alerts_doc,
+                    }
+                )
+            return json_response({"site": site.id, "source": "api", **stored})
+        body = await self._body(request)
+        if isinstance(body, Response):
+            return body
+        try:
+            doc = orjson.loads(body)
+        except orjson.JSONDecodeError:
+            return error(400, "field 'body': not valid JSON")
+        if not isinstance(doc, dict) or not isinstance(doc.get("rules"), dict):
+            return error(400, "field 'rules': expected an object of alert rules")
+        note = doc.get("note")
+        limit = self.svc.settings.max_note_chars
+        if note is not None and (not isinstance(note, str) or len(note) > limit):
+            return error(400, f"field 'note': expected a string of at most {limit} characters")
+        try:
+            rules = parse_rules(doc["rules"])
+        except InputError as err:
+            return error(400, str(err))
+        version = await run_in_threadpool(
+            store.save_alert_rules, site.id, doc["rules"], iso_utc(time.time()), note
+        )
+        site.set_alert_rules(rules, version)  # the owner elsewhere reads them at its next change
+        return json_response(
+            {"site": site.id, "source": "api", "version": version, "rules": doc["rules"]}
+        )
+
+    async def alert_rules_history(self, request: Request) -> Response:
+        site = self._site(request, "operator")
+        if isinstance(site, Response):
+            return site
+        hist = await run_in_threadpool(self.svc.store.alert_rules_history, site.id)
+        return json_response({"site": site.id, "history": hist})
+
     async def sites(self, request: Request) -> Response:
         if (bad := self._auth(request, "operator")) is not None:
             return bad
@@ -495,6 +549,8 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/sites/{{site}}/end", api.end_stream, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/cameras/{{camera}}/images", api.post_image, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/live", api.live),
+        Route(f"{v1}/sites/{{site}}/alert-rules", api.alert_rules, methods=["GET", "PUT"]),
+        Route(f"{v1}/sites/{{site}}/alert-rules/history", api.alert_rules_history),
         WebSocketRoute(f"{v1}/sites/{{site}}/ws", api.ingest_ws),
         Route(f"{v1}/events", api.events),
         Route(f"{v1}/events/stream", api.stream),

@@ -47,7 +47,7 @@ OPERATOR_ACTIONS: dict[str, str] = {
 #: The keys the service adds to a contract event (section 5).
 SERVICE_KEYS = (
     "id", "site", "version", "created_at", "updated_at", "active", "operator", "position",
-    "tail_position",
+    "tail_position", "alert",
 )  # fmt: skip
 
 
@@ -154,6 +154,8 @@ class Change:
     version: int
     change: str
     event: dict[str, Any]
+    #: The sinks this version goes to (the site's alert rules); None: every sink.
+    sinks: tuple[str, ...] | None = None
 
 
 class EventBook:

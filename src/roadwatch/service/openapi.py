@@ -201,6 +201,65 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
             }
         },
     }
+    types = {"type": "array", "items": {"type": "string", "enum": list(EVENT_TYPES)}}
+    rules_doc = {
+        "type": "object",
+        "additionalProperties": False,
+        "properties": {
+            "types": types,
+            "sinks": {"type": "object", "additionalProperties": types},
+            "cooldown_s": {"type": "number", "minimum": 0},
+            "cooldown_m": {"type": "number", "minimum": 0},
+            "suppress": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "required": ["until"],
+                    "properties": {
+                        "until": {"type": "string", "description": "ISO 8601 with a zone"},
+                        "type": {"type": "string", "enum": list(EVENT_TYPES)},
+                        "lane": {"type": "string"},
+                        "reason": {"type": "string"},
+                    },
+                },
+            },
+            "ignore": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "required": ["polygon"],
+                    "properties": {
+                        "polygon": {
+                            "type": "array",
+                            "minItems": 3,
+                            "items": {"type": "array", "items": _NUMBER, "minItems": 2},
+                        },
+                        "types": types,
+                    },
+                },
+            },
+        },
+    }
+    rules_reply = {
+        "type": "object",
+        "required": ["site", "source", "version", "rules"],
+        "properties": {"rules": {"type": "object"}, "version": {"type": "integer"}},
+    }
+    rules_body = {
+        "required": True,
+        "content": {
+            "application/json": {
+                "schema": {
+                    "type": "object",
+                    "required": ["rules"],
+                    "properties": {
+                        "rules": rules_doc,
+                        "note": {"type": "string", "maxLength": settings.max_note_chars},
+                    },
+                }
+            }
+        },
+    }
     sse = _content("text/event-stream", "Server-Sent Events")
     health = {
         "type": "object",
@@ -262,6 +321,32 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                 "end the site's stream: open events take their final form",
                 {"200": _json({"type": "object"}, "ended"), **_errors(404)},
                 role="ingest",
+                parameters=[site],
+            )
+        },
+        "/api/v1/sites/{site}/alert-rules": {
+            "get": _op(
+                "the site's alert rules now: from its TOML (source config) or the latest set here",
+                {"200": _json(rules_reply, "the rules"), **_errors(404)},
+                role="operator",
+                parameters=[site],
+            ),
+            "put": _op(
+                "new alert rules (roadwatch.service.alert_rules), applied from the next change",
+                {"200": _json(rules_reply, "stored and applied"), **_errors(400, 404, 413)},
+                role="operator",
+                parameters=[site],
+                body=rules_body,
+            ),
+        },
+        "/api/v1/sites/{site}/alert-rules/history": {
+            "get": _op(
+                "every version of the site's alert rules set through the API, oldest first",
+                {
+                    "200": _json({"type": "object", "required": ["history"]}, "history"),
+                    **_errors(404),
+                },
+                role="operator",
                 parameters=[site],
             )
         },

@@ -9,7 +9,8 @@ Tables: ``sites`` (per site the last accepted and processed frame time, the fram
 detector checkpoint, and the token of the instance processing it: :mod:`.leases`), ``frames`` (the durable frame log), ``incidents`` (the current version of
 each event and its detector parts), ``versions`` (every version of every event: the history,
 and the log that Server-Sent Events resume from), ``outbox`` (one row per version and sink,
-written in the transaction of the version).
+written in the transaction of the version), ``alert_rules`` (the operator's rules per site,
+every change: :mod:`.alert_rules`).
 """
 
 from __future__ import annotations
@@ -77,6 +78,16 @@ MIGRATIONS: list[list[str]] = [
     ],
     [  # 3: several instances over one PostgreSQL: the token of the instance processing a site
         "ALTER TABLE sites ADD COLUMN owner TEXT",
+    ],
+    [  # 4: the operator's alert rules per site, every change kept (the latest applies)
+        """CREATE TABLE alert_rules (
+            seq {serial},
+            site TEXT NOT NULL,
+            rules TEXT NOT NULL,
+            updated_at TEXT NOT NULL,
+            note TEXT
+        )""",
+        "CREATE INDEX alert_rules_site ON alert_rules (site, seq)",
     ],
 ]
 

@@ -14,6 +14,8 @@ Sites come from ``--site ID=LANES.geojson`` and/or a TOML file (``--config``)::
     georef = { crs = "EPSG:25832", origin = [695000.0, 5347000.0] }
     cameras = "cameras.json"       # the hybrid, live: calibrations (as for detect --images)
     model = "model.onnx"           # the verifier's model (default: the shipped demo model)
+    alerts = { types = ["accident", "breakdown"], cooldown_s = 300, cooldown_m = 200 }
+                                   # alert rules (roadwatch.service.alert_rules; also the API)
 
 Secrets never live here: tokens and the webhook secret come from the environment.
 """
@@ -33,6 +35,7 @@ from roadwatch.errors import InputError
 from roadwatch.io.lanes import read_lanes
 from roadwatch.road.georef import Georeference
 from roadwatch.road.lanes import LaneMap
+from roadwatch.service.alert_rules import AlertRules, parse_rules
 from roadwatch.service.frames import MAX_TRACK_ID_CHARS
 from roadwatch.vision.camera import Camera
 
@@ -54,6 +57,9 @@ class SiteSpec:
     georef: Georeference | None = None
     cameras: Mapping[str, Camera] = field(default_factory=dict)
     model: Path | None = None
+    #: The site's alert rules from its TOML (``[sites.ID.alerts]``) and that document.
+    alerts: AlertRules = field(default_factory=AlertRules)
+    alerts_doc: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -123,6 +129,7 @@ def make_site(
     *,
     cameras: str | Path | None = None,
     model: str | Path | None = None,
+    alerts: dict[str, Any] | None = None,
     source: str = "--site",
 ) -> SiteSpec:
     """A :class:`SiteSpec`; bad ids, maps, presets or georeferences are :class:`InputError`."""
@@ -145,7 +152,11 @@ def make_site(
     elif model is not None:
         raise InputError("a model needs cameras (cameras.json)", source=source, field="model")
     cfg = load_config(str(preset or "default"))
-    return SiteSpec(site_id, path, read_lanes(path), cfg, ref, cams, onnx)
+    try:
+        rules = parse_rules(alerts or {})
+    except InputError as err:
+        raise InputError(err.reason, source=source, field=err.field) from None
+    return SiteSpec(site_id, path, read_lanes(path), cfg, ref, cams, onnx, rules, alerts or {})
 
 
 def parse_site_option(text: str, preset: str | None) -> SiteSpec:
@@ -187,7 +198,7 @@ def load_service_toml(path: Path, preset: str | None) -> tuple[dict[str, Any], l
             raise InputError(
                 "a site needs 'lanes' (a GeoJSON lane map)", source=where, field="lanes"
             )
-        extra = set(body) - {"lanes", "preset", "georef", "cameras", "model"}
+        extra = set(body) - {"lanes", "preset", "georef", "cameras", "model", "alerts"}
         if extra:
             raise InputError("unknown key", source=where, field=min(extra))
         lanes = (path.parent / body["lanes"]).resolve()
@@ -196,6 +207,14 @@ def load_service_toml(path: Path, preset: str | None) -> tuple[dict[str, Any], l
             site_preset = str((path.parent / site_preset).resolve())
         files = {k: (path.parent / body[k]).resolve() for k in ("cameras", "model") if k in body}
         sites.append(
-            make_site(site_id, lanes, site_preset, body.get("georef"), **files, source=where)
+            make_site(
+                site_id,
+                lanes,
+                site_preset,
+                body.get("georef"),
+                **files,
+                alerts=body.get("alerts"),
+                source=where,
+            )
         )
     return dict(svc), sites

@@ -15,6 +15,7 @@ incident in progress keeps its id.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import pickle
@@ -29,6 +30,7 @@ from typing import Any
 import cloudpickle
 
 from roadwatch.pipeline.detect import StreamDetector
+from roadwatch.service.alert_rules import AlertGate, AlertRules, parse_rules
 from roadwatch.service.book import Change, EventBook, Incident, iso_utc, raised_time
 from roadwatch.service.cameras import SiteVision, verdict_of
 from roadwatch.service.frames import Frame, first_disorder, parse_frame
@@ -50,6 +52,8 @@ RATE_WINDOW_S = 10.0
 LOG_POLL_S = 0.05
 #: Arrival times kept for the latency metric of a shared site (frames accepted here).
 ARRIVALS_KEPT = 10_000
+#: Wall time (s) between looks for alert rules changed through another instance.
+RULES_POLL_S = 2.0
 
 
 class Refused(Exception):
@@ -123,6 +127,10 @@ class SiteRunner:
             if spec.cameras and spec.model is not None
             else None
         )
+        stored = store.latest_alert_rules(self.id)
+        self.alerts = AlertGate(spec.alerts if stored is None else parse_rules(stored["rules"]))
+        self._rules_version = 0 if stored is None else stored["version"]
+        self._rules_checked = time.monotonic()
         #: Incidents waiting for the verifier: id -> data time (s) their window is complete.
         self._pending: dict[str, float] = {}
         self._watch(incidents)
@@ -423,6 +431,7 @@ class SiteRunner:
         t = self._pushed_t
         if not math.isfinite(t):
             return
+        changes = self._routed(changes)
         blob = None
         every = self.settings.checkpoint_every_s
         due = force_checkpoint or self._checkpoint_t is None or t - self._checkpoint_t >= every
@@ -468,10 +477,35 @@ class SiteRunner:
                 if row is None:
                     raise KeyError(incident_id)
                 inc = Incident.restore(row)
-            ch = self.book.operator_action(inc, state, note)
+            ch = self._routed([self.book.operator_action(inc, state, note)])[0]
             self.store.commit_changes([ch], self.sinks, self.id, self.owner)
         self.notify()
         return ch.event
+
+    # ------------------------------------------------------------------ alert rules
+    def _routed(self, changes: list[Change]) -> list[Change]:
+        """The changes with the sinks the site's alert rules send them to, each event marked
+        (``alert``: sent, or why not)."""
+        if not changes:
+            return changes
+        if self.shared and time.monotonic() - self._rules_checked >= RULES_POLL_S:
+            self._rules_checked = time.monotonic()
+            stored = self.store.latest_alert_rules(self.id)
+            if stored is not None and stored["version"] != self._rules_version:
+                self.set_alert_rules(parse_rules(stored["rules"]), stored["version"])
+        now = time.time()
+        out = []
+        for ch in changes:
+            sinks, mark = self.alerts.route(ch.incident.id, ch.event, self.sinks, now)
+            ch.event["alert"] = mark
+            out.append(dataclasses.replace(ch, sinks=tuple(sinks)))
+        return out
+
+    def set_alert_rules(self, rules: AlertRules, version: int) -> None:
+        """Apply new alert rules from the next change on (decisions already taken for an
+        incident are taken again under the new rules)."""
+        self.alerts = AlertGate(rules)
+        self._rules_version = version
 
     @property
     def alive(self) -> bool:

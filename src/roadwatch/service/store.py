@@ -305,7 +305,7 @@ class Store:
                     ev,
                 ),
             )
-            for sink in sinks:
+            for sink in sinks if ch.sinks is None else ch.sinks:
                 run(
                     "INSERT INTO outbox (id, version, sink, next_at, created_at) "
                     "VALUES (?, ?, ?, ?, ?)",
@@ -369,6 +369,32 @@ class Store:
             if site is not None:
                 self._fence(run, site, owner)
             self._write_changes(run, changes, sinks)
+
+    # ------------------------------------------------------------------ alert rules
+    def save_alert_rules(self, site: str, rules: dict[str, Any], at: str, note: str | None) -> int:
+        """A new version of the site's alert rules (``at`` ISO 8601); returns its number."""
+        with self.tx() as run:
+            run(
+                "INSERT INTO alert_rules (site, rules, updated_at, note) VALUES (?, ?, ?, ?)",
+                (site, _dumps(rules), at, note),
+            )
+            row = run("SELECT COUNT(*) FROM alert_rules WHERE site = ?", (site,)).fetchone()
+        return int(row[0])
+
+    def alert_rules_history(self, site: str) -> list[dict[str, Any]]:
+        """Every version of the site's alert rules, oldest first."""
+        rows = self._query(
+            "SELECT rules, updated_at, note FROM alert_rules WHERE site = ? ORDER BY seq", (site,)
+        )
+        return [
+            {"version": k + 1, "rules": orjson.loads(r[0]), "updated_at": r[1], "note": r[2]}
+            for k, r in enumerate(rows)
+        ]
+
+    def latest_alert_rules(self, site: str) -> dict[str, Any] | None:
+        """The site's latest alert rules set through the API (None: none yet)."""
+        hist = self.alert_rules_history(site)
+        return hist[-1] if hist else None
 
     # ------------------------------------------------------------------ reading events
     _INC = "SELECT id, site, type, version, active, last_t, parts, event FROM incidents"
