@@ -89,7 +89,7 @@ def test_report_in_the_browser(page, screenshots, cli, tmp_path):
     page.on("request", lambda r: requests.append(r.url))
     page.goto(out.as_uri())
     sizes = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth])")
-    assert len(sizes) == 1 + 2 * sum(e.counts for e in events)
+    assert len(sizes) == 1 + 2 * sum(e.counts for e in events) + 4  # + traffic and safety
     assert all(done and w > 0 for done, w in sizes)
     assert [u for u in requests if not u.startswith(("file:", "data:"))] == []
     page.screenshot(path=str(screenshots / "report.png"), full_page=False)

@@ -79,4 +79,4 @@ def test_report_with_images_has_camera_views(cli, queue_rec, site, view, tmp_pat
     )
     assert res.exit_code == 0, res.output
     assert (tmp_path / "r_files" / "event001-standing_vehicle-camera-cam0.png").is_file()
-    assert out.read_text().count("data:image/png;base64,") == 1 + 3
+    assert out.read_text().count("data:image/png;base64,") == 1 + 3 + 4  # + traffic and safety

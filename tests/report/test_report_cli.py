@@ -32,12 +32,14 @@ def test_detect_run_report_is_self_contained(cli, demo_events, tmp_path):
     assert res.exit_code == 0, res.output
     text = out.read_text()
     counted = [e for e in read_events(demo_events) if e.counts]
-    # one time-space diagram plus a snapshot and traces per counted event, all embedded
-    assert text.count("src='data:image/png;base64,") == 1 + 2 * len(counted)
-    assert text.count("<div class='card'>") == 1 + len(counted)
+    # one time-space diagram plus a snapshot and traces per counted event, and the traffic and
+    # safety section's four (fundamental diagram, speed profile, TTC/PET, conflict map)
+    assert text.count("src='data:image/png;base64,") == 1 + 2 * len(counted) + 4
+    assert text.count("<div class='card'>") == 1 + len(counted) + 1
     assert not re.search(r"(src|href)=['\"]?(https?:)?//", text)  # nothing from the network
     files = sorted(p.name for p in (tmp_path / "r" / "report_files").iterdir())
-    assert len(files) == 2 * (1 + 2 * len(counted))
+    assert len(files) == 2 * (1 + 2 * len(counted) + 4)
+    assert "conflict-map.png" in files and "fundamental-diagram.svg" in files
     assert "time-space.png" in files and "time-space.svg" in files
     assert (tmp_path / "r" / "report_files" / "time-space.png").read_bytes()[:4] == b"\x89PNG"
     # the lanes were found beside the recording; every event type is named in the page

@@ -21,6 +21,7 @@ from roadwatch.report.birdseye import birdseye_snapshot, snapshot_frame
 from roadwatch.report.camera import camera_view
 from roadwatch.report.data import event_time, lane_positions
 from roadwatch.report.html import Card, FigureItem, Section, Table, write_report
+from roadwatch.report.safety import safety_section
 from roadwatch.report.timespace import time_space_diagram
 from roadwatch.report.traces import event_traces
 from roadwatch.road.lanes import LaneMap
@@ -255,6 +256,10 @@ def write_event_report(
     return write_report(
         out,
         f"roadwatch report: {Path(rec.source).name}",
-        [Section("overview", (overview,)), Section("events", cards, intro)],
+        [
+            Section("overview", (overview,)),
+            Section("events", cards, intro),
+            safety_section(rec, lanes, cfg, pos),
+        ],
         subtitle=f"{len(ordered)} events in {events_source or 'the events file'}",
     )

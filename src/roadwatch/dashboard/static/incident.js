@@ -112,6 +112,13 @@ export function drawTraces(canvas, series, ev, cursor) {
  * Wall-clock seconds from the first version (raised) to the first acknowledgement and to the
  * first clearance (ended, closed or false alarm); null where that has not happened.
  */
+/** A version's alert mark as the history shows it: "sent", "held: reason" or "-". */
+export function alertText(version) {
+  const a = version.alert;
+  if (!a) return "-";
+  return a.sent ? "sent" : `held: ${a.reason ?? "by the alert rules"}`;
+}
+
 export function responseTimes(history) {
   if (!history.length) return { ack: null, clear: null };
   const t0 = Date.parse(history[0].updated_at);
@@ -198,7 +205,7 @@ export class IncidentPage {
       api(`/api/v1/events/${id}/history`), api(`/api/v1/events/${id}/deliveries`),
     ]);
     fillTable(this.root.querySelector("#inc-history tbody"),
-      h.history.map((v) => [String(v.version), v.change, state(v), v.updated_at]));
+      h.history.map((v) => [String(v.version), v.change, state(v), v.updated_at, alertText(v)]));
     const times = responseTimes(h.history);
     const el = this.root.querySelector("#inc-times");
     el.dataset.ackS = times.ack ?? "";
@@ -208,7 +215,9 @@ export class IncidentPage {
     fillTable(this.root.querySelector("#inc-deliveries tbody"), d.deliveries.length
       ? d.deliveries.map((x) => [x.sink, String(x.version), x.status, String(x.attempts),
         x.delivered_at || "-", x.last_error || "-"])
-      : [["none (no alert sink is configured, or none has been asked yet)"]]);
+      : [[h.history.some((v) => v.alert && v.alert.sent === false)
+        ? "none: the site's alert rules held these versions back (see the alert column)"
+        : "none (no alert sink is configured, or none has been asked yet)"]]);
   }
 
   async loadReplay() {
