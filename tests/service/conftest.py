@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import uuid
 from pathlib import Path
 
 import pytest
@@ -32,3 +33,24 @@ def scenarios(tmp_path_factory) -> dict[str, Path]:
         "demo": DEMO_DIR,
         "synth": synthetic_scenario(tmp_path_factory.mktemp("synth")),
     }
+
+
+PG = "postgresql://127.0.0.1:5432/test"
+
+
+@pytest.fixture
+def pg_url():
+    """``(url, connection, schema)``: a schema of its own on the real PostgreSQL (127.0.0.1:5432
+    db ``test``), dropped at the end; skips when no server answers."""
+    psycopg = pytest.importorskip("psycopg")
+    try:
+        conn = psycopg.connect(PG, autocommit=True, connect_timeout=3)
+    except psycopg.OperationalError as err:
+        pytest.skip(f"no PostgreSQL on 127.0.0.1:5432 db test ({err})")
+    schema = f"rwtest_{uuid.uuid4().hex[:12]}"
+    conn.execute(f"CREATE SCHEMA {schema}")
+    try:
+        yield f"{PG}?options=-csearch_path%3D{schema}", conn, schema
+    finally:
+        conn.execute(f"DROP SCHEMA {schema} CASCADE")
+        conn.close()

@@ -6,31 +6,12 @@ one instance at a time, and when that instance is killed another takes the site 
 from __future__ import annotations
 
 import time
-import uuid
 
-import pytest
 from service_helpers import detect_stream, frames_of, ndjson, post_all, wait_for
 
 from roadwatch.service.book import contract_event
 
-PG = "postgresql://127.0.0.1:5432/test"
 SITES = ("s", "d")
-
-
-@pytest.fixture
-def pg_url():
-    psycopg = pytest.importorskip("psycopg")
-    try:
-        conn = psycopg.connect(PG, autocommit=True, connect_timeout=3)
-    except psycopg.OperationalError as err:
-        pytest.skip(f"no PostgreSQL on 127.0.0.1:5432 db test ({err})")
-    schema = f"rwtest_{uuid.uuid4().hex[:12]}"
-    conn.execute(f"CREATE SCHEMA {schema}")
-    try:
-        yield f"{PG}?options=-csearch_path%3D{schema}"
-    finally:
-        conn.execute(f"DROP SCHEMA {schema} CASCADE")
-        conn.close()
 
 
 def _health(srv) -> dict:
@@ -50,10 +31,11 @@ def _key(e):
 def test_three_instances_share_sites_and_take_over_a_killed_one(
     server_factory, scenarios, cli, tmp_path, pg_url
 ):
+    url = pg_url[0]
     folders = {"s": scenarios["synth"], "d": scenarios["demo"]}
     args = [a for sid in SITES for a in ("--site", f"{sid}={folders[sid] / 'lanes.geojson'}")]
     servers = [
-        server_factory([*args, "--store", pg_url], data=tmp_path / f"data{k}") for k in range(3)
+        server_factory([*args, "--store", url], data=tmp_path / f"data{k}") for k in range(3)
     ]
     frames = {sid: frames_of(folders[sid]) for sid in SITES}
     owners = {sid: wait_for(lambda sid=sid: _owner(servers, sid), timeout=15) for sid in SITES}

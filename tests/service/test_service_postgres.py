@@ -4,31 +4,10 @@ and the store's schema version."""
 
 from __future__ import annotations
 
-import uuid
-
-import pytest
 from service_helpers import detect_stream, frames_of, post_all
 
 from roadwatch.service.book import contract_event
 from roadwatch.service.schema import MIGRATIONS
-
-PG = "postgresql://127.0.0.1:5432/test"
-
-
-@pytest.fixture
-def pg_url():
-    psycopg = pytest.importorskip("psycopg")
-    try:
-        conn = psycopg.connect(PG, autocommit=True, connect_timeout=3)
-    except psycopg.OperationalError as err:
-        pytest.skip(f"no PostgreSQL on 127.0.0.1:5432 db test ({err})")
-    schema = f"rwtest_{uuid.uuid4().hex[:12]}"
-    conn.execute(f"CREATE SCHEMA {schema}")
-    try:
-        yield f"{PG}?options=-csearch_path%3D{schema}", conn, schema
-    finally:
-        conn.execute(f"DROP SCHEMA {schema} CASCADE")
-        conn.close()
 
 
 def test_postgres_store_survives_sigkill(server_factory, scenarios, cli, tmp_path, pg_url):

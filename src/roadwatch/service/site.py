@@ -178,11 +178,13 @@ class SiteRunner:
 
     # ------------------------------------------------------------------ ingest
     def accept(self, frames: list[Frame]) -> int:
-        """Accept a whole body of frames durably or refuse it (:class:`Refused`)."""
+        """Accept a whole body of frames durably or refuse it (:class:`Refused`). With a store
+        shared by several instances the shared log's order check is the one that counts (other
+        instances accept frames of this site too) and the owner's worker reads the frames from
+        there; else they are queued for this instance's worker."""
         with self.accept_lock:
-            if self.shared:
-                return self._accept_shared(frames)
-            k = first_disorder(frames, self.last_accepted)
+            # shared: the order against the last accepted frame is the store's to check
+            k = first_disorder(frames, None if self.shared else self.last_accepted)
             if k is not None:
                 prev = self.last_accepted if k == 0 else frames[k - 1].timestamp
                 raise Refused(
@@ -190,12 +192,18 @@ class SiteRunner:
                     f"frame {k + 1}: field 'timestamp': {frames[k].timestamp!r} is not after "
                     f"{'the last accepted' if k == 0 else 'the previous'} {prev!r}",
                 )
-            if self.queue.qsize() + len(frames) > self.settings.queue_frames:
+            if not self.shared and self.queue.qsize() + len(frames) > self.settings.queue_frames:
                 raise Refused(503, f"site {self.id} is overloaded: its queue is full, retry later")
             try:
                 self.store.accept(self.id, frames)
-            except DuplicateFrames:
-                raise Refused(409, "field 'timestamp': the frame log holds it already") from None
+            except DuplicateFrames as err:
+                raise Refused(
+                    409,
+                    "field 'timestamp': the frame log holds it already"
+                    if err.last is None
+                    else f"frame 1: field 'timestamp': {frames[0].timestamp!r} is not after the "
+                    f"last accepted {err.last!r}",
+                ) from None
             except StoreFull as err:
                 raise Refused(
                     507,
@@ -207,42 +215,14 @@ class SiteRunner:
             self.last_frame_at = now
             self._arrivals.append((now, len(frames)))
             t_in = time.perf_counter()
-            for fr in frames:
-                self.queue.put((fr, t_in))
-        return len(frames)
-
-    def _accept_shared(self, frames: list[Frame]) -> int:
-        """Accept into the shared log: its order check is the one that counts (other instances
-        accept frames of this site too); the owner's worker reads them from there."""
-        k = first_disorder(frames, None)
-        if k is not None:
-            raise Refused(
-                409,
-                f"frame {k + 1}: field 'timestamp': {frames[k].timestamp!r} is not after "
-                f"the previous {frames[k - 1].timestamp!r}",
-            )
-        try:
-            self.store.accept(self.id, frames)
-        except DuplicateFrames as err:
-            raise Refused(
-                409,
-                f"frame 1: field 'timestamp': {frames[0].timestamp!r} is not after the last "
-                f"accepted {err.last!r}",
-            ) from None
-        except StoreFull as err:
-            raise Refused(
-                507, f"the store is full ({err}): nothing of this body was accepted; retry later"
-            ) from None
-        now = time.time()
-        self.last_accepted = frames[-1].timestamp
-        self.frames += len(frames)
-        self.last_frame_at = now
-        self._arrivals.append((now, len(frames)))
-        t_in = time.perf_counter()
-        if len(self._arrived) < ARRIVALS_KEPT:
-            for fr in frames:
-                self._arrived[fr.timestamp] = t_in
-        self._wake.set()
+            if not self.shared:
+                for fr in frames:
+                    self.queue.put((fr, t_in))
+                return len(frames)
+            if len(self._arrived) < ARRIVALS_KEPT:
+                for fr in frames:
+                    self._arrived[fr.timestamp] = t_in
+            self._wake.set()
         return len(frames)
 
     def fps(self) -> float:
