@@ -55,6 +55,7 @@ def test_document_lists_every_route_without_a_token(srv):
         ("post", "/api/v1/sites/{site}/cameras/{camera}/images"),
         ("get", "/api/v1/sites/{site}/live"),
         ("get", "/api/v1/sites/{site}/alert-rules"),
+        ("get", "/api/v1/sites/{site}/traffic"),
         ("put", "/api/v1/sites/{site}/alert-rules"),
         ("get", "/api/v1/sites/{site}/alert-rules/history"),
         ("get", "/api/v1/sites"),

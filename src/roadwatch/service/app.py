@@ -37,6 +37,7 @@ from roadwatch.service.frames import parse_body
 from roadwatch.service.openapi import openapi_document
 from roadwatch.service.runtime import Service
 from roadwatch.service.site import Refused, SiteRunner
+from roadwatch.service.traffic import site_traffic
 
 log = logging.getLogger("roadwatch.service")
 
@@ -47,6 +48,9 @@ SSE_KEEPALIVE_S = 15.0
 #: s: how often an event stream of an instance sharing its store looks for changes made by the
 #: other instances.
 SHARED_POLL_S = 0.5
+#: min: the window of ``GET …/traffic`` by default, and at most.
+DEFAULT_TRAFFIC_MINUTES = 15.0
+TRAFFIC_MINUTES_MAX = 60.0
 #: s: how long a request forwarded to the instance processing a site may take.
 FORWARD_TIMEOUT_S = 30.0
 #: Largest span (s) of ``GET /sites/{site}/frames``.
@@ -478,6 +482,28 @@ class Api:
         rows = await run_in_threadpool(self.svc.store.frames_between, site.id, start, end)
         return json_response({"frames": rows})
 
+    async def traffic(self, request: Request) -> Response:
+        """Traffic statistics and conflicts of the site's last ``minutes`` (data clock) from its
+        frame log: per lane and ``interval`` at the mid-view cross-section (as ``roadwatch
+        stats``), and the conflicts."""
+        site = self._site(request, "operator")
+        if isinstance(site, Response):
+            return site
+        q = request.query_params
+        try:
+            minutes = float(q.get("minutes", DEFAULT_TRAFFIC_MINUTES))
+            interval = float(q.get("interval", 60.0))
+        except ValueError:
+            return error(400, "fields 'minutes', 'interval': numbers needed")
+        if not (0 < minutes <= TRAFFIC_MINUTES_MAX and math.isfinite(minutes)):
+            return error(400, f"field 'minutes': within 0..{TRAFFIC_MINUTES_MAX:g}")
+        if not (0 < interval <= minutes * 60.0 and math.isfinite(interval)):
+            return error(400, "field 'interval': s, positive and at most the window")
+        summary = await run_in_threadpool(self.svc.store.site_summaries)
+        last = summary.get(site.id, (None, 0, None))[0]
+        doc = await run_in_threadpool(site_traffic, site, last, minutes * 60.0, interval)
+        return json_response(doc)
+
     async def live(self, request: Request) -> Response:
         site = self._site(request, "operator")
         if isinstance(site, Response):
@@ -549,6 +575,7 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/sites/{{site}}/end", api.end_stream, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/cameras/{{camera}}/images", api.post_image, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/live", api.live),
+        Route(f"{v1}/sites/{{site}}/traffic", api.traffic),
         Route(f"{v1}/sites/{{site}}/alert-rules", api.alert_rules, methods=["GET", "PUT"]),
         Route(f"{v1}/sites/{{site}}/alert-rules/history", api.alert_rules_history),
         WebSocketRoute(f"{v1}/sites/{{site}}/ws", api.ingest_ws),

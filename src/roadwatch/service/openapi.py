@@ -324,6 +324,27 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                 parameters=[site],
             )
         },
+        "/api/v1/sites/{site}/traffic": {
+            "get": _op(
+                "traffic statistics (per lane and interval at the mid-view cross-section) and "
+                "conflicts of the site's last minutes, from its frame log",
+                {
+                    "200": _json(
+                        {"type": "object", "required": ["site", "traffic", "conflicts"]},
+                        "the figures",
+                    ),
+                    **_errors(400, 404),
+                },
+                role="operator",
+                parameters=[
+                    site,
+                    _query(
+                        "minutes", _NUMBER, "window before the last frame (min, 15, at most 60)"
+                    ),
+                    _query("interval", _NUMBER, "interval of the statistics (s, 60)"),
+                ],
+            )
+        },
         "/api/v1/sites/{site}/alert-rules": {
             "get": _op(
                 "the site's alert rules now: from its TOML (source config) or the latest set here",
