@@ -211,6 +211,21 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     open_demo = page.text_content("#health tr[data-site=demo] td:last-child")
     assert "accident" in open_demo, open_demo
     assert page.text_content("#health tr[data-site=bench] td:last-child") == "-"
+    # the traffic panel: per lane over the last hour, as GET …/traffic gives it
+    page.select_option("#site", "demo")  # (re)selecting a site fetches its figures now
+    page.wait_for_selector("#traffic tbody tr", timeout=20_000)
+    shown = page.eval_on_selector_all(
+        "#traffic tbody tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))"
+    )
+    doc = service.request("GET", "/api/v1/sites/demo/traffic?minutes=60")  # later: as many or more
+    later = {}
+    for r in doc["traffic"]:
+        later[r["lane_id"]] = later.get(r["lane_id"], 0) + r["vehicles"]
+    for c in doc["conflicts"]:
+        later.setdefault(c["lane_id"], 0)
+    assert shown and {row[0] for row in shown} <= set(later)
+    for lane, n, *_ in shown:
+        assert int(n) <= later[lane]
     page.screenshot(path=str(screenshots / "dashboard.png"))
     # at 1280 x 800 the whole incident list is in the window: no column off screen
     page.set_viewport_size({"width": 1280, "height": 800})

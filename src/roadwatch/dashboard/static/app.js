@@ -7,6 +7,8 @@ import { IncidentPage } from "./incident.js";
 import { SiteMap } from "./map.js";
 
 const HEALTH_POLL_MS = 2000;
+const TRAFFIC_POLL_MS = 60000;
+const TRAFFIC_MINUTES = 60;
 const LIVE_RATE_HZ = 10;
 const BANNER_MS = 8000;
 const AGE_TICK_MS = 1000;
@@ -149,6 +151,49 @@ async function pollSites() {
   }
 }
 
+/** Per lane over the window: vehicles, flow (veh/h), the vehicle-weighted mean speed and the
+ * conflicts, from GET /api/v1/sites/{id}/traffic. */
+export function trafficRows(doc) {
+  const span = doc.end !== null && doc.start !== null ? doc.end - doc.start : 0;
+  const lanes = {};
+  for (const r of doc.traffic) {
+    const l = (lanes[r.lane_id] ??= { n: 0, speedSum: 0, speedN: 0, conflicts: 0 });
+    l.n += r.vehicles;
+    if (r.time_mean_speed_kmh !== null && r.vehicles) {
+      l.speedSum += r.time_mean_speed_kmh * r.vehicles;
+      l.speedN += r.vehicles;
+    }
+  }
+  for (const c of doc.conflicts) {
+    (lanes[c.lane_id] ??= { n: 0, speedSum: 0, speedN: 0, conflicts: 0 }).conflicts += 1;
+  }
+  return Object.keys(lanes).sort().map((id) => {
+    const l = lanes[id];
+    return [id, String(l.n), span > 0 ? (l.n * 3600 / span).toFixed(0) : "-",
+      l.speedN ? (l.speedSum / l.speedN).toFixed(1) : "-", String(l.conflicts)];
+  });
+}
+
+async function pollTraffic() {
+  const id = ui.site;
+  if (!id) return;
+  try {
+    const doc = await api(`/api/v1/sites/${encodeURIComponent(id)}/traffic?minutes=${TRAFFIC_MINUTES}`);
+    if (id !== ui.site) return;
+    const rows = trafficRows(doc).map((cells) => {
+      const tr = document.createElement("tr");
+      for (const c of cells) { const td = document.createElement("td"); td.textContent = c; tr.append(td); }
+      return tr;
+    });
+    $("#traffic tbody").replaceChildren(...rows);
+    $("#traffic-info").textContent = rows.length
+      ? `mid-view cross-section; ${doc.conflicts.length} conflicts (TTC / PET) in the window`
+      : "no vehicles in the last hour";
+  } catch (e) {
+    $("#traffic-info").textContent = `traffic figures unavailable (${e.message ?? e})`;
+  }
+}
+
 function selectSite(id) {
   ui.site = id;
   ui.map.perf = { draw: [], gap: [] };
@@ -166,6 +211,7 @@ function selectSite(id) {
     },
   });
   renderList();
+  pollTraffic();
 }
 
 function loop() {
@@ -194,6 +240,7 @@ async function start() {
   renderList();
   ui.timers.push(
     setInterval(pollSites, HEALTH_POLL_MS),
+    setInterval(pollTraffic, TRAFFIC_POLL_MS),
     setInterval(() => ui.book.tick($("#incidents tbody"), clockOf), AGE_TICK_MS),
     // an open incident's page: its duration follows the site's clock
     setInterval(() => {
