@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -186,3 +188,49 @@ def test_a_bag_cut_short_is_salvaged_or_with_strict_failed(
     assert res.exit_code == 1
     summary = json.loads((tmp_path / "strict" / "summary.json").read_text())
     assert summary["failed"] == 1 and summary["failures"][0]["input"] == str(bag)
+
+
+def test_stats_per_recording_merged_by_recording_and_day(cli, tmp_path):
+    """``--stats``: each recording's traffic and conflict tables, merged with its name and the
+    UTC day (a Unix-clock copy of the example lands on 2023-11-14; the relative one on none)."""
+    import csv
+
+    import pyarrow.parquet as pq
+
+    from roadwatch.io.table import read_table, write_table
+    from roadwatch.service.replay import DEMO_DIR
+
+    src = tmp_path / "in"
+    rel, unix = src / "rel", src / "unix"
+    shutil.copytree(DEMO_DIR, rel)
+    shutil.copytree(DEMO_DIR, unix)
+    rec = read_table(DEMO_DIR / "tracks.parquet")
+    shifted = dataclasses.replace(rec, timestamp=rec.timestamp + 1_700_000_000.0)
+    write_table(shifted, unix / "tracks.parquet")
+    out = tmp_path / "out"
+    res = cli("batch", src, "--out", out, "--stats", "--stats-interval", "60", "-j", "1")
+    assert res.exit_code == 0, res.output
+    per = {}
+    for folder in (out / "recordings").iterdir():
+        with (folder / "traffic.csv").open() as f:
+            per[folder.name] = list(csv.DictReader(f))
+        assert (folder / "conflicts.csv").is_file()
+    merged = pq.read_table(out / "traffic.parquet").to_pylist()
+    assert len(merged) == sum(map(len, per.values())) > 0
+    days = {r["recording"]: r["day"] for r in merged}
+    assert {days[k] for k in per if k.startswith("unix")} == {"2023-11-14"}
+    assert {days[k] for k in per if k.startswith("rel")} == {None}
+    assert {r["interval_s"] for r in merged} == {60.0}
+    conflicts = pq.read_table(out / "conflicts.parquet").to_pylist()
+    by_rec = {k: sum(r["recording"] == k for r in conflicts) for k in per}
+    assert len(set(by_rec.values())) == 1  # the same traffic on both clocks: the same conflicts
+    # resumed: nothing is processed again, the merged tables are rebuilt the same
+    res = cli("batch", src, "--out", out, "--stats", "--stats-interval", "60", "-j", "1")
+    assert res.exit_code == 0 and pq.read_table(out / "traffic.parquet").to_pylist() == merged
+
+
+def test_bad_stats_interval_exits_2(cli, tmp_path):
+    from roadwatch.service.replay import DEMO_DIR
+
+    res = cli("batch", DEMO_DIR, "--out", tmp_path / "o", "--stats", "--stats-interval", "-1")
+    assert res.exit_code == 2 and "--stats-interval" in res.stderr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,7 +22,8 @@ from rich.table import Table
 from roadwatch.cli.common import console, err_console
 from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import bag_options, mapping_option, strict_option, topic_option
-from roadwatch.runners.batch import BatchSummary, Outcome, Task, run_batch
+from roadwatch.errors import InputError
+from roadwatch.runners.batch import STATS_INTERVAL_S, BatchSummary, Outcome, Task, run_batch
 
 #: Exit code when some recordings failed (the others' outputs are written).
 EXIT_SOME_FAILED = 1
@@ -54,6 +56,15 @@ def batch(
     topic: str | None = topic_option(),
     mapping: str | None = mapping_option(),
     strict: bool = strict_option(),
+    stats: bool = typer.Option(
+        False,
+        "--stats",
+        help="Also traffic statistics (mid-view section) and conflicts per recording, merged "
+        "into OUT/traffic.parquet and OUT/conflicts.parquet with the recording and UTC day.",
+    ),
+    stats_interval: float = typer.Option(
+        STATS_INTERVAL_S, "--stats-interval", help="Interval of the --stats traffic figures, s (15 min)."
+    ),
     json: bool = typer.Option(
         False, "--json", help="Print the summary as one JSON document (as in summary.json)."
     ),
@@ -63,6 +74,10 @@ def batch(
     Writes OUT/recordings/<name>/events.jsonl per recording, OUT/events.parquet (all events,
     partitioned by type) and OUT/summary.json. Exit code 1 if some recordings failed.
     """
+    if stats and not (math.isfinite(stats_interval) and stats_interval > 0):
+        raise InputError(
+            f"must be a positive number of seconds, got {stats_interval}", field="--stats-interval"
+        )
     if scheduler is not None:
         from roadwatch.cli.extras import require_extra
 
@@ -83,6 +98,7 @@ def batch(
                 },
                 on_plan=progress.plan,
                 on_result=progress.result,
+                stats_interval_s=stats_interval if stats else 0.0,
             )
     except KeyboardInterrupt:
         err_console.print(

@@ -4,7 +4,6 @@ each with a Parquet twin."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -22,43 +21,6 @@ from roadwatch.cli.reading import (
 )
 from roadwatch.errors import InputError
 from roadwatch.traffic.detectors import DEFAULT_HALF_LENGTH_M, DEFAULT_INTERVAL_S
-
-#: ``traffic.csv``: the contract's columns first, then roadwatch's own.
-TRAFFIC_COLUMNS: tuple[str, ...] = (
-    "section",
-    "lane_id",
-    "interval_start",
-    "interval_s",
-    "vehicles",
-    "flow_vph",
-    "mean_speed_kmh",
-    "heavy_vehicles",
-    "space_mean_speed_kmh",
-    "density_veh_km",
-    "mean_headway_s",
-    "v85_kmh",
-)
-#: ``conflicts.csv``: the contract's columns first, then roadwatch's own.
-CONFLICT_COLUMNS: tuple[str, ...] = (
-    "type",
-    "follower",
-    "leader",
-    "time",
-    "x",
-    "y",
-    "lane_id",
-    "min_ttc_s",
-    "pet_s",
-    "max_drac_mps2",
-    "severity",
-    "mttc_s",
-    "tet_s",
-    "tit_s2",
-    "gap_m",
-    "closing_mps",
-    "start_s",
-    "end_s",
-)
 
 
 def stats(
@@ -91,8 +53,13 @@ def stats(
     from roadwatch.config import load_config
     from roadwatch.io.lanes import read_lanes
     from roadwatch.io.rows import write_rows
-    from roadwatch.traffic.conflicts import recording_conflicts
-    from roadwatch.traffic.detectors import default_detector, detector_crossings, lane_statistics
+    from roadwatch.traffic.detectors import default_detector
+    from roadwatch.traffic.tables import (
+        CONFLICT_COLUMNS,
+        TRAFFIC_COLUMNS,
+        conflict_rows,
+        traffic_rows,
+    )
 
     if not (math.isfinite(interval) and interval > 0):
         raise InputError(
@@ -109,41 +76,20 @@ def stats(
     ] or [default_detector(lane_map)]
     rec = read_input(rec_path, topic, mapping, strict=strict).recording
 
-    traffic_rows = []
-    for sec in sections:
-        for r in lane_statistics(
-            detector_crossings(rec, lane_map, sec), lane_map, interval_s=interval
-        ):
-            traffic_rows.append(
-                {
-                    "section": sec.name,
-                    "lane_id": r.lane_id,
-                    "interval_start": r.start_s,
-                    "interval_s": interval,
-                    "vehicles": r.vehicles,
-                    "flow_vph": r.flow_veh_h,
-                    "mean_speed_kmh": r.time_mean_speed_kmh,
-                    "heavy_vehicles": r.heavy_vehicles,
-                    "space_mean_speed_kmh": r.space_mean_speed_kmh,
-                    "density_veh_km": r.density_veh_km,
-                    "mean_headway_s": r.mean_headway_s,
-                    "v85_kmh": r.v85_kmh,
-                }
-            )
-    found = recording_conflicts(rec, lane_map, cfg)
-    conflict_rows = [dataclasses.asdict(c) for c in found]
+    traffic = traffic_rows(rec, lane_map, sections, interval)
+    found = conflict_rows(rec, lane_map, cfg)
     for suffix in (".csv", ".parquet"):
-        write_rows(traffic_rows, TRAFFIC_COLUMNS, out / f"traffic{suffix}")
-        write_rows(conflict_rows, CONFLICT_COLUMNS, out / f"conflicts{suffix}")
+        write_rows(traffic, TRAFFIC_COLUMNS, out / f"traffic{suffix}")
+        write_rows(found, CONFLICT_COLUMNS, out / f"conflicts{suffix}")
 
-    by_type = {t: sum(c.type == t for c in found) for t in sorted({c.type for c in found})}
+    by_type = {t: sum(c["type"] == t for c in found) for t in sorted({c["type"] for c in found})}
     summary = {
         "input": str(rec_path),
         "out": str(out),
         "sections": [s.name for s in sections],
         "interval_s": interval,
-        "vehicles": sum(r["vehicles"] for r in traffic_rows),
-        "traffic_rows": len(traffic_rows),
+        "vehicles": sum(r["vehicles"] for r in traffic),
+        "traffic_rows": len(traffic),
         "conflicts": len(found),
         "conflicts_by_type": by_type,
         "ttc_max_s": cfg.safety.ttc_max_s,
@@ -153,7 +99,7 @@ def stats(
         print_json(summary)
         return
     for sec in sections:
-        n = sum(r["vehicles"] for r in traffic_rows if r["section"] == sec.name)
+        n = sum(r["vehicles"] for r in traffic if r["section"] == sec.name)
         console.print(f"section {sec.name}: {n} vehicles", highlight=False)
     kinds = ", ".join(f"{n} {t}" for t, n in by_type.items()) or "none"
     console.print(

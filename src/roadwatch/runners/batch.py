@@ -22,7 +22,7 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -51,6 +51,13 @@ RECORDINGS_DIR = "recordings"
 EVENTS_NAME = "events.jsonl"
 DONE_NAME = "done.json"
 DATASET_NAME = "events.parquet"
+#: Per recording (``--stats``) and merged over the batch: ``roadwatch stats``' two tables.
+TRAFFIC_NAME, CONFLICTS_NAME = "traffic.csv", "conflicts.csv"
+#: The merged tables (with the recording's name and the UTC day of each row).
+TRAFFIC_DATASET, CONFLICTS_DATASET = "traffic.parquet", "conflicts.parquet"
+#: s: the interval of ``batch --stats``' traffic figures by default (15 min, as counting
+#: studies bin them).
+STATS_INTERVAL_S = 900.0
 SUMMARY_NAME = "summary.json"
 #: Bumped when the manifest layout changes (older manifests then count as not done).
 MANIFEST_VERSION = 1
@@ -225,6 +232,9 @@ class RecordingResult:
     n_tracks: int
     n_vehicles: int
     salvaged: str | None = None
+    #: With ``stats``: the rows of ``roadwatch stats``' tables (:mod:`roadwatch.traffic.tables`).
+    traffic: tuple[dict[str, Any], ...] = ()
+    conflicts: tuple[dict[str, Any], ...] = ()
 
     @classmethod
     def of(
@@ -263,8 +273,11 @@ def process_recording(
     lanes_path: str | Path | None = None,
     config_name: str = "default",
     read_options: Mapping[str, Any] | None = None,
+    stats_interval_s: float = 0.0,
 ) -> RecordingResult:
-    """Read one recording, run the detector on it, count what the summary needs."""
+    """Read one recording, run the detector on it, count what the summary needs; with
+    ``stats_interval_s`` (s) also its traffic statistics (mid-view cross-section, that
+    interval) and conflicts."""
     from roadwatch.io.inputs import open_recording
     from roadwatch.pipeline.detect import detect
 
@@ -277,8 +290,17 @@ def process_recording(
     salvage = None if opened.bag is None else opened.bag.salvage
     lp = Path(lanes_path)
     lanes = _lanes(str(lp), lp.stat().st_mtime_ns if lp.exists() else 0)
-    events = detect(rec, lanes, _config(str(config_name)))
-    return RecordingResult.of(rec, events, None if salvage is None else salvage.line())
+    cfg = _config(str(config_name))
+    events = detect(rec, lanes, cfg)
+    res = RecordingResult.of(rec, events, None if salvage is None else salvage.line())
+    if stats_interval_s <= 0:
+        return res
+    from roadwatch.traffic.detectors import default_detector
+    from roadwatch.traffic.tables import conflict_rows, traffic_rows
+
+    traffic = traffic_rows(rec, lanes, [default_detector(lanes)], stats_interval_s)
+    conflicts = conflict_rows(rec, lanes, cfg)
+    return replace(res, traffic=tuple(traffic), conflicts=tuple(conflicts))
 
 
 Process = Callable[[str, "str | None", str, Mapping[str, Any]], RecordingResult]
@@ -296,6 +318,8 @@ class Task:
     read_options: tuple[tuple[str, Any], ...]
     fingerprint: Mapping[str, Any]
     process: Process = process_recording
+    #: s: write the recording's traffic statistics (this interval) and conflicts; 0: no.
+    stats_interval_s: float = 0.0
 
     @property
     def folder(self) -> Path:
@@ -339,9 +363,16 @@ def run_task(task: Task) -> Outcome:
     folder = task.folder
     (folder / DONE_NAME).unlink(missing_ok=True)
     try:
-        res = task.process(task.input, task.lanes, task.config, dict(task.read_options))
+        extra = {"stats_interval_s": task.stats_interval_s} if task.stats_interval_s > 0 else {}
+        res = task.process(task.input, task.lanes, task.config, dict(task.read_options), **extra)
         events = list(res.events)
         write_events(folder / EVENTS_NAME, events)
+        if task.stats_interval_s > 0:
+            from roadwatch.io.rows import write_rows
+            from roadwatch.traffic.tables import CONFLICT_COLUMNS, TRAFFIC_COLUMNS
+
+            write_rows(res.traffic, TRAFFIC_COLUMNS, folder / TRAFFIC_NAME)
+            write_rows(res.conflicts, CONFLICT_COLUMNS, folder / CONFLICTS_NAME)
         counts = Counter(e.type for e in events if e.counts)
         outcome = Outcome(
             input=task.input,
@@ -499,6 +530,7 @@ def plan(
     config: str | Path = "default",
     read_options: Mapping[str, Any] | None = None,
     process: Process = process_recording,
+    stats_interval_s: float = 0.0,
 ) -> list[Task]:
     """The tasks of a batch (one per recording found), with their fingerprints."""
     out = Path(out_dir).resolve()
@@ -531,6 +563,7 @@ def plan(
             "read_options": [list(o) for o in options],
             "option_files": option_files,
             "roadwatch": roadwatch.__version__,
+            **({"stats_interval_s": stats_interval_s} if stats_interval_s > 0 else {}),
         }
         tasks.append(
             Task(
@@ -542,6 +575,7 @@ def plan(
                 read_options=options,
                 fingerprint=fingerprint,
                 process=process,
+                stats_interval_s=stats_interval_s,
             )
         )
     return tasks
@@ -559,6 +593,7 @@ def run_batch(
     process: Process = process_recording,
     on_plan: Callable[[Sequence[Task], Sequence[Outcome]], None] | None = None,
     on_result: Callable[[Outcome], None] | None = None,
+    stats_interval_s: float = 0.0,
 ) -> BatchSummary:
     """Run the detector over many recordings and merge the results (see the module docstring).
 
@@ -569,7 +604,13 @@ def run_batch(
     t0 = time.perf_counter()
     out = Path(out_dir).resolve()
     tasks = plan(
-        inputs, out, lanes=lanes, config=config, read_options=read_options, process=process
+        inputs,
+        out,
+        lanes=lanes,
+        config=config,
+        read_options=read_options,
+        process=process,
+        stats_interval_s=stats_interval_s,
     )
     outcomes: dict[str, Outcome] = {}
     pending = []
@@ -600,13 +641,44 @@ def run_batch(
 
 
 def merge_outputs(out: Path, outcomes: Sequence[Outcome]) -> Path:
-    """Merge the events of every finished recording into ``OUT/events.parquet``."""
+    """Merge the events of every finished recording into ``OUT/events.parquet`` (and, where
+    recordings have them, their traffic and conflict tables into ``OUT/traffic.parquet`` and
+    ``OUT/conflicts.parquet``)."""
     groups = (
         (o.key, o.input, read_events(out / RECORDINGS_DIR / o.key / EVENTS_NAME))
         for o in outcomes
         if o.ok
     )
-    return write_events_dataset(events_table(groups), out / DATASET_NAME)
+    path = write_events_dataset(events_table(groups), out / DATASET_NAME)
+    keys = [o.key for o in outcomes if o.ok]
+    merge_tables(out, keys, TRAFFIC_NAME, TRAFFIC_DATASET, "interval_start")
+    merge_tables(out, keys, CONFLICTS_NAME, CONFLICTS_DATASET, "time")
+    return path
+
+
+def merge_tables(out: Path, keys: Sequence[str], name: str, dataset: str, time_col: str) -> None:
+    """Concatenate the recordings' ``name`` tables into ``OUT/dataset`` with two more columns:
+    ``recording`` (its output name) and ``day`` (the UTC date of ``time_col`` on a Unix clock,
+    else null): the tables per site and day. Nothing is written when no recording has one."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+    import pyarrow.parquet as pq
+
+    tables = []
+    for key in keys:
+        path = out / RECORDINGS_DIR / key / name
+        if not path.is_file():
+            continue
+        t = pacsv.read_csv(path)
+        times = t.column(time_col).to_pylist() if time_col in t.column_names else []
+        days = [utc_date(v) for v in times]
+        t = t.append_column("recording", pa.array([key] * t.num_rows, pa.string()))
+        tables.append(t.append_column("day", pa.array(days, pa.string())))
+    if not tables:
+        return
+    merged = pa.concat_tables(tables, promote_options="permissive")
+    with atomic_path(out / dataset) as tmp:
+        pq.write_table(merged, tmp)
 
 
 def summarize(outcomes: Sequence[Outcome], out: Path, wall_s: float) -> BatchSummary:
