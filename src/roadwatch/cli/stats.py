@@ -76,7 +76,7 @@ def stats(
     ] or [default_detector(lane_map)]
     rec = read_input(rec_path, topic, mapping, strict=strict).recording
 
-    traffic = traffic_rows(rec, lane_map, sections, interval)
+    traffic = traffic_rows(rec, lane_map, sections, interval, cfg)
     found = conflict_rows(rec, lane_map, cfg)
     for suffix in (".csv", ".parquet"):
         write_rows(traffic, TRAFFIC_COLUMNS, out / f"traffic{suffix}")

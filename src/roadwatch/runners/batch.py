@@ -298,7 +298,7 @@ def process_recording(
     from roadwatch.traffic.detectors import default_detector
     from roadwatch.traffic.tables import conflict_rows, traffic_rows
 
-    traffic = traffic_rows(rec, lanes, [default_detector(lanes)], stats_interval_s)
+    traffic = traffic_rows(rec, lanes, [default_detector(lanes)], stats_interval_s, cfg)
     conflicts = conflict_rows(rec, lanes, cfg)
     return replace(res, traffic=tuple(traffic), conflicts=tuple(conflicts))
 

@@ -37,6 +37,9 @@ HEAVY_CODES = np.array([CLASS_CODE[n] for n in ("TRUCK", "TRAILER", "BUS")], dty
 DEFAULT_INTERVAL_S = 60.0
 #: Default half length of a detector's line (m): wide enough for a six-lane carriageway.
 DEFAULT_HALF_LENGTH_M = 15.0
+#: Rows to each side of a crossing (the two around the line included) over which a speed is
+#: measured where the recording gives no velocity.
+SPOT_SAMPLES = 3
 #: The percentile of the spot speeds reported as V85.
 V85_PERCENTILE = 85.0
 _KMH = 3.6
@@ -56,7 +59,7 @@ class VirtualDetector:
 class Crossings:
     """Crossings of one detector, in time order: ``time`` s, ``track`` (index into the
     recording's tracks), ``lane`` (index into the lane map; -1 off every lane), ``speed`` m/s
-    (the spot speed between the two detections around the line), ``cls`` class code."""
+    (the spot speed at the line: :func:`spot_speeds`), ``cls`` class code."""
 
     detector: VirtualDetector
     time: np.ndarray
@@ -98,6 +101,23 @@ def default_detector(lanes: LaneMap) -> VirtualDetector:
     return VirtualDetector("mid", float(x), float(y))
 
 
+def spot_speeds(rec: Recording, k: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Speed (m/s) of each crossing between rows ``k`` and ``k + 1`` of one track, ``w`` of the
+    way: the given velocity interpolated there where both rows have one, else the distance
+    over the time across up to :data:`SPOT_SAMPLES` rows to each side within the track (one
+    step's displacement would turn 0.15 m of position noise into 8 km/h at 10 Hz)."""
+    vk = np.hypot(rec.vx[k], rec.vy[k])
+    v1 = np.hypot(rec.vx[k + 1], rec.vy[k + 1])
+    given = vk + w * (v1 - vk)
+    offsets = rec.track_offsets
+    tr = rec.track[k]
+    lo = np.maximum(k - (SPOT_SAMPLES - 1), offsets[tr])
+    hi = np.minimum(k + SPOT_SAMPLES, offsets[tr + 1] - 1)
+    dist = np.hypot(rec.x[hi] - rec.x[lo], rec.y[hi] - rec.y[lo])
+    measured = dist / (rec.timestamp[hi] - rec.timestamp[lo])
+    return np.where(np.isfinite(given), given, measured)
+
+
 def detector_crossings(rec: Recording, lanes: LaneMap, det: VirtualDetector) -> Crossings:
     """The vehicles of ``rec`` that cross ``det``'s line in its lane's direction (vectorised
     over all detections)."""
@@ -124,7 +144,7 @@ def detector_crossings(rec: Recording, lanes: LaneMap, det: VirtualDetector) -> 
     time = t0 + w * (t1 - t0)
     px = rec.x[k] + w * (rec.x[k + 1] - rec.x[k])
     py = rec.y[k] + w * (rec.y[k + 1] - rec.y[k])
-    speed = np.hypot(rec.x[k + 1] - rec.x[k], rec.y[k + 1] - rec.y[k]) / (t1 - t0)
+    speed = spot_speeds(rec, k, w)
     lane = lanes.locate(px, py).lane
     order = np.argsort(time, kind="stable")
     return Crossings(

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from roadwatch.config import Config
+from roadwatch.pipeline.batch import usable_rows
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.traffic.conflicts import recording_conflicts
@@ -53,14 +54,22 @@ CONFLICT_COLUMNS: tuple[str, ...] = (
 
 
 def traffic_rows(
-    rec: Recording, lanes: LaneMap, sections: Sequence[VirtualDetector], interval_s: float
+    rec: Recording,
+    lanes: LaneMap,
+    sections: Sequence[VirtualDetector],
+    interval_s: float,
+    cfg: Config,
+    t0: float | None = None,
 ) -> list[dict[str, Any]]:
     """Per cross-section (named by ``VirtualDetector.name``), lane and interval (s): the
-    :data:`TRAFFIC_COLUMNS`."""
+    :data:`TRAFFIC_COLUMNS`, from the detections the detector uses (``input.min_score``: a
+    tracker's low-score ghosts are not vehicles to count). ``t0`` (s): where the intervals
+    start (default: whole multiples of the interval on the data clock)."""
+    rec = usable_rows(rec, cfg)
     rows = []
     for sec in sections:
         crossings = detector_crossings(rec, lanes, sec)
-        for r in lane_statistics(crossings, lanes, interval_s=interval_s):
+        for r in lane_statistics(crossings, lanes, interval_s=interval_s, t0=t0):
             rows.append(
                 {
                     "section": sec.name,
