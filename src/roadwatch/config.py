@@ -171,7 +171,11 @@ class StandingConfig:
     do not see): one of the lane's ``block_exits`` latest head exits (a slow vehicle with nothing
     slow ahead that left the lane by changing lanes) at most ``block_memory_s`` s ago, from
     ``block_behind_m`` m behind to ``queue_gap_m`` ahead of it (:mod:`roadwatch.pipeline.blocked`;
-    ``block_memory_s`` or ``block_exits`` 0: off)."""
+    ``block_memory_s`` or ``block_exits`` 0: off).
+    A **merge wait**: a stop within ``merge_end_m`` of the end of a lane that merges into a
+    neighbour (``LaneMap.merge_targets``, an acceleration lane) while a vehicle moves on that
+    neighbour is waiting for a gap, not a standing vehicle; such a stop becomes a breakdown only
+    after ``merge_wait_max_s`` more than ``breakdown.min_s`` (``merge_end_m`` 0: off)."""
 
     enabled: bool
     speed_mps: float
@@ -187,6 +191,8 @@ class StandingConfig:
     block_memory_s: float
     block_behind_m: float
     block_exits: int
+    merge_end_m: float
+    merge_wait_max_s: float
 
 
 @dataclass(frozen=True)

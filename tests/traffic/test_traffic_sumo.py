@@ -70,7 +70,6 @@ def test_counts_and_speeds_match_sumo_loops(run):
         assert abs(mine - sumo) <= 1 and not math.isnan(mine)
 
 
-
 def test_moderate_noise_keeps_flow_and_speed(run):
     """The sensors' view at moderate noise (jitter, drop-outs, id switches, low-score ghosts):
     per lane over the intervals inside the recording, flow within 5 % of SUMO's loops and

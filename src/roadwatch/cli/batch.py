@@ -63,7 +63,9 @@ def batch(
         "into OUT/traffic.parquet and OUT/conflicts.parquet with the recording and UTC day.",
     ),
     stats_interval: float = typer.Option(
-        STATS_INTERVAL_S, "--stats-interval", help="Interval of the --stats traffic figures, s (15 min)."
+        STATS_INTERVAL_S,
+        "--stats-interval",
+        help="Interval of the --stats traffic figures, s (15 min).",
     ),
     json: bool = typer.Option(
         False, "--json", help="Print the summary as one JSON document (as in summary.json)."

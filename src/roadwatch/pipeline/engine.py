@@ -162,6 +162,10 @@ def standing_conditions(
     sv = st_rules.standing_in_lane(stand, queued, flows, feat)
     unexplained = st_rules.unexplained_s(t, stand_start, last_explained)
     bd = st_rules.breakdown_qualifies(stand, stand_start, unexplained, flows, feat, cfg.breakdown)
+    waiting = st_rules.merge_waiting(stand, feat, cfg.standing)
+    if waiting.any():  # waiting for a gap at a lane's end: no alarm; a breakdown only later
+        sv &= ~waiting
+        bd &= ~waiting | (t - stand_start >= cfg.breakdown.min_s + cfg.standing.merge_wait_max_s)
     return np.array([sv, bd, stand & feat.on_road_lane & queued])
 
 

@@ -46,6 +46,10 @@ END_TOLERANCE_M = 1e-3
 WIDTH_TOLERANCE_M = 1e-9
 #: m: how far beyond a lane's edge :meth:`LaneMap.neighbours` probes for the adjacent lane.
 NEIGHBOUR_PROBE_M = 0.25
+#: m: a lane merges into a neighbour (:attr:`LaneMap.merge_targets`) that runs on at least this
+#: far beyond its end; its neighbours are looked for this far before its end.
+MERGE_CONTINUES_M = 20.0
+MERGE_PROBE_BACK_M = 1.0
 #: Fractions of a lane's length at which :meth:`LaneMap.neighbours` probes (without ``s``).
 NEIGHBOUR_SAMPLES: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 #: Grid cells at most for the dense cell table of the spatial index; larger maps use a sorted
@@ -684,6 +688,31 @@ class LaneMap:
         table = np.array([self.neighbours(i) for i in range(len(self))], dtype=np.int32)
         table.flags.writeable = False
         return table
+
+    @cached_property
+    def merge_targets(self) -> np.ndarray:
+        """(n_lanes,) int32: the lane each lane merges into at its end (-1: none) — a lane
+        without successors whose left (else right) neighbour at its end runs on for at least
+        :data:`MERGE_CONTINUES_M` beyond it: an acceleration lane that ends beside the
+        carriageway (parallel or tapering). A lane ending at a joint (its neighbours end there
+        too) or at the edge of the map merges into nothing."""
+        out = np.full(len(self), -1, dtype=np.int32)
+        for i, lane in enumerate(self._lanes):
+            if lane.successors or lane.length <= MERGE_PROBE_BACK_M:
+                continue
+            at = np.array([lane.length - MERGE_PROBE_BACK_M])
+            offset = lane.width / 2.0 + NEIGHBOUR_PROBE_M
+            for side, j_arr in zip((1.0, -1.0), self.neighbours(i, at), strict=True):
+                j = int(j_arr[0])
+                if j < 0:
+                    continue
+                px, py = lane.point_at(at, side * offset)
+                s_j = float(self.locate(px, py).s[0])  # where beside the end the neighbour is
+                if self._lanes[j].length - s_j >= MERGE_CONTINUES_M + MERGE_PROBE_BACK_M:
+                    out[i] = j
+                    break
+        out.flags.writeable = False
+        return out
 
     @cached_property
     def open_ends(self) -> np.ndarray:

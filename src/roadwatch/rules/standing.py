@@ -120,6 +120,32 @@ def standing_in_lane(
     return stand & feat.on_road_lane & ~queued & flows
 
 
+def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.ndarray:
+    """Standing within ``merge_end_m`` of the end of a lane that merges into a neighbour while a
+    vehicle moves on that neighbour in the same frame (faster than ``queue_speed_kmh``): a
+    vehicle waiting for a gap to merge (an acceleration lane's end)."""
+    out = np.zeros(len(stand), dtype=bool)
+    if cfg.merge_end_m <= 0 or not stand.any():
+        return out
+    lanes = feat.lanes
+    target = np.append(lanes.merge_targets, -1)[feat.lane]
+    lengths = np.append([ln.length for ln in lanes], np.inf)[feat.lane]
+    near_end = stand & (target >= 0) & (lengths - feat.s <= cfg.merge_end_m)
+    if not near_end.any():
+        return out
+    fkey = feat.frames.fkey
+    moving = feat.is_vehicle & (feat.lane >= 0) & (feat.frames.speed * KMH >= cfg.queue_speed_kmh)
+    n = len(lanes)
+    # (frame, lane) pairs with a moving vehicle; a waiting row asks for (its frame, its target)
+    busy = np.unique(fkey[moving] * n + feat.lane[moving])
+    if not len(busy):
+        return out
+    ask = fkey[near_end] * n + target[near_end]
+    pos = np.minimum(np.searchsorted(busy, ask), len(busy) - 1)
+    out[near_end] = busy[pos] == ask
+    return out
+
+
 def standing_on_shoulder(stand: np.ndarray, feat: Features) -> np.ndarray:
     """Standing on the shoulder (event type ``standing_shoulder``)."""
     return stand & feat.on_shoulder
