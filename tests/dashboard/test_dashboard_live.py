@@ -246,8 +246,16 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     n_replay = int(page.text_content("#replay-time").split("/")[-1].rstrip(")"))
     assert n_replay > 50  # 8 s before the start at 10 Hz, and more
     page.fill("#note", "crew informed")
-    page.click("button[data-action=acknowledge]")
+    page.keyboard.press("a")  # typed into the note: no action
+    assert page.input_value("#note") == "crew informeda"
+    page.fill("#note", "crew informed")
+    page.click("#inc-title")  # out of the note: the key acknowledges
+    page.keyboard.press("a")
     page.wait_for_selector("#inc-title[data-status=acknowledged]")
+    page.click("#theme")  # the control-room theme
+    assert page.evaluate("document.body.classList.contains('dark')")
+    bg = page.evaluate("getComputedStyle(document.body).backgroundColor")
+    assert bg == "rgb(15, 20, 25)", bg
     page.screenshot(path=str(screenshots / "incident.png"), full_page=True)
     with page.expect_download() as dl:  # the evidence bundle, saved by the browser
         page.click("#export")

@@ -37,7 +37,9 @@ def test_same_figures_as_stats(fed, cli, tmp_path):
     with (tmp_path / "conflicts.csv").open() as f:
         pairs = sorted((row["follower"], row["leader"]) for row in csv.DictReader(f))
     assert sorted((x["follower"], x["leader"]) for x in doc["conflicts"]) == pairs
-    assert doc["end"] - doc["start"] == pytest.approx(3600.0)
+    # the window reaches back 60 min; the log holds the example's 3 minutes of it
+    assert doc["start"] == pytest.approx(frames_of(DEMO_DIR)[0]["timestamp"])
+    assert doc["end"] == pytest.approx(frames_of(DEMO_DIR)[-1]["timestamp"])
 
 
 @pytest.mark.parametrize(

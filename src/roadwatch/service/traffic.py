@@ -18,8 +18,8 @@ def site_traffic(
     site: SiteRunner, last_t: float | None, window_s: float, interval_s: float
 ) -> dict[str, Any]:
     """``{site, start, end, interval_s, section, traffic: [...], conflicts: [...]}`` over the
-    ``window_s`` before the site's last accepted frame ``last_t`` (s, data clock); NaN values
-    are null."""
+    ``window_s`` before the site's last accepted frame ``last_t`` (s, data clock; ``start`` the
+    first frame the log holds in the window); NaN values are null."""
     out: dict[str, Any] = {"site": site.id, "interval_s": interval_s, "section": "mid"}
     if last_t is None:
         return {**out, "start": None, "end": None, "traffic": [], "conflicts": []}
@@ -28,6 +28,7 @@ def site_traffic(
     out.update(start=start, end=float(last_t))
     if rec is None:
         return {**out, "traffic": [], "conflicts": []}
+    out["start"] = max(start, float(rec.timestamp.min()))  # what the log holds of the window
     lanes, cfg = site.spec.lanes, site.spec.config
     det = default_detector(lanes)
     rows = lane_statistics(

@@ -219,6 +219,15 @@ function loop() {
   requestAnimationFrame(loop);
 }
 
+/** The control-room (dark) theme on or off; kept for the tab. */
+function setTheme(dark) {
+  document.body.classList.toggle("dark", dark);
+  $("#theme").setAttribute("aria-pressed", String(dark));
+  $("#theme").textContent = dark ? "Light" : "Dark";
+  sessionStorage.setItem("roadwatch-theme", dark ? "dark" : "light");
+  if (ui.map) ui.map.dirty = true;
+}
+
 async function start() {
   $("#login").hidden = true;
   $("#app").hidden = false;
@@ -230,6 +239,10 @@ async function start() {
     clockOf,
   });
   $("#fit").addEventListener("click", () => { ui.map.userMoved = false; ui.map.fit(); });
+  $("#theme").addEventListener("click", () => setTheme(!document.body.classList.contains("dark")));
+  setTheme(sessionStorage.getItem("roadwatch-theme") === "dark"
+    || (sessionStorage.getItem("roadwatch-theme") === null
+      && window.matchMedia?.("(prefers-color-scheme: dark)").matches));
   $("#site").addEventListener("change", (e) => selectSite(e.target.value));
   for (const sel of ["#f-life", "#f-type"]) $(sel).addEventListener("change", renderList);
   await pollSites();

@@ -7,6 +7,9 @@ import { eventColour } from "./colours.js";
 import { age, duration, lifecycle, state } from "./incidents.js";
 import { SiteMap } from "./map.js";
 
+/** Keys of the operator actions on the incident page. */
+export const KEY_ACTIONS = { a: "acknowledge", c: "close", f: "false-alarm" };
+
 const BEFORE_S = 8;
 const AFTER_S = 6;
 const SPAN_MAX_S = 120;
@@ -146,6 +149,13 @@ export class IncidentPage {
       b.addEventListener("click", () => this.act(b.dataset.action));
     }
     root.querySelector("#export").addEventListener("click", () => this.exportBundle());
+    // keyboard: a acknowledge, c close, f false alarm (not while typing a note)
+    document.addEventListener("keydown", (e) => {
+      if (root.hidden || !this.ev || e.ctrlKey || e.metaKey || e.altKey) return;
+      if (e.target instanceof HTMLInputElement || e.target instanceof HTMLTextAreaElement) return;
+      const action = KEY_ACTIONS[e.key.toLowerCase()];
+      if (action) { e.preventDefault(); this.act(action); }
+    });
   }
 
   /** Save the incident's evidence bundle (ZIP: event, versions, deliveries, lanes, frames). */

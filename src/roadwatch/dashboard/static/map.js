@@ -164,10 +164,26 @@ export class SiteMap {
     this._drawLanes(ctx);
     this._drawVehicles(ctx, this.vehicles(now));
     this._drawIncidents(ctx);
+    this._drawLegend(ctx, width, height);
     this.dirty = false;
     this._keep(this.perf.draw, performance.now() - t0);
     this.onView(this);
     return true;
+  }
+
+  /** The speed colour scale (0 to the site's top speed limit), bottom left. */
+  _drawLegend(ctx, width, height) {
+    const w = Math.min(160, width / 3), h = 8, x0 = 10, y0 = height - 24;
+    for (let i = 0; i < w; i++) {
+      ctx.fillStyle = speedColour((i / (w - 1)) * this.vmax, this.vmax);
+      ctx.fillRect(x0 + i, y0, 1, h);
+    }
+    ctx.fillStyle = getComputedStyle(this.canvas).color || "#1d2329";
+    ctx.font = "11px system-ui, sans-serif";
+    ctx.textBaseline = "top";
+    ctx.fillText("0", x0, y0 + h + 2);
+    const top = `${Math.round(this.vmax)} km/h`;
+    ctx.fillText(top, x0 + w - ctx.measureText(top).width, y0 + h + 2);
   }
 
   _keep(arr, v) {
