@@ -48,10 +48,10 @@ from roadwatch.evaluate.metrics import ScenarioCase, evaluate_many
 from roadwatch.evaluate.suite import ScenarioKey
 from roadwatch.events import Event
 from roadwatch.pipeline.detect import detect
-from roadwatch.pipeline.hybrid import run_hybrid
 from roadwatch.runners.suite import default_cache_dir, load_or_generate
 from roadwatch.vision import demo_model_path
 from roadwatch.vision.camera import Camera
+from roadwatch.vision.hybrid import run_hybrid
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.render import Style
 from roadwatch.vision.synth import (

@@ -29,9 +29,9 @@ import numpy as np
 from roadwatch.config import load_config
 from roadwatch.evaluate.suite import ScenarioKey
 from roadwatch.events import Event
-from roadwatch.pipeline.hybrid import candidate_of
 from roadwatch.runners.suite import default_cache_dir, load_or_generate
 from roadwatch.vision import demo_model_path
+from roadwatch.vision.hybrid import candidate_of
 from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.render import Style
 from roadwatch.vision.synth import (

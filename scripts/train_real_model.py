@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from roadwatch.evaluate.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
 from roadwatch.io.yolo import read_yolo, write_yolo_dataset
 from roadwatch.vision.augment import degrade
 from roadwatch.vision.dataset import (
@@ -54,7 +55,6 @@ from roadwatch.vision.dataset import (
     split_by_sequence,
 )
 from roadwatch.vision.onnx_detector import OnnxDetector
-from roadwatch.vision.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
 from roadwatch.vision.train import (
     REDUCED_MAX_CHANNELS,
     REDUCED_WIDTH,

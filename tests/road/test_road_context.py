@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from roadwatch.config import load_config
-from roadwatch.pipeline.features import Frames, compute_features
 from roadwatch.road.context import lane_context
 from roadwatch.road.lanes import Lane, LaneMap, straight_road
+from roadwatch.rules.features import Frames, compute_features
 
 CFG = load_config("default")
 

@@ -7,9 +7,9 @@ import pytest
 
 from roadwatch.config import load_config
 from roadwatch.events import Event
-from roadwatch.pipeline.hybrid import detector_input_px, fuse, ground_point, run_hybrid
 from roadwatch.recording import Recording
 from roadwatch.vision.decode import Detections
+from roadwatch.vision.hybrid import detector_input_px, fuse, ground_point, run_hybrid
 from roadwatch.vision.render import look_at_view, to_camera
 
 # camera at (0, 0, 2) m looking along +x, level, f = 1000 px, 1000 x 600 px:

@@ -13,7 +13,7 @@ The frames are split 80/10/10 (``--fractions``) by sequence — every recording 
 split — stratified by accident / non-accident frames, and the composition table is printed.
 
 ``roadwatch dataset eval DATASET [--model MODEL.onnx] [--json]`` scores an ONNX model on a YOLO
-folder or a ``data.yaml`` split (contract section 4; figures in :mod:`roadwatch.vision.scoring`).
+folder or a ``data.yaml`` split (contract section 4; figures in :mod:`roadwatch.evaluate.scoring`).
 """
 
 from __future__ import annotations
@@ -141,10 +141,10 @@ def eval_(
 ) -> None:
     """Score an image model: box AP, image AUC / AP, P / R, calibration, time per image."""
     from roadwatch.config import load_config
+    from roadwatch.evaluate.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
     from roadwatch.io.yolo import read_data_yaml_split, read_yolo
     from roadwatch.vision import demo_model_path
     from roadwatch.vision.onnx_detector import OnnxDetector
-    from roadwatch.vision.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
 
     cfg = load_config(config).vision
     conf = cfg.confidence if confidence is None else confidence

@@ -46,7 +46,7 @@ def apply_vision(
     if images is None:
         raise InputError(f"mode {mode} needs --images DIR", source="--images")
     from roadwatch.io.images import FolderImages
-    from roadwatch.pipeline.hybrid import run_hybrid
+    from roadwatch.vision.hybrid import run_hybrid
     from roadwatch.vision.onnx_detector import OnnxDetector
 
     cameras = None

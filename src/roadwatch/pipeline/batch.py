@@ -1,7 +1,7 @@
 """The batch driver: the whole recording at once, vectorised across frames.
 
-Kinematics per track (:func:`~roadwatch.rules.kinematics.track_kinematics`), features for all
-rows at once (:func:`~roadwatch.pipeline.features.compute_features`, frames kept apart by their
+Kinematics per track (:func:`~roadwatch.road.kinematics.track_kinematics`), features for all
+rows at once (:func:`~roadwatch.rules.features.compute_features`, frames kept apart by their
 frame index), runs per track with :func:`~roadwatch.rules.temporal.runs`, run events with
 :func:`~roadwatch.pipeline.events.batch_run_events`; the sparse pair hits go through the same
 :class:`~roadwatch.pipeline.events.PairAssembler` as the stream, stepped only on frames where
@@ -28,7 +28,6 @@ from roadwatch.pipeline.events import (
     run_event,
     sort_events,
 )
-from roadwatch.pipeline.features import Features, Frames, compute_features
 from roadwatch.pipeline.jams import current, jam_details
 from roadwatch.pipeline.stitch import (
     STOP_TYPES,
@@ -39,10 +38,11 @@ from roadwatch.pipeline.stitch import (
 )
 from roadwatch.pipeline.wrongway import batch_candidates, continued_details, predecessor
 from roadwatch.recording import Recording
+from roadwatch.road.kinematics import track_kinematics
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
 from roadwatch.rules import traffic as tr_rules
-from roadwatch.rules.kinematics import track_kinematics
+from roadwatch.rules.features import Features, Frames, compute_features
 from roadwatch.rules.temporal import runs
 
 KMH = 3.6

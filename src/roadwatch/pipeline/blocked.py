@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from roadwatch.config import StandingConfig
-from roadwatch.pipeline.features import Features
+from roadwatch.rules.features import Features
 from roadwatch.rules.standing import KMH
 
 

@@ -12,13 +12,13 @@ import numpy as np
 
 from roadwatch.config import Config
 from roadwatch.pipeline.events import AssemblerRules, Evidence, Hit, RunRule, detail_value
-from roadwatch.pipeline.features import Features
 from roadwatch.pipeline.stitch import stop_gap_s
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import accident as acc_rules
 from roadwatch.rules import near_miss as nm_rules
 from roadwatch.rules import standing as st_rules
 from roadwatch.rules import traffic as tr_rules
+from roadwatch.rules.features import Features
 
 KMH = 3.6  # km/h per m/s
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from roadwatch.config import TrafficJamConfig
 from roadwatch.pipeline.events import detail_value
-from roadwatch.pipeline.features import Features
+from roadwatch.rules.features import Features
 
 KMH = 3.6  # km/h per m/s
 #: ``details`` key marking a live update of an open event (a new version, not its end).

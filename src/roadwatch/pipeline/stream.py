@@ -31,7 +31,6 @@ from roadwatch.pipeline.events import (
     run_event,
     sort_events,
 )
-from roadwatch.pipeline.features import Features, Frames, compute_features
 from roadwatch.pipeline.jams import UPDATE_KEY, current, jam_details, update_due
 from roadwatch.pipeline.stitch import (
     STOP_TYPES,
@@ -43,10 +42,11 @@ from roadwatch.pipeline.stitch import (
 )
 from roadwatch.pipeline.wrongway import LiveDrivers, continued_details, last_samples, predecessor
 from roadwatch.recording import Recording
+from roadwatch.road.kinematics import KinematicsState
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import standing as st_rules
 from roadwatch.rules import traffic as tr_rules
-from roadwatch.rules.kinematics import KinematicsState
+from roadwatch.rules.features import Features, Frames, compute_features
 from roadwatch.rules.temporal import RunState
 
 KMH = 3.6

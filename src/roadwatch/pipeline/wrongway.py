@@ -34,8 +34,8 @@ from collections.abc import Iterable
 import numpy as np
 
 from roadwatch.config import WrongWayConfig
-from roadwatch.pipeline.features import Features
 from roadwatch.road.lanes import LaneMap
+from roadwatch.rules.features import Features
 
 #: A wrong-way driver's last sample: time (s), lane index, arc length s (m), offset d (m),
 #: speed (m/s).

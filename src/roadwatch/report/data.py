@@ -1,7 +1,7 @@
 """What the figures read from a recording: lane position and speed of every row, the rows of a
 time window, the detector's per-row features over a window, and the speed scale of a site.
 
-Speeds come from the detector's own kinematics (:func:`roadwatch.rules.kinematics.
+Speeds come from the detector's own kinematics (:func:`roadwatch.road.kinematics.
 track_kinematics`, given velocities where the recording has them), lanes from
 :meth:`roadwatch.road.lanes.LaneMap.locate`; so a figure shows the numbers the rules saw.
 """
@@ -16,11 +16,11 @@ from shapely.geometry import LineString, Point
 from roadwatch.config import Config
 from roadwatch.events import Event
 from roadwatch.pipeline.batch import recording_features, usable_rows
-from roadwatch.pipeline.features import Features
 from roadwatch.recording import Recording
 from roadwatch.report.style import DEFAULT_SPEED_MAX_KMH
+from roadwatch.road.kinematics import track_kinematics
 from roadwatch.road.lanes import LaneMap
-from roadwatch.rules.kinematics import track_kinematics
+from roadwatch.rules.features import Features
 
 #: km/h per m/s.
 KMH = 3.6

@@ -1,7 +1,7 @@
 """Map checks: does a lane map fit a recording? Catches a bad map before it makes bad alarms.
 
 :func:`check_map` places every detection on the map (:meth:`LaneMap.locate`, contract rule) and
-measures, from the detector's own kinematics (:func:`~roadwatch.rules.kinematics.track_kinematics`):
+measures, from the detector's own kinematics (:func:`~roadwatch.road.kinematics.track_kinematics`):
 
 * the share of detections that lie on a lane;
 * per lane, the **moving vehicles** on it (a vehicle = one track on one lane; moving = faster
@@ -22,8 +22,8 @@ import numpy as np
 
 from roadwatch.config import Config
 from roadwatch.recording import Recording
+from roadwatch.road.kinematics import track_kinematics
 from roadwatch.road.lanes import LaneMap
-from roadwatch.rules.kinematics import track_kinematics
 
 #: A lane is flagged when more than this share of its moving vehicles drive against it ...
 REVERSED_SHARE = 0.5

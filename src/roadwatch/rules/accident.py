@@ -1,7 +1,7 @@
 """Accident rules: the paper's six rules, rear contact, lateral contact, missed impacts, and the
 crash evidence that confirms a candidate.
 
-Each function is a vectorised per-frame predicate over :class:`~roadwatch.pipeline.features.Features`
+Each function is a vectorised per-frame predicate over :class:`~roadwatch.rules.features.Features`
 (rows, or near pairs). Raising, confirming and withdrawing accidents over time is done by
 :class:`roadwatch.pipeline.events.PairAssembler`. Speeds m/s in the features, km/h in the config.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from roadwatch.config import AccidentConfig
-from roadwatch.pipeline.features import Features
+from roadwatch.rules.features import Features
 
 KMH = 3.6  # km/h per m/s
 

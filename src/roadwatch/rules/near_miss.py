@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from roadwatch.config import NearMissConfig
-from roadwatch.pipeline.features import Features
+from roadwatch.rules.features import Features
 
 KMH = 3.6  # km/h per m/s
 #: m/s: a leader moving against the lane faster than this is a wrong-way driver (a head-on

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from roadwatch.config import BreakdownConfig, StandingConfig
-from roadwatch.pipeline.features import Features, local_traffic
+from roadwatch.rules.features import Features, local_traffic
 
 KMH = 3.6  # km/h per m/s
 

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from roadwatch.config import PedestrianConfig, SpeedingConfig, TrafficJamConfig, WrongWayConfig
-from roadwatch.pipeline.features import Features, clearance
+from roadwatch.rules.features import Features, clearance
 
 KMH = 3.6  # km/h per m/s
 

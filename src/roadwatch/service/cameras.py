@@ -9,7 +9,7 @@ verified once the site's data clock has passed its verification window (``window
 after it was raised): the frames of the window, read back from the frame log, make a small
 :class:`~roadwatch.recording.Recording`; each buffered image is matched to its nearest frame
 (within half the median frame interval, as :mod:`roadwatch.io.images` matches files), and
-:func:`roadwatch.pipeline.hybrid.verify_events` with the site's ONNX model gives the verdict.
+:func:`roadwatch.vision.hybrid.verify_events` with the site's ONNX model gives the verdict.
 """
 
 from __future__ import annotations
@@ -227,8 +227,8 @@ class SiteVision:
 
     def verify(self, event: Event, bodies: Sequence[dict[str, Any]]) -> tuple[list[Event], int]:
         """The hybrid's verdict on ``event`` (see the module docstring): the events of
-        :func:`~roadwatch.pipeline.hybrid.verify_events` and the images in the window."""
-        from roadwatch.pipeline.hybrid import detector_input_px, verify_events
+        :func:`~roadwatch.vision.hybrid.verify_events` and the images in the window."""
+        from roadwatch.vision.hybrid import detector_input_px, verify_events
         from roadwatch.vision.verify import Verifier
 
         rec = window_recording(bodies)

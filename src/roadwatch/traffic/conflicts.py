@@ -43,9 +43,9 @@ import numpy as np
 
 from roadwatch.config import Config, SafetyConfig
 from roadwatch.pipeline.batch import recording_features, usable_rows
-from roadwatch.pipeline.features import Features
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
+from roadwatch.rules.features import Features
 
 #: Conflict types (SSAM).
 CONFLICT_TYPES: tuple[str, ...] = ("rear_end", "lane_change", "crossing")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from roadwatch.config import load_config
-from roadwatch.rules.kinematics import KinematicsState, track_kinematics
+from roadwatch.road.kinematics import KinematicsState, track_kinematics
 
 
 @pytest.fixture

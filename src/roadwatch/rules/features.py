@@ -59,7 +59,7 @@ class Frames:
 
     ``fkey``: int64 frame key (rows of one frame share it); ``t``: the frame's time;
     ``cls``: class codes; ``yaw`` NaN where not given; ``vx, vy, speed, accel`` and
-    ``segment_start`` (the row starts a track segment) from :mod:`roadwatch.rules.kinematics`.
+    ``segment_start`` (the row starts a track segment) from :mod:`roadwatch.road.kinematics`.
     """
 
     fkey: np.ndarray

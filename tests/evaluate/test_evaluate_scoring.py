@@ -1,4 +1,4 @@
-"""``roadwatch dataset eval`` and :mod:`roadwatch.vision.scoring` on a tiny folder with known boxes,
+"""``roadwatch dataset eval`` and :mod:`roadwatch.evaluate.scoring` on a tiny folder with known boxes,
 scored by the cell graph of conftest.py (each 32 px cell scores ``red / 255``), so every figure
 is worked out by hand below.
 
@@ -26,9 +26,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from roadwatch.evaluate.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
 from roadwatch.io.yolo import read_yolo
 from roadwatch.vision.onnx_detector import OnnxDetector
-from roadwatch.vision.scoring import EVAL_DECODE_SCORE, predict_dataset, score_predictions
 
 SIZE = 64
 GREY = 50
