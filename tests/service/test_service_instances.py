@@ -1,7 +1,8 @@
 """Several ``roadwatch serve`` instances over one PostgreSQL (contract section 5): every
 instance accepts frames for every site with the same 202 / 409 rules, each site is processed by
-one instance at a time, and when that instance is killed another takes the site over within
-10 s, processes every frame it had accepted and continues its incidents under the same ids."""
+one instance at a time (each instance takes its share of the sites), and when that instance is
+killed another takes the site over within 10 s, processes every frame it had accepted and
+continues its incidents under the same ids."""
 
 from __future__ import annotations
 
@@ -24,6 +25,15 @@ def _owner(servers, site):
     return mine[0] if len(mine) == 1 else None
 
 
+def _spread(servers) -> dict | None:
+    """The owner of each site once every site has one and no instance has two (2 sites over
+    3 instances: each takes at most ceil(2 / 3) = 1), else None."""
+    owners = {sid: _owner(servers, sid) for sid in SITES}
+    if None in owners.values() or len({id(o) for o in owners.values()}) < len(SITES):
+        return None
+    return owners
+
+
 def _key(e):
     return (e["detected_time"], e["type"], e["start_time"], e["track_ids"])
 
@@ -38,7 +48,8 @@ def test_three_instances_share_sites_and_take_over_a_killed_one(
         server_factory([*args, "--store", url], data=tmp_path / f"data{k}") for k in range(3)
     ]
     frames = {sid: frames_of(folders[sid]) for sid in SITES}
-    owners = {sid: wait_for(lambda sid=sid: _owner(servers, sid), timeout=15) for sid in SITES}
+    # each instance takes its share (2 sites over 3 instances: at most one each)
+    owners = wait_for(lambda: _spread(servers), timeout=20)
     # every instance accepts frames of every site; order is the shared log's
     half = {sid: len(frames[sid]) // 2 for sid in SITES}
     for sid in SITES:
@@ -53,6 +64,7 @@ def test_three_instances_share_sites_and_take_over_a_killed_one(
         assert r.status_code == 409 and "not after the last accepted" in r.json()["error"]
     # kill the instance processing site s in the middle of its incidents
     victim = owners["s"]
+    assert owners["d"] is not victim
     open_before = [
         e for e in victim.client().get("/api/v1/events", params={"site": "s"}).json()["events"]
     ]

@@ -11,7 +11,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import threading
+import time
 from collections.abc import Callable
 
 from roadwatch.service.leases import LocalLeases, PgLeases, new_instance_token
@@ -22,6 +24,10 @@ from roadwatch.service.site import SiteRunner
 from roadwatch.service.store import Store, open_store
 
 log = logging.getLogger("roadwatch.service")
+#: An instance whose heartbeat is older than this many lease rounds (plus a margin, s) counts
+#: as gone when the others work out their share of the sites.
+INSTANCE_STALE_POLLS = 3
+INSTANCE_STALE_EXTRA_S = 2.0
 
 
 class Notifier:
@@ -109,16 +115,30 @@ class Service:
             owner=self.leases.token if self.shared else None,
         )
 
+    def share(self) -> int:
+        """How many sites this instance processes at most: the sites over the instances
+        alive (by heartbeat), rounded up, so that every site has room somewhere."""
+        stale = INSTANCE_STALE_POLLS * self.settings.lease_poll_s + INSTANCE_STALE_EXTRA_S
+        live = self.store.heartbeat(self.leases.token, time.time(), stale)
+        return math.ceil(len(self.settings.sites) / max(live, 1))
+
     def _lease_round(self) -> None:
-        """Take the free site and sink leases; give up the sites another instance took."""
+        """Take free site leases up to this instance's share and the free sink leases; give up
+        the sites another instance took, and hand over the sites beyond the share (an instance
+        that joins gets its part of the work)."""
         if not self.leases.alive():
             for sid in list(self.owned):
                 self._demote(sid, "the store connection holding its lease broke")
+        share = self.share()
         for spec in self.settings.sites:
-            runner = self.sites[spec.id]
-            if spec.id in self.owned and runner.lost:
+            if spec.id in self.owned and self.sites[spec.id].lost:
                 self._demote(spec.id, "another instance took it over")
-            elif spec.id not in self.owned and self.leases.try_acquire(f"site:{spec.id}"):
+        for sid in sorted(self.owned)[share:]:
+            self._demote(sid, f"handed over: this instance's share is {share} sites", graceful=True)
+        for spec in self.settings.sites:
+            if len(self.owned) >= share:
+                break
+            if spec.id not in self.owned and self.leases.try_acquire(f"site:{spec.id}"):
                 self._promote(spec)
         for d in self.dispatchers:
             self.leases.try_acquire(f"sink:{d.sink}")
@@ -133,10 +153,13 @@ class Service:
         self.owned.add(spec.id)
         log.info("site %s: processed by this instance (%s)", spec.id, self.leases.token)
 
-    def _demote(self, sid: str, why: str) -> None:
+    def _demote(self, sid: str, why: str, graceful: bool = False) -> None:
+        """Stop processing ``sid`` here: ``graceful`` (a hand-over) processes what the log holds
+        and checkpoints first; else (the lease is lost) the worker stops writing at once."""
         old = self.sites[sid]
-        old.lost = True
-        old.stop(timeout=5.0)
+        if not graceful:
+            old.lost = True
+        old.stop(timeout=30.0 if graceful else 5.0)
         self.owned.discard(sid)
         spec = next(s for s in self.settings.sites if s.id == sid)
         self.sites[sid] = self._runner(spec)  # accepts frames; another instance processes them
@@ -182,6 +205,9 @@ class Service:
             d.stop()
         self.notifier.notify()
         self.leases.close()
+        if self.shared:
+            with contextlib.suppress(Exception):  # the store is away: the heartbeat goes stale
+                self.store.leave(self.leases.token)
         self.store.close()
 
     def backlog(self) -> dict[str, int]:

@@ -89,6 +89,12 @@ MIGRATIONS: list[list[str]] = [
         )""",
         "CREATE INDEX alert_rules_site ON alert_rules (site, seq)",
     ],
+    [  # 5: the instances sharing a PostgreSQL store, by heartbeat (each takes its share of sites)
+        """CREATE TABLE instances (
+            token TEXT PRIMARY KEY,
+            seen_at {real} NOT NULL
+        )""",
+    ],
 ]
 
 

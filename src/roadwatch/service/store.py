@@ -312,6 +312,24 @@ class Store:
                     (inc.id, ch.version, sink, now, now),
                 )
 
+    def heartbeat(self, token: str, now: float, stale_s: float) -> int:
+        """Record that instance ``token`` is alive at ``now`` (Unix s), forget instances not
+        seen for ``stale_s``; returns how many are alive."""
+        with self.tx() as run:
+            run(
+                "INSERT INTO instances (token, seen_at) VALUES (?, ?) "
+                "ON CONFLICT (token) DO UPDATE SET seen_at = excluded.seen_at",
+                (token, now),
+            )
+            run("DELETE FROM instances WHERE seen_at < ?", (now - stale_s,))
+            row = run("SELECT COUNT(*) FROM instances").fetchone()
+        return int(row[0])
+
+    def leave(self, token: str) -> None:
+        """Instance ``token`` stops: the others need not wait for its heartbeat to go stale."""
+        with self.tx() as run:
+            run("DELETE FROM instances WHERE token = ?", (token,))
+
     def claim_site(self, site: str, owner: str) -> None:
         """Record ``owner`` (an instance token) as the instance processing ``site``: from now
         on only its commits go through (:class:`LeaseLost` for the others')."""
