@@ -282,10 +282,16 @@ class SiteRunner:
     def _tail_log(self) -> None:
         """The worker of a shared site: process the frames of the shared log as they come (and
         the stream ends in the order they were asked for, after the frames before them)."""
+        drain_to: float | None = None  # on stop: the last frame accepted by then (s)
         while not self.lost:
             self._wake.wait(LOG_POLL_S)
             self._wake.clear()
+            if self._stop.is_set() and drain_to is None:
+                last = self.store.site_summaries().get(self.id, (None, 0, None))[0]
+                drain_to = -math.inf if last is None else float(last)
             rows = self.store.frames_after(self.id, self._pushed_t, BATCH_FRAMES)
+            if drain_to is not None:  # frames accepted after the stop: the next owner's
+                rows = [r for r in rows if r[0] <= drain_to]
             if rows:
                 items = [(parse_frame(b), self._arrived.pop(t, None)) for t, b in rows]
                 self._process(items)
