@@ -14,6 +14,28 @@ from typing import Any
 
 from roadwatch.errors import InputError
 
+#: The simulator's scenario kinds (``roadwatch simulate --kind``), road variants, noise levels
+#: (mildest first), frame rates (Hz) and recording lengths (s): one definition for the simulator
+#: (:mod:`roadwatch.sim`) and the accuracy suite (:mod:`roadwatch.evaluate.suite`).
+KINDS: tuple[str, ...] = (
+    "normal",
+    "rear_end",
+    "pileup",
+    "side_swipe",
+    "breakdown_shoulder",
+    "breakdown_lane",
+    "jam",
+    "near_miss",
+    "wrong_way",
+    "lane_closure",
+    "unmapped_beside",
+)
+ROAD_VARIANTS: tuple[str, ...] = ("straight", "curved")
+NOISE_LEVEL_NAMES: tuple[str, ...] = ("clean", "moderate", "heavy")
+RATES_HZ: tuple[int, ...] = (10, 25)
+MIN_DURATION_S = 30.0
+MAX_DURATION_S = 3600.0
+
 #: Keys a ``meta.json`` must have.
 REQUIRED_KEYS: tuple[str, ...] = ("kind", "duration_s")
 #: Keys it may have; other keys are kept in ``ScenarioMeta.extra`` and otherwise ignored.

@@ -67,22 +67,13 @@ def test_named_specs() -> None:
 
 
 def test_core_constants_match_the_simulator() -> None:
-    from roadwatch.evaluate.suite import SIM_ROADS
+    """The kinds, roads, rates and lengths are one definition (roadwatch.scenario); the noise
+    levels are the simulator's parameter table, named the same, mildest first."""
     from roadwatch.sim import export
     from roadwatch.sim.noise import NOISE_LEVELS
-    from roadwatch.sim.scenarios import (
-        KINDS,
-        MAX_DURATION_S,
-        MIN_DURATION_S,
-        RATES_HZ,
-        ROAD_VARIANTS,
-    )
 
-    assert SIM_KINDS == KINDS
-    assert SIM_ROADS == ROAD_VARIANTS
     assert tuple(NOISE_LEVELS) == SIM_NOISE_LEVELS
-    assert SIM_RATES_HZ == RATES_HZ
-    assert (MIN_DURATION_S, MAX_DURATION_S) == (30.0, 3600.0)
+    assert SIM_RATES_HZ == (10, 25) and len(SIM_KINDS) == 11
     assert SCENARIO_FILES == (
         export.TRACKS_FILE,
         export.LANES_FILE,

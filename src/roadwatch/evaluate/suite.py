@@ -26,34 +26,25 @@ from roadwatch.errors import InputError
 from roadwatch.evaluate.matching import MatchConfig
 from roadwatch.evaluate.metrics import EvaluationReport, ScenarioCase, TypeMetrics, evaluate_many
 from roadwatch.events import Event
-
-#: Scenario kinds of the simulator (``roadwatch.sim.scenarios.KINDS``; repeated here so that the
-#: core does not import the simulator, checked equal in the tests).
-SIM_KINDS: tuple[str, ...] = (
-    "normal",
-    "rear_end",
-    "pileup",
-    "side_swipe",
-    "breakdown_shoulder",
-    "breakdown_lane",
-    "jam",
-    "near_miss",
-    "wrong_way",
-    "lane_closure",
-    "unmapped_beside",
+from roadwatch.scenario import (
+    KINDS,
+    MAX_DURATION_S,
+    MIN_DURATION_S,
+    NOISE_LEVEL_NAMES,
+    RATES_HZ,
+    ROAD_VARIANTS,
 )
-#: Road variants of the simulator (``roadwatch.sim.scenarios.ROAD_VARIANTS``): ``straight`` the
-#: default road along +x; ``curved`` a bend whose radius (400..3000 m, either way), heading (any)
-#: and field-of-view length (400..1000 m) are drawn from the scenario's kind and seed.
-SIM_ROADS: tuple[str, ...] = ("straight", "curved")
+
+#: The simulator's vocabulary (one definition: :mod:`roadwatch.scenario`). Road variants:
+#: ``straight`` the default road along +x; ``curved`` a bend whose radius (400..3000 m, either
+#: way), heading (any) and field-of-view length (400..1000 m) are drawn from the kind and seed.
+SIM_KINDS = KINDS
+SIM_ROADS = ROAD_VARIANTS
 DEFAULT_ROAD = "straight"
-#: Noise levels of the simulator (``roadwatch.sim.noise.NOISE_LEVELS``), mildest first.
-SIM_NOISE_LEVELS: tuple[str, ...] = ("clean", "moderate", "heavy")
-#: Frame rates of the simulator, Hz.
-SIM_RATES_HZ: tuple[int, ...] = (10, 25)
-#: Shortest and longest recording the simulator makes, s.
-SIM_MIN_DURATION_S = 30.0
-SIM_MAX_DURATION_S = 3600.0
+SIM_NOISE_LEVELS = NOISE_LEVEL_NAMES
+SIM_RATES_HZ = RATES_HZ
+SIM_MIN_DURATION_S = MIN_DURATION_S
+SIM_MAX_DURATION_S = MAX_DURATION_S
 
 #: Kinds in which neither an accident nor a breakdown happens: any such alarm there is false.
 QUIET_KINDS: tuple[str, ...] = ("jam", "normal", "lane_closure", "unmapped_beside")

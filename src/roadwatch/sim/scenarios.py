@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from roadwatch.errors import InputError
+from roadwatch.scenario import KINDS, MAX_DURATION_S, MIN_DURATION_S, RATES_HZ, ROAD_VARIANTS
 from roadwatch.sim.network import (
     OPPOSITE_EDGE,
     OPPOSITE_LANES,
@@ -27,22 +28,8 @@ from roadwatch.sim.network import (
     RoadSpec,
 )
 
-#: Scenario kinds (``roadwatch simulate --kind``).
-KINDS: tuple[str, ...] = (
-    "normal",
-    "rear_end",
-    "pileup",
-    "side_swipe",
-    "breakdown_shoulder",
-    "breakdown_lane",
-    "jam",
-    "near_miss",
-    "wrong_way",
-    "lane_closure",
-    "unmapped_beside",
-)
-#: Road variants of the accuracy suite (:func:`road_for`).
-ROAD_VARIANTS: tuple[str, ...] = ("straight", "curved")
+#: Scenario kinds (``roadwatch simulate --kind``) and road variants of the accuracy suite
+#: (:func:`road_for`): :mod:`roadwatch.scenario`'s.
 #: ``curved``: |radius| log-uniform in this range, m (either way) ...
 CURVED_RADIUS_M = (400.0, 3000.0)
 #: ... a field of view this long, m (uniform), and any heading.
@@ -60,15 +47,12 @@ COMPOSITE_KINDS: dict[str, tuple[str, ...]] = {
 ALL_KINDS: tuple[str, ...] = KINDS + tuple(COMPOSITE_KINDS)
 #: Kinds whose incident is a crash (or, for a composite, includes one).
 CRASH_KINDS: frozenset[str] = frozenset({"rear_end", "pileup", "side_swipe", "crash_and_breakdown"})
-#: Sensor frame rates the simulator supports, Hz (the SUMO step is 1 / rate).
-RATES_HZ: tuple[int, ...] = (10, 25)
+#: Sensor frame rates (Hz; the SUMO step is 1 / rate) and recording lengths: those of
+#: :mod:`roadwatch.scenario`.
 #: s of simulation before the recording starts (the road fills with traffic).
 WARMUP_S = 80.0
 #: A redraw (attempt k) runs SUMO with seed + k * this.
 SUMO_SEED_STRIDE = 1_000_003
-#: Shortest and longest recording, s.
-MIN_DURATION_S = 30.0
-MAX_DURATION_S = 3600.0
 #: The incident is triggered this fraction of the recording after its start (uniform) ...
 INCIDENT_AT_FRACTION = (0.15, 0.3)
 #: The jam's queue head (out of sight) turns red this fraction of the recording after its start
