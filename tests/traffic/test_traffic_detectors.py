@@ -168,3 +168,30 @@ def test_grouped_figures_equal_numpy_per_interval():
         assert g["sms"][b] == pytest.approx(len(v) / np.sum(1 / v))
         assert g["v85"][b] == pytest.approx(np.percentile(v, 85))
         assert g["headway"][b] == pytest.approx(np.nanmean(head[m]))
+
+
+@pytest.mark.parametrize("hz", [10.0, 25.0])
+def test_an_id_switch_at_the_line_counts_once(hz):
+    """Car "a" (lane 2, 20 m/s) loses its id 0.3 s before x = 500 and comes back as "b" 0.3 s
+    after it; "c" ends before the line and nothing continues it; "d" starts after the line,
+    far from any ending track: neither is a crossing."""
+    t = np.round(np.arange(0.0, 60.0, 1.0 / hz), 6)
+    x = 300.0 + 20.0 * t  # at x = 500 at t = 10 s
+    a = t <= 9.7 + 1e-9
+    b = t >= 10.3 - 1e-9
+    c = t <= 30.0  # lane 1, ends at x = 360 + 6 * 30 = 480 (20 m before the line) and stops
+    d = (t >= 40.0) & (t <= 50.0)  # lane 3, starts at x = 520
+    rec = Recording.from_columns(
+        np.concatenate([t[a], t[b], t[c], t[d]]),
+        np.array(["a"] * a.sum() + ["b"] * b.sum() + ["c"] * c.sum() + ["d"] * d.sum()),
+        np.concatenate([x[a], x[b], 300.0 + 6.0 * t[c], 520.0 + 20.0 * (t[d] - 40.0)]),
+        np.concatenate([
+            np.full(a.sum() + b.sum(), LANE_Y["2"]), np.full(c.sum(), LANE_Y["1"]),
+            np.full(d.sum(), LANE_Y["3"]),
+        ]),  # fmt: skip
+    )
+    cr = detector_crossings(rec, straight_road(), AT)
+    assert len(cr) == 1
+    assert cr.time[0] == pytest.approx(10.0, abs=1e-6)
+    assert cr.speed[0] == pytest.approx(20.0, rel=1e-6)
+    assert rec.track_names[cr.track[0]] == "a"

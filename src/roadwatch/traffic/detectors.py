@@ -8,7 +8,9 @@ lie on either side of the line (in the lane's direction of travel) and whose int
 crossing point lies on the line; the crossing time is interpolated linearly between the two
 detections, so the figures do not depend on the frame rate, and the crossing's lane is the lane
 of the interpolated point (a vehicle changing lanes across the line counts once, in the lane it
-is in there). Vehicles of non-vehicle classes (pedestrians, bicycles) are not counted.
+is in there). Vehicles of non-vehicle classes (pedestrians, bicycles) are not counted. A
+vehicle whose id switches at the line (its track ends just before it, a new one starts just
+after it, where it would be) is counted once too (:func:`_switched_crossings`).
 
 Per lane and interval ``[t0 + k * interval_s, t0 + (k + 1) * interval_s)`` of the crossing times
 (:func:`lane_statistics`): vehicles, flow (veh/h), time-mean speed (arithmetic mean of the spot
@@ -37,6 +39,14 @@ HEAVY_CODES = np.array([CLASS_CODE[n] for n in ("TRUCK", "TRAILER", "BUS")], dty
 DEFAULT_INTERVAL_S = 60.0
 #: Default half length of a detector's line (m): wide enough for a six-lane carriageway.
 DEFAULT_HALF_LENGTH_M = 15.0
+#: An id switch at the line (one track ends before it, another starts after it) is one vehicle
+#: when the second starts at most this long after the first ends (s), this far beside it (m),
+#: and within this of where the first's speed would have taken it (m).
+SWITCH_GAP_S = 1.0
+SWITCH_LATERAL_M = 1.5
+SWITCH_ALONG_M = 5.0
+#: m: only tracks that end or start this close to the line are looked at (50 m/s x 1 s).
+SWITCH_REACH_M = 50.0
 #: Rows to each side of a crossing (the two around the line included) over which a speed is
 #: measured where the recording gives no velocity.
 SPOT_SAMPLES = 3
@@ -145,11 +155,79 @@ def detector_crossings(rec: Recording, lanes: LaneMap, det: VirtualDetector) -> 
     px = rec.x[k] + w * (rec.x[k + 1] - rec.x[k])
     py = rec.y[k] + w * (rec.y[k + 1] - rec.y[k])
     speed = spot_speeds(rec, k, w)
+    track, cls = rec.track[k], rec.cls[k]
+    sw = _switched_crossings(rec, along, across, det, set(track.tolist()))
+    if sw is not None:
+        time = np.concatenate([time, sw[0]])
+        px, py = np.concatenate([px, sw[1]]), np.concatenate([py, sw[2]])
+        speed = np.concatenate([speed, sw[3]])
+        track, cls = np.concatenate([track, sw[4]]), np.concatenate([cls, sw[5]])
     lane = lanes.locate(px, py).lane
     order = np.argsort(time, kind="stable")
-    return Crossings(
-        det, time[order], rec.track[k][order], lane[order], speed[order], rec.cls[k][order]
+    return Crossings(det, time[order], track[order], lane[order], speed[order], cls[order])
+
+
+def _switched_crossings(
+    rec: Recording, along: np.ndarray, across: np.ndarray, det: VirtualDetector, crossed: set
+) -> tuple[np.ndarray, ...] | None:
+    """Crossings hidden by an id switch at the line: a vehicle track that ends before the line
+    (without crossing it) and one that starts after it, at most :data:`SWITCH_GAP_S` later,
+    :data:`SWITCH_LATERAL_M` beside it and where the first's speed would have taken it, are
+    one vehicle; it crossed in between (time, position and speed interpolated). Each track
+    ends or starts at most one such pair, matched in order of the time gap. Returns (time, x,
+    y, speed, track, class) or None."""
+    offsets = rec.track_offsets
+    first, last = offsets[:-1], offsets[1:] - 1
+    has = last >= first
+    first, last = first[has], last[has]
+    tracks = np.flatnonzero(has)
+    vehicle = np.isin(rec.cls[first], VEHICLE_CODES)
+    fresh = np.array([t not in crossed for t in tracks.tolist()], dtype=bool) & vehicle
+    beside = np.abs(across) <= det.half_length_m
+    ends = np.flatnonzero(
+        fresh & (along[last] < 0.0) & (along[last] >= -SWITCH_REACH_M) & beside[last]
     )
+    starts = np.flatnonzero(
+        fresh & (along[first] >= 0.0) & (along[first] <= SWITCH_REACH_M) & beside[first]
+    )
+    if not len(ends) or not len(starts):
+        return None
+    e_row, s_row = last[ends], first[starts]
+    dt = rec.timestamp[s_row][None, :] - rec.timestamp[e_row][:, None]
+    # the ending track's speed at its last row: given, else over its last rows (0 for one row)
+    back = np.maximum(e_row - (SPOT_SAMPLES - 1), first[ends])
+    span = rec.timestamp[e_row] - rec.timestamp[back]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        measured = np.hypot(rec.x[e_row] - rec.x[back], rec.y[e_row] - rec.y[back]) / span
+    v = np.hypot(rec.vx[e_row], rec.vy[e_row])
+    v = np.where(np.isfinite(v), v, np.where(span > 0, measured, 0.0))
+    expect = along[e_row][:, None] + v[:, None] * dt
+    ok = (
+        (dt > 0)
+        & (dt <= SWITCH_GAP_S)
+        & (np.abs(across[s_row][None, :] - across[e_row][:, None]) <= SWITCH_LATERAL_M)
+        & (np.abs(along[s_row][None, :] - expect) <= SWITCH_ALONG_M)
+    )
+    pairs = sorted(zip(*np.nonzero(ok), strict=True), key=lambda ij: dt[ij])
+    used_e, used_s, out = set(), set(), []
+    for i, j in pairs:
+        if i in used_e or j in used_s:
+            continue
+        used_e.add(i)
+        used_s.add(j)
+        a, b = int(e_row[i]), int(s_row[j])
+        w = -along[a] / (along[b] - along[a])
+        t = rec.timestamp[a] + w * (rec.timestamp[b] - rec.timestamp[a])
+        x = rec.x[a] + w * (rec.x[b] - rec.x[a])
+        y = rec.y[a] + w * (rec.y[b] - rec.y[a])
+        speed = math.hypot(rec.x[b] - rec.x[a], rec.y[b] - rec.y[a]) / (
+            rec.timestamp[b] - rec.timestamp[a]
+        )
+        out.append((t, x, y, speed, rec.track[a], rec.cls[a]))
+    if not out:
+        return None
+    cols = list(zip(*out, strict=True))
+    return tuple(np.asarray(c) for c in cols)
 
 
 def lane_statistics(
