@@ -237,6 +237,16 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
     last = page.eval_on_selector("#incidents th:last-child", "h => h.getBoundingClientRect().right")
     assert last <= 1280
     page.screenshot(path=str(screenshots / "dashboard-1280.png"))
+    for width, height in ((1280, 720), (1920, 1080)):  # no horizontal scroll, nothing outside
+        page.set_viewport_size({"width": width, "height": height})
+        page.wait_for_timeout(200)
+        over = page.evaluate(
+            """() => [document.documentElement.scrollWidth, innerWidth,
+                [...document.querySelectorAll('#app *')].filter(e => e.offsetParent !== null
+                  && e.getBoundingClientRect().right > innerWidth + 1).map(e => e.id || e.tagName)]"""
+        )
+        assert over[0] <= over[1] and over[2] == [], (width, over)
+        page.screenshot(path=str(screenshots / f"dashboard-{width}x{height}.png"))
     page.set_viewport_size({"width": 1400, "height": 900})
 
     page.click(f"#incidents tr[data-id={json.dumps(eid)}]")
