@@ -185,10 +185,13 @@ def test_an_id_switch_at_the_line_counts_once(hz):
         np.concatenate([t[a], t[b], t[c], t[d]]),
         np.array(["a"] * a.sum() + ["b"] * b.sum() + ["c"] * c.sum() + ["d"] * d.sum()),
         np.concatenate([x[a], x[b], 300.0 + 6.0 * t[c], 520.0 + 20.0 * (t[d] - 40.0)]),
-        np.concatenate([
-            np.full(a.sum() + b.sum(), LANE_Y["2"]), np.full(c.sum(), LANE_Y["1"]),
-            np.full(d.sum(), LANE_Y["3"]),
-        ]),  # fmt: skip
+        np.concatenate(
+            [
+                np.full(a.sum() + b.sum(), LANE_Y["2"]),
+                np.full(c.sum(), LANE_Y["1"]),
+                np.full(d.sum(), LANE_Y["3"]),
+            ]
+        ),
     )
     cr = detector_crossings(rec, straight_road(), AT)
     assert len(cr) == 1
