@@ -156,11 +156,5 @@ def _detector(model: Path | None, cfg: object):
         return None
     from roadwatch.vision import demo_model_path
 
-    v = cfg.vision  # type: ignore[attr-defined]
-    det = OnnxDetector(
-        model or demo_model_path(),
-        imgsz=v.imgsz or None,
-        score_threshold=v.decode_confidence,
-        iou_threshold=v.nms_iou,
-    )
+    det = OnnxDetector.for_verifier(model or demo_model_path(), cfg.vision)  # type: ignore[attr-defined]
     return det.detect

@@ -60,10 +60,7 @@ def apply_vision(
         err_console.print(
             f"note: using the demo model {model.name} (trained on synthetic images only)"
         )
-    v = cfg.vision
-    det = OnnxDetector(
-        model, imgsz=v.imgsz or None, score_threshold=v.decode_confidence, iou_threshold=v.nms_iou
-    )
+    det = OnnxDetector.for_verifier(model, cfg.vision)
     res = run_hybrid(
         rec, lane_map, cfg, detector=det.detect, images=source, mode=mode, rule_events=rule_events
     )

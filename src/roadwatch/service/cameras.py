@@ -203,13 +203,7 @@ class SiteVision:
             if self._detector is None:
                 from roadwatch.vision.onnx_detector import OnnxDetector
 
-                v = self.config
-                self._detector = OnnxDetector(
-                    self.model,
-                    imgsz=v.imgsz or None,
-                    score_threshold=v.decode_confidence,
-                    iou_threshold=v.nms_iou,
-                )
+                self._detector = OnnxDetector.for_verifier(self.model, self.config)
             return self._detector
 
     def warm_up(self) -> None:

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from roadwatch.config import VisionConfig
 from roadwatch.errors import InputError
 from roadwatch.vision.decode import (
     DEFAULT_IOU_THRESHOLD,
@@ -102,6 +103,17 @@ class OnnxDetector:
     (default: the cores this process may use); ``spin``: let them busy-wait between operators
     (see :func:`session_options`).
     """
+
+    @classmethod
+    def for_verifier(cls, model_path: str | Path, vision: VisionConfig) -> OnnxDetector:
+        """The verifier's detector as ``[vision]`` sets it up: input size (0: the model's
+        own), the decoding score and the NMS overlap (the one place this is built)."""
+        return cls(
+            model_path,
+            imgsz=vision.imgsz or None,
+            score_threshold=vision.decode_confidence,
+            iou_threshold=vision.nms_iou,
+        )
 
     def __init__(
         self,
