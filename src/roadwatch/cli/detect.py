@@ -71,8 +71,7 @@ def detect(
     from roadwatch.io.events import write_events
     from roadwatch.io.lanes import read_lanes
     from roadwatch.pipeline.detect import detect as run_detect
-    from roadwatch.pipeline.detect import iter_frames
-    from roadwatch.pipeline.stream import StreamDetector
+    from roadwatch.pipeline.detect import run_stream
 
     if config is not None and preset is not None:
         raise typer.BadParameter("give --config or --preset, not both")
@@ -99,14 +98,9 @@ def detect(
     with progress:
         task = progress.add_task("detect", total=1.0)
         if stream:
-            det = StreamDetector(lane_map, cfg)
-            n = max(rec.n_frames, 1)
-            for k, (t, cols) in enumerate(iter_frames(rec)):
-                ids = cols.pop("track_id")
-                det.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
-                if k % 256 == 0:
-                    progress.update(task, completed=k / n)
-            events = det.finish()
+            events = run_stream(
+                rec, lane_map, cfg, progress=lambda f: progress.update(task, completed=f)
+            )
         else:
             events = run_detect(
                 rec, lane_map, cfg, progress=lambda f: progress.update(task, completed=f)

@@ -675,18 +675,27 @@ def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]
         yield t, cols
 
 
+#: Frames between two ``progress`` calls of :func:`run_stream`.
+PROGRESS_EVERY = 256
+
+
 def run_stream(
     rec: Recording,
     lanes: LaneMap,
     config: Config | None = None,
     on_update: Callable[[float, list[Event]], None] | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> list[Event]:
     """Feed a recording frame by frame into a :class:`StreamDetector`; returns the final events.
-    ``on_update(frame_time, updates)`` is called for frames with updates."""
+    ``on_update(frame_time, updates)`` is called for frames with updates, ``progress(fraction)``
+    every :data:`PROGRESS_EVERY` frames."""
     det = StreamDetector(lanes, config)
-    for t, cols in iter_frames(rec):
+    n = max(rec.n_frames, 1)
+    for k, (t, cols) in enumerate(iter_frames(rec)):
         ids = cols.pop("track_id")
         up = det.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
         if up and on_update is not None:
             on_update(t, up)
+        if progress is not None and k % PROGRESS_EVERY == 0:
+            progress(k / n)
     return det.finish()
