@@ -282,6 +282,15 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
         "#inc-history tbody tr td:nth-child(2)", "els => els.map(e => e.textContent)"
     )
     assert changes[-1] == "acknowledged"
+    # the timeline: every version in time order, the acknowledgement with its note last of them
+    items = page.eval_on_selector_all(
+        "#inc-timeline li", "els => els.map(e => [e.dataset.kind, e.textContent])"
+    )
+    versions = [text for kind, text in items if kind != "delivery"]
+    assert len(versions) == len(changes) and "acknowledged" in versions[-1]
+    assert '"crew informed"' in versions[-1]
+    stamps = [text.split(" · ")[0] for _, text in items]
+    assert stamps == sorted(stamps)
     # the time from the first version to the acknowledgement, from the history's wall times
     hist = service.request("GET", f"/api/v1/events/{eid}/history")["history"]
     iso = [dt.datetime.fromisoformat(h["updated_at"].replace("Z", "+00:00")) for h in hist]

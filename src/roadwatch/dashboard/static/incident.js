@@ -122,6 +122,18 @@ export function alertText(version) {
   return a.sent ? "sent" : `held: ${a.reason ?? "by the alert rules"}`;
 }
 
+/** One list in time order (wall clock, ISO 8601): every version (detection, changes, operator
+ * actions) and every delivery that went through, as [time, text, kind]. */
+export function timeline(history, deliveries) {
+  const rows = history.map((v) => [v.updated_at, `v${v.version} ${v.change}`
+    + (v.operator && ["acknowledged", "closed", "false_alarm"].includes(v.change) && v.operator.note
+      ? ` — "${v.operator.note}"` : ""), v.change]);
+  for (const d of deliveries) {
+    if (d.delivered_at) rows.push([d.delivered_at, `v${d.version} delivered to ${d.sink}`, "delivery"]);
+  }
+  return rows.sort((a, b) => (a[0] < b[0] ? -1 : a[0] > b[0] ? 1 : 0));
+}
+
 export function responseTimes(history) {
   if (!history.length) return { ack: null, clear: null };
   const t0 = Date.parse(history[0].updated_at);
@@ -222,6 +234,13 @@ export class IncidentPage {
     el.textContent = `raised ${h.history[0]?.updated_at ?? "-"}; acknowledged after `
       + `${times.ack === null ? "-" : age(times.ack)}; cleared (ended / closed / false alarm) after `
       + `${times.clear === null ? "-" : age(times.clear)}`;
+    this.root.querySelector("#inc-timeline").replaceChildren(...timeline(h.history, d.deliveries)
+      .map(([at, text, kind]) => {
+        const li = document.createElement("li");
+        li.dataset.kind = kind;
+        li.textContent = `${at} · ${text}`;
+        return li;
+      }));
     fillTable(this.root.querySelector("#inc-deliveries tbody"), d.deliveries.length
       ? d.deliveries.map((x) => [x.sink, String(x.version), x.status, String(x.attempts),
         x.delivered_at || "-", x.last_error || "-"])
