@@ -24,6 +24,15 @@ def _deliveries(client, event_id: str) -> list[dict]:
     return client.get(f"/api/v1/events/{event_id}/deliveries").json()["deliveries"]
 
 
+def _failed(client, sink: str) -> bool:
+    """Whether some delivery to ``sink`` has failed at least once so far."""
+    for e in client.get("/api/v1/events").json()["events"]:
+        for d in _deliveries(client, e["id"]):
+            if d["sink"] == sink and d["status"] == "failed":
+                return True
+    return False
+
+
 def _broker_up() -> bool:
     try:
         with socket.create_connection(BROKER, timeout=1):
@@ -228,7 +237,10 @@ def test_versions_arrive_in_order_through_outages(server_factory, scenarios, tmp
         broker.stop()  # the broker and the webhook go away in the middle of the burst
         hook.down = True
         post_all(c, "s", frames[100:])
-        time.sleep(2.5)  # rows fail and back off while they are away
+        # rows fail and back off while they are away: wait until an MQTT one has (under load the
+        # dispatcher may not have tried yet after a fixed sleep)
+        wait_for(lambda: _failed(c, "mqtt"), 30)
+        time.sleep(1.0)
         broker.start()
         hook.down = False
         # ending the stream now writes the last versions while earlier ones are backing off
