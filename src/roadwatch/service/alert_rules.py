@@ -228,7 +228,9 @@ class AlertGate:
         self._held: dict[str, str | None] = {}
         self._alerted: list[tuple[str, float, float, float]] = []  # type, x, y, wall time
 
-    def route(self, incident_id: str, event: dict[str, Any], sinks: Sequence[str], now: float):
+    def route(
+        self, incident_id: str, event: dict[str, Any], sinks: Sequence[str], now: float
+    ) -> tuple[list[str], dict[str, Any]]:
         """The sinks this version goes to and the mark it carries (``event["alert"]``)."""
         r = self.rules
         if incident_id not in self._held:
@@ -241,6 +243,7 @@ class AlertGate:
             return [], {"sent": False, "reason": why}
         out = r.sinks_for(event, sinks)
         if out and r.cooldown_s > 0:
+            self._alerted = [a for a in self._alerted if now - a[3] < r.cooldown_s]
             self._alerted.append((str(event.get("type")), _f(event, "x"), _f(event, "y"), now))
         return out, {"sent": bool(out)} if out else {"sent": False, "reason": "no sink takes it"}
 

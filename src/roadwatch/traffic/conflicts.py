@@ -261,9 +261,8 @@ def _crossing_time(t: np.ndarray, pos: np.ndarray, p: float) -> float:
 def _lane_run(rec: Recording, feat: Features, row: int, lane: int, forward: bool) -> np.ndarray:
     """The rows of ``row``'s track in ``lane`` without a break, from ``row`` on (``forward``)
     or up to it, in time order."""
-    tr = rec.track
-    lo = int(np.searchsorted(tr, tr[row], side="left"))
-    hi = int(np.searchsorted(tr, tr[row], side="right"))
+    tr = int(rec.track[row])
+    lo, hi = int(rec.track_offsets[tr]), int(rec.track_offsets[tr + 1])
     rows = np.arange(row, hi) if forward else np.arange(row, lo - 1, -1)
     off = np.flatnonzero(feat.lane[rows] != lane)
     rows = rows[: off[0]] if len(off) else rows

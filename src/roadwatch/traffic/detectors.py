@@ -156,7 +156,7 @@ def detector_crossings(rec: Recording, lanes: LaneMap, det: VirtualDetector) -> 
     py = rec.y[k] + w * (rec.y[k + 1] - rec.y[k])
     speed = spot_speeds(rec, k, w)
     track, cls = rec.track[k], rec.cls[k]
-    sw = _switched_crossings(rec, along, across, det, set(track.tolist()))
+    sw = _switched_crossings(rec, along, across, det, track)
     if sw is not None:
         time = np.concatenate([time, sw[0]])
         px, py = np.concatenate([px, sw[1]]), np.concatenate([py, sw[2]])
@@ -168,7 +168,7 @@ def detector_crossings(rec: Recording, lanes: LaneMap, det: VirtualDetector) -> 
 
 
 def _switched_crossings(
-    rec: Recording, along: np.ndarray, across: np.ndarray, det: VirtualDetector, crossed: set
+    rec: Recording, along: np.ndarray, across: np.ndarray, det: VirtualDetector, crossed: np.ndarray
 ) -> tuple[np.ndarray, ...] | None:
     """Crossings hidden by an id switch at the line: a vehicle track that ends before the line
     (without crossing it) and one that starts after it, at most :data:`SWITCH_GAP_S` later,
@@ -182,7 +182,7 @@ def _switched_crossings(
     first, last = first[has], last[has]
     tracks = np.flatnonzero(has)
     vehicle = np.isin(rec.cls[first], VEHICLE_CODES)
-    fresh = np.array([t not in crossed for t in tracks.tolist()], dtype=bool) & vehicle
+    fresh = ~np.isin(tracks, crossed) & vehicle  # ``crossed``: tracks that cross by themselves
     beside = np.abs(across) <= det.half_length_m
     ends = np.flatnonzero(
         fresh & (along[last] < 0.0) & (along[last] >= -SWITCH_REACH_M) & beside[last]
