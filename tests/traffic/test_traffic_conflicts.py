@@ -84,6 +84,7 @@ def test_braking_approach_gives_its_minimum_ttc_drac_and_tet(hz):
     ttc = np.where(dv > 0, gap / np.where(dv > 0, dv, 1.0), np.inf)
     assert c.type == "rear_end" and (c.follower, c.leader) == ("f", "l")
     assert c.min_ttc_s == pytest.approx(ttc.min(), abs=0.02)
+    assert c.min_ttc_s == pytest.approx(c.gap_m / c.closing_mps)  # the row's own two values
     # the minimum is flat: the TTC at the reported time is the minimum
     assert ttc[np.searchsorted(tt, c.time)] == pytest.approx(ttc.min(), abs=0.02)
     assert c.max_drac_mps2 == pytest.approx((dv**2 / (2 * gap)).max(), rel=0.02)

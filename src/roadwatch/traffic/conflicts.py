@@ -60,7 +60,8 @@ class Conflict:
     """One conflict (one pair and encounter). ``time`` s, ``x, y`` m (midway between the two
     vehicles at the minimum TTC), ``lane_id`` the follower's lane there; ``start_s`` /
     ``end_s`` the encounter's first and last frame; ``pet_s``, ``mttc_s`` NaN where not
-    defined; ``tet_s`` s, ``tit_s2`` s2; ``closing_mps`` and ``gap_m`` at the minimum TTC."""
+    defined; ``tet_s`` s, ``tit_s2`` s2; ``gap_m`` and ``closing_mps`` at the minimum TTC, smoothed
+    as the TTC is (``min_ttc_s`` = ``gap_m / closing_mps`` while closing)."""
 
     type: str
     severity: str
@@ -87,8 +88,9 @@ class Encounters:
     """Every encounter of a recording, one entry each (columns of equal length): ``follower``,
     ``leader`` (row indices of their first frame), ``first`` / ``last`` (row of the first /
     last frame, follower side), ``at_min`` (row of the minimum TTC), ``min_ttc_s``,
-    ``max_drac_mps2``, ``min_mttc_s``, ``tet_s``, ``tit_s2`` and ``lane_change`` (either
-    vehicle changed lanes just before)."""
+    ``max_drac_mps2``, ``min_mttc_s``, ``tet_s``, ``tit_s2``, ``lane_change`` (either
+    vehicle changed lanes just before), and the smoothed ``gap_m`` and ``closing_mps`` at the
+    minimum TTC (the two it is computed from)."""
 
     first: np.ndarray
     last: np.ndarray
@@ -101,6 +103,8 @@ class Encounters:
     tet_s: np.ndarray
     tit_s2: np.ndarray
     lane_change: np.ndarray
+    gap_m: np.ndarray
+    closing_mps: np.ndarray
 
     def __len__(self) -> int:
         return len(self.first)
@@ -243,6 +247,8 @@ def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
         tet_s=tet,
         tit_s2=tit,
         lane_change=changed,
+        gap_m=gap[at_min_local],
+        closing_mps=dv[at_min_local],
     )
 
 
@@ -346,8 +352,8 @@ def conflicts(feat: Features, rec: Recording, cfg: SafetyConfig) -> list[Conflic
                 mttc_s=float(enc.min_mttc_s[k]),
                 tet_s=float(enc.tet_s[k]),
                 tit_s2=float(enc.tit_s2[k]),
-                gap_m=float(feat.ctx.gap_m[r]),
-                closing_mps=float(feat.ctx.closing_mps[r]),
+                gap_m=float(enc.gap_m[k]),
+                closing_mps=float(enc.closing_mps[k]),
                 start_s=float(fr.t[enc.first[k]]),
                 end_s=float(fr.t[enc.last[k]]),
             )
