@@ -74,7 +74,9 @@ def test_three_instances_share_sites_and_take_over_a_killed_one(
     alive = [s for s in servers if s is not victim]
     t_kill = time.monotonic()
     new_owner = wait_for(lambda: _owner(alive, "s"), timeout=15, every=0.2)
-    assert time.monotonic() - t_kill <= 10.0
+    took = time.monotonic() - t_kill
+    print(f"\nsite s taken over {took:.2f} s after its instance was killed")
+    assert took <= 10.0
     assert _health(new_owner)["s"]["processed_by"] not in (None, victim_token)
     for sid in SITES:
         rest = frames[sid][half[sid] :]
