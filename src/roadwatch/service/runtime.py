@@ -161,8 +161,7 @@ class Service:
             old.lost = True
         old.stop(timeout=30.0 if graceful else 5.0)
         self.owned.discard(sid)
-        spec = next(s for s in self.settings.sites if s.id == sid)
-        self.sites[sid] = self._runner(spec)  # accepts frames; another instance processes them
+        self.sites[sid] = self._runner(old.spec)  # accepts frames; another instance processes them
         self.leases.release(f"site:{sid}")
         log.warning("site %s: no longer processed here (%s)", sid, why)
 
