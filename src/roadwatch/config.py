@@ -402,13 +402,13 @@ class Config:
     vision: VisionConfig
     name: str = "custom"
 
-    def with_(self, **sections: dict[str, Any] | Any) -> Config:
+    def with_(self, **sections: Any) -> Config:
         """A copy with some keys changed: ``cfg.with_(accident={"ttc_s": 0.5})`` (validated)."""
         data = self.as_dict()
         for sec, values in sections.items():
             if sec not in data:
                 raise InputError(f"unknown section [{sec}]", source=self.name, field=sec)
-            if is_dataclass(values):
+            if is_dataclass(values) and not isinstance(values, type):
                 values = dataclasses.asdict(values)
             data[sec].update(values)
         return _build(data, source=self.name, name=self.name)

@@ -95,13 +95,14 @@ class Event:
         if not isinstance(tids, list):
             raise fail("track_ids", f"expected a list, got {tids!r}")
 
-        def num(key: str, *, optional: bool = False) -> float | None:
+        def num(key: str) -> float:
             v = obj.get(key)
-            if v is None and optional:
-                return None
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise fail(key, f"expected a finite number, got {v!r}")
             return float(v)
+
+        def opt_num(key: str) -> float | None:
+            return None if obj.get(key) is None else num(key)
 
         status = obj.get("status", "confirmed")
         if status not in STATUSES:
@@ -109,7 +110,7 @@ class Event:
         start, end = num("start_time"), num("end_time")
         if end < start:
             raise fail("end_time", f"end_time {end} is before start_time {start}")
-        conf = num("confidence", optional=True)
+        conf = opt_num("confidence")
         if conf is not None and not 0.0 <= conf <= 1.0:
             raise fail("confidence", f"must be within 0..1, got {conf}")
         sources = obj.get("sources") or []
@@ -124,9 +125,9 @@ class Event:
             end_time=end,
             x=num("x"),
             y=num("y"),
-            detected_time=num("detected_time", optional=True),
+            detected_time=opt_num("detected_time"),
             status=status,
-            candidate_time=num("candidate_time", optional=True),
+            candidate_time=opt_num("candidate_time"),
             lane_id=None if lane is None else str(lane),
             confidence=conf,
             sources=tuple(str(s) for s in sources),

@@ -242,9 +242,12 @@ class KinematicsState:
         """Add one sample per slot (distinct slots) and return the kinematics of these samples."""
         cfg = self.cfg
         n = len(slots)
-        use_given = cfg.use_given_velocity and vx_given is not None and vy_given is not None
-        vxg = _f64(vx_given) if use_given else np.full(n, np.nan)
-        vyg = _f64(vy_given) if use_given else vxg
+        if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
+            use_given = True
+            vxg, vyg = _f64(vx_given), _f64(vy_given)
+        else:
+            use_given = False
+            vxg = vyg = np.full(n, np.nan)
         out = np.empty((6, n))
         brk = np.empty(n, dtype=np.bool_)
         _stream_update(

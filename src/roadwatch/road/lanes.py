@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numba import njit
@@ -234,7 +234,7 @@ class Lane:
 
     def with_changes(self, **changes: Any) -> Lane:
         """A copy with some fields replaced (validated again)."""
-        values = {
+        values: dict[str, Any] = {
             "lane_id": self.lane_id,
             "width": self.width,
             "kind": self.kind,
@@ -649,6 +649,12 @@ class LaneMap:
 
     # -- neighbours ------------------------------------------------------------------------
 
+    @overload
+    def neighbours(self, i: int, s: None = None) -> tuple[int, int]: ...
+
+    @overload
+    def neighbours(self, i: int, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
     def neighbours(
         self, i: int, s: float | np.ndarray | None = None
     ) -> tuple[int, int] | tuple[np.ndarray, np.ndarray]:
@@ -665,7 +671,8 @@ class LaneMap:
         else:
             probe_s = np.asarray(s, dtype=np.float64)
         offset = lane.width / 2.0 + NEIGHBOUR_PROBE_M
-        out = []
+        counted: list[int] = []
+        per_s: list[np.ndarray] = []
         for side in (1.0, -1.0):
             px, py = lane.point_at(probe_s, side * offset)
             where = self.locate(px, py)
@@ -677,10 +684,12 @@ class LaneMap:
             j = np.where(ok, j, -1).astype(np.int32)
             if s is None:
                 valid = j[j >= 0]
-                out.append(int(np.bincount(valid).argmax()) if len(valid) else -1)
+                counted.append(int(np.bincount(valid).argmax()) if len(valid) else -1)
             else:
-                out.append(j)
-        return out[0], out[1]
+                per_s.append(j)
+        if s is None:
+            return counted[0], counted[1]
+        return per_s[0], per_s[1]
 
     @cached_property
     def neighbour_table(self) -> np.ndarray:
