@@ -186,7 +186,7 @@ def parse_rules(doc: Any) -> AlertRules:
     for k, z in enumerate(_list(doc, "ignore")):
         where = f"alerts.ignore[{k}]"
         _only(z, ("polygon", "types"), where)
-        poly = z.get("polygon")
+        poly = z.get("polygon") or ()
         try:
             pts = tuple((float(p[0]), float(p[1])) for p in poly)
         except (TypeError, ValueError, IndexError):

@@ -132,7 +132,7 @@ class Api:
     # ------------------------------------------------------------------ contract section 5
     async def health(self, request: Request) -> Response:
         svc = self.svc
-        sites = {
+        sites: dict[str, dict[str, Any]] = {
             sid: {"last_timestamp": s.last_accepted, "frames": s.frames}
             for sid, s in svc.sites.items()
         }
@@ -285,12 +285,12 @@ class Api:
             return bad
         store, notifier = self.svc.store, self.svc.notifier
         last = request.headers.get("last-event-id")
-        cursor = None
+        cursor: int
         if last:
             eid, _, ver = last.strip().rpartition(":")
             seq = await run_in_threadpool(store.seq_of, eid, int(ver)) if ver.isdigit() else None
             cursor = seq if seq is not None else 0  # unknown id: everything (at least once)
-        if cursor is None:
+        else:
             cursor = await run_in_threadpool(store.last_seq)
 
         async def gen() -> AsyncIterator[bytes]:

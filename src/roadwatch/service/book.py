@@ -28,7 +28,7 @@ from typing import Any
 
 from roadwatch.errors import InputError
 from roadwatch.events import Event
-from roadwatch.pipeline.jams import UPDATE_KEY
+from roadwatch.pipeline.events import UPDATE_KEY
 from roadwatch.pipeline.stitch import merge_continued
 
 #: Operator states and the states each may follow (None: no operator action yet).
@@ -221,11 +221,11 @@ class EventBook:
                 )
                 inc.parts[k] = Part(ev, prev.ended or ended)
                 continue
-            inc = self._joins(ev)
-            if inc is not None:
-                if inc.id not in touched:
-                    touched[inc.id] = (inc, inc.content(), inc.active)
-                inc.parts.append(Part(ev, ev.status == "withdrawn"))
+            joined = self._joins(ev)
+            if joined is not None:
+                if joined.id not in touched:
+                    touched[joined.id] = (joined, joined.content(), joined.active)
+                joined.parts.append(Part(ev, ev.status == "withdrawn"))
                 continue
             inc = Incident(
                 id=uuid.uuid4().hex[:16],

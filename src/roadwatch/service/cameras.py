@@ -158,10 +158,7 @@ def window_recording(bodies: Sequence[dict[str, Any]]) -> Recording | None:
     if not cols:
         return None
     cat = lambda k: np.concatenate([c[k] for c in cols])  # noqa: E731
-    floats = {k: cat(k) for k in ("length", "width")}
-    for key in ("yaw", "vx", "vy", "score"):
-        if all(key in c for c in cols):
-            floats[key] = cat(key)
+    opt = lambda k: cat(k) if all(k in c for c in cols) else None  # noqa: E731
     from roadwatch.classes import CLASS_NAMES
 
     return Recording.from_columns(
@@ -170,7 +167,12 @@ def window_recording(bodies: Sequence[dict[str, Any]]) -> Recording | None:
         cat("x"),
         cat("y"),
         classes=np.array(CLASS_NAMES, dtype=object)[cat("cls")],
-        **floats,
+        length=cat("length"),
+        width=cat("width"),
+        yaw=opt("yaw"),
+        vx=opt("vx"),
+        vy=opt("vy"),
+        score=opt("score"),
     )
 
 

@@ -97,7 +97,8 @@ def _fast_frame(doc: Any, max_id: int = MAX_TRACK_ID_CHARS) -> Frame | None:
     it, or names what is wrong. Never accepts what that check refuses."""
     if type(doc) is not dict or not doc.keys() <= _FRAME_KEYS:
         return None
-    t, objs = doc.get("timestamp"), doc.get("objects")
+    t: Any = doc.get("timestamp")  # a JSON value: its type is checked next
+    objs = doc.get("objects")
     if type(t) not in _NUMBER_TYPES or type(objs) is not list or not math.isfinite(t):
         return None
     if objs and set(map(type, objs)) != {dict}:

@@ -100,7 +100,11 @@ class Service:
         for d in self.dispatchers:
             self.notifier.threads.append(d.wake)
             if self.shared:
-                d.gate = lambda sink=d.sink: self.leases.held(f"sink:{sink}")
+
+                def gate(sink: str = d.sink) -> bool:
+                    return self.leases.held(f"sink:{sink}")
+
+                d.gate = gate
         self.on_stop: list[Callable[[], None]] = []
         self._lease_thread = threading.Thread(target=self._lease_loop, name="leases", daemon=True)
 

@@ -186,7 +186,12 @@ def load_service_toml(path: Path, preset: str | None) -> tuple[dict[str, Any], l
             raise InputError(
                 "unknown or command-line-only key", source=path, field=f"service.{key}"
             )
-        want = {"int": int, "float": (int, float), "bool": bool, "str": str}
+        want: dict[str, type | tuple[type, ...]] = {
+            "int": int,
+            "float": (int, float),
+            "bool": bool,
+            "str": str,
+        }
         kind = str(SERVICE_KEYS[key]).split(" ")[0].replace("|", "").strip()
         ok = want.get(kind, str)
         if isinstance(value, bool) != (kind == "bool") or not isinstance(value, ok):

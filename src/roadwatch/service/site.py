@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import cloudpickle
+import numpy as np
 
 from roadwatch.pipeline.detect import StreamDetector
 from roadwatch.service.alert_rules import AlertGate, AlertRules, parse_rules
@@ -249,7 +250,7 @@ class SiteRunner:
         lane = self.spec.lanes.lanes[0]
         x0, y0 = (float(v) for v in lane.xy[0])
         for k in range(WARM_UP_FRAMES):
-            det.push(k * 0.1, ["a", "b"], [x0, x0 + 30.0], [y0, y0])
+            det.push(k * 0.1, ["a", "b"], np.array([x0, x0 + 30.0]), np.array([y0, y0]))
         if self.vision is not None:  # the verifier's model, before the first candidate
             self.vision.warm_up()
 

@@ -453,7 +453,8 @@ class Store:
     ) -> list[dict[str, Any]]:
         """Current versions, oldest change first; ``since`` an ISO 8601 UTC time (updated at or
         after it)."""
-        where, params = [], []
+        where: list[str] = []
+        params: list[str | int] = []
         for col, val in (("site", site), ("type", type), ("status", status)):
             if val is not None:
                 where.append(f"{col} = ?")
