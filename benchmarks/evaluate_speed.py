@@ -23,17 +23,24 @@ def _events(rng: np.random.Generator) -> tuple[list[Event], list[Event]]:
     starts = np.sort(rng.uniform(0, HOURS * 3600, N_EVENTS))
     xs = rng.uniform(0, 2000, (2, N_EVENTS))
     truth = [
-        Event("speeding", (f"v{i}",), float(s), float(s + 5), float(xs[0, i]), 0.0)
+        Event(
+            type="speeding",
+            track_ids=(f"v{i}",),
+            start_time=float(s),
+            end_time=float(s + 5),
+            x=float(xs[0, i]),
+            y=0.0,
+        )
         for i, s in enumerate(starts)
     ]
     pred = [
         Event(
-            "speeding",
-            (f"v{i}",),
-            float(s + 1),
-            float(s + 7),
-            float(xs[1, i]),
-            0.0,
+            type="speeding",
+            track_ids=(f"v{i}",),
+            start_time=float(s + 1),
+            end_time=float(s + 7),
+            x=float(xs[1, i]),
+            y=0.0,
             confidence=float(rng.uniform()),
             detected_time=float(s + 2),
         )

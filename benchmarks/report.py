@@ -38,12 +38,12 @@ def placed_events(rec, n: int) -> list[Event]:
     t = float(rec.frame_times[k])
     return [
         Event(
-            "speeding",
-            (str(rec.track_id[r]),),
-            t - 2.0,
-            t,
-            float(rec.x[r]),
-            float(rec.y[r]),
+            type="speeding",
+            track_ids=(str(rec.track_id[r]),),
+            start_time=t - 2.0,
+            end_time=t,
+            x=float(rec.x[r]),
+            y=float(rec.y[r]),
             detected_time=t,
         )
         for r in rows

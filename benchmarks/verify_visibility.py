@@ -85,12 +85,12 @@ def main() -> int:
                 continue
             for ev in (e for e in sc.truth if e.type == "accident" and e.counts):
                 cand_ev = Event(
-                    "accident",
-                    ev.track_ids,
-                    ev.start_time,
-                    ev.start_time + a.delay,
-                    ev.x,
-                    ev.y,
+                    type="accident",
+                    track_ids=ev.track_ids,
+                    start_time=ev.start_time,
+                    end_time=ev.start_time + a.delay,
+                    x=ev.x,
+                    y=ev.y,
                     detected_time=ev.start_time + a.delay,
                     candidate_time=ev.start_time + a.delay,
                     status="confirmed",

@@ -17,12 +17,12 @@ BASE = {
 
 def test_round_trip_keeps_optional_fields():
     ev = Event(
-        "near_miss",
-        ("7",),
-        1.0,
-        2.0,
-        5.0,
-        6.0,
+        type="near_miss",
+        track_ids=("7",),
+        start_time=1.0,
+        end_time=2.0,
+        x=5.0,
+        y=6.0,
         detected_time=1.4,
         status="candidate",
         candidate_time=1.2,

@@ -46,7 +46,7 @@ class InputConfig:
     min_score: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class KinematicsConfig:
     """Velocity, speed and acceleration per track (causal fixed-window regression).
 
@@ -76,7 +76,7 @@ class LanesConfig:
     leader_lateral_margin_m: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class AccidentConfig:
     """Accidents: the paper's six rules, crash evidence, missed impacts and lateral contact.
 
@@ -152,7 +152,7 @@ class AccidentConfig:
     confidence: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class StandingConfig:
     """Standing vehicles: speed below ``speed_mps`` held for ``min_s`` (gaps in the condition up
     to ``tolerance_s`` do not break it); once stopped, a vehicle stays stopped until it reaches
@@ -195,7 +195,7 @@ class StandingConfig:
     merge_wait_max_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class BreakdownConfig:
     """Breakdowns: standing for ``min_s``, on the shoulder, or in a driving lane with nothing
     ahead explaining the stop for ``min_s`` (see :class:`StandingConfig`) and no jam around
@@ -217,7 +217,7 @@ class BreakdownConfig:
     confidence: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TrafficJamConfig:
     """Traffic jams per carriageway: at least ``min_vehicles`` on its driving lanes with a mean
     speed below ``speed_kmh``, or (``queues``) at least ``min_vehicles`` of them queued
@@ -243,7 +243,7 @@ class TrafficJamConfig:
     update_every_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SpeedingConfig:
     """Speeding: faster than the limit plus ``tolerance_kmh`` for ``min_s``. The limit is the
     lane's ``speed_limit`` where ``use_lane_limit`` and the lane has one, else ``limit_kmh``."""
@@ -257,7 +257,7 @@ class SpeedingConfig:
     confidence: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class WrongWayConfig:
     """Wrong-way drivers: faster than ``min_speed_kmh`` with the velocity more than
     ``min_angle_deg`` away from the lane's direction of travel, the box centre at least
@@ -285,7 +285,7 @@ class WrongWayConfig:
     continue_gate_mps: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class NearMissConfig:
     """Near misses: TTC to the leader at most ``ttc_s`` while closing faster than
     ``min_closing_mps`` with the follower faster than ``min_speed_kmh``. Raised as a candidate,
@@ -301,7 +301,7 @@ class NearMissConfig:
     confidence: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SafetyConfig:
     """Surrogate safety measures (:mod:`roadwatch.traffic.conflicts`, docs/safety.md).
 
@@ -331,7 +331,7 @@ class SafetyConfig:
     medium_ttc_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PedestrianConfig:
     """Pedestrians on a driving or ramp lane (and the shoulder with ``include_shoulder``) for
     ``min_s``."""
@@ -343,7 +343,7 @@ class PedestrianConfig:
     confidence: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class VisionConfig:
     """The image verifier (:mod:`roadwatch.vision.verify`) and the hybrid detector.
 
@@ -383,7 +383,7 @@ class VisionConfig:
     site_hold_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Config:
     """The whole detector configuration; ``name`` is the preset or file it came from."""
 

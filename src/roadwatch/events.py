@@ -23,7 +23,7 @@ EVENT_TYPES: tuple[str, ...] = (
 STATUSES: tuple[str, ...] = ("confirmed", "candidate", "withdrawn")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Event:
     """One event. Times in s on the recording's clock, ``x, y`` in m in the map frame.
 

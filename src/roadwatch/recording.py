@@ -34,7 +34,7 @@ CONTRACT_COLUMNS: tuple[str, ...] = ("timestamp", "frame", "track_id", "class", 
 REQUIRED_COLUMNS: tuple[str, ...] = ("timestamp", "track_id", "x", "y")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FrameRate:
     """Frame timing measured from the distinct timestamps of a recording.
 
@@ -50,7 +50,7 @@ class FrameRate:
     dropped: int
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Recording:
     """All detections of one recording as columns of equal length, sorted by (track, timestamp).
 
@@ -260,12 +260,24 @@ class Recording:
         t = np.unique(self.frame_times)
         if len(t) < 2:
             return FrameRate(
-                float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), 0
+                rate_hz=float("nan"),
+                median_dt_s=float("nan"),
+                jitter_s=float("nan"),
+                min_dt_s=float("nan"),
+                max_dt_s=float("nan"),
+                dropped=0,
             )
         dt = np.diff(t)
         med = float(np.median(dt))
         dropped = int(np.clip(np.round(dt / med) - 1, 0, None).sum())
-        return FrameRate(1.0 / med, med, float(dt.std()), float(dt.min()), float(dt.max()), dropped)
+        return FrameRate(
+            rate_hz=1.0 / med,
+            median_dt_s=med,
+            jitter_s=float(dt.std()),
+            min_dt_s=float(dt.min()),
+            max_dt_s=float(dt.max()),
+            dropped=dropped,
+        )
 
     # ------------------------------------------------------------------ access
     @property

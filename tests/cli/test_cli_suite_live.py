@@ -12,7 +12,16 @@ from roadwatch.events import Event
 from roadwatch.runners import suite as runner_mod
 from roadwatch.sim.run import sumo_available
 
-EV = Event("breakdown", ("7",), 1.0, 40.0, 10.0, 2.0, detected_time=31.0, details={"a": 1})
+EV = Event(
+    type="breakdown",
+    track_ids=("7",),
+    start_time=1.0,
+    end_time=40.0,
+    x=10.0,
+    y=2.0,
+    detected_time=31.0,
+    details={"a": 1},
+)
 
 
 def test_events_diff_names_where_they_differ():

@@ -154,7 +154,16 @@ DUR = 90.0
 
 
 def ev(t: float, x: float = 100.0, kind: str = "accident", delay: float = 0.0, **kw) -> Event:
-    return Event(kind, kw.pop("ids", ("1",)), t, t + 10.0, x, 0.0, detected_time=t + delay, **kw)
+    return Event(
+        type=kind,
+        track_ids=kw.pop("ids", ("1",)),
+        start_time=t,
+        end_time=t + 10.0,
+        x=x,
+        y=0.0,
+        detected_time=t + delay,
+        **kw,
+    )
 
 
 def outcome(kind, seed, noise, hz, pred, truth, absent=(), detect_s=0.0, rows=0):

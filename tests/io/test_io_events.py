@@ -11,8 +11,25 @@ from roadwatch.io.events import read_events, write_events
 
 def test_round_trip(tmp_path):
     events = [
-        Event("accident", ("1", "2"), 10.0, 30.0, 5.0, -1.5, detected_time=10.4, confidence=0.9),
-        Event("breakdown", ("3",), 1.0, 2.0, 0.0, 0.0, status="withdrawn"),
+        Event(
+            type="accident",
+            track_ids=("1", "2"),
+            start_time=10.0,
+            end_time=30.0,
+            x=5.0,
+            y=-1.5,
+            detected_time=10.4,
+            confidence=0.9,
+        ),
+        Event(
+            type="breakdown",
+            track_ids=("3",),
+            start_time=1.0,
+            end_time=2.0,
+            x=0.0,
+            y=0.0,
+            status="withdrawn",
+        ),
     ]
     path = write_events(tmp_path / "e.jsonl", events)
     assert read_events(path) == events

@@ -19,20 +19,31 @@ from roadwatch.io.events_dataset import (
 def _events() -> list[Event]:
     return [
         Event(
-            "accident",
-            ("a", "b"),
-            1_700_000_000.0,
-            1_700_000_005.5,
-            10.0,
-            -2.0,
+            type="accident",
+            track_ids=("a", "b"),
+            start_time=1_700_000_000.0,
+            end_time=1_700_000_005.5,
+            x=10.0,
+            y=-2.0,
             detected_time=1_700_000_001.0,
             lane_id="2",
             confidence=0.9,
             sources=("rules",),
             details={"ttc_s": 0.4},
         ),
-        Event("standing_vehicle", ("c",), 12.0, 40.0, 3.0, 4.0),
-        Event("accident", ("d",), 5.0, 6.0, 0.0, 0.0, status="withdrawn", candidate_time=5.5),
+        Event(
+            type="standing_vehicle", track_ids=("c",), start_time=12.0, end_time=40.0, x=3.0, y=4.0
+        ),
+        Event(
+            type="accident",
+            track_ids=("d",),
+            start_time=5.0,
+            end_time=6.0,
+            x=0.0,
+            y=0.0,
+            status="withdrawn",
+            candidate_time=5.5,
+        ),
     ]
 
 

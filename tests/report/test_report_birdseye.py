@@ -37,7 +37,14 @@ def test_queue_behind_the_head_of_the_queue(queue_rec, site, cfg):
 
 def test_snapshot_marks_participants_queue_and_place(queue_rec, site, cfg):
     ev = Event(
-        "standing_vehicle", ("q4",), 0.0, 59.9, QUEUE_X[-1], 0.0, detected_time=30.0, lane_id="1"
+        type="standing_vehicle",
+        track_ids=("q4",),
+        start_time=0.0,
+        end_time=59.9,
+        x=QUEUE_X[-1],
+        y=0.0,
+        detected_time=30.0,
+        lane_id="1",
     )
     fig = birdseye_snapshot(queue_rec, site, ev, cfg)
     ax = fig.axes[0]

@@ -19,7 +19,15 @@ def view():
 
 def test_participant_box_and_detections_drawn_where_projected(queue_rec, view):
     cam = to_camera(view, "cam0")
-    ev = Event("standing_vehicle", ("q2",), 0.0, 59.9, QUEUE_X[2], 0.0, detected_time=30.0)
+    ev = Event(
+        type="standing_vehicle",
+        track_ids=("q2",),
+        start_time=0.0,
+        end_time=59.9,
+        x=QUEUE_X[2],
+        y=0.0,
+        detected_time=30.0,
+    )
     k = int(np.argmin(np.abs(queue_rec.frame_times - 30.0)))
     dets = Detections(np.array([[100.0, 50.0, 200.0, 150.0]]), np.array([0.9]), np.array([0]))
     fig = camera_view(np.zeros((H, W, 3), np.uint8), cam, queue_rec, ev, k, detections=dets)
@@ -64,7 +72,15 @@ def test_report_with_images_has_camera_views(cli, queue_rec, site, view, tmp_pat
     write_cameras_json({"cam0": to_camera(view, "cam0")}, img_dir / "cameras.json")
     (img_dir / "cam0").mkdir()
     Image.fromarray(np.full((H, W, 3), 90, np.uint8)).save(img_dir / "cam0" / "000300.png")
-    ev = Event("standing_vehicle", ("q2",), 0.0, 59.9, QUEUE_X[2], 0.0, detected_time=30.0)
+    ev = Event(
+        type="standing_vehicle",
+        track_ids=("q2",),
+        start_time=0.0,
+        end_time=59.9,
+        x=QUEUE_X[2],
+        y=0.0,
+        detected_time=30.0,
+    )
     write_events(tmp_path / "ev.jsonl", [ev])
     out = tmp_path / "r.html"
     res = cli(

@@ -17,7 +17,16 @@ from roadwatch.report.evaluation import (
 
 
 def ev(typ, t, x, conf=None, det=None):
-    return Event(typ, ("1",), t, t + 5.0, x, 0.0, detected_time=det, confidence=conf)
+    return Event(
+        type=typ,
+        track_ids=("1",),
+        start_time=t,
+        end_time=t + 5.0,
+        x=x,
+        y=0.0,
+        detected_time=det,
+        confidence=conf,
+    )
 
 
 @pytest.fixture

@@ -5,7 +5,15 @@ from roadwatch.report.event_report import rules_fired, verifier_rows
 
 
 def ev(**details):
-    return Event("accident", ("1", "2"), 10.0, 20.0, 0.0, 0.0, details=details)
+    return Event(
+        type="accident",
+        track_ids=("1", "2"),
+        start_time=10.0,
+        end_time=20.0,
+        x=0.0,
+        y=0.0,
+        details=details,
+    )
 
 
 def test_rules_fired_from_the_hit_kinds_else_the_type():
@@ -13,7 +21,9 @@ def test_rules_fired_from_the_hit_kinds_else_the_type():
         "lateral_contact",
         "rear_contact",
     ]
-    assert rules_fired(Event("breakdown", ("1",), 0.0, 1.0, 0.0, 0.0)) == ["breakdown"]
+    assert rules_fired(
+        Event(type="breakdown", track_ids=("1",), start_time=0.0, end_time=1.0, x=0.0, y=0.0)
+    ) == ["breakdown"]
 
 
 def test_verifier_rows_as_the_verifier_writes_them():

@@ -98,8 +98,20 @@ def test_field_report_bad_folder(cli, tmp_path):
 
 
 def test_evaluation_report_from_pred_and_truth(cli, tmp_path):
-    truth = [Event("accident", ("1",), 10.0, 20.0, 100.0, 5.0)]
-    pred = [Event("accident", ("1",), 10.5, 20.0, 101.0, 5.0, detected_time=11.0)]
+    truth = [
+        Event(type="accident", track_ids=("1",), start_time=10.0, end_time=20.0, x=100.0, y=5.0)
+    ]
+    pred = [
+        Event(
+            type="accident",
+            track_ids=("1",),
+            start_time=10.5,
+            end_time=20.0,
+            x=101.0,
+            y=5.0,
+            detected_time=11.0,
+        )
+    ]
     write_events(tmp_path / "p.jsonl", pred)
     write_events(tmp_path / "t.jsonl", truth)
     out = tmp_path / "e.html"
@@ -119,8 +131,12 @@ def test_evaluation_report_from_pred_and_truth(cli, tmp_path):
 def test_suite_and_evaluate_json_reports(cli, tmp_path):
     from roadwatch.evaluate.metrics import evaluate
 
-    truth = [Event("accident", ("1",), 10.0, 20.0, 100.0, 5.0)]
-    pred = [Event("accident", ("9",), 50.0, 60.0, 900.0, 5.0)]
+    truth = [
+        Event(type="accident", track_ids=("1",), start_time=10.0, end_time=20.0, x=100.0, y=5.0)
+    ]
+    pred = [
+        Event(type="accident", track_ids=("9",), start_time=50.0, end_time=60.0, x=900.0, y=5.0)
+    ]
     rep = evaluate(pred, truth).to_dict()  # TP 0, FP 1, FN 1
     suite = {
         "commit": "abc",

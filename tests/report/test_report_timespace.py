@@ -36,7 +36,14 @@ def test_grid_holds_the_known_speeds(queue_rec, site, cfg):
 
 def test_diagram_colours_the_queue_red_and_empty_road_grey(queue_rec, site, cfg):
     ev = Event(
-        "standing_vehicle", ("q4",), 0.0, 59.9, QUEUE_X[-1], 0.0, detected_time=20.0, lane_id="1"
+        type="standing_vehicle",
+        track_ids=("q4",),
+        start_time=0.0,
+        end_time=59.9,
+        x=QUEUE_X[-1],
+        y=0.0,
+        detected_time=20.0,
+        lane_id="1",
     )
     fig = time_space_diagram(queue_rec, site, [ev], cfg)
     ax1, ax2 = fig.axes[:2]

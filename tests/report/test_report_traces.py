@@ -28,7 +28,16 @@ def approach() -> Recording:
 
 
 def test_traces_show_speed_gap_ttc_and_thresholds(approach, site, cfg):
-    ev = Event("near_miss", ("a", "b"), 3.0, 4.0, 300.0, 0.0, detected_time=3.5, lane_id="1")
+    ev = Event(
+        type="near_miss",
+        track_ids=("a", "b"),
+        start_time=3.0,
+        end_time=4.0,
+        x=300.0,
+        y=0.0,
+        detected_time=3.5,
+        lane_id="1",
+    )
     fig = event_traces(approach, site, ev, cfg)
     ax_v, ax_gap, ax_ttc, ax_dec = fig.axes[:4]
     assert ax_dec.get_xlim() == pytest.approx((3.0 - BEFORE_S, 3.5 + AFTER_S))

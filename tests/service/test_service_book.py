@@ -13,12 +13,21 @@ from roadwatch.service.book import EventBook, Incident
 def run_ev(
     track: str, start: float, det: float, end: float, typ: str = "standing_vehicle", **details
 ):
-    return Event(typ, (track,), start, end, 10.0, 2.0, detected_time=det, details=details)
+    return Event(
+        type=typ,
+        track_ids=(track,),
+        start_time=start,
+        end_time=end,
+        x=10.0,
+        y=2.0,
+        detected_time=det,
+        details=details,
+    )
 
 
 def acc(tracks, cand: float, status: str, det: float | None, end: float) -> Event:
     return Event(
-        "accident", tuple(tracks), cand - 0.2, end, 5.0, 5.0,
+        type="accident", track_ids=tuple(tracks), start_time=cand - 0.2, end_time=end, x=5.0, y=5.0,
         detected_time=det if det is not None else cand, status=status,
         candidate_time=cand if status != "confirmed" or (det is not None and det > cand) else None,
     )  # fmt: skip

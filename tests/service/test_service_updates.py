@@ -22,8 +22,16 @@ def jam(end: float, tail_x: float, update: bool) -> Event:
     details = {"vehicles_waiting": 5, "tail_x": tail_x, "tail_y": LANE1}
     if update:
         details[UPDATE_KEY] = True
-    return Event("traffic_jam", ("a", "b"), 10.0, end, 1.0, 2.0, detected_time=40.0,
-                 details=details)  # fmt: skip
+    return Event(
+        type="traffic_jam",
+        track_ids=("a", "b"),
+        start_time=10.0,
+        end_time=end,
+        x=1.0,
+        y=2.0,
+        detected_time=40.0,
+        details=details,
+    )
 
 
 def test_an_update_is_a_version_of_the_open_incident_not_its_end():

@@ -59,7 +59,17 @@ CFG = load_config("default")
 def _event(
     tid: str, x: float, typ: str = "accident", status: str = "confirmed", conf=None
 ) -> Event:
-    return Event(typ, (tid,), 1.0, 2.0, x, 0.0, detected_time=1.0, status=status, confidence=conf)
+    return Event(
+        type=typ,
+        track_ids=(tid,),
+        start_time=1.0,
+        end_time=2.0,
+        x=x,
+        y=0.0,
+        detected_time=1.0,
+        status=status,
+        confidence=conf,
+    )
 
 
 def test_fuse() -> None:
@@ -221,9 +231,34 @@ def test_candidates_at_a_confirmed_accident_site(
         t, np.tile(["a", "b"], 120), np.tile([30.0, 60.0], 120), np.zeros(240), yaw=np.zeros(240)
     )
     events = [
-        Event("standing_vehicle", ("a",), 1.0, 2.0, 30.0, 0.0, detected_time=1.0),
-        Event("standing_vehicle", ("z",), 8.0, 9.0, 30.5, 0.0, detected_time=8.0),
-        Event("accident", ("q",), 9.5, 10.0, 31.0, 0.0, detected_time=9.5, status="confirmed"),
+        Event(
+            type="standing_vehicle",
+            track_ids=("a",),
+            start_time=1.0,
+            end_time=2.0,
+            x=30.0,
+            y=0.0,
+            detected_time=1.0,
+        ),
+        Event(
+            type="standing_vehicle",
+            track_ids=("z",),
+            start_time=8.0,
+            end_time=9.0,
+            x=30.5,
+            y=0.0,
+            detected_time=8.0,
+        ),
+        Event(
+            type="accident",
+            track_ids=("q",),
+            start_time=9.5,
+            end_time=10.0,
+            x=31.0,
+            y=0.0,
+            detected_time=9.5,
+            status="confirmed",
+        ),
     ]
     res = run_hybrid(
         rec,

@@ -47,7 +47,7 @@ class LaneCheck:
         return self.against / self.vehicles if self.vehicles else float("nan")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class MapCheck:
     """The result of :func:`check_map`; ``warnings`` one line each, in map order."""
 

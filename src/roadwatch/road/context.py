@@ -18,7 +18,7 @@ from numba import njit
 LEADER_LOOKAHEAD = 3
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class LaneContext:
     """Per row (input order). ``leader``/``follower``: row index of the nearest vehicle ahead /
     behind in the same lane and frame (-1: none). ``gap_m``: leader's rear minus own front along
@@ -104,8 +104,9 @@ def lane_context(
         pos_of, gap, closing, ahead_gap, ttc, headway, n_ahead,
     )  # fmt: skip
     return LaneContext(
-        leader, follower, gap, closing, ttc, headway, n_ahead, ahead, ahead_gap, speed,
-        order, pos_of,
+        leader=leader, follower=follower, gap_m=gap, closing_mps=closing, ttc_s=ttc,
+        headway_s=headway, n_ahead=n_ahead, ahead=ahead, ahead_gap_m=ahead_gap, speed=speed,
+        order=order, pos=pos_of,
     )  # fmt: skip
 
 

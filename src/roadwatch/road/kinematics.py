@@ -141,7 +141,7 @@ def segment_starts(
     return out
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Kinematics:
     """Per row: velocity ``vx, vy`` (m/s), ``speed`` (m/s), ``accel`` (m/s², along the speed),
     ``segment_start`` (bool); NaN where not estimable (first sample of a segment). ``x, y``:

@@ -77,7 +77,7 @@ def _as_xy(xy: Any) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Lane:
     """One lane: centreline ``xy`` ((n, 2) float64, m) ordered in the direction of travel.
 
@@ -250,7 +250,7 @@ class Lane:
         return Lane(**values)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class LaneLocation:
     """Where points lie on a lane map; all arrays have one entry per point.
 
@@ -274,7 +274,7 @@ class LaneLocation:
         return len(self.lane)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Segments:
     """All non-degenerate centreline segments of a map, concatenated, plus a uniform grid index."""
 

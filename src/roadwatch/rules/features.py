@@ -53,7 +53,7 @@ def _lane_tables(lanes: LaneMap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return kind, road, limit
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Frames:
     """Input rows for :func:`compute_features` (one entry per row; units s, m, m/s, rad).
 
@@ -77,7 +77,7 @@ class Frames:
     segment_start: np.ndarray
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Features:
     """Per-row features (see the module docstring) and near pairs.
 
