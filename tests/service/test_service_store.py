@@ -97,7 +97,7 @@ def test_history_pruned_but_each_event_keeps_its_current_version(tmp_path):
 
     def change(k: str, version: int, at: str) -> Change:
         ev = {"id": k, "version": version, "status": "confirmed", "active": True, "updated_at": at}
-        return Change(inc[k], version, "updated", ev)
+        return Change(incident=inc[k], version=version, change="updated", event=ev)
 
     for k, site in (("e1", "a"), ("e2", "b")):
         store.commit_processed(site, 1.0, [change(k, 1, old), change(k, 2, old)], ["webhook"])

@@ -44,7 +44,7 @@ HELD_KEPT = 20_000
 RULE_KEYS = ("types", "sinks", "cooldown_s", "cooldown_m", "suppress", "ignore")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Suppression:
     """No alert for ``type`` (None: any) on ``lane`` (None: any) until ``until`` (Unix s)."""
 
@@ -89,7 +89,7 @@ def _inside(x: float, y: float, poly: Sequence[tuple[float, float]]) -> bool:
     return inside
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class AlertRules:
     """A site's alert rules (module docstring); the default alerts everything everywhere."""
 

@@ -145,7 +145,7 @@ class Incident:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Change:
     """One new version of an incident: ``change`` is ``candidate``, ``confirmed``, ``updated``,
     ``withdrawn``, ``ended``, ``acknowledged``, ``closed`` or ``false_alarm``."""
@@ -319,7 +319,7 @@ class EventBook:
         if self.decorate is not None:
             self.decorate(ev)
         inc.event = ev
-        return Change(inc, inc.version, change, ev)
+        return Change(incident=inc, version=inc.version, change=change, event=ev)
 
     def _forget(self, t: float) -> None:
         old = [

@@ -44,7 +44,7 @@ DEFAULT_PORT = 8470
 DEFAULT_DATA = Path("roadwatch-data")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SiteSpec:
     """One site: ``id``, its lane map (and the GeoJSON it came from), detector config and
     optional georeference (metric frame -> WGS84); ``cameras`` (name -> calibration) and the
@@ -62,7 +62,7 @@ class SiteSpec:
     alerts_doc: Mapping[str, Any] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ServiceSettings:
     """Limits and sinks of one service instance (units in the names; see the module docstring).
 
@@ -156,7 +156,17 @@ def make_site(
         rules = parse_rules(alerts or {})
     except InputError as err:
         raise InputError(err.reason, source=source, field=err.field) from None
-    return SiteSpec(site_id, path, read_lanes(path), cfg, ref, cams, onnx, rules, alerts or {})
+    return SiteSpec(
+        id=site_id,
+        lanes_path=path,
+        lanes=read_lanes(path),
+        config=cfg,
+        georef=ref,
+        cameras=cams,
+        model=onnx,
+        alerts=rules,
+        alerts_doc=alerts or {},
+    )
 
 
 def parse_site_option(text: str, preset: str | None) -> SiteSpec:

@@ -33,7 +33,7 @@ MIGRATION_LOCK = 0x524F4157
 BUSY_TIMEOUT_MS = 10_000
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SiteState:
     """What the store knows of a site: times in s on its data clock."""
 
@@ -186,7 +186,13 @@ class Store:
                 (site,),
             ).fetchone()
         blob = None if row[4] is None else bytes(row[4])
-        return SiteState(row[0], row[1], int(row[2]), row[3], blob)
+        return SiteState(
+            last_accepted_t=row[0],
+            last_processed_t=row[1],
+            frames=int(row[2]),
+            checkpoint_t=row[3],
+            checkpoint=blob,
+        )
 
     def accept(self, site: str, frames: Sequence[Frame]) -> None:
         """Write accepted frames to the log (raises :class:`DuplicateFrames` for a time it
