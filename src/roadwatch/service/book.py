@@ -28,7 +28,7 @@ from typing import Any
 
 from roadwatch.errors import InputError
 from roadwatch.events import Event
-from roadwatch.pipeline.events import UPDATE_KEY
+from roadwatch.pipeline.jams import UPDATE_KEY
 from roadwatch.pipeline.stitch import merge_continued
 
 #: Operator states and the states each may follow (None: no operator action yet).
