@@ -227,7 +227,7 @@ class TrafficJamConfig:
     current while it lasts; live, an update is sent at most every ``update_min_s`` s, when the
     vehicles waiting changed by ``update_vehicles`` or more, the queue's tail moved
     ``update_tail_m`` m or more, or ``update_every_s`` s passed and anything changed (each 0:
-    that trigger off; :mod:`roadwatch.pipeline.jams`)."""
+    that trigger off; :mod:`roadwatch.pipeline.stages.jams`)."""
 
     enabled: bool
     speed_kmh: float
@@ -269,7 +269,7 @@ class WrongWayConfig:
     wrong way, within ``continue_gate_m`` plus ``continue_gate_mps`` per second of the gap of
     where that driver would be now (carried on along its lane, against the direction of
     travel, at its speed); ``continue_s = 0`` turns this off (see
-    :mod:`roadwatch.pipeline.wrongway`)."""
+    :mod:`roadwatch.pipeline.stages.wrong_way`)."""
 
     enabled: bool
     min_speed_kmh: float

@@ -16,10 +16,10 @@ import pytest
 
 from roadwatch.config import load_config
 from roadwatch.events import Event
-from roadwatch.pipeline import engine
-from roadwatch.pipeline.batch import last_fast, recording_features, segment_age
+from roadwatch.pipeline.batch import recording_features
 from roadwatch.pipeline.detect import detect, run_stream
 from roadwatch.pipeline.events import AssemblerRules, Evidence, Hit, PairAssembler
+from roadwatch.pipeline.stages import pairs
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import straight_road
 
@@ -222,8 +222,8 @@ def test_a_vehicle_closing_in_on_a_wreck_and_passing_it_is_no_participant():
     # the scene does what is said: six-rules hits of C against B from t = 12 s
     feat, _ = recording_features(rec, LANES, DEFAULT)
     fr = feat.frames
-    lf_t, lf_v = last_fast(rec.track, fr.t, fr.speed, fr.speed * 3.6 >= 30.0)
-    hits = engine.accident_hits(feat, lf_t, lf_v, DEFAULT, segment_age(fr.t, fr.segment_start))
+    lf_t, lf_v = pairs.last_fast(rec.track, fr.t, fr.speed, fr.speed * 3.6 >= 30.0)
+    hits = pairs.accident_hits(feat, lf_t, lf_v, DEFAULT, pairs.segment_age(fr.t, fr.segment_start))
     names = rec.track_names[rec.track]
     c_hits = (hits.kind == 0) & (names[hits.a] == "C") & (names[hits.b] == "B")
     assert fr.t[hits.a[c_hits]].min() == pytest.approx(12.0)

@@ -10,6 +10,7 @@ import pytest
 
 from roadwatch.config import load_config
 from roadwatch.pipeline.detect import StreamDetector, detect, iter_frames, run_stream
+from roadwatch.pipeline.events import UPDATE_KINDS
 from roadwatch.pipeline.synthetic import free_flow
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import straight_road
@@ -79,9 +80,14 @@ def test_stream_updates_are_bounded_delay_and_final_list_matches():
     raised = {}
     for t, cols in iter_frames(rec):
         ids = cols.pop("track_id")
-        for ev in det.push(t, ids, cols.pop("x"), cols.pop("y"), **cols):
+        for u in det.push(t, ids, cols.pop("x"), cols.pop("y"), **cols):
+            ev = u.event
             # an update is issued at the frame it describes: never later than its detection
             assert ev.detected_time is not None and ev.detected_time <= t + 1e-9
+            # it says what happened: a raise is the event's first update, an end its last
+            assert u.kind in UPDATE_KINDS and u.reason
+            key = (ev.type, ev.track_ids, ev.start_time)
+            assert (u.kind == "raised") == (key not in raised) or ev.type == "accident"
             raised.setdefault((ev.type, ev.track_ids, ev.start_time), ev)
     final = det.finish()
     assert final == detect(rec, LANES, load_config())

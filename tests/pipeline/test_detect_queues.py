@@ -21,7 +21,6 @@ from test_detect_rules import (
     still,
 )
 
-from roadwatch.pipeline.jams import UPDATE_KEY
 from roadwatch.pipeline.stream import StreamDetector, iter_frames
 
 # lanes 2 and 3 flow at 30 m/s (20 cars, 50 m apart, wrapping at 1000 m) for the whole scene
@@ -31,7 +30,8 @@ SPACING = CAR_LEN + 3.0  # queued cars: centres 7.6 m apart (3 m bumper gaps)
 
 
 def live_updates(rec, cfg=DEFAULT):
-    """Every update the stream returns (frame by frame) and its final events."""
+    """Every update the stream returns (frame by frame, :class:`Update` values) and its final
+    events."""
     det = StreamDetector(LANES, cfg)
     ups = []
     for t, cols in iter_frames(rec):
@@ -136,21 +136,22 @@ def test_the_jam_tail_moving_upstream_is_kept_current():
     assert (d["tail_x"], d["tail_y"]) == pytest.approx((tail_x(20), LANE1))
     assert (d["head_x"], d["head_y"]) == pytest.approx((tail_x(1), LANE1))
     assert d["queue_length_m"] == pytest.approx(19 * SPACING)
-    assert d["cause"] == "breakdown" and UPDATE_KEY not in d
+    assert d["cause"] == "breakdown" and "update" not in d
     # live: raised at 55.1 s with 11 waiting; default limits (>= 5 s apart; 3 more waiting or
     # the tail 20 m further): 14 waiting at 70.1 s (tail 22.8 m further), 17 at 85.1, 20 at
     # 100.1 s; then nothing changes, so the 60 s heartbeat sends nothing (the end comes with
     # finish(): the input ends at 129.9 s)
     ups, final = live_updates(rec)
-    jams = [e for e in ups if e.type == "traffic_jam"]
-    raised, *updates = jams
+    jams = [u for u in ups if u.event.type == "traffic_jam"]
+    assert [u.kind for u in jams] == ["raised", "updated", "updated", "updated"]
+    assert [u.reason for u in jams[1:]] == ["vehicles waiting changed by 3"] * 3
+    raised, *updates = (u.event for u in jams)
     assert raised.details["vehicles_waiting"] == 11
     assert raised.details["tail_x"] == pytest.approx(tail_x(11))
     assert [e.end_time for e in updates] == pytest.approx([70.1, 85.1, 100.1])
     assert [e.details["vehicles_waiting"] for e in updates] == [14, 17, 20]
     assert [e.details["tail_x"] for e in updates] == pytest.approx([tail_x(14), tail_x(17),
                                                                      tail_x(20)])  # fmt: skip
-    assert all(e.details[UPDATE_KEY] is True for e in updates)
     # an update is the same event (type, tracks, start, detection, place) at a new time
     for e in updates:
         assert (e.track_ids, e.start_time, e.detected_time, e.x, e.y) == (
@@ -183,7 +184,7 @@ def test_the_jam_tail_moving_upstream_is_kept_current():
 def test_jam_updates_are_rate_limited(limits, expect):
     cfg = DEFAULT.with_(traffic_jam=limits)
     ups, final = live_updates(growing_queue(), cfg)
-    times = [e.end_time for e in ups if e.type == "traffic_jam" and e.details.get(UPDATE_KEY)]
+    times = [u.event.end_time for u in ups if u.event.type == "traffic_jam" and u.kind == "updated"]
     assert times == pytest.approx(expect)
     # the limits change what is sent live, never the final event
     assert [e.to_dict() for e in of_type(final, "traffic_jam")] == [
@@ -196,14 +197,15 @@ def test_standing_vehicle_live_updates_carry_the_cause():
     # with an unknown cause; at 30.1 s its stop becomes a breakdown and the standing vehicle is
     # updated with the cause the final event has
     ups, final = live_updates(scene({**FLOW, "B": (still(600, LANE1), "CAR", 0, 99)}, 40.0))
-    sv = [e for e in ups if e.type == "standing_vehicle"]
+    sv = [u.event for u in ups if u.event.type == "standing_vehicle"]
+    kinds = [(u.kind, u.reason) for u in ups if u.event.type == "standing_vehicle"]
+    assert kinds == [("raised", "its condition held 2 s"), ("updated", "cause: breakdown")]
     assert [(e.detected_time, e.end_time) for e in sv] == [(2.1, 2.1), (2.1, 30.1)]
     assert [e.details["cause"] for e in sv] == ["unknown", "breakdown"]
     link = {"type": "breakdown", "start_time": 0.1, "track_ids": ["B"]}
-    assert sv[1].details["cause_event"] == link and sv[1].details[UPDATE_KEY] is True
+    assert sv[1].details["cause_event"] == link
     (f,) = of_type(final, "standing_vehicle")
     assert (f.details["cause"], f.details["cause_event"]) == ("breakdown", link)
-    assert UPDATE_KEY not in f.details
 
 
 # -- a lane closed at a fixed place the sensors do not see (pipeline.blocked)

@@ -1,5 +1,5 @@
 """One wrong-way event per wrong-way driver: a driver lost and picked up again (an id switch, a
-gap in its track) continues its event (roadwatch.pipeline.wrongway), live and batch alike; two
+gap in its track) continues its event (roadwatch.pipeline.stages.wrong_way), live and batch alike; two
 drivers stay two events. Hand-built trajectories on the straight default road (x = arc length s
 of every lane, lanes run along +x)."""
 

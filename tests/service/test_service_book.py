@@ -7,7 +7,13 @@ import pytest
 
 from roadwatch.errors import InputError
 from roadwatch.events import Event
+from roadwatch.pipeline.events import Update
 from roadwatch.service.book import EventBook, Incident
+
+
+def up(kind: str, ev: Event) -> Update:
+    """The detector's update of ``kind`` for ``ev``."""
+    return Update(kind, ev, "test")
 
 
 def run_ev(
@@ -35,10 +41,10 @@ def acc(tracks, cand: float, status: str, det: float | None, end: float) -> Even
 
 def test_run_event_raised_then_ended():
     book = EventBook("s", keep_s=600)
-    (c1,) = book.apply([run_ev("7", 1.0, 3.0, 3.0)], 3.0)
+    (c1,) = book.apply([up("raised", run_ev("7", 1.0, 3.0, 3.0))], 3.0)
     assert (c1.version, c1.change, c1.event["active"]) == (1, "confirmed", True)
     assert book.apply([], 4.0) == []
-    (c2,) = book.apply([run_ev("7", 1.0, 3.0, 9.5)], 9.6)
+    (c2,) = book.apply([up("ended", run_ev("7", 1.0, 3.0, 9.5))], 9.6)
     assert c2.incident.id == c1.incident.id
     assert (c2.version, c2.change, c2.event["active"], c2.event["end_time"]) == (
         2,
@@ -50,9 +56,9 @@ def test_run_event_raised_then_ended():
 
 def test_incident_candidate_confirmed_ended_one_id():
     book = EventBook("s", keep_s=600)
-    (a,) = book.apply([acc(["1", "2"], 10.0, "candidate", None, 10.0)], 10.0)
-    (b,) = book.apply([acc(["1", "2", "3"], 10.0, "confirmed", 10.6, 10.6)], 10.6)
-    (c,) = book.apply([acc(["1", "2", "3"], 10.0, "confirmed", 10.6, 30.0)], 33.0)
+    (a,) = book.apply([up("raised", acc(["1", "2"], 10.0, "candidate", None, 10.0))], 10.0)
+    (b,) = book.apply([up("confirmed", acc(["1", "2", "3"], 10.0, "confirmed", 10.6, 10.6))], 10.6)
+    (c,) = book.apply([up("ended", acc(["1", "2", "3"], 10.0, "confirmed", 10.6, 30.0))], 33.0)
     assert a.incident.id == b.incident.id == c.incident.id
     assert [x.change for x in (a, b, c)] == ["candidate", "confirmed", "ended"]
     assert [x.version for x in (a, b, c)] == [1, 2, 3]
@@ -61,16 +67,18 @@ def test_incident_candidate_confirmed_ended_one_id():
 
 def test_two_incidents_in_one_frame_are_two_events():
     book = EventBook("s", keep_s=600)
-    ch = book.apply([run_ev("1", 0.0, 2.0, 2.0), run_ev("2", 0.0, 2.0, 2.0)], 2.0)
+    ch = book.apply(
+        [up("raised", run_ev("1", 0.0, 2.0, 2.0)), up("raised", run_ev("2", 0.0, 2.0, 2.0))], 2.0
+    )
     assert len({c.incident.id for c in ch}) == 2
 
 
 def test_stop_continued_under_new_id_joins_its_incident():
     book = EventBook("s", keep_s=600)
-    (first,) = book.apply([run_ev("1", 5.0, 7.0, 7.0)], 7.0)
-    book.apply([run_ev("1", 5.0, 7.0, 20.0)], 20.1)  # track 1 lost at 20 s
+    (first,) = book.apply([up("raised", run_ev("1", 5.0, 7.0, 7.0))], 7.0)
+    book.apply([up("ended", run_ev("1", 5.0, 7.0, 20.0))], 20.1)  # track 1 lost at 20 s
     cont = run_ev("2", 5.0, 22.0, 22.0, continues="1", stop_start_s=5.0)
-    (ch,) = book.apply([cont], 22.0)
+    (ch,) = book.apply([up("raised", cont)], 22.0)
     assert ch.incident.id == first.incident.id
     assert ch.event["track_ids"] == ["1", "2"] and ch.event["active"]
     assert ch.event["detected_time"] == 7.0 and ch.change == "updated"
@@ -78,7 +86,7 @@ def test_stop_continued_under_new_id_joins_its_incident():
 
 def test_finish_gives_final_form():
     book = EventBook("s", keep_s=600)
-    (c1,) = book.apply([run_ev("1", 5.0, 7.0, 7.0)], 7.0)
+    (c1,) = book.apply([up("raised", run_ev("1", 5.0, 7.0, 7.0))], 7.0)
     (c2,) = book.finish([run_ev("1", 5.0, 7.0, 12.0)], 12.0)
     assert c2.incident.id == c1.incident.id
     assert (c2.change, c2.event["end_time"], c2.event["active"]) == ("ended", 12.0, False)
@@ -87,7 +95,7 @@ def test_finish_gives_final_form():
 
 def test_operator_transitions():
     book = EventBook("s", keep_s=600)
-    (c,) = book.apply([run_ev("1", 5.0, 7.0, 7.0)], 7.0)
+    (c,) = book.apply([up("raised", run_ev("1", 5.0, 7.0, 7.0))], 7.0)
     inc = c.incident
     ack = book.operator_action(inc, "acknowledged", "on it")
     assert ack.version == 2 and ack.event["operator"]["note"] == "on it"
@@ -101,13 +109,13 @@ def test_operator_transitions():
 
 def test_restore_round_trip():
     book = EventBook("s", keep_s=600)
-    (c,) = book.apply([run_ev("1", 5.0, 7.0, 7.0)], 7.0)
+    (c,) = book.apply([up("raised", run_ev("1", 5.0, 7.0, 7.0))], 7.0)
     inc = c.incident
     row = {
         "id": inc.id, "site": "s", "type": inc.type, "version": inc.version,
         "active": inc.active, "last_t": inc.last_t, "parts": inc.parts_json(), "event": inc.event,
     }  # fmt: skip
     again = EventBook("s", keep_s=600, incidents=[Incident.restore(row)])
-    (c2,) = again.apply([run_ev("1", 5.0, 7.0, 9.0)], 9.0)
+    (c2,) = again.apply([up("ended", run_ev("1", 5.0, 7.0, 9.0))], 9.0)
     assert (c2.incident.id, c2.version, c2.change) == (inc.id, 2, "ended")
     assert c2.event["created_at"] == c.event["created_at"]

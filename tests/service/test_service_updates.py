@@ -9,7 +9,7 @@ import numpy as np
 from roadwatch.config import load_config
 from roadwatch.events import Event
 from roadwatch.pipeline.detect import detect
-from roadwatch.pipeline.jams import UPDATE_KEY
+from roadwatch.pipeline.events import Update
 from roadwatch.pipeline.stream import StreamDetector, iter_frames
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import straight_road
@@ -18,11 +18,10 @@ from roadwatch.service.book import EventBook
 LANE1, LANE2 = 5.375, 9.125  # lane centres of straight_road() (m)
 
 
-def jam(end: float, tail_x: float, update: bool) -> Event:
+def jam(kind: str, end: float, tail_x: float) -> Update:
+    """The detector's update of ``kind`` of one jam whose queue's tail is at ``tail_x`` (m)."""
     details = {"vehicles_waiting": 5, "tail_x": tail_x, "tail_y": LANE1}
-    if update:
-        details[UPDATE_KEY] = True
-    return Event(
+    ev = Event(
         type="traffic_jam",
         track_ids=("a", "b"),
         start_time=10.0,
@@ -32,16 +31,17 @@ def jam(end: float, tail_x: float, update: bool) -> Event:
         detected_time=40.0,
         details=details,
     )
+    return Update(kind, ev, "test")
 
 
 def test_an_update_is_a_version_of_the_open_incident_not_its_end():
     book = EventBook("s", keep_s=600)
-    (c1,) = book.apply([jam(40.0, 500.0, False)], 40.0)
-    (c2,) = book.apply([jam(50.0, 480.0, True)], 50.0)
+    (c1,) = book.apply([jam("raised", 40.0, 500.0)], 40.0)
+    (c2,) = book.apply([jam("updated", 50.0, 480.0)], 50.0)
     assert c2.incident.id == c1.incident.id
     assert (c2.version, c2.change, c2.event["active"]) == (2, "updated", True)
-    assert c2.event["details"]["tail_x"] == 480.0 and UPDATE_KEY not in c2.event["details"]
-    (c3,) = book.apply([jam(60.0, 470.0, False)], 60.0)  # the end: reported without the key
+    assert c2.event["details"]["tail_x"] == 480.0
+    (c3,) = book.apply([jam("ended", 60.0, 470.0)], 60.0)
     assert (c3.version, c3.change, c3.event["active"]) == (3, "ended", False)
 
 

@@ -70,7 +70,7 @@ def detect(
     from roadwatch.config import load_config
     from roadwatch.io.events import write_events
     from roadwatch.io.lanes import read_lanes
-    from roadwatch.pipeline.detect import detect as run_detect
+    from roadwatch.pipeline.batch import detect_and_check
     from roadwatch.pipeline.detect import run_stream
 
     if config is not None and preset is not None:
@@ -81,10 +81,6 @@ def detect(
     opened = read_input(rec_path, topic, mapping, strict=strict)
     rec = opened.recording
     salvage = None if opened.bag is None else opened.bag.salvage
-    from roadwatch.road.checks import check_map
-
-    for line in check_map(lane_map, rec, cfg).warnings:
-        err_console.print(f"warning: {lanes_path}: {line}")
     show = rec.n_rows > PROGRESS_MIN_ROWS and console.is_terminal
     progress = Progress(
         TextColumn("[bold]detect[/]"),
@@ -98,18 +94,23 @@ def detect(
     with progress:
         task = progress.add_task("detect", total=1.0)
         if stream:
+            from roadwatch.road.checks import check_map
+
+            check = check_map(lane_map, rec, cfg)
             events = run_stream(
                 rec, lane_map, cfg, progress=lambda f: progress.update(task, completed=f)
             )
         else:
-            events = run_detect(
+            events, check = detect_and_check(
                 rec, lane_map, cfg, progress=lambda f: progress.update(task, completed=f)
             )
+    for line in check.warnings:
+        err_console.print(f"warning: {lanes_path}: {line}")
     from roadwatch.cli.vision_stage import apply_vision
 
     events = apply_vision(
         rec,
-        rec_path,
+        (opened.openlabel.cameras or None) if opened.openlabel is not None else None,
         lane_map,
         cfg,
         events,

@@ -18,13 +18,14 @@ from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.recording import Recording
 from roadwatch.vision import demo_model_path
+from roadwatch.vision.camera import Camera
 
 MODES = ("rules", "hybrid", "vision")
 
 
 def apply_vision(
     rec: Recording,
-    rec_path: Path,
+    cameras: dict[str, Camera] | None,
     lane_map: object,
     cfg: Config,
     rule_events: list[Event],
@@ -35,7 +36,9 @@ def apply_vision(
     report_to: Console = console,
 ) -> list[Event]:
     """The events after the image stage of ``mode`` (default: ``hybrid`` with ``--images``,
-    else ``rules``); prints what the stage cost on ``report_to`` (stderr under ``--json``)."""
+    else ``rules``); prints what the stage cost on ``report_to`` (stderr under ``--json``).
+    ``cameras``: the calibrations the input carries (OpenLABEL, as read already), else None
+    (then ``DIR/cameras.json``)."""
     mode = mode or ("hybrid" if images is not None else "rules")
     if mode not in MODES:
         raise InputError(f"unknown mode {mode!r} (expected {', '.join(MODES)})", source="--mode")
@@ -49,11 +52,6 @@ def apply_vision(
     from roadwatch.vision.hybrid import run_hybrid
     from roadwatch.vision.onnx_detector import OnnxDetector
 
-    cameras = None
-    if rec_path.suffix.lower() == ".json" or (rec_path.is_dir() and any(rec_path.glob("*.json"))):
-        from roadwatch.io.openlabel import read_openlabel
-
-        cameras = read_openlabel(rec_path).cameras or None
     source = FolderImages.from_folder(images, rec.frame_ids, rec.frame_times, cameras)
     if model is None:
         model = demo_model_path()

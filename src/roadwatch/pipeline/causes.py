@@ -13,17 +13,22 @@ A jam with a queue (``details["head_x"]``, ``head_y``: its head at detection) is
 way to the accident or breakdown nearest to that head, within ``radius_m``, whose time overlaps
 the jam's (``cause`` ``unknown`` where none is).
 
-Both drivers apply it to their final events, so batch and stream agree; the stream's live
-updates raise a standing vehicle before its cause may be known and carry no cause.
+Both drivers apply it to their final events, so batch and stream agree. Live,
+:class:`LiveCauses` gives each standing vehicle raised or ended its cause as known at that frame
+(one of the accidents so far, a breakdown that overlaps it so far), and sends an update of an open
+standing vehicle whose stop has just become a breakdown.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
 from roadwatch.events import Event
+from roadwatch.pipeline.events import PairAssembler, RunEventTracker, Update
 
 #: The causes of a standing vehicle, in order of precedence.
 CAUSES = ("accident", "breakdown", "unknown")
@@ -90,3 +95,81 @@ def link_causes(events: Sequence[Event], radius_m: float) -> list[Event]:
             details["cause_event"] = event_key(linked)
         out.append(replace(ev, details=details))
     return out
+
+
+class LiveCauses:
+    """The causes of the live standing vehicles (see the module docstring): per track, its
+    latest breakdown event and whether it is still open. ``tracker``: the per-track rules'
+    open events, ``sv_rule`` the index of ``standing_vehicle`` among its rules (None: off),
+    ``accidents`` the accident assembler, ``slot_of`` the slot of each live track."""
+
+    def __init__(
+        self,
+        tracker: RunEventTracker,
+        sv_rule: int | None,
+        accidents: PairAssembler,
+        slot_of: Mapping[str, int],
+    ) -> None:
+        self.tracker = tracker
+        self.sv_rule = sv_rule
+        self.accidents = accidents
+        self.slot_of = slot_of
+        self._breakdowns: dict[str, tuple[Event, bool]] = {}
+
+    def forget(self, track: str) -> None:
+        self._breakdowns.pop(track, None)
+
+    def updates(self, t: float, closed: list[Update], opened: list[Update]) -> list[Update]:
+        """This frame's per-track updates (``closed``, then ``opened``) with the cause of each
+        standing vehicle as now known, and an update of an open standing vehicle whose stop has
+        just become a breakdown."""
+        if self.sv_rule is None:
+            return closed + opened
+        for updates, is_open in ((closed, False), (opened, True)):
+            for u in updates:
+                if u.event.type == "breakdown":
+                    for tr in u.event.track_ids:
+                        self._breakdowns[tr] = (u.event, is_open)
+        out = [Update(u.kind, self._with_cause(u.event, t), u.reason)
+               if u.event.type == "standing_vehicle" else u
+               for u in (*closed, *opened)]  # fmt: skip
+        fresh = {tr for u in opened if u.event.type == "standing_vehicle"
+                 for tr in u.event.track_ids}  # fmt: skip
+        for u in opened:
+            if u.event.type != "breakdown" or fresh & set(u.event.track_ids):
+                continue
+            for tr in u.event.track_ids:
+                s = self.slot_of.get(tr)
+                if s is not None and self.tracker.open[s, self.sv_rule]:
+                    sv = self.tracker.finishers[(self.sv_rule, s)](t)
+                    out.append(Update("updated", self._with_cause(sv, t), "cause: breakdown"))
+                    break
+        return out
+
+    def _with_cause(self, ev: Event, t: float) -> Event:
+        """A standing vehicle with its cause as known at ``t``: one of the accidents (open or
+        ended, not withdrawn) sharing a track, else a breakdown of a shared track that overlaps
+        it in time, else ``unknown``."""
+        tracks = set(ev.track_ids)
+        acc = self.accidents
+        accs = [
+            acc.to_event(inc)
+            for inc in (*acc.open, *acc.done)
+            if inc.status != "withdrawn" and inc.tracks & tracks
+        ]
+        linked = min(accs, key=lambda c: (c.start_time, c.track_ids)) if accs else None
+        cause = "accident" if linked is not None else "unknown"
+        if linked is None:
+            bds = []
+            for tr in ev.track_ids:
+                bd, is_open = self._breakdowns.get(tr, (None, False))
+                end = t if is_open else (bd.end_time if bd is not None else -np.inf)
+                if bd is not None and bd.start_time <= ev.end_time and ev.start_time <= end:
+                    bds.append(bd)
+            if bds:
+                linked = min(bds, key=lambda c: (c.start_time, c.track_ids))
+                cause = "breakdown"
+        details = {**ev.details, "cause": cause}
+        if linked is not None:
+            details["cause_event"] = event_key(linked)
+        return ev.with_(details=details)

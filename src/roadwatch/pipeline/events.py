@@ -24,6 +24,30 @@ from roadwatch.events import Event
 from roadwatch.rules.temporal import Runs
 
 SOURCES = ("rules",)
+#: The kinds of :class:`Update`, from the strongest: a frame tells one update per event, of the
+#: strongest kind that happened to it in that frame.
+UPDATE_KINDS = ("withdrawn", "ended", "raised", "confirmed", "updated")
+
+
+@dataclass(frozen=True)
+class Update:
+    """One change the live detector tells (:meth:`StreamDetector.push`): ``kind`` (one of
+    :data:`UPDATE_KINDS`: a new event ``raised`` (its status ``candidate``, or ``confirmed``
+    when confirmed at once), a candidate ``confirmed``, an open event ``updated`` (new details:
+    a jam's queue, a standing vehicle's cause), ``withdrawn`` or ``ended`` (its final
+    ``end_time``)), the ``event`` as it stands after the change, and the ``reason`` (a short
+    phrase: the condition that made the change)."""
+
+    kind: str
+    event: Event
+    reason: str
+
+    @property
+    def ends(self) -> bool:
+        """The event is over: withdrawn or ended."""
+        return self.kind in ("withdrawn", "ended")
+
+
 #: decimals kept for the numbers in ``Event.details``
 DETAIL_DECIMALS = 3
 
@@ -339,7 +363,7 @@ class PairAssembler:
         hits: Sequence[Hit],
         evidence: Callable[[], Evidence] | None = None,
         blocked_tracks: set[str] | None = None,
-    ) -> list[Event]:
+    ) -> list[Update]:
         """Advance to frame time ``t`` (s). ``hits`` sorted deterministically; ``evidence()``
         returns this frame's :class:`Evidence` (called only when needed): a candidate is
         confirmed by a touching pair within it, or by contact (a contact hit or an impact pair)
@@ -347,10 +371,17 @@ class PairAssembler:
         when the only contact was lateral); a pair sharing
         a vehicle with a confirmed incident adds the other vehicle; a confirmed incident lasts
         while one of its vehicles is stopped; ``blocked_tracks``: tracks
-        whose incidents must be withdrawn (timeout mode). Returns the updates of this frame:
-        events raised, confirmed, withdrawn or ended."""
+        whose incidents must be withdrawn (timeout mode). Returns the updates of this frame,
+        one per incident changed (:class:`Update`: raised, confirmed, withdrawn or ended)."""
         rules = self.rules
-        updates: list[Incident] = []
+        updates: dict[int, tuple[Incident, str, str]] = {}
+
+        def note(inc: Incident, kind: str, reason: str) -> None:
+            """Remember the frame's strongest change of ``inc``."""
+            old = updates.get(id(inc))
+            if old is None or UPDATE_KINDS.index(kind) < UPDATE_KINDS.index(old[1]):
+                updates[id(inc)] = (inc, kind, reason)
+
         for hit in hits:
             if (
                 rules.mode == "timeout"
@@ -381,7 +412,7 @@ class PairAssembler:
                 self.open.append(inc)
                 if rules.mode == "evidence" and (hit.confirms or not rules.require_evidence):
                     inc.status, inc.detected_time = "confirmed", t
-                updates.append(inc)
+                note(inc, "raised", f"{hit.kind} hit")
             elif inc.status == "confirmed" and not {hit.a, hit.b} <= inc.tracks:
                 # a vehicle closing in on a wreck: a participant only with evidence of its own
                 for v in (hit.a, hit.b):
@@ -401,7 +432,7 @@ class PairAssembler:
                     inc.x, inc.y, inc.lane_id = hit.x, hit.y, hit.lane_id
                 if rules.mode == "evidence" and inc.status == "candidate" and hit.confirms:
                     inc.status, inc.detected_time = "confirmed", t
-                    updates.append(inc)
+                    note(inc, "confirmed", f"{hit.kind} hit")
         if rules.mode == "evidence" and self.open and evidence is not None:
             ev = evidence()
             for inc in self.open:
@@ -438,7 +469,9 @@ class PairAssembler:
                     touched or (inc.contact and len(inc.braking) >= need)
                 ):
                     inc.status, inc.detected_time = "confirmed", t
-                    updates.append(inc)
+                    note(
+                        inc, "confirmed", "vehicles touching" if touched else "contact and braking"
+                    )
                 if seen or (inc.status == "confirmed" and inc.tracks & ev.stopped):
                     inc.last_time = t  # the wreck is still there
         still = []
@@ -446,12 +479,13 @@ class PairAssembler:
             if inc.status == "candidate":
                 if rules.mode == "timeout" and blocked_tracks and inc.tracks & blocked_tracks:
                     inc.status = "withdrawn"
+                    note(inc, "withdrawn", "a vehicle is in an accident")
                 elif rules.mode == "timeout" and t - inc.candidate_time >= rules.horizon_s:
                     inc.status, inc.detected_time = "confirmed", t
+                    note(inc, "confirmed", "not withdrawn within the horizon")
                 elif rules.mode == "evidence" and t - inc.candidate_time > rules.horizon_s:
                     inc.status = "withdrawn"
-                if inc.status != "candidate":
-                    updates.append(inc)
+                    note(inc, "withdrawn", "no evidence within the horizon")
             if inc.status == "withdrawn" or (
                 inc.status == "confirmed" and t - inc.last_time > rules.merge_gap_s
             ):
@@ -459,8 +493,10 @@ class PairAssembler:
                 self.done.append(inc)
                 if inc.status == "confirmed" and rules.scene_hold_s > 0:
                     self.sites.append((inc.x, inc.y, t))
-                if inc not in updates:
-                    updates.append(inc)
+                if inc.status == "confirmed":
+                    note(inc, "ended", "nothing seen of it for merge_gap_s")
+                else:
+                    note(inc, "withdrawn", "withdrawn")
             else:
                 still.append(inc)
         self.open = still
@@ -468,13 +504,7 @@ class PairAssembler:
             active = self.active_tracks()
             if active:
                 self.active_log.append((t, frozenset(active), self.active_places()))
-        seen: set[int] = set()
-        out = []
-        for inc in updates:
-            if id(inc) not in seen:
-                seen.add(id(inc))
-                out.append(self.to_event(inc))
-        return out
+        return [Update(kind, self.to_event(inc), why) for inc, kind, why in updates.values()]
 
     def finish(self, end_time: float) -> None:
         """End of input at ``end_time`` (s, the last frame's time): open incidents are final as

@@ -44,7 +44,7 @@ from roadwatch.rules.temporal import Runs
 #: The event types of a stop, which a continued stop carries over.
 STOP_TYPES = frozenset({"standing_vehicle", "standing_shoulder", "breakdown"})
 #: The event types :func:`merge_continued` joins: stops, and wrong-way drivers continued under
-#: a new id (:mod:`roadwatch.pipeline.wrongway`).
+#: a new id (:mod:`roadwatch.pipeline.stages.wrong_way`).
 CONTINUED_TYPES = STOP_TYPES | {"wrong_way"}
 
 
@@ -217,16 +217,20 @@ def merge_continued(
     out: list[Event | None] = list(events)
     # the stop events of each (type, track) in ``out``, in the order they were raised
     by_track: dict[tuple[str, str], list[int]] = {}
-    order = sorted(range(len(out)), key=lambda i: (out[i].detected_time or out[i].start_time, i))
+    order = sorted(
+        range(len(events)), key=lambda i: (events[i].detected_time or events[i].start_time, i)
+    )
     for i in order:
-        ev = out[i]
+        ev = events[i]  # each event is visited once, before anything joins it
         if ev.type not in CONTINUED_TYPES:
             continue
         target = _stop_of(ev, out, by_track, rejoin_s, radius_m)
         if target is None:
             target = i
         else:
-            out[target] = _join(out[target], ev)
+            first = out[target]
+            assert first is not None  # _stop_of finds a standing event
+            out[target] = _join(first, ev)
             out[i] = None
         for tr in ev.track_ids:
             by_track.setdefault((ev.type, tr), []).append(target)

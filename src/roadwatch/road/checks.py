@@ -79,10 +79,28 @@ def check_map(lane_map: LaneMap, rec: Recording, cfg: Config) -> MapCheck:
     kin = track_kinematics(
         rec.timestamp, rec.x, rec.y, rec.track_start, cfg.kinematics, rec.vx, rec.vy
     )
-    moving = where.on_lane & (kin.speed * KMH_PER_MS > cfg.wrong_way.min_speed_kmh)
-    lane = where.lane[moving]
-    cos = np.cos(np.arctan2(kin.vy[moving], kin.vx[moving]) - where.heading[moving])
-    pair = rec.track[moving].astype(np.int64) * len(lane_map) + lane
+    return check_located(
+        lane_map, rec.track, where.lane, where.heading, kin.vx, kin.vy, kin.speed, cfg
+    )
+
+
+def check_located(
+    lane_map: LaneMap,
+    track: np.ndarray,
+    lane: np.ndarray,
+    heading: np.ndarray,
+    vx: np.ndarray,
+    vy: np.ndarray,
+    speed: np.ndarray,
+    cfg: Config,
+) -> MapCheck:
+    """:func:`check_map` from detections already placed on the map and their kinematics (per
+    row: track code, lane index (-1: none), lane heading rad, velocity m/s, speed m/s), so a
+    caller that has them (the detector's features) does not compute them again."""
+    on_lane = lane >= 0
+    moving = on_lane & (speed * KMH_PER_MS > cfg.wrong_way.min_speed_kmh)
+    cos = np.cos(np.arctan2(vy[moving], vx[moving]) - heading[moving])
+    pair = track[moving].astype(np.int64) * len(lane_map) + lane[moving]
     keys, inverse = np.unique(pair, return_inverse=True)
     against_votes = np.bincount(
         inverse, weights=(cos < 0.0).astype(np.float64), minlength=len(keys)
@@ -103,5 +121,5 @@ def check_map(lane_map: LaneMap, rec: Recording, cfg: Config) -> MapCheck:
         if c.vehicles >= MIN_VEHICLES and c.share_against > REVERSED_SHARE
     )
     return MapCheck(
-        detections=rec.n_rows, on_lane=int(where.on_lane.sum()), lanes=lanes, warnings=warnings
+        detections=len(track), on_lane=int(on_lane.sum()), lanes=lanes, warnings=warnings
     )

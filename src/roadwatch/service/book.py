@@ -1,17 +1,18 @@
 """Detector updates -> stable incidents: one event per incident for its whole life, a version
 per change.
 
-:meth:`StreamDetector.push` returns, per frame, the events raised, confirmed, withdrawn or ended
-— new :class:`~roadwatch.events.Event` values without an identity. The :class:`EventBook` of a
+:meth:`StreamDetector.push` returns, per frame, its :class:`~roadwatch.pipeline.events.Update`
+values: events raised, confirmed, updated, withdrawn or ended, each a new
+:class:`~roadwatch.events.Event` value without an identity. The :class:`EventBook` of a
 site recognises each update as a *part* of an incident it knows (same type, same time raised —
 ``candidate_time``, else ``detected_time`` — and a shared track: a run event keeps its tracks,
 an incident's tracks only grow), as the continuation of a stop the detector joins at the end
 (:func:`~roadwatch.pipeline.stitch.merge_continued`: a stop carried on under a new track id is
 the same incident), or as a new incident. An incident's content is the merge of its parts, so at
 the end of a stream it equals the event ``roadwatch detect --stream`` writes. A part has ended
-when the detector reports it a second time with the same status (a run event's end, an
-incident's end; not a live update, ``details["update"]``, which is a new version of the open
-part: a jam's current queue, a standing vehicle's cause) or withdraws it; an incident is *active* while one of its parts is not ended.
+when the detector says so (an update of kind ``ended`` or ``withdrawn``; one of kind
+``updated`` — a jam's current queue, a standing vehicle's cause — is a new version of the open
+part); an incident is *active* while one of its parts is not ended.
 
 Operator actions (acknowledge, close, false alarm) are versions of the incident too; the book is
 pure state (no I/O): the site worker persists its :class:`Change` values in the store.
@@ -28,7 +29,7 @@ from typing import Any
 
 from roadwatch.errors import InputError
 from roadwatch.events import Event
-from roadwatch.pipeline.jams import UPDATE_KEY
+from roadwatch.pipeline.events import Update
 from roadwatch.pipeline.stitch import merge_continued
 
 #: Operator states and the states each may follow (None: no operator action yet).
@@ -201,37 +202,32 @@ class EventBook:
                 return inc
         return None
 
-    def apply(self, updates: Iterable[Event], t: float) -> list[Change]:
-        """The changes that the updates of the frame at ``t`` (s) make."""
+    def apply(self, updates: Iterable[Update], t: float) -> list[Change]:
+        """The changes that the detector's updates of the frame at ``t`` (s) make: each is a new
+        version of the part it names (ended where the update ends it), a part joining an
+        incident, or a new incident."""
         touched: dict[str, tuple[Incident, Event | None, bool]] = {}
-        for ev in updates:
-            # a live update of an open event (a jam's queue, a standing vehicle's cause): a new
-            # version of its part, not the part's end
-            update = bool(ev.details.get(UPDATE_KEY))
-            if update:
-                ev = ev.with_(details={k: v for k, v in ev.details.items() if k != UPDATE_KEY})
+        for u in updates:
+            ev = u.event
             hit = self._match_part(ev)
             if hit is not None:
                 inc, k = hit
                 prev = inc.parts[k]
                 if inc.id not in touched:
                     touched[inc.id] = (inc, inc.content(), inc.active)
-                ended = ev.status == "withdrawn" or (
-                    not update and ev.status == prev.event.status and ev.status != "candidate"
-                )
-                inc.parts[k] = Part(ev, prev.ended or ended)
+                inc.parts[k] = Part(ev, prev.ended or u.ends)
                 continue
             joined = self._joins(ev)
             if joined is not None:
                 if joined.id not in touched:
                     touched[joined.id] = (joined, joined.content(), joined.active)
-                joined.parts.append(Part(ev, ev.status == "withdrawn"))
+                joined.parts.append(Part(ev, u.ends))
                 continue
             inc = Incident(
                 id=uuid.uuid4().hex[:16],
                 site=self.site,
                 type=ev.type,
-                parts=[Part(ev, ev.status == "withdrawn")],
+                parts=[Part(ev, u.ends)],
             )
             self.incidents[inc.id] = inc
             touched[inc.id] = (inc, None, False)
