@@ -162,7 +162,9 @@ def _ev(touching=(), stopped=(), braking=(), young=()) -> Evidence:
 def test_contacts_at_a_scene_are_not_participants_and_raise_no_second_accident():
     asm = PairAssembler(RULES)
     out = asm.step(10.0, [_hit("A", "B", 500.0, 10.0)], lambda: _ev(braking=("A",)))
-    assert [(e.status, e.track_ids) for e in out] == [("confirmed", ("A", "B"))]
+    assert [(u.kind, u.event.status, u.event.track_ids) for u in out] == [
+        ("raised", "confirmed", ("A", "B"))
+    ]
     # 20 m upstream, two queued vehicles touch: absorbed, no participant, no new accident
     asm.step(20.0, [_hit("C", "D", 480.0, 20.0)], lambda: _ev(stopped=("A", "B")))
     # an old track touching a wreck adds nothing, nor does a young one while both wrecks stand
@@ -177,11 +179,13 @@ def test_contacts_at_a_scene_are_not_participants_and_raise_no_second_accident()
     assert asm.open[0].tracks == {"A", "B", "G"}
     # nothing seen for more than merge_gap_s: it ends at 26.3 s
     (end,) = asm.step(26.3, [], lambda: _ev())
-    assert end.track_ids == ("A", "B", "G") and end.end_time == 21.2
+    assert end.kind == "ended" and end.reason == "nothing seen of it for merge_gap_s"
+    assert end.event.track_ids == ("A", "B", "G") and end.event.end_time == 21.2
     # a contact at its place 60 s later is its aftermath; 40 m away is a new candidate
     assert asm.step(86.0, [_hit("G", "H", 510.0, 86.0)], lambda: _ev()) == []
     (new,) = asm.step(87.0, [_hit("G", "H", 540.0, 87.0)], lambda: _ev())
-    assert new.status == "candidate" and new.track_ids == ("G", "H")
+    assert (new.kind, new.reason) == ("raised", "rear_contact hit")
+    assert new.event.status == "candidate" and new.event.track_ids == ("G", "H")
 
 
 def test_an_accident_the_input_ends_on_is_a_candidate():
