@@ -279,7 +279,8 @@ def process_recording(
     ``stats_interval_s`` (s) also its traffic statistics (mid-view cross-section, that
     interval) and conflicts."""
     from roadwatch.io.inputs import open_recording
-    from roadwatch.pipeline.detect import detect
+    from roadwatch.pipeline.batch import run_stages
+    from roadwatch.pipeline.stages import final_events
 
     if lanes_path is None:
         raise InputError(
@@ -291,7 +292,8 @@ def process_recording(
     lp = Path(lanes_path)
     lanes = _lanes(str(lp), lp.stat().st_mtime_ns if lp.exists() else 0)
     cfg = _config(str(config_name))
-    events = detect(rec, lanes, cfg)
+    rows, stage_events = run_stages(rec, lanes, cfg)  # its features serve the stats too
+    events = final_events(stage_events, cfg)
     res = RecordingResult.of(rec, events, None if salvage is None else salvage.line())
     if stats_interval_s <= 0:
         return res
@@ -299,7 +301,7 @@ def process_recording(
     from roadwatch.traffic.tables import conflict_rows, traffic_rows
 
     traffic = traffic_rows(rec, lanes, [default_detector(lanes)], stats_interval_s, cfg)
-    conflicts = conflict_rows(rec, lanes, cfg)
+    conflicts = conflict_rows(rec, lanes, cfg, features=rows.feat)
     return replace(res, traffic=tuple(traffic), conflicts=tuple(conflicts))
 
 

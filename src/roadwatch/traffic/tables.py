@@ -12,7 +12,8 @@ from roadwatch.config import Config
 from roadwatch.pipeline.batch import usable_rows
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
-from roadwatch.traffic.conflicts import recording_conflicts
+from roadwatch.rules.features import Features
+from roadwatch.traffic.conflicts import conflicts, recording_conflicts
 from roadwatch.traffic.detectors import VirtualDetector, detector_crossings, lane_statistics
 
 #: ``traffic.csv``: the contract's columns first, then roadwatch's own.
@@ -89,6 +90,15 @@ def traffic_rows(
     return rows
 
 
-def conflict_rows(rec: Recording, lanes: LaneMap, cfg: Config) -> list[dict[str, Any]]:
-    """One row of :data:`CONFLICT_COLUMNS` per conflict of ``rec`` (``cfg.safety``)."""
-    return [dataclasses.asdict(c) for c in recording_conflicts(rec, lanes, cfg)]
+def conflict_rows(
+    rec: Recording, lanes: LaneMap, cfg: Config, features: Features | None = None
+) -> list[dict[str, Any]]:
+    """One row of :data:`CONFLICT_COLUMNS` per conflict of ``rec`` (``cfg.safety``);
+    ``features``: the detector's features of ``rec``'s usable rows where the caller has them
+    (:func:`~roadwatch.pipeline.batch.run_stages`), so they are not computed again."""
+    found = (
+        recording_conflicts(rec, lanes, cfg)
+        if features is None
+        else conflicts(features, usable_rows(rec, cfg), cfg.safety)
+    )
+    return [dataclasses.asdict(c) for c in found]
