@@ -9,7 +9,13 @@ per sink (SSE and webhook measured at the receiver from ``updated_at``; MQTT fro
 histogram); server memory (RSS) at the start and the end of the feed and their ratio.
 
     .venv/bin/python benchmarks/serve.py [--sites 8] [--seconds 60] [--vehicles 40] [--hz 25]
+        [--frames-per-body 1]
     .venv/bin/python benchmarks/serve.py --hybrid [--seconds 10]
+
+``--frames-per-body N``: each request carries N consecutive frames (a JSON array), sent every
+N / hz s, as a gateway that batches a camera's frames would. The server's CPU per frame is split
+by stage (parse, log, detect, book, commit: its ``roadwatch_cpu_seconds`` counter, each the
+thread's own CPU time) and the rest (HTTP, threads, dispatch, SSE).
 
 ``--hybrid``: the live hybrid instead — one site (the bundled example) with one gantry camera
 at its accident; JPEGs rendered from the example (960 x 600) posted as fast as one keep-alive
@@ -125,24 +131,29 @@ async def post(reader, writer, head: bytes, body: bytes) -> int:
     return status
 
 
-async def feeder(port: int, site: str, bodies: list[bytes], t0: float, hz: float, stats: dict):
+async def feeder(
+    port: int, site: str, bodies: list[tuple[bytes, int]], t0: float, hz: float, stats: dict
+):
     """One site's camera-rate feed over one keep-alive connection (a lean client: the load
-    generator shares the cores with the server)."""
+    generator shares the cores with the server); ``bodies``: (body, frames in it); ``hz``: bodies
+    per second."""
     reader, writer = await asyncio.open_connection("127.0.0.1", port)
     head = (f"POST /api/v1/sites/{site}/frames HTTP/1.1\r\nHost: 127.0.0.1\r\n"
             "Content-Type: application/json\r\nContent-Length: ").encode()  # fmt: skip
-    for k, body in enumerate(bodies):
+    for k, (body, n) in enumerate(bodies):
         delay = t0 + k / hz - time.time()
         if delay > 0:
             await asyncio.sleep(delay)
         while (status := await post(reader, writer, head, body)) == 503:
             stats["refused"] += 1
             await asyncio.sleep(0.02)
-        stats["accepted" if status == 202 else "errors"] += 1
+        stats["accepted" if status == 202 else "errors"] += n
     writer.close()
 
 
-def feed_all(port: int, bodies: dict[str, list[bytes]], t0: float, hz: float, stats: dict):
+def feed_all(
+    port: int, bodies: dict[str, list[tuple[bytes, int]]], t0: float, hz: float, stats: dict
+):
     async def run() -> None:
         await asyncio.gather(*(feeder(port, s, b, t0, hz, stats[s]) for s, b in bodies.items()))
 
@@ -249,6 +260,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--vehicles", type=int, default=40)
     ap.add_argument("--hz", type=float, default=25.0)
+    ap.add_argument("--frames-per-body", type=int, default=1, help="frames per request")
     ap.add_argument("--hybrid", action="store_true", help="the live hybrid's figures instead")
     args = ap.parse_args()
     if args.hybrid:
@@ -283,15 +295,23 @@ def main() -> None:
     start = time.time() + 2.0
     minutes = args.seconds / 60
     bodies = {}
+    n_frames = 0
     for i in range(args.sites):
         rec = traffic(minutes=minutes, rate_hz=args.hz, n_objects=args.vehicles, t0=start)
-        bodies[f"s{i}"] = [orjson.dumps(b) for b in frame_bodies(rec)]
-    n_frames = sum(len(b) for b in bodies.values())
+        frames = [orjson.dumps(b) for b in frame_bodies(rec)]
+        per = args.frames_per_body
+        bodies[f"s{i}"] = [
+            (frames[k] if per == 1 else b"[" + b",".join(frames[k : k + per]) + b"]",
+             len(frames[k : k + per]))
+            for k in range(0, len(frames), per)
+        ]  # fmt: skip
+        n_frames += len(frames)
     sse: list[float] = []
     stop = threading.Event()
     threading.Thread(target=sse_reader, args=(url, sse, stop), daemon=True).start()
     stats = {site: {"accepted": 0, "refused": 0, "errors": 0} for site in bodies}
-    feed = threading.Thread(target=feed_all, args=(port, bodies, start, args.hz, stats))
+    body_hz = args.hz / args.frames_per_body
+    feed = threading.Thread(target=feed_all, args=(port, bodies, start, body_hz, stats))
     feed.start()
     time.sleep(max(0.0, start - time.time()))
     cpu0 = cpu_s(proc.pid)
@@ -313,7 +333,8 @@ def main() -> None:
     refused = sum(s["refused"] for s in stats.values())
     offered = args.sites * args.hz
     print(
-        f"sites {args.sites} x {args.hz:g} Hz x {args.vehicles} vehicles, {args.seconds:g} s feed"
+        f"sites {args.sites} x {args.hz:g} Hz x {args.vehicles} vehicles, {args.seconds:g} s feed,"
+        f" {args.frames_per_body} frame(s) per request"
     )
     print(f"frames accepted {accepted}/{n_frames} in {wall:.1f} s: {accepted / wall:.0f} frames/s "
           f"(offered {offered:.0f}/s, ratio {accepted / wall / offered:.2f}); 503s {refused}")  # fmt: skip
@@ -331,6 +352,12 @@ def main() -> None:
     det_n = total("roadwatch_detect_seconds_count")
     print(f"detector: {det_sum / det_n * 1e3:.2f} ms CPU per frame (mean, its thread's CPU "
           f"time): at most {det_n / det_sum:.0f} frames/s per core for the detector alone")  # fmt: skip
+    stages = ("parse", "log", "detect", "book", "commit")
+    split = {st: total(f'roadwatch_cpu_seconds_total{{stage="{st}"}}') for st in stages}
+    per_frame = {st: v / max(accepted, 1) * 1e3 for st, v in split.items()}
+    rest = cpu / max(accepted, 1) * 1e3 - sum(per_frame.values())
+    print("server CPU per frame: " + ", ".join(f"{st} {v:.3f} ms" for st, v in per_frame.items())
+          + f", the rest (HTTP, threads, dispatch, SSE) {rest:.3f} ms")  # fmt: skip
     p = hist_quantiles(metrics, "roadwatch_frame_to_stored_seconds", None, (0.5, 0.99))
     print(
         f"frame-in -> events stored: p50 {p[0] * 1e3:.1f} ms, p99 {p[1] * 1e3:.1f} ms (histogram)"

@@ -186,7 +186,11 @@ class Api:
     async def _accept(self, site: SiteRunner, body: bytes, ctype: str | None) -> dict[str, Any]:
         """Parse and accept one body: ``{"accepted": n}`` or ``{"status", "error"}``."""
         try:
-            frames = parse_body(body, ctype, max_id_chars=self.svc.settings.max_id_chars)
+            c0 = time.thread_time()
+            try:
+                frames = parse_body(body, ctype, max_id_chars=self.svc.settings.max_id_chars)
+            finally:
+                self.svc.metrics.observe("cpu_seconds", "parse", time.thread_time() - c0)
             n = await run_in_threadpool(site.accept, frames)
         except InputError as err:
             self.svc.metrics.frames_refused.labels(site.id, "400").inc()

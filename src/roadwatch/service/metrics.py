@@ -2,7 +2,8 @@
 
 Per site: frames accepted and refused (by HTTP status), detector lag (wall minus data clock at
 the last processed frame, s), per-frame detector time and frame-in -> events-stored time
-(histograms, s). Per sink: delivery latency (event stored -> delivered, s) and backlog. Events
+(histograms, s), the CPU time of the frame path by stage (parse, log, detect, book, commit).
+Per sink: delivery latency (event stored -> delivered, s) and backlog. Events
 by type and change. Backlogs are read from the store at scrape time.
 """
 
@@ -56,10 +57,18 @@ class Metrics:
         self.events = Counter(
             "roadwatch_event_changes", "Event versions written", ["type", "change"], registry=reg
         )
+        self.cpu_s = Counter(
+            "roadwatch_cpu_seconds",
+            "CPU seconds of the frame path by stage (parse, log, detect, book, commit; the "
+            "thread's own time)",
+            ["stage"],
+            registry=reg,
+        )
 
     def observe(self, name: str, key: str, value: float) -> None:
         """``name``: ``detect_seconds``, ``frame_to_stored_seconds``, ``verify_seconds`` (key: site),
-        ``delivery_seconds`` (key: sink) or ``event`` (key ``type|change``)."""
+        ``delivery_seconds`` (key: sink), ``cpu_seconds`` (key: the frame path's stage) or
+        ``event`` (key ``type|change``)."""
         if name == "detect_seconds":
             self.detect_s.labels(key).observe(value)
         elif name == "frame_to_stored_seconds":
@@ -68,6 +77,8 @@ class Metrics:
             self.verify_s.labels(key).observe(value)
         elif name == "delivery_seconds":
             self.delivery_s.labels(key).observe(value)
+        elif name == "cpu_seconds":
+            self.cpu_s.labels(key).inc(value)
         elif name == "event":
             typ, change = key.split("|")
             self.events.labels(typ, change).inc(value)

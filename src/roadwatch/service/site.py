@@ -195,6 +195,7 @@ class SiteRunner:
                 )
             if not self.shared and self.queue.qsize() + len(frames) > self.settings.queue_frames:
                 raise Refused(503, f"site {self.id} is overloaded: its queue is full, retry later")
+            c0 = time.thread_time()
             try:
                 self.store.accept(self.id, frames)
             except DuplicateFrames as err:
@@ -210,6 +211,8 @@ class SiteRunner:
                     507,
                     f"the store is full ({err}): nothing of this body was accepted; retry later",
                 ) from None
+            finally:
+                self.observe("cpu_seconds", "log", time.thread_time() - c0)
             now = time.time()
             self.last_accepted = frames[-1].timestamp
             self.frames += len(frames)
@@ -340,17 +343,23 @@ class SiteRunner:
                 ids = cols.pop("track_id")
                 t0 = time.thread_time()  # CPU time of this worker thread, not wall time
                 updates = self._detector.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
-                self.observe("detect_seconds", self.id, time.thread_time() - t0)
+                dt_cpu = time.thread_time() - t0
+                self.observe("detect_seconds", self.id, dt_cpu)
+                self.observe("cpu_seconds", "detect", dt_cpu)
                 self._pushed_t = t
                 self.latest = item.body
                 if t_in is not None:
                     done.append((t_in, item))
                 if t > self._recorded_t:
+                    c0 = time.thread_time()
                     new = self.book.apply(updates, t)
                     self._watch([ch.incident for ch in new])
                     changes += new + self._verify_due()
+                    self.observe("cpu_seconds", "book", time.thread_time() - c0)
             if self._pushed_t > self._recorded_t or changes:
+                c0 = time.thread_time()
                 self._commit(changes)
+                self.observe("cpu_seconds", "commit", time.thread_time() - c0)
         now = time.perf_counter()
         for t_in, _ in done:
             self.observe("frame_to_stored_seconds", self.id, now - t_in)
