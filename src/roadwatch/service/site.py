@@ -57,6 +57,12 @@ ARRIVALS_KEPT = 10_000
 RULES_POLL_S = 2.0
 
 
+#: The detectors of all sites of a process push one frame at a time: they hold the GIL anyway
+#: (numpy on small arrays, numba kernels compiled without ``nogil``), and threads that contend
+#: for it cost every push two to three times its CPU time (measured on 2 cores: 8 site threads
+#: pushing at once 2.8 ms of CPU per frame at 40 vehicles, one at a time 1.25 ms).
+DETECTOR_LOCK = threading.Lock()
+
 class Refused(Exception):
     """Frames not accepted: ``status`` 409 (order) or 503 (queue full), ``message`` one line."""
 
@@ -341,9 +347,10 @@ class SiteRunner:
                     continue  # replayed from the log already
                 cols = item.columns()
                 ids = cols.pop("track_id")
-                t0 = time.thread_time()  # CPU time of this worker thread, not wall time
-                updates = self._detector.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
-                dt_cpu = time.thread_time() - t0
+                with DETECTOR_LOCK:
+                    t0 = time.thread_time()  # CPU time of this worker thread, not wall time
+                    updates = self._detector.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
+                    dt_cpu = time.thread_time() - t0
                 self.observe("detect_seconds", self.id, dt_cpu)
                 self.observe("cpu_seconds", "detect", dt_cpu)
                 self._pushed_t = t
