@@ -5,10 +5,12 @@ through the API apply without a restart and every change stays in the history.""
 
 from __future__ import annotations
 
+import orjson
 import pytest
 from service_helpers import Receiver, frames_of, post_all, wait_for
 
 from roadwatch.errors import InputError
+from roadwatch.io.lanes import read_lanes
 from roadwatch.service.alert_rules import AlertGate, parse_rules
 
 FUTURE = "2999-01-01T00:00:00Z"
@@ -99,6 +101,43 @@ def test_bad_rules_name_the_key(doc, field):
     assert err.value.field == field
 
 
+def test_lane_thresholds_hold_speeding_below_the_limit_and_short_stops():
+    gate = AlertGate(parse_rules({"lanes": {"2": {"speed_limit_kmh": 100, "standing_min_s": 60}}}))
+    fast = {**_ev("speeding", lane="2"), "details": {"speed_kmh": 112.5}, "active": True}
+    slow = {**fast, "details": {"speed_kmh": 95.0}}
+    assert gate.route("f", fast, ["webhook"], NOW)[0] == ["webhook"]
+    sinks, mark = gate.route("s", slow, ["webhook"], NOW)
+    assert sinks == [] and mark["reason"] == "lane 2: 95.0 km/h is within its alert limit 100"
+    assert gate.route("o", {**slow, "lane_id": "1"}, ["webhook"], NOW)[0] == ["webhook"]
+    # a stop on lane 2 raised after 2 s: held, due when it has stood 60 s (start 100 s + 60)
+    stop = {**_ev("standing_vehicle", lane="2"), "start_time": 100.0, "end_time": 102.0}
+    sinks, mark = gate.route("v", {**stop, "active": True}, ["webhook"], NOW)
+    assert sinks == [] and mark["reason"] == "lane 2: stood 2.0 s of the 60 s it needs"
+    assert gate.due == {"v": 160.0}
+    # its version at 160 s alerts (and is no longer due); one that ended at 130 s never did
+    assert gate.route("v", {**stop, "end_time": 160.0, "active": True}, ["webhook"], NOW)[0] == [
+        "webhook"
+    ]
+    assert gate.due == {}
+    gate.route("e", {**stop, "end_time": 130.0, "active": False}, ["webhook"], NOW)
+    assert gate.due == {}
+
+
+@pytest.mark.parametrize(
+    ("doc", "field"),
+    [
+        ({"lanes": ["2"]}, "alerts.lanes"),
+        ({"lanes": {"2": {"speed": 100}}}, "alerts.lanes.2.speed"),
+        ({"lanes": {"2": {"standing_min_s": -5}}}, "alerts.lanes.2.standing_min_s"),
+        ({"lanes": {"2": {"speed_limit_kmh": "fast"}}}, "alerts.lanes.2.speed_limit_kmh"),
+    ],
+)
+def test_bad_lane_thresholds_name_the_key(doc, field):
+    with pytest.raises(InputError) as err:
+        parse_rules(doc)
+    assert err.value.field == field
+
+
 def test_suppressed_type_is_stored_marked_and_never_sent(server_factory, scenarios, tmp_path):
     folder = scenarios["synth"]  # a breakdown on the shoulder and a wrong-way driver
     hook = Receiver(down=False)
@@ -153,5 +192,36 @@ def test_suppressed_type_is_stored_marked_and_never_sent(server_factory, scenari
         hist = c.get("/api/v1/sites/s/alert-rules/history").json()["history"]
         assert [h["note"] for h in hist] == ["night shift"]
         assert c.get("/api/v1/sites/s/alert-rules").json()["source"] == "api"
+    finally:
+        hook.http.shutdown()
+
+
+def test_a_stop_alerts_when_it_has_stood_its_lanes_time(server_factory, scenarios):
+    folder = scenarios["synth"]  # a car broken down on the shoulder for most of the recording
+    shoulder = next(ln.lane_id for ln in read_lanes(folder / "lanes.geojson").lanes
+                    if ln.kind == "shoulder")  # fmt: skip
+    hook = Receiver(down=False)
+    try:
+        srv = server_factory(["--site", f"s={folder / 'lanes.geojson'}", "--webhook", hook.url])
+        c = srv.client()
+        rules = {"lanes": {shoulder: {"standing_min_s": 10}}}
+        assert c.put("/api/v1/sites/s/alert-rules", json={"rules": rules}).status_code == 200
+        post_all(c, "s", frames_of(folder))
+        assert c.post("/api/v1/sites/s/end").status_code == 200
+        events = c.get("/api/v1/events").json()["events"]
+        stop = next(e for e in events if e["type"] == "standing_shoulder")
+        hist = c.get(f"/api/v1/events/{stop['id']}/history").json()["history"]
+        stood = [h["end_time"] - h["start_time"] for h in hist]
+        # the versions before 10 s of standing are held and say why; the first one at 10 s or
+        # more alerts, written at the first frame the stop had stood 10 s (10 Hz: within 0.1 s)
+        first = next(k for k, v in enumerate(stood) if v >= 10)
+        assert all(not h["alert"]["sent"] for h in hist[:first])
+        assert hist[0]["alert"]["reason"].startswith(f"lane {shoulder}: stood ")
+        assert hist[first]["alert"] == {"sent": True}
+        assert 10.0 <= stood[first] <= 10.0 + 0.1 + 1e-6 and hist[first]["change"] == "updated"
+        wait_for(lambda: any(orjson.loads(b)["id"] == stop["id"] for _, b in hook.got), 30)
+        sent = sorted(orjson.loads(b)["version"] for _, b in hook.got
+                      if orjson.loads(b)["id"] == stop["id"])  # fmt: skip
+        assert sent[0] == hist[first]["version"]
     finally:
         hook.http.shutdown()

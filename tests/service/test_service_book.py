@@ -119,3 +119,16 @@ def test_restore_round_trip():
     (c2,) = again.apply([up("ended", run_ev("1", 5.0, 7.0, 9.0))], 9.0)
     assert (c2.incident.id, c2.version, c2.change) == (inc.id, 2, "ended")
     assert c2.event["created_at"] == c.event["created_at"]
+
+
+def test_extend_an_open_incident_to_a_later_frame():
+    book = EventBook("s", keep_s=600)
+    (c1,) = book.apply([up("raised", run_ev("1", 1.0, 3.0, 3.0))], 3.0)
+    c2 = book.extend(c1.incident, 9.0)  # still there at 9 s: seen until then
+    assert c2 is not None and (c2.version, c2.change, c2.event["end_time"]) == (2, "updated", 9.0)
+    assert c2.event["active"] and c2.event["detected_time"] == 3.0
+    assert book.extend(c1.incident, 9.0) is None  # nothing new
+    # the detector's end replaces the extended part (its own end time)
+    (c3,) = book.apply([up("ended", run_ev("1", 1.0, 3.0, 8.5))], 9.5)
+    assert (c3.change, c3.event["end_time"], c3.event["active"]) == ("ended", 8.5, False)
+    assert book.extend(c1.incident, 12.0) is None  # ended: no more versions

@@ -22,9 +22,17 @@ The document (TOML or JSON)::
     [[ignore]]                # an ignore zone: a polygon in the lane map's frame (m)
     polygon = [[100, 0], [200, 0], [200, 20], [100, 20]]
     types = ["standing_vehicle"]  # optional: all types
+    [lanes.2]                 # per-lane thresholds (lane ids of the site's map)
+    speed_limit_kmh = 100     # speeding on lane 2 alerts only above 100 km/h
+    standing_min_s = 60       # a stop on lane 2 alerts once the vehicle has stood 60 s
 
 Decisions per incident (a cooldown, an ignore zone, a type that does not alert) hold for all its
-versions; a suppression window holds the versions written while it lasts.
+versions; a suppression window holds the versions written while it lasts; a lane's thresholds
+hold each version that does not reach them: a speeding event whose ``details.speed_kmh`` is at
+most the lane's limit, a stop (standing vehicle, on the shoulder, breakdown) that has stood less
+than ``standing_min_s`` (its ``end_time - start_time``, data clock). While a stop is held by its
+lane's standing time, the site writes a version of it (its end time the frame's) at the first
+frame at which it has stood that long, and that version alerts.
 """
 
 from __future__ import annotations
@@ -41,7 +49,11 @@ from roadwatch.events import EVENT_TYPES
 #: Incidents whose decision an :class:`AlertGate` remembers at most.
 HELD_KEPT = 20_000
 #: Keys of a rules document.
-RULE_KEYS = ("types", "sinks", "cooldown_s", "cooldown_m", "suppress", "ignore")
+RULE_KEYS = ("types", "sinks", "cooldown_s", "cooldown_m", "suppress", "ignore", "lanes")
+#: Keys of a lane's thresholds.
+LANE_KEYS = ("speed_limit_kmh", "standing_min_s")
+#: The event types a lane's ``standing_min_s`` holds.
+STOP_TYPES = ("standing_vehicle", "standing_shoulder", "breakdown")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -90,6 +102,29 @@ def _inside(x: float, y: float, poly: Sequence[tuple[float, float]]) -> bool:
 
 
 @dataclass(frozen=True, kw_only=True)
+class LaneThresholds:
+    """A lane's alert thresholds (None: none): ``speed_limit_kmh`` (km/h) for speeding,
+    ``standing_min_s`` (s) for stops."""
+
+    speed_limit_kmh: float | None = None
+    standing_min_s: float | None = None
+
+    def hold(self, event: dict[str, Any]) -> str | None:
+        """Why this version of ``event`` does not reach the lane's thresholds, or None."""
+        lane = event.get("lane_id")
+        typ = event.get("type")
+        if typ == "speeding" and self.speed_limit_kmh is not None:
+            v = (event.get("details") or {}).get("speed_kmh")
+            if not isinstance(v, int | float) or v <= self.speed_limit_kmh:
+                return f"lane {lane}: {v} km/h is within its alert limit {self.speed_limit_kmh:g}"
+        if typ in STOP_TYPES and self.standing_min_s is not None:
+            stood = _f(event, "end_time") - _f(event, "start_time")
+            if not stood >= self.standing_min_s:
+                return f"lane {lane}: stood {stood:.1f} s of the {self.standing_min_s:g} s it needs"
+        return None
+
+
+@dataclass(frozen=True)
 class AlertRules:
     """A site's alert rules (module docstring); the default alerts everything everywhere."""
 
@@ -99,6 +134,7 @@ class AlertRules:
     cooldown_m: float = 0.0
     suppress: tuple[Suppression, ...] = ()
     ignore: tuple[IgnoreZone, ...] = ()
+    lanes: dict[str, LaneThresholds] = field(default_factory=dict)
 
     def incident_hold(self, event: dict[str, Any]) -> str | None:
         """Why an incident never alerts (its type or an ignore zone), or None."""
@@ -110,11 +146,25 @@ class AlertRules:
         return None
 
     def version_hold(self, event: dict[str, Any], now: float) -> str | None:
-        """Why this version does not alert now (a suppression window), or None."""
+        """Why this version does not alert now (a suppression window, its lane's
+        thresholds), or None."""
         for sup in self.suppress:
             if sup.holds(event, now):
                 return sup.reason
-        return None
+        return self.lane_hold(event)
+
+    def lane_hold(self, event: dict[str, Any]) -> str | None:
+        """Why this version does not reach its lane's thresholds, or None."""
+        lane = self.lanes.get(str(event.get("lane_id")))
+        return None if lane is None else lane.hold(event)
+
+    def standing_due(self, event: dict[str, Any]) -> float | None:
+        """Where a stop is held by its lane's standing time: the data time (s) at which it has
+        stood that long, else None."""
+        lane = self.lanes.get(str(event.get("lane_id")))
+        if lane is None or lane.standing_min_s is None or event.get("type") not in STOP_TYPES:
+            return None
+        return _f(event, "start_time") + lane.standing_min_s
 
     def sinks_for(self, event: dict[str, Any], sinks: Sequence[str]) -> list[str]:
         """The sinks that take this event's type."""
@@ -133,11 +183,25 @@ def _types(value: Any, where: str) -> frozenset[str]:
     return frozenset(value)
 
 
-def _number(doc: dict[str, Any], key: str) -> float:
+def _number(doc: dict[str, Any], key: str, where: str = "alerts") -> float:
     v = doc.get(key, 0.0)
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-        raise InputError(f"expected a number >= 0, got {v!r}", field=f"alerts.{key}")
+        raise InputError(f"expected a number >= 0, got {v!r}", field=f"{where}.{key}")
     return float(v)
+
+
+def _lanes(doc: dict[str, Any]) -> dict[str, LaneThresholds]:
+    lanes_doc = doc.get("lanes", {})
+    if not isinstance(lanes_doc, dict) or not all(isinstance(v, dict) for v in lanes_doc.values()):
+        raise InputError(
+            "expected a table of lanes, each a table of thresholds", field="alerts.lanes"
+        )
+    out = {}
+    for lane, t in lanes_doc.items():
+        where = f"alerts.lanes.{lane}"
+        _only(t, LANE_KEYS, where)
+        out[str(lane)] = LaneThresholds(**{k: _number(t, k, where) for k in LANE_KEYS if k in t})
+    return out
 
 
 def _when(text: Any, where: str) -> float:
@@ -203,6 +267,7 @@ def parse_rules(doc: Any) -> AlertRules:
         cooldown_m=_number(doc, "cooldown_m"),
         suppress=tuple(sups),
         ignore=tuple(zones),
+        lanes=_lanes(doc),
     )
 
 
@@ -227,6 +292,9 @@ class AlertGate:
         self.rules = rules
         self._held: dict[str, str | None] = {}
         self._alerted: list[tuple[str, float, float, float]] = []  # type, x, y, wall time
+        #: open stops held by their lane's standing time: incident id -> the data time (s) at
+        #: which they have stood long enough (the site then writes a version of them)
+        self.due: dict[str, float] = {}
 
     def route(
         self, incident_id: str, event: dict[str, Any], sinks: Sequence[str], now: float
@@ -239,6 +307,11 @@ class AlertGate:
                     del self._held[old]
             self._held[incident_id] = r.incident_hold(event) or self._cooldown(event, now)
         why = self._held[incident_id] or r.version_hold(event, now)
+        due = r.standing_due(event) if event.get("active") else None
+        if due is not None and why is not None and why == r.lane_hold(event):
+            self.due[incident_id] = due  # held only by the stop's standing time so far
+        else:
+            self.due.pop(incident_id, None)
         if why is not None:
             return [], {"sent": False, "reason": why}
         out = r.sinks_for(event, sinks)

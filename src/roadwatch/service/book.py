@@ -334,6 +334,19 @@ class EventBook:
         inc.last_t = max(inc.last_t, t)
         return self._version(inc, before, inc.active)
 
+    def extend(self, inc: Incident, t: float) -> Change | None:
+        """An open incident still there at ``t`` (s, data clock): a new version whose open parts
+        end at ``t`` (how long it has lasted so far; the detector's next report replaces them),
+        None when it has ended or is seen until ``t`` already."""
+        if not inc.active:
+            return None
+        before = inc.content()
+        for k, p in enumerate(inc.parts):
+            if not p.ended and p.event.end_time < t:
+                inc.parts[k] = Part(p.event.with_(end_time=t), False)
+        inc.last_t = max(inc.last_t, t)
+        return self._version(inc, before, inc.active)
+
     # ------------------------------------------------------------------ operator
     def operator_action(self, inc: Incident, state: str, note: str | None) -> Change:
         """A new version with the operator's ``state``; 409-worthy :class:`InputError`

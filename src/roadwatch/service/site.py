@@ -63,6 +63,7 @@ RULES_POLL_S = 2.0
 #: pushing at once 2.8 ms of CPU per frame at 40 vehicles, one at a time 1.25 ms).
 DETECTOR_LOCK = threading.Lock()
 
+
 class Refused(Exception):
     """Frames not accepted: ``status`` 409 (order) or 503 (queue full), ``message`` one line."""
 
@@ -361,7 +362,9 @@ class SiteRunner:
                     c0 = time.thread_time()
                     new = self.book.apply(updates, t)
                     self._watch([ch.incident for ch in new])
-                    changes += new + self._verify_due()
+                    # routed now, so a stop held for its lane's standing time is timed from
+                    # this frame on, not from the commit after the batch
+                    changes += self._routed(new + self._verify_due() + self._standing_due(t))
                     self.observe("cpu_seconds", "book", time.thread_time() - c0)
             if self._pushed_t > self._recorded_t or changes:
                 c0 = time.thread_time()
@@ -372,6 +375,21 @@ class SiteRunner:
             self.observe("frame_to_stored_seconds", self.id, now - t_in)
         if self.latest is not None and self.last_frame_at is not None:
             self.lag_s = time.time() - float(self.latest["timestamp"])
+
+    def _standing_due(self, t: float) -> list[Change]:
+        """Versions of the open stops that the alert rules held for their lane's standing time
+        and that have stood long enough at ``t`` (s): those versions alert."""
+        due = self.alerts.due
+        if not due:
+            return []
+        out = []
+        for iid in [i for i, at in due.items() if t >= at]:
+            del due[iid]
+            inc = self.book.incidents.get(iid)
+            ch = None if inc is None else self.book.extend(inc, t)
+            if ch is not None:
+                out.append(ch)
+        return out
 
     # ------------------------------------------------------------------ live hybrid
     def _watch(self, incidents: list[Incident]) -> None:
@@ -488,7 +506,7 @@ class SiteRunner:
     # ------------------------------------------------------------------ alert rules
     def _routed(self, changes: list[Change]) -> list[Change]:
         """The changes with the sinks the site's alert rules send them to, each event marked
-        (``alert``: sent, or why not)."""
+        (``alert``: sent, or why not); changes marked already pass as they are."""
         if not changes:
             return changes
         if self.shared and time.monotonic() - self._rules_checked >= RULES_POLL_S:
@@ -499,6 +517,9 @@ class SiteRunner:
         now = time.time()
         out = []
         for ch in changes:
+            if "alert" in ch.event:  # routed already (when it was made)
+                out.append(ch)
+                continue
             sinks, mark = self.alerts.route(ch.incident.id, ch.event, self.sinks, now)
             ch.event["alert"] = mark
             out.append(dataclasses.replace(ch, sinks=tuple(sinks)))
