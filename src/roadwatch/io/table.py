@@ -32,7 +32,12 @@ def read_table(path: str | Path) -> Recording:
                 table.column(name).validate(full=True)
             except pa.ArrowInvalid:
                 raise InputError("not UTF-8 text", source=path, field=name) from None
-    return Recording.from_arrow(table, source=str(path))
+    rec = Recording.from_arrow(table, source=str(path))
+    del table
+    # the recording holds numpy copies; give the table's buffers back to the system (Arrow's
+    # allocator keeps freed memory for reuse: ~90 MiB of 630,000 rows would stay resident)
+    pa.default_memory_pool().release_unused()
+    return rec
 
 
 def _read_parquet(path: Path) -> pa.Table:
