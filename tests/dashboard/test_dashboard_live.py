@@ -343,3 +343,45 @@ def test_live_dashboard_end_to_end(service, page, screenshots):
         f"({perf['samples']} frames; target median frame time <= 16 ms)"
     )
     assert page.console_log.errors[len(refused) :] == []
+
+
+def test_network_map_places_the_georeferenced_sites(tmp_path, page, screenshots):
+    from roadwatch.road.georef import Georeference
+    from roadwatch.road.lanes import LaneMap
+
+    road = straight_road()
+    sites = {}
+    for sid, (lat, lon) in {"south": (48.240, 11.640), "north": (48.300, 11.620)}.items():
+        sites[sid] = write_lanes(
+            LaneMap(road.lanes, georef=Georeference.local(lat, lon)), tmp_path / f"{sid}.geojson"
+        )
+    sites["plain"] = write_lanes(road, tmp_path / "plain.geojson")  # no georeference
+    svc = Service(tmp_path, sites)
+    try:
+        doc = svc.request("GET", "/api/v1/sites")["sites"]
+        assert doc["plain"]["outline"] is None
+        # the outline is the lanes' centre lines in WGS84: lane 1 of "north" starts at its
+        # origin's longitude, 5.375 m north of it (1 deg of latitude is about 111.2 km)
+        start = doc["north"]["outline"][0][0]
+        x0, y0 = road.lanes[0].xy[0]
+        assert start[1] == pytest.approx(11.62, abs=1e-6 + abs(x0) / 74_000)
+        assert start[0] == pytest.approx(48.30 + y0 / 111_200, abs=2e-6)
+        page.set_viewport_size({"width": 1280, "height": 720})
+        page.goto(svc.url + "/")
+        page.fill("#token", OPERATOR)
+        page.click("#login-button")
+        net = page.wait_for_selector("#network:not([hidden])")
+        page.wait_for_function("document.querySelector('#network').dataset.marks")
+        assert net.get_attribute("data-sites") == "north,south"  # "plain" has no place
+        marks = json.loads(net.get_attribute("data-marks"))
+        box = net.bounding_box()
+        # north lies north of south: drawn above it (canvas y grows downward)
+        assert marks["north"][1] < marks["south"][1]
+        page.mouse.click(box["x"] + marks["north"][0], box["y"] + marks["north"][1])
+        page.wait_for_function("document.querySelector('#site').value === 'north'")
+        overflow = page.evaluate("document.documentElement.scrollWidth > window.innerWidth")
+        assert not overflow
+        page.screenshot(path=str(screenshots / "dashboard-network.png"))
+        assert not page.console_log.errors
+    finally:
+        svc.stop()

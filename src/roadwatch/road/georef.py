@@ -179,3 +179,25 @@ def _number(doc: Mapping[str, Any], key: str, source: str) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise InputError(f"'{key}' must be a number (degrees)", source=source, field=key)
     return float(v)
+
+
+#: Points per lane of :func:`lane_outlines` at most (a site's outline on a network map).
+OUTLINE_POINTS = 48
+
+
+def lane_outlines(
+    lanes: Any, georef: Georeference, max_points: int = OUTLINE_POINTS
+) -> list[list[list[float]]]:
+    """Each lane's centre line of the map ``lanes`` (a :class:`~roadwatch.road.lanes.LaneMap`)
+    in WGS84: ``[[lat, lon], ...]`` (degrees, 7 decimals), at most ``max_points`` points per
+    lane (evenly picked, both ends kept): enough to draw a site on a network overview."""
+    out = []
+    for lane in lanes.lanes:
+        xy = np.asarray(lane.xy, dtype=np.float64)
+        if len(xy) > max_points:
+            xy = xy[np.unique(np.linspace(0, len(xy) - 1, max_points).round().astype(int))]
+        lat, lon = georef.to_wgs84(xy[:, 0], xy[:, 1])
+        out.append(
+            [[round(float(a), 7), round(float(b), 7)] for a, b in zip(lat, lon, strict=True)]
+        )
+    return out

@@ -30,6 +30,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from roadwatch.dashboard import static_dir
 from roadwatch.errors import InputError
 from roadwatch.events import EVENT_TYPES, STATUSES
+from roadwatch.road.georef import lane_outlines
 from roadwatch.service.alert_rules import parse_rules
 from roadwatch.service.book import OPERATOR_ACTIONS, iso_utc
 from roadwatch.service.cameras import check_jpeg
@@ -73,6 +74,7 @@ class Api:
     def __init__(self, service: Service) -> None:
         self.svc = service
         self._openapi = openapi_document(service.settings)
+        self._outlines: dict[str, list[list[list[float]]] | None] = {}
 
     # ------------------------------------------------------------------ helpers
     def _auth(self, request: Request, role: str) -> Response | None:
@@ -451,6 +453,19 @@ class Api:
         hist = await run_in_threadpool(self.svc.store.alert_rules_history, site.id)
         return json_response({"site": site.id, "history": hist})
 
+    def _outline(self, site: SiteRunner) -> list[list[list[float]]] | None:
+        """The site's lanes in WGS84 for the network overview (cached; None without a
+        georeference or without pyproj, the ``geo`` extra)."""
+        if site.id not in self._outlines:
+            out = None
+            if site.spec.georef is not None:
+                try:
+                    out = lane_outlines(site.spec.lanes, site.spec.georef)
+                except ImportError:
+                    out = None
+            self._outlines[site.id] = out
+        return self._outlines[site.id]
+
     async def sites(self, request: Request) -> Response:
         if (bad := self._auth(request, "operator")) is not None:
             return bad
@@ -461,6 +476,7 @@ class Api:
             out[sid] = {
                 "lanes": lanes,
                 "georef": None if s.spec.georef is None else s.spec.georef.to_mapping(),
+                "outline": self._outline(s),
                 "last_timestamp": s.last_accepted,
                 "frames": s.frames,
                 "fps": s.fps(),

@@ -284,7 +284,7 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
         },
         "/api/v1/sites": {
             "get": _op(
-                "every site: lane map, georeference, frames, rate, lag",
+                "every site: lane map, georeference, outline (WGS84), frames, rate, lag",
                 {"200": _json({"type": "object", "required": ["sites"]}, "sites by id")},
                 role="operator",
             )

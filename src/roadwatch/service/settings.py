@@ -47,7 +47,8 @@ DEFAULT_DATA = Path("roadwatch-data")
 @dataclass(frozen=True, kw_only=True)
 class SiteSpec:
     """One site: ``id``, its lane map (and the GeoJSON it came from), detector config and
-    optional georeference (metric frame -> WGS84); ``cameras`` (name -> calibration) and the
+    optional georeference (metric frame -> WGS84: the site's ``georef``, else the lane map's own);
+    ``cameras`` (name -> calibration) and the
     verifier's ONNX ``model`` for the live hybrid (no cameras: rules only)."""
 
     id: str
@@ -156,12 +157,13 @@ def make_site(
         rules = parse_rules(alerts or {})
     except InputError as err:
         raise InputError(err.reason, source=source, field=err.field) from None
+    lane_map = read_lanes(path)
     return SiteSpec(
         id=site_id,
         lanes_path=path,
-        lanes=read_lanes(path),
+        lanes=lane_map,
         config=cfg,
-        georef=ref,
+        georef=ref if ref is not None else lane_map.georef,  # the site's, else its map's
         cameras=cams,
         model=onnx,
         alerts=rules,

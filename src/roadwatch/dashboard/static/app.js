@@ -5,6 +5,7 @@ import { ApiError, api, openStream, token } from "./api.js";
 import { IncidentBook, isAlarm, state } from "./incidents.js";
 import { IncidentPage } from "./incident.js";
 import { SiteMap } from "./map.js";
+import { NetworkMap } from "./network.js";
 
 const HEALTH_POLL_MS = 2000;
 const TRAFFIC_POLL_MS = 60000;
@@ -13,6 +14,8 @@ const LIVE_RATE_HZ = 10;
 const BANNER_MS = 8000;
 const AGE_TICK_MS = 1000;
 const REPLAY_LAG_S = 86400;
+/** s without a frame (wall clock) after which a site that was sending counts as silent. */
+const SILENT_S = 10;
 const $ = (sel) => document.querySelector(sel);
 
 const ui = {
@@ -24,6 +27,7 @@ const ui = {
   audio: null,
   book: new IncidentBook(),
   map: null,
+  network: null,
   page: null,
   clock: {}, // site -> latest data-clock time seen (s)
 };
@@ -104,12 +108,15 @@ function lagText(lag) {
   return Math.abs(lag) > REPLAY_LAG_S ? "replay clock" : `${lag.toFixed(1)} s`;
 }
 
+/** The open incidents of a site. */
+function openOf(site) {
+  return ui.book.sorted({ life: "open" }).filter((e) => e.site === site);
+}
+
 /** "2 accident, 1 breakdown": the open incidents of a site by type ("-": none). */
 function openByType(site) {
   const n = {};
-  for (const e of ui.book.sorted({ life: "open" })) {
-    if (e.site === site) n[e.type] = (n[e.type] || 0) + 1;
-  }
+  for (const e of openOf(site)) n[e.type] = (n[e.type] || 0) + 1;
   const parts = Object.entries(n).sort().map(([t, k]) => `${k} ${t.replaceAll("_", " ")}`);
   return parts.join(", ") || "-";
 }
@@ -118,7 +125,10 @@ function renderHealth() {
   const rows = Object.entries(ui.sites).map(([id, s]) => {
     const tr = document.createElement("tr");
     tr.dataset.site = id;
-    const last = s.last_frame_at ? new Date(s.last_frame_at).toLocaleTimeString() : "-";
+    const silent = s.last_frame_at && (Date.now() - Date.parse(s.last_frame_at)) / 1000 > SILENT_S;
+    tr.classList.toggle("silent", !!silent);
+    const last = s.last_frame_at
+      ? `${new Date(s.last_frame_at).toLocaleTimeString()}${silent ? " (silent)" : ""}` : "-";
     for (const text of [id, s.fps === null || s.fps === undefined ? "-" : s.fps.toFixed(1),
       lagText(s.lag_s), last, String(s.frames), openByType(id)]) {
       const td = document.createElement("td");
@@ -128,6 +138,20 @@ function renderHealth() {
     return tr;
   });
   $("#health tbody").replaceChildren(...rows);
+  renderNetwork();
+}
+
+function renderNetwork() {
+  if (!ui.network) return;
+  ui.network.draw(ui.sites, (id) => openOf(id).length, (id) => openOf(id).some(isAlarm), ui.site);
+}
+
+/** Show site ``id`` below (its map, incidents and traffic). */
+function pickSite(id) {
+  const sel = $("#site");
+  if (sel.value !== id) sel.value = id;
+  selectSite(id);
+  renderNetwork();
 }
 
 async function pollSites() {
@@ -243,7 +267,8 @@ async function start() {
   setTheme(sessionStorage.getItem("roadwatch-theme") === "dark"
     || (sessionStorage.getItem("roadwatch-theme") === null
       && window.matchMedia?.("(prefers-color-scheme: dark)").matches));
-  $("#site").addEventListener("change", (e) => selectSite(e.target.value));
+  $("#site").addEventListener("change", (e) => pickSite(e.target.value));
+  ui.network = new NetworkMap($("#network"), { onPick: pickSite });
   for (const sel of ["#f-life", "#f-type"]) $(sel).addEventListener("change", renderList);
   await pollSites();
   // the stream first, then the book: nothing that changes in between is missed
