@@ -339,6 +339,8 @@ window.roadwatchDashboard = {
     perf: ui.map ? ui.map.stats() : null,
   }),
   firstSeen: (id) => ui.book.firstSeen.get(id) ?? null,
+  /** Forget the frame-time samples kept so far (a benchmark's measurement starts now). */
+  resetPerf: () => { if (ui.map) ui.map.perf = { draw: [], gap: [] }; },
   positions: () => (ui.map ? ui.map.vehicles().map((o) => [o.track_id, o.x, o.y]) : []),
 };
 

@@ -242,13 +242,17 @@ export class SiteMap {
     }
   }
 
-  /** Median of the kept draw durations and of the intervals between draws (ms). */
+  /** Median (and 95th percentile) of the kept draw durations and the median interval
+   * between draws (ms). */
   stats() {
-    const med = (a) => {
+    const q = (a, f) => {
       if (!a.length) return null;
-      const s = [...a].sort((p, q) => p - q);
-      return s[Math.floor(s.length / 2)];
+      const s = [...a].sort((p, r) => p - r);
+      return s[Math.floor(f * (s.length - 1))];
     };
-    return { drawMs: med(this.perf.draw), gapMs: med(this.perf.gap), samples: this.perf.draw.length };
+    return {
+      drawMs: q(this.perf.draw, 0.5), drawP95Ms: q(this.perf.draw, 0.95),
+      gapMs: q(this.perf.gap, 0.5), samples: this.perf.draw.length,
+    };
   }
 }
