@@ -385,3 +385,35 @@ def test_network_map_places_the_georeferenced_sites(tmp_path, page, screenshots)
         assert not page.console_log.errors
     finally:
         svc.stop()
+
+
+def test_a_suppressed_accident_is_listed_held_and_raises_no_alarm(tmp_path, page, screenshots):
+    from roadwatch.io.inputs import read_recording
+
+    svc = Service(tmp_path, {"demo": EXAMPLE / "lanes.geojson"})
+    try:
+        rules = {"suppress": [{"type": "accident", "until": "2999-01-01T00:00:00Z",
+                               "reason": "drill"}]}  # fmt: skip
+        body = json.dumps({"rules": rules, "note": "exercise"}).encode()
+        svc.request("PUT", "/api/v1/sites/demo/alert-rules", body)
+        page.set_viewport_size({"width": 1280, "height": 720})
+        page.goto(svc.url + "/")
+        page.fill("#token", OPERATOR)
+        page.click("#login-button")
+        page.wait_for_selector("#app:not([hidden])")
+        frames = frames_of(read_recording(EXAMPLE / "tracks.parquet"))
+        for k in range(0, len(frames), 100):  # live, while the page listens
+            svc.post("demo", frames[k : k + 100])
+        row = page.wait_for_selector("#incidents tr[data-type=accident]", timeout=60_000)
+        # stored and listed, marked held, no banner and no flash for it
+        page.wait_for_selector("#incidents tr[data-type=accident][data-alert=held]")
+        assert "alert held: drill" in row.query_selector("td").get_attribute("title")
+        assert page.is_hidden("#banner")
+        assert "new" not in (row.get_attribute("class") or "")
+        row.click()
+        page.wait_for_selector("#incident-view:not([hidden])")
+        page.wait_for_selector("text=held: drill")
+        page.screenshot(path=str(screenshots / "dashboard-suppressed.png"))
+        assert not page.console_log.errors
+    finally:
+        svc.stop()

@@ -4,6 +4,7 @@ model)."""
 
 from __future__ import annotations
 
+import datetime as dt
 import io
 import json
 from pathlib import Path
@@ -187,3 +188,8 @@ def test_image_endpoint_refuses_bad_input(server_factory, tmp_path, camera_image
     # the header works as the query does, and the refused ones left the buffer as it was
     r = ing.post(url, content=jpeg(), headers={"X-Roadwatch-Timestamp": "8.5"})
     assert r.status_code == 202 and r.json()["buffered"] == 2
+    # the site's health tells each camera's images and when the last came (wall clock)
+    cams = srv.client(OPERATOR).get("/api/v1/sites").json()["sites"]["demo"]["cameras"]
+    assert cams["gantry0"]["images"] == 2
+    last = dt.datetime.fromisoformat(cams["gantry0"]["last_image_at"].replace("Z", "+00:00"))
+    assert abs((dt.datetime.now(dt.UTC) - last).total_seconds()) < 60

@@ -68,6 +68,13 @@ def error(status: int, message: str) -> Response:
     return json_response({"error": message}, status)
 
 
+def _iso(unix_s: float | None) -> str | None:
+    """A wall-clock time (Unix s) as ISO 8601 UTC, None for none."""
+    if unix_s is None:
+        return None
+    return dt.datetime.fromtimestamp(unix_s, dt.UTC).isoformat().replace("+00:00", "Z")
+
+
 class Api:
     """The handlers over one :class:`Service`."""
 
@@ -481,9 +488,11 @@ class Api:
                 "frames": s.frames,
                 "fps": s.fps(),
                 "lag_s": s.lag_s,
-                "last_frame_at": None
-                if at is None
-                else dt.datetime.fromtimestamp(at, dt.UTC).isoformat().replace("+00:00", "Z"),
+                "last_frame_at": _iso(at),
+                "cameras": {
+                    name: {"images": len(ring), "last_image_at": _iso(ring.last_at)}
+                    for name, ring in (s.vision.rings.items() if s.vision is not None else ())
+                },
             }
         return json_response({"sites": out})
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import io
 import threading
+import time
 import warnings
 from collections import deque
 from collections.abc import Mapping, Sequence
@@ -75,6 +76,8 @@ class ImageRing:
         self._items: deque[tuple[float, bytes]] = deque()
         self.bytes = 0
         self.last_t: float | None = None
+        #: wall clock (Unix s) of the last image accepted (None: none yet)
+        self.last_at: float | None = None
         self._lock = threading.Lock()
 
     def __len__(self) -> int:
@@ -97,6 +100,7 @@ class ImageRing:
             self._items.append((t, data))
             self.bytes += len(data)
             self.last_t = t
+            self.last_at = time.time()
             while self.bytes > self.max_bytes:
                 _, old = self._items.popleft()
                 self.bytes -= len(old)

@@ -125,10 +125,15 @@ function renderHealth() {
   const rows = Object.entries(ui.sites).map(([id, s]) => {
     const tr = document.createElement("tr");
     tr.dataset.site = id;
-    const silent = s.last_frame_at && (Date.now() - Date.parse(s.last_frame_at)) / 1000 > SILENT_S;
-    tr.classList.toggle("silent", !!silent);
-    const last = s.last_frame_at
-      ? `${new Date(s.last_frame_at).toLocaleTimeString()}${silent ? " (silent)" : ""}` : "-";
+    const quiet = (iso) => !iso || (Date.now() - Date.parse(iso)) / 1000 > SILENT_S;
+    const silent = !!s.last_frame_at && quiet(s.last_frame_at);
+    // a camera is silent while its site sends frames but it sends no images
+    const cams = s.last_frame_at && !silent
+      ? Object.entries(s.cameras || {}).filter(([, c]) => quiet(c.last_image_at)).map(([n]) => n) : [];
+    tr.classList.toggle("silent", silent || cams.length > 0);
+    tr.dataset.silentCameras = cams.join(",");
+    const last = (s.last_frame_at ? new Date(s.last_frame_at).toLocaleTimeString() : "-")
+      + (silent ? " (silent)" : "") + (cams.length ? ` (camera ${cams.join(", ")} silent)` : "");
     for (const text of [id, s.fps === null || s.fps === undefined ? "-" : s.fps.toFixed(1),
       lagText(s.lag_s), last, String(s.frames), openByType(id)]) {
       const td = document.createElement("td");

@@ -22,9 +22,15 @@ export function duration(e, now) {
   return Math.max(e.end_time ?? now, now) - e.start_time;
 }
 
-/** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn. */
+/** The site's alert rules held this version back (stored, not sent to any sink). */
+export function isHeld(e) {
+  return !!e.alert && e.alert.sent === false;
+}
+
+/** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn, not
+ * held back by the site's alert rules (a drill, roadworks: the operator said so). */
 export function isAlarm(e) {
-  return e.type === "accident" && e.status !== "withdrawn";
+  return e.type === "accident" && e.status !== "withdrawn" && !isHeld(e);
 }
 
 export function when(e) {
@@ -104,6 +110,7 @@ export class IncidentBook {
       tr.dataset.status = state(e);
       tr.dataset.life = lifecycle(e);
       if (tr.dataset.life !== "open") tr.classList.add("ended");
+      if (isHeld(e)) tr.dataset.alert = "held";
       if ((this.fresh.get(e.id) || 0) > now) tr.classList.add("new");
       const cells = [
         lifecycle(e),
@@ -117,7 +124,8 @@ export class IncidentBook {
         td.textContent = text;
         if (i === 0) {
           td.className = "status";
-          td.title = `${e.status || "confirmed"} (site ${e.site})`;
+          td.title = `${e.status || "confirmed"} (site ${e.site})`
+            + (isHeld(e) ? `; alert held: ${e.alert.reason ?? "by the alert rules"}` : "");
         }
         tr.appendChild(td);
       });
