@@ -289,8 +289,12 @@ def test_events_filters_and_one_event(srv, scenarios):
     z = zipfile.ZipFile(io.BytesIO(r.content))
     assert set(z.namelist()) == {
         "README.txt", "event.json", "history.json", "deliveries.json", "lanes.geojson",
-        "frames.jsonl",
+        "frames.jsonl", "figures/birdseye.png", "figures/traces.png",
     }  # fmt: skip
+    for name in ("birdseye", "traces"):  # real pictures (the report extra is installed here)
+        png = z.read(f"figures/{name}.png")
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5_000
+    assert "figures/traces.png" in z.read("README.txt").decode()
     ev = orjson.loads(z.read("event.json"))
     assert ev == op.get(f"/api/v1/events/{eid}").json()
     assert [h["change"] for h in orjson.loads(z.read("history.json"))][-2:] == [

@@ -352,7 +352,7 @@ class Api:
 
     async def bundle(self, request: Request) -> Response:
         """The incident's evidence bundle (ZIP: :func:`~roadwatch.service.bundle.evidence_bundle`)."""
-        from roadwatch.service.bundle import evidence_bundle, frames_span
+        from roadwatch.service.bundle import bundle_figures, evidence_bundle, frames_span
 
         row = await self._incident(request)
         if isinstance(row, Response):
@@ -365,7 +365,14 @@ class Api:
         deliveries = await run_in_threadpool(store.deliveries, eid)
         frames = await run_in_threadpool(store.frames_between, row["site"], start, end)
         lanes = site.spec.lanes_path.read_bytes() if site is not None else b"{}"
-        body = await run_in_threadpool(evidence_bundle, ev, history, deliveries, frames, lanes)
+        figures = (
+            await run_in_threadpool(bundle_figures, ev, frames, site.spec.lanes, site.spec.config)
+            if site is not None
+            else {}
+        )
+        body = await run_in_threadpool(
+            evidence_bundle, ev, history, deliveries, frames, lanes, figures
+        )
         name = f"roadwatch-{ev['type']}-{eid}.zip"
         return Response(
             body,
