@@ -404,15 +404,18 @@ def test_a_suppressed_accident_is_listed_held_and_raises_no_alarm(tmp_path, page
         frames = frames_of(read_recording(EXAMPLE / "tracks.parquet"))
         for k in range(0, len(frames), 100):  # live, while the page listens
             svc.post("demo", frames[k : k + 100])
-        row = page.wait_for_selector("#incidents tr[data-type=accident]", timeout=60_000)
-        # stored and listed, marked held, no banner and no flash for it
-        page.wait_for_selector("#incidents tr[data-type=accident][data-alert=held]")
-        assert "alert held: drill" in row.query_selector("td").get_attribute("title")
+        held = "#incidents tr[data-type=accident][data-alert=held]"
+        page.wait_for_selector("#incidents tr[data-type=accident]", timeout=60_000)
+        # stored and listed, marked held, no banner and no flash for it (the list re-renders:
+        # look the row up again each time)
+        page.wait_for_selector(held)
+        assert "alert held: drill" in page.get_attribute(f"{held} td", "title")
         assert page.is_hidden("#banner")
-        assert "new" not in (row.get_attribute("class") or "")
-        row.click()
+        assert "new" not in (page.get_attribute(held, "class") or "")
+        page.click(held)
         page.wait_for_selector("#incident-view:not([hidden])")
         page.wait_for_selector("text=held: drill")
+        assert "alertheld: drill" in page.text_content("#inc-facts").replace("\n", "")
         page.screenshot(path=str(screenshots / "dashboard-suppressed.png"))
         assert not page.console_log.errors
     finally:

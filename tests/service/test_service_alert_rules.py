@@ -32,7 +32,14 @@ def test_types_and_sinks():
     assert sinks == [] and mark == {
         "sent": False,
         "reason": "type traffic_jam does not alert at this site",
+        "held": True,
     }
+    # a type the rules allow but no sink of the site takes: not sent, not held by the rules
+    only = AlertGate(parse_rules({"sinks": {"mqtt": ["wrong_way"]}}))
+    assert only.route("a", _ev("accident"), ["mqtt"], NOW) == (
+        [],
+        {"sent": False, "reason": "no sink takes it"},
+    )
 
 
 def test_cooldown_per_type_and_place():
@@ -61,7 +68,7 @@ def test_suppression_window_by_type_and_lane():
     )
     gate = AlertGate(rules)
     sinks, mark = gate.route("s1", _ev("standing_vehicle", lane="2"), ["mqtt"], end - 60)
-    assert sinks == [] and mark == {"sent": False, "reason": "roadworks"}
+    assert sinks == [] and mark == {"sent": False, "reason": "roadworks", "held": True}
     assert gate.route("s2", _ev("standing_vehicle", lane="1"), ["mqtt"], end - 60)[0] == ["mqtt"]
     assert gate.route("s3", _ev("accident", lane="2"), ["mqtt"], end - 60)[0] == ["mqtt"]
     # after the window, the same incident's next version alerts
@@ -76,6 +83,7 @@ def test_ignore_zone_polygon():
     assert gate.route("b", _ev("breakdown", x=150.0, y=10.0), ["w"], NOW)[1] == {
         "sent": False,
         "reason": "in an ignore zone",
+        "held": True,
     }
     assert gate.route("c", _ev("breakdown", x=250.0, y=10.0), ["w"], NOW)[0] == ["w"]
     assert gate.route("d", _ev("accident", x=150.0, y=10.0), ["w"], NOW)[0] == ["w"]
@@ -172,7 +180,7 @@ def test_suppressed_type_is_stored_marked_and_never_sent(server_factory, scenari
         wrong = [e for e in events if e["type"] == "wrong_way"]
         assert wrong and all(e["alert"]["sent"] is False for e in wrong)
         first = c.get(f"/api/v1/events/{wrong[0]['id']}/history").json()["history"][0]
-        assert first["alert"] == {"sent": False, "reason": "drill"}
+        assert first["alert"] == {"sent": False, "reason": "drill", "held": True}
         for e in wrong:  # stored, with every version, none delivered anywhere
             assert c.get(f"/api/v1/events/{e['id']}/deliveries").json()["deliveries"] == []
         sent = [e for e in events if e["alert"]["sent"]]

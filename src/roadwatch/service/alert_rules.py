@@ -5,7 +5,9 @@ A site's rules come from its TOML (``[sites.ID.alerts]``) and from the API
 (``PUT /api/v1/sites/{id}/alert-rules``, every change kept in the store's history); they apply
 from the next commit, without a restart. The rules only decide which sinks an event *version*
 goes to: every version is still stored, and it carries ``alert`` — ``{"sent": true}`` or
-``{"sent": false, "reason": "..."}`` — so an operator sees what was held back and why.
+``{"sent": false, "reason": "...", "held": true}`` (the rules held it back: the reason says
+which) or ``{"sent": false, "reason": "no sink takes it"}`` (allowed, but the site has no sink
+for it) — so an operator sees what was held back and why.
 
 The document (TOML or JSON)::
 
@@ -313,7 +315,7 @@ class AlertGate:
         else:
             self.due.pop(incident_id, None)
         if why is not None:
-            return [], {"sent": False, "reason": why}
+            return [], {"sent": False, "reason": why, "held": True}
         out = r.sinks_for(event, sinks)
         if out and r.cooldown_s > 0:
             self._alerted = [a for a in self._alerted if now - a[3] < r.cooldown_s]

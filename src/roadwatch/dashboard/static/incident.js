@@ -212,6 +212,7 @@ export class IncidentPage {
       ["lane", ev.lane_id ?? "-"], ["place", `x ${fmt(ev.x, " m", 1)}, y ${fmt(ev.y, " m", 1)}`],
       ["confidence", fmt(ev.confidence)], ["sources", (ev.sources || []).join(", ") || "-"],
       ["version", `${ev.version} (${ev.updated_at})`],
+      ["alert", alertText(ev)],
     ];
     const dl = this.root.querySelector("#inc-facts");
     dl.replaceChildren(...facts.flatMap(([k, v]) => {

@@ -22,9 +22,10 @@ export function duration(e, now) {
   return Math.max(e.end_time ?? now, now) - e.start_time;
 }
 
-/** The site's alert rules held this version back (stored, not sent to any sink). */
+/** The site's alert rules held this version back (stored, not sent to any sink; a version
+ * no sink takes, at a site without sinks, is not held). */
 export function isHeld(e) {
-  return !!e.alert && e.alert.sent === false;
+  return !!e.alert && e.alert.held === true;
 }
 
 /** An accident an operator is alarmed by: raised (candidate or confirmed), not withdrawn, not
