@@ -36,6 +36,7 @@ Rendering a synthetic frame took ~5 s of wall time on that machine, hence only 5
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import shutil
 import sys
@@ -58,6 +59,7 @@ from roadwatch.vision.onnx_detector import OnnxDetector
 from roadwatch.vision.train import (
     REDUCED_MAX_CHANNELS,
     REDUCED_WIDTH,
+    export_onnx,
     limit_torch_threads,
     recipe,
     reduced_model_yaml,
@@ -167,6 +169,13 @@ def main() -> int:
         "--set mixup=0.15 --set cos_lr=true",
     )
     ap.add_argument(
+        "--train-on-val",
+        action="store_true",
+        help="train on the validation clips too (their frames also stay the validation set "
+        "ultralytics reports each epoch on) and export the last epoch, not the best: for a fixed "
+        "schedule chosen on earlier runs; then only the test clips' figures are honest",
+    )
+    ap.add_argument(
         "--patience",
         type=int,
         default=100,
@@ -244,7 +253,17 @@ def build_dataset(a: argparse.Namespace, items: list[LabelledImage], split: np.n
     the synthetic renders; returns its data.yaml."""
     t0 = time.perf_counter()
     train_items = [it for it, s in zip(items, split, strict=True) if s == 0]
-    extra = degraded_copies(train_items, a.copies, a.seed) + render_items(a.synthetic, 1000)
+    # --train-on-val: the validation clips' frames once more, as training frames
+    val_copies = [
+        dataclasses.replace(it, name=f"{it.name}__trainval")
+        for it, s in zip(items, split, strict=True)
+        if s == 1 and a.train_on_val
+    ]
+    extra = (
+        val_copies
+        + degraded_copies(train_items + val_copies, a.copies, a.seed)
+        + render_items(a.synthetic, 1000)
+    )
     all_items = items + extra
     all_split = np.concatenate([split, np.zeros(len(extra), dtype=np.int8)])
     data_yaml = write_yolo_dataset(all_items, all_split, a.work / "dataset", overwrite=True)
@@ -258,7 +277,10 @@ def build_dataset(a: argparse.Namespace, items: list[LabelledImage], split: np.n
 def finish(result, a: argparse.Namespace, items: list[LabelledImage], split: np.ndarray) -> int:
     """Copy the export to WORK/accident_real.onnx and score it on the real val and test clips."""
     out = a.work / "accident_real.onnx"
-    shutil.copyfile(result.onnx, out)
+    onnx = result.onnx
+    if a.train_on_val:  # its "best" epoch was chosen on frames it trained on: take the last
+        onnx = export_onnx(result.run_dir / "weights" / "last.pt", imgsz=a.imgsz)
+    shutil.copyfile(onnx, out)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
     report(out, items, split, a.imgsz)
     return 0
