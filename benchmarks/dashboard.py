@@ -14,9 +14,6 @@ the median interval between frames, against the targets: frame time <= 16 ms, fi
 from __future__ import annotations
 
 import argparse
-import os
-import socket
-import subprocess
 import sys
 import tempfile
 import threading
@@ -32,18 +29,15 @@ from roadwatch.road.georef import Georeference
 from roadwatch.road.lanes import LaneMap, straight_road
 from roadwatch.service.replay import frame_bodies
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from serve import start_server
+
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
          "--no-first-run"]  # fmt: skip
 TOKEN = "bench-operator"
 FRAME_TARGET_MS = 16.0
 PAINT_TARGET_MS = 500.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def feed(url: str, site: str, bodies: list[bytes], hz: float, stop: threading.Event) -> None:
@@ -70,25 +64,16 @@ def main() -> int:
 
     tmp = Path(tempfile.mkdtemp(prefix="rw-dash-"))
     road = straight_road()
-    port = free_port()
-    url = f"http://127.0.0.1:{port}"
-    cmd = [sys.executable, "-m", "roadwatch", "serve", "--data", str(tmp / "data"), "--port",
-           str(port)]  # fmt: skip
+    args = []
     for i in range(a.sites):
         ref = Georeference.local(48.2 + 0.02 * i, 11.6 + 0.01 * (i % 4)) if i % 2 == 0 else None
         lanes = write_lanes(LaneMap(road.lanes, georef=ref), tmp / f"s{i}.geojson")
-        cmd += ["--site", f"s{i}={lanes}"]
-    env = {**os.environ, "ROADWATCH_OPERATOR_TOKEN": TOKEN, "ROADWATCH_INGEST_TOKEN": TOKEN}
-    with open(tmp / "serve.log", "wb") as log:
-        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log)
+        args += ["--site", f"s{i}={lanes}"]
+    tokens = {"ROADWATCH_OPERATOR_TOKEN": TOKEN, "ROADWATCH_INGEST_TOKEN": TOKEN}
+    proc, port = start_server(args, tmp, tokens)
+    url = f"http://127.0.0.1:{port}"
     stop = threading.Event()
     try:
-        while True:
-            try:
-                if httpx.get(url + "/api/v1/health", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
         rec = free_flow(a.seconds + 5, a.hz, a.vehicles, noise_m=0.15, seed=3)
         busy = [orjson.dumps(b) for b in frame_bodies(rec)]
         quiet = busy[:: int(a.hz)]

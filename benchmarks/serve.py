@@ -170,11 +170,17 @@ def pct(xs: list[float], q: float) -> float:
     return float(np.percentile(xs, q)) if xs else float("nan")
 
 
-def start_server(args: list[str], tmp: Path) -> tuple[subprocess.Popen, int]:
+def start_server(
+    args: list[str], tmp: Path, env_extra: dict[str, str] | None = None
+) -> tuple[subprocess.Popen, int]:
+    """A ``roadwatch serve`` process on a free port, once its health answers: (process, port);
+    ``env_extra``: environment variables it gets (the caller's ``ROADWATCH_*`` ones it does
+    not)."""
     port = free_port()
     cmd = [sys.executable, "-m", "roadwatch", "serve", "--data", str(tmp / "data"), "--port",
            str(port), *args]  # fmt: skip
     env = {k: v for k, v in os.environ.items() if not k.startswith("ROADWATCH_")}
+    env.update(env_extra or {})
     with open(tmp / "server.log", "wb") as log:
         proc = subprocess.Popen(cmd, env=env, stderr=log)
     while True:
