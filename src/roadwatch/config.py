@@ -303,7 +303,7 @@ class NearMissConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class SafetyConfig:
-    """Surrogate safety measures (:mod:`roadwatch.traffic.conflicts`, docs/safety.md).
+    """Surrogate safety measures (:mod:`roadwatch.pipeline.stages.conflicts`, docs/safety.md).
 
     An *encounter* is a follower behind the same leader in its lane in consecutive frames (gaps
     up to ``encounter_gap_s``); it is a *conflict* when its TTC (bumper-to-bumper gap over
@@ -315,7 +315,9 @@ class SafetyConfig:
     at ``lane_change_angle_deg`` or more, make it ``lane_change``; paths at
     ``crossing_angle_deg`` or more make it ``crossing``; else ``rear_end``. Severity ``high``
     at min TTC <= ``high_ttc_s`` or max DRAC >= ``high_drac_mps2`` (the DRAC of an ordinary
-    hard stop, 3.35 m/s2), ``medium`` at min TTC <= ``medium_ttc_s``, else ``low``."""
+    hard stop, 3.35 m/s2), ``medium`` at min TTC <= ``medium_ttc_s``, else ``low``. A PET is
+    looked for within ``pet_horizon_s`` and ``pet_max_rows`` detections of a vehicle's lane
+    run before or after the lane change (NaN beyond: the live driver keeps no more)."""
 
     ttc_max_s: float
     pet_max_s: float
@@ -329,6 +331,8 @@ class SafetyConfig:
     high_ttc_s: float
     high_drac_mps2: float
     medium_ttc_s: float
+    pet_horizon_s: float
+    pet_max_rows: int
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -433,6 +437,8 @@ class Config:
             self.speeding.tolerance_s,
             self.wrong_way.tolerance_s,
             self.pedestrian.tolerance_s,
+            self.safety.pet_horizon_s,
+            self.safety.lane_change_window_s,
         ]
         return max(k.max_gap_s, k.window_s, k.accel_window_s, self.accident.abrupt_within_s, *tol)
 

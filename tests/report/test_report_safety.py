@@ -13,8 +13,8 @@ from roadwatch.recording import Recording
 from roadwatch.report.data import lane_positions
 from roadwatch.report.safety import exposure_km, hot_spots, safety_section
 from roadwatch.road.lanes import straight_road
+from roadwatch.rules.ssm import Conflict
 from roadwatch.service.replay import DEMO_DIR
-from roadwatch.traffic.conflicts import Conflict
 
 
 def test_exposure_and_rate_per_million_vehicle_km():

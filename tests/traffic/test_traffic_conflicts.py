@@ -10,9 +10,10 @@ import pytest
 
 from roadwatch.config import load_config
 from roadwatch.pipeline.batch import recording_features
+from roadwatch.pipeline.stages.conflicts import conflicts
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import straight_road
-from roadwatch.traffic.conflicts import conflicts, drac, mttc
+from roadwatch.rules.ssm import drac, mttc
 
 LANE_Y = {"1": 5.375, "2": 9.125}
 CAR = 4.5  # the class length of a CAR (m)

@@ -3,6 +3,8 @@ brakes hard in front of a follower), every vehicle equipped, TTC logged up to 3 
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from roadwatch.config import load_config
@@ -42,8 +44,8 @@ def test_every_ssm_conflict_in_view_is_found_with_its_ttc(run, ttc_max_s):
     assert a.reference >= 1 and a.recall == 1.0, a.missed
     assert a.ttc_error_max_s <= 0.2
     assert a.precision == 1.0, a.unmatched  # every conflict of ours is one SSM logged
-    for c in ours:
-        assert c.type == "rear_end"  # the near miss and any queue behind it: one lane
+    for c in ours:  # the near miss and any queue behind it: one lane; else a short PET
+        assert c.type == "rear_end" if math.isfinite(c.min_ttc_s) else c.pet_s <= 0.5
 
 
 def test_moderate_noise_keeps_the_near_miss(run):

@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from roadwatch.traffic.conflicts import Conflict
+from roadwatch.rules.ssm import Conflict
 
 #: s: our encounter widened by this much when matching a reference time.
 MATCH_SLACK_S = 0.5

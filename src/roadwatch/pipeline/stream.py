@@ -32,11 +32,13 @@ from roadwatch.pipeline.stages import (
     stops,
     tracks,
 )
+from roadwatch.pipeline.stages import conflicts as conflicts_stage
 from roadwatch.pipeline.stages import wrong_way as ww_stage
 from roadwatch.recording import Recording
 from roadwatch.road.kinematics import KinematicsState
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules.features import Frames, compute_features
+from roadwatch.rules.ssm import Conflict
 
 #: Initial number of track slots (grows by doubling).
 INITIAL_SLOTS = 64
@@ -76,6 +78,8 @@ class StreamDetector:
             self._tracks,
             self._jams,
         )
+        #: conflicts (surrogate safety measures): not events, taken with :meth:`take_conflicts`
+        self._conflicts = conflicts_stage.Live(lanes, cfg, table)
         table.build()
         self._final: list[Event] = []
         #: the last pushed frame's rows with every stage's signals (for inspection)
@@ -226,6 +230,7 @@ class StreamDetector:
         )  # fmt: skip
         for stage in self._stages:
             updates += stage.step(rows)
+        self._conflicts.step(rows)
         self.last_rows = rows
         return updates
 
@@ -237,7 +242,16 @@ class StreamDetector:
             self._final = (
                 self._tracks.finish() + self._jams.finish() + self._pairs.finish(self._last_t)
             )
+            self._conflicts.finish()
         return final_events(self._final, self.cfg)
+
+    def take_conflicts(self) -> list[Conflict]:
+        """The conflicts (:class:`~roadwatch.rules.ssm.Conflict`) whose encounters ended since
+        the last call, in the order they ended: an encounter ends ``safety.encounter_gap_s``
+        after its pair was last seen (and once its PET is known); after :meth:`finish`, the
+        rest. Sorted by time, all of them are those
+        :func:`roadwatch.pipeline.stages.conflicts.conflicts` gives for the recording."""
+        return self._conflicts.take()
 
 
 def iter_frames(rec: Recording) -> Iterator[tuple[float, dict[str, np.ndarray]]]:

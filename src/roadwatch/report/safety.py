@@ -22,7 +22,8 @@ from roadwatch.report.data import LanePositions
 from roadwatch.report.html import Card, FigureItem, Section, Table
 from roadwatch.report.style import new_figure
 from roadwatch.road.lanes import LaneMap
-from roadwatch.traffic.conflicts import SEVERITIES, Conflict, recording_conflicts
+from roadwatch.rules.ssm import SEVERITIES, Conflict
+from roadwatch.traffic.conflicts import recording_conflicts
 from roadwatch.traffic.detectors import (
     LaneInterval,
     VirtualDetector,

@@ -10,10 +10,11 @@ from typing import Any
 
 from roadwatch.config import Config
 from roadwatch.pipeline.batch import usable_rows
+from roadwatch.pipeline.stages.conflicts import conflicts
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules.features import Features
-from roadwatch.traffic.conflicts import conflicts, recording_conflicts
+from roadwatch.traffic.conflicts import recording_conflicts
 from roadwatch.traffic.detectors import VirtualDetector, detector_crossings, lane_statistics
 
 #: ``traffic.csv``: the contract's columns first, then roadwatch's own.
