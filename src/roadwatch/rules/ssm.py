@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, vectorize
 
 from roadwatch.config import SafetyConfig
 
@@ -26,6 +27,8 @@ SEVERITIES: tuple[str, ...] = ("low", "medium", "high")
 _DA_EPS = 1e-6
 #: Added to half the smoothing window (s): samples exactly that far apart are in it.
 WINDOW_EPS_S = 1e-9
+#: Closing speeds (m/s) at or below this are none, whatever ``min_closing_mps`` says.
+_TINY = float(np.finfo(np.float64).tiny)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,63 +59,98 @@ class Conflict:
     end_s: float
 
 
-def drac(gap_m: np.ndarray, closing_mps: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def drac_1(gap_m: float, closing_mps: float) -> float:  # pragma: no cover - compiled
     """Deceleration rate to avoid the crash, m/s2: ``closing**2 / (2 gap)`` while closing with a
     positive gap, 0 when not closing, +inf once the boxes touch while closing."""
-    g = np.asarray(gap_m, dtype=np.float64)
-    dv = np.asarray(closing_mps, dtype=np.float64)
-    closing = dv > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = np.where(g > 0, dv * dv / (2.0 * g), np.inf)
-    return np.where(closing & np.isfinite(g), out, 0.0)
+    if not (closing_mps > 0.0 and np.isfinite(gap_m)):
+        return 0.0
+    return closing_mps * closing_mps / (2.0 * gap_m) if gap_m > 0.0 else np.inf
 
 
-def mttc(gap_m: np.ndarray, closing_mps: np.ndarray, rel_accel_mps2: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def mttc_1(gap_m: float, closing_mps: float, rel_accel_mps2: float) -> float:  # pragma: no cover
     """Modified TTC, s: the smallest positive ``t`` with ``gap = closing t + 0.5 da t**2``
     (``da`` the follower's acceleration minus the leader's); +inf where the gap never closes,
     0 where it is closed already; with no known ``da`` (NaN) the plain TTC."""
-    g = np.asarray(gap_m, dtype=np.float64)
-    dv = np.asarray(closing_mps, dtype=np.float64)
-    da = np.nan_to_num(np.asarray(rel_accel_mps2, dtype=np.float64), nan=0.0)
-    out = np.full(np.broadcast(g, dv, da).shape, np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        flat = np.abs(da) < _DA_EPS
-        out = np.where(flat & (dv > 0), g / dv, out)
-        disc = dv * dv + 2.0 * da * g
-        root = np.sqrt(np.maximum(disc, 0.0))
-        r1 = (-dv + root) / da
-        r2 = (-dv - root) / da
-        r1 = np.where(r1 > 0, r1, np.inf)
-        r2 = np.where(r2 > 0, r2, np.inf)
-        curved = ~flat & (disc >= 0)
-        out = np.where(curved, np.minimum(r1, r2), out)
-    out = np.where(np.isfinite(g) & (g <= 0), 0.0, out)
-    return np.where(np.isfinite(g) & np.isfinite(dv), out, np.inf)
+    g, dv, da = gap_m, closing_mps, rel_accel_mps2
+    if not (np.isfinite(g) and np.isfinite(dv)):
+        return np.inf
+    if g <= 0.0:
+        return 0.0
+    if np.isnan(da):
+        da = 0.0
+    if abs(da) < _DA_EPS:
+        return g / dv if dv > 0.0 else np.inf
+    disc = dv * dv + 2.0 * da * g
+    if disc < 0.0:
+        return np.inf
+    root = np.sqrt(disc)
+    best = np.inf
+    for r in ((-dv + root) / da, (-dv - root) / da):
+        if 0.0 < r < best:
+            best = r
+    return best
 
 
-def line_value(
-    n: np.ndarray, st: np.ndarray, stt: np.ndarray, sv: np.ndarray, stv: np.ndarray, at: np.ndarray
-) -> np.ndarray:
-    """The least-squares line through the samples whose count and sums (of time ``t``, ``t*t``,
-    value ``v``, ``t*v``) are given, read at time ``at``; the mean where the times do not
-    determine a slope."""
-    den = n * stt - st * st
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where(den > 1e-12 * np.maximum(n * stt, 1.0), (n * stv - st * sv) / den, 0.0)
-        return sv / n + slope * (at - st / n)
+@vectorize(["float64(float64, float64)"], cache=True)
+def drac(gap_m: float, closing_mps: float) -> float:  # pragma: no cover - compiled
+    """:func:`drac_1` over arrays."""
+    return drac_1(gap_m, closing_mps)
 
 
+@vectorize(["float64(float64, float64, float64)"], cache=True)
+def mttc(gap_m: float, closing_mps: float, rel_accel_mps2: float) -> float:  # pragma: no cover
+    """:func:`mttc_1` over arrays."""
+    return mttc_1(gap_m, closing_mps, rel_accel_mps2)
+
+
+@njit(cache=True)
+def frame_measures_1(
+    gap_m: float, closing_mps: float, rel_accel_mps2: float, min_closing_mps: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """One frame of an encounter, from its smoothed gap and closing speed: TTC (s; +inf unless
+    closing at ``min_closing_mps`` with a known gap, 0 once the gap is closed), DRAC (m/s2) and
+    MTTC (s)."""
+    if not (closing_mps >= max(min_closing_mps, _TINY) and np.isfinite(gap_m)):
+        return np.inf, 0.0, np.inf
+    ttc = max(gap_m, 0.0) / closing_mps
+    return ttc, drac_1(gap_m, closing_mps), mttc_1(gap_m, closing_mps, rel_accel_mps2)
+
+
+@njit(cache=True)
 def frame_measures(
-    gap_m: np.ndarray, closing_mps: np.ndarray, rel_accel_mps2: np.ndarray, cfg: SafetyConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per frame of an encounter, from its smoothed gap and closing speed: TTC (s; +inf unless
-    closing at ``min_closing_mps``, 0 once the gap is closed), DRAC (m/s2) and MTTC (s)."""
-    closing = closing_mps >= max(cfg.min_closing_mps, np.finfo(float).tiny)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ttc = np.where(closing, np.maximum(gap_m, 0.0) / closing_mps, np.inf)
-    dr = drac(gap_m, np.where(closing, closing_mps, 0.0))
-    mt = np.where(closing, mttc(gap_m, closing_mps, rel_accel_mps2), np.inf)
+    gap_m: np.ndarray, closing_mps: np.ndarray, rel_accel_mps2: np.ndarray, min_closing_mps: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """:func:`frame_measures_1` per row: TTC, DRAC, MTTC arrays."""
+    n = len(gap_m)
+    ttc, dr, mt = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        ttc[i], dr[i], mt[i] = frame_measures_1(
+            gap_m[i], closing_mps[i], rel_accel_mps2[i], min_closing_mps
+        )
     return ttc, dr, mt
+
+
+@njit(cache=True)
+def line_at(tl: np.ndarray, v: np.ndarray, tc: float, half: float) -> float:  # pragma: no cover
+    """The least-squares line through the finite ``v`` of the samples within ``half`` of ``tc``
+    (times ``tl``, in time order), read at ``tc``; the mean where the times do not determine a
+    slope, NaN with no finite sample. Both drivers sum the same samples in the same order."""
+    n = st = stt = sv = stv = 0.0
+    for j in range(len(tl)):
+        d = tl[j] - tc
+        if abs(d) <= half and np.isfinite(v[j]):
+            n += 1.0
+            st += d
+            stt += d * d
+            sv += v[j]
+            stv += d * v[j]
+    if n == 0.0:
+        return np.nan
+    den = n * stt - st * st
+    slope = (n * stv - st * sv) / den if den > 1e-12 * max(n * stt, 1.0) else 0.0
+    return sv / n - slope * st / n
 
 
 def under_threshold(ttc: np.ndarray, dt: np.ndarray, cfg: SafetyConfig) -> tuple[np.ndarray, ...]:

@@ -51,6 +51,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from roadwatch.config import Config, SafetyConfig
 from roadwatch.pipeline.stages import LiveRows, TrackTable
@@ -64,9 +65,10 @@ from roadwatch.rules.ssm import (
     classify,
     crossing_time,
     frame_measures,
+    frame_measures_1,
     interpolate_crossing,
     is_conflict,
-    line_value,
+    line_at,
     under_threshold,
 )
 
@@ -115,32 +117,31 @@ def _last_lane_change(rec: Recording, lane: np.ndarray, t: np.ndarray) -> np.nda
     return np.where(change[last], t[last], -np.inf)
 
 
-def _local_linear(v: np.ndarray, t: np.ndarray, group: np.ndarray, width_s: float) -> np.ndarray:
-    """Per row: the least-squares line through the finite values of ``v`` over the rows of its
-    group (contiguous, in time order) within ``width_s / 2`` of its time, read at its time (a
-    centred mean that stays unbiased on a trend and at the ends of a group); NaN where the
-    window holds no finite value; ``v`` itself when ``width_s`` is 0."""
-    if width_s <= 0 or len(v) == 0:
-        return v
-    first = np.maximum.accumulate(np.where(np.diff(group, prepend=-1) != 0, np.arange(len(t)), 0))
-    tl = t - t[first]  # time within the group (small: sums keep their precision)
-    span = float(tl.max()) + 2.0 * width_s + 1.0
-    key = group * span + tl  # one increasing key: groups far apart
-    half = 0.5 * width_s + WINDOW_EPS_S
-    lo = np.searchsorted(key, key - half, side="left")
-    hi = np.searchsorted(key, key + half, side="right")
+@njit(cache=True)
+def _smooth(tl, v, starts, half, out):  # pragma: no cover - compiled
+    """Per row of encounters (rows ``starts[g]`` to ``starts[g + 1]``, in time order): the line
+    through ``v`` within ``half`` of its time (:func:`~roadwatch.rules.ssm.line_at`)."""
+    for g in range(len(starts) - 1):
+        s, e = starts[g], starts[g + 1]
+        lo = s
+        for i in range(s, e):
+            while tl[lo] - tl[i] < -half:
+                lo += 1
+            hi = i + 1
+            while hi < e and tl[hi] - tl[i] <= half:
+                hi += 1
+            out[i] = line_at(tl[lo:hi], v[lo:hi], tl[i], half)
 
-    def window_sum(a: np.ndarray) -> np.ndarray:
-        c = np.concatenate([[0.0], np.cumsum(a)])
-        return c[hi] - c[lo]
 
-    ok = np.isfinite(v)
-    w = ok.astype(np.float64)
-    vz = np.where(ok, v, 0.0)
-    tw = tl * w
-    return line_value(
-        window_sum(w), window_sum(tw), window_sum(tl * tw), window_sum(vz), window_sum(tl * vz), tl
+def _smoothed(v: np.ndarray, tl: np.ndarray, starts: np.ndarray, width_s: float) -> np.ndarray:
+    """``v`` smoothed per encounter by the line over ``width_s`` centred on each row (``tl``:
+    time within the encounter, s)."""
+    out = np.empty(len(v))
+    bounds = np.append(starts, len(v)).astype(np.int64)
+    _smooth(
+        tl, np.ascontiguousarray(v, dtype=np.float64), bounds, 0.5 * width_s + WINDOW_EPS_S, out
     )
+    return out
 
 
 def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
@@ -166,9 +167,10 @@ def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
         )
     starts = np.flatnonzero(new)
     enc = np.cumsum(new) - 1
-    gap = _local_linear(ctx.gap_m[rows], t, enc, cfg.smooth_s)
-    dv = _local_linear(ctx.closing_mps[rows], t, enc, cfg.smooth_s)
-    ttc, dr, mt = frame_measures(gap, dv, fr.accel[rows] - fr.accel[lead], cfg)
+    tl = t - t[starts][enc]  # time within the encounter (the live driver's clock too)
+    gap = _smoothed(ctx.gap_m[rows], tl, starts, cfg.smooth_s)
+    dv = _smoothed(ctx.closing_mps[rows], tl, starts, cfg.smooth_s)
+    ttc, dr, mt = frame_measures(gap, dv, fr.accel[rows] - fr.accel[lead], cfg.min_closing_mps)
     # each frame stands for the time to the encounter's next frame (its last: the one before)
     dt = np.zeros(n)
     if n > 1:
@@ -291,25 +293,77 @@ def conflicts(feat: Features, rec: Recording, cfg: SafetyConfig) -> list[Conflic
 
 
 # -------------------------------------------------------------------------------------- live
-#: Per frame of an open encounter (the ring): time within the encounter and on the data clock,
-#: raw gap and closing speed, relative acceleration, the midpoint, the angle of the two paths
-#: and the follower's lane.
-_RING = np.dtype(
-    [(n, "f8") for n in ("tl", "t", "gap", "dv", "ra", "mx", "my", "angle")] + [("lane", "i8")]
-)
-#: Per open encounter: frames in and folded, first and last time, the first frame's place, the
-#: lane-change flag and PET, and the running minimum (with its frame), maximum and sums.
-_ENC = np.dtype(
-    [("n", "i8"), ("done", "i8"), ("t0", "f8"), ("last", "f8"), ("lane_change", "?"), ("pet", "f8")]
-    + [(f"first_{n}", "f8") for n in ("mx", "my", "angle")]
-    + [("first_lane", "i8"), ("at_lane", "i8")]
-    + [(f"at_{n}", "f8") for n in ("t", "mx", "my", "angle", "gap", "dv")]
-    + [(n, "f8") for n in ("min_ttc", "max_drac", "min_mttc", "tet", "tit")]
-)
-_ENC_FRESH = {"min_ttc": np.inf, "max_drac": -np.inf, "min_mttc": np.inf, "pet": np.nan}
+#: Columns of an open encounter's ring (one row per frame): time within the encounter and on the
+#: data clock, raw gap and closing speed, relative acceleration, the midpoint, the angle of the
+#: two paths, the follower's lane.
+_TL, _T, _GAP, _DV, _RA, _MX, _MY, _ANG, _LANE = range(9)
+_RING_COLUMNS = 9
+#: Columns of an open encounter: frames in and folded, first and last time, lane-change flag,
+#: PET, the first frame's place, the running minimum TTC with its frame, and the maximum DRAC,
+#: minimum MTTC, TET and TIT.
+(
+    _N, _DONE, _T0, _LAST, _LC, _PET, _F_MX, _F_MY, _F_ANG, _F_LANE,
+    _MIN_TTC, _AT_T, _AT_MX, _AT_MY, _AT_ANG, _AT_LANE, _AT_GAP, _AT_DV,
+    _MAX_DRAC, _MIN_MTTC, _TET, _TIT,
+) = range(22)  # fmt: skip
+_ENC_COLUMNS = 22
+#: A fresh encounter's row.
+_ENC_FRESH = np.zeros(_ENC_COLUMNS)
+_ENC_FRESH[[_MIN_TTC, _MIN_MTTC]] = np.inf
+_ENC_FRESH[_MAX_DRAC] = -np.inf
+_ENC_FRESH[_PET] = np.nan
 #: Initial open-encounter slots and frames per ring (both grow by doubling).
 _INITIAL_ENCOUNTERS = 32
 _INITIAL_RING = 32
+
+
+@njit(cache=True)
+def _fold(es, enc, ring, t_now, half, ttc_max, min_closing, ended):  # pragma: no cover - compiled
+    """Fold the frames of the encounters ``es`` whose smoothing windows are complete at
+    ``t_now`` and that have a next frame (``ended``: all their frames) into their running
+    figures; the same arithmetic as the batch driver's, summed in the same order."""
+    k = ring.shape[1]
+    tl = np.empty(k)
+    gap = np.empty(k)
+    dv = np.empty(k)
+    for e in es:
+        n = int(enc[e, _N])
+        first = max(n - k, 0)
+        while True:
+            i = int(enc[e, _DONE])
+            if i >= n:
+                break
+            tc = ring[e, i % k, _TL]
+            if not ended and (i + 1 >= n or (t_now - enc[e, _T0]) - tc < half):
+                break
+            m = 0
+            for j in range(first, n):
+                p = j % k
+                tl[m], gap[m], dv[m] = ring[e, p, _TL], ring[e, p, _GAP], ring[e, p, _DV]
+                m += 1
+            g = line_at(tl[:m], gap[:m], tc, half)
+            c = line_at(tl[:m], dv[:m], tc, half)
+            ttc, dr, mt = frame_measures_1(g, c, ring[e, i % k, _RA], min_closing)
+            if i + 1 < n:
+                dt = ring[e, (i + 1) % k, _TL] - tc
+            else:
+                dt = tc - ring[e, (i - 1) % k, _TL] if i > 0 else 0.0
+            if ttc <= ttc_max:
+                enc[e, _TET] += dt
+                enc[e, _TIT] += (ttc_max - ttc) * dt
+            if i == 0 or ttc < enc[e, _MIN_TTC]:
+                enc[e, _MIN_TTC] = ttc
+                p = i % k
+                enc[e, _AT_T] = ring[e, p, _T]
+                enc[e, _AT_MX] = ring[e, p, _MX]
+                enc[e, _AT_MY] = ring[e, p, _MY]
+                enc[e, _AT_ANG] = ring[e, p, _ANG]
+                enc[e, _AT_LANE] = ring[e, p, _LANE]
+                enc[e, _AT_GAP] = g
+                enc[e, _AT_DV] = c
+            enc[e, _MAX_DRAC] = max(enc[e, _MAX_DRAC], dr)
+            enc[e, _MIN_MTTC] = min(enc[e, _MIN_MTTC], mt)
+            enc[e, _DONE] = i + 1
 
 
 @dataclass(eq=False)
@@ -317,7 +371,6 @@ class _CutIn:
     """A cut-in's PET under way: when does the follower's front reach ``target`` (the leader's
     rear at ``t0``) in ``lane``? ``pos`` is the front so far (non-decreasing), at ``t``."""
 
-    slot: int
     follower: str
     lane: int
     target: float
@@ -329,8 +382,9 @@ class _CutIn:
 
 class Live:
     """The live conflicts: open encounters keyed by (follower, leader), their frames in a ring
-    per encounter, folded as their smoothing windows complete; per track, its previous lane,
-    last lane change and the recent frames of its lane run (for PET)."""
+    per encounter (only the frames their smoothing windows still need), folded as the windows
+    complete; per track, its previous lane, last lane change and the recent frames of its lane
+    run (for PET)."""
 
     def __init__(self, lanes: LaneMap, cfg: Config, table: TrackTable) -> None:
         self.cfg = s = cfg.safety
@@ -349,8 +403,8 @@ class Live:
         self.table = table
         self._open: dict[tuple[str, str], int] = {}
         self._names: list[tuple[str, str]] = [("", "")] * _INITIAL_ENCOUNTERS
-        self._enc = np.zeros(_INITIAL_ENCOUNTERS, dtype=_ENC)
-        self._ring = np.zeros((_INITIAL_ENCOUNTERS, _INITIAL_RING), dtype=_RING)
+        self._enc = np.zeros((_INITIAL_ENCOUNTERS, _ENC_COLUMNS))
+        self._ring = np.full((_INITIAL_ENCOUNTERS, _INITIAL_RING, _RING_COLUMNS), np.nan)
         self._free = list(range(_INITIAL_ENCOUNTERS - 1, -1, -1))
         self._cut_ins: dict[int, _CutIn] = {}  # by encounter slot
         self._waiting: set[int] = set()  # ended encounters waiting for their PET
@@ -360,17 +414,13 @@ class Live:
     def _new_slot(self, key: tuple[str, str]) -> int:
         if not self._free:
             cap = len(self._enc)
-            self._enc = np.concatenate([self._enc, np.zeros(cap, dtype=_ENC)])
-            ring = np.zeros((2 * cap, self._ring.shape[1]), dtype=_RING)
-            ring[:cap] = self._ring
-            self._ring = ring
+            self._enc = np.concatenate([self._enc, np.zeros_like(self._enc)])
+            self._ring = np.concatenate([self._ring, np.full_like(self._ring, np.nan)])
             self._names.extend([("", "")] * cap)
             self._free.extend(range(2 * cap - 1, cap - 1, -1))
         e = self._free.pop()
-        self._enc[e] = 0
-        for name, value in _ENC_FRESH.items():
-            self._enc[name][e] = value
-        self._ring[e]["tl"] = np.nan
+        self._enc[e] = _ENC_FRESH
+        self._ring[e, :, _TL] = np.nan
         self._names[e] = key
         return e
 
@@ -378,93 +428,27 @@ class Live:
         """Twice the frames per ring, each frame moved to its place in the wider ring."""
         old = self._ring
         k = old.shape[1]
-        n = self._enc["n"][:, None]
+        n = self._enc[:, _N].astype(np.int64)[:, None]
         p = np.arange(k)[None, :]
         j = n - 1 - ((n - 1 - p) % k)  # the frame number each place holds (< 0: none)
-        ring = np.zeros((old.shape[0], 2 * k), dtype=_RING)
-        ring["tl"] = np.nan
+        ring = np.full((old.shape[0], 2 * k, _RING_COLUMNS), np.nan)
         e, q = np.nonzero(j >= 0)
         ring[e, j[e, q] % (2 * k)] = old[e, q]
         self._ring = ring
 
-    # ------------------------------------------------------------------ folding
-    def _fold(self, es: np.ndarray, ended: bool) -> None:
-        """Fold the next frame of each encounter in ``es`` into its running figures (``ended``:
-        the encounter has ended, so a frame with no next one is its last)."""
-        enc, ring = self._enc, self._ring
-        k = ring.shape[1]
-        i = enc["done"][es]
-        n = enc["n"][es]
-        r = ring[es]
-        a = np.arange(len(es))
-        tc = r["tl"][a, i % k]
-        d = r["tl"] - tc[:, None]
-        m = np.abs(d) <= self.half  # NaN (no frame) is not in it
-        zero = np.zeros(len(es))
+    def _open_slots(self) -> np.ndarray:
+        return np.fromiter(self._open.values(), dtype=np.int64, count=len(self._open))
 
-        def smoothed(values: np.ndarray) -> np.ndarray:
-            ok = m & np.isfinite(values)  # as the batch's: finite values only
-            dm, vz = np.where(ok, d, 0.0), np.where(ok, values, 0.0)
-            n_ok = ok.sum(axis=1).astype(np.float64)
-            sums = dm.sum(axis=1), (dm * dm).sum(axis=1), vz.sum(axis=1), (dm * vz).sum(axis=1)
-            return line_value(n_ok, *sums, zero)
+    def _fold(self, es: np.ndarray, t: float, ended: bool) -> None:
+        s = self.cfg
+        _fold(es, self._enc, self._ring, t, self.half, s.ttc_max_s, s.min_closing_mps, ended)
 
-        gap, dv = smoothed(r["gap"]), smoothed(r["dv"])
-        cur = r[a, i % k]
-        ttc, dr, mt = frame_measures(gap, dv, cur["ra"], self.cfg)
-        has_next = i + 1 < n
-        nxt = r["tl"][a, (i + 1) % k]
-        prv = r["tl"][a, (i - 1) % k]
-        back = np.where(i > 0, tc - prv, 0.0)
-        if not ended:
-            assert has_next.all()
-        dt = np.where(has_next, nxt - tc, back)
-        tet, tit = under_threshold(ttc, dt, self.cfg)
-        take = (ttc < enc["min_ttc"][es]) | (i == 0)
-        if take.any():
-            et, ct = es[take], cur[take]
-            enc["min_ttc"][et] = ttc[take]
-            enc["at_t"][et] = ct["t"]
-            enc["at_mx"][et] = ct["mx"]
-            enc["at_my"][et] = ct["my"]
-            enc["at_angle"][et] = ct["angle"]
-            enc["at_lane"][et] = ct["lane"]
-            enc["at_gap"][et] = gap[take]
-            enc["at_dv"][et] = dv[take]
-        enc["max_drac"][es] = np.maximum(enc["max_drac"][es], dr)
-        enc["min_mttc"][es] = np.minimum(enc["min_mttc"][es], mt)
-        enc["tet"][es] += tet
-        enc["tit"][es] += tit
-        enc["done"][es] = i + 1
-
-    def _fold_ready(self, t: float) -> None:
-        """Fold every frame whose smoothing window is complete at ``t`` and that has a next
-        frame."""
-        enc = self._enc
-        while True:
-            es = np.fromiter(self._open.values(), dtype=np.int64, count=len(self._open))
-            if not len(es):
-                return
-            i = enc["done"][es]
-            ready = i + 1 < enc["n"][es]
-            tl_i = self._ring["tl"][es, i % self._ring.shape[1]]
-            ready &= (t - enc["t0"][es]) - tl_i >= self.half
-            if not ready.any():
-                return
-            self._fold(es[ready], ended=False)
-
-    def _end(self, es: list[int]) -> None:
+    def _end(self, es: list[int], t: float) -> None:
         """The encounters ``es`` have ended: fold their remaining frames; out as conflicts when
         their PET is known."""
-        for key in [self._names[e] for e in es]:
-            del self._open[key]
-        arr = np.asarray(es, dtype=np.int64)
-        while len(arr):
-            left = arr[self._enc["done"][arr] < self._enc["n"][arr]]
-            if not len(left):
-                break
-            self._fold(left, ended=True)
-            arr = left
+        for e in es:
+            del self._open[self._names[e]]
+        self._fold(np.asarray(es, dtype=np.int64), t, True)
         for e in es:
             if e in self._cut_ins:
                 self._waiting.add(e)
@@ -472,46 +456,45 @@ class Live:
                 self._emit(e)
 
     def _emit(self, e: int) -> None:
-        rec = self._enc[e]
+        row = self._enc[e]
         s = self.cfg
-        ttc = float(rec["min_ttc"])
-        pet_s = float(rec["pet"])
-        if is_conflict(ttc, float(rec["tet"]), pet_s, s):
-            at = "at" if math.isfinite(ttc) else "first"
-            time = float(rec["at_t"]) if at == "at" else float(rec["t0"])
-            dr = float(rec["max_drac"])
-            kind, severity = classify(
-                float(rec[f"{at}_angle"]), bool(rec["lane_change"]), ttc, dr, s
+        ttc, pet_s, dr = float(row[_MIN_TTC]), float(row[_PET]), float(row[_MAX_DRAC])
+        if is_conflict(ttc, float(row[_TET]), pet_s, s):
+            at = math.isfinite(ttc)  # else a PET conflict: at its first frame
+            mx, my, ang, lane = (
+                row[[_AT_MX, _AT_MY, _AT_ANG, _AT_LANE]]
+                if at
+                else row[[_F_MX, _F_MY, _F_ANG, _F_LANE]]
             )
+            kind, severity = classify(float(ang), bool(row[_LC]), ttc, dr, s)
             follower, leader = self._names[e]
-            lane = int(rec[f"{at}_lane"])
             self._out.append(
                 Conflict(
                     type=kind,
                     severity=severity,
                     follower=follower,
                     leader=leader,
-                    time=time,
-                    x=float(rec[f"{at}_mx"]),
-                    y=float(rec[f"{at}_my"]),
-                    lane_id=str(self.lanes.ids_of(np.array([lane]))[0]),
+                    time=float(row[_AT_T] if at else row[_T0]),
+                    x=float(mx),
+                    y=float(my),
+                    lane_id=str(self.lanes.ids_of(np.array([int(lane)]))[0]),
                     min_ttc_s=ttc,
                     pet_s=pet_s,
                     max_drac_mps2=dr,
-                    mttc_s=float(rec["min_mttc"]),
-                    tet_s=float(rec["tet"]),
-                    tit_s2=float(rec["tit"]),
-                    gap_m=float(rec["at_gap"]),
-                    closing_mps=float(rec["at_dv"]),
-                    start_s=float(rec["t0"]),
-                    end_s=float(rec["last"]),
+                    mttc_s=float(row[_MIN_MTTC]),
+                    tet_s=float(row[_TET]),
+                    tit_s2=float(row[_TIT]),
+                    gap_m=float(row[_AT_GAP]),
+                    closing_mps=float(row[_AT_DV]),
+                    start_s=float(row[_T0]),
+                    end_s=float(row[_LAST]),
                 )
             )
         self._names[e] = ("", "")
         self._free.append(e)
 
     def _set_pet(self, e: int, value: float) -> None:
-        self._enc["pet"][e] = value
+        self._enc[e, _PET] = value
         self._cut_ins.pop(e, None)
         if e in self._waiting:
             self._waiting.discard(e)
@@ -558,6 +541,23 @@ class Live:
                     if c.rows >= s.pet_max_rows:
                         self._set_pet(e, math.nan)
 
+    def _start_pet(self, e: int, rows: LiveRows, r: int, lr: int, moved_in: bool) -> None:
+        """The PET of a lane-change encounter starting at this frame (follower row ``r``, leader
+        row ``lr``): at once where the follower moved in, under way where the leader cut in."""
+        feat, fr = rows.feat, rows.feat.frames
+        lane = int(feat.lane[r])
+        front = float(feat.s[r] + 0.5 * fr.length[r])
+        if moved_in:
+            self._enc[e, _PET] = self._moved_in_pet(int(rows.slots[lr]), lane, front, rows.t)
+            return
+        target = float(feat.s[lr] - 0.5 * fr.length[lr])
+        if front >= target or self.cfg.pet_max_rows <= 1:
+            self._enc[e, _PET] = math.nan
+            return
+        self._cut_ins[e] = _CutIn(
+            follower=str(rows.names[r]), lane=lane, target=target, t0=rows.t, t=rows.t, pos=front
+        )
+
     # ------------------------------------------------------------------ step
     def step(self, rows: LiveRows) -> None:
         """One frame: track lanes and lane runs, end the encounters that paused, start and feed
@@ -568,104 +568,85 @@ class Live:
         lane = feat.lane.astype(np.int64)
         prev = d["ssm_lane"][slots]
         change = (prev >= 0) & (lane >= 0) & (lane != prev)
-        d["ssm_lc_t"][slots] = np.where(change, t, d["ssm_lc_t"][slots])
+        if change.any():
+            d["ssm_lc_t"][slots[change]] = t
         run = np.where(lane != prev, 0, d["ssm_run_n"][slots])
         place = run % s.pet_max_rows
         d["ssm_run_t"][slots, place] = t
         d["ssm_run_rear"][slots, place] = feat.s - 0.5 * fr.length
         d["ssm_run_n"][slots] = run + 1
         d["ssm_lane"][slots] = lane
-        front = feat.s + 0.5 * fr.length
-        self._step_cut_ins(rows, front)
-
-        enc = self._enc
+        self._step_cut_ins(rows, feat.s + 0.5 * fr.length)
         if self._open:
-            es = np.fromiter(self._open.values(), dtype=np.int64, count=len(self._open))
-            paused = es[t - enc["last"][es] > s.encounter_gap_s]
+            es = self._open_slots()
+            paused = es[t - self._enc[es, _LAST] > s.encounter_gap_s]
             if len(paused):
-                self._end(paused.tolist())
+                self._end(paused.tolist(), t)
         ctx = feat.ctx
         sel = np.flatnonzero((ctx.leader >= 0) & feat.is_vehicle)
         if len(sel):
-            self._feed(rows, sel, ctx.leader[sel], front)
-        self._fold_ready(t)
+            self._feed(rows, sel, ctx.leader[sel])
+        if self._open:
+            self._fold(self._open_slots(), t, False)
 
-    def _feed(self, rows: LiveRows, sel: np.ndarray, lead: np.ndarray, front: np.ndarray) -> None:
-        feat, fr, s, t = rows.feat, rows.feat.frames, self.cfg, rows.t
-        names = rows.names
-        d = self.table.data
+    def _feed(self, rows: LiveRows, sel: np.ndarray, lead: np.ndarray) -> None:
+        """This frame's pairs into their encounters (new ones started)."""
+        feat, fr, t = rows.feat, rows.feat.frames, rows.t
         es = np.empty(len(sel), dtype=np.int64)
         fresh = []
-        for j, (f, ld) in enumerate(zip(names[sel].tolist(), names[lead].tolist(), strict=True)):
-            e = self._open.get((f, ld))
+        opened, names = self._open, rows.names
+        for j, key in enumerate(zip(names[sel].tolist(), names[lead].tolist(), strict=True)):
+            e = opened.get(key)
             if e is None:
-                e = self._open[(f, ld)] = self._new_slot((f, ld))
+                e = opened[key] = self._new_slot(key)
                 fresh.append(j)
             es[j] = e
-        mx = 0.5 * (fr.x[sel] + fr.x[lead])
-        my = 0.5 * (fr.y[sel] + fr.y[lead])
-        ang = angle_deg(feat.ux[sel], feat.uy[sel], feat.ux[lead], feat.uy[lead])
-        lane = feat.lane[sel].astype(np.int64)
+        vals = np.empty((len(sel), _RING_COLUMNS))
+        vals[:, _T] = t
+        vals[:, _GAP] = feat.ctx.gap_m[sel]
+        vals[:, _DV] = feat.ctx.closing_mps[sel]
+        vals[:, _RA] = fr.accel[sel] - fr.accel[lead]
+        vals[:, _MX] = 0.5 * (fr.x[sel] + fr.x[lead])
+        vals[:, _MY] = 0.5 * (fr.y[sel] + fr.y[lead])
+        vals[:, _ANG] = angle_deg(feat.ux[sel], feat.uy[sel], feat.ux[lead], feat.uy[lead])
+        vals[:, _LANE] = feat.lane[sel]
         enc = self._enc
         if fresh:
-            fj = np.asarray(fresh)
-            ef, rf, lf = es[fj], sel[fj], lead[fj]
-            enc["t0"][ef] = t
-            enc["first_mx"][ef] = mx[fj]
-            enc["first_my"][ef] = my[fj]
-            enc["first_angle"][ef] = ang[fj]
-            enc["first_lane"][ef] = lane[fj]
-            lc = d["ssm_lc_t"]
-            w = s.lane_change_window_s
-            lc_f, lc_l = lc[rows.slots[rf]], lc[rows.slots[lf]]
-            changed = (t - lc_f <= w) | (t - lc_l <= w)
-            enc["lane_change"][ef] = changed
-            for j in np.flatnonzero(changed).tolist():
-                moved = bool(lc_f[j] > lc_l[j])
-                self._start_pet(int(ef[j]), rows, int(rf[j]), int(lf[j]), moved, front)
+            self._start(rows, es, sel, lead, np.asarray(fresh), vals)
         k = self._ring.shape[1]
-        full = es[enc["n"][es] >= k]
+        n = enc[es, _N].astype(np.int64)
+        full = es[n >= k]
         if len(full):  # a ring full of frames that windows still need: widen it
-            r = self._ring[full]
-            need_from = r["tl"][np.arange(len(full)), enc["done"][full] % k] - self.half
-            if ((r["tl"] >= need_from[:, None]).sum(axis=1) >= k).any():
+            r = self._ring[full, :, _TL]
+            need_from = r[np.arange(len(full)), enc[full, _DONE].astype(np.int64) % k] - self.half
+            if ((r >= need_from[:, None]).sum(axis=1) >= k).any():
                 self._widen_ring()
                 k = self._ring.shape[1]
-        n = enc["n"][es]
-        place = n % k
-        ring = self._ring
-        ring["tl"][es, place] = t - enc["t0"][es]
-        ring["t"][es, place] = t
-        ring["gap"][es, place] = feat.ctx.gap_m[sel]
-        ring["dv"][es, place] = feat.ctx.closing_mps[sel]
-        ring["ra"][es, place] = fr.accel[sel] - fr.accel[lead]
-        ring["mx"][es, place] = mx
-        ring["my"][es, place] = my
-        ring["angle"][es, place] = ang
-        ring["lane"][es, place] = lane
-        enc["n"][es] = n + 1
-        enc["last"][es] = t
+        vals[:, _TL] = t - enc[es, _T0]
+        self._ring[es, n % k] = vals
+        enc[es, _N] = n + 1
+        enc[es, _LAST] = t
 
-    def _start_pet(
-        self, e: int, rows: LiveRows, r: int, lr: int, moved_in: bool, front: np.ndarray
-    ) -> None:
-        """The PET of a lane-change encounter starting at this frame (follower row ``r``, leader
-        row ``lr``): at once where the follower moved in, under way where the leader cut in."""
-        feat, fr = rows.feat, rows.feat.frames
-        lane = int(feat.lane[r])
-        if moved_in:
-            self._enc["pet"][e] = self._moved_in_pet(
-                int(rows.slots[lr]), lane, float(front[r]), rows.t
-            )
-            return
-        target = float(feat.s[lr] - 0.5 * fr.length[lr])
-        if front[r] >= target or self.cfg.pet_max_rows <= 1:
-            self._enc["pet"][e] = math.nan
-            return
-        self._cut_ins[e] = _CutIn(
-            slot=int(rows.slots[r]), follower=str(rows.names[r]), lane=lane, target=target,
-            t0=rows.t, t=rows.t, pos=float(front[r]),
-        )  # fmt: skip
+    def _start(
+        self, rows: LiveRows, es: np.ndarray, sel: np.ndarray, lead: np.ndarray,
+        fresh: np.ndarray, vals: np.ndarray,
+    ) -> None:  # fmt: skip
+        """Encounters starting at this frame: their first place, their lane-change flag and
+        PET."""
+        t, enc = rows.t, self._enc
+        ef, rf, lf = es[fresh], sel[fresh], lead[fresh]
+        enc[ef, _T0] = t
+        enc[ef, _F_MX] = vals[fresh, _MX]
+        enc[ef, _F_MY] = vals[fresh, _MY]
+        enc[ef, _F_ANG] = vals[fresh, _ANG]
+        enc[ef, _F_LANE] = vals[fresh, _LANE]
+        lc = self.table.data["ssm_lc_t"]
+        lc_f, lc_l = lc[rows.slots[rf]], lc[rows.slots[lf]]
+        w = self.cfg.lane_change_window_s
+        changed = (t - lc_f <= w) | (t - lc_l <= w)
+        enc[ef, _LC] = changed
+        for j in np.flatnonzero(changed).tolist():
+            self._start_pet(int(ef[j]), rows, int(rf[j]), int(lf[j]), bool(lc_f[j] > lc_l[j]))
 
     def take(self) -> list[Conflict]:
         """The conflicts out since the last call (in the order their encounters ended)."""
@@ -675,6 +656,6 @@ class Live:
     def finish(self) -> None:
         """End of input: every encounter ends, every PET under way is NaN (their conflicts
         are then taken with :meth:`take`)."""
-        self._end(list(self._open.values()))
+        self._end(list(self._open.values()), math.inf)
         for e in list(self._cut_ins):
             self._set_pet(e, math.nan)
