@@ -56,6 +56,7 @@ def test_document_lists_every_route_without_a_token(srv):
         ("get", "/api/v1/sites/{site}/live"),
         ("get", "/api/v1/sites/{site}/alert-rules"),
         ("get", "/api/v1/sites/{site}/traffic"),
+        ("get", "/api/v1/sites/{site}/conflicts"),
         ("put", "/api/v1/sites/{site}/alert-rules"),
         ("get", "/api/v1/sites/{site}/alert-rules/history"),
         ("get", "/api/v1/sites"),

@@ -42,6 +42,9 @@ from roadwatch.rules.ssm import Conflict
 
 #: Initial number of track slots (grows by doubling).
 INITIAL_SLOTS = 64
+#: The layout of a detector's state: a pickled detector of another layout cannot go on (a
+#: checkpoint of an older roadwatch; the service then starts an empty one).
+STATE_LAYOUT = 2
 
 
 class StreamDetector:
@@ -58,6 +61,7 @@ class StreamDetector:
     def __init__(self, lanes: LaneMap, config: Config | None = None) -> None:
         self.lanes = lanes
         self.cfg = cfg = config if config is not None else load_config()
+        self.state_layout = STATE_LAYOUT
         self.retention_s = cfg.max_lookback_s
         self._slot_of: dict[str, int] = {}
         self._names: list[str | None] = [None] * INITIAL_SLOTS

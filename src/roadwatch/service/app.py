@@ -54,6 +54,8 @@ DEFAULT_TRAFFIC_MINUTES = 15.0
 TRAFFIC_MINUTES_MAX = 60.0
 #: s: how long a request forwarded to the instance processing a site may take.
 FORWARD_TIMEOUT_S = 30.0
+#: Most conflicts one ``GET …/conflicts`` or ``…/traffic`` answers with.
+CONFLICTS_LIMIT_MAX = 10_000
 #: Largest span (s) of ``GET /sites/{site}/frames``.
 FRAMES_SPAN_MAX_S = 120.0
 #: Highest rate (Hz) of a live frame stream.
@@ -537,8 +539,33 @@ class Api:
             return error(400, "field 'interval': s, positive and at most the window")
         summary = await run_in_threadpool(self.svc.store.site_summaries)
         last = summary.get(site.id, (None, 0, None))[0]
-        doc = await run_in_threadpool(site_traffic, site, last, minutes * 60.0, interval)
+        doc = await run_in_threadpool(
+            site_traffic, site, last, minutes * 60.0, interval, CONFLICTS_LIMIT_MAX
+        )
         return json_response(doc)
+
+    async def conflicts(self, request: Request) -> Response:
+        """The conflicts the site's live detector found and stored, with their minimum TTC
+        from ``start`` to ``end`` (s, data clock; default: all), at most ``limit``, in time
+        order."""
+        site = self._site(request, "operator")
+        if isinstance(site, Response):
+            return site
+        q = request.query_params
+        try:
+            start = float(q.get("start", -math.inf))
+            end = float(q.get("end", math.inf))
+            limit = int(q.get("limit", 1000))
+        except ValueError:
+            return error(400, "fields 'start', 'end' (s), 'limit': numbers needed")
+        if math.isnan(start) or math.isnan(end) or end < start:
+            return error(400, "field 'end': must be at or after 'start'")
+        if not 0 < limit <= CONFLICTS_LIMIT_MAX:
+            return error(400, f"field 'limit': within 1..{CONFLICTS_LIMIT_MAX}")
+        rows = await run_in_threadpool(
+            self.svc.store.conflicts_between, site.id, max(start, -1e300), min(end, 1e300), limit
+        )
+        return json_response({"site": site.id, "conflicts": rows})
 
     async def live(self, request: Request) -> Response:
         site = self._site(request, "operator")
@@ -612,6 +639,7 @@ def create_app(service: Service) -> Starlette:
         Route(f"{v1}/sites/{{site}}/cameras/{{camera}}/images", api.post_image, methods=["POST"]),
         Route(f"{v1}/sites/{{site}}/live", api.live),
         Route(f"{v1}/sites/{{site}}/traffic", api.traffic),
+        Route(f"{v1}/sites/{{site}}/conflicts", api.conflicts),
         Route(f"{v1}/sites/{{site}}/alert-rules", api.alert_rules, methods=["GET", "PUT"]),
         Route(f"{v1}/sites/{{site}}/alert-rules/history", api.alert_rules_history),
         WebSocketRoute(f"{v1}/sites/{{site}}/ws", api.ingest_ws),

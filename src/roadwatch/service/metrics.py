@@ -4,7 +4,8 @@ Per site: frames accepted and refused (by HTTP status), detector lag (wall minus
 the last processed frame, s), per-frame detector time and frame-in -> events-stored time
 (histograms, s), the CPU time of the frame path by stage (parse, log, detect, book, commit).
 Per sink: delivery latency (event stored -> delivered, s) and backlog. Events
-by type and change. Backlogs are read from the store at scrape time.
+by type and change; conflicts by site, type and severity. Backlogs are read from the store at
+scrape time.
 """
 
 from __future__ import annotations
@@ -57,6 +58,10 @@ class Metrics:
         self.events = Counter(
             "roadwatch_event_changes", "Event versions written", ["type", "change"], registry=reg
         )
+        self.conflicts = Counter(
+            "roadwatch_conflicts", "Conflicts found (surrogate safety measures)",
+            ["site", "type", "severity"], registry=reg,
+        )  # fmt: skip
         self.cpu_s = Counter(
             "roadwatch_cpu_seconds",
             "CPU seconds of the frame path by stage (parse, log, detect, book, commit; the "
@@ -68,7 +73,7 @@ class Metrics:
     def observe(self, name: str, key: str, value: float) -> None:
         """``name``: ``detect_seconds``, ``frame_to_stored_seconds``, ``verify_seconds`` (key: site),
         ``delivery_seconds`` (key: sink), ``cpu_seconds`` (key: the frame path's stage) or
-        ``event`` (key ``type|change``)."""
+        ``event`` (key ``type|change``) or ``conflict`` (key ``site|type|severity``)."""
         if name == "detect_seconds":
             self.detect_s.labels(key).observe(value)
         elif name == "frame_to_stored_seconds":
@@ -82,6 +87,9 @@ class Metrics:
         elif name == "event":
             typ, change = key.split("|")
             self.events.labels(typ, change).inc(value)
+        elif name == "conflict":
+            site, typ, severity = key.split("|")
+            self.conflicts.labels(site, typ, severity).inc(value)
 
     def render(self, backlog: Callable[[], dict[str, int]], lags: dict[str, float | None]) -> bytes:
         for sink, n in backlog().items():

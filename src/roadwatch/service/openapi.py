@@ -326,8 +326,9 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
         },
         "/api/v1/sites/{site}/traffic": {
             "get": _op(
-                "traffic statistics (per lane and interval at the mid-view cross-section) and "
-                "conflicts of the site's last minutes, from its frame log",
+                "traffic statistics (per lane and interval at the mid-view cross-section, from the "
+                "frame log) and "
+                "the conflicts its live detector found in the site's last minutes",
                 {
                     "200": _json(
                         {"type": "object", "required": ["site", "traffic", "conflicts"]},
@@ -342,6 +343,25 @@ def openapi_document(settings: ServiceSettings) -> dict[str, Any]:
                         "minutes", _NUMBER, "window before the last frame (min, 15, at most 60)"
                     ),
                     _query("interval", _NUMBER, "interval of the statistics (s, 60)"),
+                ],
+            )
+        },
+        "/api/v1/sites/{site}/conflicts": {
+            "get": _op(
+                "the conflicts (surrogate safety measures: TTC, PET, DRAC per encounter) the "
+                "site's live detector found, in time order of their minimum TTC",
+                {
+                    "200": _json(
+                        {"type": "object", "required": ["site", "conflicts"]}, "the conflicts"
+                    ),
+                    **_errors(400, 404),
+                },
+                role="operator",
+                parameters=[
+                    site,
+                    _query("start", _NUMBER, "from this time (s, data clock; default all)"),
+                    _query("end", _NUMBER, "to this time (s, data clock; default all)"),
+                    _query("limit", {"type": "integer"}, "at most this many (1000, at most 10000)"),
                 ],
             )
         },

@@ -10,7 +10,8 @@ detector checkpoint, and the token of the instance processing it: :mod:`.leases`
 each event and its detector parts), ``versions`` (every version of every event: the history,
 and the log that Server-Sent Events resume from), ``outbox`` (one row per version and sink,
 written in the transaction of the version), ``alert_rules`` (the operator's rules per site,
-every change: :mod:`.alert_rules`).
+every change: :mod:`.alert_rules`), ``instances`` (heartbeats of the instances sharing a
+store), ``conflicts`` (the live detector's conflicts per site, surrogate safety measures).
 """
 
 from __future__ import annotations
@@ -94,6 +95,20 @@ MIGRATIONS: list[list[str]] = [
             token TEXT PRIMARY KEY,
             seen_at {real} NOT NULL
         )""",
+    ],
+    [  # 6: the conflicts the live detector found (one per pair and encounter; replays add none)
+        """CREATE TABLE conflicts (
+            site TEXT NOT NULL,
+            follower TEXT NOT NULL,
+            leader TEXT NOT NULL,
+            start_t {real} NOT NULL,
+            t {real} NOT NULL,
+            type TEXT NOT NULL,
+            severity TEXT NOT NULL,
+            body TEXT NOT NULL,
+            PRIMARY KEY (site, follower, leader, start_t)
+        )""",
+        "CREATE INDEX conflicts_time ON conflicts (site, t)",
     ],
 ]
 

@@ -31,6 +31,7 @@ import cloudpickle
 import numpy as np
 
 from roadwatch.pipeline.detect import StreamDetector
+from roadwatch.pipeline.stream import STATE_LAYOUT
 from roadwatch.service.alert_rules import AlertGate, AlertRules, parse_rules
 from roadwatch.service.book import Change, EventBook, Incident, iso_utc, raised_time
 from roadwatch.service.cameras import SiteVision, verdict_of
@@ -141,6 +142,8 @@ class SiteRunner:
         self._rules_checked = time.monotonic()
         #: Incidents waiting for the verifier: id -> data time (s) their window is complete.
         self._pending: dict[str, float] = {}
+        #: Conflicts found since the last commit (dicts of :class:`~roadwatch.rules.ssm.Conflict`).
+        self._conflicts: list[dict[str, Any]] = []
         self._watch(incidents)
         self.error: str | None = None
         self._thread = threading.Thread(target=self._run, name=f"site-{self.id}", daemon=True)
@@ -159,6 +162,11 @@ class SiteRunner:
         except Exception as err:  # a checkpoint of another roadwatch version
             log.warning(
                 "site %s: checkpoint unreadable (%s); detector restarts empty", self.id, err
+            )
+            return self._new_detector(), t
+        if getattr(det, "state_layout", None) != STATE_LAYOUT:
+            log.warning(
+                "site %s: checkpoint of another detector layout; it restarts empty", self.id
             )
             return self._new_detector(), t
         return det, t
@@ -351,6 +359,7 @@ class SiteRunner:
                 with DETECTOR_LOCK:
                     t0 = time.thread_time()  # CPU time of this worker thread, not wall time
                     updates = self._detector.push(t, ids, cols.pop("x"), cols.pop("y"), **cols)
+                    self._take_conflicts()
                     dt_cpu = time.thread_time() - t0
                 self.observe("detect_seconds", self.id, dt_cpu)
                 self.observe("cpu_seconds", "detect", dt_cpu)
@@ -366,7 +375,7 @@ class SiteRunner:
                     # this frame on, not from the commit after the batch
                     changes += self._routed(new + self._verify_due() + self._standing_due(t))
                     self.observe("cpu_seconds", "book", time.thread_time() - c0)
-            if self._pushed_t > self._recorded_t or changes:
+            if self._pushed_t > self._recorded_t or changes or self._conflicts:
                 c0 = time.thread_time()
                 self._commit(changes)
                 self.observe("cpu_seconds", "commit", time.thread_time() - c0)
@@ -437,8 +446,16 @@ class SiteRunner:
         ring.add(t, data)
         return len(ring)
 
+    def _take_conflicts(self) -> None:
+        """The detector's new conflicts, stored with the next commit (replayed frames give
+        them again; the store keeps one of each)."""
+        for c in self._detector.take_conflicts():
+            self._conflicts.append(dataclasses.asdict(c))
+            self.observe("conflict", f"{self.id}|{c.type}|{c.severity}", 1.0)
+
     def _finish(self) -> list[Change]:
         final = self._detector.finish()
+        self._take_conflicts()
         changes = self.book.finish(final, self._pushed_t)
         self._detector = self._new_detector()
         return changes
@@ -464,9 +481,12 @@ class SiteRunner:
                     "site %s: no checkpoint (%s); a restart replays the frame log", self.id, err
                 )
                 self._checkpoint_t = t  # tried again after checkpoint_every_s
-        if changes or due:
+        if changes or due or self._conflicts:
             try:
-                self.store.commit_processed(self.id, t, changes, self.sinks, blob, self.owner)
+                self.store.commit_processed(
+                    self.id, t, changes, self.sinks, blob, self.owner, self._conflicts
+                )
+                self._conflicts = []
             except LeaseLost as err:
                 self.lost = True
                 log.warning("site %s: %s; this instance stops processing it", self.id, err)

@@ -242,6 +242,18 @@ class Store:
         )
         return [orjson.loads(r[0]) for r in rows]
 
+    def conflicts_between(
+        self, site: str, start: float, end: float, limit: int
+    ) -> list[dict[str, Any]]:
+        """Up to ``limit`` of the site's stored conflicts with their minimum TTC (``time``, s,
+        data clock) from ``start`` to ``end``, in time order."""
+        rows = self._query(
+            "SELECT body FROM conflicts WHERE site = ? AND t >= ? AND t <= ? "
+            "ORDER BY t, follower, leader LIMIT ?",
+            (site, start, end, limit),
+        )
+        return [orjson.loads(r[0]) for r in rows]
+
     def prune_frames(self, site: str, before: float) -> None:
         """Drop logged frames before ``before`` (s; never at or after the checkpoint)."""
         with self.tx() as run:
@@ -365,13 +377,24 @@ class Store:
         sinks: Sequence[str],
         checkpoint: bytes | None = None,
         owner: str | None = None,
+        conflicts: Sequence[dict[str, Any]] = (),
     ) -> None:
-        """The frames up to ``t`` (s) are processed: their changes, outbox rows, and the
-        detector checkpoint taken after the frame at ``t`` (if given), in one transaction.
-        With ``owner`` only while that instance owns the site (else :class:`LeaseLost`)."""
+        """The frames up to ``t`` (s) are processed: their changes, outbox rows, conflicts
+        (:class:`~roadwatch.rules.ssm.Conflict` as dicts; one already stored, replayed, is kept
+        as it is), and the detector checkpoint taken after the frame at ``t`` (if given), in
+        one transaction. With ``owner`` only while that instance owns the site (else
+        :class:`LeaseLost`)."""
         with self.tx() as run:
             self._fence(run, site, owner)
             self._write_changes(run, changes, sinks)
+            for c in conflicts:
+                run(
+                    "INSERT INTO conflicts (site, follower, leader, start_t, t, type, severity, "
+                    "body) VALUES (?, ?, ?, ?, ?, ?, ?, ?) "
+                    "ON CONFLICT (site, follower, leader, start_t) DO NOTHING",
+                    (site, c["follower"], c["leader"], c["start_s"], c["time"], c["type"],
+                     c["severity"], _dumps(c)),
+                )  # fmt: skip
             if checkpoint is None:
                 run("UPDATE sites SET last_processed_t = ? WHERE site = ?", (t, site))
             else:

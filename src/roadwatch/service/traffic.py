@@ -1,6 +1,7 @@
-"""A site's traffic statistics and conflicts over a recent window, from its frame log (the
-service's ``GET /api/v1/sites/{id}/traffic``): the figures of ``roadwatch stats`` at the
-mid-view cross-section, computed on request."""
+"""A site's traffic statistics and conflicts over a recent window (the service's ``GET
+/api/v1/sites/{id}/traffic``): the statistics of ``roadwatch stats`` at the mid-view
+cross-section, computed on request from the frame log, and the conflicts its live detector found
+and stored (those whose encounters ended by then)."""
 
 from __future__ import annotations
 
@@ -10,26 +11,27 @@ from typing import Any
 
 from roadwatch.service.cameras import window_recording
 from roadwatch.service.site import SiteRunner
-from roadwatch.traffic.conflicts import recording_conflicts
 from roadwatch.traffic.detectors import default_detector, detector_crossings, lane_statistics
 
 
 def site_traffic(
-    site: SiteRunner, last_t: float | None, window_s: float, interval_s: float
+    site: SiteRunner, last_t: float | None, window_s: float, interval_s: float, limit: int
 ) -> dict[str, Any]:
     """``{site, start, end, interval_s, section, traffic: [...], conflicts: [...]}`` over the
     ``window_s`` before the site's last accepted frame ``last_t`` (s, data clock; ``start`` the
-    first frame the log holds in the window); NaN values are null."""
+    first frame the log holds in the window), at most ``limit`` conflicts; NaN values are
+    null."""
     out: dict[str, Any] = {"site": site.id, "interval_s": interval_s, "section": "mid"}
     if last_t is None:
         return {**out, "start": None, "end": None, "traffic": [], "conflicts": []}
     start = float(last_t) - window_s
     rec = window_recording(site.store.frames_between(site.id, start, float(last_t)))
     out.update(start=start, end=float(last_t))
+    conflicts = site.store.conflicts_between(site.id, start, float(last_t), limit)
     if rec is None:
-        return {**out, "traffic": [], "conflicts": []}
+        return {**out, "traffic": [], "conflicts": conflicts}
     out["start"] = max(start, float(rec.timestamp.min()))  # what the log holds of the window
-    lanes, cfg = site.spec.lanes, site.spec.config
+    lanes = site.spec.lanes
     det = default_detector(lanes)
     rows = lane_statistics(
         detector_crossings(rec, lanes, det),
@@ -37,12 +39,7 @@ def site_traffic(
         interval_s=interval_s,
         t0=math.floor(start / interval_s) * interval_s,
     )
-    conflicts = recording_conflicts(rec, lanes, cfg)
-    return {
-        **out,
-        "traffic": [_clean(dataclasses.asdict(r)) for r in rows],
-        "conflicts": [_clean(dataclasses.asdict(c)) for c in conflicts],
-    }
+    return {**out, "traffic": [_clean(dataclasses.asdict(r)) for r in rows], "conflicts": conflicts}
 
 
 def _clean(row: dict[str, Any]) -> dict[str, Any]:
