@@ -222,7 +222,10 @@ class TrafficJamConfig:
     """Traffic jams per carriageway: at least ``min_vehicles`` on its driving lanes with a mean
     speed below ``speed_kmh``, or (``queues``) at least ``min_vehicles`` of them queued
     (:mod:`roadwatch.rules.standing`: a queue behind a blocked lane while the others flow), held
-    for ``min_s`` (tolerating gaps of ``tolerance_s``). A jam whose queue's head is at most
+    for ``min_s`` (tolerating gaps of ``tolerance_s``). With ``hold_blocked``, a jam goes on
+    while its carriageway has a blocked point (a head exit within ``standing.block_memory_s``:
+    a closed lane) and a vehicle standing on its driving lanes, however few wait (such samples
+    continue a jam, never start one). A jam whose queue's head is at most
     ``cause_radius_m`` from an accident or breakdown is linked to it. Its details are kept
     current while it lasts; live, an update is sent at most every ``update_min_s`` s, when the
     vehicles waiting changed by ``update_vehicles`` or more, the queue's tail moved
@@ -236,6 +239,7 @@ class TrafficJamConfig:
     cause_radius_m: float
     min_s: float
     tolerance_s: float
+    hold_blocked: bool
     confidence: float
     update_min_s: float
     update_vehicles: int

@@ -23,6 +23,8 @@ its own queue: the vehicles behind it leave with it ahead of them (no head exit)
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from roadwatch.config import StandingConfig
@@ -77,15 +79,14 @@ def _match(
     return ok.any(axis=1)
 
 
-def blocked_batch(
-    feat: Features, key: np.ndarray, stand: np.ndarray, cfg: StandingConfig
-) -> np.ndarray:
-    """Batch (rows sorted by track ``key``, time): the standing rows in a driving/ramp lane with
-    a blocked point just ahead (see the module docstring)."""
-    n = len(stand)
-    out = np.zeros(n, dtype=bool)
-    if not enabled(cfg) or not stand.any():
-        return out
+def exits_batch(
+    feat: Features, key: np.ndarray, cfg: StandingConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Batch (rows sorted by track ``key``, time): every head exit's lane, lane position (m) and
+    time (s), sorted by (lane, time, position); empty where blocked points are off."""
+    n = len(key)
+    if not enabled(cfg) or not n:
+        return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)
     head = slow_head(feat, cfg)
     same = np.zeros(n, dtype=bool)
     same[1:] = key[1:] == key[:-1]
@@ -96,11 +97,20 @@ def blocked_batch(
         feat.frames.segment_start,
     )  # fmt: skip
     ex = np.flatnonzero(exit_)
-    if not len(ex):
-        return out
-    ex_lane, ex_s, ex_t = prev_lane[ex], feat.s[prev[ex]], feat.frames.t[ex]
+    ex_lane, ex_s, ex_t = prev_lane[ex].astype(np.int64), feat.s[prev[ex]], feat.frames.t[ex]
     order = np.lexsort((ex_s, ex_t, ex_lane))
-    ex_lane, ex_s, ex_t = ex_lane[order], ex_s[order], ex_t[order]
+    return ex_lane[order], ex_s[order], ex_t[order]
+
+
+def blocked_batch(
+    feat: Features, stand: np.ndarray, exits: tuple[np.ndarray, ...], cfg: StandingConfig
+) -> np.ndarray:
+    """Batch: the standing rows in a driving/ramp lane with a blocked point just ahead (see the
+    module docstring), from the recording's head ``exits`` (:func:`exits_batch`)."""
+    out = np.zeros(len(stand), dtype=bool)
+    ex_lane, ex_s, ex_t = exits
+    if not len(ex_lane) or not stand.any():
+        return out
     q = np.flatnonzero(stand & feat.on_road_lane)
     k = cfg.block_exits
     for ln in np.unique(ex_lane):
@@ -118,6 +128,26 @@ def blocked_batch(
         ct = np.where(valid, lt[j], np.nan)
         out[rows] = _match(feat.s[rows], tq, cs, ct, cfg)
     return out
+
+
+def latest_exits(
+    exits: tuple[np.ndarray, ...], lane_road: np.ndarray
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Batch: a function of (road, time s) samples giving the time of the latest head exit on a
+    lane of that road at or before it (-inf: none), from the recording's ``exits``."""
+    ex_lane, _, ex_t = exits
+    ex_road = lane_road[ex_lane]
+    by_road = {int(r): np.sort(ex_t[ex_road == r]) for r in np.unique(ex_road)}
+
+    def latest(road: np.ndarray, t: np.ndarray) -> np.ndarray:
+        out = np.full(len(t), -np.inf)
+        for r, times in by_road.items():
+            sel = np.flatnonzero(road == r)
+            pos = np.searchsorted(times, t[sel], side="right")
+            out[sel] = np.where(pos > 0, times[np.maximum(pos - 1, 0)], -np.inf)
+        return out
+
+    return latest
 
 
 class BlockedState:
@@ -174,6 +204,15 @@ class BlockedState:
         self._road[slots] = feat.road
         self._s[slots] = feat.s
         self._head[slots] = slow_head(feat, cfg)
+        return out
+
+    def latest(self, lane_road: np.ndarray, n_roads: int) -> np.ndarray:
+        """Per road: the time of the latest head exit on one of its lanes so far, this frame's
+        included (-inf: none)."""
+        out = np.full(n_roads, -np.inf)
+        last = self._ex_t[:, -1]
+        known = np.isfinite(last)
+        np.maximum.at(out, lane_road[known], last[known])
         return out
 
     def _push(self, lane: int, t: float, s: float) -> None:

@@ -112,6 +112,20 @@ class RunState:
               self.tolerance_s, start, new)  # fmt: skip
         return start, new
 
+    def continues(self, slots: np.ndarray, t: float, rule: int = 0) -> np.ndarray:
+        """Per slot: whether a true sample at ``t`` would continue its run of ``rule`` (as
+        :meth:`update` decides it), without changing the state."""
+        st = self.state[np.asarray(slots, dtype=np.int64)]
+        last_true, first_false, last_sample = st[:, 0, rule], st[:, 1, rule], st[:, 3, rule]
+        gap, tol = self.gap_s[rule], self.tolerance_s[rule]
+        adjacent = np.isnan(first_false)
+        since = np.where(adjacent, t - last_true, t - first_false)
+        return (
+            (t - last_sample <= gap)
+            & np.isfinite(last_true)
+            & (since <= np.where(adjacent, gap, tol))
+        )
+
 
 @njit(cache=True)
 def _step(state, slots, t, pred, gap_s, tolerance_s, start, new):  # pragma: no cover - compiled

@@ -59,6 +59,9 @@ class Signals:
     stand_start: np.ndarray = field(default_factory=lambda: np.empty(0))
     #: the row is standing and queued in a driving lane (stops; counted by jams)
     queued: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
+    #: (road, time s) samples -> the time of the latest head exit on a lane of that road at or
+    #: before it, -inf none (stops: blocked points; a closure holds a jam, jams)
+    latest_exit: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
 
 @dataclass(eq=False)

@@ -107,6 +107,17 @@ def update_due(
     return None
 
 
+def holding(
+    cfg: Config, latest_exit: Callable | None, road: np.ndarray, t: np.ndarray, standing: np.ndarray
+) -> np.ndarray:
+    """Per (frame, carriageway) sample: a closed lane holds a jam there (``hold_blocked``: a
+    head exit on the carriageway within ``standing.block_memory_s``, and ``standing`` vehicles
+    on its driving lanes, at least one)."""
+    if not cfg.traffic_jam.hold_blocked or latest_exit is None:
+        return np.zeros(len(t), dtype=bool)
+    return (standing >= 1) & (t - latest_exit(road, t) <= cfg.standing.block_memory_s)
+
+
 def jam_rule(cfg: Config) -> RunRule | None:
     """The jam's run rule, None where it is off."""
     j = cfg.traffic_jam
@@ -153,7 +164,16 @@ def batch(br: BatchRows) -> list[Event]:
     t = feat.frames.t[grow]
     n_queued = np.bincount(inv, weights=queued[rows], minlength=len(road))
     pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, cfg.traffic_jam)
-    rn = runs(road, t, pred, cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s)
+    gap_s, tol_s = cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s
+    standing = np.bincount(inv, weights=np.isfinite(br.stand_start[rows]), minlength=len(road))
+    hold = holding(cfg, br.latest_exit, road, t, standing) & ~pred
+    if hold.any():  # held samples continue a run, never start one: drop those before its first
+        ext = runs(road, t, pred | hold, gap_s, tol_s)
+        idx = np.arange(len(pred))
+        first = np.full(int(ext.run.max()) + 1, len(pred))
+        np.minimum.at(first, ext.run[pred], idx[pred])
+        pred = (pred | hold) & (ext.run >= 0) & (idx >= first[np.maximum(ext.run, 0)])
+    rn = runs(road, t, pred, gap_s, tol_s)
     held = pred & (t - rn.start >= rule.min_s)  # in a run: every true sample from its detection
     hr = np.flatnonzero(held)
     if not len(hr):
@@ -234,6 +254,10 @@ class Live:
         n_queued = np.bincount(road, weights=queued[rows], minlength=n_roads)[uroad]
         pred = tr_rules.traffic_jam(cnt, mean_v, n_queued, self.cfg.traffic_jam)
         slots = uroad.astype(np.int64)
+        standing = np.bincount(road, weights=np.isfinite(lv.stand_start[rows]), minlength=n_roads)
+        hold = holding(self.cfg, lv.latest_exit, slots, np.full(len(slots), t), standing[uroad])
+        if hold.any():  # held samples continue a run, never start one
+            pred = pred | (hold & self.run.continues(slots, t))
         start, new = self.run.update(slots, t, pred[:, None])
         rule = self.rule
         raised: set[int] = set()

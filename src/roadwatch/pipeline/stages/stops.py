@@ -19,7 +19,7 @@ import numpy as np
 
 from roadwatch.config import Config
 from roadwatch.events import Event
-from roadwatch.pipeline.blocked import BlockedState, blocked_batch
+from roadwatch.pipeline.blocked import BlockedState, blocked_batch, exits_batch, latest_exits
 from roadwatch.pipeline.events import Update
 from roadwatch.pipeline.stages import BatchRows, LiveRows, TrackTable
 from roadwatch.pipeline.stages.pairs import after_accident
@@ -101,7 +101,9 @@ def batch(rows: BatchRows) -> list[Event]:
     stand = st_rules.standing(feat, stopped)
     rn = runs(key, t, stand, stop_gap, cfg.standing.tolerance_s)
     explained = st_rules.explained(stand, feat, cfg.standing)
-    explained |= blocked_batch(feat, key, stand, cfg.standing)  # a closed lane ahead
+    exits = exits_batch(feat, key, cfg.standing)
+    explained |= blocked_batch(feat, stand, exits, cfg.standing)  # a closed lane ahead
+    rows.latest_exit = latest_exits(exits, rows.lanes.road_index)
     last_expl = st_rules.last_true_time(explained, t, rn.new)
     ww = rows.ww_latched
     stand_start, link, in_accident, participant, last_expl, ww_stop = stitch_batch(
@@ -145,6 +147,8 @@ class Live:
         self.stop_gap = stop_gap_s(cfg)
         self.run = table.member(RunState(table.capacity, self.stop_gap, cfg.standing.tolerance_s))
         self.blocked = table.member(BlockedState(cfg.standing, len(lanes.lane_ids), table.capacity))
+        self.lane_road = np.asarray(lanes.road_index, dtype=np.int64)
+        self.n_roads = len(lanes.road_names)
 
     def step(self, rows: LiveRows) -> list[Update]:
         """As :func:`batch` for this frame's rows."""
@@ -167,6 +171,8 @@ class Live:
         participant = rows.member | (stop["part_run"][slots] & stand)
         explained = st_rules.explained(stand, feat, cfg.standing)
         explained |= self.blocked.step(t, slots, feat, stand)
+        latest = self.blocked.latest(self.lane_road, self.n_roads)
+        rows.latest_exit = lambda road, _t: latest[road]
         stop["expl"][slots[explained]] = t
         last_expl = stop["expl"][slots]
         fr = feat.frames
