@@ -225,7 +225,7 @@ class TrafficJamConfig:
     for ``min_s`` (tolerating gaps of ``tolerance_s``). With ``hold_blocked``, a jam goes on
     while its carriageway has a blocked point (a head exit within ``standing.block_memory_s``:
     a closed lane) and a vehicle standing on its driving lanes, however few wait (such samples
-    continue a jam, never start one). A jam whose queue's head is at most
+    continue a raised jam, never start or raise one). A jam whose queue's head is at most
     ``cause_radius_m`` from an accident or breakdown is linked to it. Its details are kept
     current while it lasts; live, an update is sent at most every ``update_min_s`` s, when the
     vehicles waiting changed by ``update_vehicles`` or more, the queue's tail moved

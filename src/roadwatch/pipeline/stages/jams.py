@@ -167,12 +167,14 @@ def batch(br: BatchRows) -> list[Event]:
     gap_s, tol_s = cfg.kinematics.max_gap_s, cfg.traffic_jam.tolerance_s
     standing = np.bincount(inv, weights=np.isfinite(br.stand_start[rows]), minlength=len(road))
     hold = holding(cfg, br.latest_exit, road, t, standing) & ~pred
-    if hold.any():  # held samples continue a run, never start one: drop those before its first
+    if hold.any():  # held samples continue a raised jam (from its first held sample) only
+        r0 = runs(road, t, pred, gap_s, tol_s)
+        held0 = pred & (t - r0.start >= rule.min_s)
         ext = runs(road, t, pred | hold, gap_s, tol_s)
         idx = np.arange(len(pred))
         first = np.full(int(ext.run.max()) + 1, len(pred))
-        np.minimum.at(first, ext.run[pred], idx[pred])
-        pred = (pred | hold) & (ext.run >= 0) & (idx >= first[np.maximum(ext.run, 0)])
+        np.minimum.at(first, ext.run[held0], idx[held0])
+        pred = pred | (hold & (idx >= first[np.maximum(ext.run, 0)]))
     rn = runs(road, t, pred, gap_s, tol_s)
     held = pred & (t - rn.start >= rule.min_s)  # in a run: every true sample from its detection
     hr = np.flatnonzero(held)
@@ -256,8 +258,8 @@ class Live:
         slots = uroad.astype(np.int64)
         standing = np.bincount(road, weights=np.isfinite(lv.stand_start[rows]), minlength=n_roads)
         hold = holding(self.cfg, lv.latest_exit, slots, np.full(len(slots), t), standing[uroad])
-        if hold.any():  # held samples continue a run, never start one
-            pred = pred | (hold & self.run.continues(slots, t))
+        if hold.any():  # held samples continue a raised jam only
+            pred = pred | (hold & self.run.continues(slots, t) & self.tracker.open[slots, 0])
         start, new = self.run.update(slots, t, pred[:, None])
         rule = self.rule
         raised: set[int] = set()
