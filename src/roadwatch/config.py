@@ -205,7 +205,9 @@ class BreakdownConfig:
     most ``rejoin_s`` after another ended at its place (``standing.stitch_radius_m``) is that
     breakdown (0: never). A stop within ``accident.scene_radius_m`` of a confirmed accident that
     ended at most ``after_accident_s`` before is that accident's (a wreck under a new id, a
-    vehicle still at the scene), not a breakdown (0: off)."""
+    vehicle still at the scene), not a breakdown (0: off); so is a stop within
+    ``beside_wreck_m`` of one of an accident's vehicles standing in the same frame (a car
+    waiting beside the wrecks, wherever the accident was first seen; 0: off)."""
 
     enabled: bool
     min_s: float
@@ -214,6 +216,7 @@ class BreakdownConfig:
     jam_other_lanes: bool
     rejoin_s: float
     after_accident_s: float
+    beside_wreck_m: float
     confidence: float
 
 

@@ -220,3 +220,26 @@ def test_the_queue_behind_a_breakdown_is_one_jam_linked_to_it():
                                 "track_ids": ["B"]}  # fmt: skip
     # none of the queued cars is a standing vehicle or a breakdown
     assert [e.track_ids for e in of_type(ev, "standing_vehicle")] == [("B",)]
+
+
+@pytest.mark.parametrize(("beside_m", "breakdowns"), [(30.0, 0), (0.0, 1)])
+def test_a_car_waiting_beside_the_wrecks_is_no_breakdown(beside_m: float, breakdowns: int):
+    # the wrecks of test_wrecks_are_standing_vehicles (A at 300 m, B behind it, lane 1); C
+    # stops in lane 2 beside them, 10 m ahead of A, from 15 s to the end (75 s); lane 3 flows.
+    # The accident's scene (scene_radius_m) is made 5 m here, so only the new rule can tell
+    # C is waiting at the wrecks (as where wrecks slid far from where the crash was seen).
+    contact = 300 - CAR_LEN - 0.0
+
+    def b(t):
+        return np.minimum(100 + 25 * t, contact), np.full(t.shape, LANE1)
+
+    def c(t):
+        return np.minimum(150 + 20 * t, 310.0), np.full(t.shape, LANE2)
+
+    flow = {f"f{k}": (mover(k * 50, 30.0, LANE3), "CAR", 0, 99) for k in range(20)}
+    tracks = {**flow, "A": (still(300, LANE1), "CAR", 0, 99), "B": (b, "CAR", 0, 99),
+              "C": (c, "CAR", 0, 99)}  # fmt: skip
+    cfg = DEFAULT.with_(accident={"scene_radius_m": 5.0}, breakdown={"beside_wreck_m": beside_m})
+    ev = run_both(scene(tracks, 90.0), cfg)
+    assert [e.track_ids for e in of_type(ev, "accident")] == [("A", "B")]
+    assert len([e for e in of_type(ev, "breakdown") if e.track_ids == ("C",)]) == breakdowns

@@ -89,6 +89,29 @@ def stop_predicates(
     return out
 
 
+def beside_wreck(
+    fi: np.ndarray, x: np.ndarray, y: np.ndarray, stand: np.ndarray, wreck: np.ndarray,
+    radius_m: float,
+) -> np.ndarray:  # fmt: skip
+    """Per row (frame index ``fi``, place ``x, y`` m): standing, not a wreck, within
+    ``radius_m`` of a ``wreck`` row (an accident's vehicle standing) of the same frame."""
+    out = np.zeros(len(stand), dtype=bool)
+    cand = np.flatnonzero(stand & ~wreck)
+    w = np.flatnonzero(wreck)
+    if radius_m <= 0 or not len(w) or not len(cand):
+        return out
+    w = w[np.argsort(fi[w], kind="stable")]
+    lo = np.searchsorted(fi[w], fi[cand], side="left")
+    hi = np.searchsorted(fi[w], fi[cand], side="right")
+    r2 = radius_m * radius_m
+    for k in range(int((hi - lo).max())):  # the k-th wreck of each candidate's frame
+        has = lo + k < hi
+        j = w[np.minimum(lo + k, len(w) - 1)]
+        near = has & ((x[cand] - x[j]) ** 2 + (y[cand] - y[j]) ** 2 <= r2)
+        out[cand[near]] = True
+    return out
+
+
 # ------------------------------------------------------------------------------- batch
 def batch(rows: BatchRows) -> list[Event]:
     """Sets the stop rules' conditions in ``rows.preds`` (a breakdown's origin: its stop's
@@ -111,6 +134,9 @@ def batch(rows: BatchRows) -> list[Event]:
         last_expl, cfg.standing, None if ww is None else st_rules.latch(ww & stand, rn.run),
     )  # fmt: skip
     cond = standing_conditions(feat, cfg, stand, stand_start, last_expl)
+    cond[1] &= ~beside_wreck(
+        rows.fi, fr.x, fr.y, stand, stand & participant, cfg.breakdown.beside_wreck_m
+    )
     # the standing-vehicle condition is not latched: a vehicle that stops behind it later makes
     # it queued; the breakdown's is, and never for a wrong-way driver's stop or a wreck
     bd = st_rules.latch(cond[1], rn.run) & ~(ww_stop & stand)
@@ -183,6 +209,10 @@ class Live:
         stop["part"][ks] = participant[known]
         stop["claimed"][ks] = False
         cond = standing_conditions(feat, cfg, stand, stand_start, last_expl)
+        one = np.zeros(len(slots), dtype=np.int64)  # one frame
+        cond[1] &= ~beside_wreck(
+            one, fr.x, fr.y, stand, stand & participant, cfg.breakdown.beside_wreck_m
+        )
         rows.queued = cond[2]
         # the breakdown condition met in this standing run, kept through its tolerated gaps
         met = (data["latch"][slots] & ~stand_new) | cond[1]
