@@ -13,6 +13,7 @@ starts when its stop did.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -89,26 +90,41 @@ def stop_predicates(
     return out
 
 
-def beside_wreck(
-    fi: np.ndarray, x: np.ndarray, y: np.ndarray, stand: np.ndarray, wreck: np.ndarray,
-    radius_m: float,
+def near_wrecks(
+    t: np.ndarray, x: np.ndarray, y: np.ndarray, cand: np.ndarray,
+    wrecks: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], memory_s: float, radius_m: float,
 ) -> np.ndarray:  # fmt: skip
-    """Per row (frame index ``fi``, place ``x, y`` m): standing, not a wreck, within
-    ``radius_m`` of a ``wreck`` row (an accident's vehicle standing) of the same frame."""
+    """Per row of ``cand`` (time ``t`` s, place ``x, y`` m): within ``radius_m`` of a wreck,
+    each wreck being where it was last seen at or before the row, at most ``memory_s`` before
+    (``wrecks``: per wreck track its rows' times, in order, and places)."""
+    out = np.zeros(len(cand), dtype=bool)
+    tc, xc, yc = t[cand], x[cand], y[cand]
+    r2 = radius_m * radius_m
+    for wt, wx, wy in wrecks:
+        k = np.searchsorted(wt, tc, side="right") - 1
+        j = np.maximum(k, 0)
+        seen = (k >= 0) & (tc - wt[j] <= memory_s)
+        out |= seen & ((xc - wx[j]) ** 2 + (yc - wy[j]) ** 2 <= r2)
+    return out
+
+
+def beside_wreck(
+    key: np.ndarray, t: np.ndarray, x: np.ndarray, y: np.ndarray, stand: np.ndarray,
+    wreck: np.ndarray, cfg: Config,
+) -> np.ndarray:  # fmt: skip
+    """Batch (rows sorted by track ``key``, time): standing rows, not a wreck, within
+    ``breakdown.beside_wreck_m`` of a ``wreck`` (an accident's vehicle standing) where it was
+    last seen at most ``kinematics.max_gap_s`` before (a wreck unseen for a frame is still
+    there)."""
     out = np.zeros(len(stand), dtype=bool)
     cand = np.flatnonzero(stand & ~wreck)
+    radius = cfg.breakdown.beside_wreck_m
     w = np.flatnonzero(wreck)
-    if radius_m <= 0 or not len(w) or not len(cand):
+    if radius <= 0 or not len(w) or not len(cand):
         return out
-    w = w[np.argsort(fi[w], kind="stable")]
-    lo = np.searchsorted(fi[w], fi[cand], side="left")
-    hi = np.searchsorted(fi[w], fi[cand], side="right")
-    r2 = radius_m * radius_m
-    for k in range(int((hi - lo).max())):  # the k-th wreck of each candidate's frame
-        has = lo + k < hi
-        j = w[np.minimum(lo + k, len(w) - 1)]
-        near = has & ((x[cand] - x[j]) ** 2 + (y[cand] - y[j]) ** 2 <= r2)
-        out[cand[near]] = True
+    bounds = [*np.flatnonzero(np.diff(key[w], prepend=-1)).tolist(), len(w)]
+    wrecks = [(t[w[a:b]], x[w[a:b]], y[w[a:b]]) for a, b in itertools.pairwise(bounds)]
+    out[cand] = near_wrecks(t, x, y, cand, wrecks, cfg.kinematics.max_gap_s, radius)
     return out
 
 
@@ -134,9 +150,7 @@ def batch(rows: BatchRows) -> list[Event]:
         last_expl, cfg.standing, None if ww is None else st_rules.latch(ww & stand, rn.run),
     )  # fmt: skip
     cond = standing_conditions(feat, cfg, stand, stand_start, last_expl)
-    cond[1] &= ~beside_wreck(
-        rows.fi, fr.x, fr.y, stand, stand & participant, cfg.breakdown.beside_wreck_m
-    )
+    cond[1] &= ~beside_wreck(key, t, fr.x, fr.y, stand, stand & participant, cfg)
     # the standing-vehicle condition is not latched: a vehicle that stops behind it later makes
     # it queued; the breakdown's is, and never for a wrong-way driver's stop or a wreck
     bd = st_rules.latch(cond[1], rn.run) & ~(ww_stop & stand)
@@ -173,6 +187,8 @@ class Live:
         self.stop_gap = stop_gap_s(cfg)
         self.run = table.member(RunState(table.capacity, self.stop_gap, cfg.standing.tolerance_s))
         self.blocked = table.member(BlockedState(cfg.standing, len(lanes.lane_ids), table.capacity))
+        #: wrecks (an accident's vehicles standing) by track: where last seen (t s, x, y m)
+        self.wrecks_seen: dict[str, tuple[float, float, float]] = {}
         self.lane_road = np.asarray(lanes.road_index, dtype=np.int64)
         self.n_roads = len(lanes.road_names)
 
@@ -209,10 +225,7 @@ class Live:
         stop["part"][ks] = participant[known]
         stop["claimed"][ks] = False
         cond = standing_conditions(feat, cfg, stand, stand_start, last_expl)
-        one = np.zeros(len(slots), dtype=np.int64)  # one frame
-        cond[1] &= ~beside_wreck(
-            one, fr.x, fr.y, stand, stand & participant, cfg.breakdown.beside_wreck_m
-        )
+        cond[1] &= ~self._beside_wreck(rows, stand, stand & participant)
         rows.queued = cond[2]
         # the breakdown condition met in this standing run, kept through its tolerated gaps
         met = (data["latch"][slots] & ~stand_new) | cond[1]
@@ -230,6 +243,27 @@ class Live:
         rows.origins["breakdown"] = stand_start
         rows.stand_start = stand_start
         return []
+
+    def _beside_wreck(self, rows: LiveRows, stand: np.ndarray, wreck: np.ndarray) -> np.ndarray:
+        """As :func:`beside_wreck` for this frame: the wrecks where they were last seen (kept
+        ``kinematics.max_gap_s``)."""
+        cfg, t = self.cfg, rows.t
+        fr = rows.feat.frames
+        seen = self.wrecks_seen
+        for k in np.flatnonzero(wreck).tolist():
+            seen[str(rows.names[k])] = (t, float(fr.x[k]), float(fr.y[k]))
+        for name in [n for n, v in seen.items() if t - v[0] > cfg.kinematics.max_gap_s]:
+            del seen[name]
+        out = np.zeros(len(stand), dtype=bool)
+        cand = np.flatnonzero(stand & ~wreck)
+        if cfg.breakdown.beside_wreck_m <= 0 or not seen or not len(cand):
+            return out
+        wrecks = [(np.array([wt]), np.array([wx]), np.array([wy])) for wt, wx, wy in seen.values()]
+        tt = np.full(len(stand), t)
+        out[cand] = near_wrecks(
+            tt, fr.x, fr.y, cand, wrecks, cfg.kinematics.max_gap_s, cfg.breakdown.beside_wreck_m
+        )
+        return out
 
     def _stitch(self, rows: LiveRows, stand_new: np.ndarray, stand_start: np.ndarray) -> None:
         """Continue lost stops in the standing runs that start now (updates ``stand_start``, the
