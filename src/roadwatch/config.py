@@ -206,8 +206,9 @@ class BreakdownConfig:
     breakdown (0: never). A stop within ``accident.scene_radius_m`` of a confirmed accident that
     ended at most ``after_accident_s`` before is that accident's (a wreck under a new id, a
     vehicle still at the scene), not a breakdown (0: off); so is a stop within
-    ``beside_wreck_m`` of one of an accident's vehicles standing in the same frame (a car
-    waiting beside the wrecks, wherever the accident was first seen; 0: off)."""
+    ``beside_wreck_m`` of one of an accident's vehicles standing, where it was last seen at most
+    ``kinematics.max_gap_s`` before (a car waiting beside the wrecks, wherever the accident was
+    first seen; 0: off)."""
 
     enabled: bool
     min_s: float
