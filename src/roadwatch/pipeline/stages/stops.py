@@ -213,8 +213,8 @@ class Live:
         participant = rows.member | (stop["part_run"][slots] & stand)
         explained = st_rules.explained(stand, feat, cfg.standing)
         explained |= self.blocked.step(t, slots, feat, stand)
-        latest = self.blocked.latest(self.lane_road, self.n_roads)
-        rows.latest_exit = lambda road, _t: latest[road]
+        # computed only when a later stage asks (the jam hold)
+        rows.latest_exit = lambda road, _t: self.blocked.latest(self.lane_road, self.n_roads)[road]
         stop["expl"][slots[explained]] = t
         last_expl = stop["expl"][slots]
         fr = feat.frames
