@@ -175,7 +175,9 @@ class StandingConfig:
     A **merge wait**: a stop within ``merge_end_m`` of the end of a lane that merges into a
     neighbour (``LaneMap.merge_targets``, an acceleration lane) while a vehicle moves on that
     neighbour is waiting for a gap, not a standing vehicle; such a stop becomes a breakdown only
-    after ``merge_wait_max_s`` more than ``breakdown.min_s`` (``merge_end_m`` 0: off)."""
+    after ``merge_wait_max_s`` more than ``breakdown.min_s`` (``merge_end_m`` 0: off). So is a
+    stop in the lane it merges into whose box comes within ``merge_beside_m`` of the merging
+    lane's last ``merge_end_m`` (halfway over into it, or beside it letting a merger in)."""
 
     enabled: bool
     speed_mps: float
@@ -193,6 +195,7 @@ class StandingConfig:
     block_exits: int
     merge_end_m: float
     merge_wait_max_s: float
+    merge_beside_m: float
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -29,6 +29,8 @@ KINDS: tuple[str, ...] = (
     "wrong_way",
     "lane_closure",
     "unmapped_beside",
+    "on_ramp",
+    "breakdown_ramp",
 )
 ROAD_VARIANTS: tuple[str, ...] = ("straight", "curved")
 NOISE_LEVEL_NAMES: tuple[str, ...] = ("clean", "moderate", "heavy")

@@ -56,7 +56,11 @@ def test_spec_enumerates_the_grid_in_order() -> None:
 def test_named_specs() -> None:
     assert get_spec("default") is DEFAULT_SPEC
     assert get_spec("quick") is QUICK_SPEC
-    assert set(DEFAULT_SPEC.kinds) == set(SIM_KINDS)
+    # every kind but the on-ramp ones, which make the merge suite
+    assert set(DEFAULT_SPEC.kinds) == set(SIM_KINDS) - {"on_ramp", "breakdown_ramp"}
+    merge = get_spec("merge")
+    assert set(merge.kinds) == {"on_ramp", "breakdown_ramp"}
+    assert merge.roads == ("straight", "curved") and len(merge) == 2 * 2 * 3 * 2 * 2
     assert set(DEFAULT_SPEC.noises) == {"clean", "moderate", "heavy"}
     assert set(DEFAULT_SPEC.rates_hz) == {10, 25}
     assert len(DEFAULT_SPEC) == 11 * len(DEFAULT_SPEC.seeds) * 3 * 2
@@ -73,7 +77,10 @@ def test_core_constants_match_the_simulator() -> None:
     from roadwatch.sim.noise import NOISE_LEVELS
 
     assert tuple(NOISE_LEVELS) == SIM_NOISE_LEVELS
-    assert SIM_RATES_HZ == (10, 25) and len(SIM_KINDS) == 11
+    from roadwatch.sim.simulate import REQUIRED_TYPES
+
+    assert SIM_RATES_HZ == (10, 25) and len(SIM_KINDS) == 13
+    assert set(SIM_KINDS) <= set(REQUIRED_TYPES)  # the simulator stages every kind
     assert SCENARIO_FILES == (
         export.TRACKS_FILE,
         export.LANES_FILE,

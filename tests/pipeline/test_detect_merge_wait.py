@@ -29,27 +29,33 @@ def _map() -> LaneMap:
     return LaneMap([*main, ramp])
 
 
-def _recording(stops: dict[str, tuple[float, float, float]], duration: float) -> Recording:
-    """``stops``: id -> (x m, from s, until s) of a car standing on the ramp, then driving on
-    at 20 m/s; plus the lane-1 traffic."""
+def _recording(
+    stops: dict[str, tuple[float, float, float]],
+    duration: float,
+    y: float = RAMP_Y,
+    traffic_y: float = LANE1_Y,
+) -> Recording:
+    """``stops``: id -> (x m, from s, until s) of a car (1.8 m wide) standing at ``y`` (the
+    ramp's centreline), then driving on at 20 m/s; plus the lane-1 traffic at ``traffic_y``."""
     t = np.round(np.arange(0.0, duration, 1.0 / HZ), 6)
     ts, ids, xs, ys, vs = [], [], [], [], []
     for k in range(-14, int(duration / 3.0) + 12):  # lane 1: one car every 3 s, from t = 0 on
         x = -300.0 + 25.0 * (t - 3.0 * k)
         m = (x >= 0) & (x <= 1000)
         ts.append(t[m]), ids.append(np.full(m.sum(), f"c{k}")), xs.append(x[m])
-        ys.append(np.full(m.sum(), LANE1_Y)), vs.append(np.full(m.sum(), 25.0))
+        ys.append(np.full(m.sum(), traffic_y)), vs.append(np.full(m.sum(), 25.0))
     for tid, (x0, t0, t1) in stops.items():
         m = t >= t0
         x = np.where(t[m] < t1, x0, x0 + 20.0 * (t[m] - t1))
         keep = x <= 1000
         ts.append(t[m][keep]), ids.append(np.full(keep.sum(), tid)), xs.append(x[keep])
-        ys.append(np.full(keep.sum(), RAMP_Y))
+        ys.append(np.full(keep.sum(), y))
         vs.append(np.where(t[m][keep] < t1, 0.0, 20.0))
     n = sum(len(a) for a in ts)
     return Recording.from_columns(
         np.concatenate(ts), np.concatenate(ids), np.concatenate(xs), np.concatenate(ys),
         classes=np.full(n, "CAR"), vx=np.concatenate(vs), vy=np.zeros(n),
+        width=np.full(n, 1.8), length=np.full(n, 4.5),
     )  # fmt: skip
 
 
@@ -91,3 +97,19 @@ def test_a_breakdown_at_the_ramp_end_is_still_a_breakdown():
     stand = cfg.breakdown.min_s + cfg.standing.merge_wait_max_s + 30.0
     rec = _recording({"b": (385.0, 2.0, 2.0 + stand)}, stand + 20.0)
     assert "breakdown" in _alarms(rec, lanes, cfg, "b")
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "alarm"),
+    [
+        (385.0, 4.2, set()),  # centre in lane 1, box 0.6 m over the ramp: halfway through its merge
+        (385.0, 4.8, set()),  # box 0.4 m clear of the ramp's end: letting a merger in
+        (300.0, 4.2, {"standing_vehicle"}),  # halfway over 100 m before the end: a stop in lane 1
+    ],
+)
+def test_a_car_halfway_over_or_beside_the_end_still_waits(x, y, alarm):
+    """Lane 1's traffic passes it on the lane's far side (its boxes clear of the car's)."""
+    lanes = _map()
+    assert lanes.locate(x, y).lane[0] == lanes.index_of("1")
+    rec = _recording({"h": (x, 2.0, 22.0)}, 60.0, y=y, traffic_y=LANE1_Y + 1.5)
+    assert _alarms(rec, lanes, load_config(), "h") == alarm

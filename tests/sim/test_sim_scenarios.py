@@ -107,7 +107,9 @@ def test_network_xml_matches_the_lane_map():
 def test_lane_index_by_lateral_position():
     spec = RoadSpec(n_lanes=3)
     y = np.array([-0.1, 0.0, 3.49, 3.5, 7.24, 7.26, 14.7, 14.8])
-    np.testing.assert_array_equal(lane_index(y, spec), [-1, 0, 0, 1, 1, 2, 3, -1])
+    np.testing.assert_array_equal(
+        lane_index(np.full(y.size, 1200.0), y, spec), [-1, 0, 0, 1, 1, 2, 3, -1]
+    )
 
 
 def test_wrap_angle():

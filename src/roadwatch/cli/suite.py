@@ -373,7 +373,9 @@ def run_and_report(
 
 
 def suite(
-    spec: str = typer.Option("quick", "--spec", help="Suite: quick, default or scenes."),
+    spec: str = typer.Option(
+        "quick", "--spec", help="Suite: quick, default, scenes, long or merge."
+    ),
     preset: list[str] | None = typer.Option(
         None,
         "--preset",

@@ -47,7 +47,9 @@ SIM_MIN_DURATION_S = MIN_DURATION_S
 SIM_MAX_DURATION_S = MAX_DURATION_S
 
 #: Kinds in which neither an accident nor a breakdown happens: any such alarm there is false.
-QUIET_KINDS: tuple[str, ...] = ("jam", "normal", "lane_closure", "unmapped_beside")
+QUIET_KINDS: tuple[str, ...] = ("jam", "normal", "lane_closure", "unmapped_beside", "on_ramp")
+#: The on-ramp kinds (their own suite, ``merge``); the other kinds make the standard grid.
+RAMP_KINDS: tuple[str, ...] = ("on_ramp", "breakdown_ramp")
 #: The alarm types that must stay silent in :data:`QUIET_KINDS`.
 QUIET_ALARM_TYPES: tuple[str, ...] = ("accident", "breakdown")
 #: The event type the paper (and the headline table) scores.
@@ -175,11 +177,11 @@ def _check_members(name: str, attr: str, values: Sequence[Any], allowed: Sequenc
 #: Seeds of the suites: kept apart from the seeds the tests (1) and the tuning sweeps (2..7) use,
 #: so the suite stays a held-out check — do not tune thresholds on these.
 SUITE_SEEDS: tuple[int, ...] = (11, 12, 13)
-#: The standard suite: all kinds, 3 seeds, 3 noise levels, 10 and 25 Hz, 90 s each, on the
-#: straight road (198 scenarios, 4.95 h of recording).
+#: The standard suite: all kinds but the on-ramp ones, 3 seeds, 3 noise levels, 10 and 25 Hz,
+#: 90 s each, on the straight road (198 scenarios, 4.95 h of recording).
 DEFAULT_SPEC = SuiteSpec(
     name="default",
-    kinds=SIM_KINDS,
+    kinds=tuple(k for k in SIM_KINDS if k not in RAMP_KINDS),
     seeds=SUITE_SEEDS,
     noises=SIM_NOISE_LEVELS,
     rates_hz=SIM_RATES_HZ,
@@ -222,14 +224,26 @@ SCENES_SPEC = SuiteSpec(
 )
 #: The same scenes as 15-minute recordings, one seed (54 scenarios, 13.5 h of recording).
 LONG_SPEC = replace(SCENES_SPEC, name="long", seeds=SUITE_SEEDS[:1], duration_s=900.0)
+#: On-ramps in heavy traffic (issue 25): merge waits at the acceleration lane's end that must
+#: raise no alarm, and breakdowns on it that must; 5-minute recordings on the straight and the
+#: curved road, 2 seeds, every noise level, 10 and 25 Hz (48 scenarios, 4 h of recording).
+MERGE_SPEC = SuiteSpec(
+    name="merge",
+    kinds=RAMP_KINDS,
+    seeds=SUITE_SEEDS[:2],
+    noises=SIM_NOISE_LEVELS,
+    rates_hz=SIM_RATES_HZ,
+    duration_s=300.0,
+    roads=("straight", "curved"),
+)
 #: The named suites.
 SPECS: dict[str, SuiteSpec] = {
-    s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC, SCENES_SPEC, LONG_SPEC)
+    s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC, SCENES_SPEC, LONG_SPEC, MERGE_SPEC)
 }
 
 
 def get_spec(name: str) -> SuiteSpec:
-    """The named suite (``default``, ``quick``, ``scenes``, ``long``); an unknown name is an
+    """The named suite (``default``, ``quick``, ``scenes``, ``long``, ``merge``); an unknown name is an
     :class:`InputError`."""
     try:
         return SPECS[name]

@@ -123,14 +123,28 @@ def standing_in_lane(
 def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.ndarray:
     """Standing within ``merge_end_m`` of the end of a lane that merges into a neighbour while a
     vehicle moves on that neighbour in the same frame (faster than ``queue_speed_kmh``): a
-    vehicle waiting for a gap to merge (an acceleration lane's end)."""
+    vehicle waiting for a gap to merge (an acceleration lane's end). So does one standing in that
+    neighbour whose box (grown by ``merge_beside_m`` at its sides) reaches over the merging
+    lane's last ``merge_end_m``: caught halfway over, or beside the end letting a merger in."""
     out = np.zeros(len(stand), dtype=bool)
     if cfg.merge_end_m <= 0 or not stand.any():
         return out
     lanes = feat.lanes
-    target = np.append(lanes.merge_targets, -1)[feat.lane]
-    lengths = np.append([ln.length for ln in lanes], np.inf)[feat.lane]
-    near_end = stand & (target >= 0) & (lengths - feat.s <= cfg.merge_end_m)
+    targets = lanes.merge_targets
+    lengths = np.append([ln.length for ln in lanes], np.inf)
+    target = np.append(targets, -1)[feat.lane]
+    near_end = stand & (target >= 0) & (lengths[feat.lane] - feat.s <= cfg.merge_end_m)
+    rows, px, py = _merging_over(
+        stand & ~near_end & np.isin(feat.lane, targets[targets >= 0]), feat, cfg.merge_beside_m
+    )
+    if len(rows):
+        merging = lanes.locate(px, py)
+        k = merging.lane
+        over = (k >= 0) & (np.append(targets, -1)[k] == feat.lane[rows])
+        over &= lengths[k] - merging.s <= cfg.merge_end_m
+        rows = rows[over]
+        near_end[rows] = True
+        target[rows] = feat.lane[rows]
     if not near_end.any():
         return out
     fkey = feat.frames.fkey
@@ -144,6 +158,23 @@ def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.
     pos = np.minimum(np.searchsorted(busy, ask), len(busy) - 1)
     out[near_end] = busy[pos] == ask
     return out
+
+
+def _merging_over(
+    cand: np.ndarray, feat: Features, margin_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows of ``cand`` (twice: probing either side) and the points (x, y m) of their boxes' side
+    edges grown by ``margin_m``: half a box width plus the margin left and right of the centre,
+    across the box heading."""
+    rows = np.flatnonzero(cand)
+    fr = feat.frames
+    half = 0.5 * fr.width[rows] + margin_m
+    nx, ny = -feat.uy[rows], feat.ux[rows]
+    both = np.concatenate([rows, rows])
+    side = np.concatenate([half, -half])
+    px = fr.x[both] + side * np.concatenate([nx, nx])
+    py = fr.y[both] + side * np.concatenate([ny, ny])
+    return both, px, py
 
 
 def standing_on_shoulder(stand: np.ndarray, feat: Features) -> np.ndarray:

@@ -51,6 +51,8 @@ SIDE_WINDOW_M = (10.0, 150.0)
 BREAKDOWN_LEAD_M = (180.0, 320.0)
 #: s: stop duration of a broken-down vehicle (for the rest of the run).
 BREAKDOWN_STOP_S = 1.0e6
+#: m: a ramp breakdown's vehicle is picked at least this far before the ramp's end.
+RAMP_BREAKDOWN_LEAD_M = 50.0
 #: s: yellow time of the jam's queue-head signal before each red.
 JAM_YELLOW_S = 4.0
 #: m: near miss: follower bumper gap range at the pick.
@@ -345,6 +347,32 @@ class Breakdown(Incident):
                     self.log["lane"] = stop_lane
                     self.log["stop_x"] = stop_x
                     return True
+        return False
+
+
+class RampBreakdown(Incident):
+    """A vehicle from the on-ramp breaks down on the acceleration lane (lane 0 of the ``fov``
+    edge) and comes to rest at ``stop_x``; the ramp's other vehicles merge past it."""
+
+    def seek(self, t: float) -> bool:
+        fov_start = self.cfg["road"]["fov_start_m"]
+        stop_x = float(self.inc["stop_x"])
+        ramp = self.cfg["ramp_edge"]
+        length = ls.lane.getLength(f"{ramp}_0")
+        for vid, pos in lane_vehicles(ramp, 0):
+            if pos > length - RAMP_BREAKDOWN_LEAD_M or vid in self.wrecks.speed:
+                continue
+            try:
+                ls.vehicle.setStop(
+                    vid, "fov", pos=stop_x - fov_start, laneIndex=0, duration=BREAKDOWN_STOP_S
+                )
+            except ls.TraCIException:
+                continue
+            ls.vehicle.setLaneChangeMode(vid, ALL_CHECKS_OFF)  # it stays on the lane it stops in
+            self.log["vehicles"] = [vid]
+            self.log["lane"] = self.inc["lane"]
+            self.log["stop_x"] = stop_x
+            return True
         return False
 
 
@@ -730,6 +758,8 @@ INCIDENTS = {
     "wrong_way": WrongWay,
     "crash_and_breakdown": Composite,
     "lane_closure": LaneClosure,
+    "on_ramp": Normal,  # heavy traffic beside an acceleration lane: nothing scripted
+    "breakdown_ramp": RampBreakdown,
 }
 
 

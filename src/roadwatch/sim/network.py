@@ -17,6 +17,13 @@ its direction (from ``x = length`` to ``x = 0``): a slip road in a median of
 except where it sweeps across that edge, see :func:`slip_shape`) and beyond it the two lanes of
 the opposite carriageway.
 
+``ramp_end_m`` adds an **on-ramp** (the ``on_ramp`` and ``breakdown_ramp`` kinds): a one-lane
+ramp (:data:`RAMP_EDGE`) joins at the FOV's start into an acceleration lane that takes the
+shoulder's place up to ``ramp_end_m`` and then ends (SUMO: lane 0 of the ``fov`` edge, open to
+all traffic; the shoulder beyond it, lane 0 of :data:`MERGED_EDGE`, is not, so its vehicles
+must change into lane "1" before the end, and wait there for a gap). Lane index
+:attr:`RoadSpec.ramp_index` (``n_lanes + 1``), id :data:`RAMP_LANE_ID` in the lane map.
+
 ``radius_m`` / ``heading_deg`` bend the road (SUMO still runs the straight one; positions,
 headings, velocities and the lane map are bent by :mod:`roadwatch.sim.geometry`).
 
@@ -27,9 +34,11 @@ from __future__ import annotations
 
 import math
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+
+import numpy as np
 
 from roadwatch.road.lanes import LaneMap, straight_road
 from roadwatch.sim.geometry import MAX_TURN_RAD, Bend, bend_of
@@ -40,6 +49,21 @@ KMH = 1.0 / 3.6
 SHOULDER_ALLOW = "emergency authority"
 #: Edge ids in travel direction: upstream, field of view, downstream, tail.
 EDGE_IDS: tuple[str, ...] = ("up", "fov", "down", "tail")
+#: The on-ramp (``ramp_end_m``): the ramp's edge, the FOV's edge after the acceleration lane's
+#: end, and the acceleration lane's id in the lane map.
+RAMP_EDGE = "ramp"
+MERGED_EDGE = "fov_b"
+RAMP_LANE_ID = "ramp"
+#: Prefix of the SUMO ids of the vehicles that enter from the on-ramp (their flows' ids).
+RAMP_PREFIX = "ramp_"
+#: m: the ramp's edge: its length, and how far right of the carriageway it starts.
+RAMP_LENGTH_M = 250.0
+RAMP_OFFSET_M = 30.0
+#: m/s: speed limit of the ramp (80 km/h; the acceleration lane has the carriageway's).
+RAMP_SPEED_MPS = 50.0 / 3.6
+#: m: an acceleration lane is at least this long, and ends at least this far before the FOV's end.
+MIN_RAMP_M = 100.0
+RAMP_END_BEFORE_FOV_END_M = 50.0
 #: Id of the wrong-way edge and of the traffic light at the jam node.
 WRONG_WAY_EDGE = "ww"
 JAM_TLS = "jam_head"
@@ -90,6 +114,7 @@ class RoadSpec:
     jam_head_m: float = 60.0
     radius_m: float = 0.0
     heading_deg: float = 0.0
+    ramp_end_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not 2 <= self.n_lanes <= 4:
@@ -99,6 +124,15 @@ class RoadSpec:
         problem = geometry_problem(self.radius_m, self.heading_deg, self.fov_length_m)
         if problem:
             raise ValueError(problem[1])
+        if self.ramp_end_m and not (
+            self.fov_start_m + MIN_RAMP_M
+            <= self.ramp_end_m
+            <= self.fov_end_m - RAMP_END_BEFORE_FOV_END_M
+        ):
+            raise ValueError(
+                f"ramp_end_m must be {MIN_RAMP_M:g} m past the FOV's start and "
+                f"{RAMP_END_BEFORE_FOV_END_M:g} m before its end, got {self.ramp_end_m:g}"
+            )
 
     @classmethod
     def with_fov(cls, fov_length_m: float, **fields: float) -> RoadSpec:
@@ -128,10 +162,19 @@ class RoadSpec:
     def is_default_geometry(self) -> bool:
         """Straight along +x with the default FOV and length (``meta.json`` records no road)."""
         d = RoadSpec(n_lanes=self.n_lanes)
-        return self.bend is None and (self.fov_start_m, self.fov_end_m, self.length_m) == (
-            d.fov_start_m,
-            d.fov_end_m,
-            d.length_m,
+        return (
+            self.bend is None
+            and not self.ramp_end_m
+            and (
+                self.fov_start_m,
+                self.fov_end_m,
+                self.length_m,
+            )
+            == (
+                d.fov_start_m,
+                d.fov_end_m,
+                d.length_m,
+            )
         )
 
     def geometry_dict(self) -> dict[str, float]:
@@ -143,6 +186,7 @@ class RoadSpec:
             "fov_start_m": self.fov_start_m,
             "fov_end_m": self.fov_end_m,
             "length_m": self.length_m,
+            **({"ramp_end_m": self.ramp_end_m} if self.ramp_end_m else {}),
         }
 
     @property
@@ -156,18 +200,42 @@ class RoadSpec:
 
     @property
     def node_x(self) -> tuple[float, ...]:
-        """x of the five nodes that cut the carriageway into :data:`EDGE_IDS`."""
-        return (0.0, self.fov_start_m, self.fov_end_m, self.jam_node_x, self.length_m)
+        """x of the nodes that cut the carriageway into :attr:`edge_ids` (the FOV's start and
+        end, the jam node; with an on-ramp also the acceleration lane's end)."""
+        ramp = (self.ramp_end_m,) if self.ramp_end_m else ()
+        return (0.0, self.fov_start_m, *ramp, self.fov_end_m, self.jam_node_x, self.length_m)
+
+    @property
+    def edge_ids(self) -> tuple[str, ...]:
+        """The carriageway's SUMO edges in travel direction: :data:`EDGE_IDS`, with an on-ramp
+        the FOV's edge cut at the acceleration lane's end (``fov``, then :data:`MERGED_EDGE`)."""
+        if not self.ramp_end_m:
+            return EDGE_IDS
+        return (EDGE_IDS[0], EDGE_IDS[1], MERGED_EDGE, *EDGE_IDS[2:])
+
+    @property
+    def edges(self) -> dict[str, tuple[float, float]]:
+        """Each carriageway edge's x range, m (straight frame)."""
+        x = self.node_x
+        return {e: (x[i], x[i + 1]) for i, e in enumerate(self.edge_ids)}
+
+    @property
+    def ramp_index(self) -> int:
+        """The lane index of the acceleration lane (``n_lanes + 1``; -1 without an on-ramp)."""
+        return self.n_lanes + 1 if self.ramp_end_m else -1
 
     def lane_centre_y(self, index: int) -> float:
-        """y of the centreline of SUMO lane ``index`` (0 = shoulder, k = lane "k"), m."""
-        if index == 0:
+        """y of the centreline of SUMO lane ``index`` (0 = shoulder, k = lane "k"; the
+        acceleration lane, :attr:`ramp_index`, lies where the shoulder does), m."""
+        if index in (0, self.ramp_index):
             return self.shoulder_width_m / 2.0
         return self.shoulder_width_m + (index - 0.5) * self.lane_width_m
 
     def lane_id(self, index: int) -> str:
-        """Lane-map id of SUMO lane ``index``."""
-        return "shoulder" if index == 0 else str(index)
+        """Lane-map id of lane ``index``."""
+        if index == 0:
+            return "shoulder"
+        return RAMP_LANE_ID if index == self.ramp_index else str(index)
 
     def lane_map(self) -> LaneMap:
         """The carriageway as a lane map: the geometry SUMO builds from :func:`write_network`,
@@ -177,14 +245,31 @@ class RoadSpec:
         return straight if bend is None else bend.lane_map(straight)
 
     def straight_lane_map(self) -> LaneMap:
-        """The carriageway as a lane map in SUMO's straight frame."""
-        return straight_road(
+        """The carriageway as a lane map in SUMO's straight frame. With an on-ramp the
+        shoulder starts at the acceleration lane's end, and the acceleration lane (kind
+        ``ramp``, no successor) runs from the FOV's start to there: its neighbour at the end,
+        lane "1", goes on, so the map knows it merges into lane "1"."""
+        road = straight_road(
             n_lanes=self.n_lanes,
             lane_width=self.lane_width_m,
             length=self.length_m,
             shoulder_width=self.shoulder_width_m,
             speed_limit=self.speed_limit_kmh,
         )
+        if not self.ramp_end_m:
+            return road
+        y = self.shoulder_width_m / 2.0
+        cut = {
+            "shoulder": ("shoulder", (self.ramp_end_m, self.length_m)),
+            RAMP_LANE_ID: ("ramp", (self.fov_start_m, self.ramp_end_m)),
+        }
+        driving = [ln for ln in road if ln.kind != "shoulder"]
+        shoulder = next(ln for ln in road if ln.kind == "shoulder")
+        pieces = [
+            replace(shoulder, lane_id=lane_id, kind=kind, xy=np.array([[x0, y], [x1, y]]))
+            for lane_id, (kind, (x0, x1)) in cut.items()
+        ]
+        return LaneMap([*driving, *pieces])
 
 
 def geometry_problem(
@@ -247,24 +332,28 @@ def plain_xml(
     top = spec.total_width_m  # SUMO lays lanes to the right of the node line
     nodes = []
     for i, x in enumerate(spec.node_x):
-        kind = "traffic_light" if (jam_light and i == 3) else "priority"
+        kind = "traffic_light" if (jam_light and x == spec.jam_node_x) else "priority"
         extra = f' tl="{JAM_TLS}"' if kind == "traffic_light" else ""
         nodes.append(f'  <node id="n{i}" x="{x:.3f}" y="{top:.3f}" type="{kind}"{extra}/>')
-    lanes_xml = (
-        f'    <lane index="0" allow="{SHOULDER_ALLOW}" width="{spec.shoulder_width_m:.3f}"/>\n'
-        + "".join(
-            f'    <lane index="{k}" width="{spec.lane_width_m:.3f}"/>\n'
-            for k in range(1, spec.n_lanes + 1)
-        )
+    driving = "".join(
+        f'    <lane index="{k}" width="{spec.lane_width_m:.3f}"/>\n'
+        for k in range(1, spec.n_lanes + 1)
     )
+    shoulder = (
+        f'    <lane index="0" allow="{SHOULDER_ALLOW}" width="{spec.shoulder_width_m:.3f}"/>\n'
+    )
+    accel = f'    <lane index="0" width="{spec.shoulder_width_m:.3f}"/>\n'  # open to all
     speed = spec.speed_limit_kmh * KMH
     edges = []
-    for i, eid in enumerate(EDGE_IDS):
+    for i, eid in enumerate(spec.edge_ids):
+        first = accel if (spec.ramp_end_m and eid == EDGE_IDS[1]) else shoulder
         edges.append(
             f'  <edge id="{eid}" from="n{i}" to="n{i + 1}" priority="10" '
             f'numLanes="{spec.n_lanes + 1}" speed="{speed:.4f}" spreadType="right">\n'
-            f"{lanes_xml}  </edge>"
+            f"{first}{driving}  </edge>"
         )
+    if spec.ramp_end_m:
+        _ramp_xml(spec, nodes, edges)
     if wrong_way:
         y = spec.lane_centre_y(spec.n_lanes)
         nodes.append(f'  <node id="w0" x="{spec.length_m:.3f}" y="{y:.3f}" type="priority"/>')
@@ -279,6 +368,41 @@ def plain_xml(
         "<nodes>\n" + "\n".join(nodes) + "\n</nodes>\n",
         "<edges>\n" + "\n".join(edges) + "\n</edges>\n",
     )
+
+
+def _ramp_xml(spec: RoadSpec, nodes: list[str], edges: list[str]) -> None:
+    """The on-ramp's node and edge (appended): a straight one-lane ramp from
+    :data:`RAMP_OFFSET_M` right of the carriageway, :data:`RAMP_LENGTH_M` before the FOV, to the
+    acceleration lane's start (its shape ends there, where the edge enters the junction)."""
+    x1, y1 = spec.fov_start_m, spec.lane_centre_y(spec.ramp_index)
+    dx = math.sqrt(RAMP_LENGTH_M**2 - (RAMP_OFFSET_M + y1) ** 2)
+    x0, y0 = x1 - dx, -RAMP_OFFSET_M
+    nodes.append(f'  <node id="r0" x="{x0:.3f}" y="{y0:.3f}" type="priority"/>')
+    edges.append(
+        f'  <edge id="{RAMP_EDGE}" from="r0" to="n1" priority="1" numLanes="1" '
+        f'speed="{RAMP_SPEED_MPS:.4f}" spreadType="center" width="{spec.shoulder_width_m:.3f}" '
+        f'shape="{x0:.3f},{y0:.3f} {x1:.3f},{y1:.3f}"/>'
+    )
+
+
+def connections_xml(spec: RoadSpec) -> str | None:
+    """SUMO plain-XML connections at the on-ramp's junction (``None`` without one): lane k of
+    the upstream edge into lane k of ``fov`` (the shoulder into the acceleration lane), and the
+    ramp into the acceleration lane, not yielding; netconvert's guess elsewhere."""
+    if not spec.ramp_end_m:
+        return None
+    up, fov = EDGE_IDS[0], EDGE_IDS[1]
+    rows = [
+        f'  <connection from="{up}" to="{fov}" fromLane="{k}" toLane="{k}"/>'
+        for k in range(spec.n_lanes + 1)
+    ]
+    # pass: the ramp's vehicles do not yield to the carriageway's at the junction (they merge
+    # later, by a lane change off the acceleration lane; a yield at the ramp's end would be
+    # for every lane of the carriageway, SUMO's conflict there being per edge)
+    rows.append(
+        f'  <connection from="{RAMP_EDGE}" to="{fov}" fromLane="0" toLane="0" pass="true"/>'
+    )
+    return "<connections>\n" + "\n".join(rows) + "\n</connections>\n"
 
 
 def _beside_xml(
@@ -329,6 +453,12 @@ def write_network(
         str(folder / "road.nod.xml"),
         "--edge-files",
         str(folder / "road.edg.xml"),
+    ]
+    connections = connections_xml(spec)
+    if connections is not None:
+        (folder / "road.con.xml").write_text(connections)
+        cmd += ["--connection-files", str(folder / "road.con.xml")]
+    cmd += [
         "--output-file",
         str(net),
         "--no-turnarounds",

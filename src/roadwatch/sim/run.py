@@ -23,7 +23,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from roadwatch.evaluate.conflicts import ReferenceConflict
-from roadwatch.sim.network import EDGE_IDS, JAM_TLS, write_network
+from roadwatch.sim.network import JAM_TLS, RAMP_EDGE, write_network
 from roadwatch.sim.scenarios import (
     BARRIER_GAP_M,
     BARRIER_LENGTH_M,
@@ -169,7 +169,7 @@ LOOP_EDGE = "fov"
 def loops_xml(plan: ScenarioPlan, loops: Sequence[float], period_s: float, out: Path) -> str:
     """SUMO additional file: an E1 induction loop on every driving lane of the field-of-view
     edge at each straight-road x of ``loops`` (m), writing ``period_s`` aggregates to ``out``."""
-    start, end = plan.road.node_x[1], plan.road.node_x[2]
+    start, end = plan.road.edges[LOOP_EDGE]
     rows = []
     for k, x in enumerate(loops):
         if not start < x < end:
@@ -285,7 +285,6 @@ def run_plan(
             cmd += ["--lateral-resolution", str(LATERAL_RESOLUTION_M)]
         else:
             cmd += ["--lanechange.duration", str(LANE_CHANGE_S)]
-        x = plan.road.node_x
         config = {
             "sumo_cmd": cmd,
             "kind": plan.kind,
@@ -294,8 +293,9 @@ def run_plan(
             "incident_time": plan.incident_time,
             "incident": plan.incident,
             "road": plan.to_dict()["road"],
-            "edges": {e: (x[i], x[i + 1]) for i, e in enumerate(EDGE_IDS)},
+            "edges": plan.road.edges,
             "jam_tls": JAM_TLS,
+            "ramp_edge": RAMP_EDGE,
             "barrier_length_m": BARRIER_LENGTH_M,
             "barrier_gap_m": BARRIER_GAP_M,
             "result": str(result),

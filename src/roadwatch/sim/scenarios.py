@@ -12,7 +12,7 @@ Times in the plan are seconds of *simulation* time (the recording starts after
 from __future__ import annotations
 
 import zlib
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,8 @@ from roadwatch.scenario import KINDS, MAX_DURATION_S, MIN_DURATION_S, RATES_HZ, 
 from roadwatch.sim.network import (
     OPPOSITE_EDGE,
     OPPOSITE_LANES,
+    RAMP_EDGE,
+    RAMP_PREFIX,
     SLIP_EDGE,
     SLIP_OFFSET_M,
     UNMAPPED_PREFIX,
@@ -36,6 +38,8 @@ CURVED_RADIUS_M = (400.0, 3000.0)
 CURVED_FOV_M = (400.0, 1000.0)
 #: Random stream of the road draws (mixed with the seed and the kind).
 ROAD_STREAM = 0xBE4D
+#: Random stream of the on-ramp's draw (mixed with the seed).
+RAMP_STREAM = 0x4A3F
 #: Composite kinds: several incidents of the kinds above staged in one SUMO run. They are valid
 #: ``--kind`` values but not part of :data:`KINDS` (the accuracy suite's grid).
 #: ``crash_and_breakdown``: a breakdown on the hard shoulder early, a rear-end crash later (the
@@ -160,8 +164,20 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "wrong_way": (500.0, 800.0),
     "lane_closure": (1300.0, 1600.0),
     "unmapped_beside": (500.0, 800.0),
+    "on_ramp": (1700.0, 1900.0),
+    "breakdown_ramp": (1300.0, 1600.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
+#: Kinds with an on-ramp (:attr:`RoadSpec.ramp_end_m`): its acceleration lane starts at the FOV's
+#: start and is this long, m (uniform, at most :data:`RAMP_MAX_FOV_FRACTION` of the FOV), and
+#: the ramp carries this many vehicles/h. ``on_ramp``: heavy traffic beside the acceleration
+#: lane, so its vehicles wait at its end for a gap; ``breakdown_ramp``: one of them breaks down on
+#: it, :data:`RAMP_BREAKDOWN_AT` of the way along (uniform), and the others merge past.
+RAMP_KINDS: frozenset[str] = frozenset({"on_ramp", "breakdown_ramp"})
+RAMP_LENGTH_M = (100.0, 160.0)
+RAMP_MAX_FOV_FRACTION = 0.7
+RAMP_DEMAND = (900.0, 1200.0)
+RAMP_BREAKDOWN_AT = (0.3, 0.7)
 #: ``unmapped_beside``: demand of the opposite carriageway per lane and of the slip road,
 #: vehicles/h (uniform ranges).
 OPPOSITE_DEMAND_PER_LANE = (600.0, 1200.0)
@@ -305,6 +321,8 @@ def plan_scenario(
     """
     validate_request(kind, duration_s, rate_hz)
     road = road or RoadSpec()
+    if kind in RAMP_KINDS:
+        road = _with_ramp(road, seed)
     if kind in COMPOSITE_KINDS:
         return _plan_composite(kind, seed, duration_s, rate_hz, road, attempt)
     entropy = [int(seed), 0x5105] + ([int(attempt)] if attempt else [])
@@ -355,6 +373,13 @@ def plan_scenario(
         incident_time = WARMUP_S
     elif kind == "unmapped_beside":
         inc = _plan_beside(rng, road)
+    if kind in RAMP_KINDS:
+        inc = {"lane": road.ramp_index, "ramp": round(float(rng.uniform(*RAMP_DEMAND)), 1)}
+        if kind == "breakdown_ramp":
+            along = float(rng.uniform(*RAMP_BREAKDOWN_AT))
+            inc["stop_x"] = round(
+                road.fov_start_m + along * (road.ramp_end_m - road.fov_start_m), 1
+            )
     if kind == "normal":
         inc = {}
     return ScenarioPlan(
@@ -368,6 +393,14 @@ def plan_scenario(
         incident_time=incident_time,
         incident=inc,
     )
+
+
+def _with_ramp(road: RoadSpec, seed: int) -> RoadSpec:
+    """``road`` with an on-ramp whose acceleration lane's length is drawn from ``seed``."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), RAMP_STREAM]))
+    longest = min(RAMP_LENGTH_M[1], RAMP_MAX_FOV_FRACTION * road.fov_length_m)
+    length = float(rng.uniform(min(RAMP_LENGTH_M[0], longest), longest))
+    return replace(road, ramp_end_m=round(road.fov_start_m + length, 1))
 
 
 def _plan_beside(rng: np.random.Generator, road: RoadSpec) -> dict[str, Any]:
@@ -433,7 +466,7 @@ def _plan_composite(
 
 def routes_xml(plan: ScenarioPlan) -> str:
     """SUMO routes: the vTypes and one Poisson flow (exponential headways) per vehicle type."""
-    edges = " ".join(("up", "fov", "down", "tail"))
+    edges = " ".join(plan.road.edge_ids)
     total = plan.demand_per_lane * plan.road.n_lanes / 3600.0  # vehicles/s
     lines = ["<routes>"]
     lines += [t.xml(plan.sublane) for t in VEHICLE_TYPES]
@@ -453,6 +486,10 @@ def routes_xml(plan: ScenarioPlan) -> str:
             (f"{UNMAPPED_PREFIX}opp_", "opp_route", opp),
             (f"{UNMAPPED_PREFIX}slip_", "slip_route", plan.incident["slip"] / 3600.0),
         ]
+    if plan.kind in RAMP_KINDS:
+        ramp_edges = " ".join((RAMP_EDGE, *plan.road.edge_ids[1:]))
+        lines.append(f'  <route id="ramp_route" edges="{ramp_edges}"/>')
+        flows.append((RAMP_PREFIX, "ramp_route", plan.incident["ramp"] / 3600.0))
     for prefix, route, per_s in flows:
         for t in VEHICLE_TYPES:
             rate = per_s * t.share  # vehicles/s

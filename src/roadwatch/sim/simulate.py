@@ -44,6 +44,8 @@ REQUIRED_TYPES: dict[str, frozenset[str]] = {
     "crash_and_breakdown": frozenset({"accident", "breakdown", "standing_shoulder"}),
     "lane_closure": frozenset({"traffic_jam"}),
     "unmapped_beside": frozenset(),
+    "on_ramp": frozenset(),
+    "breakdown_ramp": frozenset({"breakdown", "standing_vehicle"}),
 }
 #: Vehicles a pile-up involves at least.
 PILEUP_MIN_VEHICLES = 3

@@ -158,11 +158,16 @@ def bend_tracks(tr: SimTracks, bend: Bend | None) -> SimTracks:
     return replace(tr, x=x, y=y, yaw=yaw, speed=tr.speed * np.hypot(ux, uy))
 
 
-def lane_index(y: np.ndarray, road: RoadSpec) -> np.ndarray:
-    """SUMO lane index by lateral position (0 shoulder, 1..n driving, -1 off the carriageway)."""
+def lane_index(x: np.ndarray, y: np.ndarray, road: RoadSpec) -> np.ndarray:
+    """Lane index by position in the straight frame (0 shoulder, 1..n driving, -1 off the
+    carriageway; the acceleration lane of an on-ramp, ``road.ramp_index``, lies in the
+    shoulder's place from the FOV's start to ``road.ramp_end_m``)."""
     k = np.floor((y - road.shoulder_width_m) / road.lane_width_m).astype(np.int64) + 1
-    k = np.where(y < road.shoulder_width_m, 0, k)
-    return np.where((y < 0.0) | (y > road.total_width_m) | (k > road.n_lanes), -1, k)
+    outer = y < road.shoulder_width_m
+    k = np.where(outer, 0, k)
+    if road.ramp_end_m:
+        k = np.where(outer & (x >= road.fov_start_m) & (x < road.ramp_end_m), road.ramp_index, k)
+    return np.where((y < 0.0) | (y > road.total_width_m) | (k > road.n_lanes) & ~outer, -1, k)
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
@@ -232,7 +237,7 @@ def sim_tracks(
         "height": height,
     }
     cols = {k: v[order] for k, v in cols.items()}
-    cols["lane"] = lane_index(cols["y"], road)
+    cols["lane"] = lane_index(cols["x"], cols["y"], road)
     cols["in_fov"] = (cols["x"] >= road.fov_start_m) & (cols["x"] <= road.fov_end_m)
     return SimTracks(**cols)
 

@@ -58,7 +58,15 @@ ABSENT_JAM_VEHICLES = 3
 ABSENT_JAM_SPEED_MPS = 30.0 / 3.6
 #: Kinds whose queues in the field of view are ``traffic_jam`` truth: the signal's queue and the
 #: queues behind a blocked lane (wrecks, a broken-down vehicle).
-QUEUE_KINDS = ("jam", "rear_end", "pileup", "side_swipe", "breakdown_lane", "lane_closure")
+QUEUE_KINDS = (
+    "jam",
+    "rear_end",
+    "pileup",
+    "side_swipe",
+    "breakdown_lane",
+    "lane_closure",
+    "breakdown_ramp",
+)
 #: s: runs of a vehicle's queued rows less than this apart are one don't-care stop ...
 QUEUED_MERGE_S = 5.0
 #: ... and a run shorter than this is no stop.
@@ -101,6 +109,10 @@ ABSENT_CANDIDATES: dict[str, tuple[str, ...]] = {
     "crash_and_breakdown": ("wrong_way",),
     "lane_closure": ("accident", "breakdown", "standing_shoulder", "wrong_way"),
 }
+#: ``on_ramp``: vehicles wait at the acceleration lane's end for a gap, a merge wait and no
+#: incident (their stops are not counted against ``standing_vehicle`` and ``breakdown``).
+ABSENT_CANDIDATES["on_ramp"] = ABSENT_CANDIDATES["normal"]
+ABSENT_CANDIDATES["breakdown_ramp"] = ABSENT_CANDIDATES["breakdown_lane"]
 #: ``unmapped_beside`` is normal traffic beside roads the map leaves out: the same candidates.
 ABSENT_CANDIDATES["unmapped_beside"] = ABSENT_CANDIDATES["normal"]
 
@@ -130,7 +142,7 @@ def build_truth(plan: ScenarioPlan, tracks: SimTracks, log: dict) -> Truth:
             events += _wrecks(plan, tracks, ev)
     inc = log.get("incident", {})
     kind = plan.kind
-    if kind in ("breakdown_shoulder", "breakdown_lane"):
+    if kind in ("breakdown_shoulder", "breakdown_lane", "breakdown_ramp"):
         events += _breakdown(plan, tracks, inc)
     queued = queued_mask(tracks, *_blockers(plan, tracks, events, inc))
     events += _queued_stops(plan, tracks, queued)
@@ -613,11 +625,13 @@ def absent_types(plan: ScenarioPlan, tr: SimTracks, collisions: list[dict]) -> t
     """The candidate absent types of the kind that the traffic really lacks, plus never-simulated."""
     fov = tr.in_fov
     driving = fov & (tr.lane >= 1)
+    # the stops on an acceleration lane of on_ramp are merge waits
+    stops_at = driving & (tr.lane != plan.road.ramp_index) if plan.kind == "on_ramp" else driving
     facts = {
         "accident": not collisions and plan.kind not in CRASH_KINDS,
         "breakdown": plan.kind in ("jam", "lane_closure")
-        or not (driving & (tr.speed < STAND_SPEED_MPS)).any(),
-        "standing_vehicle": not (driving & (tr.speed < ABSENT_STANDING_SPEED_MPS)).any(),
+        or not (stops_at & (tr.speed < STAND_SPEED_MPS)).any(),
+        "standing_vehicle": not (stops_at & (tr.speed < ABSENT_STANDING_SPEED_MPS)).any(),
         "standing_shoulder": not (
             fov & (tr.lane == 0) & (tr.speed < ABSENT_STANDING_SPEED_MPS)
         ).any(),
