@@ -103,8 +103,9 @@ def test_a_breakdown_at_the_ramp_end_is_still_a_breakdown():
     ("x", "y", "alarm"),
     [
         (385.0, 4.2, set()),  # centre in lane 1, box 0.6 m over the ramp: halfway through its merge
+        (300.0, 4.2, set()),  # the same 100 m before the ramp's end
         (385.0, 4.8, set()),  # box 0.4 m clear of the ramp's end: letting a merger in
-        (300.0, 4.2, {"standing_vehicle"}),  # halfway over 100 m before the end: a stop in lane 1
+        (300.0, 4.8, {"standing_vehicle"}),  # the same 100 m before the end: a stop in lane 1
     ],
 )
 def test_a_car_halfway_over_or_beside_the_end_still_waits(x, y, alarm):

@@ -124,8 +124,9 @@ def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.
     """Standing within ``merge_end_m`` of the end of a lane that merges into a neighbour while a
     vehicle moves on that neighbour in the same frame (faster than ``queue_speed_kmh``): a
     vehicle waiting for a gap to merge (an acceleration lane's end). So does one standing in that
-    neighbour whose box (grown by ``merge_beside_m`` at its sides) reaches over the merging
-    lane's last ``merge_end_m``: caught halfway over, or beside the end letting a merger in."""
+    neighbour whose box reaches over the merging lane (caught halfway over, anywhere along it) or
+    comes within ``merge_beside_m`` of its last ``merge_end_m`` (beside the end, letting a merger
+    in)."""
     out = np.zeros(len(stand), dtype=bool)
     if cfg.merge_end_m <= 0 or not stand.any():
         return out
@@ -134,17 +135,19 @@ def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.
     lengths = np.append([ln.length for ln in lanes], np.inf)
     target = np.append(targets, -1)[feat.lane]
     near_end = stand & (target >= 0) & (lengths[feat.lane] - feat.s <= cfg.merge_end_m)
-    rows, px, py = _merging_over(
-        stand & ~near_end & np.isin(feat.lane, targets[targets >= 0]), feat, cfg.merge_beside_m
-    )
-    if len(rows):
+    cand = stand & ~near_end & np.isin(feat.lane, targets[targets >= 0])
+    for margin, end_m in ((0.0, np.inf), (cfg.merge_beside_m, cfg.merge_end_m)):
+        rows, px, py = _merging_over(cand, feat, margin)
+        if not len(rows):
+            break
         merging = lanes.locate(px, py)
         k = merging.lane
         over = (k >= 0) & (np.append(targets, -1)[k] == feat.lane[rows])
-        over &= lengths[k] - merging.s <= cfg.merge_end_m
+        over &= lengths[k] - merging.s <= end_m
         rows = rows[over]
         near_end[rows] = True
         target[rows] = feat.lane[rows]
+        cand[rows] = False
     if not near_end.any():
         return out
     fkey = feat.frames.fkey
