@@ -176,8 +176,8 @@ class StandingConfig:
     neighbour (``LaneMap.merge_targets``, an acceleration lane) while a vehicle moves on that
     neighbour is waiting for a gap, not a standing vehicle; such a stop becomes a breakdown only
     after ``merge_wait_max_s`` more than ``breakdown.min_s`` (``merge_end_m`` 0: off). So is a
-    stop in the lane it merges into whose box comes within ``merge_beside_m`` of the merging
-    lane's last ``merge_end_m`` (halfway over into it, or beside it letting a merger in)."""
+    stop in the lane it merges into whose box is over the merging lane (halfway through the lane
+    change) or within ``merge_beside_m`` of its last ``merge_end_m`` (letting a merger in)."""
 
     enabled: bool
     speed_mps: float
