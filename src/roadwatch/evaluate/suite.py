@@ -227,15 +227,7 @@ LONG_SPEC = replace(SCENES_SPEC, name="long", seeds=SUITE_SEEDS[:1], duration_s=
 #: On-ramps in heavy traffic (issue 25): merge waits at the acceleration lane's end that must
 #: raise no alarm, and breakdowns on it that must; 5-minute recordings on the straight and the
 #: curved road, 2 seeds, every noise level, 10 and 25 Hz (48 scenarios, 4 h of recording).
-MERGE_SPEC = SuiteSpec(
-    name="merge",
-    kinds=RAMP_KINDS,
-    seeds=SUITE_SEEDS[:2],
-    noises=SIM_NOISE_LEVELS,
-    rates_hz=SIM_RATES_HZ,
-    duration_s=300.0,
-    roads=("straight", "curved"),
-)
+MERGE_SPEC = replace(SCENES_SPEC, name="merge", kinds=RAMP_KINDS, roads=("straight", "curved"))
 #: The named suites.
 SPECS: dict[str, SuiteSpec] = {
     s.name: s for s in (DEFAULT_SPEC, QUICK_SPEC, SCENES_SPEC, LONG_SPEC, MERGE_SPEC)
