@@ -22,8 +22,9 @@ def simulate(
         ...,
         "--kind",
         help="normal, rear_end, pileup, side_swipe, breakdown_shoulder, breakdown_lane, jam, "
-        "near_miss, wrong_way, unmapped_beside (traffic on unmapped roads beside the map) or "
-        "crash_and_breakdown (both incidents in one run).",
+        "near_miss, wrong_way, lane_closure, unmapped_beside (traffic on unmapped roads beside "
+        "the map), on_ramp (merge waits at an acceleration lane's end), breakdown_ramp (a "
+        "breakdown on it) or crash_and_breakdown (both incidents in one run).",
     ),
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same files)."),
     duration: float = typer.Option(120.0, "--duration", help="Recording length in s (30..3600)."),
