@@ -32,6 +32,8 @@ KINDS: tuple[str, ...] = (
     "on_ramp",
     "breakdown_ramp",
 )
+#: The kinds with an on-ramp (their own suite, ``merge``; the others make the standard grid).
+RAMP_KINDS: tuple[str, ...] = ("on_ramp", "breakdown_ramp")
 ROAD_VARIANTS: tuple[str, ...] = ("straight", "curved")
 NOISE_LEVEL_NAMES: tuple[str, ...] = ("clean", "moderate", "heavy")
 RATES_HZ: tuple[int, ...] = (10, 25)

@@ -31,6 +31,7 @@ from roadwatch.scenario import (
     MAX_DURATION_S,
     MIN_DURATION_S,
     NOISE_LEVEL_NAMES,
+    RAMP_KINDS,
     RATES_HZ,
     ROAD_VARIANTS,
 )
@@ -48,8 +49,6 @@ SIM_MAX_DURATION_S = MAX_DURATION_S
 
 #: Kinds in which neither an accident nor a breakdown happens: any such alarm there is false.
 QUIET_KINDS: tuple[str, ...] = ("jam", "normal", "lane_closure", "unmapped_beside", "on_ramp")
-#: The on-ramp kinds (their own suite, ``merge``); the other kinds make the standard grid.
-RAMP_KINDS: tuple[str, ...] = ("on_ramp", "breakdown_ramp")
 #: The alarm types that must stay silent in :data:`QUIET_KINDS`.
 QUIET_ALARM_TYPES: tuple[str, ...] = ("accident", "breakdown")
 #: The event type the paper (and the headline table) scores.

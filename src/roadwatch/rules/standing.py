@@ -132,8 +132,9 @@ def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.
         return out
     lanes = feat.lanes
     targets = lanes.merge_targets
-    lengths = np.append([ln.length for ln in lanes], np.inf)
-    target = np.append(targets, -1)[feat.lane]
+    padded = np.append(targets, -1)  # index -1 (off-lane): merges into nothing
+    lengths = np.append(lanes.lengths, np.inf)
+    target = padded[feat.lane]
     near_end = stand & (target >= 0) & (lengths[feat.lane] - feat.s <= cfg.merge_end_m)
     cand = stand & ~near_end & np.isin(feat.lane, targets[targets >= 0])
     for margin, end_m in ((0.0, np.inf), (cfg.merge_beside_m, cfg.merge_end_m)):
@@ -142,7 +143,7 @@ def merge_waiting(stand: np.ndarray, feat: Features, cfg: StandingConfig) -> np.
             break
         merging = lanes.locate(px, py)
         k = merging.lane
-        over = (k >= 0) & (np.append(targets, -1)[k] == feat.lane[rows])
+        over = (k >= 0) & (padded[k] == feat.lane[rows])
         over &= lengths[k] - merging.s <= end_m
         rows = rows[over]
         near_end[rows] = True

@@ -59,7 +59,7 @@ RAMP_PREFIX = "ramp_"
 #: m: the ramp's edge: its length, and how far right of the carriageway it starts.
 RAMP_LENGTH_M = 250.0
 RAMP_OFFSET_M = 30.0
-#: m/s: speed limit of the ramp (80 km/h; the acceleration lane has the carriageway's).
+#: m/s: speed limit of the ramp (50 km/h; the acceleration lane has the carriageway's).
 RAMP_SPEED_MPS = 50.0 / 3.6
 #: m: an acceleration lane is at least this long, and ends at least this far before the FOV's end.
 MIN_RAMP_M = 100.0
@@ -162,20 +162,9 @@ class RoadSpec:
     def is_default_geometry(self) -> bool:
         """Straight along +x with the default FOV and length (``meta.json`` records no road)."""
         d = RoadSpec(n_lanes=self.n_lanes)
-        return (
-            self.bend is None
-            and not self.ramp_end_m
-            and (
-                self.fov_start_m,
-                self.fov_end_m,
-                self.length_m,
-            )
-            == (
-                d.fov_start_m,
-                d.fov_end_m,
-                d.length_m,
-            )
-        )
+        span = (self.fov_start_m, self.fov_end_m, self.length_m)
+        default_span = (d.fov_start_m, d.fov_end_m, d.length_m)
+        return self.bend is None and not self.ramp_end_m and span == default_span
 
     def geometry_dict(self) -> dict[str, float]:
         """The geometry ``meta.json`` records for a road other than the default one."""

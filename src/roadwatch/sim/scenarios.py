@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from roadwatch.errors import InputError
-from roadwatch.scenario import KINDS, MAX_DURATION_S, MIN_DURATION_S, RATES_HZ, ROAD_VARIANTS
+from roadwatch.scenario import (
+    KINDS,
+    MAX_DURATION_S,
+    MIN_DURATION_S,
+    RAMP_KINDS,
+    RATES_HZ,
+    ROAD_VARIANTS,
+)
 from roadwatch.sim.network import (
     OPPOSITE_EDGE,
     OPPOSITE_LANES,
@@ -168,12 +175,11 @@ DEMAND_PER_LANE: dict[str, tuple[float, float]] = {
     "breakdown_ramp": (1300.0, 1600.0),
 }
 DEFAULT_DEMAND_PER_LANE = (900.0, 1300.0)
-#: Kinds with an on-ramp (:attr:`RoadSpec.ramp_end_m`): its acceleration lane starts at the FOV's
+#: The on-ramp kinds (:data:`roadwatch.scenario.RAMP_KINDS`, :attr:`RoadSpec.ramp_end_m`): its acceleration lane starts at the FOV's
 #: start and is this long, m (uniform, at most :data:`RAMP_MAX_FOV_FRACTION` of the FOV), and
 #: the ramp carries this many vehicles/h. ``on_ramp``: heavy traffic beside the acceleration
 #: lane, so its vehicles wait at its end for a gap; ``breakdown_ramp``: one of them breaks down on
 #: it, :data:`RAMP_BREAKDOWN_AT` of the way along (uniform), and the others merge past.
-RAMP_KINDS: frozenset[str] = frozenset({"on_ramp", "breakdown_ramp"})
 RAMP_LENGTH_M = (100.0, 160.0)
 RAMP_MAX_FOV_FRACTION = 0.7
 RAMP_DEMAND = (900.0, 1200.0)
