@@ -298,10 +298,11 @@ class WrongWayConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class NearMissConfig:
-    """Near misses: TTC to the leader at most ``ttc_s`` while closing faster than
-    ``min_closing_mps`` with the follower faster than ``min_speed_kmh``. Raised as a candidate,
-    confirmed ``confirm_after_s`` later unless an accident involving either vehicle was raised
-    meanwhile (then withdrawn); ends after ``merge_gap_s`` without a hit."""
+    """Near misses: the frames of an encounter (:class:`SafetyConfig`) whose smoothed TTC is at
+    most ``ttc_s`` (s; with ``ttc_s`` <= ``safety.ttc_max_s`` every near miss is a conflict) while closing at ``min_closing_mps`` (m/s)
+    or more, the follower a vehicle at ``min_speed_kmh`` or more. Raised as a candidate once the frame's smoothing window is
+    complete, confirmed ``confirm_after_s`` later unless an accident involving either vehicle
+    was raised meanwhile (then withdrawn); ends after ``merge_gap_s`` without a hit."""
 
     enabled: bool
     ttc_s: float
@@ -321,7 +322,10 @@ class SafetyConfig:
     closing speed) falls to ``ttc_max_s`` (SSAM's 1.5 s) or its PET to ``pet_max_s``, while
     closing at ``min_closing_mps`` or more, for at least ``min_duration_s``; gap and closing
     speed are smoothed by a line fitted over ``smooth_s`` centred on each frame (noise would
-    otherwise dig false minima). Types (SSAM): a
+    otherwise dig false minima), leaving out the closing speeds of frames where either vehicle's
+    speed is estimated in a kinematic track segment younger than ``min_track_age_s`` (the
+    estimate does not yet span the velocity window: a restarted track's first speeds can be tens
+    of m/s off; speeds the input gives are used at once). Types (SSAM): a
     lane change of either vehicle within ``lane_change_window_s`` before the encounter, or paths
     at ``lane_change_angle_deg`` or more, make it ``lane_change``; paths at
     ``crossing_angle_deg`` or more make it ``crossing``; else ``rear_end``. Severity ``high``
@@ -335,6 +339,7 @@ class SafetyConfig:
     min_closing_mps: float
     min_duration_s: float
     smooth_s: float
+    min_track_age_s: float
     encounter_gap_s: float
     lane_change_window_s: float
     lane_change_angle_deg: float

@@ -33,6 +33,7 @@ def _frames(x, y, vx, vy, length, width=None, cls=None, fkey=None):
         speed=np.sqrt(vx * vx + vy * vy),
         accel=np.zeros(n),
         segment_start=np.zeros(n, dtype=bool),
+        given_v=np.ones(n, dtype=bool),
     )
 
 

@@ -20,9 +20,11 @@ from roadwatch.errors import InputError
 from roadwatch.events import Event
 from roadwatch.pipeline.stages import (
     BatchRows,
+    conflicts,
     final_events,
     jams,
     pairs,
+    segment_age,
     speeding,
     stops,
     tracks,
@@ -36,6 +38,7 @@ from roadwatch.rules.features import Features, Frames, compute_features
 
 #: The rule stages' batch functions, in their order (see :mod:`roadwatch.pipeline.stages`).
 STAGES: tuple[Callable[[BatchRows], list[Event]], ...] = (
+    conflicts.batch,
     pairs.batch,
     wrong_way.batch,
     stops.batch,
@@ -90,6 +93,7 @@ def recording_features(rec: Recording, lanes: LaneMap, cfg: Config) -> tuple[Fea
         speed=kin.speed,
         accel=kin.accel,
         segment_start=kin.segment_start,
+        given_v=kin.given,
     )
     return compute_features(fr, lanes, cfg), fi
 
@@ -138,6 +142,7 @@ def run_stages(
     if progress is not None:
         progress(FEATURES_DONE)
     rows = BatchRows(rec=rec, feat=feat, fi=fi, lanes=lanes, cfg=cfg, end_time=end_time)
+    rows.segment_age = segment_age(feat.frames.t, feat.frames.segment_start)
     events: list[Event] = []
     for k, stage in enumerate(STAGES, 1):
         events += stage(rows)

@@ -44,7 +44,7 @@ from roadwatch.rules.ssm import Conflict
 INITIAL_SLOTS = 64
 #: The layout of a detector's state: a pickled detector of another layout cannot go on (a
 #: checkpoint of an older roadwatch; the service then starts an empty one).
-STATE_LAYOUT = 2
+STATE_LAYOUT = 3
 
 
 class StreamDetector:
@@ -67,14 +67,18 @@ class StreamDetector:
         self._names: list[str | None] = [None] * INITIAL_SLOTS
         self._free: list[int] = list(range(INITIAL_SLOTS - 1, -1, -1))
         table = self._table = TrackTable(INITIAL_SLOTS)
-        table.add([("last_seen", "f8", -np.inf)])
+        table.add([("last_seen", "f8", -np.inf), ("seg_t", "f8", -np.inf)])
         self._kin = table.member(KinematicsState(cfg.kinematics, INITIAL_SLOTS))
         self._pairs = pairs.Live(lanes, cfg, table)
         wrong_way = ww_stage.Live(lanes, cfg, table)
         self._tracks = tracks.Live(lanes, cfg, table, wrong_way, self._pairs.acc, self._slot_of)
         self._jams = jams.Live(lanes, cfg)
+        #: conflicts (surrogate safety measures), taken with :meth:`take_conflicts`, and the
+        #: near-miss hits
+        self._conflicts = conflicts_stage.Live(lanes, cfg, table)
         #: the rule stages, in their order (see :mod:`roadwatch.pipeline.stages`)
         self._stages = (
+            self._conflicts,
             self._pairs,
             wrong_way,
             stops.Live(lanes, cfg, table, self._names),
@@ -82,8 +86,6 @@ class StreamDetector:
             self._tracks,
             self._jams,
         )
-        #: conflicts (surrogate safety measures): not events, taken with :meth:`take_conflicts`
-        self._conflicts = conflicts_stage.Live(lanes, cfg, table)
         table.build()
         self._final: list[Event] = []
         #: the last pushed frame's rows with every stage's signals (for inspection)
@@ -227,14 +229,16 @@ class StreamDetector:
             speed=kin.speed,
             accel=kin.accel,
             segment_start=kin.segment_start,
+            given_v=kin.given,
         )
+        seg_t = self._table.data["seg_t"]
+        seg_t[slots[kin.segment_start]] = t
         rows = LiveRows(
             t=t, slots=slots, names=np.asarray(ids, dtype=object),
-            feat=compute_features(fr, self.lanes, self.cfg),
+            feat=compute_features(fr, self.lanes, self.cfg), segment_age=t - seg_t[slots],
         )  # fmt: skip
         for stage in self._stages:
             updates += stage.step(rows)
-        self._conflicts.step(rows)
         self.last_rows = rows
         return updates
 

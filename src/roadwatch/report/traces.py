@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from roadwatch.config import Config
 from roadwatch.events import Event
-from roadwatch.pipeline.stages.pairs import segment_age
+from roadwatch.pipeline.stages import segment_age
 from roadwatch.recording import Recording
 from roadwatch.report.data import KMH, event_time, window_features
 from roadwatch.report.style import event_colour, new_figure

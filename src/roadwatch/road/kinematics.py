@@ -146,7 +146,7 @@ class Kinematics:
     """Per row: velocity ``vx, vy`` (m/s), ``speed`` (m/s), ``accel`` (m/s², along the speed),
     ``segment_start`` (bool); NaN where not estimable (first sample of a segment). ``x, y``:
     the smoothed position (m): the window fit's value at the sample (the raw one where there is
-    no fit)."""
+    no fit). ``given``: the velocity is the input's (not estimated from positions)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -155,6 +155,7 @@ class Kinematics:
     speed: np.ndarray
     accel: np.ndarray
     segment_start: np.ndarray
+    given: np.ndarray
 
 
 def _f64(a: np.ndarray) -> np.ndarray:
@@ -183,6 +184,7 @@ def track_kinematics(
     fit = np.empty((4, n))
     _batch_velocity(t, x, y, pos, k, cfg.window_s, fit)
     vx, vy, xs, ys = fit
+    given = np.zeros(n, dtype=bool)
     if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
         given = np.isfinite(vx_given) & np.isfinite(vy_given)
         vx = np.where(given, vx_given, vx)
@@ -190,7 +192,9 @@ def track_kinematics(
     speed = np.sqrt(vx * vx + vy * vy)
     accel = np.empty(n)
     _batch_accel(t, speed, pos, k, cfg.accel_window_s, accel)
-    return Kinematics(x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=starts)
+    return Kinematics(
+        x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=starts, given=given
+    )
 
 
 class KinematicsState:
@@ -256,4 +260,7 @@ class KinematicsState:
             cfg.window_s, cfg.accel_window_s, out, brk,
         )  # fmt: skip
         xs, ys, vx, vy, speed, accel = out
-        return Kinematics(x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=brk)
+        given = np.isfinite(vxg) & np.isfinite(vyg)
+        return Kinematics(
+            x=xs, y=ys, vx=vx, vy=vy, speed=speed, accel=accel, segment_start=brk, given=given
+        )

@@ -59,7 +59,8 @@ class Frames:
 
     ``fkey``: int64 frame key (rows of one frame share it); ``t``: the frame's time;
     ``cls``: class codes; ``yaw`` NaN where not given; ``vx, vy, speed, accel`` and
-    ``segment_start`` (the row starts a track segment) from :mod:`roadwatch.road.kinematics`.
+    ``segment_start`` (the row starts a track segment) and ``given_v`` (the velocity is the
+    input's, not estimated) from :mod:`roadwatch.road.kinematics`.
     """
 
     fkey: np.ndarray
@@ -75,6 +76,7 @@ class Frames:
     speed: np.ndarray
     accel: np.ndarray
     segment_start: np.ndarray
+    given_v: np.ndarray
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

@@ -1,4 +1,9 @@
-"""Near misses: a short time-to-collision to the leader without contact (per-row predicate).
+"""Near misses: the conflicts (:mod:`roadwatch.pipeline.stages.conflicts`) whose smoothed TTC
+falls to ``near_miss.ttc_s`` while closing at ``near_miss.min_closing_mps`` or more, the
+follower a vehicle at ``near_miss.min_speed_kmh`` or more and the leader not driving against the
+lane (a head-on conflict is the ``wrong_way`` event). This module holds the per-row part of
+that condition; the TTC is the conflicts stage's, so both drivers and the conflicts table share
+one definition (docs/safety.md).
 
 Whether there was contact is decided over time by :class:`roadwatch.pipeline.events.PairAssembler`
 (a near miss is withdrawn when an accident involving either vehicle is raised). Units: s, m/s.
@@ -17,16 +22,13 @@ KMH = 3.6  # km/h per m/s
 AGAINST_LANE_MPS = 1.0
 
 
-def near_miss(feat: Features, cfg: NearMissConfig) -> np.ndarray:
-    """Per row: TTC to the leader at most ``ttc_s`` while closing at ``min_closing_mps`` or more
-    and driving at ``min_speed_kmh`` or more, the leader not driving against the lane."""
+def eligible(feat: Features, cfg: NearMissConfig) -> np.ndarray:
+    """Per row: it may be the follower of a near miss: a vehicle with a leader, driving at
+    ``min_speed_kmh`` or more, the leader not driving against the lane."""
     ctx = feat.ctx
-    lead_along = feat.v_along[np.maximum(ctx.leader, 0)]
     return (
         (ctx.leader >= 0)
-        & (lead_along >= -AGAINST_LANE_MPS)
-        & (ctx.ttc_s <= cfg.ttc_s)
-        & (ctx.closing_mps >= cfg.min_closing_mps)
+        & (feat.v_along[np.maximum(ctx.leader, 0)] >= -AGAINST_LANE_MPS)
         & (feat.frames.speed * KMH >= cfg.min_speed_kmh)
         & feat.is_vehicle
     )

@@ -4,6 +4,8 @@ live state class side by side, so a rule is written once and both drivers run it
 =================  ==========================================================================
 stage              what it decides
 =================  ==========================================================================
+:mod:`.conflicts`  encounters and their surrogate safety measures; the near-miss hits (frames
+                   of an encounter with a short smoothed TTC) as their windows complete
 :mod:`.pairs`      accidents and near misses (pair hits through the incident assemblers);
                    which vehicles are at an accident's scene
 :mod:`.wrong_way`  wrong-way drivers: the held and latched condition, continuations
@@ -24,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -37,6 +39,9 @@ from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules.features import Features
 
+if TYPE_CHECKING:
+    from roadwatch.pipeline.stages.conflicts import NearMisses
+
 #: Row indices -> track names (object array).
 NameOf = Callable[[np.ndarray], np.ndarray]
 
@@ -45,6 +50,11 @@ NameOf = Callable[[np.ndarray], np.ndarray]
 class Signals:
     """What the stages tell the later ones, per row (filled in stage order)."""
 
+    #: s since the row's kinematic track segment began (the driver)
+    segment_age: np.ndarray = field(default_factory=lambda: np.empty(0))
+    #: the near-miss hits (conflicts; batch: of the whole recording, each with the frame at which
+    #: it is known; live: those known at this frame)
+    near_misses: NearMisses | None = None
     #: the row's vehicle is one of an accident in progress (pairs)
     member: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=bool))
     #: ... or is within ``accident.scene_radius_m`` of one (pairs; stops extend it over stitches)
@@ -159,6 +169,12 @@ class TrackTable:
         for m in self._members:
             if hasattr(m, "reset"):
                 m.reset(slots)
+
+
+def segment_age(t: np.ndarray, segment_start: np.ndarray) -> np.ndarray:
+    """Per row (sorted by track, time): s since its track segment began (frame times ``t``)."""
+    idx = np.arange(len(t))
+    return t - t[np.maximum.accumulate(np.where(segment_start, idx, 0))]
 
 
 def final_events(events: Sequence[Event], cfg: Config) -> list[Event]:

@@ -48,15 +48,19 @@ Units: s, m, m/s, m/s2; angles in degrees.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit
 
 from roadwatch.config import Config, SafetyConfig
-from roadwatch.pipeline.stages import LiveRows, TrackTable
+from roadwatch.events import Event
+from roadwatch.pipeline.events import Hit, Update, detail_value
+from roadwatch.pipeline.stages import BatchRows, LiveRows, TrackTable, segment_age
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
+from roadwatch.rules import near_miss as nm_rules
 from roadwatch.rules.features import Features
 from roadwatch.rules.ssm import (
     WINDOW_EPS_S,
@@ -71,6 +75,10 @@ from roadwatch.rules.ssm import (
     line_at,
     under_threshold,
 )
+
+KMH = 3.6  # km/h per m/s
+#: The kind of a near-miss hit (the assembler's, in an event's ``details``).
+NEAR_MISS_KIND = "short_ttc"
 
 
 # ------------------------------------------------------------------------------------- batch
@@ -144,9 +152,41 @@ def _smoothed(v: np.ndarray, tl: np.ndarray, starts: np.ndarray, width_s: float)
     return out
 
 
-def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
-    """All encounters of a recording whose rows ``feat`` describes (rows sorted by track and
-    time, as :class:`~roadwatch.recording.Recording` keeps them)."""
+def settled_closing(
+    feat: Features, rows: np.ndarray, lead: np.ndarray, age: np.ndarray, cfg: SafetyConfig
+) -> np.ndarray:
+    """The closing speed (m/s) of follower ``rows`` to their ``lead`` rows, NaN where either
+    vehicle's speed is estimated (not the input's) in a track segment younger than
+    ``min_track_age_s`` (``age`` per row, s). A frame
+    whose closing speed is NaN has no smoothed one either (no line is read off samples on one
+    side only)."""
+    ok = feat.frames.given_v | (age >= cfg.min_track_age_s)
+    settled = ok[rows] & ok[lead]
+    return np.where(settled, feat.ctx.closing_mps[rows], np.nan)
+
+
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """The encounter rows of a recording, by pair and time: ``rows`` (follower) and ``lead``,
+    ``new`` (an encounter starts), ``starts`` (its first position), ``enc`` (its number), time
+    ``t`` and time within the encounter ``tl``, the smoothed ``gap`` and ``dv``, and ``ttc``,
+    ``drac``, ``mttc``."""
+
+    rows: np.ndarray
+    lead: np.ndarray
+    new: np.ndarray
+    starts: np.ndarray
+    enc: np.ndarray
+    t: np.ndarray
+    tl: np.ndarray
+    gap: np.ndarray
+    dv: np.ndarray
+    ttc: np.ndarray
+    drac: np.ndarray
+    mttc: np.ndarray
+
+
+def _encounter_rows(feat: Features, rec: Recording, cfg: SafetyConfig) -> _Rows:
     ctx = feat.ctx
     fr = feat.frames
     t_all = fr.t
@@ -169,8 +209,19 @@ def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
     enc = np.cumsum(new) - 1
     tl = t - t[starts][enc]  # time within the encounter (the live driver's clock too)
     gap = _smoothed(ctx.gap_m[rows], tl, starts, cfg.smooth_s)
-    dv = _smoothed(ctx.closing_mps[rows], tl, starts, cfg.smooth_s)
+    age = segment_age(t_all, fr.segment_start)
+    raw_dv = settled_closing(feat, rows, lead, age, cfg)
+    dv = np.where(np.isnan(raw_dv), np.nan, _smoothed(raw_dv, tl, starts, cfg.smooth_s))
     ttc, dr, mt = frame_measures(gap, dv, fr.accel[rows] - fr.accel[lead], cfg.min_closing_mps)
+    return _Rows(rows, lead, new, starts, enc, t, tl, gap, dv, ttc, dr, mt)
+
+
+def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
+    """All encounters of a recording whose rows ``feat`` describes (rows sorted by track and
+    time, as :class:`~roadwatch.recording.Recording` keeps them)."""
+    er = _encounter_rows(feat, rec, cfg)
+    rows, lead, new, starts, t, ttc = er.rows, er.lead, er.new, er.starts, er.t, er.ttc
+    n = len(rows)
     # each frame stands for the time to the encounter's next frame (its last: the one before)
     dt = np.zeros(n)
     if n > 1:
@@ -182,10 +233,10 @@ def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
     tet_f, tit_f = under_threshold(ttc, dt, cfg)
     tet = np.add.reduceat(tet_f, starts) if n else np.zeros(0)
     tit = np.add.reduceat(tit_f, starts) if n else np.zeros(0)
-    order = np.lexsort((ttc, enc))  # by encounter, then TTC: the first of each is its minimum
-    at_min_local = order[np.searchsorted(enc[order], np.arange(len(starts)))]
+    order = np.lexsort((ttc, er.enc))  # by encounter, then TTC: the first of each is its minimum
+    at_min_local = order[np.searchsorted(er.enc[order], np.arange(len(starts)))]
     last_local = np.append(starts[1:], n) - 1
-    lc = _last_lane_change(rec, feat.lane, t_all)
+    lc = _last_lane_change(rec, feat.lane, feat.frames.t)
     t0 = t[starts]
     window = cfg.lane_change_window_s
     lc_f, lc_l = lc[rows[starts]], lc[lead[starts]]
@@ -197,15 +248,171 @@ def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
         at_min=rows[at_min_local],
         leader_at_min=lead[at_min_local],
         min_ttc_s=ttc[at_min_local],
-        max_drac_mps2=np.maximum.reduceat(dr, starts) if n else np.zeros(0),
-        min_mttc_s=np.minimum.reduceat(mt, starts) if n else np.zeros(0),
+        max_drac_mps2=np.maximum.reduceat(er.drac, starts) if n else np.zeros(0),
+        min_mttc_s=np.minimum.reduceat(er.mttc, starts) if n else np.zeros(0),
         tet_s=tet,
         tit_s2=tit,
         lane_change=changed,
         moved_in=lc_f > lc_l,
-        gap_m=gap[at_min_local],
-        closing_mps=dv[at_min_local],
+        gap_m=er.gap[at_min_local],
+        closing_mps=er.dv[at_min_local],
     )
+
+
+@dataclass(frozen=True, eq=False)
+class NearMisses:
+    """Near-miss hits as columns (:mod:`roadwatch.rules.near_miss`): ``frame`` the frame (index
+    into the recording's frames) at which the batch driver knows the hit, the live one at the
+    frame it pushes; the ``follower`` and ``leader`` names, the midpoint ``x``, ``y`` (m), the
+    follower's lane index, the frame's time ``t`` (s), both speeds (m/s), the smoothed gap (m)
+    and TTC (s) there."""
+
+    frame: np.ndarray
+    follower: np.ndarray
+    leader: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    lane: np.ndarray
+    t: np.ndarray
+    speed: np.ndarray
+    lead_speed: np.ndarray
+    gap: np.ndarray
+    ttc: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    def take(self, sel: np.ndarray) -> NearMisses:
+        return NearMisses(**{f.name: getattr(self, f.name)[sel] for f in fields(self)})
+
+    @staticmethod
+    def concat(parts: list[NearMisses]) -> NearMisses:
+        if len(parts) == 1:
+            return parts[0]
+        if not parts:
+            return _NO_NEAR_MISSES
+        return NearMisses(
+            **{
+                f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                for f in fields(NearMisses)
+            }
+        )
+
+    def hits(self, lanes: LaneMap) -> list[Hit]:
+        """The hits for the near-miss assembler, sorted by (a, b, start) as both drivers give
+        them."""
+        out = []
+        for k in range(len(self)):
+            f, ld = str(self.follower[k]), str(self.leader[k])
+            lane = int(self.lane[k])
+            lo, hi = (f, ld) if f < ld else (ld, f)
+            out.append(
+                Hit(
+                    kind=NEAR_MISS_KIND,
+                    a=lo,
+                    b=hi,
+                    x=float(self.x[k]),
+                    y=float(self.y[k]),
+                    lane_id=lanes.lane_ids[lane] if lane >= 0 else None,
+                    start=float(self.t[k]),
+                    confirms=False,
+                    details={
+                        "speed_kmh": detail_value(self.speed[k] * KMH),
+                        "other_speed_kmh": detail_value(self.lead_speed[k] * KMH),
+                        "gap_m": detail_value(self.gap[k]),
+                        "ttc_s": detail_value(self.ttc[k]),
+                    },
+                )
+            )
+        out.sort(key=lambda h: (h.a, h.b, h.start))
+        return out
+
+
+_NO_NEAR_MISSES = NearMisses(
+    **{
+        f: np.empty(0, dtype=object if f in ("follower", "leader") else np.int64
+                    if f in ("frame", "lane") else np.float64)
+        for f in ("frame", "follower", "leader", "x", "y", "lane", "t", "speed", "lead_speed",
+                  "gap", "ttc")
+    }
+)  # fmt: skip
+
+
+def _first_frame(
+    ft: np.ndarray, guess: np.ndarray, ok: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
+    """Per item: the first frame index ``k`` (into the frame times ``ft``) at which ``ok(k)``
+    holds, ``ok`` monotone in ``k``; ``len(ft)`` if none; ``guess`` within a step or two of it
+    (the same float expression as the live driver's, so not a rounded equivalent)."""
+    n = len(ft)
+    k = np.clip(guess, 0, n)
+
+    def holds(k: np.ndarray) -> np.ndarray:
+        return (k < n) & ok(np.minimum(k, n - 1))
+
+    while True:  # back while the frame before holds too
+        back = (k > 0) & holds(k - 1)
+        if not back.any():
+            break
+        k = k - back
+    while True:  # on while it does not hold
+        on = (k < n) & ~holds(k)
+        if not on.any():
+            break
+        k = k + on
+    return k
+
+
+def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
+    """The near-miss hits of a recording and the frame at which each is known: the first frame
+    at which its smoothing window is complete (``safety.smooth_s / 2`` after it, the live
+    driver's fold) or its encounter has ended (``encounter_gap_s`` after its last frame); a hit
+    known after the last frame is dropped (the live driver does not step past the end)."""
+    nm, s = cfg.near_miss, cfg.safety
+    ft = rec.frame_times
+    if not nm.enabled or not len(ft):
+        return _NO_NEAR_MISSES
+    er = _encounter_rows(feat, rec, s)
+    ok = nm_rules.eligible(feat, nm)[er.rows] & (er.ttc <= nm.ttc_s) & (er.dv >= nm.min_closing_mps)
+    j = np.flatnonzero(ok)
+    if not len(j):
+        return _NO_NEAR_MISSES
+    g = er.enc[j]
+    t0 = er.t[er.starts[g]]
+    tl = er.tl[j]
+    half = 0.5 * s.smooth_s + WINDOW_EPS_S
+    last_pos = np.append(er.starts[1:], len(er.rows)) - 1
+    t_last = er.t[last_pos[g]]
+    window = _first_frame(ft, np.searchsorted(ft, t0 + tl + half),
+                          lambda k: (ft[k] - t0) - tl >= half)  # fmt: skip
+    ended = _first_frame(ft, np.searchsorted(ft, t_last + s.encounter_gap_s),
+                         lambda k: ft[k] - t_last > s.encounter_gap_s)  # fmt: skip
+    known = np.minimum(window, ended)
+    keep = known < len(ft)
+    j, known = j[keep], known[keep]
+    r, lr = er.rows[j], er.lead[j]
+    fr = feat.frames
+    names = rec.track_names
+    return NearMisses(
+        frame=known.astype(np.int64),
+        follower=names[rec.track[r]].astype(object),
+        leader=names[rec.track[lr]].astype(object),
+        x=0.5 * (fr.x[r] + fr.x[lr]),
+        y=0.5 * (fr.y[r] + fr.y[lr]),
+        lane=feat.lane[r].astype(np.int64),
+        t=er.t[j],
+        speed=fr.speed[r],
+        lead_speed=fr.speed[lr],
+        gap=er.gap[j],
+        ttc=er.ttc[j],
+    )
+
+
+def batch(rows: BatchRows) -> list[Event]:
+    """The conflicts stage in the batch driver: sets ``rows.near_misses`` (the conflicts
+    themselves are :func:`conflicts`, asked for on their own); no events."""
+    rows.near_misses = near_misses(rows.feat, rows.rec, rows.cfg)
+    return []
 
 
 def _lane_run(
@@ -295,18 +502,20 @@ def conflicts(feat: Features, rec: Recording, cfg: SafetyConfig) -> list[Conflic
 # -------------------------------------------------------------------------------------- live
 #: Columns of an open encounter's ring (one row per frame): time within the encounter and on the
 #: data clock, raw gap and closing speed, relative acceleration, the midpoint, the angle of the
-#: two paths, the follower's lane.
-_TL, _T, _GAP, _DV, _RA, _MX, _MY, _ANG, _LANE = range(9)
-_RING_COLUMNS = 9
+#: two paths, the follower's lane, whether the pair may be a near miss
+#: (:func:`roadwatch.rules.near_miss.eligible`), the follower's and the leader's speed.
+_TL, _T, _GAP, _DV, _RA, _MX, _MY, _ANG, _LANE, _NM_OK, _SPD, _LSPD = range(12)
+_RING_COLUMNS = 12
 #: Columns of an open encounter: frames in and folded, first and last time, lane-change flag,
-#: PET, the first frame's place, the running minimum TTC with its frame, and the maximum DRAC,
-#: minimum MTTC, TET and TIT.
+#: PET, the first frame's place, the running minimum TTC with its frame, the maximum DRAC,
+#: minimum MTTC, TET and TIT, and the last folded frame (its time within the encounter, its TTC,
+#: the time to the frame before it, whether its TET weight waits for the next frame).
 (
     _N, _DONE, _T0, _LAST, _LC, _PET, _F_MX, _F_MY, _F_ANG, _F_LANE,
     _MIN_TTC, _AT_T, _AT_MX, _AT_MY, _AT_ANG, _AT_LANE, _AT_GAP, _AT_DV,
-    _MAX_DRAC, _MIN_MTTC, _TET, _TIT,
-) = range(22)  # fmt: skip
-_ENC_COLUMNS = 22
+    _MAX_DRAC, _MIN_MTTC, _TET, _TIT, _P_TL, _P_TTC, _P_BACK, _P_WAIT,
+) = range(26)  # fmt: skip
+_ENC_COLUMNS = 26
 #: A fresh encounter's row.
 _ENC_FRESH = np.zeros(_ENC_COLUMNS)
 _ENC_FRESH[[_MIN_TTC, _MIN_MTTC]] = np.inf
@@ -315,26 +524,47 @@ _ENC_FRESH[_PET] = np.nan
 #: Initial open-encounter slots and frames per ring (both grow by doubling).
 _INITIAL_ENCOUNTERS = 32
 _INITIAL_RING = 32
+#: Columns of a near-miss hit found by :func:`_fold`: encounter slot, the frame's ring place,
+#: its smoothed TTC and gap.
+_H_E, _H_P, _H_TTC, _H_GAP = range(4)
 
 
 @njit(cache=True)
-def _fold(es, enc, ring, t_now, half, ttc_max, min_closing, ended):  # pragma: no cover - compiled
+def _weigh(enc, e, dt, ttc_max):  # pragma: no cover - compiled
+    """Add the last folded frame of encounter ``e``, standing for ``dt`` s, to its TET and TIT."""
+    ttc = enc[e, _P_TTC]
+    if ttc <= ttc_max:
+        enc[e, _TET] += dt
+        enc[e, _TIT] += (ttc_max - ttc) * dt
+    enc[e, _P_WAIT] = 0.0
+
+
+@njit(cache=True)
+def _fold(
+    es, enc, ring, t_now, half, ttc_max, min_closing, ended, nm_ttc, nm_closing, hits
+):  # pragma: no cover - compiled
     """Fold the frames of the encounters ``es`` whose smoothing windows are complete at
-    ``t_now`` and that have a next frame (``ended``: all their frames) into their running
-    figures; the same arithmetic as the batch driver's, summed in the same order."""
+    ``t_now`` (``ended``: all their frames) into their running figures; the same arithmetic as
+    the batch driver's, summed in the same order. A frame's TET weight (the time to the
+    encounter's next frame; the last frame: the time from the one before) is added once that is
+    known. Near-miss hits (an eligible frame with TTC <= ``nm_ttc`` while closing at
+    ``nm_closing`` or more) go into ``hits`` (rows: :data:`_H_E` ...); returns how many."""
     k = ring.shape[1]
     tl = np.empty(k)
     gap = np.empty(k)
     dv = np.empty(k)
+    n_hits = 0
     for e in es:
         n = int(enc[e, _N])
         first = max(n - k, 0)
         while True:
             i = int(enc[e, _DONE])
+            if enc[e, _P_WAIT] > 0.0 and i < n:  # the next frame of the last folded one is in
+                _weigh(enc, e, ring[e, i % k, _TL] - enc[e, _P_TL], ttc_max)
             if i >= n:
                 break
             tc = ring[e, i % k, _TL]
-            if not ended and (i + 1 >= n or (t_now - enc[e, _T0]) - tc < half):
+            if not ended and (t_now - enc[e, _T0]) - tc < half:
                 break
             m = 0
             for j in range(first, n):
@@ -342,18 +572,15 @@ def _fold(es, enc, ring, t_now, half, ttc_max, min_closing, ended):  # pragma: n
                 tl[m], gap[m], dv[m] = ring[e, p, _TL], ring[e, p, _GAP], ring[e, p, _DV]
                 m += 1
             g = line_at(tl[:m], gap[:m], tc, half)
-            c = line_at(tl[:m], dv[:m], tc, half)
-            ttc, dr, mt = frame_measures_1(g, c, ring[e, i % k, _RA], min_closing)
-            if i + 1 < n:
-                dt = ring[e, (i + 1) % k, _TL] - tc
-            else:
-                dt = tc - ring[e, (i - 1) % k, _TL] if i > 0 else 0.0
-            if ttc <= ttc_max:
-                enc[e, _TET] += dt
-                enc[e, _TIT] += (ttc_max - ttc) * dt
+            p = i % k
+            c = line_at(tl[:m], dv[:m], tc, half) if np.isfinite(ring[e, p, _DV]) else np.nan
+            ttc, dr, mt = frame_measures_1(g, c, ring[e, p, _RA], min_closing)
+            enc[e, _P_BACK] = tc - enc[e, _P_TL] if i > 0 else 0.0
+            enc[e, _P_TL] = tc
+            enc[e, _P_TTC] = ttc
+            enc[e, _P_WAIT] = 1.0
             if i == 0 or ttc < enc[e, _MIN_TTC]:
                 enc[e, _MIN_TTC] = ttc
-                p = i % k
                 enc[e, _AT_T] = ring[e, p, _T]
                 enc[e, _AT_MX] = ring[e, p, _MX]
                 enc[e, _AT_MY] = ring[e, p, _MY]
@@ -363,7 +590,20 @@ def _fold(es, enc, ring, t_now, half, ttc_max, min_closing, ended):  # pragma: n
                 enc[e, _AT_DV] = c
             enc[e, _MAX_DRAC] = max(enc[e, _MAX_DRAC], dr)
             enc[e, _MIN_MTTC] = min(enc[e, _MIN_MTTC], mt)
+            if ring[e, p, _NM_OK] > 0.0 and ttc <= nm_ttc and c >= nm_closing:
+                if n_hits == hits.shape[0]:
+                    grown = np.empty((2 * n_hits + 4, hits.shape[1]))
+                    grown[:n_hits] = hits[:n_hits]
+                    hits = grown
+                hits[n_hits, _H_E] = e
+                hits[n_hits, _H_P] = p
+                hits[n_hits, _H_TTC] = ttc
+                hits[n_hits, _H_GAP] = g
+                n_hits += 1
             enc[e, _DONE] = i + 1
+        if ended and enc[e, _P_WAIT] > 0.0:
+            _weigh(enc, e, enc[e, _P_BACK], ttc_max)
+    return hits, n_hits
 
 
 @dataclass(eq=False)
@@ -388,6 +628,7 @@ class Live:
 
     def __init__(self, lanes: LaneMap, cfg: Config, table: TrackTable) -> None:
         self.cfg = s = cfg.safety
+        self.near_miss = cfg.near_miss
         self.lanes = lanes
         self.half = 0.5 * s.smooth_s + WINDOW_EPS_S
         k = s.pet_max_rows
@@ -409,6 +650,8 @@ class Live:
         self._cut_ins: dict[int, _CutIn] = {}  # by encounter slot
         self._waiting: set[int] = set()  # ended encounters waiting for their PET
         self._out: list[Conflict] = []
+        self._hit_buf = np.empty((8, 4))
+        self._hits: list[NearMisses] = []  # this frame's near-miss hits
 
     # ------------------------------------------------------------------ storage
     def _new_slot(self, key: tuple[str, str]) -> int:
@@ -440,8 +683,35 @@ class Live:
         return np.fromiter(self._open.values(), dtype=np.int64, count=len(self._open))
 
     def _fold(self, es: np.ndarray, t: float, ended: bool) -> None:
-        s = self.cfg
-        _fold(es, self._enc, self._ring, t, self.half, s.ttc_max_s, s.min_closing_mps, ended)
+        """Fold what is ready (:func:`_fold`); near-miss hits found at a frame's time ``t`` are
+        kept for this frame (none at the end of input, ``t`` = inf)."""
+        s, nm = self.cfg, self.near_miss
+        nm_ttc = nm.ttc_s if nm.enabled and math.isfinite(t) else -math.inf
+        self._hit_buf, n = _fold(
+            es, self._enc, self._ring, t, self.half, s.ttc_max_s, s.min_closing_mps, ended,
+            nm_ttc, nm.min_closing_mps, self._hit_buf,
+        )  # fmt: skip
+        if n:
+            self._hits.append(self._near_misses(self._hit_buf[:n]))
+
+    def _near_misses(self, h: np.ndarray) -> NearMisses:
+        """The near-miss hits ``h`` (:func:`_fold`'s rows) as columns, read from the rings."""
+        e = h[:, _H_E].astype(np.int64)
+        v = self._ring[e, h[:, _H_P].astype(np.int64)]
+        names = [self._names[j] for j in e.tolist()]
+        return NearMisses(
+            frame=np.zeros(len(e), dtype=np.int64),
+            follower=np.array([f for f, _ in names], dtype=object),
+            leader=np.array([ld for _, ld in names], dtype=object),
+            x=v[:, _MX],
+            y=v[:, _MY],
+            lane=v[:, _LANE].astype(np.int64),
+            t=v[:, _T],
+            speed=v[:, _SPD],
+            lead_speed=v[:, _LSPD],
+            gap=h[:, _H_GAP],
+            ttc=h[:, _H_TTC],
+        )
 
     def _end(self, es: list[int], t: float) -> None:
         """The encounters ``es`` have ended: fold their remaining frames; out as conflicts when
@@ -559,9 +829,11 @@ class Live:
         )
 
     # ------------------------------------------------------------------ step
-    def step(self, rows: LiveRows) -> None:
+    def step(self, rows: LiveRows) -> list[Update]:
         """One frame: track lanes and lane runs, end the encounters that paused, start and feed
-        the encounters of this frame, fold what is ready."""
+        the encounters of this frame, fold what is ready; sets ``rows.near_misses`` (the hits of
+        the frames folded now). Conflicts are no updates: they are taken with :meth:`take`."""
+        self._hits = []
         feat, fr, s, t = rows.feat, rows.feat.frames, self.cfg, rows.t
         d = self.table.data
         slots = rows.slots
@@ -588,6 +860,8 @@ class Live:
             self._feed(rows, sel, ctx.leader[sel])
         if self._open:
             self._fold(self._open_slots(), t, False)
+        rows.near_misses = NearMisses.concat(self._hits)
+        return []
 
     def _feed(self, rows: LiveRows, sel: np.ndarray, lead: np.ndarray) -> None:
         """This frame's pairs into their encounters (new ones started)."""
@@ -604,12 +878,15 @@ class Live:
         vals = np.empty((len(sel), _RING_COLUMNS))
         vals[:, _T] = t
         vals[:, _GAP] = feat.ctx.gap_m[sel]
-        vals[:, _DV] = feat.ctx.closing_mps[sel]
+        vals[:, _DV] = settled_closing(feat, sel, lead, rows.segment_age, self.cfg)
         vals[:, _RA] = fr.accel[sel] - fr.accel[lead]
         vals[:, _MX] = 0.5 * (fr.x[sel] + fr.x[lead])
         vals[:, _MY] = 0.5 * (fr.y[sel] + fr.y[lead])
         vals[:, _ANG] = angle_deg(feat.ux[sel], feat.uy[sel], feat.ux[lead], feat.uy[lead])
         vals[:, _LANE] = feat.lane[sel]
+        vals[:, _NM_OK] = nm_rules.eligible(feat, self.near_miss)[sel]
+        vals[:, _SPD] = fr.speed[sel]
+        vals[:, _LSPD] = fr.speed[lead]
         enc = self._enc
         if fresh:
             self._start(rows, es, sel, lead, np.asarray(fresh), vals)

@@ -1,8 +1,10 @@
 """Pair incidents: accidents and near misses.
 
 Per frame, the pair hits of the accident rules (:mod:`roadwatch.rules.accident`: six rules,
-rear / lateral / braking contact, missed impact) and of the near-miss rule, with the frame's crash
-evidence, go through one :class:`~roadwatch.pipeline.events.PairAssembler` per type, which raises
+rear / lateral / braking contact, missed impact) with the frame's crash evidence, and the
+near-miss hits the conflicts stage found (:mod:`roadwatch.pipeline.stages.conflicts`: they are
+known half the smoothing window after their frame), go through one
+:class:`~roadwatch.pipeline.events.PairAssembler` per type, which raises
 candidates, confirms, withdraws and ends incidents. The batch function steps the assemblers only
 on frames where something can change; the live class steps them on every frame with a hit or an
 open incident. Both tell the later stages which rows are at an accident's scene (its vehicles,
@@ -26,10 +28,10 @@ from roadwatch.pipeline.events import (
     detail_value,
 )
 from roadwatch.pipeline.stages import BatchRows, LiveRows, NameOf, TrackTable
+from roadwatch.pipeline.stages.conflicts import NearMisses
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import accident as acc_rules
-from roadwatch.rules import near_miss as nm_rules
 from roadwatch.rules.features import Features
 
 KMH = 3.6  # km/h per m/s
@@ -42,7 +44,6 @@ ACCIDENT_KINDS: tuple[str, ...] = (
     "missed_impact",
     "braking_contact",
 )
-NEAR_MISS_KIND = "short_ttc"
 
 
 def accident_rules(cfg: Config) -> AssemblerRules:
@@ -148,14 +149,6 @@ def accident_hits(
         if len(p):
             parts.append((4, feat.pair_i[p], feat.pair_j[p], t[feat.pair_i[p]]))
     return _cat(parts)
-
-
-def near_miss_hits(feat: Features, cfg: Config) -> PairHits:
-    """Near-miss hits: rows with a short TTC to their leader."""
-    if not cfg.near_miss.enabled:
-        return _cat([])
-    r = nm_rules.near_miss(feat, cfg.near_miss).nonzero()[0]
-    return _cat([(0, r, feat.ctx.leader[r], feat.frames.t[r])] if len(r) else [])
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,12 +262,6 @@ def frame_evidence(
 
 
 # ------------------------------------------------------------------------------- batch
-def segment_age(t: np.ndarray, segment_start: np.ndarray) -> np.ndarray:
-    """Per row (sorted by track, time): s since its track segment began (frame times ``t``)."""
-    idx = np.arange(len(t))
-    return t - t[np.maximum.accumulate(np.where(segment_start, idx, 0))]
-
-
 def last_fast(
     key: np.ndarray, t: np.ndarray, speed: np.ndarray, fast: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -294,8 +281,10 @@ def last_fast(
 def batch(rows: BatchRows) -> list[Event]:
     """The accidents and near misses of a recording; sets ``rows.member``,
     ``rows.in_accident`` and ``rows.sites``."""
+    assert rows.near_misses is not None, "the conflicts stage runs first"
     events, log, sites = _pair_events(rows.rec, rows.feat, rows.fi, rows.name_of, rows.lanes,
-                                      rows.cfg, rows.end_time)  # fmt: skip
+                                      rows.cfg, rows.end_time, rows.near_misses,
+                                      rows.segment_age)  # fmt: skip
     rows.member, rows.in_accident = _in_accident(
         rows.rec, rows.fi, rows.feat, log, rows.cfg.accident.scene_radius_m
     )
@@ -311,14 +300,14 @@ def _pair_events(
     lanes: LaneMap,
     cfg: Config,
     end_time: float,
+    nm_hits: NearMisses,
+    age: np.ndarray,
 ) -> tuple[list[Event], list[tuple[float, frozenset[str], tuple]], list]:
     t = feat.frames.t
     a = cfg.accident
     speed = feat.frames.speed
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
-    age = segment_age(t, feat.frames.segment_start)
     acc_hits = accident_hits(feat, lf_t, lf_v, cfg, age)
-    nm_hits = near_miss_hits(feat, cfg)
     evr = evidence_rows(feat, cfg, age)
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
@@ -329,7 +318,7 @@ def _pair_events(
         return order, np.searchsorted(f[order], np.arange(n_frames + 1))
 
     acc_order, acc_off = by_frame(fi[acc_hits.a])
-    nm_order, nm_off = by_frame(fi[nm_hits.a])
+    nm_order, nm_off = by_frame(nm_hits.frame)
     groups = []
     for sel, rows in (
         (evr.touching, feat.pair_i[evr.touching]),
@@ -340,7 +329,7 @@ def _pair_events(
     ):
         order, off = by_frame(fi[rows])
         groups.append((sel[order], off))
-    hit_frames = np.unique(np.concatenate([fi[acc_hits.a], fi[nm_hits.a]]))
+    hit_frames = np.unique(np.concatenate([fi[acc_hits.a], nm_hits.frame]))
 
     acc = PairAssembler(accident_rules(cfg), record_active=True)
     nm = PairAssembler(near_miss_rules(cfg))
@@ -357,13 +346,9 @@ def _pair_events(
             return frame_evidence(feat, touching, impacts, stopped, braking, young, name_of)
 
         acc.step(tk, hits, evidence)
-        nh = nm_hits.take(nm_order[nm_off[k] : nm_off[k + 1]])
-        nm.step(
-            tk,
-            make_hits(nh, (NEAR_MISS_KIND,), (False,), feat, name_of, lanes),
-            None,
-            acc.active_tracks(),
-        )
+        nh = nm_hits.take(nm_order[nm_off[k] : nm_off[k + 1]]).hits(lanes)
+        if nh or nm.busy:
+            nm.step(tk, nh, None, acc.active_tracks())
         if acc.busy or nm.busy:
             k += 1
         else:
@@ -447,15 +432,13 @@ def scene_mask(
 
 # -------------------------------------------------------------------------------- live
 class Live:
-    """The live pair stage: both assemblers and, per track, when it last moved fast and when its
-    kinematic segment began."""
+    """The live pair stage: both assemblers and, per track, when it last moved fast."""
 
     def __init__(self, lanes: LaneMap, cfg: Config, table: TrackTable) -> None:
         self.lanes = lanes
         self.cfg = cfg
         self.table = table
-        table.add([("last_fast", "f8", -np.inf), ("last_fast_v", "f8", np.nan),
-                   ("seg_t", "f8", -np.inf)])  # fmt: skip
+        table.add([("last_fast", "f8", -np.inf), ("last_fast_v", "f8", np.nan)])
         self.acc = PairAssembler(accident_rules(cfg))
         self.nm = PairAssembler(near_miss_rules(cfg))
 
@@ -485,12 +468,11 @@ class Live:
         fast = fr.speed * KMH >= cfg.accident.abrupt_from_kmh
         state["last_fast"][slots[fast]] = t
         state["last_fast_v"][slots[fast]] = fr.speed[fast]
-        state["seg_t"][slots[fr.segment_start]] = t
-        age = t - state["seg_t"][slots]
+        age = rows.segment_age
         ah = accident_hits(feat, state["last_fast"][slots], state["last_fast_v"][slots], cfg, age)
         acc_hits = make_hits(ah, ACCIDENT_KINDS, ACCIDENT_CONFIRMS, feat, name_of, lanes)
-        nh = near_miss_hits(feat, cfg)
-        nm_hits = make_hits(nh, (NEAR_MISS_KIND,), (False,), feat, name_of, lanes)
+        assert rows.near_misses is not None, "the conflicts stage runs first"
+        nm_hits = rows.near_misses.hits(lanes)
 
         def evidence() -> Evidence:
             e = evidence_rows(feat, cfg, age)
