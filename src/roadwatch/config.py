@@ -300,7 +300,8 @@ class WrongWayConfig:
 class NearMissConfig:
     """Near misses: the frames of an encounter (:class:`SafetyConfig`) whose smoothed TTC is at
     most ``ttc_s`` (s; with ``ttc_s`` <= ``safety.ttc_max_s`` every near miss is a conflict) while closing at ``min_closing_mps`` (m/s)
-    or more, the follower a vehicle at ``min_speed_kmh`` or more. Raised as a candidate once the frame's smoothing window is
+    or more, the follower a vehicle at ``min_speed_kmh`` or more, for ``min_duration_s`` (s)
+    running (the near miss starts where that run began). Raised as a candidate once the frame's smoothing window is
     complete, confirmed ``confirm_after_s`` later unless an accident involving either vehicle
     was raised meanwhile (then withdrawn); ends after ``merge_gap_s`` without a hit."""
 
@@ -308,6 +309,7 @@ class NearMissConfig:
     ttc_s: float
     min_closing_mps: float
     min_speed_kmh: float
+    min_duration_s: float
     confirm_after_s: float
     merge_gap_s: float
     confidence: float

@@ -174,3 +174,18 @@ def test_every_near_miss_of_weaving_traffic_is_a_conflict(hz: float, seed: int):
             c.start_s <= nm.start_time <= c.end_s and c.min_ttc_s <= nm.details["ttc_s"] + 5e-4
             for c in cs
         ), nm
+
+
+@pytest.mark.parametrize(("hold_s", "found"), [(0.3, True), (2.0, False)])
+def test_a_near_miss_can_ask_its_ttc_to_hold(hold_s: float, found: bool):
+    # the TTC is under 1 s from 3.1 s while F closes at 3 m/s or more: until it has braked
+    # (10 - 12 (t - 3.5)) to 3 m/s at 4.08 s, about a second
+    cfg = replace(DEFAULT, near_miss=replace(DEFAULT.near_miss, min_duration_s=hold_s))
+    rec, _, first = _closing_scene(10.0)
+    nms = _both(rec, cfg)
+    assert bool(nms) == found
+    if found:
+        (nm,) = nms
+        assert nm.start_time == pytest.approx(first)  # where the run began
+        half = DEFAULT.safety.smooth_s / 2
+        assert nm.candidate_time >= first + hold_s + half - 1e-9

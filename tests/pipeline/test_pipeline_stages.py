@@ -72,6 +72,7 @@ def _row(rows, k: int) -> dict[str, object]:
     sig["in_accident"] = bool(rows.in_accident[k])
     sig["member"] = bool(rows.member[k])
     sig["stand_start"] = float(rows.stand_start[k])
+    sig["segment_age"] = float(rows.segment_age[k])
     return sig
 
 

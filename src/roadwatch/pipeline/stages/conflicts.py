@@ -264,8 +264,8 @@ class NearMisses:
     """Near-miss hits as columns (:mod:`roadwatch.rules.near_miss`): ``frame`` the frame (index
     into the recording's frames) at which the batch driver knows the hit, the live one at the
     frame it pushes; the ``follower`` and ``leader`` names, the midpoint ``x``, ``y`` (m), the
-    follower's lane index, the frame's time ``t`` (s), both speeds (m/s), the smoothed gap (m)
-    and TTC (s) there."""
+    follower's lane index, the frame's time ``t`` (s), when its run of near-miss frames began
+    (``start``, s), both speeds (m/s), the smoothed gap (m) and TTC (s) there."""
 
     frame: np.ndarray
     follower: np.ndarray
@@ -274,6 +274,7 @@ class NearMisses:
     y: np.ndarray
     lane: np.ndarray
     t: np.ndarray
+    start: np.ndarray
     speed: np.ndarray
     lead_speed: np.ndarray
     gap: np.ndarray
@@ -314,7 +315,7 @@ class NearMisses:
                     x=float(self.x[k]),
                     y=float(self.y[k]),
                     lane_id=lanes.lane_ids[lane] if lane >= 0 else None,
-                    start=float(self.t[k]),
+                    start=float(self.start[k]),
                     confirms=False,
                     details={
                         "speed_kmh": detail_value(self.speed[k] * KMH),
@@ -330,10 +331,9 @@ class NearMisses:
 
 _NO_NEAR_MISSES = NearMisses(
     **{
-        f: np.empty(0, dtype=object if f in ("follower", "leader") else np.int64
-                    if f in ("frame", "lane") else np.float64)
-        for f in ("frame", "follower", "leader", "x", "y", "lane", "t", "speed", "lead_speed",
-                  "gap", "ttc")
+        f.name: np.empty(0, dtype=object if f.name in ("follower", "leader") else np.int64
+                         if f.name in ("frame", "lane") else np.float64)
+        for f in fields(NearMisses)
     }
 )  # fmt: skip
 
@@ -374,6 +374,12 @@ def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
         return _NO_NEAR_MISSES
     er = _encounter_rows(feat, rec, s)
     ok = nm_rules.eligible(feat, nm)[er.rows] & (er.ttc <= nm.ttc_s) & (er.dv >= nm.min_closing_mps)
+    # runs of such frames within each encounter: a hit once its run is min_duration_s old
+    idx = np.arange(len(ok))
+    run_start = ok.copy()
+    run_start[1:] &= ~ok[:-1] | er.new[1:]
+    first = np.maximum.accumulate(np.where(run_start, idx, 0))
+    ok &= er.tl - er.tl[first] >= nm.min_duration_s
     j = np.flatnonzero(ok)
     if not len(j):
         return _NO_NEAR_MISSES
@@ -401,6 +407,7 @@ def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
         y=0.5 * (fr.y[r] + fr.y[lr]),
         lane=feat.lane[r].astype(np.int64),
         t=er.t[j],
+        start=er.t[first[j]],
         speed=fr.speed[r],
         lead_speed=fr.speed[lr],
         gap=er.gap[j],
@@ -509,24 +516,26 @@ _RING_COLUMNS = 12
 #: Columns of an open encounter: frames in and folded, first and last time, lane-change flag,
 #: PET, the first frame's place, the running minimum TTC with its frame, the maximum DRAC,
 #: minimum MTTC, TET and TIT, and the last folded frame (its time within the encounter, its TTC,
-#: the time to the frame before it, whether its TET weight waits for the next frame).
+#: the time to the frame before it, whether its TET weight waits for the next frame), and where
+#: the current run of near-miss frames began (time within the encounter and on the data clock;
+#: NaN: none).
 (
     _N, _DONE, _T0, _LAST, _LC, _PET, _F_MX, _F_MY, _F_ANG, _F_LANE,
     _MIN_TTC, _AT_T, _AT_MX, _AT_MY, _AT_ANG, _AT_LANE, _AT_GAP, _AT_DV,
-    _MAX_DRAC, _MIN_MTTC, _TET, _TIT, _P_TL, _P_TTC, _P_BACK, _P_WAIT,
-) = range(26)  # fmt: skip
-_ENC_COLUMNS = 26
+    _MAX_DRAC, _MIN_MTTC, _TET, _TIT, _P_TL, _P_TTC, _P_BACK, _P_WAIT, _NM_TL, _NM_T,
+) = range(28)  # fmt: skip
+_ENC_COLUMNS = 28
 #: A fresh encounter's row.
 _ENC_FRESH = np.zeros(_ENC_COLUMNS)
 _ENC_FRESH[[_MIN_TTC, _MIN_MTTC]] = np.inf
 _ENC_FRESH[_MAX_DRAC] = -np.inf
-_ENC_FRESH[_PET] = np.nan
+_ENC_FRESH[[_PET, _NM_TL, _NM_T]] = np.nan
 #: Initial open-encounter slots and frames per ring (both grow by doubling).
 _INITIAL_ENCOUNTERS = 32
 _INITIAL_RING = 32
 #: Columns of a near-miss hit found by :func:`_fold`: encounter slot, the frame's ring place,
-#: its smoothed TTC and gap.
-_H_E, _H_P, _H_TTC, _H_GAP = range(4)
+#: its smoothed TTC and gap, when its run of near-miss frames began (s).
+_H_E, _H_P, _H_TTC, _H_GAP, _H_START = range(5)
 
 
 @njit(cache=True)
@@ -541,14 +550,26 @@ def _weigh(enc, e, dt, ttc_max):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _fold(
-    es, enc, ring, t_now, half, ttc_max, min_closing, ended, nm_ttc, nm_closing, hits
+    es,
+    enc,
+    ring,
+    t_now,
+    half,
+    ttc_max,
+    min_closing,
+    ended,
+    nm_ttc,
+    nm_closing,
+    nm_hold,
+    hits,
 ):  # pragma: no cover - compiled
     """Fold the frames of the encounters ``es`` whose smoothing windows are complete at
     ``t_now`` (``ended``: all their frames) into their running figures; the same arithmetic as
     the batch driver's, summed in the same order. A frame's TET weight (the time to the
     encounter's next frame; the last frame: the time from the one before) is added once that is
     known. Near-miss hits (an eligible frame with TTC <= ``nm_ttc`` while closing at
-    ``nm_closing`` or more) go into ``hits`` (rows: :data:`_H_E` ...); returns how many."""
+    ``nm_closing`` or more, in a run of such frames begun ``nm_hold`` s before or earlier) go
+    into ``hits`` (rows: :data:`_H_E` ...); returns them and how many."""
     k = ring.shape[1]
     tl = np.empty(k)
     gap = np.empty(k)
@@ -590,7 +611,12 @@ def _fold(
                 enc[e, _AT_DV] = c
             enc[e, _MAX_DRAC] = max(enc[e, _MAX_DRAC], dr)
             enc[e, _MIN_MTTC] = min(enc[e, _MIN_MTTC], mt)
-            if ring[e, p, _NM_OK] > 0.0 and ttc <= nm_ttc and c >= nm_closing:
+            if not (ring[e, p, _NM_OK] > 0.0 and ttc <= nm_ttc and c >= nm_closing):
+                enc[e, _NM_TL] = np.nan
+            elif np.isnan(enc[e, _NM_TL]):
+                enc[e, _NM_TL] = tc
+                enc[e, _NM_T] = ring[e, p, _T]
+            if not np.isnan(enc[e, _NM_TL]) and tc - enc[e, _NM_TL] >= nm_hold:
                 if n_hits == hits.shape[0]:
                     grown = np.empty((2 * n_hits + 4, hits.shape[1]))
                     grown[:n_hits] = hits[:n_hits]
@@ -599,6 +625,7 @@ def _fold(
                 hits[n_hits, _H_P] = p
                 hits[n_hits, _H_TTC] = ttc
                 hits[n_hits, _H_GAP] = g
+                hits[n_hits, _H_START] = enc[e, _NM_T]
                 n_hits += 1
             enc[e, _DONE] = i + 1
         if ended and enc[e, _P_WAIT] > 0.0:
@@ -650,7 +677,7 @@ class Live:
         self._cut_ins: dict[int, _CutIn] = {}  # by encounter slot
         self._waiting: set[int] = set()  # ended encounters waiting for their PET
         self._out: list[Conflict] = []
-        self._hit_buf = np.empty((8, 4))
+        self._hit_buf = np.empty((8, 5))
         self._hits: list[NearMisses] = []  # this frame's near-miss hits
 
     # ------------------------------------------------------------------ storage
@@ -689,7 +716,7 @@ class Live:
         nm_ttc = nm.ttc_s if nm.enabled and math.isfinite(t) else -math.inf
         self._hit_buf, n = _fold(
             es, self._enc, self._ring, t, self.half, s.ttc_max_s, s.min_closing_mps, ended,
-            nm_ttc, nm.min_closing_mps, self._hit_buf,
+            nm_ttc, nm.min_closing_mps, nm.min_duration_s, self._hit_buf,
         )  # fmt: skip
         if n:
             self._hits.append(self._near_misses(self._hit_buf[:n]))
@@ -707,6 +734,7 @@ class Live:
             y=v[:, _MY],
             lane=v[:, _LANE].astype(np.int64),
             t=v[:, _T],
+            start=h[:, _H_START],
             speed=v[:, _SPD],
             lead_speed=v[:, _LSPD],
             gap=h[:, _H_GAP],
