@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -219,6 +219,92 @@ class Hit:
     confirms: bool
     contact: bool = False
     details: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+#: km/h per m/s
+KMH = 3.6
+#: The kind of a near-miss hit (the assembler's, in an event's ``details``).
+NEAR_MISS_KIND = "short_ttc"
+
+
+@dataclass(frozen=True, eq=False)
+class NearMisses:
+    """Near-miss hits as columns (:mod:`roadwatch.rules.near_miss`): ``frame`` the frame (index
+    into the recording's frames) at which the batch driver knows the hit, the live one at the
+    frame it pushes; the ``follower`` and ``leader`` names, the midpoint ``x``, ``y`` (m), the
+    follower's lane index, the frame's time ``t`` (s), when its run of near-miss frames began
+    (``start``, s), both speeds (m/s), the smoothed gap (m) and TTC (s) there."""
+
+    frame: np.ndarray
+    follower: np.ndarray
+    leader: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    lane: np.ndarray
+    t: np.ndarray
+    start: np.ndarray
+    speed: np.ndarray
+    lead_speed: np.ndarray
+    gap: np.ndarray
+    ttc: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    def take(self, sel: np.ndarray) -> NearMisses:
+        return NearMisses(**{f.name: getattr(self, f.name)[sel] for f in fields(self)})
+
+    @staticmethod
+    def concat(parts: list[NearMisses]) -> NearMisses:
+        if len(parts) == 1:
+            return parts[0]
+        if not parts:
+            return NO_NEAR_MISSES
+        return NearMisses(
+            **{
+                f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                for f in fields(NearMisses)
+            }
+        )
+
+    def hits(self, lane_ids: Sequence[str]) -> list[Hit]:
+        """The hits for the near-miss assembler, sorted by (a, b, start) as both drivers give
+        them."""
+        out = []
+        for k in range(len(self)):
+            f, ld = str(self.follower[k]), str(self.leader[k])
+            lane = int(self.lane[k])
+            lo, hi = (f, ld) if f < ld else (ld, f)
+            out.append(
+                Hit(
+                    kind=NEAR_MISS_KIND,
+                    a=lo,
+                    b=hi,
+                    x=float(self.x[k]),
+                    y=float(self.y[k]),
+                    lane_id=lane_ids[lane] if lane >= 0 else None,
+                    start=float(self.start[k]),
+                    confirms=False,
+                    details={
+                        "speed_kmh": detail_value(self.speed[k] * KMH),
+                        "other_speed_kmh": detail_value(self.lead_speed[k] * KMH),
+                        "gap_m": detail_value(self.gap[k]),
+                        "ttc_s": detail_value(self.ttc[k]),
+                    },
+                )
+            )
+        out.sort(key=lambda h: (h.a, h.b, h.start))
+        return out
+
+
+#: No near-miss hits.
+NO_NEAR_MISSES = NearMisses(
+    **{
+        f.name: np.empty(0, dtype=object if f.name in ("follower", "leader") else np.int64
+                         if f.name in ("frame", "lane") else np.float64)
+        for f in fields(NearMisses)
+    }
+)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -26,21 +26,18 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from roadwatch.config import Config
 from roadwatch.events import Event
 from roadwatch.pipeline.causes import link_causes
-from roadwatch.pipeline.events import sort_events
+from roadwatch.pipeline.events import NearMisses, sort_events
 from roadwatch.pipeline.stitch import merge_continued
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules.features import Features
-
-if TYPE_CHECKING:
-    from roadwatch.pipeline.stages.conflicts import NearMisses
 
 #: Row indices -> track names (object array).
 NameOf = Callable[[np.ndarray], np.ndarray]

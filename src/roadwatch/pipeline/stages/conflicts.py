@@ -49,14 +49,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from roadwatch.config import Config, SafetyConfig
 from roadwatch.events import Event
-from roadwatch.pipeline.events import Hit, Update, detail_value
+from roadwatch.pipeline.events import NO_NEAR_MISSES, NearMisses, Update
 from roadwatch.pipeline.stages import BatchRows, LiveRows, TrackTable, segment_age
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
@@ -75,10 +75,6 @@ from roadwatch.rules.ssm import (
     line_at,
     under_threshold,
 )
-
-KMH = 3.6  # km/h per m/s
-#: The kind of a near-miss hit (the assembler's, in an event's ``details``).
-NEAR_MISS_KIND = "short_ttc"
 
 
 # ------------------------------------------------------------------------------------- batch
@@ -259,85 +255,6 @@ def encounters(feat: Features, rec: Recording, cfg: SafetyConfig) -> Encounters:
     )
 
 
-@dataclass(frozen=True, eq=False)
-class NearMisses:
-    """Near-miss hits as columns (:mod:`roadwatch.rules.near_miss`): ``frame`` the frame (index
-    into the recording's frames) at which the batch driver knows the hit, the live one at the
-    frame it pushes; the ``follower`` and ``leader`` names, the midpoint ``x``, ``y`` (m), the
-    follower's lane index, the frame's time ``t`` (s), when its run of near-miss frames began
-    (``start``, s), both speeds (m/s), the smoothed gap (m) and TTC (s) there."""
-
-    frame: np.ndarray
-    follower: np.ndarray
-    leader: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    lane: np.ndarray
-    t: np.ndarray
-    start: np.ndarray
-    speed: np.ndarray
-    lead_speed: np.ndarray
-    gap: np.ndarray
-    ttc: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.frame)
-
-    def take(self, sel: np.ndarray) -> NearMisses:
-        return NearMisses(**{f.name: getattr(self, f.name)[sel] for f in fields(self)})
-
-    @staticmethod
-    def concat(parts: list[NearMisses]) -> NearMisses:
-        if len(parts) == 1:
-            return parts[0]
-        if not parts:
-            return _NO_NEAR_MISSES
-        return NearMisses(
-            **{
-                f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                for f in fields(NearMisses)
-            }
-        )
-
-    def hits(self, lanes: LaneMap) -> list[Hit]:
-        """The hits for the near-miss assembler, sorted by (a, b, start) as both drivers give
-        them."""
-        out = []
-        for k in range(len(self)):
-            f, ld = str(self.follower[k]), str(self.leader[k])
-            lane = int(self.lane[k])
-            lo, hi = (f, ld) if f < ld else (ld, f)
-            out.append(
-                Hit(
-                    kind=NEAR_MISS_KIND,
-                    a=lo,
-                    b=hi,
-                    x=float(self.x[k]),
-                    y=float(self.y[k]),
-                    lane_id=lanes.lane_ids[lane] if lane >= 0 else None,
-                    start=float(self.start[k]),
-                    confirms=False,
-                    details={
-                        "speed_kmh": detail_value(self.speed[k] * KMH),
-                        "other_speed_kmh": detail_value(self.lead_speed[k] * KMH),
-                        "gap_m": detail_value(self.gap[k]),
-                        "ttc_s": detail_value(self.ttc[k]),
-                    },
-                )
-            )
-        out.sort(key=lambda h: (h.a, h.b, h.start))
-        return out
-
-
-_NO_NEAR_MISSES = NearMisses(
-    **{
-        f.name: np.empty(0, dtype=object if f.name in ("follower", "leader") else np.int64
-                         if f.name in ("frame", "lane") else np.float64)
-        for f in fields(NearMisses)
-    }
-)  # fmt: skip
-
-
 def _first_frame(
     ft: np.ndarray, guess: np.ndarray, ok: Callable[[np.ndarray], np.ndarray]
 ) -> np.ndarray:
@@ -371,7 +288,7 @@ def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
     nm, s = cfg.near_miss, cfg.safety
     ft = rec.frame_times
     if not nm.enabled or not len(ft):
-        return _NO_NEAR_MISSES
+        return NO_NEAR_MISSES
     er = _encounter_rows(feat, rec, s)
     ok = nm_rules.eligible(feat, nm)[er.rows] & (er.ttc <= nm.ttc_s) & (er.dv >= nm.min_closing_mps)
     # runs of such frames within each encounter: a hit once its run is min_duration_s old
@@ -382,7 +299,7 @@ def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
     ok &= er.tl - er.tl[first] >= nm.min_duration_s
     j = np.flatnonzero(ok)
     if not len(j):
-        return _NO_NEAR_MISSES
+        return NO_NEAR_MISSES
     g = er.enc[j]
     t0 = er.t[er.starts[g]]
     tl = er.tl[j]

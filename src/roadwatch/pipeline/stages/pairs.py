@@ -20,21 +20,20 @@ import numpy as np
 from roadwatch.config import Config
 from roadwatch.events import Event
 from roadwatch.pipeline.events import (
+    KMH,
     AssemblerRules,
     Evidence,
     Hit,
+    NearMisses,
     PairAssembler,
     Update,
     detail_value,
 )
 from roadwatch.pipeline.stages import BatchRows, LiveRows, NameOf, TrackTable
-from roadwatch.pipeline.stages.conflicts import NearMisses
 from roadwatch.recording import Recording
 from roadwatch.road.lanes import LaneMap
 from roadwatch.rules import accident as acc_rules
 from roadwatch.rules.features import Features
-
-KMH = 3.6  # km/h per m/s
 
 #: Accident hit kinds, in the order hits of one frame are handled.
 ACCIDENT_KINDS: tuple[str, ...] = (
@@ -346,7 +345,7 @@ def _pair_events(
             return frame_evidence(feat, touching, impacts, stopped, braking, young, name_of)
 
         acc.step(tk, hits, evidence)
-        nh = nm_hits.take(nm_order[nm_off[k] : nm_off[k + 1]]).hits(lanes)
+        nh = nm_hits.take(nm_order[nm_off[k] : nm_off[k + 1]]).hits(lanes.lane_ids)
         if nh or nm.busy:
             nm.step(tk, nh, None, acc.active_tracks())
         if acc.busy or nm.busy:
@@ -472,7 +471,7 @@ class Live:
         ah = accident_hits(feat, state["last_fast"][slots], state["last_fast_v"][slots], cfg, age)
         acc_hits = make_hits(ah, ACCIDENT_KINDS, ACCIDENT_CONFIRMS, feat, name_of, lanes)
         assert rows.near_misses is not None, "the conflicts stage runs first"
-        nm_hits = rows.near_misses.hits(lanes)
+        nm_hits = rows.near_misses.hits(lanes.lane_ids)
 
         def evidence() -> Evidence:
             e = evidence_rows(feat, cfg, age)
