@@ -103,7 +103,12 @@ class AccidentConfig:
     ``abrupt_decel_mps2`` or more on average (harder than any braking), touching (boxes grown by
     ``neighbour_margin_m``) another stopped vehicle: confirmed at once. ``braking_contact_enabled``:
     two vehicles at ``min_speed_kmh`` or more touching (``contact_margin_m``) while both brake
-    hard: confirmed at once (wrecks sliding together after an unseen impact). Hits within
+    hard: confirmed at once (wrecks sliding together after an unseen impact). ``pushed_enabled``:
+    a vehicle whose speed rose by ``push_dv_mps`` or more from one detection to the next (in a
+    track segment at least ``push_min_age_s`` old: no engine gives that, an impact from behind
+    does) with another vehicle behind it in its lane at most ``push_gap_m`` bumper to bumper
+    within ``push_within_s`` after: a candidate (the collider is often unseen at the impact
+    itself). Hits within
     ``merge_radius_m`` of an open accident, or sharing a vehicle, join it (one joining a
     confirmed accident by place alone adds no vehicle: the vehicles queued at a scene are no
     participants); hits that close to a confirmed accident that ended at most ``scene_hold_s``
@@ -143,6 +148,11 @@ class AccidentConfig:
     abrupt_from_kmh: float
     abrupt_decel_mps2: float
     abrupt_within_s: float
+    pushed_enabled: bool
+    push_dv_mps: float
+    push_min_age_s: float
+    push_within_s: float
+    push_gap_m: float
     neighbour_margin_m: float
     merge_radius_m: float
     merge_gap_s: float
@@ -458,7 +468,9 @@ class Config:
             self.safety.pet_horizon_s,
             self.safety.lane_change_window_s,
         ]
-        return max(k.max_gap_s, k.window_s, k.accel_window_s, self.accident.abrupt_within_s, *tol)
+        a = self.accident
+        return max(k.max_gap_s, k.window_s, k.accel_window_s, a.abrupt_within_s, a.push_within_s,
+                   *tol)  # fmt: skip
 
 
 def _sections() -> dict[str, type]:

@@ -223,7 +223,9 @@ def test_a_vehicle_closing_in_on_a_wreck_and_passing_it_is_no_participant():
     feat, _ = recording_features(rec, LANES, DEFAULT)
     fr = feat.frames
     lf_t, lf_v = pairs.last_fast(rec.track, fr.t, fr.speed, fr.speed * 3.6 >= 30.0)
-    hits = pairs.accident_hits(feat, lf_t, lf_v, DEFAULT, segment_age(fr.t, fr.segment_start))
+    never = np.full(len(fr.t), -np.inf)  # no vehicle kicked forward
+    age = segment_age(fr.t, fr.segment_start)
+    hits = pairs.accident_hits(feat, lf_t, lf_v, DEFAULT, age, never)
     names = rec.track_names[rec.track]
     c_hits = (hits.kind == 0) & (names[hits.a] == "C") & (names[hits.b] == "B")
     assert fr.t[hits.a[c_hits]].min() == pytest.approx(12.0)

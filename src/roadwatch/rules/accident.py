@@ -82,6 +82,38 @@ def lateral_contact(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     return touch & moving & feat.is_vehicle[i] & feat.is_vehicle[j]
 
 
+def kicked(
+    feat: Features, prev_speed: np.ndarray, segment_age_s: np.ndarray, cfg: AccidentConfig
+) -> np.ndarray:
+    """Per row: a vehicle whose speed rose by ``push_dv_mps`` or more since its previous
+    detection (``prev_speed`` m/s, NaN where that began a new track segment) in a segment at
+    least ``push_min_age_s`` old. Engines give 2-4 m/s2, so 5 m/s between two detections
+    (0.04-0.1 s) is an impact from behind; heavy position noise moves a window-fitted speed by
+    about 1 m/s, a restarted segment's first speeds by tens (hence the age)."""
+    return (
+        feat.is_vehicle
+        & (feat.frames.speed - prev_speed >= cfg.push_dv_mps)
+        & (segment_age_s >= cfg.push_min_age_s)
+    )
+
+
+def pushed(feat: Features, kick_t: np.ndarray, cfg: AccidentConfig) -> np.ndarray:
+    """Per row: a vehicle right behind its leader (bumper gap at most ``push_gap_m``) at most
+    ``push_within_s`` after that leader was kicked forward (``kick_t`` per row: when the row's
+    vehicle was last :func:`kicked`, s; -inf never)."""
+    ctx = feat.ctx
+    lead = np.maximum(ctx.leader, 0)
+    since = feat.frames.t - kick_t[lead]
+    return (
+        (ctx.leader >= 0)
+        & (ctx.gap_m <= cfg.push_gap_m)
+        & (since >= 0)
+        & (since <= cfg.push_within_s)
+        & feat.is_vehicle
+        & feat.is_vehicle[lead]
+    )
+
+
 def stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     """Per row: a vehicle with known speed at most ``stop_speed_mps``."""
     sp = feat.frames.speed

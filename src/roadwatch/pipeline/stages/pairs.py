@@ -42,6 +42,7 @@ ACCIDENT_KINDS: tuple[str, ...] = (
     "lateral_contact",
     "missed_impact",
     "braking_contact",
+    "pushed",
 )
 
 
@@ -108,12 +109,14 @@ def accident_hits(
     last_fast_v: np.ndarray,
     cfg: Config,
     segment_age_s: np.ndarray,
+    kick_t: np.ndarray,
 ) -> PairHits:
     """All accident hits of the rows (one or many frames).
 
     ``last_fast_t``, ``last_fast_v`` per row: when (s) the vehicle last moved at
     ``abrupt_from_kmh`` or more, at which speed (m/s); -inf / NaN if never;
-    ``segment_age_s``: s since the row's track segment began.
+    ``segment_age_s``: s since the row's track segment began; ``kick_t``: when (s) the vehicle
+    was last kicked forward (:func:`roadwatch.rules.accident.kicked`), -inf never.
     """
     a = cfg.accident
     if not a.enabled:
@@ -147,6 +150,11 @@ def accident_hits(
         p = acc_rules.braking_contact(feat, a, segment_age_s).nonzero()[0]
         if len(p):
             parts.append((4, feat.pair_i[p], feat.pair_j[p], t[feat.pair_i[p]]))
+    if a.pushed_enabled:
+        r = acc_rules.pushed(feat, kick_t, a).nonzero()[0]
+        if len(r):
+            lead = ctx.leader[r]
+            parts.append((5, r, lead, kick_t[lead]))
     return _cat(parts)
 
 
@@ -196,7 +204,7 @@ def make_hits(
     fr = feat.frames
     na = name_of(hits.a)
     nb = name_of(hits.b)
-    contact_kinds = {"rear_contact", "lateral_contact", "braking_contact"}
+    contact_kinds = {"rear_contact", "lateral_contact", "braking_contact", "pushed"}
     out = []
     for k in range(len(hits)):
         i = int(hits.a[k])
@@ -231,7 +239,7 @@ def make_hits(
 
 
 #: Per accident hit kind: is the hit evidence by itself?
-ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True, True)
+ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True, True, False)
 
 
 def frame_evidence(
@@ -306,7 +314,11 @@ def _pair_events(
     a = cfg.accident
     speed = feat.frames.speed
     lf_t, lf_v = last_fast(rec.track, t, speed, speed * KMH >= a.abrupt_from_kmh)
-    acc_hits = accident_hits(feat, lf_t, lf_v, cfg, age)
+    same = np.zeros(len(t), dtype=bool)
+    same[1:] = (rec.track[1:] == rec.track[:-1]) & ~feat.frames.segment_start[1:]
+    prev = np.where(same, np.roll(speed, 1), np.nan)
+    kick_t, _ = last_fast(rec.track, t, speed, acc_rules.kicked(feat, prev, age, a))
+    acc_hits = accident_hits(feat, lf_t, lf_v, cfg, age, kick_t)
     evr = evidence_rows(feat, cfg, age)
     n_frames = len(rec.frame_ids)
     frame_times = rec.frame_times
@@ -431,13 +443,15 @@ def scene_mask(
 
 # -------------------------------------------------------------------------------- live
 class Live:
-    """The live pair stage: both assemblers and, per track, when it last moved fast."""
+    """The live pair stage: both assemblers and, per track, when it last moved fast, when it was
+    last kicked forward and its previous speed."""
 
     def __init__(self, lanes: LaneMap, cfg: Config, table: TrackTable) -> None:
         self.lanes = lanes
         self.cfg = cfg
         self.table = table
-        table.add([("last_fast", "f8", -np.inf), ("last_fast_v", "f8", np.nan)])
+        table.add([("last_fast", "f8", -np.inf), ("last_fast_v", "f8", np.nan),
+                   ("kick_t", "f8", -np.inf), ("prev_speed", "f8", np.nan)])  # fmt: skip
         self.acc = PairAssembler(accident_rules(cfg))
         self.nm = PairAssembler(near_miss_rules(cfg))
 
@@ -468,7 +482,12 @@ class Live:
         state["last_fast"][slots[fast]] = t
         state["last_fast_v"][slots[fast]] = fr.speed[fast]
         age = rows.segment_age
-        ah = accident_hits(feat, state["last_fast"][slots], state["last_fast_v"][slots], cfg, age)
+        prev = np.where(fr.segment_start, np.nan, state["prev_speed"][slots])
+        kick = acc_rules.kicked(feat, prev, age, cfg.accident)
+        state["kick_t"][slots[kick]] = t
+        state["prev_speed"][slots] = fr.speed
+        ah = accident_hits(feat, state["last_fast"][slots], state["last_fast_v"][slots], cfg, age,
+                           state["kick_t"][slots])  # fmt: skip
         acc_hits = make_hits(ah, ACCIDENT_KINDS, ACCIDENT_CONFIRMS, feat, name_of, lanes)
         assert rows.near_misses is not None, "the conflicts stage runs first"
         nm_hits = rows.near_misses.hits(lanes.lane_ids)

@@ -1,0 +1,94 @@
+"""The pushed rule (roadwatch.rules.accident.kicked / pushed): a vehicle kicked forward by an
+impact nobody saw, with the collider right behind it once it shows again, is an accident; hard
+but ordinary acceleration with a vehicle close behind is none. Batch and live alike.
+
+Cars (4.5 m) in lane 1 of ``straight_road()`` (y = 5.375 m), 10 Hz, velocities given as a
+tracker gives them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from roadwatch.config import load_config
+from roadwatch.events import Event
+from roadwatch.pipeline.detect import detect, run_stream
+from roadwatch.recording import Recording
+from roadwatch.road.lanes import straight_road
+
+LANES = straight_road()
+LANE1 = 5.375
+CAR = 4.5
+HZ = 10.0
+DEFAULT = load_config("default")
+
+
+def _recording(tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> Recording:
+    """``tracks[name] = (t, x, vx)``."""
+    t = np.concatenate([v[0] for v in tracks.values()])
+    n = len(t)
+    return Recording.from_columns(
+        t,
+        np.concatenate([np.full(len(v[0]), k) for k, v in tracks.items()]),
+        np.concatenate([v[1] for v in tracks.values()]),
+        np.full(n, LANE1),
+        classes=np.full(n, "CAR"),
+        frame=np.round(t * HZ).astype(np.int64),
+        vx=np.concatenate([v[2] for v in tracks.values()]),
+        vy=np.zeros(n),
+    )
+
+
+def _unseen_impact(t_imp: float = 10.0, kick: float = 8.0) -> Recording:
+    """A stands at x = 300 m. B comes at 20 m/s and hits it at ``t_imp``, unseen from 1 s before
+    until 0.5 s after; A is kicked to ``kick`` m/s and both slide on together, B 0.2 m behind A,
+    braking at 8 m/s2 to a stop."""
+    t = np.round(np.arange(0.0, 25.0, 1.0 / HZ), 6)
+    tau = np.clip(t - t_imp, 0.0, kick / 8.0)
+    x_a = np.where(t < t_imp, 300.0, 300.0 + kick * tau - 4.0 * tau**2)
+    v_a = np.where(t < t_imp, 0.0, np.where(tau < kick / 8.0, kick - 8.0 * tau, 0.0))
+    x_b = np.where(t < t_imp, 300.0 - CAR - 20.0 * (t_imp - t), x_a - CAR - 0.2)
+    v_b = np.where(t < t_imp, 20.0, v_a)
+    seen_b = (t < t_imp - 1.0) | (t > t_imp + 0.5)
+    return _recording({"A": (t, x_a, v_a), "B": (t[seen_b], x_b[seen_b], v_b[seen_b])})
+
+
+def _both(rec: Recording, cfg=DEFAULT) -> list[Event]:
+    batch = detect(rec, LANES, cfg)
+    live = run_stream(rec, LANES, cfg)
+    assert batch == live
+    assert [e.details for e in batch] == [e.details for e in live]
+    return [e for e in batch if e.type == "accident" and e.counts]
+
+
+def test_a_vehicle_kicked_forward_with_the_collider_behind_it_is_an_accident():
+    (acc,) = _both(_unseen_impact())
+    assert acc.track_ids == ("A", "B") and acc.status == "confirmed"
+    assert "pushed" in acc.details["kinds"]
+    assert acc.start_time == pytest.approx(10.0)  # A's kick: the impact
+    # B shows again 0.6 s after the impact, 0.2 m behind A
+    assert 10.6 <= acc.detected_time <= 10.6 + DEFAULT.accident.evidence_horizon_s
+
+
+def test_without_the_rule_the_unseen_impact_is_missed():
+    cfg = replace(DEFAULT, accident=replace(DEFAULT.accident, pushed_enabled=False))
+    assert not _both(_unseen_impact(), cfg)
+
+
+def test_a_kick_below_the_threshold_is_none():
+    # 4 m/s at once is under push_dv_mps (5)
+    assert not _both(_unseen_impact(kick=4.0))
+
+
+def test_hard_acceleration_with_a_car_close_behind_is_no_accident():
+    """A starts from a standstill at 4 m/s2 (a quick car), B follows 0.5 m behind at the same
+    speed: speeds rise 0.4 m/s per detection, never 5."""
+    t = np.round(np.arange(0.0, 20.0, 1.0 / HZ), 6)
+    tau = np.clip(t - 5.0, 0.0, None)
+    v = np.minimum(4.0 * tau, 30.0)
+    x_a = 300.0 + np.where(v < 30.0, 2.0 * tau**2, 112.5 + 30.0 * (tau - 7.5))
+    rec = _recording({"A": (t, x_a, v), "B": (t, x_a - CAR - 0.5, v)})
+    assert not _both(rec)
