@@ -177,6 +177,10 @@ class StandingConfig:
     A new id that starts standing within ``stitch_radius_m`` of a standing vehicle lost at most
     ``stitch_gap_s`` before continues its stop, and a stop survives a gap of up to
     ``stitch_gap_s`` in its own track (:mod:`roadwatch.pipeline.stitch`; radius 0: neither).
+    A standing event (in a lane or on the shoulder) that starts at most ``rejoin_s`` after one of
+    the same type with a track in common ended, within ``stitch_radius_m`` of its place, is that
+    event (the same vehicle's stop, interrupted by noisy speeds for longer than ``tolerance_s``;
+    live, it is raised again; 0: never).
     A stop is also explained by a blocked point just ahead in its lane (a closed lane the sensors
     do not see): one of the lane's ``block_exits`` latest head exits (a slow vehicle with nothing
     slow ahead that left the lane by changing lanes) at most ``block_memory_s`` s ago, from
@@ -200,6 +204,7 @@ class StandingConfig:
     confidence: float
     stitch_gap_s: float
     stitch_radius_m: float
+    rejoin_s: float
     block_memory_s: float
     block_behind_m: float
     block_exits: int

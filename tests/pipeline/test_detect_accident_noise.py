@@ -284,12 +284,15 @@ def test_an_impact_nobody_saw_is_found_by_the_wrecks_sliding_together():
     (acc,) = accidents(run_both(rec))
     assert acc.status == "confirmed" and acc.track_ids == ("A", "B")
     # (the boxes, smoothed causally, also overlap by lateral_overlap_m when B reappears at 5.8 s:
-    # a lateral-contact candidate, which both vehicles' braking would confirm at 6.3 s too)
+    # a lateral-contact candidate; and A was kicked from 15 to 20 m/s at 5.0 s, push_dv_mps,
+    # with B 0.3 m into it 0.8 s later: a pushed candidate, a rear contact, which A's braking
+    # since 5.3 s, in a segment seen all along, confirms at the next frame)
     assert acc.candidate_time == pytest.approx(5.8)
-    assert "braking_contact" in acc.details["kinds"]
-    assert acc.detected_time == pytest.approx(6.3)
-    # the braking-contact hit alone finds it; without it (and the lateral rule) nothing does
-    a_cfg = replace(DEFAULT.accident, lateral_enabled=False)
+    assert {"pushed", "braking_contact"} <= set(acc.details["kinds"])
+    assert acc.detected_time == pytest.approx(5.9)
+    # the braking-contact hit alone finds it at 6.3 s; without it (and the lateral and pushed
+    # rules) nothing does
+    a_cfg = replace(DEFAULT.accident, lateral_enabled=False, pushed_enabled=False)
     (alone,) = accidents(run_both(rec, replace(DEFAULT, accident=a_cfg)))
     assert alone.details["kinds"] == ["braking_contact"]
     assert alone.candidate_time is None  # raised and confirmed in one frame

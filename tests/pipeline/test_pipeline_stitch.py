@@ -94,7 +94,7 @@ def test_a_gap_in_a_standing_track(back_at: float, stitched: bool) -> None:
     # (or 24.0 s). The gap restarts its kinematics (> max_gap_s, 1 s): the speed is unknown at
     # the first sample back, so L is not standing there, and stands again 0.1 s later (within
     # the 0.5 s tolerance). A gap of 1.5 s (<= stitch_gap_s, 3.5 s) does not end the stop;
-    # one of 4 s does.
+    # one of 4 s does, and the final events join the two again.
     track = lambda t: (np.full(t.shape, 600.0), np.full(t.shape, LANE1))  # noqa: E731
     tracks = {**FLOW, "L1": (track, "CAR", 0, 20.0), "L2": (track, "CAR", back_at, 99)}
     rec = scene(tracks, 40.0)
@@ -114,8 +114,15 @@ def test_a_gap_in_a_standing_track(back_at: float, stitched: bool) -> None:
             (pytest.approx(0.1), pytest.approx(30.1))
         ]
     else:
-        assert [e.start_time for e in sv] == pytest.approx([0.1, back_at + 0.1])
+        # the two stops are one standing event in the final events (standing.rejoin_s, 10 s:
+        # the same track back at its place) but neither stood the 30 s of a breakdown
+        assert [(e.track_ids, e.start_time, e.end_time) for e in sv] == [
+            (("L",), pytest.approx(0.1), pytest.approx(39.9))
+        ]
         assert bd == []
+        no_rejoin = replace(DEFAULT, standing=replace(DEFAULT.standing, rejoin_s=0.0))
+        sv = of_type(run_both(rec, no_rejoin), "standing_vehicle")
+        assert [e.start_time for e in sv] == pytest.approx([0.1, back_at + 0.1])
 
 
 def test_a_chain_of_switches() -> None:
@@ -217,3 +224,29 @@ def test_merge_rejoins_a_breakdown_at_its_place(start: float, x: float, joined: 
     else:
         assert out == [first, later]
     assert merge_continued([first, later]) == [first, later]  # rejoining off by default
+
+
+@pytest.mark.parametrize("typ", ["standing_shoulder", "standing_vehicle"])
+@pytest.mark.parametrize(
+    ("tracks", "start", "x", "joined"),
+    [
+        (("a",), 43.8, 0.5, True),  # its own track 3.8 s after, 0.5 m away: the same stop
+        (("a", "c"), 49.0, 0.0, True),  # a chain holding that track, 9 s after
+        (("a",), 52.0, 0.0, False),  # 12 s after (> rejoin 10 s): another stop
+        (("a",), 43.8, 5.0, False),  # 5 m away (> 2.5 m): it moved on
+        (("b",), 43.8, 0.5, False),  # no track in common: another vehicle
+    ],
+)
+def test_merge_rejoins_an_interrupted_standing_stop(
+    typ: str, tracks: tuple[str, ...], start: float, x: float, joined: bool
+) -> None:
+    first = _stop(("a",), 5.0, 40.0, typ=typ)
+    later = replace(_stop(tracks, start, start + 20.0, typ=typ), x=x)
+    out = merge_continued([first, later], radius_m=2.5, standing_rejoin_s=10.0)
+    if joined:
+        assert [(e.track_ids, e.start_time, e.end_time) for e in out] == [
+            (tuple(sorted({"a", *tracks})), 5.0, start + 20.0)
+        ]
+    else:
+        assert out == [first, later]
+    assert merge_continued([first, later], radius_m=2.5) == [first, later]  # off by default

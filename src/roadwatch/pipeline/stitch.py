@@ -46,6 +46,8 @@ STOP_TYPES = frozenset({"standing_vehicle", "standing_shoulder", "breakdown"})
 #: The event types :func:`merge_continued` joins: stops, and wrong-way drivers continued under
 #: a new id (:mod:`roadwatch.pipeline.stages.wrong_way`).
 CONTINUED_TYPES = STOP_TYPES | {"wrong_way"}
+#: The standing types :func:`merge_continued` rejoins across an interrupted stop.
+REJOINED_STANDING = frozenset({"standing_vehicle", "standing_shoulder"})
 
 
 def stop_gap_s(cfg: Config) -> float:
@@ -202,7 +204,10 @@ def stop_state(n: int) -> np.ndarray:
 
 
 def merge_continued(
-    events: Sequence[Event], rejoin_s: float = 0.0, radius_m: float = 0.0
+    events: Sequence[Event],
+    rejoin_s: float = 0.0,
+    radius_m: float = 0.0,
+    standing_rejoin_s: float = 0.0,
 ) -> list[Event]:
     """One event per stop. Joins every stop event that continues another track's stop
     (``details["continues"]``) with that track's event of the same type in the same stop (it
@@ -211,7 +216,9 @@ def merge_continued(
     breakdown starts when its stop did, and its condition may lapse and hold again within the
     stop); and joins a breakdown that starts at most ``rejoin_s`` after an earlier breakdown
     ended, within ``radius_m`` of its place (the same broken-down vehicle, lost for longer than
-    a stitch bridges: a live consumer sees it raised again). The joined event keeps the first
+    a stitch bridges: a live consumer sees it raised again); and joins a standing event that
+    starts at most ``standing_rejoin_s`` after an earlier one of the same type and a shared track
+    ended, within ``radius_m`` of its place (the same stop, broken by noisy speeds). The joined event keeps the first
     one's place, lane and details, spans both in time and names all tracks. Other events pass
     unchanged; the order of the input is kept (joined events at the place of the first)."""
     out: list[Event | None] = list(events)
@@ -224,7 +231,7 @@ def merge_continued(
         ev = events[i]  # each event is visited once, before anything joins it
         if ev.type not in CONTINUED_TYPES:
             continue
-        target = _stop_of(ev, out, by_track, rejoin_s, radius_m)
+        target = _stop_of(ev, out, by_track, rejoin_s, radius_m, standing_rejoin_s)
         if target is None:
             target = i
         else:
@@ -243,6 +250,7 @@ def _stop_of(
     by_track: dict[tuple[str, str], list[int]],
     rejoin_s: float,
     radius_m: float,
+    standing_rejoin_s: float = 0.0,
 ) -> int | None:
     """Index in ``out`` of the earlier event of ``ev``'s stop (see :func:`merge_continued`)."""
     pred = ev.details.get("continues")
@@ -274,6 +282,16 @@ def _stop_of(
                         and (prev.x - ev.x) ** 2 + (prev.y - ev.y) ** 2 <= radius_m**2
                     ):
                         return j
+    if ev.type in REJOINED_STANDING and standing_rejoin_s > 0 and radius_m > 0:
+        for tr in ev.track_ids:
+            for j in reversed(by_track.get((ev.type, tr), [])):
+                prev = out[j]
+                if (
+                    prev is not None
+                    and 0.0 <= ev.start_time - prev.end_time <= standing_rejoin_s
+                    and (prev.x - ev.x) ** 2 + (prev.y - ev.y) ** 2 <= radius_m**2
+                ):
+                    return j
     return None
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import datetime as dt
 import math
 import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -94,11 +94,16 @@ class Incident:
     #: The image verifier's verdict (live hybrid): ``status`` (or None: the rules' stands),
     #: ``sources``, ``confidence``, ``detected_time``, ``details`` laid over the detector's event.
     verdict: dict[str, Any] | None = None
+    #: how parts join (:func:`~roadwatch.pipeline.stitch.merge_continued` with the site's
+    #: rejoin times: the book sets it)
+    join: Callable[[Sequence[Event]], list[Event]] = field(
+        default=merge_continued, repr=False, compare=False
+    )
 
     def raw(self) -> Event:
         """The merge of the parts (the event ``detect --stream`` gives at the end)."""
         parts = sorted((p.event for p in self.parts), key=raised_time)
-        merged = merge_continued(parts)
+        merged = self.join(parts)
         return merged[0]
 
     def content(self) -> Event:
@@ -162,7 +167,9 @@ class Change:
 class EventBook:
     """The incidents of one site (see the module docstring). ``decorate(event_dict)`` may add
     keys to each API event (e.g. the WGS84 position); ``keep_s``: ended incidents are kept in
-    memory this long (data clock) so that a stop continued under a new id still joins them."""
+    memory this long (data clock) so that a stop continued under a new id still joins them.
+    ``join``: how an incident's parts join (the detector's
+    :func:`~roadwatch.pipeline.stages.join_stops`; default: continued stops only)."""
 
     def __init__(
         self,
@@ -170,11 +177,15 @@ class EventBook:
         keep_s: float,
         decorate: Callable[[dict[str, Any]], None] | None = None,
         incidents: Iterable[Incident] = (),
+        join: Callable[[Sequence[Event]], list[Event]] = merge_continued,
     ) -> None:
         self.site = site
         self.keep_s = keep_s
         self.decorate = decorate
+        self.join = join
         self.incidents: dict[str, Incident] = {inc.id: inc for inc in incidents}
+        for inc in self.incidents.values():
+            inc.join = join
 
     # ------------------------------------------------------------------ detector updates
     def _match_part(self, ev: Event) -> tuple[Incident, int] | None:
@@ -198,7 +209,7 @@ class EventBook:
             if inc.type != ev.type or not keys & set(inc.raw().track_ids):
                 continue
             parts = sorted([*(p.event for p in inc.parts), ev], key=raised_time)
-            if len(merge_continued(parts)) == 1:
+            if len(self.join(parts)) == 1:
                 return inc
         return None
 
@@ -228,6 +239,7 @@ class EventBook:
                 site=self.site,
                 type=ev.type,
                 parts=[Part(ev, u.ends)],
+                join=self.join,
             )
             self.incidents[inc.id] = inc
             touched[inc.id] = (inc, None, False)
@@ -258,7 +270,7 @@ class EventBook:
                 None,
             )
             if inc is None:
-                inc = Incident(uuid.uuid4().hex[:16], self.site, ev.type, [])
+                inc = Incident(uuid.uuid4().hex[:16], self.site, ev.type, [], join=self.join)
                 self.incidents[inc.id] = inc
                 before, was_active = None, False
             else:

@@ -25,12 +25,14 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import cloudpickle
 import numpy as np
 
 from roadwatch.pipeline.detect import StreamDetector
+from roadwatch.pipeline.stages import join_stops
 from roadwatch.pipeline.stream import STATE_LAYOUT
 from roadwatch.service.alert_rules import AlertGate, AlertRules, parse_rules
 from roadwatch.service.book import Change, EventBook, Incident, iso_utc, raised_time
@@ -130,7 +132,10 @@ class SiteRunner:
         self._recorded_t = -math.inf if st.last_processed_t is None else st.last_processed_t
         since = self._recorded_t - settings.keep_ended_s
         incidents = [Incident.restore(r) for r in store.incidents_of(self.id, since)]
-        self.book = EventBook(self.id, settings.keep_ended_s, self._decorate, incidents)
+        self.book = EventBook(
+            self.id, settings.keep_ended_s, self._decorate, incidents,
+            partial(join_stops, cfg=spec.config),
+        )  # fmt: skip
         self.vision = (
             SiteVision(spec.cameras, spec.model, spec.config.vision, settings.image_buffer_bytes)
             if spec.cameras and spec.model is not None

@@ -174,9 +174,16 @@ def segment_age(t: np.ndarray, segment_start: np.ndarray) -> np.ndarray:
     return t - t[np.maximum.accumulate(np.where(segment_start, idx, 0))]
 
 
+def join_stops(events: Sequence[Event], cfg: Config) -> list[Event]:
+    """:func:`~roadwatch.pipeline.stitch.merge_continued` with the config's rejoin times
+    (``breakdown.rejoin_s``, ``standing.rejoin_s``) and radius (``standing.stitch_radius_m``)."""
+    st = cfg.standing
+    return merge_continued(events, cfg.breakdown.rejoin_s, st.stitch_radius_m, st.rejoin_s)
+
+
 def final_events(events: Sequence[Event], cfg: Config) -> list[Event]:
     """The stages' final events as both drivers return them: continued stops and wrong-way
     drivers joined (:func:`~roadwatch.pipeline.stitch.merge_continued`), causes linked
     (:func:`~roadwatch.pipeline.causes.link_causes`), sorted."""
-    joined = merge_continued(events, cfg.breakdown.rejoin_s, cfg.standing.stitch_radius_m)
+    joined = join_stops(events, cfg)
     return sort_events(link_causes(joined, cfg.traffic_jam.cause_radius_m))
