@@ -109,3 +109,22 @@ def test_the_service_sees_the_continued_driver_as_one_incident():
     assert final == [
         e for e in run_stream(id_switch_scene(), LANES, DEFAULT) if e.type == "wrong_way"
     ]
+
+
+def test_a_wrong_way_driver_that_stops_after_a_jump_in_its_track_is_no_breakdown():
+    """W drives against lane 3 at V, brakes at 5 m/s2 from 10 s and stands from 16 s to the end
+    (60 s). At 15.5 s one detection lies 10 m off (100 m/s from the last: a jump, which restarts
+    its kinematic segment twice). Its wrong-way latch was per segment: the stop it began just
+    after is still the driver's, not a breakdown 30 s later."""
+    stop_t = 10.0 + V / 5.0
+
+    def w(t):
+        tau = np.clip(t - 10.0, 0.0, V / 5.0)
+        x = 900.0 - V * np.minimum(t, 10.0) - (V * tau - 2.5 * tau**2)
+        return np.where(np.abs(t - 15.5) < 1e-6, x + 10.0, x), np.full(t.shape, LANE3)
+
+    ev = run_both(scene({"W": (w, "CAR", 0.0, 99.0)}, duration=60.0))
+    assert [e.track_ids for e in of_type(ev, "wrong_way")] == [("W",)]
+    (sv,) = of_type(ev, "standing_vehicle")
+    assert sv.start_time >= stop_t - 1.0
+    assert not of_type(ev, "breakdown")

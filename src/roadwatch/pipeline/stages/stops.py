@@ -144,7 +144,9 @@ def batch(rows: BatchRows) -> list[Event]:
     explained |= blocked_batch(feat, stand, exits, cfg.standing)  # a closed lane ahead
     rows.latest_exit = latest_exits(exits, rows.lanes.road_index)
     last_expl = st_rules.last_true_time(explained, t, rn.new)
-    ww = rows.ww_latched
+    # caught driving the wrong way earlier in the track (a noise jump that restarts its
+    # kinematic segment while it stands drops the wrong-way latch, not what its stop is)
+    ww = None if rows.ww_latched is None else st_rules.latch(rows.ww_latched, key)
     stand_start, link, in_accident, participant, last_expl, ww_stop = stitch_batch(
         rows.rec, rows.fi, fr.x, fr.y, fr.speed, stand, rn, rows.in_accident, rows.member,
         last_expl, cfg.standing, None if ww is None else st_rules.latch(ww & stand, rn.run),
@@ -181,6 +183,7 @@ class Live:
                 ("stopped", "?", False),  # in the stopped state (hysteresis) ...
                 ("stopped_t", "f8", -np.inf),  # ... as of this sample time (s)
                 ("link", "O", None),  # the track whose stop this standing run continues
+                ("ww_seen", "?", False),  # caught driving the wrong way earlier in the track
                 ("stop", STOP_STATE, stop_state(1)[0]),
             ]
         )
@@ -234,7 +237,8 @@ class Live:
         preds = stop_predicates(feat, cfg, stand, cond[0], latch, in_accident, participant & stand)
         if rows.ww_latched is not None:
             # a wrong-way driver's stop is its own incident's, not a breakdown (over stitches)
-            ww_stop = stand & (rows.ww_latched | stop["ww_run"][slots])
+            data["ww_seen"][slots] |= rows.ww_latched
+            ww_stop = stand & (data["ww_seen"][slots] | stop["ww_run"][slots])
             stop["ww_run"][slots] |= ww_stop  # latched over the standing run
             stop["ww"][ks] = ww_stop[known]
             if "breakdown" in preds:
