@@ -42,6 +42,13 @@ encounter's minimum, maximum and sums as soon as its smoothing window is complet
 the number of open encounters, and a conflict is out as soon as its encounter has ended (a
 pause of ``encounter_gap_s``) and its PET is known. Both give the same conflicts.
 
+**Near misses** (:mod:`roadwatch.rules.near_miss`) are the frames of an encounter whose smoothed
+TTC is at most ``near_miss.ttc_s`` while closing at ``near_miss.min_closing_mps`` or more (for
+``near_miss.min_duration_s``): the live class finds them as it folds a frame and leaves them
+in ``rows.near_misses`` for the pair stage; the batch function works out, per such frame, the
+frame at which the live class folds it (:func:`near_misses`), so that both step the near-miss
+assembler at the same frames.
+
 Units: s, m, m/s, m/s2; angles in degrees.
 """
 
