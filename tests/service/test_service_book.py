@@ -132,3 +132,31 @@ def test_extend_an_open_incident_to_a_later_frame():
     (c3,) = book.apply([up("ended", run_ev("1", 1.0, 3.0, 8.5))], 9.5)
     assert (c3.change, c3.event["end_time"], c3.event["active"]) == ("ended", 8.5, False)
     assert book.extend(c1.incident, 12.0) is None  # ended: no more versions
+
+
+@pytest.mark.parametrize(
+    ("typ", "second_track", "joined"),
+    [
+        ("standing_shoulder", "7", True),  # its own track back at its place: the same stop
+        ("standing_shoulder", "8", False),  # another track: another vehicle's stop
+        ("breakdown", "8", True),  # a breakdown at the place of one: the same broken-down car
+    ],
+)
+def test_a_stop_raised_again_at_its_place_is_a_new_version(
+    typ: str, second_track: str, joined: bool
+) -> None:
+    from roadwatch.config import load_config
+    from roadwatch.pipeline.stages import join_stops
+
+    cfg = load_config("default")  # standing.rejoin_s 10 s, breakdown.rejoin_s 30 s
+    book = EventBook("s", keep_s=600, join=lambda parts: join_stops(parts, cfg))
+    (a,) = book.apply([up("raised", run_ev("7", 1.0, 3.0, 3.0, typ))], 3.0)
+    (a2,) = book.apply([up("ended", run_ev("7", 1.0, 3.0, 9.0, typ))], 9.5)
+    (b,) = book.apply([up("raised", run_ev(second_track, 14.0, 16.0, 16.0, typ))], 16.0)
+    assert (b.incident.id == a.incident.id) is joined
+    if joined:
+        assert b.version == 3 and b.event["active"]
+        assert b.event["track_ids"] == sorted({"7", second_track})
+        assert (b.event["start_time"], b.event["end_time"]) == (1.0, 16.0)
+    else:
+        assert b.version == 1

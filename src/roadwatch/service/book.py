@@ -206,7 +206,9 @@ class EventBook:
         if cont is not None:
             keys.add(str(cont))
         for inc in sorted(self.incidents.values(), key=lambda i: -i.last_t):
-            if inc.type != ev.type or not keys & set(inc.raw().track_ids):
+            # a breakdown rejoins one at its place whatever its track (breakdown.rejoin_s)
+            shared = keys & set(inc.raw().track_ids)
+            if inc.type != ev.type or not (shared or ev.type == "breakdown"):
                 continue
             parts = sorted([*(p.event for p in inc.parts), ev], key=raised_time)
             if len(self.join(parts)) == 1:
