@@ -151,7 +151,8 @@ def test_a_stop_raised_again_at_its_place_is_a_new_version(
     cfg = load_config("default")  # standing.rejoin_s 10 s, breakdown.rejoin_s 30 s
     book = EventBook("s", keep_s=600, join=lambda parts: join_stops(parts, cfg))
     (a,) = book.apply([up("raised", run_ev("7", 1.0, 3.0, 3.0, typ))], 3.0)
-    (a2,) = book.apply([up("ended", run_ev("7", 1.0, 3.0, 9.0, typ))], 9.5)
+    (ended,) = book.apply([up("ended", run_ev("7", 1.0, 3.0, 9.0, typ))], 9.5)
+    assert ended.change == "ended" and not ended.event["active"]
     (b,) = book.apply([up("raised", run_ev(second_track, 14.0, 16.0, 16.0, typ))], 16.0)
     assert (b.incident.id == a.incident.id) is joined
     if joined:
