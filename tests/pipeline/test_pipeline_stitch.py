@@ -250,3 +250,15 @@ def test_merge_rejoins_an_interrupted_standing_stop(
     else:
         assert out == [first, later]
     assert merge_continued([first, later], radius_m=2.5) == [first, later]  # off by default
+
+
+def test_merge_joins_a_breakdown_of_a_track_whose_breakdown_goes_on() -> None:
+    # the chain's breakdown (x, y) runs 100-280 s; y's own breakdown starts at 240 s while it goes
+    # on: one vehicle, one breakdown (a later one, after it ended, stays another)
+    chain = _stop(("x", "y"), 100.0, 280.0, typ="breakdown")
+    own = _stop(("y",), 240.0, 300.0, typ="breakdown")
+    later = _stop(("y",), 290.0, 300.0, typ="breakdown")
+    assert [(e.track_ids, e.start_time, e.end_time) for e in merge_continued([chain, own])] == [
+        (("x", "y"), 100.0, 300.0)
+    ]
+    assert merge_continued([chain, later]) == [chain, later]

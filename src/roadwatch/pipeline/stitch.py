@@ -214,7 +214,7 @@ def merge_continued(
     ended at or after the stop's start), so chains of id switches become one event; joins a
     breakdown with an earlier one of a shared track that has the same start (the same stop: a
     breakdown starts when its stop did, and its condition may lapse and hold again within the
-    stop); and joins a breakdown that starts at most ``rejoin_s`` after an earlier breakdown
+    stop) or had not ended when it started (a vehicle has one breakdown at a time); and joins a breakdown that starts at most ``rejoin_s`` after an earlier breakdown
     ended, within ``radius_m`` of its place (the same broken-down vehicle, lost for longer than
     a stitch bridges: a live consumer sees it raised again); and joins a standing event that
     starts at most ``standing_rejoin_s`` after an earlier one of the same type and a shared track
@@ -269,7 +269,8 @@ def _stop_of(
         for tr in ev.track_ids:
             for j in by_track.get((ev.type, tr), []):
                 prev = out[j]
-                if prev is not None and prev.start_time == ev.start_time:
+                # the same start: the same stop; or still going on: one vehicle, one breakdown
+                if prev is not None and prev.start_time <= ev.start_time <= prev.end_time:
                     return j
         if rejoin_s > 0 and radius_m > 0:
             for (typ, _), js in by_track.items():
