@@ -116,11 +116,18 @@ def test_bad_usage_exits_2_with_one_line(
     assert not (tmp_path / "out" / "summary.json").exists()
 
 
-def test_ctrl_c_stops_the_pool_and_the_rerun_resumes(cli, tmp_path: Path) -> None:
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_or_sigterm_stops_the_pool_and_the_rerun_resumes(
+    cli, tmp_path: Path, signame: str
+) -> None:
+    """Ctrl-C, or SIGTERM (a service manager's stop), ends the run with its workers: exit 130,
+    no worker process left, the finished recordings kept, the rerun resumes."""
     import signal
     import subprocess
     import sys
     import time
+
+    import psutil
 
     n = 40
     for i in range(n):
@@ -147,9 +154,13 @@ def test_ctrl_c_stops_the_pool_and_the_rerun_resumes(cli, tmp_path: Path) -> Non
     deadline = time.monotonic() + 120
     while not list(out.glob("recordings/*/done.json")) and time.monotonic() < deadline:
         time.sleep(0.01)
-    proc.send_signal(signal.SIGINT)
+    workers = psutil.Process(proc.pid).children(recursive=True)
+    assert workers  # the pool is running
+    proc.send_signal(getattr(signal, signame))
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
+    _, alive = psutil.wait_procs(workers, timeout=30)
+    assert not alive, [p.cmdline() for p in alive]
     assert "interrupted" in err and "Traceback" not in err
     assert not [p for p in out.rglob("*") if p.name.startswith(".")]
     done = len(list(out.glob("recordings/*/done.json")))

@@ -19,7 +19,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from roadwatch.cli.common import console, err_console
+from roadwatch.cli.common import console, err_console, sigterm_as_interrupt
 from roadwatch.cli.output import print_json
 from roadwatch.cli.reading import bag_options, mapping_option, strict_option, topic_option
 from roadwatch.errors import InputError
@@ -86,7 +86,7 @@ def batch(
         require_extra("dask", "roadwatch batch --scheduler", ("distributed",))
     progress = _BatchProgress()
     try:
-        with progress:
+        with sigterm_as_interrupt(), progress:
             summary = run_batch(
                 inputs,
                 out,

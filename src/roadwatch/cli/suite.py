@@ -19,7 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from roadwatch.cli.common import console as default_console
-from roadwatch.cli.common import err_console
+from roadwatch.cli.common import err_console, sigterm_as_interrupt
 from roadwatch.errors import InputError
 from roadwatch.evaluate.metrics import EvaluationReport, TypeMetrics
 from roadwatch.evaluate.suite import (
@@ -415,9 +415,11 @@ def suite(
         "roads": roads,
     }
     try:
-        run = run_and_report(
-            spec, preset, cache, no_cache, workers, json, quiet, default_console, grid, check_live
-        )
+        with sigterm_as_interrupt():
+            run = run_and_report(
+                spec, preset, cache, no_cache, workers, json, quiet, default_console, grid,
+                check_live,
+            )  # fmt: skip
     except KeyboardInterrupt:
         err_console.print(INTERRUPTED, markup=False)
         raise typer.Exit(EXIT_INTERRUPTED) from None
