@@ -201,14 +201,10 @@ class EventBook:
         return None
 
     def _joins(self, ev: Event) -> Incident | None:
-        keys = set(ev.track_ids)
-        cont = ev.details.get("continues")
-        if cont is not None:
-            keys.add(str(cont))
+        """The incident whose parts ``ev`` joins (:attr:`join` decides: a continued stop, a
+        rejoined one), latest first."""
         for inc in sorted(self.incidents.values(), key=lambda i: -i.last_t):
-            # a breakdown rejoins one at its place whatever its track (breakdown.rejoin_s)
-            shared = keys & set(inc.raw().track_ids)
-            if inc.type != ev.type or not (shared or ev.type == "breakdown"):
+            if inc.type != ev.type:
                 continue
             parts = sorted([*(p.event for p in inc.parts), ev], key=raised_time)
             if len(self.join(parts)) == 1:

@@ -189,7 +189,11 @@ class _Rows:
     mttc: np.ndarray
 
 
-def _encounter_rows(feat: Features, rec: Recording, cfg: SafetyConfig) -> _Rows:
+def _encounter_rows(
+    feat: Features, rec: Recording, cfg: SafetyConfig, age: np.ndarray | None = None
+) -> _Rows:
+    """The encounter rows (:class:`_Rows`); ``age``: the rows' track-segment age (s), worked
+    out here if not given."""
     ctx = feat.ctx
     fr = feat.frames
     t_all = fr.t
@@ -212,7 +216,8 @@ def _encounter_rows(feat: Features, rec: Recording, cfg: SafetyConfig) -> _Rows:
     enc = np.cumsum(new) - 1
     tl = t - t[starts][enc]  # time within the encounter (the live driver's clock too)
     gap = _smoothed(ctx.gap_m[rows], tl, starts, cfg.smooth_s)
-    age = segment_age(t_all, fr.segment_start)
+    if age is None:
+        age = segment_age(t_all, fr.segment_start)
     raw_dv = settled_closing(feat, rows, lead, age, cfg)
     dv = np.where(np.isnan(raw_dv), np.nan, _smoothed(raw_dv, tl, starts, cfg.smooth_s))
     ttc, dr, mt = frame_measures(gap, dv, fr.accel[rows] - fr.accel[lead], cfg.min_closing_mps)
@@ -287,16 +292,19 @@ def _first_frame(
     return k
 
 
-def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
+def near_misses(
+    feat: Features, rec: Recording, cfg: Config, age: np.ndarray | None = None
+) -> NearMisses:
     """The near-miss hits of a recording and the frame at which each is known: the first frame
     at which its smoothing window is complete (``safety.smooth_s / 2`` after it, the live
     driver's fold) or its encounter has ended (``encounter_gap_s`` after its last frame); a hit
-    known after the last frame is dropped (the live driver does not step past the end)."""
+    known after the last frame is dropped (the live driver does not step past the end).
+    ``age``: the rows' track-segment age (s; the batch driver has it), worked out if not given."""
     nm, s = cfg.near_miss, cfg.safety
     ft = rec.frame_times
     if not nm.enabled or not len(ft):
         return NO_NEAR_MISSES
-    er = _encounter_rows(feat, rec, s)
+    er = _encounter_rows(feat, rec, s, age)
     ok = nm_rules.eligible(feat, nm)[er.rows] & (er.ttc <= nm.ttc_s) & (er.dv >= nm.min_closing_mps)
     # runs of such frames within each encounter: a hit once its run is min_duration_s old
     idx = np.arange(len(ok))
@@ -342,7 +350,7 @@ def near_misses(feat: Features, rec: Recording, cfg: Config) -> NearMisses:
 def batch(rows: BatchRows) -> list[Event]:
     """The conflicts stage in the batch driver: sets ``rows.near_misses`` (the conflicts
     themselves are :func:`conflicts`, asked for on their own); no events."""
-    rows.near_misses = near_misses(rows.feat, rows.rec, rows.cfg)
+    rows.near_misses = near_misses(rows.feat, rows.rec, rows.cfg, rows.segment_age)
     return []
 
 
