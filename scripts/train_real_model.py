@@ -66,6 +66,7 @@ from roadwatch.vision.train import (
     resume,
     train,
     weights_from_onnx,
+    widen_weights,
 )
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -159,6 +160,14 @@ def main() -> int:
     ap.add_argument("--init", type=Path, default=None, help="start from these weights (.pt)")
     ap.add_argument("--init-onnx", type=Path, default=None, help="start from this ONNX export")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    ap.add_argument(
+        "--max-channels",
+        type=int,
+        default=REDUCED_MAX_CHANNELS,
+        help="channel cap of the model definition: 256 is the reduced demo model, 1024 "
+        "ultralytics' YOLOv8n (3.0 M parameters); with --init-onnx of the reduced model, the "
+        "wider model starts from its weights where they fit (vision.train.widen_weights)",
+    )
     ap.add_argument("--eval-only", type=Path, default=None, help="only score this ONNX model")
     ap.add_argument(
         "--set",
@@ -211,10 +220,16 @@ def main() -> int:
         a.work / "yolov8n-accident-real.yaml",
         nc=1,
         width=REDUCED_WIDTH,
-        max_channels=REDUCED_MAX_CHANNELS,
+        max_channels=a.max_channels,
     )
     if a.init_onnx:
-        model = weights_from_onnx(a.init_onnx, model, a.work / "init_from_onnx.pt")
+        reduced = reduced_model_yaml(a.work / "yolov8n-init.yaml", nc=1)
+        init = weights_from_onnx(a.init_onnx, reduced, a.work / "init_from_onnx.pt")
+        if a.max_channels == REDUCED_MAX_CHANNELS:
+            model = init
+        else:
+            model, n = widen_weights(init, model, a.work / "init_widened.pt")
+            print(f"start weights: {n} tensors from {a.init_onnx} (widened)")
     if a.threads:
         limit_torch_threads(a.threads)
     t0 = time.perf_counter()

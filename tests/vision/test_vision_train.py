@@ -85,3 +85,39 @@ def test_weights_from_onnx_rebuild_the_exported_model(tmp_path: Path, monkeypatc
     wider = reduced_model_yaml(tmp_path / "yolov8n-wide.yaml", nc=1, width=0.5)
     with pytest.raises(InputError, match="not the same architecture"):
         weights_from_onnx(demo_model_path(), wider, tmp_path / "x.pt")
+
+
+def test_widen_weights_copy_the_source_where_it_fits(tmp_path: Path, monkeypatch) -> None:
+    """The demo model's weights into YOLOv8n's width (channel cap 1024): the stem, as wide in
+    both, is copied whole; a wider layer holds the source in its leading block and its own
+    initialisation beyond; a narrower layer keeps its own; a missing source is refused."""
+    import torch
+    from ultralytics import YOLO
+
+    from roadwatch.errors import InputError
+    from roadwatch.vision import demo_model_path
+    from roadwatch.vision.train import weights_from_onnx, widen_weights
+
+    monkeypatch.setenv("YOLO_CONFIG_DIR", str(tmp_path / "cfg"))
+    init = weights_from_onnx(
+        demo_model_path(), reduced_model_yaml(tmp_path / "yolov8n-demo.yaml"), tmp_path / "a.pt"
+    )
+    wide_yaml = reduced_model_yaml(tmp_path / "yolov8n-wide.yaml", max_channels=1024)
+    out, n = widen_weights(init, wide_yaml, tmp_path / "wide.pt")
+    src = YOLO(str(init)).model.state_dict()
+    dst = YOLO(str(out)).model.state_dict()
+    stem = "model.0.conv.weight"
+    assert dst[stem].shape == src[stem].shape
+    torch.testing.assert_close(dst[stem].float(), src[stem].float())
+    deep = "model.8.cv1.conv.weight"  # 64 -> 256 output channels
+    assert dst[deep].shape[0] == 4 * src[deep].shape[0]
+    block = tuple(slice(0, k) for k in src[deep].shape)
+    torch.testing.assert_close(dst[deep][block].float(), src[deep].float())
+    assert dst[deep][src[deep].shape[0] :].abs().sum() > 0  # its own initialisation, not zeros
+    assert 0 < n <= len(dst)
+    narrow_yaml = reduced_model_yaml(tmp_path / "yolov8n-narrow.yaml", width=0.125)
+    narrow, _ = widen_weights(init, narrow_yaml, tmp_path / "narrow.pt")
+    kept = YOLO(str(narrow)).model.state_dict()[stem]  # narrower than the source: not copied
+    assert kept.shape[0] < src[stem].shape[0]
+    with pytest.raises(InputError, match="weights file not found"):
+        widen_weights(tmp_path / "missing.pt", wide_yaml, tmp_path / "x.pt")

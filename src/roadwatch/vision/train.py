@@ -365,6 +365,47 @@ def weights_from_onnx(onnx_path: str | Path, model_yaml: str | Path, out_pt: str
     return out
 
 
+def widen_weights(
+    src_pt: str | Path, model_yaml: str | Path, out_pt: str | Path
+) -> tuple[Path, int]:
+    """Start weights (.pt) for a model *wider* than ``src_pt``'s (e.g. YOLOv8n, 256 channels,
+    from the reduced demo model, 64): every tensor of ``model_yaml``'s model whose name is in
+    ``src_pt`` and whose every dimension is at least the source's takes the source's values in
+    its leading block (``dst[:a, :b, ...] = src``); the rest keeps ultralytics' initialisation
+    (batch norms: scale 1, mean 0). Layers of the same width are copied whole, so a model whose
+    first stages are as wide as the source's starts with the source's early features. Returns the
+    file and the number of tensors given values; :class:`InputError` when none fits.
+    """
+    import torch
+
+    offline_environment()
+    _ultralytics()
+    from ultralytics import YOLO
+
+    src_pt = Path(src_pt)
+    if not src_pt.is_file():
+        raise InputError("weights file not found", source=src_pt, field="init")
+    source = YOLO(str(src_pt), task="detect").model.state_dict()
+    yolo = YOLO(str(model_yaml), task="detect")
+    state = yolo.model.state_dict()
+    copied = 0
+    with torch.no_grad():
+        for key, value in state.items():
+            src = source.get(key)
+            if src is None or src.dim() != value.dim() or not value.dim() or "dfl" in key:
+                continue  # 0-d: batch-norm counters
+            if all(a <= b for a, b in zip(src.shape, value.shape, strict=True)):
+                value[tuple(slice(0, n) for n in src.shape)] = src.to(value.dtype)
+                copied += 1
+    if not copied:
+        raise InputError("no tensor of the source fits the model", source=src_pt, field="init")
+    yolo.model.load_state_dict(state)
+    out = Path(out_pt)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    yolo.save(str(out))
+    return out, copied
+
+
 def limit_torch_threads(threads: int) -> None:
     """Train with ``threads`` CPU threads: torch's, and ultralytics' ``NUM_THREADS``, to which it
     resets torch's threads on the CPU."""
