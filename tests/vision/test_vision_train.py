@@ -96,7 +96,7 @@ def test_widen_weights_copy_the_source_where_it_fits(tmp_path: Path, monkeypatch
 
     from roadwatch.errors import InputError
     from roadwatch.vision import demo_model_path
-    from roadwatch.vision.train import weights_from_onnx, widen_weights
+    from roadwatch.vision.train import WIDENED_BN_SCALE, weights_from_onnx, widen_weights
 
     monkeypatch.setenv("YOLO_CONFIG_DIR", str(tmp_path / "cfg"))
     init = weights_from_onnx(
@@ -114,6 +114,9 @@ def test_widen_weights_copy_the_source_where_it_fits(tmp_path: Path, monkeypatch
     block = tuple(slice(0, k) for k in src[deep].shape)
     torch.testing.assert_close(dst[deep][block].float(), src[deep].float())
     assert dst[deep][src[deep].shape[0] :].abs().sum() > 0  # its own initialisation, not zeros
+    bn = "model.8.cv1.bn.weight"
+    new_bn = dst[bn][len(src[bn]) :].float()  # the new channels start faint (stored as fp16)
+    torch.testing.assert_close(new_bn, torch.full_like(new_bn, WIDENED_BN_SCALE), atol=1e-4, rtol=0)
     assert 0 < n <= len(dst)
     narrow_yaml = reduced_model_yaml(tmp_path / "yolov8n-narrow.yaml", width=0.125)
     narrow, _ = widen_weights(init, narrow_yaml, tmp_path / "narrow.pt")

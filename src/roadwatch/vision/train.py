@@ -28,6 +28,9 @@ PAPER_IMGSZ = 1280
 #: 1024). ultralytics caps a layer's channels at ``min(c, max_channels) * width``, so 0.25 and 256
 #: give at most 64 channels: about 0.9 M parameters (YOLOv8n: 3.0 M, 256 channels).
 REDUCED_WIDTH, REDUCED_DEPTH, REDUCED_MAX_CHANNELS = 0.25, 0.33, 256
+#: Batch-norm scale of the channels :func:`widen_weights` adds (ultralytics' own is 1): small, so
+#: that the new channels add little to the source model's output at the start, yet learn.
+WIDENED_BN_SCALE = 0.05
 #: Fonts tried for ultralytics' Arial.ttf when ``fc-list`` finds none.
 FALLBACK_FONTS: tuple[str, ...] = (
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
@@ -371,8 +374,9 @@ def widen_weights(
     """Start weights (.pt) for a model *wider* than ``src_pt``'s (e.g. YOLOv8n, 256 channels,
     from the reduced demo model, 64): every tensor of ``model_yaml``'s model whose name is in
     ``src_pt`` and whose every dimension is at least the source's takes the source's values in
-    its leading block (``dst[:a, :b, ...] = src``); the rest keeps ultralytics' initialisation
-    (batch norms: scale 1, mean 0). Layers of the same width are copied whole, so a model whose
+    its leading block (``dst[:a, :b, ...] = src``); the rest keeps ultralytics' initialisation,
+    except that the batch-norm scale of the new channels is :data:`WIDENED_BN_SCALE`, so they
+    start faint and the widened model first computes nearly what the source does. Layers of the same width are copied whole, so a model whose
     first stages are as wide as the source's starts with the source's early features. Returns the
     file and the number of tensors given values; :class:`InputError` when none fits.
     """
@@ -395,6 +399,8 @@ def widen_weights(
             if src is None or src.dim() != value.dim() or not value.dim() or "dfl" in key:
                 continue  # 0-d: batch-norm counters
             if all(a <= b for a, b in zip(src.shape, value.shape, strict=True)):
+                if key.endswith(".bn.weight") and len(value) > len(src):
+                    value[len(src) :] = WIDENED_BN_SCALE  # new channels start faint
                 value[tuple(slice(0, n) for n in src.shape)] = src.to(value.dtype)
                 copied += 1
     if not copied:
