@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
-from roadwatch.road.proximity import _grid_candidates, boxes_overlap, near_pairs
+from roadwatch.road.proximity import boxes_overlap, near_pairs
 
 
 def _ov(x2, y2, yaw2, margin=0.0, yaw1=0.0):
@@ -38,19 +39,19 @@ def test_rotated_box_corner():
     assert not _ov(2 + reach + 0.01, 0, math.pi / 4)
 
 
-def test_grid_equals_exhaustive():
+@pytest.mark.parametrize(("n", "groups", "spread_m"), [(600, 4, 300.0), (400, 2, 12.0)])
+def test_grid_equals_exhaustive(n: int, groups: int, spread_m: float) -> None:
+    """The grid finds exactly the pairs of a test of every pair, each once, sorted by (i, j):
+    sparse rows, and rows crowded into a few cells."""
     rng = np.random.default_rng(3)
-    n = 600
-    group = rng.integers(0, 4, n)
-    x = rng.uniform(0, 300, n)
+    group = rng.integers(0, groups, n)
+    x = rng.uniform(0, spread_m, n)
     y = rng.uniform(0, 30, n)
     reach = rng.uniform(1, 4, n)
     i, j = near_pairs(group, x, y, reach)
-    d = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
-    want = (d <= reach[:, None] + reach[None, :]) & (group[:, None] == group[None, :])
+    dx, dy = x[None, :] - x[:, None], y[None, :] - y[:, None]
+    r = reach[:, None] + reach[None, :]
+    want = (dx * dx + dy * dy <= r * r) & (group[:, None] == group[None, :])
     wi, wj = np.nonzero(np.triu(want, 1))
-    assert set(zip(i.tolist(), j.tolist(), strict=True)) == set(
-        zip(wi.tolist(), wj.tolist(), strict=True)
-    )
-    ci, cj = _grid_candidates(group, x, y, 2 * reach.max())
-    assert (ci < cj).all()
+    np.testing.assert_array_equal(i, wi)  # np.nonzero's order: by (i, j)
+    np.testing.assert_array_equal(j, wj)

@@ -187,8 +187,8 @@ def track_kinematics(
     given = np.zeros(n, dtype=bool)
     if cfg.use_given_velocity and vx_given is not None and vy_given is not None:
         given = np.isfinite(vx_given) & np.isfinite(vy_given)
-        vx = np.where(given, vx_given, vx)
-        vy = np.where(given, vy_given, vy)
+        np.copyto(vx, vx_given, where=given)  # in place: no second copy of the columns
+        np.copyto(vy, vy_given, where=given)
     speed = np.sqrt(vx * vx + vy * vy)
     accel = np.empty(n)
     _batch_accel(t, speed, pos, k, cfg.accel_window_s, accel)

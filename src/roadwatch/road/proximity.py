@@ -27,12 +27,7 @@ def near_pairs(
         return e, e
     if n <= EXHAUSTIVE_MAX and (group[0] == group).all():
         return _all_pairs(x, y, np.ascontiguousarray(reach, dtype=np.float64))
-    i, j = _grid_candidates(group, x, y, 2.0 * float(reach.max()))
-    dx = x[j] - x[i]
-    dy = y[j] - y[i]
-    r = reach[i] + reach[j]
-    ok = dx * dx + dy * dy <= r * r
-    i, j = i[ok], j[ok]
+    i, j = _grid_pairs(group, x, y, np.ascontiguousarray(reach, dtype=np.float64))
     order = np.lexsort((j, i))
     return i[order], j[order]
 
@@ -56,42 +51,64 @@ def _all_pairs(x, y, reach):  # pragma: no cover - compiled
     return ii[:count], jj[:count]
 
 
-def _grid_candidates(
-    group: np.ndarray, x: np.ndarray, y: np.ndarray, cell: float
+#: Neighbour cells (dx, dy) a grid cell is paired with: itself and half of its 8 neighbours,
+#: so that every pair of adjacent cells is visited once.
+_HALF_NEIGHBOURHOOD = np.array([(0, 0), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64)
+
+
+def _grid_pairs(
+    group: np.ndarray, x: np.ndarray, y: np.ndarray, reach: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Candidate pairs from a grid with cells of side ``cell``: same or adjacent cells."""
-    cell = max(cell, 1e-6)
+    """Near pairs ``(min, max)`` from a grid whose cells are as large as the largest possible
+    reach sum: only objects of the same or adjacent cells of one group are tested."""
+    cell = max(2.0 * float(reach.max()), 1e-6)
     cx = np.floor((x - x.min()) / cell).astype(np.int64)
     cy = np.floor((y - y.min()) / cell).astype(np.int64) + 1
     ny = int(cy.max()) + 2
     nx = int(cx.max()) + 2
     g = np.unique(group, return_inverse=True)[1].reshape(-1).astype(np.int64)
     key = (g * nx + cx) * ny + cy
+    del cx, cy, g
     order = np.argsort(key, kind="stable")
-    sk = key[order]
-    out_i = []
-    out_j = []
-    for dcx, dcy in ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1)):
-        target = sk + dcx * ny + dcy
-        lo = np.searchsorted(sk, target, side="left")
-        hi = np.searchsorted(sk, target, side="right")
-        if dcx == 0 and dcy == 0:
-            lo = np.maximum(lo, np.arange(len(sk)) + 1)
-        cnt = np.maximum(hi - lo, 0)
-        total = int(cnt.sum())
-        if total == 0:
-            continue
-        src = np.repeat(np.arange(len(sk)), cnt)
-        first = np.cumsum(cnt) - cnt
-        dst = lo[src] + (np.arange(total) - first[src])
-        out_i.append(order[src])
-        out_j.append(order[dst])
-    if not out_i:
-        e = np.empty(0, dtype=np.int64)
-        return e, e
-    a = np.concatenate(out_i)
-    b = np.concatenate(out_j)
-    return np.minimum(a, b), np.maximum(a, b)
+    return _cell_pairs(key[order], order, ny, x, y, reach, _HALF_NEIGHBOURHOOD)
+
+
+@njit(cache=True)
+def _cell_pairs(sk, order, ny, x, y, reach, offsets):  # pragma: no cover - compiled
+    """The near pairs among rows sorted by cell key ``sk`` (``order``: their row indices):
+    each row against the later rows of its own cell and every row of the neighbour cells
+    ``offsets``; two passes (count, then fill), so only the pairs found are stored."""
+    n = len(sk)
+    total = 0
+    ii = np.empty(0, dtype=np.int64)
+    jj = np.empty(0, dtype=np.int64)
+    for fill in range(2):
+        if fill:
+            ii = np.empty(total, dtype=np.int64)
+            jj = np.empty(total, dtype=np.int64)
+        count = 0
+        for p in range(n):
+            a = order[p]
+            for k in range(len(offsets)):
+                target = sk[p] + offsets[k, 0] * ny + offsets[k, 1]
+                lo = np.searchsorted(sk, target)
+                if k == 0:
+                    lo = p + 1
+                q = lo
+                while q < n and sk[q] == target:
+                    b = order[q]
+                    i, j = min(a, b), max(a, b)
+                    dx = x[j] - x[i]
+                    dy = y[j] - y[i]
+                    r = reach[i] + reach[j]
+                    if dx * dx + dy * dy <= r * r:
+                        if fill:
+                            ii[count] = i
+                            jj[count] = j
+                        count += 1
+                    q += 1
+        total = count
+    return ii, jj
 
 
 def boxes_overlap(

@@ -125,6 +125,32 @@ class Features:
     pair_deep: np.ndarray
 
 
+def _headings(
+    fr: Frames, on_lane: np.ndarray, lane_heading: np.ndarray, cfg: Config
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row: the speed along the lane (m/s) and the unit box heading ``ux, uy``. The box
+    heading of a moving vehicle is its yaw where given, else its direction of motion; of a fast
+    one (``accident.box_velocity_speed_mps``) its direction of motion (a noisy yaw swings a
+    truck's ends by metres, the velocity's direction at speed by far less); of a slow one (the
+    yaw of standing objects is unreliable) the lane's, off-lane its yaw. (A function of its
+    own, so that its temporaries are freed before the lane context is built.)"""
+    heading = np.where(on_lane, lane_heading, 0.0)  # off-lane: (1, 0) below
+    hx = np.cos(heading)
+    hy = np.sin(heading)
+    v_along = fr.vx * hx + fr.vy * hy
+    has_yaw = np.isfinite(fr.yaw)
+    yaw0 = np.where(has_yaw, fr.yaw, 0.0)
+    moving = fr.speed >= cfg.kinematics.min_heading_speed_mps
+    sp = np.where(moving, fr.speed, 1.0)
+    v_box = cfg.accident.box_velocity_speed_mps
+    use_yaw = has_yaw & (moving | ~on_lane)
+    if v_box > 0:
+        use_yaw &= ~(fr.speed >= max(v_box, cfg.kinematics.min_heading_speed_mps))
+    ux = np.where(use_yaw, np.cos(yaw0), np.where(moving, fr.vx / sp, hx))
+    uy = np.where(use_yaw, np.sin(yaw0), np.where(moving, fr.vy / sp, hy))
+    return v_along, ux, uy
+
+
 def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     """All per-row features of ``fr`` (rows of one or many frames)."""
     n = len(fr.x)
@@ -139,25 +165,7 @@ def compute_features(fr: Frames, lanes: LaneMap, cfg: Config) -> Features:
     is_ped = fr.cls == PEDESTRIAN_CODE
     on_shoulder = on_lane & (kind == KIND_SHOULDER)
     on_road_lane = on_lane & ~on_shoulder
-    lane_heading = np.where(on_lane, loc.heading, 0.0)  # off-lane: (1, 0) below
-    hx = np.cos(lane_heading)
-    hy = np.sin(lane_heading)
-    v_along = fr.vx * hx + fr.vy * hy
-    # box heading of a moving vehicle: its yaw where given, else its direction of motion; of a
-    # fast one (accident.box_velocity_speed_mps) its direction of motion (a noisy yaw swings a
-    # truck's ends by metres, the velocity's direction at speed by far less); of a slow one
-    # (the yaw of standing objects is unreliable): the lane's, off-lane its yaw
-    has_yaw = np.isfinite(fr.yaw)
-    yaw0 = np.where(has_yaw, fr.yaw, 0.0)
-    moving = fr.speed >= cfg.kinematics.min_heading_speed_mps
-    sp = np.where(moving, fr.speed, 1.0)
-    cy, sy = np.cos(yaw0), np.sin(yaw0)
-    v_box = cfg.accident.box_velocity_speed_mps
-    use_yaw = has_yaw & (moving | ~on_lane)
-    if v_box > 0:
-        use_yaw &= ~(fr.speed >= max(v_box, cfg.kinematics.min_heading_speed_mps))
-    ux = np.where(use_yaw, cy, np.where(moving, fr.vx / sp, hx))
-    uy = np.where(use_yaw, sy, np.where(moving, fr.vy / sp, hy))
+    v_along, ux, uy = _headings(fr, on_lane, loc.heading, cfg)
     limit = limit_of[lane]
     eligible = on_lane & is_vehicle
     group = fr.fkey * len(lanes) + li

@@ -33,29 +33,58 @@ class Runs:
 def runs(
     key: np.ndarray, t: np.ndarray, pred: np.ndarray, gap_s: float, tolerance_s: float
 ) -> Runs:
-    """Runs of ``pred`` for rows sorted by (key, t); see the module docstring."""
+    """Runs of ``pred`` for rows sorted by (key, t); see the module docstring. One compiled
+    pass over the rows, so only the three output columns are allocated."""
     n = len(t)
-    idx = np.arange(n)
-    first = np.ones(n, dtype=bool)
-    first[1:] = key[1:] != key[:-1]
-    key_start = np.maximum.accumulate(np.where(first, idx, 0))
-    ff = np.maximum.accumulate(np.where(pred, idx, -1))
-    prev_true = np.full(n, -1, dtype=np.int64)
-    prev_true[1:] = ff[:-1]
-    prev_true = np.where(prev_true >= key_start, prev_true, -1)
-    p = np.maximum(prev_true, 0)
-    adjacent = (idx - p) == 1
-    after = np.minimum(p + 1, n - 1)
-    # stretches of a key's samples without a gap of more than gap_s
-    broken = first.copy()
-    broken[1:] |= ~(t[1:] - t[:-1] <= gap_s)
-    stretch = np.cumsum(broken)
-    cont = (prev_true >= 0) & (stretch[p] == stretch) & (adjacent | (t - t[after] <= tolerance_s))
-    new = pred & ~cont
-    start_idx = np.maximum.accumulate(np.where(new, idx, -1))
-    start = np.where(pred, t[np.maximum(start_idx, 0)], np.nan)
-    run = np.where(pred, np.cumsum(new) - 1, -1)
+    start = np.empty(n)
+    new = np.empty(n, dtype=np.bool_)
+    run = np.empty(n, dtype=np.int64)
+    _runs(
+        np.ascontiguousarray(key),
+        np.ascontiguousarray(t, dtype=np.float64),
+        np.ascontiguousarray(pred, dtype=np.bool_),
+        float(gap_s),
+        float(tolerance_s),
+        start,
+        new,
+        run,
+    )
     return Runs(start=start, new=new, run=run)
+
+
+@njit(cache=True)
+def _runs(key, t, pred, gap_s, tolerance_s, start, new, run):  # pragma: no cover - compiled
+    """:func:`runs` row by row. A true row continues the run of the key's previous true row
+    when no gap of more than ``gap_s`` lies between them and either it is the next row or it
+    comes at most ``tolerance_s`` after the first false row that followed."""
+    last_true = -1  # the last true row so far (any key)
+    last_stretch = -1  # the stretch of that row
+    key_start = 0
+    stretch = -1  # stretches: a key's rows with no gap of more than gap_s between them
+    run_start = 0  # the row that started the current run
+    n_new = 0
+    for r in range(len(t)):
+        first = r == 0 or key[r] != key[r - 1]
+        if first:
+            key_start = r
+        if first or not (t[r] - t[r - 1] <= gap_s):
+            stretch += 1
+        cont = False
+        if last_true >= key_start and last_stretch == stretch:
+            cont = r - last_true == 1 or t[r] - t[last_true + 1] <= tolerance_s
+        is_new = pred[r] and not cont
+        new[r] = is_new
+        if is_new:
+            run_start = r
+            n_new += 1
+        if pred[r]:
+            start[r] = t[run_start]
+            run[r] = n_new - 1
+            last_true = r
+            last_stretch = stretch
+        else:
+            start[r] = np.nan
+            run[r] = -1
 
 
 class RunState:
