@@ -107,17 +107,28 @@ def camera_images(tmp_path_factory) -> Path:
     return out
 
 
-def _config(tmp: Path, images: Path) -> Path:
+def _config(tmp: Path, images: Path, service: str = "") -> Path:
     toml = tmp / "service.toml"
     toml.write_text(
+        f"[service]\n{service}\n"
         f'[sites.demo]\nlanes = "{DEMO_DIR / "lanes.geojson"}"\n'
         f'cameras = "{images / "cameras.json"}"\n'
     )
     return toml
 
 
-def test_live_hybrid_verdict_equals_detect_images(server_factory, tmp_path, camera_images, cli):
-    srv = server_factory(["--config", str(_config(tmp_path, camera_images))], env=TOKENS)
+@pytest.mark.parametrize(
+    "service",
+    [
+        "",  # the verdict 1 s of data time after the window, while frames still come
+        "verdict_after_s = 1e6",  # still being worked out when the stream ends: applied then
+    ],
+    ids=["in-stream", "at-end"],
+)
+def test_live_hybrid_verdict_equals_detect_images(
+    server_factory, tmp_path, camera_images, cli, service
+):
+    srv = server_factory(["--config", str(_config(tmp_path, camera_images, service))], env=TOKENS)
     ing, op = srv.client(INGEST), srv.client(OPERATOR)
     times = json.loads((camera_images / "times.json").read_text())
     paths = sorted((camera_images / "gantry0").glob("*.jpg"))

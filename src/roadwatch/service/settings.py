@@ -83,6 +83,10 @@ class ServiceSettings:
     a body that does not fit is refused whole with 507, as on a full disk. ``lease_poll_s``:
     how often an instance sharing a PostgreSQL store with others looks for sites and sinks
     nobody processes (a dead instance's are taken over within about this long).
+    The live hybrid's verifier runs beside the sites' detectors, in ``verify_workers`` threads
+    shared by all sites: a candidate is verified once its window is complete, and its verdict is
+    applied ``verdict_after_s`` of data time later (frames wait for it only when the verifier
+    needs longer; a fixed data time keeps a replay's versions the same as the first run's).
     """
 
     host: str = "127.0.0.1"
@@ -111,6 +115,8 @@ class ServiceSettings:
     keep_history_days: float = 0.0
     store_max_bytes: int = 0
     lease_poll_s: float = 1.0
+    verify_workers: int = 1
+    verdict_after_s: float = 1.0
     sites: tuple[SiteSpec, ...] = field(default_factory=tuple)
 
     def with_(self, **changes: Any) -> ServiceSettings:
@@ -120,6 +126,9 @@ class ServiceSettings:
 SERVICE_KEYS = {
     f.name: f.type for f in dataclasses.fields(ServiceSettings) if f.name not in ("sites",)
 }
+
+#: Smallest allowed values of the service keys that have one.
+SERVICE_MINIMA: dict[str, float] = {"verify_workers": 1, "verdict_after_s": 0.0}
 
 
 def make_site(
@@ -208,6 +217,11 @@ def load_service_toml(path: Path, preset: str | None) -> tuple[dict[str, Any], l
         ok = want.get(kind, str)
         if isinstance(value, bool) != (kind == "bool") or not isinstance(value, ok):
             raise InputError(f"expected {kind}, got {value!r}", source=path, field=f"service.{key}")
+        low = SERVICE_MINIMA.get(key)
+        if low is not None and not value >= low:  # also NaN
+            raise InputError(
+                f"must be at least {low}, got {value!r}", source=path, field=f"service.{key}"
+            )
     sites = []
     for site_id, body in doc.get("sites", {}).items():
         where = f"{path} [sites.{site_id}]"

@@ -24,6 +24,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from typing import Any
@@ -65,6 +66,19 @@ RULES_POLL_S = 2.0
 #: for it cost every push two to three times its CPU time (measured on 2 cores: 8 site threads
 #: pushing at once 2.8 ms of CPU per frame at 40 vehicles, one at a time 1.25 ms).
 DETECTOR_LOCK = threading.Lock()
+
+
+_VERIFIERS: list[ThreadPoolExecutor] = []
+_VERIFIERS_LOCK = threading.Lock()
+
+
+def verifier_pool(workers: int) -> ThreadPoolExecutor:
+    """The process's verifier threads (``verify_workers``), shared by all sites: the model runs
+    beside the detectors (onnxruntime and the JPEG decoder release the GIL while they work)."""
+    with _VERIFIERS_LOCK:
+        if not _VERIFIERS:
+            _VERIFIERS.append(ThreadPoolExecutor(int(workers), thread_name_prefix="verifier"))
+        return _VERIFIERS[0]
 
 
 class Refused(Exception):
@@ -147,6 +161,8 @@ class SiteRunner:
         self._rules_checked = time.monotonic()
         #: Incidents waiting for the verifier: id -> data time (s) their window is complete.
         self._pending: dict[str, float] = {}
+        #: Incidents being verified: id -> (the verifier's work, data time (s) of its verdict).
+        self._verifying: dict[str, tuple[Future, float]] = {}
         #: Conflicts found since the last commit (dicts of :class:`~roadwatch.rules.ssm.Conflict`).
         self._conflicts: list[dict[str, Any]] = []
         self._watch(incidents)
@@ -421,11 +437,11 @@ class SiteRunner:
                 self._pending[inc.id] = raised_time(ev) + cfg.window_after_s
 
     def _verify_due(self) -> list[Change]:
-        """Verify the queued incidents whose window the data clock has passed."""
+        """Hand the queued incidents whose window the data clock has passed to the verifier
+        threads; the verdicts due (``verdict_after_s`` later) as changes."""
         vis = self.vision
-        if vis is None or not self._pending:
+        if vis is None:
             return []
-        out = []
         for iid, due in list(self._pending.items()):
             if self._pushed_t < due:
                 continue
@@ -434,11 +450,35 @@ class SiteRunner:
             if inc is None:
                 continue
             raw = inc.raw()
-            t0 = time.perf_counter()
             bodies = self.store.frames_between(self.id, *vis.window(raised_time(raw)))
-            events, n_images = vis.verify(raw, bodies)
+            work = verifier_pool(self.settings.verify_workers).submit(self._verify, raw, bodies)
+            self._verifying[iid] = (work, due + self.settings.verdict_after_s)
+        return self._verdicts(self._pushed_t)
+
+    def _verify(self, raw: Any, bodies: list[dict[str, Any]]) -> tuple[list[Any], int]:
+        """A verifier thread's work: the verdict on one candidate."""
+        assert self.vision is not None
+        t0 = time.perf_counter()
+        try:
+            return self.vision.verify(raw, bodies)
+        finally:
             self.observe("verify_seconds", self.id, time.perf_counter() - t0)
-            ch = self.book.apply_verdict(inc, verdict_of(events, n_images), self._pushed_t)
+
+    def _verdicts(self, t: float) -> list[Change]:
+        """The verdicts due at data time ``t`` (s) as new versions; waits for a verdict still
+        being worked out (its error, if any, is raised here)."""
+        out = []
+        for iid, (work, at) in list(self._verifying.items()):
+            if t < at:
+                continue
+            del self._verifying[iid]
+            events, n_images = work.result()
+            inc = self.book.incidents.get(iid)
+            ch = (
+                None
+                if inc is None
+                else self.book.apply_verdict(inc, verdict_of(events, n_images), self._pushed_t)
+            )
             if ch is not None:
                 out.append(ch)
         return out
@@ -461,7 +501,8 @@ class SiteRunner:
     def _finish(self) -> list[Change]:
         final = self._detector.finish()
         self._take_conflicts()
-        changes = self.book.finish(final, self._pushed_t)
+        verdicts = self._routed(self._verdicts(math.inf))  # those still being worked out
+        changes = verdicts + self.book.finish(final, self._pushed_t)
         self._detector = self._new_detector()
         return changes
 
