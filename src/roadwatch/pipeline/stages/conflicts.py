@@ -852,11 +852,13 @@ class Live:
             self._start(rows, es, sel, lead, np.asarray(fresh), vals)
         k = self._ring.shape[1]
         n = enc[es, _N].astype(np.int64)
-        full = es[n >= k]
-        if len(full):  # a ring full of frames that windows still need: widen it
-            r = self._ring[full, :, _TL]
-            need_from = r[np.arange(len(full)), enc[full, _DONE].astype(np.int64) % k] - self.half
-            if ((r >= need_from[:, None]).sum(axis=1) >= k).any():
+        wraps = n >= k
+        if wraps.any():  # the frame overwrites its ring's oldest: widen when a window needs it
+            full = es[wraps]
+            ring = self._ring
+            need_from = ring[full, enc[full, _DONE].astype(np.int64) % k, _TL] - self.half
+            oldest = ring[full, n[wraps] % k, _TL]  # frames are in time order: all newer ones too
+            if (oldest >= need_from).any():
                 self._widen_ring()
                 k = self._ring.shape[1]
         vals[:, _TL] = t - enc[es, _T0]
