@@ -4,7 +4,7 @@ and the store's schema version."""
 
 from __future__ import annotations
 
-from service_helpers import detect_stream, frames_of, post_all
+from service_helpers import detect_stream, frames_of, post_all, wait_for
 
 from roadwatch.service.book import contract_event
 from roadwatch.service.schema import MIGRATIONS
@@ -20,7 +20,10 @@ def test_postgres_store_survives_sigkill(server_factory, scenarios, cli, tmp_pat
     srv.kill()
     srv.start()
     post_all(c, "s", frames[260:])
-    assert c.post("/api/v1/sites/s/end").status_code == 200
+    # until the restarted instance holds the site's lease (the dead one's lock must go first),
+    # /end answers 503 "being taken over; retry": retry as a client must
+    ended = wait_for(lambda: (r := c.post("/api/v1/sites/s/end")).status_code != 503 and r)
+    assert ended.status_code == 200, ended.text
     want = detect_stream(cli, folder, tmp_path / "out")
     key = lambda e: (e["detected_time"], e["type"], e["start_time"], e["track_ids"])  # noqa: E731
     got = [contract_event(e) for e in c.get("/api/v1/events").json()["events"]]
