@@ -66,3 +66,22 @@ def test_a_gap_breaks_the_run_whatever_the_samples_around_it(t, pred, starts) ->
     pred = np.array(pred, dtype=bool)
     b = _both(np.zeros(len(t), int), np.array(t), pred, gap=1.0, tol=0.5)
     assert list(b.start[pred]) == pytest.approx(starts)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize(("gap", "tol"), [(0.3, 0.0), (1.0, 0.5), (5.0, 3.0)])
+def test_random_runs_equal_the_stream(seed: int, gap: float, tol: float) -> None:
+    """Random keys, irregular sample spacing (some gaps longer than ``gap``) and predicates:
+    the compiled batch pass equals the stream sample by sample, and run ids count the new runs
+    in row order."""
+    rng = np.random.default_rng(seed)
+    n = 300
+    key = np.sort(rng.integers(0, 5, n))
+    t = np.empty(n)
+    for k in np.unique(key):
+        rows = key == k
+        t[rows] = np.cumsum(rng.choice([0.1, 0.1, 0.2, 0.5, 2.0], rows.sum()))
+    pred = rng.random(n) < rng.uniform(0.3, 0.8)
+    b = _both(key, t, pred, gap, tol)
+    want_run = np.where(pred, np.cumsum(b.new) - 1, -1)
+    np.testing.assert_array_equal(b.run, want_run)

@@ -376,9 +376,10 @@ def widen_weights(
     ``src_pt`` and whose every dimension is at least the source's takes the source's values in
     its leading block (``dst[:a, :b, ...] = src``); the rest keeps ultralytics' initialisation,
     except that the batch-norm scale of the new channels is :data:`WIDENED_BN_SCALE`, so they
-    start faint and the widened model first computes nearly what the source does. Layers of the same width are copied whole, so a model whose
-    first stages are as wide as the source's starts with the source's early features. Returns the
-    file and the number of tensors given values; :class:`InputError` when none fits.
+    start faint and the widened model first computes nearly what the source does. Layers of the
+    same width are copied whole, so a model whose first stages are as wide as the source's
+    starts with the source's early features. Returns the file and the number of tensors given
+    values; :class:`InputError` when none fits.
     """
     import torch
 
