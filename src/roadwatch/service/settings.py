@@ -218,7 +218,7 @@ def load_service_toml(path: Path, preset: str | None) -> tuple[dict[str, Any], l
         if isinstance(value, bool) != (kind == "bool") or not isinstance(value, ok):
             raise InputError(f"expected {kind}, got {value!r}", source=path, field=f"service.{key}")
         low = SERVICE_MINIMA.get(key)
-        if low is not None and not value >= low:  # also NaN
+        if low is not None and not (isinstance(value, (int, float)) and value >= low):  # NaN too
             raise InputError(
                 f"must be at least {low}, got {value!r}", source=path, field=f"service.{key}"
             )
