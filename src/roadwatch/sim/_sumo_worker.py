@@ -599,10 +599,18 @@ class WrongWay(Incident):
 
     def close_lane(self, x_ww: float) -> None:
         """Close the inner lane ahead of the wrong-way driver (a moving lane closure, as after a
-        warning): SUMO's drivers leave it strategically and none enters; reopen it behind."""
-        n = self.cfg["road"]["n_lanes"]
+        warning): SUMO's drivers leave it strategically and none enters; reopen it behind.
+
+        Only edges that end within the field of view are closed. A closed edge ends the lane of
+        the edge before it at their node, and the edges past the field of view are short (60 m
+        to the jam node): closing them gave the drivers near those nodes a few metres to leave
+        the lane, and in ~1,900 veh/h per lane one that found no gap stopped at the node for good
+        (a gridlock of SUMO's sublane model; `wrong_way` seed 11 of the curved scenes). Past the
+        field of view its drivers are asked to leave the lane instead (:meth:`evade`)."""
+        road = self.cfg["road"]
+        n = road["n_lanes"]
         for edge, (x0, x1) in self.edges.items():
-            closed = x1 >= x_ww - WW_CLOSE_AHEAD_M and x0 <= x_ww
+            closed = x1 >= x_ww - WW_CLOSE_AHEAD_M and x0 <= x_ww and x1 <= road["fov_end_m"]
             if closed != (edge in self.closed):
                 lane = f"{edge}_{n}"
                 if closed:
@@ -613,17 +621,21 @@ class WrongWay(Incident):
                     self.closed.discard(edge)
 
     def evade(self, x_ww: float, y_ww: float, half_w: float, *, brake: bool) -> float:
-        """Oncoming vehicles ahead of the front bumper ``x_ww`` clear the inner lane (and brake,
-        with ``brake``, when they cannot); returns the distance to the nearest one in its way."""
+        """Oncoming vehicles ahead of the front bumper ``x_ww`` clear the inner lane: those in it
+        within :data:`WW_CLOSE_AHEAD_M` are asked to leave it, those beside it within
+        :data:`EVADE_AHEAD_M` to stay out (and, with ``brake``, those that cannot brake); returns
+        the distance to the nearest one in its way."""
         self.close_lane(x_ww)
         n = self.cfg["road"]["n_lanes"]
         for edge, (x0, x1) in self.edges.items():
-            if x1 < x_ww - EVADE_AHEAD_M or x0 > x_ww:
+            if x1 < x_ww - WW_CLOSE_AHEAD_M or x0 > x_ww:
                 continue
             for lane in (n, n - 1):
                 for vid, pos in lane_vehicles(edge, lane):
-                    if x_ww - EVADE_AHEAD_M <= x0 + pos <= x_ww:
-                        # lane n moves over to lane n - 1, and lane n - 1 stays there
+                    ahead = x_ww - (x0 + pos)
+                    # lane n moves over to lane n - 1 (asked to in the whole closure, where it is
+                    # not closed in the network), and lane n - 1 stays there near the driver
+                    if 0.0 <= ahead <= (EVADE_AHEAD_M if lane < n else WW_CLOSE_AHEAD_M):
                         _safe(ls.vehicle.changeLane, vid, n - 1, EVADE_HOLD_S)
         if not brake:
             return math.inf
