@@ -20,7 +20,9 @@ thread's own CPU time) and the rest (HTTP, threads, dispatch, SSE).
 ``--hybrid``: the live hybrid instead — one site (the bundled example) with one gantry camera
 at its accident; JPEGs rendered from the example (960 x 600) posted as fast as one keep-alive
 connection takes them for ``--seconds`` (images/s, server CPU per image), then the example's
-frames: the verifier's wall time per candidate (the server's histogram) and its verdict.
+frames: the verifier's wall time per candidate (the server's histogram) and its verdict, and
+frame-in -> stored p50/p99 of the frames around the candidate, sent one per request in real time
+while the verifier runs (:data:`PACED_BEFORE_S`, :data:`PACED_S`).
 
 Bounded in time: the feed runs ``--seconds`` (plus the start of the server).
 """
@@ -51,6 +53,10 @@ from roadwatch.road.lanes import straight_road
 from roadwatch.service.replay import frame_bodies
 
 SAMPLE_EVERY_S = 1.0
+#: s: ``--hybrid`` paces the example's frames in real time from this long before its accident ...
+PACED_BEFORE_S = 2.0
+#: ... for this long (the candidate, its image window and the verifier's run fall within).
+PACED_S = 8.0
 
 
 def free_port() -> int:
@@ -70,9 +76,9 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def hist_quantiles(text: str, name: str, label: str | None, qs: tuple[float, ...]) -> list[float]:
-    """Quantiles (s) from a Prometheus histogram's cumulative buckets (summed over labels,
-    optionally only those containing ``label``), linearly interpolated within a bucket."""
+def hist_buckets(text: str, name: str, label: str | None = None) -> dict[float, float]:
+    """A Prometheus histogram's cumulative bucket counts by upper bound (s), summed over
+    labels, optionally only those containing ``label``."""
     buckets: dict[float, float] = {}
     for line in text.splitlines():
         if not line.startswith(name + "_bucket{") or (label and label not in line):
@@ -80,7 +86,18 @@ def hist_quantiles(text: str, name: str, label: str | None, qs: tuple[float, ...
         le = line.split('le="')[1].split('"')[0]
         bound = float("inf") if le == "+Inf" else float(le)
         buckets[bound] = buckets.get(bound, 0.0) + float(line.rsplit(" ", 1)[1])
-    if not buckets:
+    return buckets
+
+
+def hist_quantiles(text: str, name: str, label: str | None, qs: tuple[float, ...]) -> list[float]:
+    """Quantiles (s) from a Prometheus histogram's cumulative buckets (summed over labels,
+    optionally only those containing ``label``), linearly interpolated within a bucket."""
+    return bucket_quantiles(hist_buckets(text, name, label), qs)
+
+
+def bucket_quantiles(buckets: dict[float, float], qs: tuple[float, ...]) -> list[float]:
+    """Quantiles (s) of cumulative bucket counts, linearly interpolated within a bucket."""
+    if not buckets or max(buckets.values()) <= 0:
         return [float("nan")] * len(qs)
     bounds = sorted(buckets)
     total = buckets[bounds[-1]]
@@ -191,6 +208,25 @@ def start_server(
             time.sleep(0.2)
 
 
+def feed_bodies(c: httpx.Client, frames: list[dict], per_body: int = 100) -> None:
+    """Post ``frames`` in bodies of ``per_body`` (NDJSON), retrying while the site answers 503."""
+    for k in range(0, len(frames), per_body):
+        body = b"\n".join(orjson.dumps(f) for f in frames[k : k + per_body])
+        while c.post("/api/v1/sites/demo/frames", content=body).status_code == 503:
+            time.sleep(0.05)
+
+
+def caught_up(c: httpx.Client, name: str, frames: int, timeout_s: float = 120.0) -> dict:
+    """The buckets of histogram ``name`` once it has counted ``frames`` (the site has processed
+    what it was sent), or after ``timeout_s``."""
+    end = time.time() + timeout_s
+    while True:
+        buckets = hist_buckets(c.get("/metrics").text, name)
+        if buckets.get(float("inf"), 0.0) >= frames or time.time() > end:
+            return buckets
+        time.sleep(0.05)
+
+
 def bench_hybrid(seconds: float) -> None:
     import io
 
@@ -237,11 +273,23 @@ def bench_hybrid(seconds: float) -> None:
               f"per image ({n / cpu:.0f} images per CPU s); ring holds {r.json()['buffered']}")  # fmt: skip
         for t, data in jpegs:  # the window's images, then the example's frames
             assert c.post(path, params={"timestamp": t}, content=data).status_code == 202
+        # the example's frames: in bodies of 100 up to PACED_BEFORE_S before the accident, then
+        # one per request in real time for PACED_S (the verifier runs among them), then the rest
         frames = recording_frames(DEMO_DIR)
-        for k in range(0, len(frames), 100):
-            body = b"\n".join(orjson.dumps(f) for f in frames[k : k + 100])
-            while c.post("/api/v1/sites/demo/frames", content=body).status_code == 503:
-                time.sleep(0.05)
+        ts = np.array([f["timestamp"] for f in frames])
+        paced = np.flatnonzero((ts >= acc_t - PACED_BEFORE_S) & (ts < acc_t + PACED_S))
+        feed_bodies(c, frames[: paced[0]])
+        stored = "roadwatch_frame_to_stored_seconds"
+        before = caught_up(c, stored, int(paced[0]))
+        start, t_data0 = time.perf_counter(), ts[paced[0]]
+        for k in paced.tolist():
+            time.sleep(max(0.0, ts[k] - t_data0 - (time.perf_counter() - start)))
+            assert (
+                c.post("/api/v1/sites/demo/frames", content=orjson.dumps(frames[k])).status_code
+                == 202
+            )
+        during = caught_up(c, stored, int(paced[-1]) + 1)
+        feed_bodies(c, frames[paced[-1] + 1 :])
         c.post("/api/v1/sites/demo/end")
         text = c.get("/metrics").text
         events = c.get("/api/v1/events", params={"type": "accident"}).json()["events"]
@@ -254,6 +302,13 @@ def bench_hybrid(seconds: float) -> None:
     n_c, s_c = total("roadwatch_verify_seconds_count"), total("roadwatch_verify_seconds_sum")
     print(f"verifier: {n_c:.0f} candidates, {s_c / max(n_c, 1) * 1e3:.0f} ms wall per candidate "
           f"(frame log read, {len(jpegs)} images in the window, JPEG decode, ONNX on CPU)")  # fmt: skip
+    print(f"frames processed before the paced ones: {before.get(float('inf'), 0):.0f} of "
+          f"{paced[0]}; after them {during.get(float('inf'), 0):.0f} of {paced[-1] + 1}")  # fmt: skip
+    diff = {b: during[b] - before.get(b, 0.0) for b in during}
+    p50, p99 = (1e3 * q for q in bucket_quantiles(diff, (0.5, 0.99)))
+    print(f"frames paced in real time around the candidate ({len(paced)}, one per request, "
+          f"{acc_t - PACED_BEFORE_S:g}-{acc_t + PACED_S:g} s; the verifier runs among them): "
+          f"frame-in -> stored p50 {p50:.1f} ms, p99 {p99:.1f} ms")  # fmt: skip
     for ev in events:
         v = ev["details"].get("vision", {})
         print(f"accident {ev['id']}: {ev['status']}, sources {ev['sources']}, cameras "
