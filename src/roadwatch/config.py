@@ -108,7 +108,11 @@ class AccidentConfig:
     track segment at least ``push_min_age_s`` old: no engine gives that, an impact from behind
     does) with another vehicle behind it in its lane at most ``push_gap_m`` bumper to bumper
     within ``push_within_s`` after: a candidate (the collider is often unseen at the impact
-    itself). Hits within
+    itself). ``stopped_impact_enabled``: two vehicles stopped in driving/ramp lanes with their
+    boxes interpenetrating by ``penetration_m``, both last doing ``abrupt_from_kmh`` or more at
+    most ``stopped_impact_within_s`` before, in track segments at least ``push_min_age_s`` old:
+    a candidate (the wrecks of an impact nobody saw: one of them unseen at the impact and until
+    after it stopped). Hits within
     ``merge_radius_m`` of an open accident, or sharing a vehicle, join it (one joining a
     confirmed accident by place alone adds no vehicle: the vehicles queued at a scene are no
     participants); hits that close to a confirmed accident that ended at most ``scene_hold_s``
@@ -153,6 +157,8 @@ class AccidentConfig:
     push_min_age_s: float
     push_within_s: float
     push_gap_m: float
+    stopped_impact_enabled: bool
+    stopped_impact_within_s: float
     neighbour_margin_m: float
     merge_radius_m: float
     merge_gap_s: float

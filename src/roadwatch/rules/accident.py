@@ -114,6 +114,25 @@ def pushed(feat: Features, kick_t: np.ndarray, cfg: AccidentConfig) -> np.ndarra
     )
 
 
+def stopped_impact(
+    feat: Features, last_fast_t: np.ndarray, segment_age_s: np.ndarray, cfg: AccidentConfig
+) -> np.ndarray:
+    """Per near pair: two vehicles stopped in driving/ramp lanes with their boxes
+    interpenetrating by ``penetration_m``, each of which did ``abrupt_from_kmh`` or more at most
+    ``stopped_impact_within_s`` before (``last_fast_t`` per row, s) and has a track segment at
+    least ``push_min_age_s`` old (``segment_age_s`` per row).
+
+    The wrecks of an impact nobody saw: one vehicle unseen at the impact and until after it had
+    stopped (occluded, or dropped under heavy noise), so no contact, kick or abrupt stop was
+    observed. Queued vehicles stop metres apart, and their boxes overlap by a metre only through
+    errors of several metres; a vehicle that stopped long ago (parked, queued) is none."""
+    st = stopped(feat, cfg) & feat.on_road_lane & (segment_age_s >= cfg.push_min_age_s)
+    recent = feat.frames.t - last_fast_t <= cfg.stopped_impact_within_s
+    ok = st & recent
+    i, j = feat.pair_i, feat.pair_j
+    return feat.pair_deep & ok[i] & ok[j]
+
+
 def stopped(feat: Features, cfg: AccidentConfig) -> np.ndarray:
     """Per row: a vehicle with known speed at most ``stop_speed_mps``."""
     sp = feat.frames.speed

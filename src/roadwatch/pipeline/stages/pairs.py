@@ -1,7 +1,7 @@
 """Pair incidents: accidents and near misses.
 
 Per frame, the pair hits of the accident rules (:mod:`roadwatch.rules.accident`: six rules,
-rear / lateral / braking contact, missed impact) with the frame's crash evidence, and the
+rear / lateral / braking contact, missed impact, pushed, stopped impact) with the frame's crash evidence, and the
 near-miss hits the conflicts stage found (:mod:`roadwatch.pipeline.stages.conflicts`: they are
 known half the smoothing window after their frame), go through one
 :class:`~roadwatch.pipeline.events.PairAssembler` per type, which raises
@@ -43,6 +43,7 @@ ACCIDENT_KINDS: tuple[str, ...] = (
     "missed_impact",
     "braking_contact",
     "pushed",
+    "stopped_impact",
 )
 
 
@@ -155,6 +156,11 @@ def accident_hits(
         if len(r):
             lead = ctx.leader[r]
             parts.append((5, r, lead, kick_t[lead]))
+    if a.stopped_impact_enabled and len(feat.pair_i):
+        p = acc_rules.stopped_impact(feat, last_fast_t, segment_age_s, a).nonzero()[0]
+        if len(p):
+            i, j = feat.pair_i[p], feat.pair_j[p]
+            parts.append((6, i, j, np.minimum(last_fast_t[i], last_fast_t[j])))
     return _cat(parts)
 
 
@@ -239,7 +245,7 @@ def make_hits(
 
 
 #: Per accident hit kind: is the hit evidence by itself?
-ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True, True, False)
+ACCIDENT_CONFIRMS: tuple[bool, ...] = (False, False, False, True, True, False, False)
 
 
 def frame_evidence(
