@@ -194,7 +194,7 @@ def main() -> int:
         "--resume",
         type=Path,
         default=None,
-        help="continue this checkpoint (e.g. models/checkpoints/real_model_last.pt) in WORK, "
+        help="continue this run's checkpoint (its weights/last.pt, with the optimiser state) in WORK, "
         "rebuilding WORK's dataset first when it is missing; then score",
     )
     a = ap.parse_args()
