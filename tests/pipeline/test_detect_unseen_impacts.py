@@ -1,7 +1,12 @@
-"""The stopped-impact rule (roadwatch.rules.accident.stopped_impact): two vehicles that were fast
-a few seconds ago standing in a lane with their boxes a metre into each other are the wrecks of
-an impact nobody saw; vehicles queued apart, boxes merely close, or vehicles long stopped are
-none. Batch and live alike.
+"""Rules for impacts nobody saw, batch and live alike.
+
+The pushed rule (roadwatch.rules.accident.kicked / pushed): a vehicle kicked forward by an
+impact nobody saw, with the collider right behind it once it shows again, is an accident; hard
+but ordinary acceleration with a vehicle close behind is none.
+
+The stopped-impact rule (roadwatch.rules.accident.stopped_impact): two vehicles that were fast a
+few seconds ago standing in a lane with their boxes a metre into each other are the wrecks of an
+impact nobody saw; vehicles queued apart, boxes merely close, or vehicles long stopped are none.
 
 Cars (4.5 m) in lane 1 of ``straight_road()`` (y = 5.375 m), 10 Hz, velocities given as a
 tracker gives them.
@@ -25,9 +30,6 @@ LANE1 = 5.375
 CAR = 4.5
 HZ = 10.0
 DEFAULT = load_config("default")
-T_IMP = 10.0
-#: m/s, m/s²: the collider's and the victim's speeds before the impact, their slide after it.
-V_B, V_A, DECEL = 25.0, 15.0, 8.0
 
 
 def _recording(tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> Recording:
@@ -44,6 +46,64 @@ def _recording(tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> 
         vx=np.concatenate([v[2] for v in tracks.values()]),
         vy=np.zeros(n),
     )
+
+
+def _unseen_impact(t_imp: float = 10.0, kick: float = 8.0) -> Recording:
+    """A stands at x = 300 m. B comes at 20 m/s and hits it at ``t_imp``, unseen from 1 s before
+    until 0.5 s after; A is kicked to ``kick`` m/s and both slide on together, B 0.2 m behind A,
+    braking at 8 m/s2 to a stop."""
+    t = np.round(np.arange(0.0, 25.0, 1.0 / HZ), 6)
+    tau = np.clip(t - t_imp, 0.0, kick / 8.0)
+    x_a = np.where(t < t_imp, 300.0, 300.0 + kick * tau - 4.0 * tau**2)
+    v_a = np.where(t < t_imp, 0.0, np.where(tau < kick / 8.0, kick - 8.0 * tau, 0.0))
+    x_b = np.where(t < t_imp, 300.0 - CAR - 20.0 * (t_imp - t), x_a - CAR - 0.2)
+    v_b = np.where(t < t_imp, 20.0, v_a)
+    seen_b = (t < t_imp - 1.0) | (t > t_imp + 0.5)
+    return _recording({"A": (t, x_a, v_a), "B": (t[seen_b], x_b[seen_b], v_b[seen_b])})
+
+
+def _both(rec: Recording, cfg=DEFAULT) -> list[Event]:
+    batch = detect(rec, LANES, cfg)
+    live = run_stream(rec, LANES, cfg)
+    assert batch == live
+    assert [e.details for e in batch] == [e.details for e in live]
+    return [e for e in batch if e.type == "accident" and e.counts]
+
+
+def test_a_vehicle_kicked_forward_with_the_collider_behind_it_is_an_accident():
+    (acc,) = _both(_unseen_impact())
+    assert acc.track_ids == ("A", "B") and acc.status == "confirmed"
+    assert "pushed" in acc.details["kinds"]
+    assert acc.start_time == pytest.approx(10.0)  # A's kick: the impact
+    # B shows again 0.6 s after the impact, 0.2 m behind A
+    assert 10.6 <= acc.detected_time <= 10.6 + DEFAULT.accident.evidence_horizon_s
+
+
+def test_without_the_rule_the_unseen_impact_is_missed():
+    cfg = replace(DEFAULT, accident=replace(DEFAULT.accident, pushed_enabled=False))
+    assert not _both(_unseen_impact(), cfg)
+
+
+def test_a_kick_below_the_threshold_is_none():
+    # 4 m/s at once is under push_dv_mps (5)
+    assert not _both(_unseen_impact(kick=4.0))
+
+
+def test_hard_acceleration_with_a_car_close_behind_is_no_accident():
+    """A starts from a standstill at 4 m/s2 (a quick car), B follows 0.5 m behind at the same
+    speed: speeds rise 0.4 m/s per detection, never 5."""
+    t = np.round(np.arange(0.0, 20.0, 1.0 / HZ), 6)
+    tau = np.clip(t - 5.0, 0.0, None)
+    v = np.minimum(4.0 * tau, 30.0)
+    x_a = 300.0 + np.where(v < 30.0, 2.0 * tau**2, 112.5 + 30.0 * (tau - 7.5))
+    rec = _recording({"A": (t, x_a, v), "B": (t, x_a - CAR - 0.5, v)})
+    assert not _both(rec)
+
+
+#: s: the stopped-impact scene's impact.
+T_IMP = 10.0
+#: m/s, m/s²: the collider's and the victim's speeds before the impact, their slide after it.
+V_B, V_A, DECEL = 25.0, 15.0, 8.0
 
 
 def _wrecks(overlap_m: float = 1.2, a_back_s: float = 3.0) -> Recording:
@@ -63,14 +123,6 @@ def _wrecks(overlap_m: float = 1.2, a_back_s: float = 3.0) -> Recording:
     v_b = np.where(t < T_IMP, V_B, v_slide)
     seen_a = (t < T_IMP - 1.0) | (t >= T_IMP + a_back_s)
     return _recording({"A": (t[seen_a], x_a[seen_a], v_a[seen_a]), "B": (t, x_b, v_b)})
-
-
-def _both(rec: Recording, cfg=DEFAULT) -> list[Event]:
-    batch = detect(rec, LANES, cfg)
-    live = run_stream(rec, LANES, cfg)
-    assert batch == live
-    assert [e.details for e in batch] == [e.details for e in live]
-    return [e for e in batch if e.type == "accident" and e.counts]
 
 
 def test_wrecks_standing_into_each_other_after_an_unseen_impact_are_an_accident():
