@@ -1,5 +1,5 @@
-"""Accident rules: the paper's six rules, rear contact, lateral contact, missed impacts, and the
-crash evidence that confirms a candidate.
+"""Accident rules: the paper's six rules, rear contact, lateral contact, missed, pushed and
+stopped impacts, and the crash evidence that confirms a candidate.
 
 Each function is a vectorised per-frame predicate over :class:`~roadwatch.rules.features.Features`
 (rows, or near pairs). Raising, confirming and withdrawing accidents over time is done by

@@ -1,8 +1,8 @@
 """Pair incidents: accidents and near misses.
 
 Per frame, the pair hits of the accident rules (:mod:`roadwatch.rules.accident`: six rules,
-rear / lateral / braking contact, missed impact, pushed, stopped impact) with the frame's crash evidence, and the
-near-miss hits the conflicts stage found (:mod:`roadwatch.pipeline.stages.conflicts`: they are
+rear / lateral / braking contact, missed impact, pushed, stopped impact) with the frame's crash
+evidence, and the near-miss hits the conflicts stage found (:mod:`roadwatch.pipeline.stages.conflicts`: they are
 known half the smoothing window after their frame), go through one
 :class:`~roadwatch.pipeline.events.PairAssembler` per type, which raises
 candidates, confirms, withdraws and ends incidents. The batch function steps the assemblers only
