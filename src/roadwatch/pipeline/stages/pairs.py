@@ -2,9 +2,9 @@
 
 Per frame, the pair hits of the accident rules (:mod:`roadwatch.rules.accident`: six rules,
 rear / lateral / braking contact, missed impact, pushed, stopped impact) with the frame's crash
-evidence, and the near-miss hits the conflicts stage found (:mod:`roadwatch.pipeline.stages.conflicts`: they are
-known half the smoothing window after their frame), go through one
-:class:`~roadwatch.pipeline.events.PairAssembler` per type, which raises
+evidence, and the near-miss hits the conflicts stage found
+(:mod:`roadwatch.pipeline.stages.conflicts`: they are known half the smoothing window after their
+frame), go through one :class:`~roadwatch.pipeline.events.PairAssembler` per type, which raises
 candidates, confirms, withdraws and ends incidents. The batch function steps the assemblers only
 on frames where something can change; the live class steps them on every frame with a hit or an
 open incident. Both tell the later stages which rows are at an accident's scene (its vehicles,
