@@ -110,7 +110,8 @@ class AccidentConfig:
     within ``push_within_s`` after: a candidate (the collider is often unseen at the impact
     itself). ``stopped_impact_enabled``: two vehicles stopped in driving/ramp lanes with their
     boxes interpenetrating by ``penetration_m``, both last doing ``abrupt_from_kmh`` or more at
-    most ``stopped_impact_within_s`` before, in track segments at least ``push_min_age_s`` old:
+    most ``stopped_impact_within_s`` before, in track segments at least ``push_min_age_s`` old,
+    their boxes at most ``stopped_impact_max_length_rel`` times their class's default length:
     a candidate (the wrecks of an impact nobody saw: one of them unseen at the impact and until
     after it stopped). Hits within
     ``merge_radius_m`` of an open accident, or sharing a vehicle, join it (one joining a
@@ -159,6 +160,7 @@ class AccidentConfig:
     push_gap_m: float
     stopped_impact_enabled: bool
     stopped_impact_within_s: float
+    stopped_impact_max_length_rel: float
     neighbour_margin_m: float
     merge_radius_m: float
     merge_gap_s: float

@@ -14,7 +14,9 @@ tracker gives them.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import replace
+from types import MappingProxyType
 
 import numpy as np
 import pytest
@@ -32,10 +34,14 @@ HZ = 10.0
 DEFAULT = load_config("default")
 
 
-def _recording(tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> Recording:
-    """``tracks[name] = (t, x, vx)``."""
+def _recording(
+    tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
+    lengths: Mapping[str, float] = MappingProxyType({}),
+) -> Recording:
+    """``tracks[name] = (t, x, vx)``; ``lengths[name]`` m (default: the class's, 4.5 m)."""
     t = np.concatenate([v[0] for v in tracks.values()])
     n = len(t)
+    length = np.concatenate([np.full(len(v[0]), lengths.get(k, CAR)) for k, v in tracks.items()])
     return Recording.from_columns(
         t,
         np.concatenate([np.full(len(v[0]), k) for k, v in tracks.items()]),
@@ -45,6 +51,7 @@ def _recording(tracks: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> 
         frame=np.round(t * HZ).astype(np.int64),
         vx=np.concatenate([v[2] for v in tracks.values()]),
         vy=np.zeros(n),
+        length=length,
     )
 
 
@@ -106,11 +113,11 @@ T_IMP = 10.0
 V_B, V_A, DECEL = 25.0, 15.0, 8.0
 
 
-def _wrecks(overlap_m: float = 1.2, a_back_s: float = 3.0) -> Recording:
+def _wrecks(overlap_m: float = 1.2, a_back_s: float = 3.0, b_length: float = CAR) -> Recording:
     """B (25 m/s) runs into A (15 m/s) at ``T_IMP``; both slide on at the common speed (20 m/s)
     and stop at 8 m/s2 (2.5 s later), B's front ``overlap_m`` into A's back. A is unseen from
-    1 s before the impact until ``a_back_s`` after it; B is seen throughout, braking hard with
-    nothing seen ahead."""
+    1 s before the impact until ``a_back_s`` after it; B (its box ``b_length`` long, its front
+    where a car's would be) is seen throughout, braking hard with nothing seen ahead."""
     t = np.round(np.arange(0.0, 30.0, 1.0 / HZ), 6)
     v0 = 0.5 * (V_A + V_B)
     tau = np.clip(t - T_IMP, 0.0, v0 / DECEL)
@@ -122,7 +129,9 @@ def _wrecks(overlap_m: float = 1.2, a_back_s: float = 3.0) -> Recording:
     x_b = x_a - CAR + overlap_m + np.where(t < T_IMP, (V_B - V_A) * (t - T_IMP), 0.0)
     v_b = np.where(t < T_IMP, V_B, v_slide)
     seen_a = (t < T_IMP - 1.0) | (t >= T_IMP + a_back_s)
-    return _recording({"A": (t[seen_a], x_a[seen_a], v_a[seen_a]), "B": (t, x_b, v_b)})
+    x_b -= 0.5 * (b_length - CAR)  # B's front where a car's would be
+    tracks = {"A": (t[seen_a], x_a[seen_a], v_a[seen_a]), "B": (t, x_b, v_b)}
+    return _recording(tracks, {"B": b_length})
 
 
 def test_wrecks_standing_into_each_other_after_an_unseen_impact_are_an_accident():
@@ -150,3 +159,9 @@ def test_without_the_rule_the_wrecks_are_missed():
 )
 def test_no_accident_without_a_metre_of_overlap_or_a_recent_speed(overlap_m, a_back_s):
     assert not _both(_wrecks(overlap_m, a_back_s))
+
+
+@pytest.mark.parametrize("b_length, found", [(6.5, True), (7.0, False)])
+def test_a_box_far_longer_than_its_class_is_no_evidence(b_length, found):
+    # a car's box at most 1.5 x 4.5 = 6.75 m long counts (the same 1.2 m overlap at the front)
+    assert bool(_both(_wrecks(b_length=b_length))) == found

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from roadwatch.classes import DEFAULT_SIZE_TABLE
 from roadwatch.config import AccidentConfig
 from roadwatch.rules.features import Features
 
@@ -125,8 +126,12 @@ def stopped_impact(
     The wrecks of an impact nobody saw: one vehicle unseen at the impact and until after it had
     stopped (occluded, or dropped under heavy noise), so no contact, kick or abrupt stop was
     observed. Queued vehicles stop metres apart, and their boxes overlap by a metre only through
-    errors of several metres; a vehicle that stopped long ago (parked, queued) is none."""
-    st = stopped(feat, cfg) & feat.on_road_lane & (segment_age_s >= cfg.push_min_age_s)
+    errors of several metres; a vehicle that stopped long ago (parked, queued) is none. Nor is a
+    box longer than ``stopped_impact_max_length_rel`` times its class's default length: a
+    size error (a truck's box measured 25 m long reached into the car stopped behind it)."""
+    fr = feat.frames
+    plausible = fr.length <= cfg.stopped_impact_max_length_rel * DEFAULT_SIZE_TABLE[fr.cls, 0]
+    st = stopped(feat, cfg) & feat.on_road_lane & (segment_age_s >= cfg.push_min_age_s) & plausible
     recent = feat.frames.t - last_fast_t <= cfg.stopped_impact_within_s
     ok = st & recent
     i, j = feat.pair_i, feat.pair_j
