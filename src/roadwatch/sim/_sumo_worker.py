@@ -67,8 +67,8 @@ NEAR_MATCHED_MPS = 0.05
 #: s: a near-miss manoeuvre not over this long after the pick is abandoned (and the scenario
 #: redrawn).
 NEAR_MAX_MANOEUVRE_S = 40.0
-#: m: wrong way: oncoming vehicles on its lane change lane within this distance ahead of it
-#: (and brake if they cannot).
+#: m: wrong way: oncoming vehicles beside its lane are held out of it, and those in its way
+#: brake, within this distance ahead of it.
 EVADE_AHEAD_M = 300.0
 #: s: duration of the requested evasive lane change; m/s² of the evasive braking.
 EVADE_HOLD_S = 10.0
@@ -89,8 +89,9 @@ MAX_YAW_OFF_ROAD = math.atan(0.3)
 WW_REMOVE_BEHIND_M = 300.0
 #: s: oncoming drivers start clearing the lane this long before the wrong-way driver appears.
 WW_PRECLEAR_S = 30.0
-#: m: the inner lane is closed to the traffic on edges within this distance ahead of it; the
-#: classes still allowed there.
+#: m: the inner lane is closed within this distance ahead of it (in the network on the edges
+#: that end within the field of view; everywhere its drivers are asked to leave it); the classes
+#: still allowed on a closed lane.
 WW_CLOSE_AHEAD_M = 800.0
 WW_CLOSED_ALLOW = ["emergency", "authority"]
 #: m: half the width of the wrong-way car (before it is on the road).
